@@ -1,0 +1,17 @@
+"""Where the package finds its bundled data (the repository's ``data/`` folder)."""
+
+from pathlib import Path
+
+_HERE = Path(__file__).resolve().parent
+
+
+def data_dir() -> Path:
+    """The folder holding the registries and shipped campaigns.
+
+    A wheel carries it as ``crater_infer/_data``; a source checkout (editable install)
+    uses the repository's top-level ``data/``.
+    """
+    for candidate in (_HERE / "_data", _HERE.parent / "data"):
+        if (candidate / "liquids.csv").is_file():
+            return candidate
+    raise FileNotFoundError("crater_infer's data folder is missing; reinstall the package")

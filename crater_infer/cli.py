@@ -1,0 +1,105 @@
+"""The ``crater-infer`` command line."""
+
+import argparse
+import json
+import sys
+
+from .errors import InputError
+
+CONSTANTS = ("C", "beta", "gamma", "K", "k", "b", "alpha", "C1", "C2", "A", "phi_c")
+
+
+def _fmt(value, unit=""):
+    if value is None:
+        return "n/a"
+    if isinstance(value, str):
+        return value
+    return f"{value:.4g}{(' ' + unit) if unit else ''}"
+
+
+def _predict(args) -> int:
+    from .materials import get_grain, get_liquid
+    from .predict import predict_impact
+    from .units import parse_quantity
+
+    liquid = get_liquid(args.liquid)
+    grain = get_grain(args.grain)
+    D = parse_quantity(args.D, "length", "--D")
+    given = {
+        "E": parse_quantity(args.E, "energy", "--E") if args.E is not None else None,
+        "U": parse_quantity(args.U, "velocity", "--U") if args.U is not None else None,
+        "h": parse_quantity(args.h, "length", "--h") if args.h is not None else None,
+    }
+    params = {n: getattr(args, n) for n in CONSTANTS if getattr(args, n) is not None}
+    out = predict_impact(liquid, grain, D, law=args.model, params=params, width=args.width,
+                         **given)
+    if args.json:
+        print(json.dumps(out))
+        return 0
+    print(f"{out['liquid']} drop, D = {_fmt(out['D'] * 1e3, 'mm')}, on {out['grain']}; "
+          f"law {out['law']} ({', '.join(f'{k}={v:g}' for k, v in out['params'].items())})")
+    rows = [
+        ("E", out["E"], "J"), ("U", out["U"], "m/s"), ("h", out["h"], "m"),
+        ("Dc", out["Dc"] * 1e3, "mm"), ("dc", out["dc"] * 1e3, "mm"),
+        ("Dg", None if out["Dg"] is None else out["Dg"] * 1e3, "mm"),
+        ("E*", out["Estar"], "J"), ("regime", out["regime"], ""), ("f", out["f"], ""),
+        ("We", out["We"], ""), ("Re", out["Re"], ""), ("Fr^-1", out["Fr_inv"], ""),
+        ("Pi", out["Pi"], ""),
+    ]
+    for name, value, unit in rows:
+        print(f"  {name:<7}{_fmt(value, unit)}")
+    if out["Dg"] is None:
+        print("  (Dg: the liquid-marble model holds only below E*)")
+    return 0
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message (and exit status 2)."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of ``crater-infer``."""
+    parser = _Parser(
+        prog="crater-infer",
+        description="Bayesian inference and model comparison for drop-impact craters in sand.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("predict", help="predict the imprint of one impact at given constants")
+    p.add_argument("--liquid", required=True, help="registry liquid name, e.g. water")
+    p.add_argument("--grain", required=True, help="registry grain name, e.g. glass-90um")
+    p.add_argument("--D", required=True, help="drop diameter, e.g. 3.1mm (bare numbers are SI)")
+    how = p.add_mutually_exclusive_group(required=True)
+    how.add_argument("--E", help="impact energy, e.g. 6e-5J")
+    how.add_argument("--U", help="impact velocity, e.g. 2.5m/s")
+    how.add_argument("--h", help="release height (converted with air drag), e.g. 0.5m")
+    p.add_argument("--model", default="sh", help="crater-diameter law (default sh)")
+    for name in CONSTANTS:
+        p.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float,
+                       help=f"value of {name} (default: the paper's, where it gives one)")
+    p.add_argument("--width", type=float, default=0.5,
+                   help="width of the marble crossover in ln(D_m kappa) (default 0.5)")
+    p.add_argument("--json", action="store_true", help="print one JSON object (SI values)")
+    p.set_defaults(run=_predict)
+    return parser
+
+
+def main(argv=None) -> int:
+    """Entry point: returns the exit status (2 on bad input, with a one-line message)."""
+    args = build_parser().parse_args(argv)
+    from ._config import enable_x64
+
+    enable_x64()
+    try:
+        return args.run(args)
+    except (InputError, KeyError) as err:
+        msg = err.args[0] if isinstance(err, KeyError) and err.args else err
+        print(f"crater-infer {args.command}: error: {msg}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

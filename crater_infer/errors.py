@@ -1,0 +1,8 @@
+"""The error a user sees: one message naming what is wrong and how to fix it."""
+
+
+class InputError(ValueError):
+    """Bad user input (a file, a row, a column, a command-line value).
+
+    The command line prints the message on one line and exits with status 2.
+    """

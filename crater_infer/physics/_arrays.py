@@ -1,0 +1,26 @@
+"""Input handling shared by the physics functions: float64 or a clear refusal."""
+
+import jax
+import jax.numpy as jnp
+
+
+def f64(*xs):
+    """Return the inputs as float64 JAX arrays.
+
+    float32 (or lower) inputs are promoted, so the computation itself always runs in
+    float64. If JAX's float64 mode is off, the values would silently be truncated to
+    float32, so that case is refused.
+    """
+    if not jax.config.jax_enable_x64:
+        raise RuntimeError(
+            "crater_infer computes in float64 but JAX's float64 mode is off; "
+            "call crater_infer.enable_x64() (or import crater_infer before using jax)"
+        )
+    out = tuple(jnp.asarray(x, dtype=jnp.float64) for x in xs)
+    return out[0] if len(out) == 1 else out
+
+
+def safe_log(x, tiny=1e-300):
+    """log(x) for x > 0, with a finite value and gradient where x <= 0 (double where)."""
+    ok = x > 0
+    return jnp.where(ok, jnp.log(jnp.where(ok, x, 1.0)), jnp.log(tiny))

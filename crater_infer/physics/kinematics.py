@@ -1,0 +1,104 @@
+"""Impact kinematics: mass, energy, velocity from release height, dimensionless groups.
+
+All functions take SI arrays and broadcast.
+"""
+
+import numpy as np
+import jax.numpy as jnp
+
+from .._paths import data_dir
+from ._arrays import f64
+
+G = 9.81  # gravitational acceleration [m/s^2]
+RHO_WATER = 998.2  # [kg/m^3], the liquid of the terminal-velocity table
+
+_GK = np.loadtxt(
+    data_dir() / "gunn_kinzer_1949_terminal_velocity.csv", delimiter=",", comments="#", skiprows=5
+)
+# Log-log table of Gunn & Kinzer (1949), extended below 0.078 mm by Stokes' law (U_t ~ D^2)
+# and above 5.8 mm (where drops break up) by a constant.
+_LOG_D = np.log(np.concatenate([[1e-7], _GK[:, 0] * 1e-3, [1.0]]))
+_LOG_UT = np.log(
+    np.concatenate([[_GK[0, 1] * (1e-7 / (_GK[0, 0] * 1e-3)) ** 2], _GK[:, 1], [_GK[-1, 1]]])
+)
+
+
+def drop_mass(D, rho):
+    r"""Mass of a spherical drop [kg]: :math:`m = \rho \pi D^3 / 6`."""
+    D, rho = f64(D, rho)
+    return rho * jnp.pi * D**3 / 6
+
+
+def impact_energy(U, D, rho):
+    r"""Kinetic energy at impact [J]: :math:`E = \tfrac12 m U^2`."""
+    U, D, rho = f64(U, D, rho)
+    return 0.5 * drop_mass(D, rho) * U**2
+
+
+def velocity_from_energy(E, D, rho):
+    r"""Impact velocity [m/s] of a drop of energy E [J]: :math:`U = \sqrt{2E/m}`."""
+    E, D, rho = f64(E, D, rho)
+    return jnp.sqrt(2 * E / drop_mass(D, rho))
+
+
+def terminal_velocity(D, rho=RHO_WATER):
+    r"""Terminal fall velocity in still air [m/s] of a drop of diameter D [m].
+
+    Log-log linear interpolation of Gunn & Kinzer (1949, Table 2) for water drops,
+    0.078 to 5.8 mm, extended by Stokes' law below and by a constant above. A liquid of
+    another density is scaled with quadratic drag at the same drag coefficient,
+    :math:`U_t \propto \sqrt{\rho}` (an approximation: drop shape depends on surface
+    tension too).
+    """
+    D, rho = f64(D, rho)
+    log_ut = jnp.interp(jnp.log(D), _LOG_D, _LOG_UT)
+    return jnp.exp(log_ut) * jnp.sqrt(rho / RHO_WATER)
+
+
+def velocity_from_height(h, D, rho=RHO_WATER, g=G):
+    r"""Impact velocity [m/s] after a fall from rest through height h [m] with quadratic drag.
+
+    .. math:: U(h) = U_t \sqrt{1 - e^{-2 g h / U_t^2}}
+
+    which tends to :math:`\sqrt{2 g h}` for small h and to :math:`U_t` for large h.
+    """
+    h, D, rho = f64(h, D, rho)
+    ut = terminal_velocity(D, rho)
+    return ut * jnp.sqrt(-jnp.expm1(-2 * g * h / ut**2))
+
+
+def height_from_velocity(U, D, rho=RHO_WATER, g=G):
+    """Release height [m] that gives impact velocity U [m/s]; inf at or above U_t."""
+    U, D, rho = f64(U, D, rho)
+    ut = terminal_velocity(D, rho)
+    x = jnp.clip((U / ut) ** 2, 0.0, 1.0)
+    return -(ut**2) / (2 * g) * jnp.log1p(-x)
+
+
+def weber(U, D, rho, sigma):
+    r"""Weber number :math:`We = \rho U^2 D / \sigma`."""
+    U, D, rho, sigma = f64(U, D, rho, sigma)
+    return rho * U**2 * D / sigma
+
+
+def reynolds(U, D, rho, eta):
+    r"""Reynolds number :math:`Re = \rho U D / \eta`."""
+    U, D, rho, eta = f64(U, D, rho, eta)
+    return rho * U * D / eta
+
+
+def inverse_froude(U, D, g=G):
+    r"""Inverse Froude number :math:`Fr^{-1} = g D / (2 U^2)`."""
+    U, D = f64(U, D)
+    return g * D / (2 * U**2)
+
+
+def log_pi_group(E, D, rho, g=G):
+    r"""log of the gravity-scaled energy :math:`\Pi = E / (\rho g D^4)`."""
+    E, D, rho = f64(E, D, rho)
+    return jnp.log(E) - jnp.log(rho * g) - 4 * jnp.log(D)
+
+
+def pi_group(E, D, rho, g=G):
+    r""":math:`\Pi = E / (\rho g D^4)`."""
+    return jnp.exp(log_pi_group(E, D, rho, g))

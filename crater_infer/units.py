@@ -1,0 +1,75 @@
+"""Units: quantities with units in command-line values and CSV headers, parsed by pint."""
+
+from functools import lru_cache
+
+import pint
+
+from .errors import InputError
+
+DIMENSIONS = {
+    "length": "[length]",
+    "energy": "[mass] * [length] ** 2 / [time] ** 2",
+    "velocity": "[length] / [time]",
+    "density": "[mass] / [length] ** 3",
+    "surface tension": "[mass] / [time] ** 2",
+    "viscosity": "[mass] / [length] / [time]",
+    "dimensionless": "",
+}
+SI_UNITS = {
+    "length": "m",
+    "energy": "J",
+    "velocity": "m/s",
+    "density": "kg/m^3",
+    "surface tension": "N/m",
+    "viscosity": "Pa s",
+    "dimensionless": "",
+}
+
+
+@lru_cache(maxsize=1)
+def registry() -> pint.UnitRegistry:
+    """The package's pint registry (``um`` and ``µm`` both mean micrometre)."""
+    return pint.UnitRegistry()
+
+
+def _check_dimension(q, kind: str, what: str):
+    ureg = registry()
+    if not q.check(DIMENSIONS[kind] or ureg.dimensionless.dimensionality):
+        raise InputError(
+            f"{what}: {q.units:~} is not a unit of {kind} (use e.g. {SI_UNITS[kind] or 'no unit'})"
+        )
+
+
+def unit_factor(unit: str, kind: str, what: str) -> float:
+    """The factor that converts a value in ``unit`` to SI for a quantity of ``kind``."""
+    ureg = registry()
+    try:
+        q = ureg.Quantity(1.0, unit.replace("µ", "u"))
+    except (pint.errors.UndefinedUnitError, pint.errors.DefinitionSyntaxError, AttributeError,
+            TypeError, ValueError, AssertionError) as err:
+        raise InputError(f"{what}: {unit!r} is not a unit pint knows ({err})") from None
+    _check_dimension(q, kind, what)
+    return _clean(float(q.to(SI_UNITS[kind] or ureg.dimensionless).magnitude))
+
+
+def _clean(x: float) -> float:
+    """Drop the last-digit noise of a unit conversion (3.1 mm -> 0.0031, not 0.0031000000000000003)."""
+    return float(f"{x:.15g}")
+
+
+def parse_quantity(text: str, kind: str, what: str) -> float:
+    """A value like ``3.1mm`` or ``6e-5 J`` as an SI float; a bare number is already SI."""
+    s = str(text).strip()
+    try:
+        return float(s)
+    except ValueError:
+        pass
+    ureg = registry()
+    try:
+        q = ureg.Quantity(s.replace("µ", "u"))
+    except Exception as err:  # pint raises many kinds of errors on free text
+        raise InputError(f"{what}: cannot read {text!r} as a number with a unit ({err})") from None
+    if not isinstance(q, pint.Quantity):
+        return float(q)
+    _check_dimension(q, kind, what)
+    return _clean(float(q.to(SI_UNITS[kind] or ureg.dimensionless).magnitude))
