@@ -9,6 +9,45 @@ from .errors import InputError
 CONSTANTS = ("C", "beta", "gamma", "K", "k", "b", "alpha", "C1", "C2", "A", "phi_c")
 
 
+def _parse_params(text):
+    """``C=1.7,beta=0.16`` -> {"C": 1.7, "beta": 0.16}."""
+    out = {}
+    for item in filter(None, (s.strip() for s in (text or "").split(","))):
+        name, sep, value = item.partition("=")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise InputError(
+                f"--params: cannot read {item!r}; write name=value pairs, e.g. C=1.74,beta=0.17"
+            ) from None
+        if not sep:
+            raise InputError(f"--params: {item!r} needs a value, e.g. {item}=1.0")
+    return out
+
+
+def _validate(args) -> int:
+    from .campaign import load_campaign, summary
+
+    print(summary(load_campaign(args.path)))
+    return 0
+
+
+def _simulate(args) -> int:
+    from .simulate import simulate_campaign
+
+    folder = simulate_campaign(
+        args.out,
+        args.law,
+        _parse_params(args.params),
+        design=args.design,
+        seed=args.seed,
+        force=args.force,
+        title=args.title,
+    )
+    print(f"wrote {folder} (synthetic, law {args.law}, seed {args.seed})")
+    return 0
+
+
 def _fmt(value, unit=""):
     if value is None:
         return "n/a"
@@ -31,19 +70,27 @@ def _predict(args) -> int:
         "h": parse_quantity(args.h, "length", "--h") if args.h is not None else None,
     }
     params = {n: getattr(args, n) for n in CONSTANTS if getattr(args, n) is not None}
-    out = predict_impact(liquid, grain, D, law=args.model, params=params, width=args.width,
-                         **given)
+    out = predict_impact(liquid, grain, D, law=args.model, params=params, width=args.width, **given)
     if args.json:
         print(json.dumps(out))
         return 0
-    print(f"{out['liquid']} drop, D = {_fmt(out['D'] * 1e3, 'mm')}, on {out['grain']}; "
-          f"law {out['law']} ({', '.join(f'{k}={v:g}' for k, v in out['params'].items())})")
+    print(
+        f"{out['liquid']} drop, D = {_fmt(out['D'] * 1e3, 'mm')}, on {out['grain']}; "
+        f"law {out['law']} ({', '.join(f'{k}={v:g}' for k, v in out['params'].items())})"
+    )
     rows = [
-        ("E", out["E"], "J"), ("U", out["U"], "m/s"), ("h", out["h"], "m"),
-        ("Dc", out["Dc"] * 1e3, "mm"), ("dc", out["dc"] * 1e3, "mm"),
+        ("E", out["E"], "J"),
+        ("U", out["U"], "m/s"),
+        ("h", out["h"], "m"),
+        ("Dc", out["Dc"] * 1e3, "mm"),
+        ("dc", out["dc"] * 1e3, "mm"),
         ("Dg", None if out["Dg"] is None else out["Dg"] * 1e3, "mm"),
-        ("E*", out["Estar"], "J"), ("regime", out["regime"], ""), ("f", out["f"], ""),
-        ("We", out["We"], ""), ("Re", out["Re"], ""), ("Fr^-1", out["Fr_inv"], ""),
+        ("E*", out["Estar"], "J"),
+        ("regime", out["regime"], ""),
+        ("f", out["f"], ""),
+        ("We", out["We"], ""),
+        ("Re", out["Re"], ""),
+        ("Fr^-1", out["Fr_inv"], ""),
         ("Pi", out["Pi"], ""),
     ]
     for name, value, unit in rows:
@@ -78,12 +125,34 @@ def build_parser() -> argparse.ArgumentParser:
     how.add_argument("--h", help="release height (converted with air drag), e.g. 0.5m")
     p.add_argument("--model", default="sh", help="crater-diameter law (default sh)")
     for name in CONSTANTS:
-        p.add_argument(f"--{name.replace('_', '-')}", dest=name, type=float,
-                       help=f"value of {name} (default: the paper's, where it gives one)")
-    p.add_argument("--width", type=float, default=0.5,
-                   help="width of the marble crossover in ln(D_m kappa) (default 0.5)")
+        p.add_argument(
+            f"--{name.replace('_', '-')}",
+            dest=name,
+            type=float,
+            help=f"value of {name} (default: the paper's, where it gives one)",
+        )
+    p.add_argument(
+        "--width",
+        type=float,
+        default=0.5,
+        help="width of the marble crossover in ln(D_m kappa) (default 0.5)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON object (SI values)")
     p.set_defaults(run=_predict)
+
+    p = sub.add_parser("validate", help="check a campaign and summarise it")
+    p.add_argument("path", help="a campaign CSV file or folder")
+    p.set_defaults(run=_validate)
+
+    p = sub.add_parser("simulate", help="write a synthetic campaign from a crater law")
+    p.add_argument("--law", default="sh", help="crater-diameter law (default sh)")
+    p.add_argument("--params", help="true constants, e.g. C=1.74,beta=0.17 (default: the paper's)")
+    p.add_argument("--design", default="zhao2015", help="zhao2015 (default), small or narrow")
+    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--out", required=True, help="campaign folder to write")
+    p.add_argument("--title", help="campaign title")
+    p.add_argument("--force", action="store_true", help="replace an existing folder")
+    p.set_defaults(run=_simulate)
     return parser
 
 

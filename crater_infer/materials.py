@@ -63,8 +63,14 @@ def get_liquid(name: str) -> Liquid:
             f"unknown liquid {name!r}{suggest(name, table.index)}; known: {', '.join(table.index)}"
         )
     row = table.loc[name]
-    return Liquid(name, float(row.rho), float(row.sigma), float(row.eta),
-                  row.verified == "yes", str(row.source))
+    return Liquid(
+        name,
+        float(row.rho),
+        float(row.sigma),
+        float(row.eta),
+        row.verified == "yes",
+        str(row.source),
+    )
 
 
 def get_grain(name: str) -> Grain:
@@ -75,5 +81,11 @@ def get_grain(name: str) -> Grain:
             f"unknown grain {name!r}{suggest(name, table.index)}; known: {', '.join(table.index)}"
         )
     row = table.loc[name]
-    return Grain(name, float(row.d_grain), float(row.rho_grain), float(row.phi),
-                 row.verified == "yes", str(row.source))
+    return Grain(
+        name,
+        float(row.d_grain),
+        float(row.rho_grain),
+        float(row.phi),
+        row.verified == "yes",
+        str(row.source),
+    )

@@ -63,14 +63,39 @@ def predict_impact(
     props = (liquid.rho, liquid.sigma, liquid.eta, grain.rho_grain, grain.phi)
     Dc = float(the_law.crater_diameter(p, E, D, *props))
     jam = ph.jamming_energy(
-        the_law, {n: p[n] for n in the_law.params}, D, liquid.rho, liquid.sigma, liquid.eta,
-        grain.d_grain, grain.rho_grain, grain.phi, p["A"], p["phi_c"],
+        the_law,
+        {n: p[n] for n in the_law.params},
+        D,
+        liquid.rho,
+        liquid.sigma,
+        liquid.eta,
+        grain.d_grain,
+        grain.rho_grain,
+        grain.phi,
+        p["A"],
+        p["phi_c"],
     )
     E_star = float(jam.E_star) if bool(jam.ok) else None
     marble = E_star is not None and E < E_star
-    Dg = float(np.exp(ph.log_residue_diameter(
-        D, Dc, grain.d_grain, liquid.rho, grain.rho_grain, liquid.sigma, p["C1"], p["C2"], width
-    ))) if marble else None
+    Dg = (
+        float(
+            np.exp(
+                ph.log_residue_diameter(
+                    D,
+                    Dc,
+                    grain.d_grain,
+                    liquid.rho,
+                    grain.rho_grain,
+                    liquid.sigma,
+                    p["C1"],
+                    p["C2"],
+                    width,
+                )
+            )
+        )
+        if marble
+        else None
+    )
     return {
         "liquid": liquid.name,
         "grain": grain.name,

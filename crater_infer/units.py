@@ -45,15 +45,21 @@ def unit_factor(unit: str, kind: str, what: str) -> float:
     ureg = registry()
     try:
         q = ureg.Quantity(1.0, unit.replace("µ", "u"))
-    except (pint.errors.UndefinedUnitError, pint.errors.DefinitionSyntaxError, AttributeError,
-            TypeError, ValueError, AssertionError) as err:
+    except (
+        pint.errors.UndefinedUnitError,
+        pint.errors.DefinitionSyntaxError,
+        AttributeError,
+        TypeError,
+        ValueError,
+        AssertionError,
+    ) as err:
         raise InputError(f"{what}: {unit!r} is not a unit pint knows ({err})") from None
     _check_dimension(q, kind, what)
     return _clean(float(q.to(SI_UNITS[kind] or ureg.dimensionless).magnitude))
 
 
 def _clean(x: float) -> float:
-    """Drop the last-digit noise of a unit conversion (3.1 mm -> 0.0031, not 0.0031000000000000003)."""
+    """Drop the last-digit noise of a unit conversion (3.1 mm gives 0.0031, not 0.00310...03)."""
     return float(f"{x:.15g}")
 
 

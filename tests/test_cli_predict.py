@@ -22,8 +22,19 @@ def run(capsys, *argv):
 
 
 def test_predict_json_matches_paper_formulas(capsys):
-    status, out, _ = run(capsys, "predict", "--liquid", "water", "--grain", "glass-90um",
-                         "--D", "3.1mm", "--E", "6e-5J", "--json")
+    status, out, _ = run(
+        capsys,
+        "predict",
+        "--liquid",
+        "water",
+        "--grain",
+        "glass-90um",
+        "--D",
+        "3.1mm",
+        "--E",
+        "6e-5J",
+        "--json",
+    )
     assert status == 0
     got = json.loads(out)
     assert KEYS <= set(got)
@@ -43,8 +54,19 @@ def test_predict_json_matches_paper_formulas(capsys):
 
 
 def test_predict_marble_regime_from_height(capsys):
-    status, out, _ = run(capsys, "predict", "--liquid", "water", "--grain", "glass-90um",
-                         "--D", "3.1mm", "--h", "2cm", "--json")
+    status, out, _ = run(
+        capsys,
+        "predict",
+        "--liquid",
+        "water",
+        "--grain",
+        "glass-90um",
+        "--D",
+        "3.1mm",
+        "--h",
+        "2cm",
+        "--json",
+    )
     got = json.loads(out)
     assert status == 0 and got["regime"] == "marble"
     assert got["E"] < got["Estar"] and got["Dg"] > 0
@@ -52,37 +74,89 @@ def test_predict_marble_regime_from_height(capsys):
 
 
 def test_predict_constants_from_command_line(capsys):
-    _, out, _ = run(capsys, "predict", "--liquid", "methanol", "--grain", "glass-215um", "--D",
-                    "2mm", "--U", "3m/s", "--model", "quarter", "--K", "0.9", "--json")
+    _, out, _ = run(
+        capsys,
+        "predict",
+        "--liquid",
+        "methanol",
+        "--grain",
+        "glass-215um",
+        "--D",
+        "2mm",
+        "--U",
+        "3m/s",
+        "--model",
+        "quarter",
+        "--K",
+        "0.9",
+        "--json",
+    )
     got = json.loads(out)
     assert got["Dc"] == pytest.approx(0.9 * (got["E"] / (2520 * 9.81)) ** 0.25, rel=1e-12)
 
 
 def test_predict_human_readable(capsys):
-    status, out, _ = run(capsys, "predict", "--liquid", "water", "--grain", "glass-90um", "--D",
-                         "3.1mm", "--E", "1e-5J")
+    status, out, _ = run(
+        capsys,
+        "predict",
+        "--liquid",
+        "water",
+        "--grain",
+        "glass-90um",
+        "--D",
+        "3.1mm",
+        "--E",
+        "1e-5J",
+    )
     assert status == 0 and "Dc" in out and "marble" in out
 
 
 @pytest.mark.parametrize(
     "argv, message",
     [
-        (["--liquid", "watr", "--grain", "glass-90um", "--D", "3mm", "--h", "1m"],
-         "unknown liquid 'watr' (did you mean water"),
-        (["--liquid", "water", "--grain", "glass-91um", "--D", "3mm", "--h", "1m"],
-         "unknown grain 'glass-91um'"),
-        (["--liquid", "water", "--grain", "glass-90um", "--D=-3mm", "--h", "1m"],
-         "D must be a positive"),
-        (["--liquid", "water", "--grain", "glass-90um", "--D", "3J", "--h", "1m"],
-         "J is not a unit of length"),
-        (["--liquid", "water", "--grain", "glass-90um", "--D", "3mm", "--h", "2s"],
-         "not a unit of length"),
-        (["--liquid", "water", "--grain", "glass-90um", "--D", "3mm", "--E", "lots"],
-         "cannot read 'lots'"),
-        (["--liquid", "water", "--grain", "glass-90um", "--D", "3mm", "--E", "1J", "--h", "1m"],
-         "not allowed with"),
-        (["--liquid", "water", "--grain", "glass-90um", "--D", "3mm", "--h", "1m", "--model",
-          "sh2"], "unknown law 'sh2'"),
+        (
+            ["--liquid", "watr", "--grain", "glass-90um", "--D", "3mm", "--h", "1m"],
+            "unknown liquid 'watr' (did you mean water",
+        ),
+        (
+            ["--liquid", "water", "--grain", "glass-91um", "--D", "3mm", "--h", "1m"],
+            "unknown grain 'glass-91um'",
+        ),
+        (
+            ["--liquid", "water", "--grain", "glass-90um", "--D=-3mm", "--h", "1m"],
+            "D must be a positive",
+        ),
+        (
+            ["--liquid", "water", "--grain", "glass-90um", "--D", "3J", "--h", "1m"],
+            "J is not a unit of length",
+        ),
+        (
+            ["--liquid", "water", "--grain", "glass-90um", "--D", "3mm", "--h", "2s"],
+            "not a unit of length",
+        ),
+        (
+            ["--liquid", "water", "--grain", "glass-90um", "--D", "3mm", "--E", "lots"],
+            "cannot read 'lots'",
+        ),
+        (
+            ["--liquid", "water", "--grain", "glass-90um", "--D", "3mm", "--E", "1J", "--h", "1m"],
+            "not allowed with",
+        ),
+        (
+            [
+                "--liquid",
+                "water",
+                "--grain",
+                "glass-90um",
+                "--D",
+                "3mm",
+                "--h",
+                "1m",
+                "--model",
+                "sh2",
+            ],
+            "unknown law 'sh2'",
+        ),
     ],
 )
 def test_bad_input_exits_2_with_one_line(capsys, argv, message):
@@ -92,8 +166,23 @@ def test_bad_input_exits_2_with_one_line(capsys, argv, message):
 
 
 def test_console_script_no_traceback():
-    p = subprocess.run([sys.executable, "-m", "crater_infer.cli", "predict", "--liquid", "water",
-                        "--grain", "glass-90um", "--D", "3.1mm", "--h", "5kg"],
-                       capture_output=True, text=True)
+    p = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "crater_infer.cli",
+            "predict",
+            "--liquid",
+            "water",
+            "--grain",
+            "glass-90um",
+            "--D",
+            "3.1mm",
+            "--h",
+            "5kg",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert p.returncode == 2
     assert "Traceback" not in p.stderr and "not a unit of length" in p.stderr

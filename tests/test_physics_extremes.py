@@ -39,7 +39,9 @@ def test_residue_and_imbibition_finite_over_extremes():
     E, D, eta = _grid()
     Dc = jnp.exp(ph.log_crater_diameter_sh(E, D, 1000.0, 1.74, 0.17))
     for width in (0.5, 1e-3):
-        f = lambda D, Dc: ph.log_residue_diameter(D, Dc, 90e-6, 1000.0, 2520.0, 0.07, 1.1, 1.55, width)
+        f = lambda D, Dc: ph.log_residue_diameter(
+            D, Dc, 90e-6, 1000.0, 2520.0, 0.07, 1.1, 1.55, width
+        )
         assert bool(jnp.all(jnp.isfinite(f(D, Dc))))
         g = jax.vmap(jax.grad(f, argnums=(0, 1)))(D, Dc)
         assert all(bool(jnp.all(jnp.isfinite(x))) for x in g)
@@ -52,8 +54,19 @@ def test_estar_over_drop_sizes_and_viscosities_finite_with_gradients():
     D, eta = D.ravel(), eta.ravel()
 
     def log_estar(A, phi_c, C, beta):
-        sol = ph.jamming_energy(ph.get_law("sh"), {"C": C, "beta": beta}, D, 1000.0, 0.07, eta,
-                                90e-6, 2520.0, 0.6, A, phi_c)
+        sol = ph.jamming_energy(
+            ph.get_law("sh"),
+            {"C": C, "beta": beta},
+            D,
+            1000.0,
+            0.07,
+            eta,
+            90e-6,
+            2520.0,
+            0.6,
+            A,
+            phi_c,
+        )
         return jnp.log(sol.E_star), sol.ok
 
     value, ok = log_estar(1.19, 0.55, 1.74, 0.17)
@@ -64,18 +77,34 @@ def test_estar_over_drop_sizes_and_viscosities_finite_with_gradients():
 
 def test_estar_gradients_at_a_viscous_extreme():
     def f(A, phi_c, C, beta):
-        return jnp.log(ph.jamming_energy(ph.get_law("sh"), {"C": C, "beta": beta}, 1e-4, 1260.0,
-                                         0.063, 2.0, 725e-6, 2520.0, 0.6, A, phi_c).E_star)
+        return jnp.log(
+            ph.jamming_energy(
+                ph.get_law("sh"),
+                {"C": C, "beta": beta},
+                1e-4,
+                1260.0,
+                0.063,
+                2.0,
+                725e-6,
+                2520.0,
+                0.6,
+                A,
+                phi_c,
+            ).E_star
+        )
 
-    check_grads(f, (1.19, 0.55, 1.74, 0.17), order=1, modes=("rev",), eps=1e-6, atol=1e-5, rtol=1e-5)
+    check_grads(
+        f, (1.19, 0.55, 1.74, 0.17), order=1, modes=("rev",), eps=1e-6, atol=1e-5, rtol=1e-5
+    )
 
 
 def test_float32_input_is_computed_in_float64():
     E32 = np.float32(6e-5)
     out = ph.log_crater_diameter_sh(E32, np.float32(3.1e-3), np.float32(998.2), 1.74, 0.17)
     assert out.dtype == jnp.float64
-    ref = ph.log_crater_diameter_sh(float(E32), float(np.float32(3.1e-3)),
-                                    float(np.float32(998.2)), 1.74, 0.17)
+    ref = ph.log_crater_diameter_sh(
+        float(E32), float(np.float32(3.1e-3)), float(np.float32(998.2)), 1.74, 0.17
+    )
     assert float(out) == float(ref)
 
 

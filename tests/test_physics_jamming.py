@@ -13,8 +13,17 @@ WATER = (998.2, 0.07274, 1.002e-3)
 GLASS90 = (90e-6, 2520.0, 0.60)
 
 
-def solve(D=3.1e-3, C=1.74, beta=0.17, A=1.19, phi_c=0.55, liquid=WATER, grain=GLASS90, law=SH,
-          params=None):
+def solve(
+    D=3.1e-3,
+    C=1.74,
+    beta=0.17,
+    A=1.19,
+    phi_c=0.55,
+    liquid=WATER,
+    grain=GLASS90,
+    law=SH,
+    params=None,
+):
     params = params if params is not None else {"C": C, "beta": beta}
     return ph.jamming_energy(law, params, D, *liquid, *grain, A, phi_c)
 
@@ -32,7 +41,9 @@ def test_imbibed_volume_by_hand():
     E, D = 6e-5, 3.1e-3
     rho, sigma, eta = WATER
     by_hand = 0.058 * 1.19 * (eta**2 * sigma) ** -0.25 * rho**0.25 * 90e-6 * D**1.25 * E**0.5
-    assert float(ph.imbibed_volume(E, D, rho, sigma, eta, 90e-6, 1.19)) == pytest.approx(by_hand, rel=1e-12)
+    assert float(ph.imbibed_volume(E, D, rho, sigma, eta, 90e-6, 1.19)) == pytest.approx(
+        by_hand, rel=1e-12
+    )
 
 
 @pytest.mark.parametrize("D", [1.4e-3, 2.6e-3, 3.1e-3, 3.9e-3, 4.6e-3])
@@ -98,8 +109,15 @@ def test_estar_gradients_against_finite_differences():
         return jnp.log(solve(A=A, phi_c=phi_c, C=C, beta=beta).E_star)
 
     # float64 central differences, eps 1e-6: agreement to 1e-5 relative
-    check_grads(log_estar, (1.19, 0.55, 1.74, 0.17), order=1, modes=("rev", "fwd"), eps=1e-6,
-                atol=1e-5, rtol=1e-5)
+    check_grads(
+        log_estar,
+        (1.19, 0.55, 1.74, 0.17),
+        order=1,
+        modes=("rev", "fwd"),
+        eps=1e-6,
+        atol=1e-5,
+        rtol=1e-5,
+    )
 
 
 def test_estar_gradient_matches_implicit_function_theorem():
@@ -116,11 +134,19 @@ def test_estar_gradient_matches_implicit_function_theorem():
     assert float(got) == pytest.approx(float(expected), rel=1e-8)
 
 
-@pytest.mark.parametrize("name", ["sh", "sh-free", "sh-derived", "quarter", "spreading",
-                                  "spreading-clanet", "power-e"])
+@pytest.mark.parametrize(
+    "name", ["sh", "sh-free", "sh-derived", "quarter", "spreading", "spreading-clanet", "power-e"]
+)
 def test_estar_for_every_law(name):
-    params = {"C": 1.74, "beta": 0.17, "gamma": 0.32, "alpha": 0.2, "K": 0.9, "k": 0.8,
-              "b": 0.17 * 1.0}
+    params = {
+        "C": 1.74,
+        "beta": 0.17,
+        "gamma": 0.32,
+        "alpha": 0.2,
+        "K": 0.9,
+        "k": 0.8,
+        "b": 0.17 * 1.0,
+    }
     law = ph.get_law(name)
     p = {n: params[n] for n in law.params}
     if name == "power-e":

@@ -68,7 +68,9 @@ def test_laan_spreading_limits_and_value():
     expected = Re**0.2 * P**0.5 / (1.24 + P**0.5)
     assert float(jnp.exp(ph.log_spreading_ratio_laan(We, Re))) == pytest.approx(expected, rel=1e-12)
     # viscous limit P >> 1: Re^(1/5); capillary limit P << 1: We^(1/2) / 1.24
-    assert float(jnp.exp(ph.log_spreading_ratio_laan(1e12, 10.0))) == pytest.approx(10**0.2, rel=1e-3)
+    assert float(jnp.exp(ph.log_spreading_ratio_laan(1e12, 10.0))) == pytest.approx(
+        10**0.2, rel=1e-3
+    )
     small = float(jnp.exp(ph.log_spreading_ratio_laan(1e-6, 1e4)))
     assert small == pytest.approx((1e-6) ** 0.5 / 1.24, rel=1e-3)
 
@@ -103,8 +105,12 @@ def test_kinematics_and_groups():
 def test_terminal_velocity_reproduces_gunn_kinzer_table():
     from crater_infer._paths import data_dir
 
-    table = np.loadtxt(data_dir() / "gunn_kinzer_1949_terminal_velocity.csv", delimiter=",",
-                       comments="#", skiprows=5)
+    table = np.loadtxt(
+        data_dir() / "gunn_kinzer_1949_terminal_velocity.csv",
+        delimiter=",",
+        comments="#",
+        skiprows=5,
+    )
     ut = ph.terminal_velocity(table[:, 0] * 1e-3, ph.kinematics.RHO_WATER)
     np.testing.assert_allclose(np.asarray(ut), table[:, 1], rtol=1e-12)
     # monotone between table points
@@ -116,7 +122,9 @@ def test_terminal_velocity_reproduces_gunn_kinzer_table():
 def test_velocity_from_height_limits(D):
     ut = float(ph.terminal_velocity(D))
     for h in (1e-6, 1e-4, 1.8e-3):
-        assert float(ph.velocity_from_height(h, D)) == pytest.approx(math.sqrt(2 * 9.81 * h), rel=2e-3)
+        assert float(ph.velocity_from_height(h, D)) == pytest.approx(
+            math.sqrt(2 * 9.81 * h), rel=2e-3
+        )
     assert float(ph.velocity_from_height(1e3, D)) == pytest.approx(ut, rel=1e-12)
     h = float(ph.height_from_velocity(0.7 * ut, D))
     assert float(ph.velocity_from_height(h, D)) == pytest.approx(0.7 * ut, rel=1e-12)

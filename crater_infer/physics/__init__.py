@@ -14,7 +14,13 @@ from .diameter import (
     log_spreading_ratio_laan,
     prefactor_sh_derived,
 )
-from .jamming import JammingSolution, imbibed_volume, jamming_energy, jamming_ratio, log_imbibed_volume
+from .jamming import (
+    JammingSolution,
+    imbibed_volume,
+    jamming_energy,
+    jamming_ratio,
+    log_imbibed_volume,
+)
 from .kinematics import (
     G,
     drop_mass,
@@ -30,17 +36,48 @@ from .kinematics import (
     weber,
 )
 from .laws import LAWS, PAPER_CONSTANTS, Law, get_law
+from .observables import log_observables, log_transition_energy
 from .residue import MARBLE_WIDTH, capillary_length, log_residue_diameter, marble_volume
 
 __all__ = [
-    "A_LAAN", "G", "LAWS", "MARBLE_WIDTH", "PAPER_CONSTANTS", "JammingSolution", "Law",
-    "capillary_length", "crater_depth", "drop_mass", "energy_conversion", "get_law",
-    "height_from_velocity", "imbibed_volume", "impact_energy", "inverse_froude",
-    "jamming_energy", "jamming_ratio", "log_crater_diameter_power_e",
-    "log_crater_diameter_quarter", "log_crater_diameter_sh", "log_crater_diameter_sh_derived",
-    "log_crater_diameter_sh_free", "log_crater_diameter_spreading",
-    "log_crater_diameter_spreading_clanet", "log_imbibed_volume", "log_pi_group",
-    "log_residue_diameter", "log_spreading_ratio_clanet", "log_spreading_ratio_laan",
-    "marble_volume", "pi_group", "prefactor_sh_derived", "reynolds", "terminal_velocity",
-    "velocity_from_energy", "velocity_from_height", "weber",
+    "A_LAAN",
+    "G",
+    "LAWS",
+    "MARBLE_WIDTH",
+    "PAPER_CONSTANTS",
+    "JammingSolution",
+    "Law",
+    "capillary_length",
+    "crater_depth",
+    "drop_mass",
+    "energy_conversion",
+    "get_law",
+    "height_from_velocity",
+    "imbibed_volume",
+    "impact_energy",
+    "inverse_froude",
+    "jamming_energy",
+    "jamming_ratio",
+    "log_crater_diameter_power_e",
+    "log_crater_diameter_quarter",
+    "log_crater_diameter_sh",
+    "log_crater_diameter_sh_derived",
+    "log_crater_diameter_sh_free",
+    "log_crater_diameter_spreading",
+    "log_crater_diameter_spreading_clanet",
+    "log_imbibed_volume",
+    "log_pi_group",
+    "log_observables",
+    "log_residue_diameter",
+    "log_spreading_ratio_clanet",
+    "log_spreading_ratio_laan",
+    "log_transition_energy",
+    "marble_volume",
+    "pi_group",
+    "prefactor_sh_derived",
+    "reynolds",
+    "terminal_velocity",
+    "velocity_from_energy",
+    "velocity_from_height",
+    "weber",
 ]

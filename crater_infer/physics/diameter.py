@@ -95,7 +95,7 @@ def log_crater_diameter_spreading(E, D, rho, sigma, eta, k):
 
 
 def log_crater_diameter_spreading_clanet(E, D, rho, sigma, k):
-    r"""Crater diameter proportional to Clanet's spreading diameter, :math:`D_c = 0.9 k D We^{1/4}`."""
+    r"""Crater diameter proportional to Clanet's spreading diameter, :math:`0.9 k D We^{1/4}`."""
     E, D, rho, sigma, k = f64(E, D, rho, sigma, k)
     U = velocity_from_energy(E, D, rho)
     return jnp.log(k) + jnp.log(D) + log_spreading_ratio_clanet(weber(U, D, rho, sigma))

@@ -3,8 +3,8 @@
 All functions take SI arrays and broadcast.
 """
 
-import numpy as np
 import jax.numpy as jnp
+import numpy as np
 
 from .._paths import data_dir
 from ._arrays import f64

@@ -5,8 +5,8 @@ Every law is ``law.log_dc(params, E, D, rho, sigma, eta, rho_grain, phi)`` with
 Python, on the command line, in JSON and in NetCDF.
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import jax.numpy as jnp
 
