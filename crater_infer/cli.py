@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import math
 import sys
 
 from .errors import InputError
@@ -45,6 +46,44 @@ def _simulate(args) -> int:
         title=args.title,
     )
     print(f"wrote {folder} (synthetic, law {args.law}, seed {args.seed})")
+    return 0
+
+
+def _jsonable(x):
+    """NaN and inf as null, so the output is strict JSON."""
+    if isinstance(x, dict):
+        return {k: _jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_jsonable(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def _fit(args) -> int:
+    from .fit import fit
+    from .io import check_writable
+
+    if args.out:
+        check_writable(args.out, args.force)
+    progress = sys.stderr.isatty() if args.progress is None else args.progress
+    result = fit(
+        args.campaign, args.model, method=args.method, chains=args.chains, draws=args.draws,
+        warmup=args.warmup, seed=args.seed, likelihood=args.likelihood,
+        pool=tuple(p for p in (args.pool or "").split(",") if p), eiv=args.eiv,
+        progress=progress, target_accept=args.target_accept,
+    )
+    if args.out:
+        result.save(args.out, force=args.force)
+    if args.json:
+        out = result.to_dict()
+        if args.out:
+            out["out"] = str(args.out)
+        print(json.dumps(_jsonable(out)))
+    else:
+        print(result.table())
+        if args.out:
+            print(f"saved {args.out}")
     return 0
 
 
@@ -153,15 +192,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--title", help="campaign title")
     p.add_argument("--force", action="store_true", help="replace an existing folder")
     p.set_defaults(run=_simulate)
+
+    p = sub.add_parser("fit", help="fit a crater law to a campaign")
+    p.add_argument("campaign", help="a campaign CSV file or folder")
+    p.add_argument("--model", default="sh", help="crater-diameter law (default sh)")
+    p.add_argument("--method", default="nuts", choices=("nuts", "svi", "laplace"))
+    p.add_argument("--chains", type=int, default=4)
+    p.add_argument("--draws", type=int, default=1000)
+    p.add_argument("--warmup", type=int, default=500)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--likelihood", default="lognormal", choices=("lognormal", "student"))
+    p.add_argument("--pool", help="partial pooling of the prefactor: liquid, grain or liquid,grain")
+    p.add_argument("--eiv", action="store_true",
+                   help="errors in variables: true release heights latent (needs h_err)")
+    p.add_argument("--target-accept", type=float, default=0.85, help="NUTS target acceptance")
+    p.add_argument("--out", help="write the ArviZ DataTree to this NetCDF file")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
+                   help="progress bar (default: when the terminal shows it)")
+    p.set_defaults(run=_fit)
     return parser
 
 
 def main(argv=None) -> int:
     """Entry point: returns the exit status (2 on bad input, with a one-line message)."""
     args = build_parser().parse_args(argv)
-    from ._config import enable_x64
+    from ._config import enable_compilation_cache, enable_x64
 
     enable_x64()
+    enable_compilation_cache()
     try:
         return args.run(args)
     except (InputError, KeyError) as err:

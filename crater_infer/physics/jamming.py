@@ -64,23 +64,22 @@ def _residual(x, args):
     return lhs - jnp.log(phi_c * jnp.pi / 6 * D**3)
 
 
-def _initial_guess(args):
-    """ln E where the first of the two volume terms alone meets the criterion (G >= 0 there)."""
+def _bracket(args):
+    """A bracket [lo, hi] in ln E with G(lo) < 0 <= G(hi).
+
+    At ``hi`` the imbibition term alone meets the criterion, so G(hi) >= 0; ``lo`` is
+    an energy so small (1e-87 J) that neither term is anywhere near it.
+    """
     law, params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c = args
     log_vdrop = jnp.log(jnp.pi / 6 * D**3)
     x_imb = 2 * (log_vdrop - log_imbibed_volume(1.0, D, rho, sigma, eta, d_grain, A))
-
-    def log_vsand(x):
-        E = jnp.exp(x)
-        return 2 * law.log_dc(params, E, D, rho, sigma, eta, rho_grain, phi)
-
-    value, slope = jax.jvp(log_vsand, (x_imb,), (jnp.ones_like(x_imb),))
-    target = jnp.log(phi_c) - jnp.log1p(-phi_c) + log_vdrop - jnp.log(jnp.pi / 6 * d_grain)
-    safe_slope = jnp.where(slope > 1e-6, slope, 1.0)
-    x_sand = jnp.where(slope > 1e-6, x_imb + (target - value) / safe_slope, jnp.inf)
-    return jnp.clip(jnp.minimum(x_imb, x_sand), -200.0, 200.0)
+    return jnp.asarray(-_X_LIMIT), jnp.clip(x_imb, -_X_LIMIT + 1.0, _X_LIMIT)
 
 
+_X_LIMIT = 200.0
+# Bisection narrows the bracket to 1e-3 in ln E (about 18 halvings): Newton's method alone
+# can cycle where G changes curvature (the spreading law's capillary-viscous crossover).
+_BISECTION = optx.Bisection(rtol=0.0, atol=1e-3, flip=False)  # G increases with E
 _SOLVER = optx.Newton(rtol=1e-12, atol=1e-12)
 
 
@@ -89,8 +88,12 @@ def _solve_one(law, params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_
     phi_c = jnp.where(valid, phi_c, 0.5)
     A = jnp.where(valid, A, 1.0)
     args = (law, params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c)
-    x0 = jax.lax.stop_gradient(_initial_guess(args))
-    sol = optx.root_find(_residual, _SOLVER, x0, args, max_steps=100, throw=False)
+    fixed = jax.lax.stop_gradient(args[1:])
+    lo, hi = _bracket((law, *fixed))
+    coarse = optx.root_find(_residual, _BISECTION, 0.5 * (lo + hi), (law, *fixed),
+                            options={"lower": lo, "upper": hi}, max_steps=64, throw=False)
+    x0 = jax.lax.stop_gradient(coarse.value)
+    sol = optx.root_find(_residual, _SOLVER, x0, args, max_steps=50, throw=False)
     x = sol.value
     finite = jnp.isfinite(x)
     x = jnp.where(finite, x, 0.0)
@@ -109,10 +112,12 @@ def jamming_energy(
 
     .. math:: \frac{V_{sand}}{V_m - V_{imb}} = \phi_c, \qquad V_m - V_{imb} > 0,
 
-    with :math:`V_{sand} = \pi d_g D_c^2 / 6` and D_c from ``law``. It is found by
-    Newton's method on the pole-free log form (see ``_residual``), from a start on the
-    root's high side, so it cannot land on the pole. Gradients come from the implicit
-    function theorem (optimistix's implicit adjoint), never from the iterations.
+    with :math:`V_{sand} = \pi d_g D_c^2 / 6` and D_c from ``law``. It is found on the
+    pole-free log form (see ``_residual``), which has a single root: bisection
+    (optimistix) on a guaranteed bracket to 1e-3 in ln E, then Newton's method to 1e-12.
+    The pole of the raw ratio lies outside the bracket's reach by construction. Gradients
+    come from the implicit function theorem (optimistix's implicit adjoint on the Newton
+    solve), never from the iterations.
 
     Where no physical root exists (phi_c outside (0, 1), A <= 0, or the solver fails),
     ``E_star`` is ``inf`` with a zero gradient and ``ok`` is False. Inputs broadcast.

@@ -11,46 +11,42 @@ from .laws import Law
 from .residue import MARBLE_WIDTH, log_residue_diameter
 
 
-def log_observables(law: Law, params, x, need=("Dc", "dc", "Dg"), width=MARBLE_WIDTH):
+def log_observables(
+    law: Law, params, x, need=("Dc", "dc", "Dg"), width=MARBLE_WIDTH, index=None
+):
     """log D_c, log d_c and log D_g [log m] at impacts ``x``; only those in ``need``.
 
     ``x`` maps D, E, rho, sigma, eta, d_grain, rho_grain, phi to SI arrays; ``params``
     holds the law's parameters and, as needed, alpha (depth) and C1, C2 (residue).
+    ``index`` optionally maps an observable to the impacts (indices into ``x``) where it
+    is wanted; by default every impact. The law is evaluated once for all of them.
     """
+    index = index or {}
     log_dc = law.log_dc(
         params, x["E"], x["D"], x["rho"], x["sigma"], x["eta"], x["rho_grain"], x["phi"]
     )
-    out = {"Dc": log_dc}
+
+    def rows(name, a):
+        return a if name not in index else a[index[name]]
+
+    out = {}
+    if "Dc" in need:
+        out["Dc"] = rows("Dc", log_dc)
     if "dc" in need:
-        out["dc"] = jnp.log(params["alpha"]) + log_dc
+        out["dc"] = jnp.log(params["alpha"]) + rows("dc", log_dc)
     if "Dg" in need:
+        at = {k: rows("Dg", x[k]) for k in ("D", "d_grain", "rho", "rho_grain", "sigma")}
         out["Dg"] = log_residue_diameter(
-            x["D"],
-            jnp.exp(log_dc),
-            x["d_grain"],
-            x["rho"],
-            x["rho_grain"],
-            x["sigma"],
-            params["C1"],
-            params["C2"],
-            width,
+            at["D"], jnp.exp(rows("Dg", log_dc)), at["d_grain"], at["rho"], at["rho_grain"],
+            at["sigma"], params["C1"], params["C2"], width,
         )
-    return {k: out[k] for k in need if k in out}
+    return out
 
 
 def log_transition_energy(law: Law, params, x):
     """(log E* [log J], ok) at configurations ``x`` (D and the material properties)."""
     sol = jamming_energy(
-        law,
-        {n: params[n] for n in law.params},
-        x["D"],
-        x["rho"],
-        x["sigma"],
-        x["eta"],
-        x["d_grain"],
-        x["rho_grain"],
-        x["phi"],
-        params["A"],
-        params["phi_c"],
+        law, {n: params[n] for n in law.params}, x["D"], x["rho"], x["sigma"], x["eta"],
+        x["d_grain"], x["rho_grain"], x["phi"], params["A"], params["phi_c"],
     )
     return jnp.log(sol.E_star), sol.ok

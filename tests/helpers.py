@@ -1,0 +1,33 @@
+"""Shared builders of small campaigns for the tests."""
+
+from pathlib import Path
+
+import numpy as np
+
+from crater_infer import load_campaign
+from crater_infer import physics as ph
+from crater_infer.simulate import Block, Design, simulate, write_campaign
+
+DATA = Path(__file__).resolve().parents[1] / "data"
+
+
+def campaign(tmp_path, law="sh", design="small", seed=0, params=None, noise=None, keep=None,
+             name="c"):
+    """Simulate a campaign, write it, keep only the observables in ``keep``, load it."""
+    impacts, transitions, truth = simulate(law, params, design=design, seed=seed, noise=noise)
+    drop = {"Dc", "dc", "Dg", "morphology"} - set(keep or ("Dc", "dc", "Dg", "morphology"))
+    for col in drop:
+        impacts = impacts.drop(columns=[c for c in impacts.columns if c in (col, f"{col}_err")])
+    if keep is not None and "Estar" not in keep:
+        transitions = None
+    write_campaign(tmp_path / name, impacts, transitions, {"title": name, "truth": truth})
+    return load_campaign(tmp_path / name), truth
+
+
+def one_line_design(liquids=("water",), grains=("glass-90um",), D=(3.1e-3,), n=30, lo=5e-3, hi=5.0):
+    return Design("test", (Block(tuple(liquids), tuple(grains), tuple(D),
+                                 tuple(np.geomspace(lo, hi, n))),))
+
+
+def sh_log_pi(ds):
+    return np.asarray(ph.log_pi_group(ds.E.values, ds.D.values, ds.rho.values))

@@ -1,0 +1,140 @@
+"""Models assembled from what a campaign measured; priors; stiff log densities."""
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+from numpyro import handlers
+
+from crater_infer import InputError, load_campaign
+from crater_infer import physics as ph
+from crater_infer.fit import build_problem, model_transforms
+from crater_infer.models import DEFAULT_PRIORS
+
+from .helpers import DATA, campaign
+
+
+def sites(problem):
+    tr = handlers.trace(handlers.seed(problem.model, 0)).get_trace(problem.data, obs=problem.obs)
+    return {k for k, v in tr.items() if v["type"] == "sample"}
+
+
+def test_dc_only_campaign_fits_only_the_diameter_law(tmp_path, monkeypatch):
+    ds, _ = campaign(tmp_path, keep=("Dc",))
+    problem = build_problem(ds, "sh")
+    assert problem.spec.blocks == ("Dc",)
+    assert problem.spec.parameter_names() == ["C", "beta", "sigma_Dc"]
+    assert sites(problem) == {"C", "beta", "sigma_Dc", "Dc"}
+    assert "cfg" not in problem.data
+    # and it never solves for E* (nor computes V_imb or the residue)
+    def boom(*a, **k):
+        raise AssertionError("E* solved for a Dc-only campaign")
+
+    monkeypatch.setattr(ph, "log_transition_energy", boom)
+    monkeypatch.setattr(ph.residue, "log_residue_diameter", boom)
+    info = model_transforms(problem)
+    assert np.isfinite(float(info.potential_fn(info.z, problem.data, problem.obs)))
+
+
+def test_full_campaign_has_every_block_and_contract_names():
+    problem = build_problem(DATA / "zhao2015-design", "sh")
+    assert problem.spec.blocks == ("Dc", "dc", "Dg", "morphology", "Estar")
+    assert problem.spec.parameter_names() == [
+        "C", "beta", "sigma_Dc", "alpha", "sigma_dc", "C1", "C2", "sigma_Dg", "A", "phi_c",
+        "sigma_Estar",
+    ]
+
+
+@pytest.mark.parametrize("law, names", [
+    ("sh-free", ["C", "beta", "gamma"]), ("sh-derived", ["alpha"]), ("quarter", ["K"]),
+    ("spreading", ["k"]), ("spreading-clanet", ["k"]), ("power-e", ["K", "b"]),
+])
+def test_every_law_by_its_name(tmp_path, law, names):
+    ds, _ = campaign(tmp_path, keep=("Dc", "dc"))
+    problem = build_problem(ds, law)
+    assert problem.spec.parameter_names()[: len(names)] == names
+    assert "alpha" in problem.spec.parameter_names()  # depths bring alpha (once)
+    assert problem.spec.parameter_names().count("alpha") == 1
+
+
+def test_priors_have_reasons_and_physical_bounds():
+    assert DEFAULT_PRIORS["beta"]["low"] == pytest.approx(1 / 7)
+    assert DEFAULT_PRIORS["beta"]["high"] == pytest.approx(1 / 4)
+    assert DEFAULT_PRIORS["alpha"]["high"] == pytest.approx(np.tan(np.radians(26)) / 2, abs=1e-3)
+    assert DEFAULT_PRIORS["phi_c"]["high"] == pytest.approx(0.64)
+    assert all(p.get("reason") for p in DEFAULT_PRIORS.values())
+
+
+def test_prior_overrides_from_python_and_campaign_toml(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",))
+    ds.attrs["priors"] = json.dumps({"beta": {"dist": "normal", "loc": 0.2, "scale": 0.01}})
+    problem = build_problem(ds, "sh")
+    assert problem.priors["beta"]["dist"] == "normal" and problem.priors["beta"]["loc"] == 0.2
+    problem = build_problem(ds, "sh", priors={"beta": {"dist": "fixed", "value": 0.17}})
+    assert problem.priors["beta"] == {"dist": "fixed", "value": 0.17, "reason": "set by the user"}
+    assert "beta" not in sites(problem)
+
+
+@pytest.mark.parametrize("spec, message", [
+    ({"beta": {"dist": "gamma"}}, "unknown dist 'gamma'"),
+    ({"beta": {"dist": "normal", "loc": 0.2}}, "normal needs scale"),
+    ({"beta": {"dist": "uniform", "low": 0.3, "high": 0.2}}, "low must be below high"),
+    ({"A": {"dist": "normal", "loc": 1, "scale": 1}}, "no such parameter"),
+])
+def test_bad_priors_are_refused(tmp_path, spec, message):
+    ds, _ = campaign(tmp_path, keep=("Dc",))
+    with pytest.raises(InputError, match=message):
+        build_problem(ds, "sh", priors=spec)
+
+
+def test_options_are_checked(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",))
+    with pytest.raises(InputError, match="unknown likelihood"):
+        build_problem(ds, "sh", likelihood="cauchy")
+    with pytest.raises(InputError, match="derived prefactor"):
+        build_problem(ds, "sh-derived", pool=("liquid",))
+    with pytest.raises(InputError, match="h_err"):
+        build_problem(ds, "sh", eiv=True)
+
+
+def stiff_campaign(tmp_path):
+    """E from 1e-8 to 1e-2 J, viscosities from water (1 mPa s) to glycerol (1.4 Pa s)."""
+    rng = np.random.default_rng(0)
+    rows = ["liquid,grain,D [mm],E [J],Dc [mm],morphology"]
+    for liquid, rho in (("water", 998.2), ("glycerol-80wt", 1207.9), ("glycerol", 1261.3)):
+        for D in (1.4e-3, 4.6e-3):
+            for E in np.geomspace(1e-8, 1e-2, 15):
+                Dc = float(np.exp(ph.log_crater_diameter_sh(E, D, rho, 1.74, 0.17)))
+                Dc *= np.exp(rng.normal(0, 0.05))
+                label = "ring" if E < 1e-5 else "splash"
+                rows.append(f"{liquid},glass-90um,{D * 1e3},{E},{Dc * 1e3},{label}")
+    (tmp_path / "stiff.csv").write_text("\n".join(rows) + "\n")
+    return load_campaign(tmp_path / "stiff.csv")
+
+
+@pytest.mark.parametrize("law", ["sh", "spreading", "quarter", "sh-free"])
+def test_stiff_campaign_log_density_and_gradient_finite(tmp_path, law):
+    ds = stiff_campaign(tmp_path)
+    problem = build_problem(ds, law)
+    assert problem.spec.blocks == ("Dc", "morphology")
+    info = model_transforms(problem)
+    flat0, unravel = jax.flatten_util.ravel_pytree(info.z)
+    f = jax.jit(jax.value_and_grad(lambda v: info.potential_fn(unravel(v), problem.data,
+                                                               problem.obs)))
+    value, grad = f(flat0)  # at the prior median
+    assert np.isfinite(float(value)) and bool(jnp.all(jnp.isfinite(grad)))
+    # 200 points spread over the unconstrained space: never NaN; where a parameter set has
+    # no physical jamming root the potential is +inf (the sampler rejects it), never NaN
+    points = flat0 + 2.0 * jax.random.normal(jax.random.PRNGKey(1), (200, flat0.size))
+    finite = 0
+    for v in points:
+        value, grad = f(v)
+        assert not np.isnan(float(value)), v
+        if np.isfinite(float(value)):
+            finite += 1
+            assert bool(jnp.all(jnp.isfinite(grad))), v
+        else:
+            assert float(value) == np.inf
+    assert finite >= 100
