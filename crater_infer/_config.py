@@ -17,7 +17,11 @@ def enable_compilation_cache(path=None) -> None:
     import os
     from pathlib import Path
 
-    path = path or os.environ.get("CRATER_INFER_JAX_CACHE") or Path.home() / ".cache" / "crater_infer" / "jax"
+    path = (
+        path
+        or os.environ.get("CRATER_INFER_JAX_CACHE")
+        or Path.home() / ".cache" / "crater_infer" / "jax"
+    )
     if str(path) == "off":
         return
     jax.config.update("jax_compilation_cache_dir", str(path))

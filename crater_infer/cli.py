@@ -68,10 +68,18 @@ def _fit(args) -> int:
         check_writable(args.out, args.force)
     progress = sys.stderr.isatty() if args.progress is None else args.progress
     result = fit(
-        args.campaign, args.model, method=args.method, chains=args.chains, draws=args.draws,
-        warmup=args.warmup, seed=args.seed, likelihood=args.likelihood,
-        pool=tuple(p for p in (args.pool or "").split(",") if p), eiv=args.eiv,
-        progress=progress, target_accept=args.target_accept,
+        args.campaign,
+        args.model,
+        method=args.method,
+        chains=args.chains,
+        draws=args.draws,
+        warmup=args.warmup,
+        seed=args.seed,
+        likelihood=args.likelihood,
+        pool=tuple(p for p in (args.pool or "").split(",") if p),
+        eiv=args.eiv,
+        progress=progress,
+        target_accept=args.target_accept,
     )
     if args.out:
         result.save(args.out, force=args.force)
@@ -80,6 +88,38 @@ def _fit(args) -> int:
         if args.out:
             out["out"] = str(args.out)
         print(json.dumps(_jsonable(out)))
+    else:
+        print(result.table())
+        if args.out:
+            print(f"saved {args.out}")
+    return 0
+
+
+def _compare(args) -> int:
+    from .compare import compare, save_comparison
+    from .io import check_writable
+
+    if args.out:
+        check_writable(args.out, args.force)
+    models = tuple(m.strip() for m in args.models.split(",") if m.strip())
+    criteria = tuple(c.strip() for c in args.criteria.split(",") if c.strip())
+    progress = sys.stderr.isatty() if args.progress is None else args.progress
+    result = compare(
+        args.campaign,
+        models,
+        criteria=criteria,
+        group=args.group,
+        seed=args.seed,
+        chains=args.chains,
+        draws=args.draws,
+        warmup=args.warmup,
+        method=args.method,
+        progress=progress,
+    )
+    if args.out:
+        save_comparison(result, args.out, force=args.force)
+    if args.json:
+        print(json.dumps(_jsonable(result.to_dict())))
     else:
         print(result.table())
         if args.out:
@@ -203,15 +243,42 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--likelihood", default="lognormal", choices=("lognormal", "student"))
     p.add_argument("--pool", help="partial pooling of the prefactor: liquid, grain or liquid,grain")
-    p.add_argument("--eiv", action="store_true",
-                   help="errors in variables: true release heights latent (needs h_err)")
+    p.add_argument(
+        "--eiv",
+        action="store_true",
+        help="errors in variables: true release heights latent (needs h_err)",
+    )
     p.add_argument("--target-accept", type=float, default=0.85, help="NUTS target acceptance")
     p.add_argument("--out", help="write the ArviZ DataTree to this NetCDF file")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None,
-                   help="progress bar (default: when the terminal shows it)")
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="progress bar (default: when the terminal shows it)",
+    )
     p.set_defaults(run=_fit)
+
+    p = sub.add_parser("compare", help="compare crater laws on a campaign")
+    p.add_argument("campaign", help="a campaign CSV file or folder")
+    p.add_argument("--models", default="sh,sh-derived,quarter,spreading,power-e")
+    p.add_argument("--criteria", default="loo,evidence", help="any of loo, logo, evidence")
+    p.add_argument(
+        "--group",
+        choices=("liquid", "grain", "run"),
+        help="leave-one-group-out by this label (implies logo; default liquid)",
+    )
+    p.add_argument("--method", default="nuts", choices=("nuts", "svi", "laplace"))
+    p.add_argument("--chains", type=int, default=4)
+    p.add_argument("--draws", type=int, default=1000)
+    p.add_argument("--warmup", type=int, default=500)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="folder for comparison.json and every fit's NetCDF")
+    p.add_argument("--force", action="store_true", help="replace an existing --out folder")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
+    p.set_defaults(run=_compare)
     return parser
 
 

@@ -71,7 +71,7 @@ def find_mode(potential, x0, args=(), max_iter=200, tol=1e-9) -> tuple:
     x = jnp.asarray(x0, dtype=jnp.float64)
     lam, converged, it = 1e-6, False, 0
     fx, g, H, step = _newton_terms(potential, x, lam, args)
-    for it in range(1, max_iter + 1):
+    for it in range(1, max_iter + 1):  # noqa: B007 (the count is returned)
         decrement = float(-g @ step)
         if not math.isfinite(decrement):
             break
@@ -121,8 +121,9 @@ class Problem:
     model: callable
 
 
-def build_problem(campaign, model="sh", *, priors=None, likelihood="lognormal", pool=(),
-                  eiv=False, blocks=None) -> Problem:
+def build_problem(
+    campaign, model="sh", *, priors=None, likelihood="lognormal", pool=(), eiv=False, blocks=None
+) -> Problem:
     """Assemble the model of a campaign (a path or a loaded Dataset)."""
     ds = campaign if isinstance(campaign, xr.Dataset) else load_campaign(campaign)
     found = blocks_of(ds)
@@ -169,17 +170,22 @@ def model_transforms(problem: Problem) -> Transforms:
     from numpyro.infer.util import constrain_fn, potential_energy, unconstrain_fn
 
     model = problem.model
-    init = {n: jnp.asarray(_prior_median(problem.priors[n]), dtype=jnp.float64)
-            for n in problem.spec.parameter_names() if problem.priors[n]["dist"] != "fixed"}
+    init = {
+        n: jnp.asarray(_prior_median(problem.priors[n]), dtype=jnp.float64)
+        for n in problem.spec.parameter_names()
+        if problem.priors[n]["dist"] != "fixed"
+    }
     for group in problem.spec.pool:
         init[f"z_{group}"] = jnp.zeros(problem.data[f"{group}_ids"].shape[0])
     if problem.spec.eiv and problem.data["eiv_idx"].shape[0]:
         init["h_z"] = jnp.zeros(problem.data["eiv_idx"].shape[0])
     z = jax.jit(lambda v, d, o: unconstrain_fn(model, (d,), {"obs": o}, v))(
-        init, problem.data, problem.obs)
+        init, problem.data, problem.obs
+    )
     potential = jax.jit(lambda u, d, o: potential_energy(model, (d,), {"obs": o}, u))
-    post = jax.jit(lambda u, d, o: constrain_fn(model, (d,), {"obs": o}, u,
-                                                return_deterministic=True))
+    post = jax.jit(
+        lambda u, d, o: constrain_fn(model, (d,), {"obs": o}, u, return_deterministic=True)
+    )
     return Transforms(potential, post, z, ravel_pytree(z)[1])
 
 
@@ -204,9 +210,22 @@ def _constrain(info, flat_draws, data, obs):
     """Constrained samples (dict of arrays, leading sample dims kept) from flat draws."""
     lead = flat_draws.shape[:-1]
     flat = flat_draws.reshape(-1, flat_draws.shape[-1])
-    out = jax.jit(jax.vmap(lambda v, d, o: info.postprocess_fn(info.unravel(v), d, o),
-                           in_axes=(0, None, None)))(flat, data, obs)
+    out = _batched_postprocess(info)(flat, data, obs)
     return {k: np.asarray(v).reshape(lead + v.shape[1:]) for k, v in out.items()}
+
+
+@functools.lru_cache(maxsize=32)
+def _batched_postprocess(info):
+    return jax.jit(
+        jax.vmap(
+            lambda v, d, o: info.postprocess_fn(info.unravel(v), d, o), in_axes=(0, None, None)
+        )
+    )
+
+
+@functools.lru_cache(maxsize=32)
+def _batched_log_likelihood(model):
+    return jax.jit(lambda s, d, o: log_likelihood(model, s, d, obs=o))
 
 
 @dataclass
@@ -222,6 +241,10 @@ class FitResult:
     runtime: dict
     priors: dict
     extra: dict = field(default_factory=dict)
+    problem: "Problem | None" = field(default=None, repr=False)
+    mode: "Mode | None" = field(default=None, repr=False)
+    transforms: "Transforms | None" = field(default=None, repr=False)
+    sampler: object = field(default=None, repr=False)  # the MCMC object, reused by refits
 
     def to_dict(self) -> dict:
         """The JSON object of ``crater-infer fit --json``."""
@@ -244,17 +267,23 @@ class FitResult:
 
     def table(self) -> str:
         """A readable summary table."""
-        lines = [f"{self.spec.law} fit by {self.method} on {', '.join(self.spec.blocks)} "
-                 f"({self.runtime['total']:.1f} s)",
-                 f"{'parameter':<12}{'mean':>11}{'sd':>11}{'hdi 3%':>11}{'hdi 97%':>11}"
-                 f"{'r_hat':>7}{'ess':>7}{'mcse':>10}"]
+        lines = [
+            f"{self.spec.law} fit by {self.method} on {', '.join(self.spec.blocks)} "
+            f"({self.runtime['total']:.1f} s)",
+            f"{'parameter':<12}{'mean':>11}{'sd':>11}{'hdi 3%':>11}{'hdi 97%':>11}"
+            f"{'r_hat':>7}{'ess':>7}{'mcse':>10}",
+        ]
         for name, s in self.parameters.items():
-            lines.append(f"{name:<12}{s['mean']:>11.4g}{s['sd']:>11.3g}{s['hdi_low']:>11.4g}"
-                         f"{s['hdi_high']:>11.4g}{_num(s['r_hat'], '.3f'):>7}"
-                         f"{_num(s['ess_bulk'], '.0f'):>7}{s['mcse_mean']:>10.2g}")
+            lines.append(
+                f"{name:<12}{s['mean']:>11.4g}{s['sd']:>11.3g}{s['hdi_low']:>11.4g}"
+                f"{s['hdi_high']:>11.4g}{_num(s['r_hat'], '.3f'):>7}"
+                f"{_num(s['ess_bulk'], '.0f'):>7}{s['mcse_mean']:>10.2g}"
+            )
         d = self.diagnostics
-        lines.append(f"divergences {d['divergences']}, max r_hat {_num(d['max_r_hat'], '.3f')}, "
-                     f"min ess_bulk {_num(d['min_ess_bulk'], '.0f')}")
+        lines.append(
+            f"divergences {d['divergences']}, max r_hat {_num(d['max_r_hat'], '.3f')}, "
+            f"min ess_bulk {_num(d['min_ess_bulk'], '.0f')}"
+        )
         lines += [f"WARNING: {w}" for w in d["warnings"]] or ["diagnostics: all clear"]
         return "\n".join(lines)
 
@@ -263,9 +292,25 @@ def _num(x, fmt):
     return "nan" if x is None or not math.isfinite(x) else format(x, fmt)
 
 
-def fit(campaign, model="sh", *, method="nuts", chains=4, draws=1000, warmup=500, seed=0,
-        priors=None, likelihood="lognormal", pool=(), eiv=False, progress=False,
-        target_accept=0.85, svi_steps=2000, prior_draws=500, blocks=None) -> FitResult:
+def fit(
+    campaign,
+    model="sh",
+    *,
+    method="nuts",
+    chains=4,
+    draws=1000,
+    warmup=500,
+    seed=0,
+    priors=None,
+    likelihood="lognormal",
+    pool=(),
+    eiv=False,
+    progress=False,
+    target_accept=0.85,
+    svi_steps=2000,
+    prior_draws=500,
+    blocks=None,
+) -> FitResult:
     """Fit a crater law to a campaign and return a :class:`FitResult`.
 
     ``campaign`` is a path or a loaded Dataset; ``model`` a law name (``sh``,
@@ -282,26 +327,26 @@ def fit(campaign, model="sh", *, method="nuts", chains=4, draws=1000, warmup=500
         if not isinstance(v, int) or v < low:
             raise InputError(f"{name} must be a whole number of at least {low} (got {v})")
     t_start, c_start = time.perf_counter(), _COMPILE_SECONDS[0]
-    problem = build_problem(campaign, model, priors=priors, likelihood=likelihood, pool=pool,
-                            eiv=eiv, blocks=blocks)
+    problem = build_problem(
+        campaign, model, priors=priors, likelihood=likelihood, pool=pool, eiv=eiv, blocks=blocks
+    )
     mode, info = posterior_mode(problem)
     t_mode = time.perf_counter()
     key = jax.random.PRNGKey(seed)
     k_init, k_run, k_ppc, k_prior = jax.random.split(key, 4)
-    sample_stats, extra, posterior = {}, {}, None
+    sample_stats, extra, posterior, sampler = {}, {}, None, None
     if method == "nuts":
-        posterior, sample_stats = _nuts(problem, mode, k_init, k_run, chains, draws, warmup,
-                                        target_accept, progress)
-        t_warm = time.perf_counter()
+        sampler = _nuts_sampler(problem, mode, chains, draws, warmup, target_accept, progress)
+        posterior, sample_stats = _run_nuts(
+            sampler, problem.data, problem.obs, mode, k_init, k_run, chains
+        )
     elif method == "laplace":
         L = jnp.linalg.cholesky(mode.cov)
-        t_warm = time.perf_counter()
         flat = mode.flat + jax.random.normal(k_run, (chains, draws, mode.flat.shape[0])) @ L.T
         extra["log_evidence_laplace"] = laplace_log_evidence(mode)
     else:
         flat, elbo = _svi(problem, mode, info, k_run, k_ppc, chains, draws, svi_steps, progress)
         extra["elbo"] = elbo
-        t_warm = time.perf_counter()
     if posterior is None:
         posterior = _constrain(info, flat, problem.data, problem.obs)
     t_sample = time.perf_counter()
@@ -320,8 +365,77 @@ def fit(campaign, model="sh", *, method="nuts", chains=4, draws=1000, warmup=500
     ess = [p["ess_bulk"] for p in parameters.values() if math.isfinite(p["ess_bulk"])]
     if ess and runtime["sampling"] > 0:
         runtime["min_ess_bulk_per_s"] = min(ess) / runtime["sampling"]
-    return FitResult(dt, problem.spec, method, seed, parameters, diagnostics, runtime,
-                     problem.priors, extra)
+    return FitResult(
+        dt,
+        problem.spec,
+        method,
+        seed,
+        parameters,
+        diagnostics,
+        runtime,
+        problem.priors,
+        extra,
+        problem,
+        mode,
+        info,
+        sampler,
+    )
+
+
+def unconstrained_draws(result: FitResult):
+    """The posterior draws as flat unconstrained vectors, shape (chains, draws, d)."""
+    from numpyro.infer.util import unconstrain_fn
+
+    problem, info = result.problem, result.transforms
+    post = result.datatree.posterior
+    latent = {k: jnp.asarray(post[k].values) for k in info.z}
+    chains, draws = post.sizes["chain"], post.sizes["draw"]
+    flat_latent = {k: v.reshape((chains * draws,) + v.shape[2:]) for k, v in latent.items()}
+    u = jax.jit(
+        jax.vmap(
+            lambda v, d, o: unconstrain_fn(problem.model, (d,), {"obs": o}, v),
+            in_axes=(0, None, None),
+        )
+    )(flat_latent, problem.data, problem.obs)
+    flat = jax.vmap(lambda d: ravel_pytree(d)[0])(u)
+    return flat.reshape(chains, draws, -1)
+
+
+def refit(result: FitResult, masks: dict, seed: int = 0, chains=None, draws=None) -> dict:
+    """Posterior draws (flat over chains and draws) with the observations in ``masks`` held out.
+
+    ``masks`` maps a block name to a boolean array, False where an observation is left
+    out. The refit reuses the fit's compiled model and sampler (same shapes, other mask):
+    NUTS refits rerun the same MCMC; Laplace and SVI fits refit by the Laplace
+    approximation at the new mode.
+    """
+    problem, info = result.problem, result.transforms
+    data = dict(problem.data)
+    for block, keep in masks.items():
+        data[f"{block}_mask"] = jnp.asarray(keep, dtype=bool)
+    key = jax.random.PRNGKey(seed)
+    k_init, k_run = jax.random.split(key)
+    if result.method == "nuts" and result.sampler is not None:
+        posterior, _ = _run_nuts(
+            result.sampler, data, problem.obs, result.mode, k_init, k_run, result.sampler.num_chains
+        )
+        return {k: v.reshape((-1,) + v.shape[2:]) for k, v in posterior.items()}
+    x, H, fx, it, converged = find_mode(
+        _flat_potential(info), result.mode.flat, (data, problem.obs)
+    )
+    cov, _ = _laplace_cov(H)
+    n = (chains or 2) * (draws or 1000)
+    flat = x + jax.random.normal(k_run, (n, x.shape[0])) @ jnp.linalg.cholesky(cov).T
+    return _constrain(info, flat, data, problem.obs)
+
+
+def pointwise_log_likelihood(result: FitResult, samples: dict) -> dict:
+    """log p(y_i | theta_s) of every observation at the draws ``samples`` (flat), per block."""
+    problem = result.problem
+    ll = _batched_log_likelihood(problem.model)(
+        {k: jnp.asarray(v) for k, v in samples.items()}, problem.data, problem.obs
+    )
+    return {k: np.asarray(v) for k, v in ll.items() if k in problem.spec.blocks}
 
 
 def laplace_log_evidence(mode: Mode) -> float:
@@ -331,17 +445,33 @@ def laplace_log_evidence(mode: Mode) -> float:
     return float(-mode.potential + 0.5 * d * math.log(2 * math.pi) + 0.5 * logdet)
 
 
-def _nuts(problem, mode, k_init, k_run, chains, draws, warmup, target_accept, progress):
-    """NUTS in the Laplace metric, chains started from the Laplace approximation."""
+def _nuts_sampler(problem, mode, chains, draws, warmup, target_accept, progress):
+    """NUTS in the Laplace metric (dense, fixed: no adaptation, no regularisation)."""
+    kernel = NUTS(
+        problem.model,
+        inverse_mass_matrix=mode.cov,
+        dense_mass=True,
+        adapt_mass_matrix=False,
+        target_accept_prob=target_accept,
+    )
+    return MCMC(
+        kernel,
+        num_warmup=warmup,
+        num_samples=draws,
+        num_chains=chains,
+        chain_method="vectorized",
+        progress_bar=progress,
+        jit_model_args=True,
+    )
+
+
+def _run_nuts(mcmc, data, obs, mode, k_init, k_run, chains):
+    """Run NUTS with chains started from the Laplace approximation."""
     L = jnp.linalg.cholesky(mode.cov)
     z0 = jax.random.normal(k_init, (chains, mode.flat.shape[0]))
     init = jax.vmap(mode.unravel)(mode.flat + z0 @ L.T)
-    kernel = NUTS(problem.model, inverse_mass_matrix=mode.cov, dense_mass=True,
-                  adapt_mass_matrix=False, target_accept_prob=target_accept)
-    mcmc = MCMC(kernel, num_warmup=warmup, num_samples=draws, num_chains=chains,
-                chain_method="vectorized", progress_bar=progress, jit_model_args=True)
     fields = ("diverging", "num_steps", "energy", "accept_prob", "potential_energy")
-    mcmc.run(k_run, problem.data, obs=problem.obs, init_params=init, extra_fields=fields)
+    mcmc.run(k_run, data, obs=obs, init_params=init, extra_fields=fields)
     posterior = {k: np.asarray(v) for k, v in mcmc.get_samples(group_by_chain=True).items()}
     ex = mcmc.get_extra_fields(group_by_chain=True)
     stats = {
@@ -357,21 +487,30 @@ def _nuts(problem, mode, k_init, k_run, chains, draws, warmup, target_accept, pr
 def _svi(problem, mode, info, k_run, k_draw, chains, draws, steps, progress):
     """SVI with a full-rank Gaussian guide started at the Laplace approximation."""
     constrained_mode = info.postprocess_fn(mode.unravel(mode.flat), problem.data, problem.obs)
-    guide = AutoMultivariateNormal(problem.model, init_loc_fn=init_to_value(
-        values={k: v for k, v in constrained_mode.items() if k in info.z}))
+    guide = AutoMultivariateNormal(
+        problem.model,
+        init_loc_fn=init_to_value(
+            values={k: v for k, v in constrained_mode.items() if k in info.z}
+        ),
+    )
     svi = SVI(problem.model, guide, numpyro.optim.Adam(1e-4), Trace_ELBO(num_particles=4))
     state = svi.init(k_run, problem.data, obs=problem.obs)
     # the guide packs its latent vector in model order; permute the Laplace fit to it
     index = mode.unravel(jnp.arange(mode.flat.shape[0], dtype=jnp.float64))
     perm = np.concatenate([np.asarray(index[k]).ravel() for k in guide._init_locs]).astype(int)
     L_guide = jnp.linalg.cholesky(mode.cov[perm][:, perm])
-    state = svi.init(k_run, problem.data, obs=problem.obs,
-                     init_params={"auto_loc": mode.flat[perm], "auto_scale_tril": L_guide})
+    state = svi.init(
+        k_run,
+        problem.data,
+        obs=problem.obs,
+        init_params={"auto_loc": mode.flat[perm], "auto_scale_tril": L_guide},
+    )
     start = guide.median(svi.get_params(state))
     if not all(np.allclose(start[k], constrained_mode[k]) for k in start):
         raise RuntimeError("SVI guide does not start at the posterior mode")
-    result = svi.run(k_run, steps, problem.data, obs=problem.obs, progress_bar=progress,
-                     init_state=state)
+    result = svi.run(
+        k_run, steps, problem.data, obs=problem.obs, progress_bar=progress, init_state=state
+    )
     loc, tril = result.params["auto_loc"], result.params["auto_scale_tril"]
     flat_guide = loc + jax.random.normal(k_draw, (chains, draws, loc.shape[0])) @ tril.T
     flat = jnp.empty_like(flat_guide).at[..., perm].set(flat_guide)
@@ -397,8 +536,9 @@ def _datatree(problem, posterior, sample_stats, k_ppc, k_prior, prior_draws, cha
     ll, ppc, prior = predictive(k_ppc, k_prior, flat, problem.data, problem.obs)
     ll = {k: np.asarray(v).reshape(chains, draws, -1) for k, v in ll.items() if k in blocks}
     ppc = {k: np.asarray(v).reshape(chains, draws, -1) for k, v in ppc.items()}
-    prior_params = {k: np.asarray(v)[None] for k, v in prior.items()
-                    if k not in blocks and k in posterior}
+    prior_params = {
+        k: np.asarray(v)[None] for k, v in prior.items() if k not in blocks and k in posterior
+    }
     prior_pred = {k: np.asarray(v)[None] for k, v in prior.items() if k in blocks}
     data = problem.data
     constant = {}
@@ -411,10 +551,17 @@ def _datatree(problem, posterior, sample_stats, k_ppc, k_prior, prior_draws, cha
         constant["Estar_transition"] = np.arange(len(problem.obs["Estar"]))
     for k in ("D", "E"):
         constant[k] = np.asarray(data["x"][k])
-    dims = {**_obs_dims(problem), "D": ["impact"], "E": ["impact"],
-            **{f"{b}_impact": [f"{b}_obs"] for b in blocks if b != "Estar"},
-            "Estar_transition": ["Estar_obs"], "z_liquid": ["liquid"], "z_grain": ["grain"],
-            "h_z": ["eiv_row"], "E_true": ["eiv_row"]}
+    dims = {
+        **_obs_dims(problem),
+        "D": ["impact"],
+        "E": ["impact"],
+        **{f"{b}_impact": [f"{b}_obs"] for b in blocks if b != "Estar"},
+        "Estar_transition": ["Estar_obs"],
+        "z_liquid": ["liquid"],
+        "z_grain": ["grain"],
+        "h_z": ["eiv_row"],
+        "E_true": ["eiv_row"],
+    }
     coords = {"liquid": list(problem.labels["liquid"]), "grain": list(problem.labels["grain"])}
     groups = {
         "posterior": posterior,
@@ -476,38 +623,54 @@ def _diagnose(dt, problem, method, mode):
     for name in names:
         row = summary.loc[name]
         params[name] = {
-            "mean": float(row["mean"]), "sd": float(row["sd"]),
-            "hdi_low": float(row[low_col]), "hdi_high": float(row[high_col]),
-            "r_hat": float(row["r_hat"]), "ess_bulk": float(row["ess_bulk"]),
-            "ess_tail": float(row["ess_tail"]), "mcse_mean": float(row["mcse_mean"]),
+            "mean": float(row["mean"]),
+            "sd": float(row["sd"]),
+            "hdi_low": float(row[low_col]),
+            "hdi_high": float(row[high_col]),
+            "r_hat": float(row["r_hat"]),
+            "ess_bulk": float(row["ess_bulk"]),
+            "ess_tail": float(row["ess_tail"]),
+            "mcse_mean": float(row["mcse_mean"]),
         }
     warnings = []
     divergences = 0
     r_hats = [p["r_hat"] for p in params.values() if math.isfinite(p["r_hat"])]
     ess = [p["ess_bulk"] for p in params.values() if math.isfinite(p["ess_bulk"])]
     if not mode.converged:
-        warnings.append("the posterior mode search did not converge; the Laplace metric may "
-                        "be poor: check the priors, or run more warmup")
+        warnings.append(
+            "the posterior mode search did not converge; the Laplace metric may "
+            "be poor: check the priors, or run more warmup"
+        )
     if method == "nuts":
         divergences = int(dt.sample_stats["diverging"].sum())
         if divergences:
-            warnings.append(f"{divergences} divergent transitions: raise target_accept "
-                            "(--target-accept 0.95) or reparametrise (e.g. drop pooling)")
+            warnings.append(
+                f"{divergences} divergent transitions: raise target_accept "
+                "(--target-accept 0.95) or reparametrise (e.g. drop pooling)"
+            )
         if r_hats and max(r_hats) > R_HAT_MAX:
             worst = max(params, key=lambda n: params[n]["r_hat"])
-            warnings.append(f"r_hat of {worst} is {params[worst]['r_hat']:.3f} > {R_HAT_MAX}: "
-                            "chains disagree; run more warmup and draws")
+            warnings.append(
+                f"r_hat of {worst} is {params[worst]['r_hat']:.3f} > {R_HAT_MAX}: "
+                "chains disagree; run more warmup and draws"
+            )
         if ess and min(ess) < ESS_MIN:
             worst = min(params, key=lambda n: params[n]["ess_bulk"])
-            warnings.append(f"bulk ESS of {worst} is {params[worst]['ess_bulk']:.0f} < "
-                            f"{ESS_MIN}: run more draws")
+            warnings.append(
+                f"bulk ESS of {worst} is {params[worst]['ess_bulk']:.0f} < "
+                f"{ESS_MIN}: run more draws"
+            )
         bfmi = np.asarray(az.bfmi(dt)["energy"].values).ravel()
         if bfmi.size and np.nanmin(bfmi) < BFMI_MIN:
-            warnings.append(f"E-BFMI {np.nanmin(bfmi):.2f} < {BFMI_MIN}: the sampler explores "
-                            "the energy poorly; reparametrise or tighten priors")
+            warnings.append(
+                f"E-BFMI {np.nanmin(bfmi):.2f} < {BFMI_MIN}: the sampler explores "
+                "the energy poorly; reparametrise or tighten priors"
+            )
     else:
-        warnings.append(f"{method} is an approximation: intervals are Gaussian in the "
-                        "unconstrained space; confirm with --method nuts")
+        warnings.append(
+            f"{method} is an approximation: intervals are Gaussian in the "
+            "unconstrained space; confirm with --method nuts"
+        )
     diagnostics = {
         "divergences": divergences,
         "max_r_hat": max(r_hats) if r_hats else float("nan"),
@@ -526,6 +689,13 @@ def load_fit(path) -> xr.DataTree:
     return xr.open_datatree(path)
 
 
-__all__ = ["FitResult", "METHODS", "build_problem", "fit", "find_mode", "load_fit",
-           "observations_fingerprint", "posterior_mode"]
-
+__all__ = [
+    "FitResult",
+    "METHODS",
+    "build_problem",
+    "fit",
+    "find_mode",
+    "load_fit",
+    "observations_fingerprint",
+    "posterior_mode",
+]

@@ -11,8 +11,9 @@ from crater_infer.simulate import Block, Design, simulate, write_campaign
 DATA = Path(__file__).resolve().parents[1] / "data"
 
 
-def campaign(tmp_path, law="sh", design="small", seed=0, params=None, noise=None, keep=None,
-             name="c"):
+def campaign(
+    tmp_path, law="sh", design="small", seed=0, params=None, noise=None, keep=None, name="c"
+):
     """Simulate a campaign, write it, keep only the observables in ``keep``, load it."""
     impacts, transitions, truth = simulate(law, params, design=design, seed=seed, noise=noise)
     drop = {"Dc", "dc", "Dg", "morphology"} - set(keep or ("Dc", "dc", "Dg", "morphology"))
@@ -25,8 +26,9 @@ def campaign(tmp_path, law="sh", design="small", seed=0, params=None, noise=None
 
 
 def one_line_design(liquids=("water",), grains=("glass-90um",), D=(3.1e-3,), n=30, lo=5e-3, hi=5.0):
-    return Design("test", (Block(tuple(liquids), tuple(grains), tuple(D),
-                                 tuple(np.geomspace(lo, hi, n))),))
+    return Design(
+        "test", (Block(tuple(liquids), tuple(grains), tuple(D), tuple(np.geomspace(lo, hi, n))),)
+    )
 
 
 def sh_log_pi(ds):

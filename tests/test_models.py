@@ -28,6 +28,7 @@ def test_dc_only_campaign_fits_only_the_diameter_law(tmp_path, monkeypatch):
     assert problem.spec.parameter_names() == ["C", "beta", "sigma_Dc"]
     assert sites(problem) == {"C", "beta", "sigma_Dc", "Dc"}
     assert "cfg" not in problem.data
+
     # and it never solves for E* (nor computes V_imb or the residue)
     def boom(*a, **k):
         raise AssertionError("E* solved for a Dc-only campaign")
@@ -42,15 +43,31 @@ def test_full_campaign_has_every_block_and_contract_names():
     problem = build_problem(DATA / "zhao2015-design", "sh")
     assert problem.spec.blocks == ("Dc", "dc", "Dg", "morphology", "Estar")
     assert problem.spec.parameter_names() == [
-        "C", "beta", "sigma_Dc", "alpha", "sigma_dc", "C1", "C2", "sigma_Dg", "A", "phi_c",
+        "C",
+        "beta",
+        "sigma_Dc",
+        "alpha",
+        "sigma_dc",
+        "C1",
+        "C2",
+        "sigma_Dg",
+        "A",
+        "phi_c",
         "sigma_Estar",
     ]
 
 
-@pytest.mark.parametrize("law, names", [
-    ("sh-free", ["C", "beta", "gamma"]), ("sh-derived", ["alpha"]), ("quarter", ["K"]),
-    ("spreading", ["k"]), ("spreading-clanet", ["k"]), ("power-e", ["K", "b"]),
-])
+@pytest.mark.parametrize(
+    "law, names",
+    [
+        ("sh-free", ["C", "beta", "gamma"]),
+        ("sh-derived", ["alpha"]),
+        ("quarter", ["K"]),
+        ("spreading", ["k"]),
+        ("spreading-clanet", ["k"]),
+        ("power-e", ["K", "b"]),
+    ],
+)
 def test_every_law_by_its_name(tmp_path, law, names):
     ds, _ = campaign(tmp_path, keep=("Dc", "dc"))
     problem = build_problem(ds, law)
@@ -77,12 +94,15 @@ def test_prior_overrides_from_python_and_campaign_toml(tmp_path):
     assert "beta" not in sites(problem)
 
 
-@pytest.mark.parametrize("spec, message", [
-    ({"beta": {"dist": "gamma"}}, "unknown dist 'gamma'"),
-    ({"beta": {"dist": "normal", "loc": 0.2}}, "normal needs scale"),
-    ({"beta": {"dist": "uniform", "low": 0.3, "high": 0.2}}, "low must be below high"),
-    ({"A": {"dist": "normal", "loc": 1, "scale": 1}}, "no such parameter"),
-])
+@pytest.mark.parametrize(
+    "spec, message",
+    [
+        ({"beta": {"dist": "gamma"}}, "unknown dist 'gamma'"),
+        ({"beta": {"dist": "normal", "loc": 0.2}}, "normal needs scale"),
+        ({"beta": {"dist": "uniform", "low": 0.3, "high": 0.2}}, "low must be below high"),
+        ({"A": {"dist": "normal", "loc": 1, "scale": 1}}, "no such parameter"),
+    ],
+)
 def test_bad_priors_are_refused(tmp_path, spec, message):
     ds, _ = campaign(tmp_path, keep=("Dc",))
     with pytest.raises(InputError, match=message):
@@ -121,8 +141,9 @@ def test_stiff_campaign_log_density_and_gradient_finite(tmp_path, law):
     assert problem.spec.blocks == ("Dc", "morphology")
     info = model_transforms(problem)
     flat0, unravel = jax.flatten_util.ravel_pytree(info.z)
-    f = jax.jit(jax.value_and_grad(lambda v: info.potential_fn(unravel(v), problem.data,
-                                                               problem.obs)))
+    f = jax.jit(
+        jax.value_and_grad(lambda v: info.potential_fn(unravel(v), problem.data, problem.obs))
+    )
     value, grad = f(flat0)  # at the prior median
     assert np.isfinite(float(value)) and bool(jnp.all(jnp.isfinite(grad)))
     # 200 points spread over the unconstrained space: never NaN; where a parameter set has

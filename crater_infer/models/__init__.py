@@ -4,6 +4,16 @@ from .crater import BLOCKS, LIKELIHOODS, PREFACTOR, ModelSpec, blocks_of, build_
 from .priors import DEFAULT_PRIORS, LAW_PRIORS, check_prior, distribution, resolve_priors
 
 __all__ = [
-    "BLOCKS", "DEFAULT_PRIORS", "LAW_PRIORS", "LIKELIHOODS", "PREFACTOR", "ModelSpec",
-    "blocks_of", "build_data", "check_prior", "crater_model", "distribution", "resolve_priors",
+    "BLOCKS",
+    "DEFAULT_PRIORS",
+    "LAW_PRIORS",
+    "LIKELIHOODS",
+    "PREFACTOR",
+    "ModelSpec",
+    "blocks_of",
+    "build_data",
+    "check_prior",
+    "crater_model",
+    "distribution",
+    "resolve_priors",
 ]

@@ -20,8 +20,14 @@ from ..errors import InputError
 from .priors import distribution
 
 BLOCKS = ("Dc", "dc", "Dg", "morphology", "Estar")
-PREFACTOR = {"sh": "C", "sh-free": "C", "quarter": "K", "spreading": "k",
-             "spreading-clanet": "k", "power-e": "K"}
+PREFACTOR = {
+    "sh": "C",
+    "sh-free": "C",
+    "quarter": "K",
+    "spreading": "k",
+    "spreading-clanet": "k",
+    "power-e": "K",
+}
 LIKELIHOODS = ("lognormal", "student")
 POOLS = ("liquid", "grain")
 _X = ("D", "E", "rho", "sigma", "eta", "d_grain", "rho_grain", "phi")
@@ -43,17 +49,22 @@ class ModelSpec:
     def __post_init__(self):
         ph.get_law(self.law)
         if self.likelihood not in LIKELIHOODS:
-            raise InputError(f"unknown likelihood {self.likelihood!r}; use one of "
-                             f"{', '.join(LIKELIHOODS)}")
+            raise InputError(
+                f"unknown likelihood {self.likelihood!r}; use one of {', '.join(LIKELIHOODS)}"
+            )
         bad = [p for p in self.pool if p not in POOLS]
         if bad:
             raise InputError(f"cannot pool over {bad[0]!r}; use liquid and/or grain")
         if self.pool and self.law not in PREFACTOR:
-            raise InputError(f"law {self.law!r} has a derived prefactor; partial pooling "
-                             f"needs one of {', '.join(PREFACTOR)}")
+            raise InputError(
+                f"law {self.law!r} has a derived prefactor; partial pooling "
+                f"needs one of {', '.join(PREFACTOR)}"
+            )
         if not self.blocks:
-            raise InputError("the campaign measures none of Dc, dc, Dg, morphology, Estar; "
-                             "there is nothing to fit")
+            raise InputError(
+                "the campaign measures none of Dc, dc, Dg, morphology, Estar; "
+                "there is nothing to fit"
+            )
 
     def parameter_names(self) -> list[str]:
         """Every global parameter of the model, in a fixed order."""
@@ -117,6 +128,7 @@ def build_data(ds, spec: ModelSpec):
     if "morphology" in spec.blocks or "Estar" in spec.blocks:
         # E* is solved once per configuration (liquid, grain, D), not per impact
         keys, cfg_rows = {}, []
+
         def cfg_of(liquid, grain, D):
             key = (liquid, grain, round(float(D) * 1e9))
             if key not in keys:
@@ -128,14 +140,16 @@ def build_data(ds, spec: ModelSpec):
             label = ds.morphology.values.astype(str)
             m_idx = np.flatnonzero(label != "")
             data["m_idx"] = jnp.asarray(m_idx)
-            data["m_cfg"] = jnp.asarray([cfg_of(ds.liquid.values[i], ds.grain.values[i],
-                                                ds.D.values[i]) for i in m_idx])
+            data["m_cfg"] = jnp.asarray(
+                [cfg_of(ds.liquid.values[i], ds.grain.values[i], ds.D.values[i]) for i in m_idx]
+            )
             obs["morphology"] = jnp.asarray(~np.isin(label[m_idx], BELOW_ESTAR), dtype=jnp.int32)
             data["morphology_mask"] = jnp.ones(m_idx.size, dtype=bool)
         if "Estar" in spec.blocks:
             t_cfg = []
-            for tl, tg, tD in zip(ds.transition_liquid.values, ds.transition_grain.values,
-                                  ds.transition_D.values):
+            for tl, tg, tD in zip(
+                ds.transition_liquid.values, ds.transition_grain.values, ds.transition_D.values
+            ):
                 same = np.flatnonzero((ds.liquid.values == tl) & (ds.grain.values == tg))
                 nearest = same[np.argmin(np.abs(ds.D.values[same] - tD))]
                 t_cfg.append(cfg_of(tl, tg, ds.D.values[nearest]))
@@ -155,8 +169,10 @@ def build_data(ds, spec: ModelSpec):
 
     if spec.eiv:
         if "h_err" not in ds:
-            raise InputError("errors in variables needs release-height errors: add an h_err "
-                             "column (with h) to the campaign")
+            raise InputError(
+                "errors in variables needs release-height errors: add an h_err "
+                "column (with h) to the campaign"
+            )
         eiv_idx = np.flatnonzero(np.isfinite(ds.h_err.values) & (ds.energy_from.values == "h"))
         data["eiv_idx"] = jnp.asarray(eiv_idx)
         data["eiv_h"] = jnp.asarray(ds.h.values[eiv_idx])
@@ -217,8 +233,7 @@ def crater_model(data, obs=None, *, spec: ModelSpec, priors: dict):
     shape_blocks = [b for b in ("Dc", "dc", "Dg") if b in spec.blocks]
     if shape_blocks:
         index = {b: data[f"{b}_idx"] for b in shape_blocks}
-        log_mu = ph.log_observables(law, p_imp, x, need=shape_blocks, width=spec.width,
-                                    index=index)
+        log_mu = ph.log_observables(law, p_imp, x, need=shape_blocks, width=spec.width, index=index)
         for b in shape_blocks:
             scale = jnp.sqrt(p[f"sigma_{b}"] ** 2 + data[f"{b}_err_rel"] ** 2)
             _observe(b, _positive(log_mu[b], scale, spec), data[f"{b}_mask"], obs.get(b))
@@ -230,9 +245,17 @@ def crater_model(data, obs=None, *, spec: ModelSpec, priors: dict):
         if "morphology" in spec.blocks:
             idx = data["m_idx"]
             z = (jnp.log(x["E"][idx]) - log_estar[data["m_cfg"]]) / p["sigma_Estar"]
-            _observe("morphology", dist.Bernoulli(logits=log_ndtr(z) - log_ndtr(-z)),
-                     data["morphology_mask"], obs.get("morphology"))
+            _observe(
+                "morphology",
+                dist.Bernoulli(logits=log_ndtr(z) - log_ndtr(-z)),
+                data["morphology_mask"],
+                obs.get("morphology"),
+            )
         if "Estar" in spec.blocks:
             scale = jnp.sqrt(p["sigma_Estar"] ** 2 + data["Estar_err_rel"] ** 2)
-            _observe("Estar", _positive(log_estar[data["t_cfg"]], scale, spec),
-                     data["Estar_mask"], obs.get("Estar"))
+            _observe(
+                "Estar",
+                _positive(log_estar[data["t_cfg"]], scale, spec),
+                data["Estar_mask"],
+                obs.get("Estar"),
+            )

@@ -27,55 +27,128 @@ _ARGS = {
 }
 
 DEFAULT_PRIORS = {
-    "C": {"dist": "lognormal", "loc": math.log(1.8), "scale": 0.5,
-          "reason": "order-one prefactor of pi-group scaling (dry sand 1.68, derived value 1.86)"},
-    "beta": {"dist": "uniform", "low": 1 / 7, "high": 1 / 4,
-             "reason": "between the momentum (1/7) and energy (1/4) scaling limits, as in "
-                       "planetary cratering (beta = mu/(2+mu), 1/3 < mu < 2/3)"},
-    "gamma": {"dist": "normal", "loc": 0.32, "scale": 0.2,
-              "reason": "centred on 1 - 4 beta at beta = 0.17; wide, to test that relation"},
-    "K": {"dist": "lognormal", "loc": math.log(1.5), "scale": 0.7,
-          "reason": "order-one prefactor of the 1/4-power energy law"},
-    "k": {"dist": "lognormal", "loc": 0.0, "scale": 0.5,
-          "reason": "crater diameter of the order of the maximal spreading diameter"},
-    "b": {"dist": "uniform", "low": 0.0, "high": 0.5,
-          "reason": "a positive exponent below 1/2 (the 1/4 and S-H laws lie inside)"},
-    "alpha": {"dist": "uniform", "low": 0.0, "high": 0.2439,
-              "reason": "below the angle-of-repose bound tan(26 deg)/2 = 0.24"},
-    "C1": {"dist": "lognormal", "loc": 0.0, "scale": 0.5,
-           "reason": "order-one constant of the small-marble limit"},
-    "C2": {"dist": "lognormal", "loc": 0.0, "scale": 0.5,
-           "reason": "order-one constant of the puddle limit"},
-    "A": {"dist": "lognormal", "loc": 0.0, "scale": 0.5,
-          "reason": "order-one constant of the Washburn-Lucas imbibition estimate"},
-    "phi_c": {"dist": "uniform", "low": 0.50, "high": 0.64,
-              "reason": "between random loose packing (0.50 to 0.55 for frictional grains) "
-                        "and random close packing (0.64)"},
-    "sigma_Dc": {"dist": "halfnormal", "scale": 0.3, "reason": "relative scatter, tens of % at most"},
-    "sigma_dc": {"dist": "halfnormal", "scale": 0.3, "reason": "relative scatter, tens of % at most"},
-    "sigma_Dg": {"dist": "halfnormal", "scale": 0.3, "reason": "relative scatter, tens of % at most"},
-    "sigma_Estar": {"dist": "halfnormal", "scale": 0.5,
-                    "reason": "relative scatter of the transition energy"},
-    "tau_liquid": {"dist": "halfnormal", "scale": 0.1,
-                   "reason": "prefactors of different liquids differ by about 10%"},
-    "tau_grain": {"dist": "halfnormal", "scale": 0.1,
-                  "reason": "prefactors of different beds differ by about 10%"},
+    "C": {
+        "dist": "lognormal",
+        "loc": math.log(1.8),
+        "scale": 0.5,
+        "reason": "order-one prefactor of pi-group scaling (dry sand 1.68, derived value 1.86)",
+    },
+    "beta": {
+        "dist": "uniform",
+        "low": 1 / 7,
+        "high": 1 / 4,
+        "reason": "between the momentum (1/7) and energy (1/4) scaling limits, as in "
+        "planetary cratering (beta = mu/(2+mu), 1/3 < mu < 2/3)",
+    },
+    "gamma": {
+        "dist": "normal",
+        "loc": 0.32,
+        "scale": 0.2,
+        "reason": "centred on 1 - 4 beta at beta = 0.17; wide, to test that relation",
+    },
+    "K": {
+        "dist": "lognormal",
+        "loc": math.log(1.5),
+        "scale": 0.7,
+        "reason": "order-one prefactor of the 1/4-power energy law",
+    },
+    "k": {
+        "dist": "lognormal",
+        "loc": 0.0,
+        "scale": 0.5,
+        "reason": "crater diameter of the order of the maximal spreading diameter",
+    },
+    "b": {
+        "dist": "uniform",
+        "low": 0.0,
+        "high": 0.5,
+        "reason": "a positive exponent below 1/2 (the 1/4 and S-H laws lie inside)",
+    },
+    "alpha": {
+        "dist": "uniform",
+        "low": 0.0,
+        "high": 0.2439,
+        "reason": "below the angle-of-repose bound tan(26 deg)/2 = 0.24",
+    },
+    "C1": {
+        "dist": "lognormal",
+        "loc": 0.0,
+        "scale": 0.5,
+        "reason": "order-one constant of the small-marble limit",
+    },
+    "C2": {
+        "dist": "lognormal",
+        "loc": 0.0,
+        "scale": 0.5,
+        "reason": "order-one constant of the puddle limit",
+    },
+    "A": {
+        "dist": "lognormal",
+        "loc": 0.0,
+        "scale": 0.5,
+        "reason": "order-one constant of the Washburn-Lucas imbibition estimate",
+    },
+    "phi_c": {
+        "dist": "uniform",
+        "low": 0.50,
+        "high": 0.64,
+        "reason": "between random loose packing (0.50 to 0.55 for frictional grains) "
+        "and random close packing (0.64)",
+    },
+    "sigma_Dc": {
+        "dist": "halfnormal",
+        "scale": 0.3,
+        "reason": "relative scatter, tens of % at most",
+    },
+    "sigma_dc": {
+        "dist": "halfnormal",
+        "scale": 0.3,
+        "reason": "relative scatter, tens of % at most",
+    },
+    "sigma_Dg": {
+        "dist": "halfnormal",
+        "scale": 0.3,
+        "reason": "relative scatter, tens of % at most",
+    },
+    "sigma_Estar": {
+        "dist": "halfnormal",
+        "scale": 0.5,
+        "reason": "relative scatter of the transition energy",
+    },
+    "tau_liquid": {
+        "dist": "halfnormal",
+        "scale": 0.1,
+        "reason": "prefactors of different liquids differ by about 10%",
+    },
+    "tau_grain": {
+        "dist": "halfnormal",
+        "scale": 0.1,
+        "reason": "prefactors of different beds differ by about 10%",
+    },
 }
 # The free power law's K is in metres at E = 1 J, not an order-one number.
 LAW_PRIORS = {
-    ("power-e", "K"): {"dist": "lognormal", "loc": math.log(0.05), "scale": 1.5,
-                       "reason": "crater diameter in metres at E = 1 J (Dc ~ 1 cm at 1e-4 J)"},
+    ("power-e", "K"): {
+        "dist": "lognormal",
+        "loc": math.log(0.05),
+        "scale": 1.5,
+        "reason": "crater diameter in metres at E = 1 J (Dc ~ 1 cm at 1e-4 J)",
+    },
 }
 
 
 def check_prior(name: str, spec) -> dict:
     """A validated copy of one prior specification (a clear error otherwise)."""
     if not isinstance(spec, dict) or "dist" not in spec:
-        raise InputError(f"prior for {name!r} must be a table with 'dist', e.g. "
-                         f"{{dist = \"normal\", loc = 0.17, scale = 0.02}}")
+        raise InputError(
+            f"prior for {name!r} must be a table with 'dist', e.g. "
+            f'{{dist = "normal", loc = 0.17, scale = 0.02}}'
+        )
     kind = spec["dist"]
     if kind not in _ARGS:
-        raise InputError(f"prior for {name!r}: unknown dist {kind!r}; use one of {', '.join(_ARGS)}")
+        raise InputError(
+            f"prior for {name!r}: unknown dist {kind!r}; use one of {', '.join(_ARGS)}"
+        )
     missing = [a for a in _ARGS[kind] if a not in spec]
     if missing:
         raise InputError(f"prior for {name!r}: {kind} needs {', '.join(missing)}")
@@ -84,7 +157,9 @@ def check_prior(name: str, spec) -> dict:
         try:
             out[a] = float(spec[a])
         except (TypeError, ValueError):
-            raise InputError(f"prior for {name!r}: {a} must be a number (got {spec[a]!r})") from None
+            raise InputError(
+                f"prior for {name!r}: {a} must be a number (got {spec[a]!r})"
+            ) from None
     if any(out.get(a, 1) <= 0 for a in ("scale",)):
         raise InputError(f"prior for {name!r}: scale must be positive")
     if "low" in out and not out["low"] < out["high"]:
@@ -104,8 +179,10 @@ def resolve_priors(law_name: str, names, *overrides) -> dict:
     for table in overrides:
         for name, spec in (table or {}).items():
             if name not in out:
-                raise InputError(f"prior for {name!r}: the model has no such parameter "
-                                 f"(its parameters: {', '.join(out)})")
+                raise InputError(
+                    f"prior for {name!r}: the model has no such parameter "
+                    f"(its parameters: {', '.join(out)})"
+                )
             out[name] = check_prior(name, spec)
     return out
 

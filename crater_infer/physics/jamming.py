@@ -1,10 +1,10 @@
 """Imbibition and the jamming transition energy E* (seed paper, Eqs. 4 and 5)."""
 
+import functools
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
-import optimistix as optx
 
 from ._arrays import f64
 from .laws import Law
@@ -48,7 +48,7 @@ def jamming_ratio(V_sand, V_m, V_imb):
     return V_sand / (V_m - V_imb)
 
 
-def _residual(x, args):
+def _raw_residual(x, args):
     r"""The pole-free jamming criterion in log form, as a function of x = ln E.
 
     Multiplying Eq. 5 through by :math:`V_m - V_{imb}` gives
@@ -64,6 +64,15 @@ def _residual(x, args):
     return lhs - jnp.log(phi_c * jnp.pi / 6 * D**3)
 
 
+def _residual(x, args):
+    """The criterion as the solver sees it: :func:`_raw_residual`, finite everywhere."""
+    raw = _raw_residual(x, args)
+    # Far outside the physical range (a sampler's divergent excursion) the terms can
+    # overflow; the solver then sees a finite stand-in of slope 1 whose "root" fails the
+    # residual check below, so E* is flagged instead of a NaN reaching the linear solve.
+    return jnp.where(jnp.isfinite(raw), raw, x - 2 * _X_LIMIT)
+
+
 def _bracket(args):
     """A bracket [lo, hi] in ln E with G(lo) < 0 <= G(hi).
 
@@ -77,28 +86,67 @@ def _bracket(args):
 
 
 _X_LIMIT = 200.0
-# Bisection narrows the bracket to 1e-3 in ln E (about 18 halvings): Newton's method alone
-# can cycle where G changes curvature (the spreading law's capillary-viscous crossover).
-_BISECTION = optx.Bisection(rtol=0.0, atol=1e-3, flip=False)  # G increases with E
-_SOLVER = optx.Newton(rtol=1e-12, atol=1e-12)
+_BISECTIONS = 44  # the bracket (at most 400 wide in ln E) shrinks to below 3e-11
+_NEWTON_STEPS = 3  # then Newton's method polishes to machine precision
+
+
+def _find_root(law, rest):
+    """Bisection on the guaranteed bracket, then safeguarded Newton steps (no gradient)."""
+    args = (law, *rest)
+    lo0, hi0 = _bracket(args)
+
+    def halve(_, bracket):
+        lo, hi = bracket
+        mid = 0.5 * (lo + hi)
+        above = _residual(mid, args) > 0
+        return jnp.where(above, lo, mid), jnp.where(above, mid, hi)
+
+    lo, hi = jax.lax.fori_loop(0, _BISECTIONS, halve, (lo0, hi0))
+
+    def newton(_, x):
+        g, dg = jax.jvp(lambda y: _residual(y, args), (x,), (jnp.ones_like(x),))
+        step = x - g / dg
+        inside = jnp.isfinite(step) & (step >= lo0) & (step <= hi0)
+        return jnp.where(inside, step, x)
+
+    return jax.lax.fori_loop(0, _NEWTON_STEPS, newton, 0.5 * (lo + hi))
+
+
+@functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
+def _root(law, rest):
+    """ln E* as a function of the parameters, differentiable by the implicit function theorem."""
+    return _find_root(law, rest)
+
+
+@_root.defjvp
+def _root_jvp(law, primals, tangents):
+    (rest,), (t_rest,) = primals, tangents
+    x = _root(law, rest)
+    # G(x*(theta), theta) = 0  =>  dx*/dtheta = -(dG/dtheta) / (dG/dx)
+    _, dg_dtheta = jax.jvp(lambda r: _residual(x, (law, *r)), (rest,), (t_rest,))
+    _, dg_dx = jax.jvp(lambda y: _residual(y, (law, *rest)), (x,), (jnp.ones_like(x),))
+    return x, -dg_dtheta / dg_dx
+
+
+_SAFE = (1e-3, 1e3, 0.07, 1e-3, 1e-4, 2.5e3, 0.6, 1.0, 0.5)  # D ... phi_c, all physical
 
 
 def _solve_one(law, params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c):
+    inputs = (D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c)
     valid = (phi_c > 0) & (phi_c < 1) & (A > 0)
-    phi_c = jnp.where(valid, phi_c, 0.5)
-    A = jnp.where(valid, A, 1.0)
-    args = (law, params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c)
-    fixed = jax.lax.stop_gradient(args[1:])
-    lo, hi = _bracket((law, *fixed))
-    coarse = optx.root_find(_residual, _BISECTION, 0.5 * (lo + hi), (law, *fixed),
-                            options={"lower": lo, "upper": hi}, max_steps=64, throw=False)
-    x0 = jax.lax.stop_gradient(coarse.value)
-    sol = optx.root_find(_residual, _SOLVER, x0, args, max_steps=50, throw=False)
-    x = sol.value
+    for v in (*inputs, *params.values()):
+        valid = valid & jnp.isfinite(v)
+    # double where: invalid inputs (a sampler's overflow, phi_c >= 1) are replaced by
+    # harmless ones before the solve, and the result is masked after it
+    D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c = (
+        jnp.where(valid, v, s) for v, s in zip(inputs, _SAFE)
+    )
+    params = {k: jnp.where(valid, v, 1.0) for k, v in params.items()}
+    rest = (params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c)
+    x = _root(law, rest)
     finite = jnp.isfinite(x)
     x = jnp.where(finite, x, 0.0)
-    ok = valid & finite & (sol.result == optx.RESULTS.successful)
-    ok = ok & (jnp.abs(_residual(x, args)) < 1e-8)
+    ok = valid & finite & (jnp.abs(_raw_residual(x, (law, *rest))) < 1e-8)
     return jnp.where(ok, jnp.exp(jnp.where(ok, x, 0.0)), jnp.inf), ok
 
 
@@ -113,11 +161,12 @@ def jamming_energy(
     .. math:: \frac{V_{sand}}{V_m - V_{imb}} = \phi_c, \qquad V_m - V_{imb} > 0,
 
     with :math:`V_{sand} = \pi d_g D_c^2 / 6` and D_c from ``law``. It is found on the
-    pole-free log form (see ``_residual``), which has a single root: bisection
-    (optimistix) on a guaranteed bracket to 1e-3 in ln E, then Newton's method to 1e-12.
-    The pole of the raw ratio lies outside the bracket's reach by construction. Gradients
-    come from the implicit function theorem (optimistix's implicit adjoint on the Newton
-    solve), never from the iterations.
+    pole-free log form (see ``_residual``), which has a single root: bisection on a
+    guaranteed bracket to 3e-11 in ln E, then three safeguarded Newton steps. The pole of
+    the raw ratio plays no part. Gradients (of any order) come from the implicit function
+    theorem through a ``custom_jvp``, never from the iterations; a scalar root needs no
+    linear solver, so a sampler's divergent excursion yields a flagged ``inf``, never an
+    exception.
 
     Where no physical root exists (phi_c outside (0, 1), A <= 0, or the solver fails),
     ``E_star`` is ``inf`` with a zero gradient and ``ok`` is False. Inputs broadcast.

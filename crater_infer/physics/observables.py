@@ -11,9 +11,7 @@ from .laws import Law
 from .residue import MARBLE_WIDTH, log_residue_diameter
 
 
-def log_observables(
-    law: Law, params, x, need=("Dc", "dc", "Dg"), width=MARBLE_WIDTH, index=None
-):
+def log_observables(law: Law, params, x, need=("Dc", "dc", "Dg"), width=MARBLE_WIDTH, index=None):
     """log D_c, log d_c and log D_g [log m] at impacts ``x``; only those in ``need``.
 
     ``x`` maps D, E, rho, sigma, eta, d_grain, rho_grain, phi to SI arrays; ``params``
@@ -37,8 +35,15 @@ def log_observables(
     if "Dg" in need:
         at = {k: rows("Dg", x[k]) for k in ("D", "d_grain", "rho", "rho_grain", "sigma")}
         out["Dg"] = log_residue_diameter(
-            at["D"], jnp.exp(rows("Dg", log_dc)), at["d_grain"], at["rho"], at["rho_grain"],
-            at["sigma"], params["C1"], params["C2"], width,
+            at["D"],
+            jnp.exp(rows("Dg", log_dc)),
+            at["d_grain"],
+            at["rho"],
+            at["rho_grain"],
+            at["sigma"],
+            params["C1"],
+            params["C2"],
+            width,
         )
     return out
 
@@ -46,7 +51,16 @@ def log_observables(
 def log_transition_energy(law: Law, params, x):
     """(log E* [log J], ok) at configurations ``x`` (D and the material properties)."""
     sol = jamming_energy(
-        law, {n: params[n] for n in law.params}, x["D"], x["rho"], x["sigma"], x["eta"],
-        x["d_grain"], x["rho_grain"], x["phi"], params["A"], params["phi_c"],
+        law,
+        {n: params[n] for n in law.params},
+        x["D"],
+        x["rho"],
+        x["sigma"],
+        x["eta"],
+        x["d_grain"],
+        x["rho_grain"],
+        x["phi"],
+        params["A"],
+        params["phi_c"],
     )
     return jnp.log(sol.E_star), sol.ok

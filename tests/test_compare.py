@@ -1,0 +1,225 @@
+"""Model comparison: exact references, the true law first, undecidable data, refusals."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from crater_infer.cli import main
+from crater_infer.compare import ComparisonError, check_comparable, compare, logo
+from crater_infer.fit import fit
+
+from .helpers import campaign, sh_log_pi
+
+SIGMA = 0.05
+PRIORS = {
+    "sh": {
+        "C": {"dist": "lognormal", "loc": math.log(1.8), "scale": 0.3},
+        "beta": {"dist": "normal", "loc": 0.2, "scale": 0.05},
+        "sigma_Dc": {"dist": "fixed", "value": SIGMA},
+    },
+    "quarter": {
+        "K": {"dist": "lognormal", "loc": math.log(1.5), "scale": 0.7},
+        "sigma_Dc": {"dist": "fixed", "value": SIGMA},
+    },
+}
+
+
+def regression(ds, law):
+    """(y, X, prior mean, prior sd) of the log-linear form of a law."""
+    if law == "sh":
+        x = sh_log_pi(ds)
+        return (
+            np.log(ds.Dc.values / ds.D.values),
+            np.column_stack([np.ones_like(x), x]),
+            np.array([math.log(1.8), 0.2]),
+            np.array([0.3, 0.05]),
+        )
+    y = np.log(ds.Dc.values) - 0.25 * np.log(ds.E.values / (ds.rho_grain.values * 9.81))
+    return y, np.ones((y.size, 1)), np.array([math.log(1.5)]), np.array([0.7])
+
+
+def exact(ds, law):
+    """Closed-form log evidence and leave-one-out elpd on the D_c scale (known sigma)."""
+    y, X, m0, s0 = regression(ds, law)
+    jac = -np.log(ds.Dc.values)  # from log D_c to D_c
+    S0 = np.diag(s0**2)
+    cov = SIGMA**2 * np.eye(y.size) + X @ S0 @ X.T
+    r = y - X @ m0
+    sign, logdet = np.linalg.slogdet(cov)
+    log_z = -0.5 * (r @ np.linalg.solve(cov, r) + logdet + y.size * math.log(2 * math.pi))
+    P0 = np.linalg.inv(S0)
+    P = P0 + X.T @ X / SIGMA**2
+    h = P0 @ m0 + X.T @ y / SIGMA**2
+    elpd = 0.0
+    for i in range(y.size):
+        Pi = P - np.outer(X[i], X[i]) / SIGMA**2
+        mi = np.linalg.solve(Pi, h - X[i] * y[i] / SIGMA**2)
+        var = SIGMA**2 + X[i] @ np.linalg.solve(Pi, X[i])
+        elpd += -0.5 * ((y[i] - X[i] @ mi) ** 2 / var + math.log(2 * math.pi * var)) + jac[i]
+    return log_z + jac.sum(), elpd
+
+
+@pytest.mark.slow
+def test_loo_evidence_and_bayes_factor_match_closed_forms(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=21)
+    ds = ds.drop_vars("Dc_err")
+    fits = {
+        law: fit(ds, law, priors=PRIORS[law], chains=4, draws=1000, seed=1)
+        for law in ("sh", "quarter")
+    }
+    result = compare(None, fits=fits)
+    rows = {m["model"]: m for m in result.models}
+    for law in ("sh", "quarter"):
+        log_z, elpd = exact(ds, law)
+        assert abs(rows[law]["elpd_loo"] - elpd) < 0.5, (law, rows[law]["elpd_loo"], elpd)
+        assert abs(rows[law]["log_evidence"] - log_z) < 0.2, (law, rows[law]["log_evidence"], log_z)
+        # the stated error is honest: the truth lies within a few of them (or 0.05 nat)
+        assert abs(rows[law]["log_evidence"] - log_z) < max(4 * rows[law]["log_evidence_err"], 0.05)
+    log_bf = exact(ds, "sh")[0] - exact(ds, "quarter")[0]
+    got = result.bayes_factors["sh/quarter"]
+    assert got["log_bf"] == pytest.approx(log_bf, abs=0.3) and got["log_bf"] > 0
+    assert result.best == "sh"
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("truth", ["sh", "quarter", "spreading"])
+def test_the_true_law_ranks_first_by_a_clear_margin(tmp_path, truth):
+    ds, _ = campaign(tmp_path, law=truth, keep=("Dc",), seed=31)
+    result = compare(
+        ds,
+        ("sh", "quarter", "spreading"),
+        criteria=("loo", "evidence"),
+        chains=2,
+        draws=500,
+        warmup=300,
+    )
+    assert result.best == truth
+    runner = result.models[1]
+    assert -runner["elpd_diff"] > 2 * runner["dse"]
+    assert result.models[0]["weight"] > 0.9
+    assert "clear winner" in result.verdict
+    bf = result.bayes_factors[f"{truth}/{runner['model']}"]
+    assert bf["log_bf"] > 3 * bf["err"]
+
+
+@pytest.mark.slow
+def test_a_narrow_single_liquid_campaign_cannot_decide(tmp_path):
+    ds, _ = campaign(tmp_path, design="narrow", keep=("Dc",), seed=41)
+    result = compare(
+        ds, ("sh", "quarter", "spreading"), criteria=("loo",), chains=2, draws=500, warmup=300
+    )
+    assert "cannot tell" in result.verdict
+
+
+def test_fits_of_different_campaigns_are_refused(tmp_path):
+    a, _ = campaign(tmp_path, keep=("Dc",), seed=1, name="a")
+    b, _ = campaign(tmp_path, keep=("Dc",), seed=2, name="b")
+    fits = {
+        "sh": fit(a, "sh", method="laplace", draws=100),
+        "quarter": fit(b, "quarter", method="laplace", draws=100),
+    }
+    with pytest.raises(ComparisonError, match="different observations"):
+        check_comparable(fits)
+    with pytest.raises(ComparisonError, match="different observations"):
+        compare(None, fits=fits)
+
+
+def test_fits_of_different_observables_are_refused(tmp_path):
+    a, _ = campaign(tmp_path, keep=("Dc", "dc"), seed=1)
+    fits = {
+        "sh": fit(a, "sh", method="laplace", draws=100),
+        "quarter": fit(a, "quarter", method="laplace", draws=100, blocks=("Dc",)),
+    }
+    with pytest.raises(ComparisonError):
+        compare(None, fits=fits)
+
+
+def test_high_pareto_k_points_are_refit_exactly(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=8)
+    Dc = ds.Dc.values.copy()
+    Dc[5] *= 4.0  # one gross outlier
+    ds["Dc"] = ("impact", Dc)
+    f = fit(ds, "sh", method="laplace", draws=1000, chains=2)
+    result = compare(
+        None,
+        fits={"sh": f, "quarter": fit(ds, "quarter", method="laplace", draws=1000, chains=2)},
+        criteria=("loo",),
+    )
+    sh = next(m for m in result.models if m["model"] == "sh")
+    assert sh["n_high_k"] >= 1 and sh["n_refit"] == sh["n_high_k"]
+    assert any("exact refits" in n for n in result.notes)
+
+
+def test_leave_one_liquid_out_shares_one_compilation(tmp_path):
+    import jax.monitoring
+
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=9)
+    f = fit(ds, "sh", method="laplace", draws=500, chains=2)
+    first = logo(f, "liquid")  # compiles
+    events = []
+    listener = lambda e, s, **k: events.append(e) if "backend_compile" in e else None
+    jax.monitoring.register_event_duration_secs_listener(listener)
+    try:
+        again = logo(f, "grain")
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listener)
+    assert set(first["per_group"]) == set(ds.liquid.values)
+    assert set(again["per_group"]) == set(ds.grain.values)
+    assert events == [], f"refits compiled again: {events}"
+
+
+def test_compare_cli_json_contract(tmp_path, capsys):
+    campaign(tmp_path, keep=("Dc",), seed=10)
+    out = tmp_path / "cmp"
+    status = main(
+        [
+            "compare",
+            str(tmp_path / "c"),
+            "--models",
+            "sh,quarter",
+            "--method",
+            "laplace",
+            "--draws",
+            "300",
+            "--chains",
+            "2",
+            "--criteria",
+            "loo,evidence",
+            "--group",
+            "liquid",
+            "--json",
+            "--out",
+            str(out),
+        ]
+    )
+    assert status == 0
+    got = json.loads(capsys.readouterr().out)
+    assert {"observables", "models", "bayes_factors", "best", "verdict"} <= set(got)
+    for m in got["models"]:
+        assert {
+            "model",
+            "elpd_loo",
+            "se",
+            "elpd_diff",
+            "dse",
+            "weight",
+            "pareto_k_max",
+            "n_high_k",
+            "elpd_logo",
+            "logo_se",
+            "log_evidence",
+            "log_evidence_err",
+        } <= set(m)
+    assert got["best"] == "sh" and "sh/quarter" in got["bayes_factors"]
+    assert {"log_bf", "err"} <= set(got["bayes_factors"]["sh/quarter"])
+    assert (out / "comparison.json").is_file() and (out / "fit-sh.nc").is_file()
+
+
+def test_compare_cli_bad_input(tmp_path, capsys):
+    campaign(tmp_path, keep=("Dc",), seed=10)
+    assert main(["compare", str(tmp_path / "c"), "--models", "sh,sh"]) == 2
+    assert "name each model once" in capsys.readouterr().err
+    assert main(["compare", str(tmp_path / "c"), "--criteria", "waic"]) == 2
+    assert "unknown criterion" in capsys.readouterr().err

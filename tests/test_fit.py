@@ -1,0 +1,255 @@
+"""Fitting: exact references, recovery, diagnostics, the command and its output."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+import xarray as xr
+
+from crater_infer.cli import main
+from crater_infer.fit import fit, load_fit
+from crater_infer.io import atomic_path
+
+from .helpers import DATA, campaign, sh_log_pi
+
+PAPER = {"C": 1.74, "beta": 0.17, "alpha": 0.20, "C1": 1.1, "C2": 1.55, "A": 1.19, "phi_c": 0.55}
+
+
+def conjugate_posterior(ds, prior_mean, prior_sd, sigma):
+    """Closed-form Gaussian posterior of (log C, beta) with known noise sd."""
+    x = sh_log_pi(ds)
+    y = np.log(ds.Dc.values / ds.D.values)
+    X = np.column_stack([np.ones_like(x), x])
+    P0 = np.diag(1 / np.asarray(prior_sd) ** 2)
+    S = np.linalg.inv(P0 + X.T @ X / sigma**2)
+    m = S @ (P0 @ np.asarray(prior_mean) + X.T @ y / sigma**2)
+    return m, np.sqrt(np.diag(S))
+
+
+CONJUGATE_PRIORS = {
+    "C": {"dist": "lognormal", "loc": math.log(1.8), "scale": 0.3},
+    "beta": {"dist": "normal", "loc": 0.2, "scale": 0.05},
+    "sigma_Dc": {"dist": "fixed", "value": 0.05},
+}
+
+
+@pytest.mark.slow
+def test_nuts_matches_the_conjugate_closed_form(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=11)
+    ds = ds.drop_vars("Dc_err")
+    m, s = conjugate_posterior(ds, (math.log(1.8), 0.2), (0.3, 0.05), 0.05)
+    result = fit(ds, "sh", priors=CONJUGATE_PRIORS, seed=3)
+    post = result.datatree.posterior
+    got_mean = [float(np.log(post.C).mean()), float(post.beta.mean())]
+    got_sd = [float(np.log(post.C).std()), float(post.beta.std())]
+    # tolerance 0.1 posterior sd; Monte Carlo error at ESS > 2000 is about 0.02 sd
+    for i in range(2):
+        assert abs(got_mean[i] - m[i]) < 0.1 * s[i]
+        assert abs(got_sd[i] - s[i]) < 0.1 * s[i]
+    assert result.diagnostics["divergences"] == 0
+    # the measured trap: the exponent's tiny sd must not cost ~100 leapfrog steps per draw
+    assert result.diagnostics["mean_leapfrog_steps"] < 15
+
+
+def test_laplace_matches_the_conjugate_closed_form(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=12)
+    ds = ds.drop_vars("Dc_err")
+    m, s = conjugate_posterior(ds, (math.log(1.8), 0.2), (0.3, 0.05), 0.05)
+    result = fit(ds, "sh", method="laplace", priors=CONJUGATE_PRIORS, draws=2000)
+    post = result.datatree.posterior
+    assert abs(float(np.log(post.C).mean()) - m[0]) < 0.1 * s[0]
+    assert abs(float(post.beta.mean()) - m[1]) < 0.1 * s[1]
+    assert abs(float(post.beta.std()) - s[1]) < 0.1 * s[1]
+
+
+@pytest.mark.slow
+def test_zhao2015_design_recovers_the_paper_constants_with_clean_diagnostics():
+    result = fit(DATA / "zhao2015-design", "sh", seed=0)
+    for name, truth in PAPER.items():
+        p = result.parameters[name]
+        assert p["hdi_low"] <= truth <= p["hdi_high"], (name, p)
+    d = result.diagnostics
+    assert d["divergences"] == 0 and d["max_r_hat"] < 1.01 and not d["warnings"]
+    assert result.spec.blocks == ("Dc", "dc", "Dg", "morphology", "Estar")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "name, law", [("quarter-demo", "quarter"), ("spreading-demo", "spreading")]
+)
+def test_shipped_rival_campaigns_fit_cleanly(name, law):
+    result = fit(DATA / name, law, seed=0)
+    d = result.diagnostics
+    assert d["divergences"] == 0 and d["max_r_hat"] < 1.01, d
+    truth = json.loads(result.datatree.attrs["priors"])  # priors are stored with the result
+    assert law in ("quarter", "spreading") and truth
+
+
+@pytest.mark.slow
+def test_intervals_cover_the_truth_at_the_expected_rate(tmp_path):
+    """3 laws x 4 seeds, NUTS, 94% HDIs of every parameter (6, 4 or 4 per fit).
+
+    Expected inside: 94% of 56 = 52.6; asserting at least 48 fails by chance with
+    probability about 1% (binomial), and would catch intervals 20% too narrow.
+    """
+    inside = total = 0
+    for law in ("sh", "quarter", "spreading"):
+        for seed in range(4):
+            ds, truth = campaign(
+                tmp_path, law=law, seed=100 + seed, keep=("Dc", "morphology"), name=f"{law}{seed}"
+            )
+            result = fit(ds, law, chains=2, draws=500, warmup=300, seed=seed)
+            values = {**truth["params"], **{k: truth["noise"][k] for k in truth["noise"]}}
+            for name, p in result.parameters.items():
+                inside += p["hdi_low"] <= values[name] <= p["hdi_high"]
+                total += 1
+    assert total == 56
+    assert inside >= 48, f"{inside} of {total} intervals hold the truth"
+
+
+def test_dc_only_fit_reports_only_the_diameter_law(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",))
+    result = fit(ds, "sh", method="laplace", draws=200)
+    assert set(result.parameters) == {"C", "beta", "sigma_Dc"}
+    assert set(result.datatree.log_likelihood.data_vars) == {"Dc"}
+
+
+def test_fit_json_contract_and_saved_datatree(tmp_path, capsys):
+    ds_path = tmp_path / "c"
+    campaign(tmp_path, keep=("Dc", "dc"))
+    out = tmp_path / "fit.nc"
+    status = main(
+        [
+            "fit",
+            str(ds_path),
+            "--model",
+            "sh",
+            "--method",
+            "laplace",
+            "--draws",
+            "200",
+            "--out",
+            str(out),
+            "--json",
+        ]
+    )
+    assert status == 0
+    got = json.loads(capsys.readouterr().out)
+    assert {
+        "model",
+        "method",
+        "seed",
+        "observables",
+        "parameters",
+        "diagnostics",
+        "runtime_s",
+    } <= set(got)
+    assert (
+        got["model"] == "sh" and got["method"] == "laplace" and got["observables"] == ["Dc", "dc"]
+    )
+    for p in got["parameters"].values():
+        assert {"mean", "sd", "hdi_low", "hdi_high", "r_hat", "ess_bulk", "mcse_mean"} <= set(p)
+    assert {"divergences", "max_r_hat", "min_ess_bulk", "warnings"} <= set(got["diagnostics"])
+    assert {"total", "compile", "sampling"} <= set(got["runtime_s"])
+    assert got["parameters"]["beta"]["hdi_low"] < 0.17 < got["parameters"]["beta"]["hdi_high"]
+    dt = load_fit(out)
+    for group in (
+        "posterior",
+        "log_likelihood",
+        "prior",
+        "prior_predictive",
+        "posterior_predictive",
+        "observed_data",
+        "constant_data",
+    ):
+        assert group in dt.children, group
+    assert dt.attrs["model"] == "sh" and dt.attrs["method"] == "laplace"
+    assert json.loads(dt.attrs["priors"])["beta"]["low"] == pytest.approx(1 / 7)
+    assert set(dt.log_likelihood.data_vars) == {"Dc", "dc"}
+
+
+def test_fit_never_overwrites_without_force(tmp_path, capsys):
+    campaign(tmp_path, keep=("Dc",))
+    out = tmp_path / "fit.nc"
+    out.write_text("an earlier result")
+    status = main(["fit", str(tmp_path / "c"), "--method", "laplace", "--out", str(out)])
+    assert status == 2 and "exists" in capsys.readouterr().err
+    assert out.read_text() == "an earlier result"
+    assert (
+        main(
+            [
+                "fit",
+                str(tmp_path / "c"),
+                "--method",
+                "laplace",
+                "--draws",
+                "100",
+                "--out",
+                str(out),
+                "--force",
+            ]
+        )
+        == 0
+    )
+    assert isinstance(load_fit(out), xr.DataTree)
+
+
+def test_interrupted_write_leaves_nothing(tmp_path):
+    target = tmp_path / "fit.nc"
+    with pytest.raises(KeyboardInterrupt):
+        with atomic_path(target) as tmp:
+            tmp.write_text("half")
+            raise KeyboardInterrupt
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["--model", "sh9"], "unknown law 'sh9'"),
+        (["--chains", "0"], "chains must be"),
+    ],
+)
+def test_fit_bad_options(tmp_path, capsys, argv, message):
+    campaign(tmp_path, keep=("Dc",))
+    assert main(["fit", str(tmp_path / "c"), "--method", "laplace", *argv]) == 2
+    assert message in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_a_failing_fit_says_so_with_what_to_try(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",))
+    result = fit(ds, "sh", chains=2, draws=20, warmup=10)
+    text = " ".join(result.diagnostics["warnings"])
+    assert "run more draws" in text
+    assert "WARNING" in result.table()
+
+
+@pytest.mark.slow
+def test_errors_in_variables_recovers_through_latent_heights(tmp_path):
+    ds, truth = campaign(tmp_path, keep=("Dc",), noise={"h_rel": 0.1}, seed=5)
+    result = fit(ds, "sh", eiv=True, chains=2, draws=500, warmup=300)
+    p = result.parameters["beta"]
+    assert p["hdi_low"] <= 0.17 <= p["hdi_high"]
+    assert "E_true" in result.datatree.posterior and result.diagnostics["divergences"] == 0
+
+
+def test_student_t_likelihood_resists_outliers(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=6)
+    Dc = ds.Dc.values.copy()
+    Dc[::12] *= 1.6  # 8% gross outliers
+    ds["Dc"] = ("impact", Dc)
+    robust = fit(ds, "sh", method="laplace", likelihood="student", draws=500)
+    plain = fit(ds, "sh", method="laplace", draws=500)
+    err = lambda r: abs(r.parameters["C"]["mean"] - 1.74) / r.parameters["C"]["sd"]
+    assert robust.parameters["C"]["hdi_low"] <= 1.74 <= robust.parameters["C"]["hdi_high"]
+    assert err(robust) < err(plain)
+
+
+def test_partial_pooling_by_liquid(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=7)
+    result = fit(ds, "sh", method="laplace", pool=("liquid",), draws=300)
+    post = result.datatree.posterior
+    assert "tau_liquid" in result.parameters
+    assert list(post.z_liquid.coords["liquid"].values) == sorted(set(ds.liquid.values))
