@@ -97,14 +97,32 @@ def _joint(ll: dict, blocks) -> np.ndarray:
 
 
 def _loo(joint: np.ndarray):
-    """PSIS-LOO (ArviZ) of a (chain, draw, n) pointwise log likelihood."""
+    """PSIS-LOO (ArviZ) of a (chain, draw, n) pointwise log likelihood.
+
+    Returns (loo, elpd_i, pareto_k). An observation whose log likelihood is the same at
+    every draw (a morphology label far from E*, where the probability is 1 to double
+    precision) has equal importance weights: its LOO density is that constant and its k
+    is 0. PSIS cannot fit a tail to such a column, so it gets a vanishing ramp
+    (1e-12 nats) for ArviZ, and its exact values are restored after.
+    """
+    flat = joint.reshape(-1, joint.shape[-1])
+    const = np.ptp(flat, axis=0) == 0
+    work = joint.copy()
+    if const.any():
+        ramp = 1e-12 * np.linspace(-1, 1, flat.shape[0]).reshape(joint.shape[:2])
+        work[..., const] += ramp[..., None]
     dt = az.from_dict(
-        {"posterior": {"_": np.zeros(joint.shape[:2])}, "log_likelihood": {"y": joint}}
+        {"posterior": {"_": np.zeros(joint.shape[:2])}, "log_likelihood": {"y": work}}
     )
     with warnings.catch_warnings():
         # high Pareto k is reported and handled by exact refits (loo_with_refits)
         warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto")
-        return az.loo(dt, var_name="y", pointwise=True)
+        loo = az.loo(dt, var_name="y", pointwise=True)
+    elpd_i = np.asarray(loo.elpd_i.values, dtype=float).copy()
+    k = np.asarray(loo.pareto_k.values, dtype=float).copy()
+    elpd_i[const] = flat[0, const]
+    k[const] = 0.0
+    return loo, elpd_i, k
 
 
 def _block_slices(result: FitResult):
@@ -133,9 +151,7 @@ def loo_with_refits(result: FitResult, max_refits=MAX_REFITS, seed=0):
     blocks = result.spec.blocks
     ll = {b: np.asarray(result.datatree.log_likelihood[b].values) for b in blocks}
     joint = _joint(ll, blocks)
-    loo = _loo(joint)
-    elpd_i = np.asarray(loo.elpd_i.values, dtype=float).copy()
-    k = np.asarray(loo.pareto_k.values, dtype=float)
+    loo, elpd_i, k = _loo(joint)
     high = np.flatnonzero(k > float(loo.good_k))
     slices = _block_slices(result)
     refitted = []

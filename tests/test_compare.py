@@ -223,3 +223,14 @@ def test_compare_cli_bad_input(tmp_path, capsys):
     assert "name each model once" in capsys.readouterr().err
     assert main(["compare", str(tmp_path / "c"), "--criteria", "waic"]) == 2
     assert "unknown criterion" in capsys.readouterr().err
+
+
+def test_loo_of_observations_certain_at_every_draw():
+    from crater_infer.compare import _loo
+
+    rng = np.random.default_rng(0)
+    joint = rng.normal(-1.0, 0.2, (2, 400, 6))
+    joint[..., 2] = 0.0  # a morphology label with probability 1 at every draw
+    loo, elpd_i, k = _loo(joint)
+    assert elpd_i[2] == 0.0 and k[2] == 0.0
+    assert np.all(np.isfinite(elpd_i)) and np.all(k[[0, 1, 3, 4, 5]] < 0.7)

@@ -88,10 +88,10 @@ def test_shipped_rival_campaigns_fit_cleanly(name, law):
 
 @pytest.mark.slow
 def test_intervals_cover_the_truth_at_the_expected_rate(tmp_path):
-    """3 laws x 4 seeds, NUTS, 94% HDIs of every parameter (6, 4 or 4 per fit).
+    """3 laws x 4 seeds, NUTS, 94% HDIs of every parameter (6, 5 and 5 per fit).
 
-    Expected inside: 94% of 56 = 52.6; asserting at least 48 fails by chance with
-    probability about 1% (binomial), and would catch intervals 20% too narrow.
+    Expected inside: 94% of 64 = 60.2; asserting at least 55 fails by chance with
+    probability 0.5% (binomial), and catches intervals a third too narrow.
     """
     inside = total = 0
     for law in ("sh", "quarter", "spreading"):
@@ -104,8 +104,8 @@ def test_intervals_cover_the_truth_at_the_expected_rate(tmp_path):
             for name, p in result.parameters.items():
                 inside += p["hdi_low"] <= values[name] <= p["hdi_high"]
                 total += 1
-    assert total == 56
-    assert inside >= 48, f"{inside} of {total} intervals hold the truth"
+    assert total == 64
+    assert inside >= 55, f"{inside} of {total} intervals hold the truth"
 
 
 def test_dc_only_fit_reports_only_the_diameter_law(tmp_path):

@@ -1,0 +1,71 @@
+"""Wall time of the whole comparison on the shipped campaigns (LOO and evidence, 5 laws).
+
+python benchmarks/compare_time.py       # writes benchmarks/results/compare_time.json
+"""
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+
+
+def main(campaigns=("zhao2015-design", "quarter-demo", "spreading-demo")):
+    rows = []
+    for name in campaigns:
+        t0 = time.perf_counter()
+        out = subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "crater_infer.cli",
+                "compare",
+                str(ROOT / "data" / name),
+                "--json",
+                "--no-progress",
+            ],
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout
+        wall = time.perf_counter() - t0
+        got = json.loads(out)
+        rows.append(
+            {
+                "campaign": name,
+                "wall_s": wall,
+                "best": got["best"],
+                "verdict": got["verdict"],
+                "models": [
+                    {
+                        k: m.get(k)
+                        for k in (
+                            "model",
+                            "elpd_loo",
+                            "se",
+                            "elpd_diff",
+                            "dse",
+                            "weight",
+                            "log_evidence",
+                            "log_evidence_err",
+                            "n_high_k",
+                        )
+                    }
+                    for m in got["models"]
+                ],
+            }
+        )
+        print(f"{name}: {wall:.0f} s, best {got['best']}")
+    (HERE / "results" / "compare_time.json").write_text(
+        json.dumps(
+            {"benchmark": "compare_time", "machine": "2 cores, CPU, float64", "rows": rows},
+            indent=2,
+        )
+    )
+
+
+if __name__ == "__main__":
+    main()
