@@ -1,6 +1,5 @@
 """The shipped notebooks run from top to bottom (fast settings, a time budget)."""
 
-import os
 from pathlib import Path
 
 import nbformat
