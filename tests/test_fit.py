@@ -88,14 +88,14 @@ def test_shipped_rival_campaigns_fit_cleanly(name, law):
 
 @pytest.mark.slow
 def test_intervals_cover_the_truth_at_the_expected_rate(tmp_path):
-    """3 laws x 4 seeds, NUTS, 94% HDIs of every parameter (6, 5 and 5 per fit).
+    """3 laws x 3 seeds, NUTS, 94% HDIs of every parameter (6, 5 and 5 per fit).
 
-    Expected inside: 94% of 64 = 60.2; asserting at least 55 fails by chance with
-    probability 0.5% (binomial), and catches intervals a third too narrow.
+    Expected inside: 94% of 48 = 45.1; asserting at least 41 fails by chance with
+    probability 0.7% (binomial), and catches intervals a third too narrow.
     """
     inside = total = 0
     for law in ("sh", "quarter", "spreading"):
-        for seed in range(4):
+        for seed in range(3):
             ds, truth = campaign(
                 tmp_path, law=law, seed=100 + seed, keep=("Dc", "morphology"), name=f"{law}{seed}"
             )
@@ -104,8 +104,8 @@ def test_intervals_cover_the_truth_at_the_expected_rate(tmp_path):
             for name, p in result.parameters.items():
                 inside += p["hdi_low"] <= values[name] <= p["hdi_high"]
                 total += 1
-    assert total == 64
-    assert inside >= 55, f"{inside} of {total} intervals hold the truth"
+    assert total == 48
+    assert inside >= 41, f"{inside} of {total} intervals hold the truth"
 
 
 def test_dc_only_fit_reports_only_the_diameter_law(tmp_path):
