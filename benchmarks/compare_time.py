@@ -13,8 +13,18 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 
+def _commit():
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True,
+                              text=True, cwd=ROOT, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+
+
 def main(campaigns=("zhao2015-design", "quarter-demo", "spreading-demo")):
-    rows = []
+    path = HERE / "results" / "compare_time.json"
+    old = json.loads(path.read_text())["rows"] if path.exists() else []
+    rows = [r for r in old if r["campaign"] not in campaigns]
     for name in campaigns:
         t0 = time.perf_counter()
         out = subprocess.run(

@@ -96,32 +96,35 @@ def _joint(ll: dict, blocks) -> np.ndarray:
     return np.concatenate([ll[b] for b in blocks], axis=-1)
 
 
+CERTAIN = 1e-6  # nats: a log likelihood that varies less across draws is certain
+
+
 def _loo(joint: np.ndarray):
     """PSIS-LOO (ArviZ) of a (chain, draw, n) pointwise log likelihood.
 
-    Returns (loo, elpd_i, pareto_k). An observation whose log likelihood is the same at
-    every draw (a morphology label far from E*, where the probability is 1 to double
-    precision) has equal importance weights: its LOO density is that constant and its k
-    is 0. PSIS cannot fit a tail to such a column, so it gets a vanishing ramp
-    (1e-12 nats) for ArviZ, and its exact values are restored after.
+    Returns (loo, elpd_i, pareto_k). An observation whose log likelihood varies by less
+    than ``CERTAIN`` across the draws (a morphology label far from E*, where the
+    probability is 1 to within 1e-6) has importance weights uniform to within 1e-6: its
+    LOO density is the posterior mean density, to 1e-12 nats, and its k is 0. PSIS cannot
+    fit a meaningful tail to such a column (its k is noise, or the fit fails outright), so
+    ArviZ sees a harmless stand-in and the exact values are put back after.
     """
     flat = joint.reshape(-1, joint.shape[-1])
-    const = np.ptp(flat, axis=0) == 0
+    certain = np.ptp(flat, axis=0) < CERTAIN
     work = joint.copy()
-    if const.any():
-        ramp = 1e-12 * np.linspace(-1, 1, flat.shape[0]).reshape(joint.shape[:2])
-        work[..., const] += ramp[..., None]
-    dt = az.from_dict(
-        {"posterior": {"_": np.zeros(joint.shape[:2])}, "log_likelihood": {"y": work}}
-    )
+    if certain.any():
+        ramp = np.linspace(-1, 1, flat.shape[0]).reshape(joint.shape[:2])
+        work[..., certain] = ramp[..., None]
+    dt = az.from_dict({"posterior": {"_": np.zeros(joint.shape[:2])},
+                       "log_likelihood": {"y": work}})
     with warnings.catch_warnings():
         # high Pareto k is reported and handled by exact refits (loo_with_refits)
         warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto")
         loo = az.loo(dt, var_name="y", pointwise=True)
     elpd_i = np.asarray(loo.elpd_i.values, dtype=float).copy()
     k = np.asarray(loo.pareto_k.values, dtype=float).copy()
-    elpd_i[const] = flat[0, const]
-    k[const] = 0.0
+    elpd_i[certain] = np.logaddexp.reduce(flat[:, certain], axis=0) - math.log(flat.shape[0])
+    k[certain] = 0.0
     return loo, elpd_i, k
 
 
