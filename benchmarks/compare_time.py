@@ -1,6 +1,9 @@
 """Wall time of the whole comparison on the shipped campaigns (LOO and evidence, 5 laws).
 
-python benchmarks/compare_time.py       # writes benchmarks/results/compare_time.json
+    python benchmarks/compare_time.py [CAMPAIGN ...]
+
+replaces the rows of those campaigns (default: the three shipped ones) in
+benchmarks/results/compare_time.json, each stamped with the commit it measured.
 """
 
 import json
@@ -46,6 +49,7 @@ def main(campaigns=("zhao2015-design", "quarter-demo", "spreading-demo")):
         rows.append(
             {
                 "campaign": name,
+                "commit": _commit(),
                 "wall_s": wall,
                 "best": got["best"],
                 "verdict": got["verdict"],
@@ -69,7 +73,7 @@ def main(campaigns=("zhao2015-design", "quarter-demo", "spreading-demo")):
             }
         )
         print(f"{name}: {wall:.0f} s, best {got['best']}")
-    (HERE / "results" / "compare_time.json").write_text(
+    path.write_text(
         json.dumps(
             {"benchmark": "compare_time", "machine": "2 cores, CPU, float64", "rows": rows},
             indent=2,
@@ -78,4 +82,4 @@ def main(campaigns=("zhao2015-design", "quarter-demo", "spreading-demo")):
 
 
 if __name__ == "__main__":
-    main()
+    main(tuple(sys.argv[1:]) or ("zhao2015-design", "quarter-demo", "spreading-demo"))

@@ -294,7 +294,7 @@ def _verdict(models, bf, observables):
             f"elpd_loo, within the margin needed for a verdict"
         )
         if lbf is not None and math.isfinite(lbf["log_bf"]):
-            text += f" (log Bayes factor {lbf['log_bf']:.1f} +- {lbf['err']:.1f}"
+            text += f" (log Bayes factor {lbf['log_bf']:.1f} +- {lbf['err']:.2g}"
             text += ")" if lbf.get("reliable", True) else ", not reliable)"
         return text + "."
     text = (
@@ -305,7 +305,7 @@ def _verdict(models, bf, observables):
     )
     if lbf is not None and math.isfinite(lbf["log_bf"]):
         if lbf.get("reliable", True):
-            text += f"; log Bayes factor {lbf['log_bf']:.1f} +- {lbf['err']:.1f}"
+            text += f"; log Bayes factor {lbf['log_bf']:.1f} +- {lbf['err']:.2g}"
         else:
             text += "; the Bayes factor is not reliable (evidence estimates disagree)"
     return text + "."
