@@ -60,29 +60,15 @@ def _jsonable(x):
     return x
 
 
-def _fit(args) -> int:
-    from .fit import fit
-    from .io import check_writable
+def _progress(args) -> bool:
+    """A progress bar when asked, else when standard error is a terminal."""
+    return sys.stderr.isatty() if args.progress is None else args.progress
 
+
+def _report(result, args, save) -> int:
+    """Save ``result`` to ``--out`` if given, then print it as JSON or as a table."""
     if args.out:
-        check_writable(args.out, args.force)
-    progress = sys.stderr.isatty() if args.progress is None else args.progress
-    result = fit(
-        args.campaign,
-        args.model,
-        method=args.method,
-        chains=args.chains,
-        draws=args.draws,
-        warmup=args.warmup,
-        seed=args.seed,
-        likelihood=args.likelihood,
-        pool=tuple(p for p in (args.pool or "").split(",") if p),
-        eiv=args.eiv,
-        progress=progress,
-        target_accept=args.target_accept,
-    )
-    if args.out:
-        result.save(args.out, force=args.force)
+        save(result, args.out, force=args.force)
     if args.json:
         out = result.to_dict()
         if args.out:
@@ -95,6 +81,29 @@ def _fit(args) -> int:
     return 0
 
 
+def _fit(args) -> int:
+    from .fit import FitResult, fit
+    from .io import check_writable
+
+    if args.out:
+        check_writable(args.out, args.force)
+    result = fit(
+        args.campaign,
+        args.model,
+        method=args.method,
+        chains=args.chains,
+        draws=args.draws,
+        warmup=args.warmup,
+        seed=args.seed,
+        likelihood=args.likelihood,
+        pool=tuple(p for p in (args.pool or "").split(",") if p),
+        eiv=args.eiv,
+        progress=_progress(args),
+        target_accept=args.target_accept,
+    )
+    return _report(result, args, FitResult.save)
+
+
 def _compare(args) -> int:
     from .compare import compare, save_comparison
     from .io import check_writable
@@ -103,7 +112,6 @@ def _compare(args) -> int:
         check_writable(args.out, args.force)
     models = tuple(m.strip() for m in args.models.split(",") if m.strip())
     criteria = tuple(c.strip() for c in args.criteria.split(",") if c.strip())
-    progress = sys.stderr.isatty() if args.progress is None else args.progress
     result = compare(
         args.campaign,
         models,
@@ -114,17 +122,9 @@ def _compare(args) -> int:
         draws=args.draws,
         warmup=args.warmup,
         method=args.method,
-        progress=progress,
+        progress=_progress(args),
     )
-    if args.out:
-        save_comparison(result, args.out, force=args.force)
-    if args.json:
-        print(json.dumps(_jsonable(result.to_dict())))
-    else:
-        print(result.table())
-        if args.out:
-            print(f"saved {args.out}")
-    return 0
+    return _report(result, args, save_comparison)
 
 
 def _fmt(value, unit=""):

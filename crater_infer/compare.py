@@ -115,8 +115,9 @@ def _loo(joint: np.ndarray):
     if certain.any():
         ramp = np.linspace(-1, 1, flat.shape[0]).reshape(joint.shape[:2])
         work[..., certain] = ramp[..., None]
-    dt = az.from_dict({"posterior": {"_": np.zeros(joint.shape[:2])},
-                       "log_likelihood": {"y": work}})
+    dt = az.from_dict(
+        {"posterior": {"_": np.zeros(joint.shape[:2])}, "log_likelihood": {"y": work}}
+    )
     with warnings.catch_warnings():
         # high Pareto k is reported and handled by exact refits (loo_with_refits)
         warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto")

@@ -9,6 +9,7 @@ import pytest
 
 from crater_infer.cli import main
 
+WATER_31MM = ("predict", "--liquid", "water", "--grain", "glass-90um", "--D", "3.1mm")
 KEYS = {"Dc", "dc", "Dg", "Estar", "regime", "f", "We", "Re", "Fr_inv", "E", "U"}
 
 
@@ -24,13 +25,7 @@ def run(capsys, *argv):
 def test_predict_json_matches_paper_formulas(capsys):
     status, out, _ = run(
         capsys,
-        "predict",
-        "--liquid",
-        "water",
-        "--grain",
-        "glass-90um",
-        "--D",
-        "3.1mm",
+        *WATER_31MM,
         "--E",
         "6e-5J",
         "--json",
@@ -56,13 +51,7 @@ def test_predict_json_matches_paper_formulas(capsys):
 def test_predict_marble_regime_from_height(capsys):
     status, out, _ = run(
         capsys,
-        "predict",
-        "--liquid",
-        "water",
-        "--grain",
-        "glass-90um",
-        "--D",
-        "3.1mm",
+        *WATER_31MM,
         "--h",
         "2cm",
         "--json",
@@ -98,13 +87,7 @@ def test_predict_constants_from_command_line(capsys):
 def test_predict_human_readable(capsys):
     status, out, _ = run(
         capsys,
-        "predict",
-        "--liquid",
-        "water",
-        "--grain",
-        "glass-90um",
-        "--D",
-        "3.1mm",
+        *WATER_31MM,
         "--E",
         "1e-5J",
     )
