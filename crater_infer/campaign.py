@@ -251,6 +251,22 @@ def _numbers(table: _Table, name: str, kind: str, problems: _Problems) -> np.nda
     return out
 
 
+def _require(table: _Table, problems: _Problems, names, hint: str) -> None:
+    """Report each of ``names`` missing from the header (``hint`` may use {name})."""
+    for name in names:
+        if name not in table.columns:
+            problems.add(1, name, "missing column; " + hint.format(name=name))
+
+
+def _numeric(table: _Table, kinds: dict, problems: _Problems) -> dict:
+    """Every numeric column of the table in SI (NaN where empty), bad cells reported."""
+    return {
+        n: _numbers(table, n, k, problems)
+        for n, k in kinds.items()
+        if k is not None and n in table.columns
+    }
+
+
 def _texts(table: _Table, name: str) -> np.ndarray:
     return np.array(
         [c if c is not None else "" for c in table.columns.get(name, [None] * len(table.rows))],
@@ -263,20 +279,15 @@ def _read_materials(path: Path) -> tuple[dict, dict]:
     problems = _Problems(path)
     table = _read_table(path, MATERIAL_COLUMNS, problems)
     problems.raise_if_any()
-    for required in ("kind", "name"):
-        if required not in table.columns:
-            problems.add(
-                1,
-                required,
-                "missing column; materials.csv needs kind, name and the "
-                "properties (rho, sigma, eta for a liquid; d_grain, rho_grain, phi for a grain)",
-            )
+    _require(
+        table,
+        problems,
+        ("kind", "name"),
+        "materials.csv needs kind, name and the properties (rho, sigma, eta for a "
+        "liquid; d_grain, rho_grain, phi for a grain)",
+    )
     problems.raise_if_any()
-    values = {
-        n: _numbers(table, n, k, problems)
-        for n, k in MATERIAL_COLUMNS.items()
-        if k is not None and n in table.columns
-    }
+    values = _numeric(table, MATERIAL_COLUMNS, problems)
     liquids, grains = {}, {}
     for i, row in enumerate(table.rows):
         kind, name = table.columns["kind"][i], table.columns["name"][i]
@@ -384,9 +395,7 @@ def load_campaign(path) -> xr.Dataset:
     table = _read_table(impacts_path, IMPACT_COLUMNS, problems)
     if table is None:
         problems.raise_if_any()
-    for required in ("liquid", "grain", "D"):
-        if required not in table.columns:
-            problems.add(1, required, f"missing column; every impact needs {required}")
+    _require(table, problems, ("liquid", "grain", "D"), "every impact needs {name}")
     energy_cols = [c for c in ("E", "U", "h") if c in table.columns]
     if not energy_cols:
         problems.add(
@@ -397,11 +406,7 @@ def load_campaign(path) -> xr.Dataset:
         )
     problems.raise_if_any()
 
-    num = {
-        n: _numbers(table, n, k, problems)
-        for n, k in IMPACT_COLUMNS.items()
-        if k is not None and n in table.columns
-    }
+    num = _numeric(table, IMPACT_COLUMNS, problems)
     n = len(table.rows)
     for i, row in enumerate(table.rows):
         raw = [c for c in energy_cols if table.columns[c][i] is not None]
@@ -519,20 +524,14 @@ def _attach_transitions(ds: xr.Dataset, path: Path) -> xr.Dataset:
     problems = _Problems(path)
     table = _read_table(path, TRANSITION_COLUMNS, problems)
     problems.raise_if_any()
-    for required in ("liquid", "grain", "D", "Estar"):
-        if required not in table.columns:
-            problems.add(
-                1,
-                required,
-                "missing column; transitions.csv needs liquid, grain, D, "
-                "Estar (and optionally Estar_err)",
-            )
+    _require(
+        table,
+        problems,
+        ("liquid", "grain", "D", "Estar"),
+        "transitions.csv needs liquid, grain, D, Estar (and optionally Estar_err)",
+    )
     problems.raise_if_any()
-    num = {
-        n: _numbers(table, n, TRANSITION_COLUMNS[n], problems)
-        for n in ("D", "Estar", "Estar_err")
-        if n in table.columns
-    }
+    num = _numeric(table, TRANSITION_COLUMNS, problems)
     liquids, grains = _texts(table, "liquid"), _texts(table, "grain")
     imp_l, imp_g, imp_D = ds.liquid.values, ds.grain.values, ds.D.values
     for i, row in enumerate(table.rows):

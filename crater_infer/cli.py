@@ -60,6 +60,11 @@ def _jsonable(x):
     return x
 
 
+def _names(text) -> tuple:
+    """``a,b, c`` -> ("a", "b", "c"); nothing for None."""
+    return tuple(s.strip() for s in (text or "").split(",") if s.strip())
+
+
 def _progress(args) -> bool:
     """A progress bar when asked, else when standard error is a terminal."""
     return sys.stderr.isatty() if args.progress is None else args.progress
@@ -96,7 +101,7 @@ def _fit(args) -> int:
         warmup=args.warmup,
         seed=args.seed,
         likelihood=args.likelihood,
-        pool=tuple(p for p in (args.pool or "").split(",") if p),
+        pool=_names(args.pool),
         eiv=args.eiv,
         progress=_progress(args),
         target_accept=args.target_accept,
@@ -110,8 +115,7 @@ def _compare(args) -> int:
 
     if args.out:
         check_writable(args.out, args.force)
-    models = tuple(m.strip() for m in args.models.split(",") if m.strip())
-    criteria = tuple(c.strip() for c in args.criteria.split(",") if c.strip())
+    models, criteria = _names(args.models), _names(args.criteria)
     result = compare(
         args.campaign,
         models,
