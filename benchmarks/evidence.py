@@ -19,8 +19,8 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent))
 
-from crater_infer.compare import log_evidence  # noqa: E402
-from crater_infer.fit import fit, laplace_log_evidence  # noqa: E402
+from crater_infer.comparison import log_evidence  # noqa: E402
+from crater_infer.inference import fit, laplace_log_evidence  # noqa: E402
 from tests.helpers import campaign  # noqa: E402
 from tests.test_compare import PRIORS, exact  # noqa: E402
 

@@ -1,32 +1,74 @@
 """crater_infer: Bayesian inference and model comparison for liquid-drop impact craters.
 
 Importing the package switches JAX to float64 (the package's one entry point for that).
+The inference and comparison layers (NumPyro, ArviZ) are imported on first use, so
+``import crater_infer`` and ``crater-infer predict`` stay quick.
 """
 
+import importlib
+
 from ._config import enable_x64
+from ._version import __version__
 
 enable_x64()
 
 from . import physics  # noqa: E402
-from .campaign import load_campaign  # noqa: E402
+from .campaign import (  # noqa: E402
+    Grain,
+    Liquid,
+    get_grain,
+    get_liquid,
+    load_campaign,
+    load_laws,
+    predict_impact,
+    simulate,
+    simulate_campaign,
+)
 from .errors import InputError  # noqa: E402
-from .materials import Grain, Liquid, get_grain, get_liquid  # noqa: E402
-from .predict import predict_impact  # noqa: E402
-from .simulate import simulate, simulate_campaign  # noqa: E402
+from .physics import LAWS, Impact  # noqa: E402
 
-__version__ = "0.1.0"
+_LAZY = {
+    "register_law": "crater_infer.models.laws",
+    "unregister_law": "crater_infer.models.laws",
+    "fit": "crater_infer.inference.fit",
+    "load_fit": "crater_infer.inference.result",
+    "FitResult": "crater_infer.inference.result",
+    "compare": "crater_infer.comparison.compare",
+    "Comparison": "crater_infer.comparison.compare",
+}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(importlib.import_module(_LAZY[name]), name)
+    raise AttributeError(f"module 'crater_infer' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(list(globals()) + list(_LAZY))
+
 
 __all__ = [
+    "LAWS",
+    "Comparison",
+    "FitResult",
     "Grain",
+    "Impact",
     "InputError",
     "Liquid",
+    "compare",
     "enable_x64",
+    "fit",
     "get_grain",
     "get_liquid",
-    "physics",
     "load_campaign",
+    "load_fit",
+    "load_laws",
+    "physics",
     "predict_impact",
+    "register_law",
     "simulate",
     "simulate_campaign",
+    "unregister_law",
     "__version__",
 ]

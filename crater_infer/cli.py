@@ -2,12 +2,27 @@
 
 import argparse
 import json
-import math
 import sys
 
+from . import physics as ph
 from .errors import InputError
+from .io import jsonable
 
-CONSTANTS = ("C", "beta", "gamma", "K", "k", "b", "alpha", "C1", "C2", "A", "phi_c")
+
+def constants() -> tuple[str, ...]:
+    """Every constant ``predict`` takes: each registered law's, then the shared ones."""
+    names = [n for law in ph.LAWS.values() for n in law.params]
+    return tuple(dict.fromkeys([*names, *ph.SHARED_CONSTANTS]))
+
+
+def _campaign_laws(path, command) -> None:
+    """Run a campaign's own laws file (``[laws] file``), saying so."""
+    from .campaign import campaign_laws_file, load_laws
+
+    file = campaign_laws_file(path) if path else None
+    if file is not None:
+        print(f"crater-infer {command}: running the campaign's code: {file}", file=sys.stderr)
+        load_laws(file)
 
 
 def _parse_params(text):
@@ -29,12 +44,13 @@ def _parse_params(text):
 def _validate(args) -> int:
     from .campaign import load_campaign, summary
 
+    _campaign_laws(args.path, "validate")
     print(summary(load_campaign(args.path)))
     return 0
 
 
 def _simulate(args) -> int:
-    from .simulate import simulate_campaign
+    from .campaign import simulate_campaign
 
     folder = simulate_campaign(
         args.out,
@@ -47,17 +63,6 @@ def _simulate(args) -> int:
     )
     print(f"wrote {folder} (synthetic, law {args.law}, seed {args.seed})")
     return 0
-
-
-def _jsonable(x):
-    """NaN and inf as null, so the output is strict JSON."""
-    if isinstance(x, dict):
-        return {k: _jsonable(v) for k, v in x.items()}
-    if isinstance(x, (list, tuple)):
-        return [_jsonable(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
 
 
 def _names(text) -> tuple:
@@ -78,7 +83,7 @@ def _report(result, args, save) -> int:
         out = result.to_dict()
         if args.out:
             out["out"] = str(args.out)
-        print(json.dumps(_jsonable(out)))
+        print(json.dumps(jsonable(out)))
     else:
         print(result.table())
         if args.out:
@@ -87,11 +92,12 @@ def _report(result, args, save) -> int:
 
 
 def _fit(args) -> int:
-    from .fit import FitResult, fit
+    from .inference import FitResult, fit
     from .io import check_writable
 
     if args.out:
         check_writable(args.out, args.force)
+    _campaign_laws(args.campaign, "fit")
     result = fit(
         args.campaign,
         args.model,
@@ -110,15 +116,30 @@ def _fit(args) -> int:
 
 
 def _compare(args) -> int:
-    from .compare import compare, save_comparison
+    from .comparison import compare, save_comparison
+    from .inference import load_fit
     from .io import check_writable
 
+    if (args.campaign is None) == (not args.fits):
+        raise InputError(
+            "give a campaign (crater-infer compare CAMPAIGN --models ...) or saved fits "
+            "(crater-infer compare --fits a.nc b.nc), not both"
+        )
     if args.out:
         check_writable(args.out, args.force)
     models, criteria = _names(args.models), _names(args.criteria)
+    fits = None
+    if args.fits:
+        fits = [load_fit(path) for path in args.fits]
+        for f in fits:
+            if f.spec.law not in ph.LAWS and f.attrs.get("campaign_laws_file"):
+                _campaign_laws(f.attrs["campaign_laws_file"], "compare")
+    else:
+        _campaign_laws(args.campaign, "compare")
     result = compare(
         args.campaign,
         models,
+        fits=fits,
         criteria=criteria,
         group=args.group,
         seed=args.seed,
@@ -140,9 +161,8 @@ def _fmt(value, unit=""):
 
 
 def _predict(args) -> int:
-    from .materials import get_grain, get_liquid
-    from .predict import predict_impact
-    from .units import parse_quantity
+    from .campaign import get_grain, get_liquid, predict_impact
+    from .campaign.units import parse_quantity
 
     liquid = get_liquid(args.liquid)
     grain = get_grain(args.grain)
@@ -152,7 +172,7 @@ def _predict(args) -> int:
         "U": parse_quantity(args.U, "velocity", "--U") if args.U is not None else None,
         "h": parse_quantity(args.h, "length", "--h") if args.h is not None else None,
     }
-    params = {n: getattr(args, n) for n in CONSTANTS if getattr(args, n) is not None}
+    params = {n: getattr(args, n) for n in constants() if getattr(args, n) is not None}
     out = predict_impact(liquid, grain, D, law=args.model, params=params, width=args.width, **given)
     if args.json:
         print(json.dumps(out))
@@ -207,7 +227,7 @@ def build_parser() -> argparse.ArgumentParser:
     how.add_argument("--U", help="impact velocity, e.g. 2.5m/s")
     how.add_argument("--h", help="release height (converted with air drag), e.g. 0.5m")
     p.add_argument("--model", default="sh", help="crater-diameter law (default sh)")
-    for name in CONSTANTS:
+    for name in constants():
         p.add_argument(
             f"--{name.replace('_', '-')}",
             dest=name,
@@ -264,8 +284,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(run=_fit)
 
-    p = sub.add_parser("compare", help="compare crater laws on a campaign")
-    p.add_argument("campaign", help="a campaign CSV file or folder")
+    p = sub.add_parser("compare", help="compare crater laws on a campaign, or saved fits")
+    p.add_argument("campaign", nargs="?", help="a campaign CSV file or folder")
+    p.add_argument(
+        "--fits",
+        nargs="+",
+        metavar="FIT.nc",
+        help="compare these saved fits (crater-infer fit --out) instead of fitting",
+    )
     p.add_argument("--models", default="sh,sh-derived,quarter,spreading,power-e")
     p.add_argument("--criteria", default="loo,evidence", help="any of loo, logo, evidence")
     p.add_argument(
@@ -295,9 +321,8 @@ def main(argv=None) -> int:
     enable_compilation_cache()
     try:
         return args.run(args)
-    except (InputError, KeyError) as err:
-        msg = err.args[0] if isinstance(err, KeyError) and err.args else err
-        print(f"crater-infer {args.command}: error: {msg}", file=sys.stderr)
+    except InputError as err:
+        print(f"crater-infer {args.command}: error: {err}", file=sys.stderr)
         return 2
 
 

@@ -1,5 +1,6 @@
 """Atomic writes: a result appears whole or not at all, and never replaces one silently."""
 
+import math
 import os
 import shutil
 import tempfile
@@ -55,3 +56,14 @@ def atomic_path(path, force: bool = False, directory: bool = False):
         else:
             tmp.unlink(missing_ok=True)
         raise
+
+
+def jsonable(x):
+    """NaN and inf as null, so the output is strict JSON."""
+    if isinstance(x, dict):
+        return {k: jsonable(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [jsonable(v) for v in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x

@@ -6,9 +6,31 @@ import numpy as np
 
 from crater_infer import load_campaign
 from crater_infer import physics as ph
-from crater_infer.simulate import Block, Design, simulate, write_campaign
+from crater_infer.campaign.simulate import Block, Design, simulate, write_campaign
 
 DATA = Path(__file__).resolve().parents[1] / "data"
+SHIPPED_LAWS = [n for n, law in ph.LAWS.items() if law.origin == ph.laws.SHIPPED]
+WATER = (998.2, 0.07274, 1.002e-3)
+GLASS90 = (90e-6, 2520.0, 0.60)
+
+
+def impact(E=None, D=3.1e-3, liquid=WATER, grain=GLASS90) -> ph.Impact:
+    """An impact (or a configuration, without E) of a liquid on a bed."""
+    return ph.Impact.of(
+        E=E,
+        D=D,
+        rho=liquid[0],
+        sigma=liquid[1],
+        eta=liquid[2],
+        d_grain=grain[0],
+        rho_grain=grain[1],
+        phi=grain[2],
+    )
+
+
+def defaults(law) -> dict:
+    """A law's default parameter values."""
+    return {n: p.default for n, p in law.params.items()}
 
 
 def campaign(

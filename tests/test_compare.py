@@ -6,9 +6,9 @@ import math
 import numpy as np
 import pytest
 
+from crater_infer import fit
 from crater_infer.cli import main
-from crater_infer.compare import ComparisonError, check_comparable, compare, logo
-from crater_infer.fit import fit
+from crater_infer.comparison import ComparisonError, check_comparable, compare, logo
 
 from .helpers import campaign, sh_log_pi
 
@@ -226,7 +226,7 @@ def test_compare_cli_bad_input(tmp_path, capsys):
 
 
 def test_loo_of_observations_certain_at_every_draw():
-    from crater_infer.compare import _loo
+    from crater_infer.comparison.loo import _loo
 
     rng = np.random.default_rng(0)
     joint = rng.normal(-1.0, 0.2, (2, 400, 6))

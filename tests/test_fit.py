@@ -7,8 +7,9 @@ import numpy as np
 import pytest
 import xarray as xr
 
+from crater_infer import fit, load_fit
+from crater_infer import physics as ph
 from crater_infer.cli import main
-from crater_infer.fit import fit, load_fit
 from crater_infer.io import atomic_path
 
 from .helpers import DATA, campaign, sh_log_pi
@@ -82,8 +83,12 @@ def test_shipped_rival_campaigns_fit_cleanly(name, law):
     result = fit(DATA / name, law, seed=0)
     d = result.diagnostics
     assert d["divergences"] == 0 and d["max_r_hat"] < 1.01, d
-    truth = json.loads(result.datatree.attrs["priors"])  # priors are stored with the result
-    assert law in ("quarter", "spreading") and truth
+    stored = json.loads(result.datatree.attrs["priors"])  # priors are stored with the result
+    assert list(stored) == result.spec.parameter_names()
+    truth = json.loads(result.problem.ds.attrs["truth"])["params"]
+    for name in (*ph.get_law(law).params, "alpha", "C1", "C2", "A", "phi_c"):
+        p = result.parameters[name]
+        assert p["hdi_low"] <= truth[name] <= p["hdi_high"], (name, p, truth[name])
 
 
 @pytest.mark.slow
@@ -153,7 +158,7 @@ def test_fit_json_contract_and_saved_datatree(tmp_path, capsys):
     assert {"divergences", "max_r_hat", "min_ess_bulk", "warnings"} <= set(got["diagnostics"])
     assert {"total", "compile", "sampling"} <= set(got["runtime_s"])
     assert got["parameters"]["beta"]["hdi_low"] < 0.17 < got["parameters"]["beta"]["hdi_high"]
-    dt = load_fit(out)
+    dt = load_fit(out).datatree
     for group in (
         "posterior",
         "log_likelihood",
@@ -192,7 +197,7 @@ def test_fit_never_overwrites_without_force(tmp_path, capsys):
         )
         == 0
     )
-    assert isinstance(load_fit(out), xr.DataTree)
+    assert isinstance(load_fit(out).datatree, xr.DataTree)
 
 
 def test_interrupted_write_leaves_nothing(tmp_path):

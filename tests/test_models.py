@@ -1,6 +1,7 @@
 """Models assembled from what a campaign measured; priors; stiff log densities."""
 
 import json
+import math
 
 import jax
 import jax.numpy as jnp
@@ -10,10 +11,10 @@ from numpyro import handlers
 
 from crater_infer import InputError, load_campaign
 from crater_infer import physics as ph
-from crater_infer.fit import build_problem, model_transforms
-from crater_infer.models import DEFAULT_PRIORS
+from crater_infer.inference import build_problem, model_transforms
+from crater_infer.models import DEFAULT_PRIORS, check_law, check_prior
 
-from .helpers import DATA, campaign
+from .helpers import DATA, SHIPPED_LAWS, campaign
 
 
 def sites(problem):
@@ -27,7 +28,7 @@ def test_dc_only_campaign_fits_only_the_diameter_law(tmp_path, monkeypatch):
     assert problem.spec.blocks == ("Dc",)
     assert problem.spec.parameter_names() == ["C", "beta", "sigma_Dc"]
     assert sites(problem) == {"C", "beta", "sigma_Dc", "Dc"}
-    assert "cfg" not in problem.data
+    assert problem.data.configs is None
 
     # and it never solves for E* (nor computes V_imb or the residue)
     def boom(*a, **k):
@@ -77,11 +78,21 @@ def test_every_law_by_its_name(tmp_path, law, names):
 
 
 def test_priors_have_reasons_and_physical_bounds():
-    assert DEFAULT_PRIORS["beta"]["low"] == pytest.approx(1 / 7)
-    assert DEFAULT_PRIORS["beta"]["high"] == pytest.approx(1 / 4)
+    beta = ph.get_law("sh").params["beta"].prior
+    assert beta["low"] == pytest.approx(1 / 7) and beta["high"] == pytest.approx(1 / 4)
     assert DEFAULT_PRIORS["alpha"]["high"] == pytest.approx(np.tan(np.radians(26)) / 2, abs=1e-3)
     assert DEFAULT_PRIORS["phi_c"]["high"] == pytest.approx(0.64)
     assert all(p.get("reason") for p in DEFAULT_PRIORS.values())
+
+
+@pytest.mark.parametrize("name", SHIPPED_LAWS)
+def test_every_shipped_law_record_is_valid(name):
+    law = ph.get_law(name)
+    for pname, p in law.params.items():
+        assert check_prior(pname, p.prior) == dict(p.prior)  # a valid prior, with its reason
+        assert p.prior["reason"] and math.isfinite(p.default)
+    assert law.prefactor is None or law.prefactor in law.params
+    check_law(law)  # finite, one value per impact, a gradient in every parameter
 
 
 def test_prior_overrides_from_python_and_campaign_toml(tmp_path):
@@ -113,7 +124,7 @@ def test_options_are_checked(tmp_path):
     ds, _ = campaign(tmp_path, keep=("Dc",))
     with pytest.raises(InputError, match="unknown likelihood"):
         build_problem(ds, "sh", likelihood="cauchy")
-    with pytest.raises(InputError, match="derived prefactor"):
+    with pytest.raises(InputError, match="no free prefactor"):
         build_problem(ds, "sh-derived", pool=("liquid",))
     with pytest.raises(InputError, match="h_err"):
         build_problem(ds, "sh", eiv=True)

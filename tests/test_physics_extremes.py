@@ -8,10 +8,11 @@ from jax.test_util import check_grads
 
 from crater_infer import physics as ph
 
+from .helpers import SHIPPED_LAWS, defaults
+
 E_GRID = jnp.geomspace(1e-12, 1e15, 28)
 D_GRID = jnp.geomspace(1e-4, 1e-2, 9)
 ETA_GRID = jnp.geomspace(1e-4, 2.0, 7)
-PARAMS = {"C": 1.74, "beta": 0.17, "gamma": 0.32, "alpha": 0.2, "K": 0.9, "k": 0.8, "b": 0.18}
 
 
 def _grid():
@@ -19,14 +20,14 @@ def _grid():
     return E.ravel(), D.ravel(), eta.ravel()
 
 
-@pytest.mark.parametrize("name", list(ph.LAWS))
+@pytest.mark.parametrize("name", SHIPPED_LAWS)
 def test_every_law_finite_with_finite_gradients_over_extremes(name):
     law = ph.get_law(name)
-    p = {n: PARAMS[n] for n in law.params}
+    p = defaults(law)
     E, D, eta = _grid()
 
     def f(p, E, D, eta):
-        return law.log_dc(p, E, D, 1000.0, 0.07, eta, 2520.0, 0.6)
+        return law.log_dc(p, ph.Impact(E, D, 1000.0, 0.07, eta, 90e-6, 2520.0, 0.6))
 
     value = jax.jit(jax.vmap(f, in_axes=(None, 0, 0, 0)))(p, E, D, eta)
     assert bool(jnp.all(jnp.isfinite(value)))
@@ -57,13 +58,7 @@ def test_estar_over_drop_sizes_and_viscosities_finite_with_gradients():
         sol = ph.jamming_energy(
             ph.get_law("sh"),
             {"C": C, "beta": beta},
-            D,
-            1000.0,
-            0.07,
-            eta,
-            90e-6,
-            2520.0,
-            0.6,
+            ph.Impact(None, D, 1000.0, 0.07, eta, 90e-6, 2520.0, 0.6),
             A,
             phi_c,
         )
@@ -81,13 +76,15 @@ def test_estar_gradients_at_a_viscous_extreme():
             ph.jamming_energy(
                 ph.get_law("sh"),
                 {"C": C, "beta": beta},
-                1e-4,
-                1260.0,
-                0.063,
-                2.0,
-                725e-6,
-                2520.0,
-                0.6,
+                ph.Impact.of(
+                    D=1e-4,
+                    rho=1260.0,
+                    sigma=0.063,
+                    eta=2.0,
+                    d_grain=725e-6,
+                    rho_grain=2520.0,
+                    phi=0.6,
+                ),
                 A,
                 phi_c,
             ).E_star

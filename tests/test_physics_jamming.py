@@ -8,9 +8,9 @@ from jax.test_util import check_grads
 
 from crater_infer import physics as ph
 
+from .helpers import GLASS90, SHIPPED_LAWS, WATER, defaults, impact
+
 SH = ph.get_law("sh")
-WATER = (998.2, 0.07274, 1.002e-3)
-GLASS90 = (90e-6, 2520.0, 0.60)
 
 
 def solve(
@@ -25,7 +25,7 @@ def solve(
     params=None,
 ):
     params = params if params is not None else {"C": C, "beta": beta}
-    return ph.jamming_energy(law, params, D, *liquid, *grain, A, phi_c)
+    return ph.jamming_energy(law, params, impact(D=D, liquid=liquid, grain=grain), A, phi_c)
 
 
 def volumes(E, D=3.1e-3, C=1.74, beta=0.17, A=1.19, liquid=WATER, d_grain=90e-6):
@@ -84,8 +84,13 @@ def test_no_physical_root_is_flagged_not_nan(phi_c):
     sol = solve(phi_c=phi_c)
     assert not bool(sol.ok)
     assert float(sol.E_star) == np.inf
-    g = jax.grad(lambda a: jnp.where(solve(A=a, phi_c=phi_c).ok, 1.0, 0.0) * 1.0)(1.19)
-    assert bool(jnp.isfinite(g))
+    # inf with a zero gradient, never NaN, in every parameter
+    grads = jax.grad(lambda a, c, b: solve(A=a, phi_c=phi_c, C=c, beta=b).E_star, (0, 1, 2))(
+        1.19, 1.74, 0.17
+    )
+    assert [float(g) for g in grads] == [0.0, 0.0, 0.0]
+    g_phi = jax.grad(lambda f: solve(phi_c=f).E_star)(phi_c)
+    assert float(g_phi) == 0.0
 
 
 def test_negative_A_is_flagged():
@@ -134,27 +139,14 @@ def test_estar_gradient_matches_implicit_function_theorem():
     assert float(got) == pytest.approx(float(expected), rel=1e-8)
 
 
-@pytest.mark.parametrize(
-    "name", ["sh", "sh-free", "sh-derived", "quarter", "spreading", "spreading-clanet", "power-e"]
-)
+@pytest.mark.parametrize("name", SHIPPED_LAWS)
 def test_estar_for_every_law(name):
-    params = {
-        "C": 1.74,
-        "beta": 0.17,
-        "gamma": 0.32,
-        "alpha": 0.2,
-        "K": 0.9,
-        "k": 0.8,
-        "b": 0.17 * 1.0,
-    }
     law = ph.get_law(name)
-    p = {n: params[n] for n in law.params}
-    if name == "power-e":
-        p["K"] = 0.05
+    p = defaults(law)
     sol = solve(law=law, params=p)
     assert bool(sol.ok)
     E = sol.E_star
-    Dc = law.crater_diameter(p, E, 3.1e-3, *WATER, 2520.0, 0.6)
+    Dc = law.crater_diameter(p, impact(E))
     v_sand = jnp.pi / 6 * 90e-6 * Dc**2
     v_m = ph.marble_volume(3.1e-3, Dc, 90e-6)
     v_imb = ph.imbibed_volume(E, 3.1e-3, *WATER, 90e-6, 1.19)

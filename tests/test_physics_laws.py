@@ -157,13 +157,30 @@ def test_marble_large_limit():
     assert float(jnp.exp(_log_dg(D, Dc, width=0.2))) == pytest.approx(expected, rel=1e-6)
 
 
+def _limits(D, Dc):
+    """(D_m, kappa^-1, small limit, large limit) by hand, in plain floats."""
+    v_drop, v_sand = math.pi / 6 * D**3, math.pi / 6 * 90e-6 * Dc**2
+    v_m = v_drop + v_sand
+    rho_m = (WATER["rho"] * v_drop + 2520 * v_sand) / v_m
+    kinv = math.sqrt(WATER["sigma"] / (rho_m * 9.81))
+    d_m = (6 * v_m / math.pi) ** (1 / 3)
+    return d_m, kinv, 1.1 * d_m, 1.55 * math.sqrt(3 * v_m / (math.pi * kinv))
+
+
 def test_marble_crossover_is_geometric_mean_at_capillary_length_and_monotone():
-    Dc = jnp.geomspace(1e-4, 1e-1, 500)
-    D = jnp.geomspace(1e-4, 1e-1, 500)
-    ldg = _log_dg(D, 2 * D)
+    from scipy.optimize import brentq
+
+    # the drop size whose marble is exactly one capillary length across (Dc = 2 D)
+    D = brentq(lambda d: math.log(_limits(d, 2 * d)[0] / _limits(d, 2 * d)[1]), 1e-4, 1e-1)
+    d_m, kinv, small, large = _limits(D, 2 * D)
+    assert d_m == pytest.approx(kinv, rel=1e-10)
+    # w = 1/2 there: ln D_g is the mean of the two limits' logs, for any width
+    for width in (0.5, 0.1, 1e-3):
+        got = float(jnp.exp(_log_dg(D, 2 * D, width=width)))
+        assert got == pytest.approx(math.sqrt(small * large), rel=1e-10)
+    ldg = _log_dg(jnp.geomspace(1e-4, 1e-1, 500), 2 * jnp.geomspace(1e-4, 1e-1, 500))
     assert bool(jnp.all(jnp.diff(ldg) > 0))
     assert bool(jnp.all(jnp.isfinite(ldg)))
-    del Dc
 
 
 def test_sharp_crossover_is_finite_with_gradients():

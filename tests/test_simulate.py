@@ -5,11 +5,9 @@ import json
 import numpy as np
 import pytest
 
-from crater_infer import InputError, load_campaign
+from crater_infer import InputError, get_liquid, load_campaign, simulate, simulate_campaign
 from crater_infer import physics as ph
 from crater_infer.cli import main
-from crater_infer.materials import get_liquid
-from crater_infer.simulate import simulate, simulate_campaign
 
 
 def test_same_seed_same_bits_different_seed_different(tmp_path):
@@ -44,7 +42,8 @@ def test_regimes_depths_and_residues():
     assert impacts.Dg[below].notna().all() and impacts.Dg[~below].isna().all()
     assert impacts.dc.notna().sum() > 50 and impacts.dc.isna().sum() > 50
     assert set(impacts.morphology) == {"ring", "pellet", "asymmetric", "splash"}
-    assert (impacts.dc < impacts.Dc).all() or impacts.dc.isna().any()
+    measured = impacts.dc.notna()
+    assert (impacts.dc[measured] < impacts.Dc[measured]).all()
     assert len(transitions) == len(impacts.drop_duplicates(["liquid", "grain", "D"]))
 
 
@@ -82,7 +81,7 @@ def test_every_law_simulates(law, tmp_path):
 def test_bad_simulation_requests():
     with pytest.raises(InputError, match="unknown design"):
         simulate("sh", design="huge")
-    with pytest.raises(KeyError, match="unknown law"):
+    with pytest.raises(InputError, match="unknown law"):
         simulate("sh3")
     with pytest.raises(InputError, match="no physical jamming energy"):
         simulate("sh", {"phi_c": 1.5}, design="small")

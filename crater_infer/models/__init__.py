@@ -1,19 +1,26 @@
 """Models layer: NumPyro models that call the physics."""
 
-from .crater import BLOCKS, LIKELIHOODS, PREFACTOR, ModelSpec, blocks_of, build_data, crater_model
-from .priors import DEFAULT_PRIORS, LAW_PRIORS, check_prior, distribution, resolve_priors
+from .crater import BLOCK_PARAMS, BLOCKS, LIKELIHOODS, ModelSpec, blocks_of, crater_model
+from .data import ModelData, build_data
+from .laws import check_law, prior_centre, register_law, unregister_law
+from .priors import DEFAULT_PRIORS, check_prior, default_prior, distribution, resolve_priors
 
 __all__ = [
     "BLOCKS",
+    "BLOCK_PARAMS",
     "DEFAULT_PRIORS",
-    "LAW_PRIORS",
     "LIKELIHOODS",
-    "PREFACTOR",
+    "ModelData",
     "ModelSpec",
     "blocks_of",
     "build_data",
+    "check_law",
     "check_prior",
     "crater_model",
+    "default_prior",
     "distribution",
+    "prior_centre",
+    "register_law",
     "resolve_priors",
+    "unregister_law",
 ]

@@ -1,5 +1,9 @@
 """Priors from physics, each with its reason; any of them can be overridden.
 
+A law's own parameters take their priors from the law's record (``crater_infer.LAWS``);
+the parameters every law shares (depth, residue, jamming, noise, pooling) from
+:data:`DEFAULT_PRIORS`.
+
 A prior is written as a mapping, in Python or in a campaign's ``campaign.toml``::
 
     [priors]
@@ -11,11 +15,8 @@ Distributions: ``lognormal`` (``loc``, ``scale`` of the logarithm), ``normal`` (
 (``loc``, ``scale``, ``low``, ``high``), ``fixed`` (``value``: not sampled).
 """
 
-import math
-
-import numpyro.distributions as dist
-
 from ..errors import InputError
+from ..physics.laws import ALPHA_PRIOR, Law
 
 _ARGS = {
     "lognormal": ("loc", "scale"),
@@ -27,49 +28,7 @@ _ARGS = {
 }
 
 DEFAULT_PRIORS = {
-    "C": {
-        "dist": "lognormal",
-        "loc": math.log(1.8),
-        "scale": 0.5,
-        "reason": "order-one prefactor of pi-group scaling (dry sand 1.68, derived value 1.86)",
-    },
-    "beta": {
-        "dist": "uniform",
-        "low": 1 / 7,
-        "high": 1 / 4,
-        "reason": "between the momentum (1/7) and energy (1/4) scaling limits, as in "
-        "planetary cratering (beta = mu/(2+mu), 1/3 < mu < 2/3)",
-    },
-    "gamma": {
-        "dist": "normal",
-        "loc": 0.32,
-        "scale": 0.2,
-        "reason": "centred on 1 - 4 beta at beta = 0.17; wide, to test that relation",
-    },
-    "K": {
-        "dist": "lognormal",
-        "loc": math.log(1.5),
-        "scale": 0.7,
-        "reason": "order-one prefactor of the 1/4-power energy law",
-    },
-    "k": {
-        "dist": "lognormal",
-        "loc": 0.0,
-        "scale": 0.5,
-        "reason": "crater diameter of the order of the maximal spreading diameter",
-    },
-    "b": {
-        "dist": "uniform",
-        "low": 0.0,
-        "high": 0.5,
-        "reason": "a positive exponent below 1/2 (the 1/4 and S-H laws lie inside)",
-    },
-    "alpha": {
-        "dist": "uniform",
-        "low": 0.0,
-        "high": 0.2439,
-        "reason": "below the angle-of-repose bound tan(26 deg)/2 = 0.24",
-    },
+    "alpha": ALPHA_PRIOR,
     "C1": {
         "dist": "lognormal",
         "loc": 0.0,
@@ -126,15 +85,6 @@ DEFAULT_PRIORS = {
         "reason": "prefactors of different beds differ by about 10%",
     },
 }
-# The free power law's K is in metres at E = 1 J, not an order-one number.
-LAW_PRIORS = {
-    ("power-e", "K"): {
-        "dist": "lognormal",
-        "loc": math.log(0.05),
-        "scale": 1.5,
-        "reason": "crater diameter in metres at E = 1 J (Dc ~ 1 cm at 1e-4 J)",
-    },
-}
 
 
 def check_prior(name: str, spec) -> dict:
@@ -168,14 +118,18 @@ def check_prior(name: str, spec) -> dict:
     return out
 
 
-def resolve_priors(law_name: str, names, *overrides) -> dict:
+def default_prior(law: Law, name: str) -> dict:
+    """The default prior of parameter ``name`` in a model of ``law``."""
+    if name in law.params:
+        return dict(law.params[name].prior)
+    if name in DEFAULT_PRIORS:
+        return dict(DEFAULT_PRIORS[name])
+    raise InputError(f"no default prior for {name!r}")
+
+
+def resolve_priors(law: Law, names, *overrides) -> dict:
     """The prior of every parameter in ``names``: defaults, then each override in turn."""
-    out = {}
-    for name in names:
-        spec = LAW_PRIORS.get((law_name, name), DEFAULT_PRIORS.get(name))
-        if spec is None:
-            raise InputError(f"no default prior for {name!r}")
-        out[name] = dict(spec)
+    out = {name: default_prior(law, name) for name in names}
     for table in overrides:
         for name, spec in (table or {}).items():
             if name not in out:
@@ -189,6 +143,8 @@ def resolve_priors(law_name: str, names, *overrides) -> dict:
 
 def distribution(spec: dict):
     """The NumPyro distribution of a prior specification (None for a fixed value)."""
+    import numpyro.distributions as dist
+
     kind = spec["dist"]
     if kind == "lognormal":
         return dist.LogNormal(spec["loc"], spec["scale"])

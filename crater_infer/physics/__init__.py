@@ -14,6 +14,7 @@ from .diameter import (
     log_spreading_ratio_laan,
     prefactor_sh_derived,
 )
+from .impact import Impact
 from .jamming import (
     JammingSolution,
     imbibed_volume,
@@ -35,7 +36,7 @@ from .kinematics import (
     velocity_from_height,
     weber,
 )
-from .laws import LAWS, PAPER_CONSTANTS, Law, get_law
+from .laws import LAWS, PAPER_CONSTANTS, SHARED_CONSTANTS, Law, Param, get_law, law_table
 from .observables import log_observables, log_transition_energy
 from .residue import MARBLE_WIDTH, capillary_length, log_residue_diameter, marble_volume
 
@@ -45,13 +46,17 @@ __all__ = [
     "LAWS",
     "MARBLE_WIDTH",
     "PAPER_CONSTANTS",
+    "Impact",
     "JammingSolution",
     "Law",
+    "Param",
+    "SHARED_CONSTANTS",
     "capillary_length",
     "crater_depth",
     "drop_mass",
     "energy_conversion",
     "get_law",
+    "law_table",
     "height_from_velocity",
     "imbibed_volume",
     "impact_energy",

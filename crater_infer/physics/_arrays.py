@@ -18,9 +18,3 @@ def f64(*xs):
         )
     out = tuple(jnp.asarray(x, dtype=jnp.float64) for x in xs)
     return out[0] if len(out) == 1 else out
-
-
-def safe_log(x, tiny=1e-300):
-    """log(x) for x > 0, with a finite value and gradient where x <= 0 (double where)."""
-    ok = x > 0
-    return jnp.where(ok, jnp.log(jnp.where(ok, x, 1.0)), jnp.log(tiny))

@@ -7,6 +7,7 @@ import jax
 import jax.numpy as jnp
 
 from ._arrays import f64
+from .impact import Impact
 from .laws import Law
 
 
@@ -57,7 +58,7 @@ def _raw_residual(x, args):
     """
     law, params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c = args
     E = jnp.exp(x)
-    log_dc = law.log_dc(params, E, D, rho, sigma, eta, rho_grain, phi)
+    log_dc = law.log_dc(params, Impact(E, D, rho, sigma, eta, d_grain, rho_grain, phi))
     log_vsand = jnp.log(jnp.pi / 6 * d_grain) + 2 * log_dc
     log_vimb = log_imbibed_volume(E, D, rho, sigma, eta, d_grain, A)
     lhs = jnp.logaddexp(jnp.log1p(-phi_c) + log_vsand, jnp.log(phi_c) + log_vimb)
@@ -150,10 +151,11 @@ def _solve_one(law, params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_
     return jnp.where(ok, jnp.exp(jnp.where(ok, x, 0.0)), jnp.inf), ok
 
 
-def jamming_energy(
-    law: Law, params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c
-) -> JammingSolution:
+def jamming_energy(law: Law, params, config: Impact, A, phi_c) -> JammingSolution:
     r"""The jamming transition energy E* [J] for each impact configuration (Eq. 5).
+
+    ``config`` is an :class:`Impact` whose energy is ignored (it may be None): the drop
+    size and the liquid's and bed's properties. ``params`` holds the law's parameters.
 
     E* is the smallest E at which the grains entrained by the marble reach the jamming
     packing fraction,
@@ -171,8 +173,9 @@ def jamming_energy(
     Where no physical root exists (phi_c outside (0, 1), A <= 0, or the solver fails),
     ``E_star`` is ``inf`` with a zero gradient and ``ok`` is False. Inputs broadcast.
     """
+    c = config
     D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c = f64(
-        D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c
+        c.D, c.rho, c.sigma, c.eta, c.d_grain, c.rho_grain, c.phi, A, phi_c
     )
     names = tuple(params)
     values = f64(*[params[n] for n in names]) if len(names) > 1 else (f64(params[names[0]]),)

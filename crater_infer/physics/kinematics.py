@@ -3,6 +3,8 @@
 All functions take SI arrays and broadcast.
 """
 
+from functools import lru_cache
+
 import jax.numpy as jnp
 import numpy as np
 
@@ -12,15 +14,25 @@ from ._arrays import f64
 G = 9.81  # gravitational acceleration [m/s^2]
 RHO_WATER = 998.2  # [kg/m^3], the liquid of the terminal-velocity table
 
-_GK = np.loadtxt(
-    data_dir() / "gunn_kinzer_1949_terminal_velocity.csv", delimiter=",", comments="#", skiprows=5
-)
-# Log-log table of Gunn & Kinzer (1949), extended below 0.078 mm by Stokes' law (U_t ~ D^2)
-# and above 5.8 mm (where drops break up) by a constant.
-_LOG_D = np.log(np.concatenate([[1e-7], _GK[:, 0] * 1e-3, [1.0]]))
-_LOG_UT = np.log(
-    np.concatenate([[_GK[0, 1] * (1e-7 / (_GK[0, 0] * 1e-3)) ** 2], _GK[:, 1], [_GK[-1, 1]]])
-)
+
+@lru_cache(maxsize=1)
+def _terminal_velocity_table():
+    """(ln D, ln U_t): the Gunn & Kinzer (1949) table, read on first use.
+
+    Extended below 0.078 mm by Stokes' law (U_t ~ D^2) and above 5.8 mm (where drops
+    break up) by a constant.
+    """
+    gk = np.loadtxt(
+        data_dir() / "gunn_kinzer_1949_terminal_velocity.csv",
+        delimiter=",",
+        comments="#",
+        skiprows=5,
+    )
+    log_d = np.log(np.concatenate([[1e-7], gk[:, 0] * 1e-3, [1.0]]))
+    log_ut = np.log(
+        np.concatenate([[gk[0, 1] * (1e-7 / (gk[0, 0] * 1e-3)) ** 2], gk[:, 1], [gk[-1, 1]]])
+    )
+    return log_d, log_ut
 
 
 def drop_mass(D, rho):
@@ -51,7 +63,8 @@ def terminal_velocity(D, rho=RHO_WATER):
     tension too).
     """
     D, rho = f64(D, rho)
-    log_ut = jnp.interp(jnp.log(D), _LOG_D, _LOG_UT)
+    log_d_table, log_ut_table = _terminal_velocity_table()
+    log_ut = jnp.interp(jnp.log(D), log_d_table, log_ut_table)
     return jnp.exp(log_ut) * jnp.sqrt(rho / RHO_WATER)
 
 

@@ -1,93 +1,67 @@
-"""The crater-diameter laws by their stable names, with one calling convention.
+"""The crater-diameter laws: one record per law, the single source of truth.
 
-Every law is ``law.log_dc(params, E, D, rho, sigma, eta, rho_grain, phi)`` with
-``params`` a mapping of the law's parameter names to values; the name is the same in
-Python, on the command line, in JSON and in NetCDF.
+A record holds the law's name, its ``log_dc(p, impact)`` (ln D_c with D_c in metres, from
+``p``, a mapping of the law's parameter names to values, and an :class:`Impact`), and for
+each parameter its prior (with the reason for it), a default value for simulation and
+prediction, and whether that value is published; it names the prefactor that partial
+pooling varies, and the reference. Everything else (the command line's flags, the
+simulator's defaults, the priors, pooling, the README's table, the tests) is derived from
+these records. The name is the same in Python, on the command line, in JSON and NetCDF.
+
+Priors are plain data here, in the form of ``campaign.toml``'s ``[priors]`` table; the
+models layer turns them into distributions. User laws are added with
+:func:`crater_infer.register_law`, which checks them before they enter :data:`LAWS`.
 """
 
-from collections.abc import Callable
-from dataclasses import dataclass
+import contextlib
+import contextvars
+import difflib
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
 
 import jax.numpy as jnp
 
+from ..errors import InputError
 from . import diameter as _d
+from .impact import Impact
+
+SHIPPED = "crater_infer"  # the origin of the package's own laws
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter of a law: its prior, its default value, whether that is published."""
+
+    prior: Mapping
+    default: float
+    published: bool = False  # a published value: predict uses it without being told
 
 
 @dataclass(frozen=True)
 class Law:
-    """A crater-diameter law: its name, parameters, and log D_c function."""
+    """A crater-diameter law: ``log_dc(p, impact)`` returns ln D_c [ln m]."""
 
     name: str
-    params: tuple[str, ...]
-    log_dc: Callable
-    summary: str
+    log_dc: Callable = field(repr=False)
+    params: Mapping[str, Param] = field(repr=False)
+    prefactor: str | None = None  # the parameter that partial pooling varies, if any
+    reference: str = ""
+    formula: str = ""
+    origin: str = SHIPPED  # SHIPPED, "python", or the path of a campaign's laws file
 
-    def crater_diameter(self, params, E, D, rho, sigma, eta, rho_grain, phi):
-        """D_c [m] at the given impact."""
-        return jnp.exp(self.log_dc(params, E, D, rho, sigma, eta, rho_grain, phi))
+    @property
+    def param_names(self) -> tuple[str, ...]:
+        """The law's parameter names, in order."""
+        return tuple(self.params)
+
+    def crater_diameter(self, params, impact: Impact):
+        """D_c [m] at ``impact``."""
+        return jnp.exp(self.log_dc(params, impact))
 
 
-LAWS: dict[str, Law] = {
-    law.name: law
-    for law in (
-        Law(
-            "sh",
-            ("C", "beta"),
-            lambda p, E, D, rho, sigma, eta, rho_g, phi: _d.log_crater_diameter_sh(
-                E, D, rho, p["C"], p["beta"]
-            ),
-            "Schmidt-Holsapple, D_c = C (rho g)^-beta D^(1-4 beta) E^beta",
-        ),
-        Law(
-            "sh-free",
-            ("C", "beta", "gamma"),
-            lambda p, E, D, rho, sigma, eta, rho_g, phi: _d.log_crater_diameter_sh_free(
-                E, D, rho, p["C"], p["beta"], p["gamma"]
-            ),
-            "Schmidt-Holsapple with free gamma, D_c = C (rho g)^-beta D^gamma E^beta",
-        ),
-        Law(
-            "sh-derived",
-            ("alpha",),
-            lambda p, E, D, rho, sigma, eta, rho_g, phi: _d.log_crater_diameter_sh_derived(
-                E, D, rho, p["alpha"], phi, rho_g
-            ),
-            "S-H from energy partition, beta = 1/6, C = (pi/8 alpha^2 phi rho_g/rho)^(-1/6)",
-        ),
-        Law(
-            "quarter",
-            ("K",),
-            lambda p, E, D, rho, sigma, eta, rho_g, phi: _d.log_crater_diameter_quarter(
-                E, rho_g, p["K"]
-            ),
-            "1/4-power energy law, D_c = K (E / (rho_g g))^(1/4)",
-        ),
-        Law(
-            "spreading",
-            ("k",),
-            lambda p, E, D, rho, sigma, eta, rho_g, phi: _d.log_crater_diameter_spreading(
-                E, D, rho, sigma, eta, p["k"]
-            ),
-            "spreading diameter (Laan et al. 2014), D_c = k D_max(We, Re)",
-        ),
-        Law(
-            "spreading-clanet",
-            ("k",),
-            lambda p, E, D, rho, sigma, eta, rho_g, phi: _d.log_crater_diameter_spreading_clanet(
-                E, D, rho, sigma, p["k"]
-            ),
-            "spreading diameter (Clanet et al. 2004), D_c = 0.9 k D We^(1/4)",
-        ),
-        Law(
-            "power-e",
-            ("K", "b"),
-            lambda p, E, D, rho, sigma, eta, rho_g, phi: _d.log_crater_diameter_power_e(
-                E, p["K"], p["b"]
-            ),
-            "free power law in E, D_c = K (E / 1 J)^b",
-        ),
-    )
-}
+LAWS: dict[str, Law] = {}
+"""Every registered law by name: the shipped ones, then any registered by the user."""
 
 PAPER_CONSTANTS = {
     "C": 1.74,
@@ -100,10 +74,219 @@ PAPER_CONSTANTS = {
 }
 """The seed paper's fitted constants (Zhao et al. 2015)."""
 
+SHARED_CONSTANTS = ("alpha", "C1", "C2", "A", "phi_c")
+"""Constants of the depth, residue and jamming models, shared by every law."""
+
 
 def get_law(name: str) -> Law:
-    """The law called ``name``; a clear ``KeyError`` listing the names otherwise."""
+    """The law called ``name``; an :class:`InputError` listing the names otherwise."""
     try:
         return LAWS[name]
-    except KeyError:
-        raise KeyError(f"unknown law {name!r}; choose one of {', '.join(LAWS)}") from None
+    except (KeyError, TypeError):
+        close = difflib.get_close_matches(str(name), list(LAWS), n=2, cutoff=0.6)
+        hint = f" (did you mean {' or '.join(close)}?)" if close else ""
+        raise InputError(f"unknown law {name!r}{hint}; choose one of {', '.join(LAWS)}") from None
+
+
+_ORIGIN = contextvars.ContextVar("law_origin", default="python")
+
+
+@contextlib.contextmanager
+def registering_from(origin: str):
+    """Laws registered inside this block record ``origin`` (a campaign's laws file)."""
+    token = _ORIGIN.set(origin)
+    try:
+        yield
+    finally:
+        _ORIGIN.reset(token)
+
+
+def current_origin() -> str:
+    """Where laws registered now come from (``python`` unless inside :func:`registering_from`)."""
+    return _ORIGIN.get()
+
+
+def add_law(law: Law, replace: bool = False) -> Law:
+    """Put a checked record into :data:`LAWS` (``register_law`` checks it first).
+
+    A name that exists is refused unless ``replace`` or the law comes again from the same
+    campaign file (a campaign loaded twice in one session).
+    """
+    old = LAWS.get(law.name)
+    if old is not None and not replace and not (old.origin == law.origin != "python"):
+        where = "shipped with crater_infer" if old.origin == SHIPPED else f"from {old.origin}"
+        raise InputError(
+            f"a law called {law.name!r} exists ({where}); choose another name, "
+            "or pass replace=True to replace it"
+        )
+    LAWS[law.name] = law
+    return law
+
+
+def law_table() -> str:
+    """The shipped laws as a Markdown table (the README's, which a test keeps in step)."""
+    rows = [
+        "| law | D_c | parameters: default; prior | pooled prefactor | reference |",
+        "|---|---|---|---|---|",
+    ]
+    for law in LAWS.values():
+        if law.origin != SHIPPED:
+            continue
+        params = "; ".join(
+            f"`{n}` = {p.default:g}{' (published)' if p.published else ''}, {prior_text(p.prior)}"
+            for n, p in law.params.items()
+        )
+        rows.append(
+            f"| `{law.name}` | {law.formula} | {params} | "
+            f"{'`' + law.prefactor + '`' if law.prefactor else '-'} | {law.reference} |"
+        )
+    return "\n".join(rows)
+
+
+def prior_text(spec: Mapping) -> str:
+    """A prior as a short formula, e.g. ``lognormal(0.588, 0.5)``."""
+    args = ", ".join(f"{v:.3g}" for k, v in spec.items() if k not in ("dist", "reason"))
+    return f"{spec['dist']}({args})"
+
+
+def _prior(dist, reason, **args):
+    return {"dist": dist, **args, "reason": reason}
+
+
+_C = Param(
+    _prior(
+        "lognormal",
+        "order-one prefactor of pi-group scaling (dry sand 1.68, derived value 1.86)",
+        loc=math.log(1.8),
+        scale=0.5,
+    ),
+    1.74,
+    True,
+)
+_BETA = Param(
+    _prior(
+        "uniform",
+        "between the momentum (1/7) and energy (1/4) scaling limits, as in planetary "
+        "cratering (beta = mu/(2+mu), 1/3 < mu < 2/3)",
+        low=1 / 7,
+        high=1 / 4,
+    ),
+    0.17,
+    True,
+)
+ALPHA_PRIOR = _prior(
+    "uniform", "below the angle-of-repose bound tan(26 deg)/2 = 0.24", low=0.0, high=0.2439
+)
+_SPREADING_K = Param(
+    _prior(
+        "lognormal",
+        "crater diameter of the order of the maximal spreading diameter",
+        loc=0.0,
+        scale=0.5,
+    ),
+    0.9,
+)
+
+for _law in (
+    Law(
+        "sh",
+        lambda p, x: _d.log_crater_diameter_sh(x.E, x.D, x.rho, p["C"], p["beta"]),
+        {"C": _C, "beta": _BETA},
+        prefactor="C",
+        reference="Holsapple 1993; seed paper Eq. 1",
+        formula="C (ρg)^−β D^(1−4β) E^β",
+    ),
+    Law(
+        "sh-free",
+        lambda p, x: _d.log_crater_diameter_sh_free(x.E, x.D, x.rho, p["C"], p["beta"], p["gamma"]),
+        {
+            "C": _C,
+            "beta": _BETA,
+            "gamma": Param(
+                _prior(
+                    "normal",
+                    "centred on 1 - 4 beta at beta = 0.17; wide, to test that relation",
+                    loc=0.32,
+                    scale=0.2,
+                ),
+                0.32,
+            ),
+        },
+        prefactor="C",
+        reference="Holsapple 1993, with a free drop-size exponent",
+        formula="C (ρg)^−β D^γ E^β",
+    ),
+    Law(
+        "sh-derived",
+        lambda p, x: _d.log_crater_diameter_sh_derived(
+            x.E, x.D, x.rho, p["alpha"], x.phi, x.rho_grain
+        ),
+        {"alpha": Param(ALPHA_PRIOR, 0.20, True)},
+        prefactor=None,
+        reference="seed paper Eq. 2 (energy partition)",
+        formula="S-H with β = 1/6, C = (π/8 α² φ ρ_g/ρ)^(−1/6)",
+    ),
+    Law(
+        "quarter",
+        lambda p, x: _d.log_crater_diameter_quarter(x.E, x.rho_grain, p["K"]),
+        {
+            "K": Param(
+                _prior(
+                    "lognormal",
+                    "order-one prefactor of the 1/4-power energy law",
+                    loc=math.log(1.5),
+                    scale=0.7,
+                ),
+                1.6,
+            )
+        },
+        prefactor="K",
+        reference="Uehara et al. 2003",
+        formula="K (E / (ρ_g g))^(1/4)",
+    ),
+    Law(
+        "spreading",
+        lambda p, x: _d.log_crater_diameter_spreading(x.E, x.D, x.rho, x.sigma, x.eta, p["k"]),
+        {"k": _SPREADING_K},
+        prefactor="k",
+        reference="Laan et al. 2014",
+        formula="k D_max(We, Re)",
+    ),
+    Law(
+        "spreading-clanet",
+        lambda p, x: _d.log_crater_diameter_spreading_clanet(x.E, x.D, x.rho, x.sigma, p["k"]),
+        {"k": _SPREADING_K},
+        prefactor="k",
+        reference="Clanet et al. 2004",
+        formula="0.9 k D We^(1/4)",
+    ),
+    Law(
+        "power-e",
+        lambda p, x: _d.log_crater_diameter_power_e(x.E, p["K"], p["b"]),
+        {
+            "K": Param(
+                _prior(
+                    "lognormal",
+                    "crater diameter in metres at E = 1 J (Dc ~ 1 cm at 1e-4 J)",
+                    loc=math.log(0.05),
+                    scale=1.5,
+                ),
+                0.05,
+            ),
+            "b": Param(
+                _prior(
+                    "uniform",
+                    "a positive exponent below 1/2 (the 1/4 and S-H laws lie inside)",
+                    low=0.0,
+                    high=0.5,
+                ),
+                0.17,
+            ),
+        },
+        prefactor="K",
+        reference="Nefzaoui & Skurtys 2012 (b = 0.18)",
+        formula="K (E / 1 J)^b, K in m",
+    ),
+):
+    add_law(_law)
+del _law

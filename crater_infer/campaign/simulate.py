@@ -8,10 +8,11 @@ import numpy as np
 import pandas as pd
 import tomli_w
 
-from . import physics as ph
-from .campaign import load_campaign
-from .errors import InputError
-from .io import atomic_path
+from .. import physics as ph
+from .._version import __version__
+from ..errors import InputError
+from ..io import atomic_path
+from .load import load_campaign
 from .materials import get_grain, get_liquid
 
 DEFAULT_NOISE = {
@@ -29,7 +30,6 @@ BOUNCE_WINDOW = (0.037, 1.0)
 # Morphology thresholds as fractions of the impact's E*: ring below 0.3 E* (Fig. 2A, B),
 # pellet up to E*, asymmetric up to 1.9 E* (crown break-up at 9.7e-5 J), then splash.
 PELLET_FROM, SPLASH_FROM = 0.3, 1.9
-DEFAULT_RIVAL_PARAMS = {"gamma": 0.32, "K": 1.6, "k": 0.9, "b": 0.17}
 
 
 @dataclass(frozen=True)
@@ -136,10 +136,20 @@ def _design_table(design: Design) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["liquid", "grain", "run", "D", "h"])
 
 
-def _truth_params(law: ph.Law, params) -> dict:
-    p = {**ph.PAPER_CONSTANTS, **DEFAULT_RIVAL_PARAMS, **(params or {})}
-    keep = (*law.params, "alpha", "C1", "C2", "A", "phi_c")
-    return {k: float(p[k]) for k in keep}
+def truth_params(law: ph.Law, params=None) -> dict:
+    """The law's defaults and the paper's shared constants, replaced by ``params``."""
+    p = {
+        **{n: ph.PAPER_CONSTANTS[n] for n in ph.SHARED_CONSTANTS},
+        **{n: spec.default for n, spec in law.params.items()},
+    }
+    unknown = [n for n in (params or {}) if n not in p]
+    if unknown:
+        raise InputError(
+            f"{', '.join(map(repr, unknown))}: not a parameter of the {law.name} simulation; "
+            f"its parameters: {', '.join(p)}"
+        )
+    p.update(params or {})
+    return {k: float(v) for k, v in p.items()}
 
 
 def simulate(
@@ -164,10 +174,8 @@ def simulate(
     residue is measured and the morphology is ring or pellet, above it asymmetric or
     splash. Depths are measured only where the marble bounces (``BOUNCE_WINDOW``).
     """
-    from . import __version__
-
     the_law = ph.get_law(law)
-    truth = _truth_params(the_law, params)
+    truth = truth_params(the_law, params)
     nz = {**DEFAULT_NOISE, **(noise or {})}
     design = get_design(design) if isinstance(design, str) else design
     rng = np.random.Generator(np.random.PCG64(seed))
@@ -186,8 +194,7 @@ def simulate(
         h_true = h_true * np.exp(rng.normal(0, nz["h_rel"], n))
     U = np.asarray(ph.velocity_from_height(h_true, t.D.to_numpy(), t.rho.to_numpy()))
     E = np.asarray(ph.impact_energy(U, t.D.to_numpy(), t.rho.to_numpy()))
-    x = {c: t[c].to_numpy() for c in ("D", "rho", "sigma", "eta", "d_grain", "rho_grain", "phi")}
-    x["E"] = E
+    x = ph.Impact(E=E, **{c: t[c].to_numpy() for c in ph.impact.FIELDS if c != "E"})
     log = {k: np.asarray(v) for k, v in ph.log_observables(the_law, truth, x, width=width).items()}
     log_estar, ok = (np.asarray(a) for a in ph.log_transition_energy(the_law, truth, x))
     if not ok.all():
@@ -227,7 +234,7 @@ def simulate(
         impacts["h_err"] = nz["h_rel"] * t.h.to_numpy()
 
     configs = t.drop_duplicates(["liquid", "grain", "D"]).reset_index(drop=True)
-    xc = {c: configs[c].to_numpy() for c in x if c != "E"}
+    xc = ph.Impact(E=None, **{c: configs[c].to_numpy() for c in ph.impact.FIELDS if c != "E"})
     log_estar_c, _ = (np.asarray(a) for a in ph.log_transition_energy(the_law, truth, xc))
     transitions = pd.DataFrame(
         {

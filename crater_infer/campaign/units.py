@@ -1,10 +1,11 @@
 """Units: quantities with units in command-line values and CSV headers, parsed by pint."""
 
+import re
 from functools import lru_cache
 
 import pint
 
-from .errors import InputError
+from ..errors import InputError
 
 DIMENSIONS = {
     "length": "[length]",
@@ -63,19 +64,22 @@ def _clean(x: float) -> float:
     return float(f"{x:.15g}")
 
 
+_NUMBER = re.compile(r"^\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)\s*(.*?)\s*$")
+
+
 def parse_quantity(text: str, kind: str, what: str) -> float:
-    """A value like ``3.1mm`` or ``6e-5 J`` as an SI float; a bare number is already SI."""
+    """A value like ``3.1mm``, ``6e-5J`` or ``60 µJ`` as an SI float; a bare number is SI.
+
+    The number and the unit are split before pint reads the unit, so ``1e15J`` is 1e15
+    joules (Python would read the digits glued to ``J`` as an imaginary literal).
+    """
     s = str(text).strip()
-    try:
-        return float(s)
-    except ValueError:
-        pass
-    ureg = registry()
-    try:
-        q = ureg.Quantity(s.replace("µ", "u"))
-    except Exception as err:  # pint raises many kinds of errors on free text
-        raise InputError(f"{what}: cannot read {text!r} as a number with a unit ({err})") from None
-    if not isinstance(q, pint.Quantity):
-        return float(q)
-    _check_dimension(q, kind, what)
-    return _clean(float(q.to(SI_UNITS[kind] or ureg.dimensionless).magnitude))
+    m = _NUMBER.match(s)
+    if not m:
+        raise InputError(
+            f"{what}: cannot read {text!r}; write a number and a unit, e.g. 3.1mm or 6e-5J"
+        )
+    value, unit = float(m.group(1)), m.group(2)
+    if not unit:
+        return value
+    return _clean(value * unit_factor(unit, kind, what))

@@ -18,6 +18,8 @@ import jax.numpy as jnp
 import numpy as np
 from jax.scipy.special import logsumexp
 
+from ..inference import FitResult, laplace_log_evidence, unconstrained_draws
+
 
 @dataclass(frozen=True)
 class Evidence:
@@ -79,3 +81,34 @@ def bridge_sampling(log_post, draws, *, seed=0, tol=1e-12, max_iter=1000) -> Evi
     tau = max(n1 / max(ess, 1.0), 1.0)
     re2 = np.var(f1) / np.mean(f1) ** 2 / n2 + tau * np.var(f2) / np.mean(f2) ** 2 / n1
     return Evidence(log_r + lstar, float(math.sqrt(re2)), "bridge", it)
+
+
+def log_evidence(result: FitResult, seed=0):
+    """Bridge-sampling log evidence (two independent estimates) and the Laplace one."""
+    result.ensure_problem()
+    problem, info = result.problem, result.transforms
+
+    def log_post(u):
+        return -info.batched_potential(u, problem.data, problem.obs)
+
+    draws = np.asarray(unconstrained_draws(result))
+    chains = draws.shape[0]
+    if chains >= 2:
+        a = bridge_sampling(log_post, draws[: chains // 2], seed=seed)
+        b = bridge_sampling(log_post, draws[chains // 2 :], seed=seed + 1)
+    else:
+        n = draws.shape[1] // 2
+        a = bridge_sampling(log_post, draws[:, :n], seed=seed)
+        b = bridge_sampling(log_post, draws[:, n:], seed=seed + 1)
+    estimate = 0.5 * (a.log_evidence + b.log_evidence)
+    stated = 0.5 * math.sqrt(a.err**2 + b.err**2)
+    spread = abs(a.log_evidence - b.log_evidence)
+    laplace = laplace_log_evidence(result.mode)
+    reliable = spread <= 3 * math.sqrt(a.err**2 + b.err**2) + 0.02 and abs(laplace - estimate) < 2
+    err = max(stated, spread / 2)
+    return {
+        "log_evidence": estimate,
+        "log_evidence_err": err,
+        "log_evidence_laplace": laplace,
+        "evidence_reliable": bool(reliable),
+    }

@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 
-from . import physics as ph
-from .errors import InputError
+from .. import physics as ph
+from ..errors import InputError
 from .materials import Grain, Liquid
 
 
@@ -24,13 +24,20 @@ def impact_kinematics(D, rho, E=None, U=None, h=None):
 
 
 def law_parameters(law: ph.Law, overrides=None) -> dict:
-    """The law's parameters: the paper's constants, replaced by any ``overrides``."""
-    params = {**ph.PAPER_CONSTANTS, **(overrides or {})}
+    """The law's published values and the paper's shared constants, replaced by ``overrides``.
+
+    A parameter without a published value (the rival laws' constants) must be given.
+    """
+    params = {n: ph.PAPER_CONSTANTS[n] for n in ph.SHARED_CONSTANTS}
+    params |= {n: p.default for n, p in law.params.items() if p.published}
+    params |= overrides or {}
     missing = [n for n in law.params if n not in params]
     if missing:
         raise InputError(
-            f"law {law.name!r} has no published value for {', '.join(missing)}; "
-            f"give {' and '.join('--' + n.replace('_', '-') for n in missing)}"
+            f"law {law.name!r} has no published value for {', '.join(missing)}; give "
+            + " and ".join(
+                f"--{n.replace('_', '-')} (e.g. {law.params[n].default:g})" for n in missing
+            )
         )
     return params
 
@@ -50,7 +57,7 @@ def predict_impact(
     """Predicted crater, residue, transition energy and dimensionless groups (SI values).
 
     ``params`` overrides the seed paper's constants (C, beta, alpha, C1, C2, A, phi_c)
-    and supplies those of the rival laws (gamma, K, k, b).
+    and supplies those of the rival laws (gamma, K, k, b, and those of any registered law).
     """
     if not (D > 0 and math.isfinite(D)):
         raise InputError(f"D must be a positive, finite drop diameter (got {D})")
@@ -60,21 +67,18 @@ def predict_impact(
     the_law = ph.get_law(law)
     p = law_parameters(the_law, params)
     E, U = impact_kinematics(D, liquid.rho, E=E, U=U, h=h)
-    props = (liquid.rho, liquid.sigma, liquid.eta, grain.rho_grain, grain.phi)
-    Dc = float(the_law.crater_diameter(p, E, D, *props))
-    jam = ph.jamming_energy(
-        the_law,
-        {n: p[n] for n in the_law.params},
-        D,
-        liquid.rho,
-        liquid.sigma,
-        liquid.eta,
-        grain.d_grain,
-        grain.rho_grain,
-        grain.phi,
-        p["A"],
-        p["phi_c"],
+    impact = ph.Impact.of(
+        E=E,
+        D=D,
+        rho=liquid.rho,
+        sigma=liquid.sigma,
+        eta=liquid.eta,
+        d_grain=grain.d_grain,
+        rho_grain=grain.rho_grain,
+        phi=grain.phi,
     )
+    Dc = float(the_law.crater_diameter(p, impact))
+    jam = ph.jamming_energy(the_law, {n: p[n] for n in the_law.params}, impact, p["A"], p["phi_c"])
     E_star = float(jam.E_star) if bool(jam.ok) else None
     marble = E_star is not None and E < E_star
     Dg = (
@@ -100,7 +104,7 @@ def predict_impact(
         "liquid": liquid.name,
         "grain": grain.name,
         "law": the_law.name,
-        "params": {n: float(p[n]) for n in (*the_law.params, "alpha", "C1", "C2", "A", "phi_c")},
+        "params": {n: float(p[n]) for n in (*the_law.params, *ph.SHARED_CONSTANTS)},
         "D": float(D),
         "E": E,
         "U": U,

@@ -6,8 +6,8 @@ from functools import lru_cache
 
 import pandas as pd
 
-from ._paths import data_dir
-from .errors import InputError
+from .._paths import data_dir
+from ..errors import InputError
 
 LIQUID_PROPERTIES = ("rho", "sigma", "eta")
 GRAIN_PROPERTIES = ("d_grain", "rho_grain", "phi")

@@ -1,0 +1,83 @@
+"""Liquids and grains of a campaign: its ``materials.csv`` and the per-row properties."""
+
+from pathlib import Path
+
+import numpy as np
+
+from .materials import GRAIN_PROPERTIES, LIQUID_PROPERTIES, grains, liquids, suggest
+from .schema import MATERIAL_COLUMNS
+from .table import Problems, numeric, read_table, require, texts
+
+
+def read_materials_file(path: Path) -> tuple[dict, dict]:
+    """Liquids and grains defined in a campaign's ``materials.csv``."""
+    problems = Problems(path)
+    table = read_table(path, MATERIAL_COLUMNS, problems)
+    problems.raise_if_any()
+    require(
+        table,
+        problems,
+        ("kind", "name"),
+        "materials.csv needs kind, name and the properties (rho, sigma, eta for a "
+        "liquid; d_grain, rho_grain, phi for a grain)",
+    )
+    problems.raise_if_any()
+    values = numeric(table, MATERIAL_COLUMNS, problems)
+    liquids, grains = {}, {}
+    for i, row in enumerate(table.rows):
+        kind, name = table.columns["kind"][i], table.columns["name"][i]
+        props = LIQUID_PROPERTIES if kind == "liquid" else GRAIN_PROPERTIES
+        if kind not in ("liquid", "grain"):
+            problems.add(row, "kind", f"{kind!r} must be 'liquid' or 'grain'")
+            continue
+        missing = [p for p in props if p not in values or not np.isfinite(values[p][i])]
+        if missing:
+            problems.add(row, missing[0], f"the {kind} {name!r} needs {', '.join(missing)}")
+            continue
+        source = (table.columns.get("source") or [None] * len(table.rows))[i] or f"{path.name}"
+        entry = {p: float(values[p][i]) for p in props} | {"source": source}
+        (liquids if kind == "liquid" else grains)[name] = entry
+    problems.raise_if_any()
+    return liquids, grains
+
+
+def resolve_materials(table, problems, overrides, extra, kind):
+    """Per-row property arrays for liquids or grains, and the per-row source."""
+    props = LIQUID_PROPERTIES if kind == "liquid" else GRAIN_PROPERTIES
+    registry = liquids() if kind == "liquid" else grains()
+    names = texts(table, kind)
+    n = len(table.rows)
+    values = {p: np.full(n, np.nan) for p in props}
+    sources = np.empty(n, dtype=object)
+    for i, (row, name) in enumerate(zip(table.rows, names)):
+        if not name:
+            problems.add(
+                row,
+                kind,
+                f"empty; name the {kind} (a registry name or one defined in materials.csv)",
+            )
+            continue
+        given = {
+            p: overrides[p][i] for p in props if p in overrides and np.isfinite(overrides[p][i])
+        }
+        if name in extra:
+            base, src = extra[name], extra[name]["source"]
+        elif name in registry.index:
+            base, src = registry.loc[name], str(registry.loc[name].source)
+        elif len(given) == len(props):
+            base, src = {}, "impacts.csv columns"
+        else:
+            lacking = [p for p in props if p not in given]
+            problems.add(
+                row,
+                kind,
+                f"unknown {kind} {name!r}{suggest(name, registry.index)}; "
+                f"use a registry name, define it in materials.csv, or give its "
+                f"{', '.join(lacking)} columns",
+            )
+            continue
+        for p in props:
+            values[p][i] = given[p] if p in given else float(base[p])
+        overridden = [p for p in given if len(base)]
+        sources[i] = src + (f" ({', '.join(overridden)} from the row)" if overridden else "")
+    return names, values, sources

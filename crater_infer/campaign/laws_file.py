@@ -1,0 +1,50 @@
+"""A campaign's own crater laws: the Python file named by ``[laws] file`` in campaign.toml."""
+
+import importlib.util
+import sys
+import traceback
+from pathlib import Path
+
+from .. import physics as ph
+from ..errors import InputError
+from .load import laws_file, locate, read_toml
+
+
+def campaign_laws_file(path) -> Path | None:
+    """The laws file a campaign (a folder or CSV path) names, or None."""
+    _, folder = locate(path)
+    if folder is None or not (folder / "campaign.toml").is_file():
+        return None
+    return laws_file(folder, read_toml(folder / "campaign.toml"))
+
+
+def load_laws(path) -> list[str]:
+    """Run a campaign's laws file (it calls ``crater_infer.register_law``); the names it added.
+
+    ``path`` is the campaign (folder) or the laws file itself. This runs the campaign's
+    code, with the rights of the caller: load only campaigns you trust. Loading the same
+    file again replaces the laws it registered before.
+    """
+    path = Path(path)
+    file = path if path.suffix == ".py" else campaign_laws_file(path)
+    if file is None:
+        return []
+    file = file.resolve()
+    before = {name: law for name, law in ph.LAWS.items()}
+    name = f"crater_infer_campaign_laws_{abs(hash(str(file)))}"
+    spec = importlib.util.spec_from_file_location(name, file)
+    module = importlib.util.module_from_spec(spec)
+    try:
+        with ph.laws.registering_from(str(file)):
+            spec.loader.exec_module(module)
+    except InputError as err:
+        raise InputError(f"{file}: {err}") from None
+    except Exception as err:  # the user's code: report where it failed, in one line
+        frames = [f for f in traceback.extract_tb(err.__traceback__) if f.filename == str(file)]
+        line = f", line {frames[-1].lineno}" if frames else ""
+        raise InputError(
+            f"{file}{line}: the campaign's laws file failed: {type(err).__name__}: {err}"
+        ) from None
+    finally:
+        sys.modules.pop(name, None)
+    return [n for n, law in ph.LAWS.items() if before.get(n) is not law]

@@ -1,0 +1,291 @@
+"""Campaigns: a user's table of impacts, read safely into an ``xarray.Dataset``.
+
+A campaign is one CSV file of impacts, or a folder holding ``impacts.csv`` and, optionally,
+``transitions.csv`` (measured E* per liquid, grain and D), ``materials.csv`` (liquids and
+grains not in the registry) and ``campaign.toml`` (title, who, when, notes, priors, and
+``[laws] file`` naming the campaign's own crater laws).
+
+Every problem of a file is collected and reported at once, each naming the file, the row
+(as a spreadsheet counts it: the header is row 1), the column, what is wrong and how to
+fix it. Nothing is written while reading.
+"""
+
+import json
+import tomllib
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .. import physics as ph
+from ..errors import InputError
+from .campaign_materials import read_materials_file, resolve_materials
+from .materials import suggest
+from .schema import IMPACT_COLUMNS, MORPHOLOGIES
+from .table import Problems, Table, numeric, read_table, require, texts
+from .transitions import attach_transitions
+from .units import SI_UNITS
+
+
+def read_toml(path: Path) -> dict:
+    """A campaign's ``campaign.toml`` as a dict (an :class:`InputError` if it is not TOML)."""
+    try:
+        return tomllib.loads(path.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as err:
+        raise InputError(f"{path}: not valid TOML ({err}); fix the line it names") from None
+
+
+def locate(path) -> tuple[Path, Path | None]:
+    """(impacts.csv, the campaign folder or None) of a campaign path."""
+    path = Path(path)
+    if path.is_dir():
+        impacts_path = path / "impacts.csv"
+        if not impacts_path.is_file():
+            raise InputError(
+                f"{path}: a campaign folder needs impacts.csv (found "
+                f"{', '.join(sorted(p.name for p in path.iterdir())) or 'nothing'})"
+            )
+        return impacts_path, path
+    if path.is_file():
+        return path, None
+    raise InputError(f"{path}: no such file or folder; give a campaign CSV or folder")
+
+
+def _read_impacts(impacts_path: Path) -> tuple[Table, list, Problems]:
+    """The impacts table and its energy columns, with the columns every impact needs."""
+    problems = Problems(impacts_path)
+    table = read_table(impacts_path, IMPACT_COLUMNS, problems)
+    if table is None:
+        problems.raise_if_any()
+    require(table, problems, ("liquid", "grain", "D"), "every impact needs {name}")
+    energy_cols = [c for c in ("E", "U", "h") if c in table.columns]
+    if not energy_cols:
+        problems.add(
+            1,
+            "E",
+            "missing column; give the impact energy E, velocity U or release "
+            "height h (one per row)",
+        )
+    problems.raise_if_any()
+    return table, energy_cols, problems
+
+
+def _check_rows(table: Table, num: dict, energy_cols: list, problems: Problems) -> None:
+    """Row by row: one energy per row, height errors with heights, depth below diameter."""
+    for i, row in enumerate(table.rows):
+        raw = [c for c in energy_cols if table.columns[c][i] is not None]
+        if len(raw) == 0:
+            problems.add(row, "/".join(energy_cols), "none of E, U, h is given; give exactly one")
+        elif len(raw) > 1:
+            problems.add(
+                row,
+                "/".join(raw),
+                f"both {' and '.join(raw)} are given; give exactly one of E, U, h per row",
+            )
+        if "h_err" in num and np.isfinite(num["h_err"][i]) and raw != ["h"]:
+            problems.add(
+                row,
+                "h_err",
+                "a height error needs the release height h on the same row; remove it or give h",
+            )
+        if "D" in num and table.columns["D"][i] is None:
+            problems.add(row, "D", "empty; every impact needs its drop diameter")
+        if "Dc" in num and "dc" in num and num["dc"][i] > num["Dc"][i]:
+            problems.add(
+                row,
+                "dc",
+                f"a crater depth ({num['dc'][i]:.4g} m) larger than its "
+                f"diameter ({num['Dc'][i]:.4g} m) is not physical; check the "
+                "columns or their units",
+            )
+    if "morphology" in table.columns:
+        for row, cell in zip(table.rows, table.columns["morphology"]):
+            if cell is not None and cell not in MORPHOLOGIES:
+                problems.add(
+                    row,
+                    "morphology",
+                    f"{cell!r} is not a morphology; use one of "
+                    f"{', '.join(MORPHOLOGIES)}{suggest(cell, MORPHOLOGIES)}",
+                )
+
+
+def _kinematics(num: dict, energy_cols: list, rho: np.ndarray, n: int) -> dict:
+    """E, U and h of every impact from whichever one its row gives (``energy_from``)."""
+    D = num["D"]
+    E = np.full(n, np.nan)
+    energy_from = np.empty(n, dtype=object)
+    for c in energy_cols:
+        energy_from[np.isfinite(num[c])] = c
+    if "E" in num:
+        m = energy_from == "E"
+        E[m] = num["E"][m]
+    if "U" in num:
+        m = energy_from == "U"
+        E[m] = np.asarray(ph.impact_energy(num["U"][m], D[m], rho[m]))
+    if "h" in num:
+        m = energy_from == "h"
+        E[m] = np.asarray(
+            ph.impact_energy(ph.velocity_from_height(num["h"][m], D[m], rho[m]), D[m], rho[m])
+        )
+    U = np.asarray(ph.velocity_from_energy(E, D, rho))
+    h = np.array(ph.height_from_velocity(U, D, rho))
+    if "h" in num:
+        m = energy_from == "h"
+        h[m] = num["h"][m]
+    return {"E": E, "U": U, "h": h, "energy_from": energy_from}
+
+
+def _dataset(table, num, kin, liquid, grain) -> xr.Dataset:
+    """The impacts as a Dataset on one ``impact`` dimension, SI units in the attributes."""
+    names, props, sources = liquid
+    gnames, gprops, gsources = grain
+    data = {"D": num["D"], "E": kin["E"], "U": kin["U"], "h": kin["h"], **props, **gprops}
+    for name in ("Dc", "dc", "Dg", "Dc_err", "dc_err", "Dg_err", "h_err"):
+        if name in num:
+            data[name] = num[name]
+    coords = {"liquid": ("impact", names.astype(str)), "grain": ("impact", gnames.astype(str))}
+    for label in ("run", "session"):
+        if label in table.columns:
+            coords[label] = ("impact", texts(table, label).astype(str))
+    ds = xr.Dataset({k: ("impact", v) for k, v in data.items()}, coords=coords)
+    ds["energy_from"] = ("impact", kin["energy_from"].astype(str))
+    if "morphology" in table.columns:
+        ds["morphology"] = ("impact", texts(table, "morphology").astype(str))
+    ds["liquid_source"] = ("impact", sources.astype(str))
+    ds["grain_source"] = ("impact", gsources.astype(str))
+    ds["file_row"] = ("impact", np.asarray(table.rows, dtype=np.int64))
+    for name, var in ds.data_vars.items():
+        kind = IMPACT_COLUMNS.get(name)
+        if kind is not None:
+            var.attrs["units"] = SI_UNITS[kind] or "1"
+    ds["E"].attrs["units"] = "J"
+    return ds
+
+
+def laws_file(folder: Path | None, meta: dict) -> Path | None:
+    """The campaign's own laws file named by ``[laws] file`` in campaign.toml, if any."""
+    laws = meta.get("laws")
+    if folder is None or laws is None:
+        return None
+    name = laws.get("file") if isinstance(laws, dict) else None
+    if not isinstance(name, str) or not name:
+        raise InputError(
+            f'{folder / "campaign.toml"}: [laws] needs file = "laws.py", a Python file '
+            "beside campaign.toml that calls crater_infer.register_law"
+        )
+    path = folder / name
+    if not path.is_file():
+        raise InputError(
+            f"{folder / 'campaign.toml'}: [laws] file {name!r} does not exist in {folder}"
+        )
+    return path
+
+
+def load_campaign(path) -> xr.Dataset:
+    """Read a campaign (a CSV file or a campaign folder) into an ``xarray.Dataset``.
+
+    One ``impact`` dimension. Every row carries its liquid and grain names (coordinates),
+    their properties (``rho``, ``sigma``, ``eta``, ``d_grain``, ``rho_grain``, ``phi``),
+    the drop diameter ``D``, and the impact energy ``E``, velocity ``U`` and release height
+    ``h`` (computed from whichever one the row gives; ``energy_from`` says which). The
+    observables ``Dc``, ``dc``, ``Dg`` (NaN where not measured), ``morphology`` ("" where
+    not labelled), and measurement errors ``*_err`` appear when the file has them.
+    Measured transitions sit on a ``transition`` dimension (``Estar``). All SI; units and
+    sources are in the attributes; it round-trips through NetCDF.
+
+    A campaign's own laws file (``[laws] file``) is named in the attributes, never run
+    here: :func:`crater_infer.load_laws` runs it.
+
+    Raises :class:`crater_infer.InputError` listing every problem found.
+    """
+    impacts_path, folder = locate(path)
+    meta, extra_liquids, extra_grains = {}, {}, {}
+    if folder is not None:
+        if (folder / "campaign.toml").is_file():
+            meta = read_toml(folder / "campaign.toml")
+        if (folder / "materials.csv").is_file():
+            extra_liquids, extra_grains = read_materials_file(folder / "materials.csv")
+    own_laws = laws_file(folder, meta)
+
+    table, energy_cols, problems = _read_impacts(impacts_path)
+    num = numeric(table, IMPACT_COLUMNS, problems)
+    _check_rows(table, num, energy_cols, problems)
+    liquid = resolve_materials(table, problems, num, extra_liquids, "liquid")
+    grain = resolve_materials(table, problems, num, extra_grains, "grain")
+    problems.raise_if_any()
+
+    kin = _kinematics(num, energy_cols, liquid[1]["rho"], len(table.rows))
+    ds = _dataset(table, num, kin, liquid, grain)
+    if folder is not None and (folder / "transitions.csv").is_file():
+        ds = attach_transitions(ds, folder / "transitions.csv")
+    ds.attrs.update(
+        {
+            "title": str(meta.get("title", impacts_path.stem)),
+            "who": str(meta.get("who", "")),
+            "when": str(meta.get("when", "")),
+            "notes": str(meta.get("notes", "")),
+            "synthetic": int(bool(meta.get("synthetic", False))),
+            "priors": json.dumps(meta.get("priors", {})),
+            "truth": json.dumps(meta.get("truth", {})),
+            "source": str(path),
+            "path": str(Path(path).resolve()),
+            "laws_file": str(own_laws.resolve()) if own_laws else "",
+            "ignored_columns": ", ".join(table.ignored),
+        }
+    )
+    return ds
+
+
+def observables(ds: xr.Dataset) -> list[str]:
+    """The observables a campaign measured: any of Dc, dc, Dg, morphology, Estar."""
+    found = [n for n in ("Dc", "dc", "Dg") if n in ds and np.isfinite(ds[n].values).any()]
+    if "morphology" in ds and (ds["morphology"].values != "").any():
+        found.append("morphology")
+    if "Estar" in ds and ds.sizes.get("transition", 0):
+        found.append("Estar")
+    return found
+
+
+def summary(ds: xr.Dataset) -> str:
+    """A short text summary: impacts per liquid and grain, observables, E range."""
+    import pandas as pd
+
+    lines = [
+        f"{ds.attrs.get('title', '')}: {ds.sizes['impact']} impacts"
+        + (" (synthetic)" if ds.attrs.get("synthetic") else "")
+    ]
+    counts = pd.Series(1, index=pd.MultiIndex.from_arrays([ds.liquid.values, ds.grain.values]))
+    for (liquid, grain), count in counts.groupby(level=[0, 1]).sum().items():
+        lines.append(f"  {liquid} on {grain}: {count}")
+    obs = []
+    for name in observables(ds):
+        if name == "morphology":
+            count = int((ds.morphology.values != "").sum())
+        elif name == "Estar":
+            count = ds.sizes["transition"]
+        else:
+            count = int(np.isfinite(ds[name].values).sum())
+        obs.append(f"{name} ({count})")
+    lines.append("observables: " + (", ".join(obs) or "none"))
+    E = ds.E.values
+    lines.append(
+        f"E from {E.min():.3g} J to {E.max():.3g} J; D from {ds.D.values.min() * 1e3:.3g}"
+        f" to {ds.D.values.max() * 1e3:.3g} mm"
+    )
+    if ds.attrs.get("ignored_columns"):
+        lines.append(f"ignored columns: {ds.attrs['ignored_columns']}")
+    return "\n".join(lines)
+
+
+def save_dataset(ds: xr.Dataset, path) -> None:
+    """Write a campaign Dataset to NetCDF (atomically: a temporary file, then a rename)."""
+    from ..io import atomic_path
+
+    with atomic_path(path) as tmp:
+        ds.to_netcdf(tmp)
+
+
+def open_dataset(path) -> xr.Dataset:
+    """Read a campaign Dataset written by :func:`save_dataset`."""
+    with xr.open_dataset(path) as ds:
+        return ds.load()

@@ -1,0 +1,72 @@
+"""What a campaign file may hold: its columns, their kinds of quantity, plausible ranges."""
+
+MORPHOLOGIES = ("ring", "pellet", "asymmetric", "splash")
+BELOW_ESTAR = ("ring", "pellet")
+
+# column -> kind of quantity (for units); None for text columns
+IMPACT_COLUMNS = {
+    "liquid": None,
+    "grain": None,
+    "run": None,
+    "session": None,
+    "morphology": None,
+    "D": "length",
+    "E": "energy",
+    "U": "velocity",
+    "h": "length",
+    "Dc": "length",
+    "dc": "length",
+    "Dg": "length",
+    "Dc_err": "length",
+    "dc_err": "length",
+    "Dg_err": "length",
+    "h_err": "length",
+    "rho": "density",
+    "sigma": "surface tension",
+    "eta": "viscosity",
+    "d_grain": "length",
+    "rho_grain": "density",
+    "phi": "dimensionless",
+}
+TRANSITION_COLUMNS = {
+    "liquid": None,
+    "grain": None,
+    "D": "length",
+    "Estar": "energy",
+    "Estar_err": "energy",
+}
+MATERIAL_COLUMNS = {
+    "kind": None,
+    "name": None,
+    "source": None,
+    "rho": "density",
+    "sigma": "surface tension",
+    "eta": "viscosity",
+    "d_grain": "length",
+    "rho_grain": "density",
+    "phi": "dimensionless",
+}
+
+# SI range outside of which a value is almost surely a unit slip: (low, high, typical unit)
+PLAUSIBLE = {
+    "D": (1e-5, 0.05, "mm"),
+    "h": (1e-6, 1e4, "cm"),
+    "U": (1e-3, 100.0, "m/s"),
+    "E": (1e-14, 1.0, "uJ"),
+    "Dc": (1e-5, 0.5, "mm"),
+    "dc": (1e-7, 0.1, "mm"),
+    "Dg": (1e-5, 0.5, "mm"),
+    "Dc_err": (0, 0.05, "mm"),
+    "dc_err": (0, 0.01, "mm"),
+    "Dg_err": (0, 0.05, "mm"),
+    "h_err": (0, 100.0, "cm"),
+    "d_grain": (1e-7, 0.01, "um"),
+    "rho": (300.0, 5000.0, "kg/m^3"),
+    "rho_grain": (300.0, 20000.0, "kg/m^3"),
+    "sigma": (1e-3, 1.0, "mN/m"),
+    "eta": (1e-5, 1e3, "mPa s"),
+    "Estar": (1e-14, 1.0, "uJ"),
+    "Estar_err": (0, 1.0, "uJ"),
+}
+ZERO_ALLOWED = {"Dc_err", "dc_err", "Dg_err", "h_err", "Estar_err"}
+TRANSITION_D_TOLERANCE = 0.02  # relative: a transition's D matches impacts within 2%

@@ -1,0 +1,62 @@
+"""Measured transitions: ``transitions.csv``, one E* per liquid, grain and drop size."""
+
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from .schema import TRANSITION_COLUMNS, TRANSITION_D_TOLERANCE
+from .table import Problems, numeric, read_table, require, texts
+
+
+def attach_transitions(ds: xr.Dataset, path: Path) -> xr.Dataset:
+    problems = Problems(path)
+    table = read_table(path, TRANSITION_COLUMNS, problems)
+    problems.raise_if_any()
+    require(
+        table,
+        problems,
+        ("liquid", "grain", "D", "Estar"),
+        "transitions.csv needs liquid, grain, D, Estar (and optionally Estar_err)",
+    )
+    problems.raise_if_any()
+    num = numeric(table, TRANSITION_COLUMNS, problems)
+    liquids, grains = texts(table, "liquid"), texts(table, "grain")
+    imp_l, imp_g, imp_D = ds.liquid.values, ds.grain.values, ds.D.values
+    for i, row in enumerate(table.rows):
+        if not np.isfinite(num["D"][i]) or not np.isfinite(num["Estar"][i]):
+            if table.columns["D"][i] is None or table.columns["Estar"][i] is None:
+                problems.add(
+                    row,
+                    "Estar" if table.columns["D"][i] else "D",
+                    "empty; a transition needs D and Estar",
+                )
+            continue
+        same = (imp_l == liquids[i]) & (imp_g == grains[i])
+        if not same.any():
+            problems.add(
+                row,
+                "liquid",
+                f"no impacts of {liquids[i]} on {grains[i]} in "
+                "impacts.csv; a transition must describe impacts of the campaign",
+            )
+            continue
+        close = np.abs(imp_D[same] / num["D"][i] - 1) <= TRANSITION_D_TOLERANCE
+        if not close.any():
+            problems.add(
+                row,
+                "D",
+                f"no impacts of {liquids[i]} on {grains[i]} with D = "
+                f"{num['D'][i] * 1e3:.3g} mm (within 2%); sizes there: "
+                f"{', '.join(f'{d * 1e3:.3g}' for d in np.unique(imp_D[same]))} mm",
+            )
+    problems.raise_if_any()
+    ds = ds.assign_coords(
+        transition_liquid=("transition", liquids.astype(str)),
+        transition_grain=("transition", grains.astype(str)),
+    )
+    ds["transition_D"] = ("transition", num["D"], {"units": "m"})
+    ds["Estar"] = ("transition", num["Estar"], {"units": "J"})
+    if "Estar_err" in num:
+        ds["Estar_err"] = ("transition", num["Estar_err"], {"units": "J"})
+    return ds

@@ -1,0 +1,271 @@
+"""Compare crater laws on one campaign: PSIS-LOO, leave-one-group-out, stacking, evidence.
+
+Every model is fitted to the same observations, on the same response scale (each
+positive observable on its own scale, D_c in metres, so a log-normal law's Jacobian is
+inside its likelihood). Fits whose observations differ are refused.
+"""
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import arviz as az
+import numpy as np
+import xarray as xr
+
+from ..campaign import load_campaign
+from ..errors import InputError
+from ..inference import fit, laplace_log_evidence
+from ..io import atomic_path, jsonable
+from .evidence import log_evidence
+from .logo import logo
+from .loo import loo_with_refits
+from .verdict import verdict
+
+DEFAULT_MODELS = ("sh", "sh-derived", "quarter", "spreading", "power-e")
+CRITERIA = ("loo", "logo", "evidence")
+GROUPS = ("liquid", "grain", "run")
+
+
+class ComparisonError(InputError):
+    """Fits that cannot be compared (different observations, scales or campaigns)."""
+
+
+@dataclass
+class Comparison:
+    """The result of :func:`compare`."""
+
+    observables: list
+    models: list  # one dict per model, ranked
+    bayes_factors: dict
+    best: str
+    verdict: str
+    fits: dict = field(repr=False, default_factory=dict)
+    runtime_s: float = 0.0
+    notes: list = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        """The JSON object of ``crater-infer compare --json``."""
+        return {
+            "observables": self.observables,
+            "models": self.models,
+            "bayes_factors": self.bayes_factors,
+            "best": self.best,
+            "verdict": self.verdict,
+            "notes": self.notes,
+            "runtime_s": self.runtime_s,
+        }
+
+    def table(self) -> str:
+        """A readable ranking."""
+        lines = [
+            f"{'model':<18}{'elpd_loo':>10}{'se':>8}{'diff':>9}{'dse':>8}{'weight':>8}"
+            f"{'k_max':>7}{'logo':>10}{'log Z':>11}{'err':>6}"
+        ]
+        for m in self.models:
+
+            def g(k, fmt):
+                v = m.get(k)
+                return format(v, fmt) if isinstance(v, (int, float)) and math.isfinite(v) else "-"
+
+            lines.append(
+                f"{m['model']:<18}{g('elpd_loo', '.1f'):>10}{g('se', '.1f'):>8}"
+                f"{g('elpd_diff', '.1f'):>9}{g('dse', '.1f'):>8}{g('weight', '.2f'):>8}"
+                f"{g('pareto_k_max', '.2f'):>7}{g('elpd_logo', '.1f'):>10}"
+                f"{g('log_evidence', '.1f'):>11}{g('log_evidence_err', '.2f'):>6}"
+            )
+        lines += self.notes
+        lines.append(self.verdict)
+        return "\n".join(lines)
+
+
+def check_comparable(fits: dict) -> None:
+    """Refuse fits of different observations, campaigns or response scales."""
+    prints = {n: f.datatree.attrs["observations_fingerprint"] for n, f in fits.items()}
+    if len(set(prints.values())) > 1:
+        raise ComparisonError(
+            "these fits used different observations ("
+            + ", ".join(f"{n}: {p}" for n, p in prints.items())
+            + "); fit every model to the same "
+            "campaign and observables before comparing"
+        )
+    blocks = {n: tuple(f.spec.blocks) for n, f in fits.items()}
+    if len(set(blocks.values())) > 1:
+        raise ComparisonError(
+            f"these fits used different observables ({blocks}); compare "
+            "models on the same observables"
+        )
+
+
+def _named(fits) -> dict:
+    """Fits by name: a dict as given, a list by each fit's law."""
+    if isinstance(fits, dict):
+        return dict(fits)
+    names = [f.spec.law for f in fits]
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise InputError(f"two fits of {', '.join(twice)}; pass a dict name -> fit to compare them")
+    return dict(zip(names, fits))
+
+
+def compare(
+    campaign=None,
+    models=DEFAULT_MODELS,
+    *,
+    criteria=("loo", "evidence"),
+    group=None,
+    fits=None,
+    seed=0,
+    chains=4,
+    draws=1000,
+    warmup=500,
+    method="nuts",
+    blocks=None,
+    priors=None,
+    progress=False,
+) -> Comparison:
+    """Compare crater laws on a campaign, or compare fits already made.
+
+    ``campaign`` is a campaign (a path or a loaded Dataset), whose every model in
+    ``models`` is fitted; or a list of fits (from :func:`fit`, or :func:`load_fit` of
+    files written by ``crater-infer fit --out``), or a dict name -> fit, which are
+    compared as they are (``fits=`` takes the same). It then computes PSIS-LOO (with
+    exact refits of high Pareto-k observations), stacking and pseudo-BMA weights,
+    optionally leave-one-``group``-out elpd (``logo``) and bridge-sampling evidence with
+    Bayes factors against the best model (``evidence``).
+    """
+    t0 = time.perf_counter()
+    bad = [c for c in criteria if c not in CRITERIA]
+    if bad:
+        raise InputError(f"unknown criterion {bad[0]!r}; use loo, logo, evidence")
+    if group is not None and "logo" not in criteria:
+        criteria = (*criteria, "logo")
+    if "logo" in criteria and group is None:
+        group = "liquid"
+    if group is not None and group not in GROUPS:
+        raise InputError(f"cannot leave out by {group!r}; use liquid, grain or run")
+    if fits is None and isinstance(campaign, (list, tuple, dict)):
+        campaign, fits = None, campaign
+    if fits is not None:
+        fits = _named(fits)
+    else:
+        if campaign is None:
+            raise InputError("give a campaign to fit the models to, or the fits to compare")
+        if len(set(models)) != len(models) or not models:
+            raise InputError("name each model once, e.g. --models sh,quarter,spreading")
+        ds = campaign if isinstance(campaign, xr.Dataset) else load_campaign(campaign)
+        fits = {
+            m: fit(
+                ds,
+                m,
+                method=method,
+                chains=chains,
+                draws=draws,
+                warmup=warmup,
+                seed=seed,
+                blocks=blocks,
+                priors=(priors or {}).get(m),
+                progress=progress,
+            )
+            for m in models
+        }
+    check_comparable(fits)
+    first = next(iter(fits.values()))
+    observables = list(first.spec.blocks)
+
+    rows, loos, notes = {}, {}, []
+    for name, f in fits.items():
+        res = loo_with_refits(f, seed=seed)
+        loos[name] = res
+        row = {
+            "model": name,
+            "elpd_loo": res["elpd_loo"],
+            "se": res["se"],
+            "pareto_k_max": res["pareto_k_max"],
+            "n_high_k": res["n_high_k"],
+            "n_refit": res["n_refit"],
+            "per_observable": res["per_observable"],
+            "fit_warnings": f.diagnostics["warnings"] if f.method == "nuts" else [],
+        }
+        if res["refit_error"]:
+            notes.append(f"{name}: no exact refits ({res['refit_error']})")
+        if res["n_high_k"]:
+            notes.append(
+                f"{name}: {res['n_high_k']} observation(s) with Pareto k > "
+                f"{res['good_k']:.2f}; {res['n_refit']} handled by exact refits"
+                + (
+                    ""
+                    if res["n_refit"] == res["n_high_k"]
+                    else ", the rest left as PSIS estimates (elpd_loo less reliable)"
+                )
+            )
+        if "logo" in criteria:
+            row.update({k: v for k, v in logo(f, group, seed).items()})
+            row["logo_group"] = group
+        if "evidence" in criteria:
+            if f.method != "nuts":
+                row.update(
+                    {
+                        "log_evidence": laplace_log_evidence(f.ensure_problem().mode),
+                        "log_evidence_err": float("nan"),
+                        "evidence_reliable": False,
+                    }
+                )
+            else:
+                row.update(log_evidence(f, seed))
+        rows[name] = row
+
+    # elpd differences with their standard errors, from the pointwise values
+    order = sorted(rows, key=lambda n: -rows[n]["elpd_loo"])
+    best = order[0]
+    for name in order:
+        d = loos[best]["elpd_i"] - loos[name]["elpd_i"]
+        rows[name]["elpd_diff"] = -float(d.sum())
+        rows[name]["dse"] = float(math.sqrt(d.size * np.var(d)))
+    weights = _weights({n: loos[n] for n in order})
+    for name in order:
+        rows[name]["weight"] = weights["stacking"][name]
+        rows[name]["weight_pseudo_bma"] = weights["pseudo_bma"][name]
+    bayes_factors = {}
+    if "evidence" in criteria:
+        for name in order[1:]:
+            a, b = rows[best], rows[name]
+            bayes_factors[f"{best}/{name}"] = {
+                "log_bf": a["log_evidence"] - b["log_evidence"],
+                "err": math.hypot(a["log_evidence_err"], b["log_evidence_err"]),
+                "reliable": bool(a["evidence_reliable"] and b["evidence_reliable"]),
+            }
+    ranked = [rows[n] for n in order]
+    text = verdict(ranked, bayes_factors, observables)
+    return Comparison(
+        observables, ranked, bayes_factors, best, text, fits, time.perf_counter() - t0, notes
+    )
+
+
+def _weights(loos: dict) -> dict:
+    """Stacking and pseudo-BMA weights (ArviZ), from the refit-corrected pointwise elpd."""
+    out = {}
+    for method, key in (("stacking", "stacking"), ("BB-pseudo-BMA", "pseudo_bma")):
+        data = {}
+        for name, res in loos.items():
+            loo = res["loo"]
+            loo.elpd_i = loo.elpd_i.copy(data=res["elpd_i"])
+            loo.elpd, loo.se = res["elpd_loo"], res["se"]
+            data[name] = loo
+        if len(data) == 1:
+            out[key] = {n: 1.0 for n in data}
+            continue
+        table = az.compare(data, method=method)
+        out[key] = {n: float(table.loc[n, "weight"]) for n in data}
+    return out
+
+
+def save_comparison(comparison: Comparison, folder, force=False) -> Path:
+    """Write comparison.json and every fit's DataTree into ``folder``, atomically."""
+    with atomic_path(folder, force=force, directory=True) as tmp:
+        (tmp / "comparison.json").write_text(json.dumps(jsonable(comparison.to_dict()), indent=2))
+        for name, f in comparison.fits.items():
+            f.datatree.to_netcdf(tmp / f"fit-{name}.nc")
+    return Path(folder)

@@ -1,0 +1,115 @@
+"""PSIS-LOO (ArviZ) with exact refits of the observations whose Pareto k is high."""
+
+import math
+import warnings
+
+import arviz as az
+import numpy as np
+
+from ..errors import InputError
+from ..inference import FitResult, pointwise_log_likelihood, refit
+
+CERTAIN = 1e-6  # nats: a log likelihood that varies less across draws is certain
+MAX_REFITS = 10  # exact refits of high Pareto-k observations per model
+
+
+def _joint(ll: dict, blocks) -> np.ndarray:
+    """Pointwise log likelihood of all blocks side by side: (..., n_total)."""
+    return np.concatenate([ll[b] for b in blocks], axis=-1)
+
+
+def _loo(joint: np.ndarray):
+    """PSIS-LOO (ArviZ) of a (chain, draw, n) pointwise log likelihood.
+
+    Returns (loo, elpd_i, pareto_k). An observation whose log likelihood varies by less
+    than ``CERTAIN`` across the draws (a morphology label far from E*, where the
+    probability is 1 to within 1e-6) has importance weights uniform to within 1e-6: its
+    LOO density is the posterior mean density, to 1e-12 nats, and its k is 0. PSIS cannot
+    fit a meaningful tail to such a column (its k is noise, or the fit fails outright), so
+    ArviZ sees a harmless stand-in and the exact values are put back after.
+    """
+    flat = joint.reshape(-1, joint.shape[-1])
+    certain = np.ptp(flat, axis=0) < CERTAIN
+    work = joint.copy()
+    if certain.any():
+        ramp = np.linspace(-1, 1, flat.shape[0]).reshape(joint.shape[:2])
+        work[..., certain] = ramp[..., None]
+    dt = az.from_dict(
+        {"posterior": {"_": np.zeros(joint.shape[:2])}, "log_likelihood": {"y": work}}
+    )
+    with warnings.catch_warnings():
+        # high Pareto k is reported and handled by exact refits (loo_with_refits)
+        warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto")
+        loo = az.loo(dt, var_name="y", pointwise=True)
+    elpd_i = np.asarray(loo.elpd_i.values, dtype=float).copy()
+    k = np.asarray(loo.pareto_k.values, dtype=float).copy()
+    elpd_i[certain] = np.logaddexp.reduce(flat[:, certain], axis=0) - math.log(flat.shape[0])
+    k[certain] = 0.0
+    return loo, elpd_i, k
+
+
+def _block_slices(result: FitResult):
+    out, start = {}, 0
+    for b in result.spec.blocks:
+        n = result.datatree.log_likelihood[b].shape[-1]
+        out[b] = slice(start, start + n)
+        start += n
+    return out
+
+
+def heldout(result, masks, seed):
+    """log p(y_i | y_-S) of the held-out observations (mask False), summed per block."""
+    samples = refit(result, masks, seed=seed)
+    ll = pointwise_log_likelihood(result, samples)
+    out = {}
+    for b, keep in masks.items():
+        held = ~np.asarray(keep)
+        s = ll[b].shape[0]
+        out[b] = np.logaddexp.reduce(ll[b][:, held], axis=0) - math.log(s)
+    return out
+
+
+def loo_with_refits(result: FitResult, max_refits=MAX_REFITS, seed=0):
+    """PSIS-LOO of a fit, with exact refits of the observations whose Pareto k is high.
+
+    Where no Pareto k is high nothing is refitted, so a fit loaded from its file needs no
+    campaign; where refits are needed and the campaign cannot be found, the PSIS
+    estimates are kept and ``refit_error`` says why.
+    """
+    blocks = result.spec.blocks
+    ll = {b: np.asarray(result.datatree.log_likelihood[b].values) for b in blocks}
+    joint = _joint(ll, blocks)
+    loo, elpd_i, k = _loo(joint)
+    high = np.flatnonzero(k > float(loo.good_k))
+    slices = _block_slices(result)
+    refitted, refit_error = [], None
+    if high.size and max_refits:
+        try:
+            result.ensure_problem()
+        except InputError as err:
+            refit_error, max_refits = str(err), 0
+    for j in high[np.argsort(-k[high])][:max_refits]:
+        block = next(b for b, s in slices.items() if s.start <= j < s.stop)
+        keep = np.ones(slices[block].stop - slices[block].start, dtype=bool)
+        keep[j - slices[block].start] = False
+        elpd_i[j] = heldout(result, {block: keep}, seed + int(j))[block][0]
+        refitted.append(int(j))
+    per_block = {}
+    for b, s in slices.items():
+        per_block[b] = {
+            "elpd_loo": float(elpd_i[s].sum()),
+            "se": float(math.sqrt((s.stop - s.start) * np.var(elpd_i[s]))),
+        }
+    n = elpd_i.size
+    return {
+        "elpd_i": elpd_i,
+        "elpd_loo": float(elpd_i.sum()),
+        "se": float(math.sqrt(n * np.var(elpd_i))),
+        "pareto_k_max": float(k.max()),
+        "n_high_k": int(high.size),
+        "n_refit": len(refitted),
+        "good_k": float(loo.good_k),
+        "per_observable": per_block,
+        "loo": loo,
+        "refit_error": refit_error,
+    }

@@ -1,0 +1,42 @@
+"""The verdict in words: a clear winner, or data that cannot tell the laws apart."""
+
+import math
+
+DECISIVE_ELPD = 4.0  # an elpd difference below 4 nats is small whatever its se
+DECISIVE_SE = 2.0  # and a clear one exceeds its standard error twice
+
+
+def verdict(models, bf, observables):
+    best, others = models[0], models[1:]
+    if not others:
+        return f"only {best['model']} was fitted; nothing to compare"
+    runner = others[0]
+    diff, dse = -runner["elpd_diff"], runner["dse"]
+    lbf = bf.get(f"{best['model']}/{runner['model']}")
+    if diff < DECISIVE_ELPD or diff < DECISIVE_SE * dse:
+        close = [
+            m["model"]
+            for m in others
+            if -m["elpd_diff"] < DECISIVE_ELPD or -m["elpd_diff"] < DECISIVE_SE * m["dse"]
+        ]
+        text = (
+            f"these data cannot tell {', '.join([best['model'], *close])} apart: "
+            f"{best['model']} leads {runner['model']} by {diff:.1f} +- {dse:.1f} nats of "
+            f"elpd_loo, within the margin needed for a verdict"
+        )
+        if lbf is not None and math.isfinite(lbf["log_bf"]):
+            text += f" (log Bayes factor {lbf['log_bf']:.1f} +- {lbf['err']:.2g}"
+            text += ")" if lbf.get("reliable", True) else ", not reliable)"
+        return text + "."
+    text = (
+        f"{best['model']} is the clear winner on {', '.join(observables)}: ahead of "
+        f"{runner['model']} by {diff:.1f} +- {dse:.1f} nats of elpd_loo "
+        f"({diff / dse if dse > 0 else float('inf'):.1f} se), stacking weight "
+        f"{best['weight']:.2f}"
+    )
+    if lbf is not None and math.isfinite(lbf["log_bf"]):
+        if lbf.get("reliable", True):
+            text += f"; log Bayes factor {lbf['log_bf']:.1f} +- {lbf['err']:.2g}"
+        else:
+            text += "; the Bayes factor is not reliable (evidence estimates disagree)"
+    return text + "."

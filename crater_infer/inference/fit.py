@@ -1,0 +1,140 @@
+"""Fit a campaign: NUTS (default), SVI or a Laplace approximation, into an ArviZ DataTree.
+
+Every method starts from the posterior mode, found by a damped Newton iteration in the
+unconstrained space, and its Laplace covariance. NUTS then runs in the metric of that
+covariance (a dense mass matrix from the data, not adapted from a handful of warmup
+draws, never regularised toward the identity), so the exponent's tiny posterior sd costs
+no extra leapfrog steps and chains start inside the typical set even for large campaigns.
+"""
+
+import contextlib
+import math
+import time
+
+import jax
+
+from ..errors import InputError
+from .datatree import build_datatree, fit_attrs
+from .diagnostics import diagnose
+from .mode import laplace_log_evidence, posterior_mode
+from .problem import build_problem
+from .refit import constrain
+from .result import FitResult
+from .samplers import laplace_draws, nuts_sampler, run_nuts, run_svi
+from .transforms import model_transforms
+
+METHODS = ("nuts", "svi", "laplace")
+
+
+@contextlib.contextmanager
+def compile_time():
+    """Seconds JAX spent compiling inside the block (a one-element list, filled on exit).
+
+    The listener is registered for the block only: importing the package registers none.
+    """
+    total = [0.0]
+
+    def listen(event, seconds, **kwargs):
+        if event.startswith("/jax/core/compile") or "compile" in event and "cache" not in event:
+            total[0] += seconds
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    try:
+        yield total
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+
+
+def fit(
+    campaign,
+    model="sh",
+    *,
+    method="nuts",
+    chains=4,
+    draws=1000,
+    warmup=500,
+    seed=0,
+    priors=None,
+    likelihood="lognormal",
+    pool=(),
+    eiv=False,
+    progress=False,
+    target_accept=0.85,
+    svi_steps=2000,
+    prior_draws=500,
+    blocks=None,
+) -> FitResult:
+    """Fit a crater law to a campaign and return a :class:`FitResult`.
+
+    ``campaign`` is a path or a loaded Dataset; ``model`` a law name (``sh``,
+    ``sh-free``, ``sh-derived``, ``quarter``, ``spreading``, ``spreading-clanet``,
+    ``power-e``). The model holds one observation block per observable the campaign
+    measured. ``priors`` overrides the defaults (and those of ``campaign.toml``);
+    ``likelihood`` is ``lognormal`` or ``student``; ``pool`` any of ``liquid``,
+    ``grain`` (partial pooling of the prefactor); ``eiv`` makes true release heights
+    latent where the campaign gives ``h_err``.
+    """
+    if method not in METHODS:
+        raise InputError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
+    for name, v, low in (("chains", chains, 1), ("draws", draws, 10), ("warmup", warmup, 0)):
+        if not isinstance(v, int) or v < low:
+            raise InputError(f"{name} must be a whole number of at least {low} (got {v})")
+    with compile_time() as compiled:
+        t_start = time.perf_counter()
+        problem = build_problem(
+            campaign, model, priors=priors, likelihood=likelihood, pool=pool, eiv=eiv, blocks=blocks
+        )
+        info = model_transforms(problem)
+        mode = posterior_mode(problem, info)
+        t_mode = time.perf_counter()
+        key = jax.random.PRNGKey(seed)
+        k_init, k_run, k_ppc, k_prior = jax.random.split(key, 4)
+        sample_stats, extra, posterior, sampler = {}, {}, None, None
+        if method == "nuts":
+            sampler = nuts_sampler(problem, mode, chains, draws, warmup, target_accept, progress)
+            posterior, sample_stats = run_nuts(
+                sampler, problem.data, problem.obs, mode, k_init, k_run, chains
+            )
+        elif method == "laplace":
+            flat = laplace_draws(mode, k_run, (chains, draws))
+            extra["log_evidence_laplace"] = laplace_log_evidence(mode)
+        else:
+            flat, elbo = run_svi(
+                problem, mode, info, k_run, k_ppc, chains, draws, svi_steps, progress
+            )
+            extra["elbo"] = elbo
+        if posterior is None:
+            posterior = constrain(info, flat, problem.data, problem.obs)
+        t_sample = time.perf_counter()
+
+        dt = build_datatree(
+            problem, posterior, sample_stats, k_ppc, k_prior, prior_draws, chains, draws
+        )
+        t_end = time.perf_counter()
+    dt.attrs.update(fit_attrs(problem, method, seed, chains, draws, warmup, mode, target_accept))
+    parameters, diagnostics = diagnose(dt, problem.spec.parameter_names(), method, mode.converged)
+    runtime = {
+        "total": t_end - t_start,
+        "compile": compiled[0],
+        "mode": t_mode - t_start,
+        "sampling": t_sample - t_mode,  # warmup and draws, or the optimisation and draws
+        "postprocess": t_end - t_sample,
+    }
+    ess = [p["ess_bulk"] for p in parameters.values() if math.isfinite(p["ess_bulk"])]
+    if ess and runtime["sampling"] > 0:
+        runtime["min_ess_bulk_per_s"] = min(ess) / runtime["sampling"]
+    return FitResult(
+        dt,
+        problem.spec,
+        method,
+        seed,
+        parameters,
+        diagnostics,
+        runtime,
+        problem.priors,
+        extra,
+        problem,
+        mode,
+        info,
+        sampler,
+    )

@@ -1,0 +1,60 @@
+"""A campaign turned into a model: the problem every inference method works on."""
+
+import functools
+import json
+from dataclasses import dataclass
+
+import xarray as xr
+
+from .. import physics as ph
+from ..campaign import load_campaign
+from ..errors import InputError
+from ..models import ModelData, ModelSpec, blocks_of, build_data, crater_model, resolve_priors
+from ..models.laws import check_law
+
+
+@dataclass
+class Problem:
+    """A campaign turned into a model: what every method needs."""
+
+    ds: xr.Dataset
+    spec: ModelSpec
+    priors: dict
+    data: ModelData
+    obs: dict
+    labels: dict
+    model: callable
+
+
+def _law_of(ds, model):
+    """The law called ``model``, or a pointer to the campaign's laws file that defines it."""
+    if model not in ph.LAWS and ds.attrs.get("laws_file"):
+        raise InputError(
+            f"unknown law {model!r}; the campaign names its own laws in "
+            f"{ds.attrs['laws_file']}: load them first with crater_infer.load_laws(...)"
+        )
+    return ph.get_law(model)
+
+
+def build_problem(
+    campaign, model="sh", *, priors=None, likelihood="lognormal", pool=(), eiv=False, blocks=None
+) -> Problem:
+    """Assemble the model of a campaign (a path or a loaded Dataset)."""
+    ds = campaign if isinstance(campaign, xr.Dataset) else load_campaign(campaign)
+    law = _law_of(ds, model)
+    found = blocks_of(ds)
+    if blocks is not None:
+        missing = [b for b in blocks if b not in found]
+        if missing:
+            raise InputError(f"the campaign does not measure {', '.join(missing)}")
+        found = tuple(b for b in found if b in blocks)
+    spec = ModelSpec(law=model, blocks=found, likelihood=likelihood, pool=tuple(pool), eiv=eiv)
+    if law.origin != ph.laws.SHIPPED:
+        # a user's law is checked on this campaign's impacts before any sampling
+        check_law(law, ph.Impact(*(ds[k].values for k in ph.impact.FIELDS)), "on the campaign")
+    data, obs, labels = build_data(ds, found, eiv=eiv)
+    campaign_priors = json.loads(ds.attrs.get("priors", "{}") or "{}")
+    campaign_priors = {k: v for k, v in campaign_priors.items() if k in spec.parameter_names()}
+    pri = resolve_priors(law, spec.parameter_names(), campaign_priors, priors)
+    model_fn = functools.partial(crater_model, spec=spec, priors=pri)
+    return Problem(ds, spec, pri, data, obs, labels, model_fn)

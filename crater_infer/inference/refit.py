@@ -1,0 +1,68 @@
+"""Refits with observations held out, reusing the fit's compiled model and sampler."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from .mode import find_mode, laplace_cov
+from .result import FitResult
+from .samplers import run_nuts
+
+
+def constrain(info, flat_draws, data, obs):
+    """Constrained samples (dict of arrays, leading sample dims kept) from flat draws."""
+    lead = flat_draws.shape[:-1]
+    flat = flat_draws.reshape(-1, flat_draws.shape[-1])
+    out = info.batched_postprocess(flat, data, obs)
+    return {k: np.asarray(v).reshape(lead + v.shape[1:]) for k, v in out.items()}
+
+
+def unconstrained_draws(result: FitResult):
+    """The posterior draws as flat unconstrained vectors, shape (chains, draws, d)."""
+    result.ensure_problem()
+    problem, info = result.problem, result.transforms
+    post = result.datatree.posterior
+    chains, draws = post.sizes["chain"], post.sizes["draw"]
+    latent = {
+        k: jnp.asarray(post[k].values).reshape((chains * draws,) + post[k].shape[2:])
+        for k in info.z
+    }
+    flat = info.batched_unconstrain(latent, problem.data, problem.obs)
+    return flat.reshape(chains, draws, -1)
+
+
+def refit(result: FitResult, masks: dict, seed: int = 0, chains=None, draws=None) -> dict:
+    """Posterior draws (flat over chains and draws) with the observations in ``masks`` held out.
+
+    ``masks`` maps a block name to a boolean array, False where an observation is left
+    out. The refit reuses the fit's compiled model and sampler (same shapes, other mask):
+    NUTS refits rerun the same MCMC; Laplace and SVI fits refit by the Laplace
+    approximation at the new mode.
+    """
+    result.ensure_problem()
+    problem, info = result.problem, result.transforms
+    data = problem.data.with_masks(masks)
+    key = jax.random.PRNGKey(seed)
+    k_init, k_run = jax.random.split(key)
+    if result.method == "nuts" and result.sampler is not None:
+        posterior, _ = run_nuts(
+            result.sampler, data, problem.obs, result.mode, k_init, k_run, result.sampler.num_chains
+        )
+        return {k: v.reshape((-1,) + v.shape[2:]) for k, v in posterior.items()}
+    x, H, fx, it, converged = find_mode(
+        info.flat_potential, result.mode.flat, (data, problem.obs), terms=info.newton_terms
+    )
+    cov, _ = laplace_cov(H)
+    n = (chains or 2) * (draws or 1000)
+    flat = x + jax.random.normal(k_run, (n, x.shape[0])) @ jnp.linalg.cholesky(cov).T
+    return constrain(info, flat, data, problem.obs)
+
+
+def pointwise_log_likelihood(result: FitResult, samples: dict) -> dict:
+    """log p(y_i | theta_s) of every observation at the draws ``samples`` (flat), per block."""
+    result.ensure_problem()
+    problem = result.problem
+    ll = result.transforms.batched_log_likelihood(
+        {k: jnp.asarray(v) for k, v in samples.items()}, problem.data, problem.obs
+    )
+    return {k: np.asarray(v) for k, v in ll.items() if k in problem.spec.blocks}

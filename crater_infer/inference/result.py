@@ -1,0 +1,167 @@
+"""The result of a fit: its DataTree, summary and diagnostics; saving and loading."""
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import xarray as xr
+
+from ..errors import InputError
+from ..io import atomic_path
+from ..models import ModelSpec
+from .datatree import observations_fingerprint
+from .diagnostics import diagnose
+from .mode import Mode, posterior_mode
+from .problem import Problem, build_problem
+from .samplers import nuts_sampler
+from .transforms import Transforms, model_transforms
+
+
+@dataclass
+class FitResult:
+    """A fit: the DataTree and everything the report needs."""
+
+    datatree: xr.DataTree
+    spec: ModelSpec
+    method: str
+    seed: int
+    parameters: dict
+    diagnostics: dict
+    runtime: dict
+    priors: dict
+    extra: dict = field(default_factory=dict)
+    problem: "Problem | None" = field(default=None, repr=False)
+    mode: "Mode | None" = field(default=None, repr=False)
+    transforms: "Transforms | None" = field(default=None, repr=False)
+    sampler: object = field(default=None, repr=False)  # the MCMC object, reused by refits
+    path: Path | None = None  # the NetCDF file it was loaded from, if any
+
+    @property
+    def attrs(self) -> dict:
+        """The fit's provenance: campaign, model, priors, seed, method, version."""
+        return self.datatree.attrs
+
+    def ensure_problem(self) -> "FitResult":
+        """Rebuild the model of a loaded fit from its campaign (for refits and evidence).
+
+        The campaign is the one the file names; its observations must match the file's
+        fingerprint. The mode search is repeated (it is deterministic).
+        """
+        if self.problem is not None:
+            return self
+        a = self.attrs
+        where = f"{self.path}: " if self.path else ""
+        campaign = a.get("campaign_path") or a.get("campaign_source")
+        if not campaign or not Path(campaign).exists():
+            raise InputError(
+                f"{where}the campaign this fit was made from ({campaign or 'not recorded'}) "
+                "is not found; refits and evidence need it: refit with crater-infer fit"
+            )
+        problem = build_problem(
+            campaign,
+            self.spec.law,
+            priors=json.loads(a["priors"]),
+            likelihood=self.spec.likelihood,
+            pool=self.spec.pool,
+            eiv=self.spec.eiv,
+            blocks=self.spec.blocks,
+        )
+        if observations_fingerprint(problem.obs) != a["observations_fingerprint"]:
+            raise InputError(
+                f"{where}the campaign at {campaign} no longer holds the observations this "
+                "fit used (its fingerprint differs); refit with crater-infer fit"
+            )
+        info = model_transforms(problem)
+        mode = posterior_mode(problem, info)
+        sampler = None
+        if self.method == "nuts":
+            sampler = nuts_sampler(
+                problem,
+                mode,
+                int(a["chains"]),
+                int(a["draws"]),
+                int(a["warmup"]),
+                float(a.get("target_accept", 0.85)),
+                False,
+            )
+        self.problem, self.transforms, self.mode, self.sampler = problem, info, mode, sampler
+        return self
+
+    def to_dict(self) -> dict:
+        """The JSON object of ``crater-infer fit --json``."""
+        return {
+            "model": self.spec.law,
+            "method": self.method,
+            "seed": self.seed,
+            "observables": list(self.spec.blocks),
+            "parameters": self.parameters,
+            "diagnostics": self.diagnostics,
+            "runtime_s": self.runtime,
+            **self.extra,
+        }
+
+    def save(self, path, force=False) -> Path:
+        """Write the DataTree to NetCDF atomically; never replace a file without ``force``."""
+        with atomic_path(path, force=force) as tmp:
+            self.datatree.to_netcdf(tmp)
+        return Path(path)
+
+    def table(self) -> str:
+        """A readable summary table."""
+        lines = [
+            f"{self.spec.law} fit by {self.method} on {', '.join(self.spec.blocks)} "
+            f"({self.runtime['total']:.1f} s)",
+            f"{'parameter':<12}{'mean':>11}{'sd':>11}{'hdi 3%':>11}{'hdi 97%':>11}"
+            f"{'r_hat':>7}{'ess':>7}{'mcse':>10}",
+        ]
+        for name, s in self.parameters.items():
+            lines.append(
+                f"{name:<12}{s['mean']:>11.4g}{s['sd']:>11.3g}{s['hdi_low']:>11.4g}"
+                f"{s['hdi_high']:>11.4g}{_num(s['r_hat'], '.3f'):>7}"
+                f"{_num(s['ess_bulk'], '.0f'):>7}{s['mcse_mean']:>10.2g}"
+            )
+        d = self.diagnostics
+        lines.append(
+            f"divergences {d['divergences']}, max r_hat {_num(d['max_r_hat'], '.3f')}, "
+            f"min ess_bulk {_num(d['min_ess_bulk'], '.0f')}"
+        )
+        lines += [f"WARNING: {w}" for w in d["warnings"]] or ["diagnostics: all clear"]
+        return "\n".join(lines)
+
+
+def _num(x, fmt):
+    return "nan" if x is None or not math.isfinite(x) else format(x, fmt)
+
+
+def load_fit(path) -> FitResult:
+    """Read a fit saved by :meth:`FitResult.save` (``crater-infer fit --out``).
+
+    The result holds the DataTree (``.datatree``), its summary and diagnostics; what
+    needs the model (refits, evidence) rebuilds it from the campaign the file names.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise InputError(
+            f"{path}: no such fit file; give a NetCDF file from crater-infer fit --out"
+        )
+    try:
+        dt = xr.open_datatree(path)
+        dt.load()
+    except (OSError, ValueError) as err:
+        raise InputError(f"{path}: not a fit saved by crater-infer fit --out ({err})") from None
+    a = dt.attrs
+    if "observations_fingerprint" not in a or "model" not in a:
+        raise InputError(f"{path}: not a fit saved by crater-infer fit --out (no provenance)")
+    blocks = tuple(b for b in a["observables"].split(",") if b)
+    pool = tuple(p for p in a.get("pool", "").split(",") if p)
+    spec = ModelSpec.unchecked(
+        a["model"], blocks, a.get("likelihood", "lognormal"), pool, bool(a.get("eiv", 0))
+    )
+    priors = json.loads(a["priors"])
+    parameters, diagnostics = diagnose(
+        dt, list(priors), a["method"], bool(a.get("mode_converged", 1))
+    )
+    return FitResult(
+        dt, spec, a["method"], int(a["seed"]), parameters, diagnostics, {}, priors, path=path
+    )

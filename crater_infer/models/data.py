@@ -1,0 +1,198 @@
+"""The model's data as typed fields: what one compiled model needs of a campaign.
+
+Every field is an array (or None where the campaign does not measure it), so the whole
+:class:`ModelData` is a JAX pytree: one compiled model serves every campaign, or held-out
+subset (through the ``mask`` fields), of the same shapes.
+"""
+
+from typing import NamedTuple
+
+import jax.numpy as jnp
+import numpy as np
+
+from .. import physics as ph
+from ..campaign import BELOW_ESTAR
+from ..errors import InputError
+
+SHAPE_BLOCKS = ("Dc", "dc", "Dg")  # positive observables, one per impact where measured
+
+
+class Measured(NamedTuple):
+    """A positive observable measured at some impacts."""
+
+    idx: object  # the impacts (indices into ``ModelData.impacts``)
+    err_rel: object  # the row's relative measurement error (0 where none is stated)
+    mask: object  # False where an observation is held out
+
+
+class Labels(NamedTuple):
+    """Morphology labels: below (ring, pellet) or above (asymmetric, splash) E*."""
+
+    idx: object  # the labelled impacts
+    cfg: object  # each one's configuration (index into ``ModelData.configs``)
+    mask: object
+
+
+class Transitions(NamedTuple):
+    """Measured transition energies, one per configuration row of transitions.csv."""
+
+    cfg: object
+    err_rel: object
+    mask: object
+
+
+class Group(NamedTuple):
+    """Which liquid (or grain) each impact and each configuration has."""
+
+    idx: object  # per impact
+    ids: object  # 0 .. n_groups - 1 (its length is the number of groups)
+    cfg_idx: object  # per configuration (None without configurations)
+
+
+class Groups(NamedTuple):
+    liquid: Group
+    grain: Group
+
+
+class LatentHeights(NamedTuple):
+    """Errors in variables: the impacts whose release heights are uncertain."""
+
+    idx: object
+    h: object
+    rel: object
+
+
+class ModelData(NamedTuple):
+    """A campaign as the model sees it."""
+
+    impacts: ph.Impact
+    groups: Groups
+    Dc: Measured | None = None
+    dc: Measured | None = None
+    Dg: Measured | None = None
+    morphology: Labels | None = None
+    Estar: Transitions | None = None
+    configs: ph.Impact | None = None  # (liquid, grain, D) configurations where E* is solved
+    eiv: LatentHeights | None = None
+
+    def with_masks(self, masks: dict) -> "ModelData":
+        """The same data with the observations where ``masks[block]`` is False held out."""
+        out = self
+        for block, keep in masks.items():
+            part = getattr(self, block)
+            out = out._replace(**{block: part._replace(mask=jnp.asarray(keep, dtype=bool))})
+        return out
+
+
+def _rel(err, value):
+    """Relative measurement error, 0 where the row states none."""
+    out = np.where(np.isfinite(err), err / value, 0.0)
+    return np.where(np.isfinite(out), out, 0.0)
+
+
+def _f64(a):
+    return jnp.asarray(a, dtype=jnp.float64)
+
+
+def _measured(ds, name):
+    """(Measured, observations) of the positive observable ``name``."""
+    value = ds[name].values
+    use = np.isfinite(value)
+    if name == "Dg" and "morphology" in ds:
+        # the liquid-marble model describes residues below E* only
+        use &= np.isin(ds.morphology.values, ("",) + BELOW_ESTAR)
+    idx = np.flatnonzero(use)
+    err = ds[f"{name}_err"].values[idx] if f"{name}_err" in ds else np.full(idx.size, np.nan)
+    part = Measured(jnp.asarray(idx), jnp.asarray(_rel(err, value[idx])), jnp.ones(idx.size, bool))
+    return part, jnp.asarray(value[idx])
+
+
+class _Configurations:
+    """Numbers each (liquid, grain, D) configuration once, in order of first use."""
+
+    def __init__(self, ds):
+        self.ds, self.keys = ds, {}
+
+    @staticmethod
+    def key(liquid, grain, D):
+        return (liquid, grain, round(float(D) * 1e9))
+
+    def of(self, liquid, grain, D) -> int:
+        return self.keys.setdefault(self.key(liquid, grain, D), len(self.keys))
+
+    def rows(self) -> np.ndarray:
+        """The first impact of each configuration."""
+        ds, first = self.ds, {}
+        for i in range(ds.sizes["impact"]):
+            first.setdefault(self.key(ds.liquid.values[i], ds.grain.values[i], ds.D.values[i]), i)
+        return np.asarray([first[k] for k in self.keys])
+
+
+def _labels(ds, configs):
+    label = ds.morphology.values.astype(str)
+    idx = np.flatnonzero(label != "")
+    cfg = [configs.of(ds.liquid.values[i], ds.grain.values[i], ds.D.values[i]) for i in idx]
+    part = Labels(jnp.asarray(idx), jnp.asarray(cfg), jnp.ones(idx.size, dtype=bool))
+    return part, jnp.asarray(~np.isin(label[idx], BELOW_ESTAR), dtype=jnp.int32)
+
+
+def _transitions(ds, configs):
+    cfg = []
+    for tl, tg, tD in zip(
+        ds.transition_liquid.values, ds.transition_grain.values, ds.transition_D.values
+    ):
+        same = np.flatnonzero((ds.liquid.values == tl) & (ds.grain.values == tg))
+        nearest = same[np.argmin(np.abs(ds.D.values[same] - tD))]
+        cfg.append(configs.of(tl, tg, ds.D.values[nearest]))
+    err = ds.Estar_err.values if "Estar_err" in ds else np.full(len(cfg), np.nan)
+    part = Transitions(
+        jnp.asarray(cfg), jnp.asarray(_rel(err, ds.Estar.values)), jnp.ones(len(cfg), dtype=bool)
+    )
+    return part, jnp.asarray(ds.Estar.values)
+
+
+def _latent_heights(ds):
+    if "h_err" not in ds:
+        raise InputError(
+            "errors in variables needs release-height errors: add an h_err "
+            "column (with h) to the campaign"
+        )
+    idx = np.flatnonzero(np.isfinite(ds.h_err.values) & (ds.energy_from.values == "h"))
+    return LatentHeights(
+        jnp.asarray(idx),
+        jnp.asarray(ds.h.values[idx]),
+        jnp.asarray(ds.h_err.values[idx] / ds.h.values[idx]),
+    )
+
+
+def build_data(ds, blocks, eiv=False):
+    """(data, obs, labels): the model's :class:`ModelData`, observations and material names."""
+    impacts = ph.Impact(*(_f64(ds[k].values) for k in ph.impact.FIELDS))
+    fields, obs = {}, {}
+    for name in SHAPE_BLOCKS:
+        if name in blocks:
+            fields[name], obs[name] = _measured(ds, name)
+
+    liquids, liquid_idx = np.unique(ds.liquid.values.astype(str), return_inverse=True)
+    grains, grain_idx = np.unique(ds.grain.values.astype(str), return_inverse=True)
+    labels = {"liquid": tuple(liquids), "grain": tuple(grains)}
+    cfg_liquid = cfg_grain = None
+    if "morphology" in blocks or "Estar" in blocks:
+        # E* is solved once per configuration (liquid, grain, D), not per impact
+        configs = _Configurations(ds)
+        if "morphology" in blocks:
+            fields["morphology"], obs["morphology"] = _labels(ds, configs)
+        if "Estar" in blocks:
+            fields["Estar"], obs["Estar"] = _transitions(ds, configs)
+        rows = configs.rows()
+        fields["configs"] = ph.Impact(
+            None, *(_f64(ds[k].values[rows]) for k in ph.impact.FIELDS[1:])
+        )
+        cfg_liquid, cfg_grain = jnp.asarray(liquid_idx[rows]), jnp.asarray(grain_idx[rows])
+    groups = Groups(
+        Group(jnp.asarray(liquid_idx), jnp.arange(len(liquids)), cfg_liquid),
+        Group(jnp.asarray(grain_idx), jnp.arange(len(grains)), cfg_grain),
+    )
+    if eiv:
+        fields["eiv"] = _latent_heights(ds)
+    return ModelData(impacts, groups, **fields), obs, labels

@@ -1,0 +1,122 @@
+"""The package's layout: layers import one way, and moving code changed no result."""
+
+import ast
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from crater_infer import fit
+
+from .helpers import DATA
+
+PACKAGE = Path(__file__).resolve().parents[1] / "crater_infer"
+# physics -> campaign -> models -> inference -> comparison -> cli; the base modules
+# (errors, io, configuration, paths, version) sit below them all
+LAYERS = {
+    "errors": 0,
+    "io": 0,
+    "_config": 0,
+    "_paths": 0,
+    "_version": 0,
+    "physics": 1,
+    "campaign": 2,
+    "models": 3,
+    "inference": 4,
+    "comparison": 5,
+    "cli": 6,
+}
+
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _imports(path: Path, text: str | None = None):
+    """(imported module, names) of every crater_infer import in a file, made absolute."""
+    name = _module_name(path)
+    package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    for node in ast.walk(ast.parse(path.read_text() if text is None else text)):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                if alias.name.startswith("crater_infer"):
+                    yield alias.name, ()
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")
+                base = base[: len(base) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            if target.startswith("crater_infer"):
+                yield target, tuple(a.name for a in node.names)
+
+
+def _layer(module: str):
+    parts = module.split(".")
+    return LAYERS.get(parts[1]) if len(parts) > 1 else None
+
+
+def _modules():
+    return sorted(p for p in PACKAGE.rglob("*.py") if p != PACKAGE / "__init__.py")
+
+
+def test_every_module_has_a_layer():
+    assert [p for p in _modules() if _layer(_module_name(p)) is None] == []
+
+
+def test_no_module_imports_from_a_layer_above_it_nor_the_package_init():
+    upward, from_init = [], []
+    for path in _modules():
+        here = _layer(_module_name(path))
+        for target, names in _imports(path):
+            if target == "crater_infer":
+                # `from .. import physics` names a layer; `from .. import __version__` the init
+                for n in names:
+                    if _layer(f"crater_infer.{n}") is None:
+                        from_init.append((_module_name(path), n))
+                    elif _layer(f"crater_infer.{n}") > here:
+                        upward.append((_module_name(path), f"crater_infer.{n}"))
+            elif _layer(target) is not None and _layer(target) > here:
+                upward.append((_module_name(path), target))
+    assert upward == []
+    assert from_init == []
+
+
+def test_the_import_graph_test_catches_an_upward_import():
+    path = PACKAGE / "physics" / "kinematics.py"
+    text = path.read_text() + "\nfrom ..comparison import compare\nfrom .. import models\n"
+    found = [(t, n) for t, n in _imports(path, text) if t.count(".") or n != ("physics",)]
+    assert ("crater_infer.comparison", ("compare",)) in found
+    assert ("crater_infer", ("models",)) in found
+
+
+def test_physics_never_imports_numpyro():
+    for path in (PACKAGE / "physics").rglob("*.py"):
+        assert "numpyro" not in path.read_text(), path
+
+
+REFERENCE = json.loads((Path(__file__).parent / "data" / "reference_fits.json").read_text())
+CASES = [k for k in REFERENCE if not k.startswith("_")]
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("case", CASES)
+def test_shipped_campaign_fits_are_unchanged(case):
+    ref = REFERENCE[case]
+    kwargs = dict(ref["kwargs"])
+    kwargs["campaign"] = DATA / Path(kwargs["campaign"]).name
+    kwargs["pool"] = tuple(kwargs.get("pool", ()))
+    result = fit(**kwargs)
+    post = result.datatree.posterior
+    assert list(result.parameters) == list(ref["mean"])
+    for name in ref["mean"]:
+        sd = ref["sd"][name]
+        # the same seed gives the same draws: agreement to a millionth of a posterior sd
+        assert abs(float(post[name].mean()) - ref["mean"][name]) < 1e-6 * sd, name
+        assert abs(float(post[name].std()) - sd) < 1e-6 * sd, name
+        assert abs(float(post[name].values[0, 0]) - ref["first_draw"][name]) < 1e-6 * sd, name
+    ll = sum(float(result.datatree.log_likelihood[b].sum()) for b in result.spec.blocks)
+    assert np.isclose(ll, ref["ll_sum"], rtol=1e-9)
