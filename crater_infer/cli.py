@@ -8,6 +8,8 @@ from . import physics as ph
 from .errors import InputError
 from .io import jsonable
 
+FAILED_DIAGNOSTICS = 3  # exit status of a fit that ran but failed its diagnostics
+
 
 def constants() -> tuple[str, ...]:
     """Every constant ``predict`` takes: each registered law's, then the shared ones."""
@@ -112,7 +114,8 @@ def _fit(args) -> int:
         progress=_progress(args),
         target_accept=args.target_accept,
     )
-    return _report(result, args, FitResult.save)
+    status = _report(result, args, FitResult.save)
+    return status if result.diagnostics["ok"] else FAILED_DIAGNOSTICS
 
 
 def _compare(args) -> int:
@@ -126,7 +129,7 @@ def _compare(args) -> int:
             "(crater-infer compare --fits a.nc b.nc), not both"
         )
     if args.out:
-        check_writable(args.out, args.force)
+        check_writable(args.out, args.force, directory=True)
     models, criteria = _names(args.models), _names(args.criteria)
     fits = None
     if args.fits:
@@ -147,6 +150,7 @@ def _compare(args) -> int:
         draws=args.draws,
         warmup=args.warmup,
         method=args.method,
+        blocks=_names(args.blocks) or None,
         progress=_progress(args),
     )
     return _report(result, args, save_comparison)
@@ -203,6 +207,32 @@ def _predict(args) -> int:
     return 0
 
 
+def _whole(low):
+    """An argparse type: a whole number of at least ``low``."""
+
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{value} is below {low}")
+        return value
+
+    return parse
+
+
+def _probability(text):
+    """An argparse type: a number strictly between 0 and 1."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0 < value < 1:
+        raise argparse.ArgumentTypeError(f"{value:g} is not between 0 and 1 (e.g. 0.9)")
+    return value
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with a one-line error message (and exit status 2)."""
 
@@ -251,7 +281,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--law", default="sh", help="crater-diameter law (default sh)")
     p.add_argument("--params", help="true constants, e.g. C=1.74,beta=0.17 (default: the paper's)")
     p.add_argument("--design", default="zhao2015", help="zhao2015 (default), small or narrow")
-    p.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=_whole(0), default=0, help="random seed (default 0)")
     p.add_argument("--out", required=True, help="campaign folder to write")
     p.add_argument("--title", help="campaign title")
     p.add_argument("--force", action="store_true", help="replace an existing folder")
@@ -261,10 +291,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("campaign", help="a campaign CSV file or folder")
     p.add_argument("--model", default="sh", help="crater-diameter law (default sh)")
     p.add_argument("--method", default="nuts", choices=("nuts", "svi", "laplace"))
-    p.add_argument("--chains", type=int, default=4)
-    p.add_argument("--draws", type=int, default=1000)
-    p.add_argument("--warmup", type=int, default=500)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--chains", type=_whole(1), default=4)
+    p.add_argument("--draws", type=_whole(10), default=1000)
+    p.add_argument("--warmup", type=_whole(0), default=500)
+    p.add_argument("--seed", type=_whole(0), default=0)
     p.add_argument("--likelihood", default="lognormal", choices=("lognormal", "student"))
     p.add_argument("--pool", help="partial pooling of the prefactor: liquid, grain or liquid,grain")
     p.add_argument(
@@ -272,7 +302,9 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="errors in variables: true release heights latent (needs h_err)",
     )
-    p.add_argument("--target-accept", type=float, default=0.85, help="NUTS target acceptance")
+    p.add_argument(
+        "--target-accept", type=_probability, default=0.85, help="NUTS target acceptance"
+    )
     p.add_argument("--out", help="write the ArviZ DataTree to this NetCDF file")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -300,10 +332,14 @@ def build_parser() -> argparse.ArgumentParser:
         help="leave-one-group-out by this label (implies logo; default liquid)",
     )
     p.add_argument("--method", default="nuts", choices=("nuts", "svi", "laplace"))
-    p.add_argument("--chains", type=int, default=4)
-    p.add_argument("--draws", type=int, default=1000)
-    p.add_argument("--warmup", type=int, default=500)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--chains", type=_whole(1), default=4)
+    p.add_argument("--draws", type=_whole(10), default=1000)
+    p.add_argument("--warmup", type=_whole(0), default=500)
+    p.add_argument("--seed", type=_whole(0), default=0)
+    p.add_argument(
+        "--blocks",
+        help="compare on these observables only, e.g. Dc (default: all the campaign measured)",
+    )
     p.add_argument("--out", help="folder for comparison.json and every fit's NetCDF")
     p.add_argument("--force", action="store_true", help="replace an existing --out folder")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -314,7 +350,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Entry point: returns the exit status (2 on bad input, with a one-line message)."""
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except SystemExit as done:  # --help, or a bad option (already said in one line)
+        return done.code
     from ._config import enable_compilation_cache, enable_x64
 
     enable_x64()
@@ -324,6 +363,9 @@ def main(argv=None) -> int:
     except InputError as err:
         print(f"crater-infer {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"crater-infer {args.command}: interrupted; nothing was written", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

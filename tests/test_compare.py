@@ -236,3 +236,41 @@ def test_loo_of_observations_certain_at_every_draw():
     assert elpd_i[2] == 0.0 and k[2] == 0.0
     assert elpd_i[4] == pytest.approx(-5e-10, abs=1e-10) and k[4] == 0.0
     assert np.all(np.isfinite(elpd_i)) and np.all(k[[0, 1, 3, 5]] < 0.7)
+
+
+def test_a_failed_fit_is_marked_and_no_verdict_rests_on_it(tmp_path):
+    ds, _ = campaign(tmp_path, "quarter", keep=("Dc",), seed=5)
+    sound = fit(ds, "sh", method="laplace", draws=400)
+    # 2 x 20 draws with no warmup cannot reach 400 effective draws: the fit fails its checks
+    failed = fit(ds, "quarter", chains=2, draws=20, warmup=0, seed=1)
+    assert not failed.diagnostics["ok"] and failed.diagnostics["failures"]
+    result = compare(fits={"sh": sound, "quarter": failed}, criteria=("loo",))
+    assert [m["model"] for m in result.models] == ["sh", "quarter"]  # the failed one last
+    assert result.best == "sh" and result.models[1]["fit_ok"] is False
+    assert "Not judged: quarter" in result.verdict and "clear winner" not in result.verdict
+    assert any("quarter: FIT FAILED" in n for n in result.notes)
+    assert "FIT FAILED" in result.table()
+
+
+def test_laplace_evidence_says_how_it_was_estimated(tmp_path):
+    ds, _ = campaign(tmp_path, "sh", keep=("Dc",), seed=6)
+    result = compare(ds, ["sh", "quarter"], method="laplace", draws=400)
+    bf = result.bayes_factors["sh/quarter"]
+    assert bf["method"] == "laplace"
+    assert "by the Laplace approximation" in result.verdict and "nan" not in result.verdict
+
+
+def test_fit_exits_3_when_its_diagnostics_fail(tmp_path, capsys):
+    campaign(tmp_path, keep=("Dc",))
+    argv = ["fit", str(tmp_path / "c"), "--chains", "2", "--draws", "20", "--warmup", "0"]
+    assert main([*argv, "--json"]) == 3
+    got = json.loads(capsys.readouterr().out)
+    assert got["diagnostics"]["ok"] is False and got["diagnostics"]["failures"]
+
+
+def test_compare_on_the_crater_diameter_alone_from_the_command_line(tmp_path, capsys):
+    campaign(tmp_path, "quarter", seed=8)  # every observable measured
+    argv = ["compare", str(tmp_path / "c"), "--models", "sh,quarter", "--method", "laplace"]
+    assert main([*argv, "--blocks", "Dc", "--criteria", "loo", "--draws", "300", "--json"]) == 0
+    got = json.loads(capsys.readouterr().out)
+    assert got["observables"] == ["Dc"] and got["best"] == "quarter"

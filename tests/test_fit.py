@@ -85,10 +85,12 @@ def test_shipped_rival_campaigns_fit_cleanly(name, law):
     assert d["divergences"] == 0 and d["max_r_hat"] < 1.01, d
     stored = json.loads(result.datatree.attrs["priors"])  # priors are stored with the result
     assert list(stored) == result.spec.parameter_names()
+    # every constant within 3.5 posterior sd of the truth the campaign was simulated from
+    # (false-failure rate about 0.05% per constant, 0.7% for the 14 of both campaigns)
     truth = json.loads(result.problem.ds.attrs["truth"])["params"]
     for name in (*ph.get_law(law).params, "alpha", "C1", "C2", "A", "phi_c"):
         p = result.parameters[name]
-        assert p["hdi_low"] <= truth[name] <= p["hdi_high"], (name, p, truth[name])
+        assert abs(p["mean"] - truth[name]) < 3.5 * p["sd"], (name, p, truth[name])
 
 
 @pytest.mark.slow
@@ -213,7 +215,7 @@ def test_interrupted_write_leaves_nothing(tmp_path):
     "argv, message",
     [
         (["--model", "sh9"], "unknown law 'sh9'"),
-        (["--chains", "0"], "chains must be"),
+        (["--chains", "0"], "--chains: 0 is below 1"),
     ],
 )
 def test_fit_bad_options(tmp_path, capsys, argv, message):
@@ -258,3 +260,41 @@ def test_partial_pooling_by_liquid(tmp_path):
     post = result.datatree.posterior
     assert "tau_liquid" in result.parameters
     assert list(post.z_liquid.coords["liquid"].values) == sorted(set(ds.liquid.values))
+
+
+def test_pooled_fits_report_the_constant_of_each_group(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=2)
+    result = fit(ds, "sh", method="laplace", draws=300, pool=("grain",))
+    post = result.datatree.posterior
+    assert post["C_grain"].dims == ("chain", "draw", "grain")
+    for g in ("glass-427um", "glass-90um"):
+        p = result.parameters[f"C_grain[{g}]"]
+        by_hand = post["C"] * np.exp(post["tau_grain"] * post["z_grain"].sel(grain=g))
+        assert p["mean"] == pytest.approx(float(by_hand.mean()), rel=1e-12)
+    assert "C_grain[glass-90um]" in result.table()
+
+
+def test_warnings_beyond_the_sampler(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=3)
+    # a prior whose upper bound sits below the truth (beta = 0.17): the posterior piles on it
+    tight = {"beta": {"dist": "uniform", "low": 0.1, "high": 0.16}}
+    text = " ".join(
+        fit(ds, "sh", method="laplace", draws=300, priors=tight).diagnostics["warnings"]
+    )
+    assert "piles against its prior's upper bound 0.16" in text
+    conflict = {"beta": {"dist": "normal", "loc": 0.25, "scale": 0.01}}
+    text = " ".join(
+        fit(ds, "sh", method="laplace", draws=300, priors=conflict).diagnostics["warnings"]
+    )
+    assert "prior-data conflict for beta" in text
+    few = ds.isel(impact=slice(0, 4))
+    text = " ".join(fit(few, "sh", method="laplace", draws=300).diagnostics["warnings"])
+    assert "3 parameters from 4 observations" in text
+
+
+def test_the_fit_file_carries_what_plotting_needs(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",))
+    const = fit(ds, "sh", method="laplace", draws=100).datatree.constant_data
+    assert const["impact_liquid"].values.tolist() == ds.liquid.values.tolist()
+    assert const["rho"].attrs["units"] == "kg/m^3" and const["E"].attrs["units"] == "J"
+    assert np.allclose(const["Pi"], ds.E / (ds.rho * 9.81 * ds.D**4), rtol=1e-12)

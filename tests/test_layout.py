@@ -20,6 +20,7 @@ LAYERS = {
     "_config": 0,
     "_paths": 0,
     "_version": 0,
+    "prior_spec": 0,
     "physics": 1,
     "campaign": 2,
     "models": 3,
@@ -111,7 +112,8 @@ def test_shipped_campaign_fits_are_unchanged(case):
     kwargs["pool"] = tuple(kwargs.get("pool", ()))
     result = fit(**kwargs)
     post = result.datatree.posterior
-    assert list(result.parameters) == list(ref["mean"])
+    # the same parameters (a pooled fit now also reports each group's constant)
+    assert [n for n in result.parameters if "[" not in n] == list(ref["mean"])
     for name in ref["mean"]:
         sd = ref["sd"][name]
         # the same seed gives the same draws: agreement to a millionth of a posterior sd
@@ -120,3 +122,10 @@ def test_shipped_campaign_fits_are_unchanged(case):
         assert abs(float(post[name].values[0, 0]) - ref["first_draw"][name]) < 1e-6 * sd, name
     ll = sum(float(result.datatree.log_likelihood[b].sum()) for b in result.spec.blocks)
     assert np.isclose(ll, ref["ll_sum"], rtol=1e-9)
+
+
+def test_readme_law_table_is_the_registrys():
+    from crater_infer import physics as ph
+
+    readme = (PACKAGE.parent / "README.md").read_text()
+    assert ph.law_table() in readme, "regenerate with crater_infer.physics.law_table()"

@@ -83,5 +83,11 @@ def test_bad_simulation_requests():
         simulate("sh", design="huge")
     with pytest.raises(InputError, match="unknown law"):
         simulate("sh3")
-    with pytest.raises(InputError, match="no physical jamming energy"):
+    with pytest.raises(InputError, match="phi_c = 1.5 is not a packing fraction"):
         simulate("sh", {"phi_c": 1.5}, design="small")
+    with pytest.raises(InputError, match="A = -1: A must be positive"):
+        simulate("sh", {"A": -1.0}, design="small")
+    with pytest.raises(InputError, match="'betta': not a parameter of the sh simulation"):
+        simulate("sh", {"betta": 0.2}, design="small")
+    with pytest.raises(InputError, match="seed must be a whole number"):
+        simulate("sh", seed=-1, design="small")

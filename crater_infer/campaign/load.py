@@ -19,6 +19,7 @@ import xarray as xr
 
 from .. import physics as ph
 from ..errors import InputError
+from ..prior_spec import check_prior
 from .campaign_materials import read_materials_file, resolve_materials
 from .materials import suggest
 from .schema import IMPACT_COLUMNS, MORPHOLOGIES
@@ -30,9 +31,64 @@ from .units import SI_UNITS
 def read_toml(path: Path) -> dict:
     """A campaign's ``campaign.toml`` as a dict (an :class:`InputError` if it is not TOML)."""
     try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: is not UTF-8 text; save it as UTF-8") from None
+    except OSError as err:
+        raise InputError(
+            f"{path}: cannot be read ({err.strerror}); check its permissions"
+        ) from None
+    try:
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise InputError(f"{path}: not valid TOML ({err}); fix the line it names") from None
+    except (ValueError, RecursionError) as err:  # a 5000-digit integer, tables 2000 deep
+        kind = "nested too deeply" if isinstance(err, RecursionError) else str(err)[:80]
+        raise InputError(f"{path}: cannot be read as a campaign file ({kind})") from None
+
+
+META_KEYS = ("title", "who", "when", "notes", "synthetic", "priors", "truth", "laws")
+SHARED_PARAMETERS = (
+    *ph.SHARED_CONSTANTS,
+    "sigma_Dc",
+    "sigma_dc",
+    "sigma_Dg",
+    "sigma_Estar",
+    "tau_liquid",
+    "tau_grain",
+)
+
+
+def check_meta(path: Path, meta: dict) -> None:
+    """Refuse unknown keys of campaign.toml and priors that are malformed or name nothing.
+
+    A prior may name a parameter of any registered law (a campaign can hold priors for
+    several) or a shared one; one for the campaign's own law is checked once its laws
+    file is loaded.
+    """
+    unknown = [k for k in meta if k not in META_KEYS]
+    if unknown:
+        raise InputError(
+            f"{path}: unknown key {unknown[0]!r}{suggest(unknown[0], META_KEYS)}; "
+            f"campaign.toml takes {', '.join(META_KEYS)} (free text goes in notes)"
+        )
+    priors = meta.get("priors", {})
+    if not isinstance(priors, dict):
+        raise InputError(
+            f"{path}: [priors] must be a table of name = {{dist = ..., ...}}, e.g. "
+            'beta = {dist = "normal", loc = 0.17, scale = 0.02}'
+        )
+    known = {n for law in ph.LAWS.values() for n in law.params} | set(SHARED_PARAMETERS)
+    for name, spec in priors.items():
+        if name not in known and not meta.get("laws"):
+            raise InputError(
+                f"{path}: [priors] {name!r} is not a parameter of any law"
+                f"{suggest(name, sorted(known))}; parameters: {', '.join(sorted(known))}"
+            )
+        try:
+            check_prior(name, spec)
+        except InputError as err:
+            raise InputError(f"{path}: [priors] {err}") from None
 
 
 def locate(path) -> tuple[Path, Path | None]:
@@ -40,10 +96,17 @@ def locate(path) -> tuple[Path, Path | None]:
     path = Path(path)
     if path.is_dir():
         impacts_path = path / "impacts.csv"
-        if not impacts_path.is_file():
+        try:
+            names = sorted(p.name for p in path.iterdir())
+        except OSError as err:
+            raise InputError(
+                f"{path}: the campaign folder cannot be read ({err.strerror}); "
+                "check its permissions"
+            ) from None
+        if "impacts.csv" not in names:
             raise InputError(
                 f"{path}: a campaign folder needs impacts.csv (found "
-                f"{', '.join(sorted(p.name for p in path.iterdir())) or 'nothing'})"
+                f"{', '.join(names) or 'nothing'})"
             )
         return impacts_path, path
     if path.is_file():
@@ -61,7 +124,7 @@ def _read_impacts(impacts_path: Path) -> tuple[Table, list, Problems]:
     energy_cols = [c for c in ("E", "U", "h") if c in table.columns]
     if not energy_cols:
         problems.add(
-            1,
+            table.header_row,
             "E",
             "missing column; give the impact energy E, velocity U or release "
             "height h (one per row)",
@@ -162,6 +225,24 @@ def _dataset(table, num, kin, liquid, grain) -> xr.Dataset:
     return ds
 
 
+TABLE_D_MAX = 5.8e-3  # [m] the largest drop of the Gunn & Kinzer terminal-velocity table
+
+
+def _warnings(table: Table, num: dict) -> list[str]:
+    """What the campaign holds that it can read but should not trust without a look."""
+    out = []
+    large = [row for row, D in zip(table.rows, num["D"]) if D > TABLE_D_MAX]
+    if large:
+        rows = ", ".join(map(str, large[:5])) + (" ..." if len(large) > 5 else "")
+        out.append(
+            f"{table.path}, row{'s' if len(large) > 1 else ''} {rows}, column 'D': "
+            f"{len(large)} drop(s) larger than 5.8 mm, "
+            "past the terminal-velocity table (such drops break up in free fall); "
+            "check the column's unit (D [mm]?)"
+        )
+    return out
+
+
 def laws_file(folder: Path | None, meta: dict) -> Path | None:
     """The campaign's own laws file named by ``[laws] file`` in campaign.toml, if any."""
     laws = meta.get("laws")
@@ -203,6 +284,7 @@ def load_campaign(path) -> xr.Dataset:
     if folder is not None:
         if (folder / "campaign.toml").is_file():
             meta = read_toml(folder / "campaign.toml")
+            check_meta(folder / "campaign.toml", meta)
         if (folder / "materials.csv").is_file():
             extra_liquids, extra_grains = read_materials_file(folder / "materials.csv")
     own_laws = laws_file(folder, meta)
@@ -216,6 +298,7 @@ def load_campaign(path) -> xr.Dataset:
 
     kin = _kinematics(num, energy_cols, liquid[1]["rho"], len(table.rows))
     ds = _dataset(table, num, kin, liquid, grain)
+    warnings = _warnings(table, num)
     if folder is not None and (folder / "transitions.csv").is_file():
         ds = attach_transitions(ds, folder / "transitions.csv")
     ds.attrs.update(
@@ -231,6 +314,7 @@ def load_campaign(path) -> xr.Dataset:
             "path": str(Path(path).resolve()),
             "laws_file": str(own_laws.resolve()) if own_laws else "",
             "ignored_columns": ", ".join(table.ignored),
+            "warnings": json.dumps(warnings),
         }
     )
     return ds
@@ -274,6 +358,7 @@ def summary(ds: xr.Dataset) -> str:
     )
     if ds.attrs.get("ignored_columns"):
         lines.append(f"ignored columns: {ds.attrs['ignored_columns']}")
+    lines += [f"WARNING: {w}" for w in json.loads(ds.attrs.get("warnings", "[]"))]
     return "\n".join(lines)
 
 

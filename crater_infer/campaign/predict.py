@@ -2,11 +2,14 @@
 
 import math
 
+import jax
+import jax.numpy as jnp
 import numpy as np
 
 from .. import physics as ph
 from ..errors import InputError
 from .materials import Grain, Liquid
+from .schema import PLAUSIBLE
 
 
 def impact_kinematics(D, rho, E=None, U=None, h=None):
@@ -42,6 +45,64 @@ def law_parameters(law: ph.Law, overrides=None) -> dict:
     return params
 
 
+def _plausible(name, value):
+    """Refuse a value outside the range the campaign reader accepts (a unit slip)."""
+    lo, hi, unit = PLAUSIBLE[name]
+    if not lo <= value <= hi:
+        raise InputError(
+            f"--{name} {value:g} (SI) is implausible for {name} (almost surely a unit slip); "
+            f"it must lie between {lo:g} and {hi:g} in SI units; write e.g. 3.1{unit}"
+            if name == "D"
+            else f"--{name} {value:g} (SI) is implausible for {name}; it must lie between "
+            f"{lo:g} and {hi:g} in SI units"
+        )
+
+
+def _check_constants(p):
+    bad = [n for n, v in p.items() if not math.isfinite(v)]
+    if bad:
+        raise InputError(f"--{bad[0].replace('_', '-')} must be a finite number")
+    for name in ("alpha", "C1", "C2", "A"):
+        if not p[name] > 0:
+            raise InputError(f"--{name} must be positive (got {p[name]:g})")
+    if not 0 < p["phi_c"] < 1:
+        raise InputError(
+            f"--phi-c {p['phi_c']:g} is not a packing fraction; it must lie in (0, 1) "
+            "(random loose to close packing: 0.50 to 0.64)"
+        )
+
+
+_FORWARD = {}
+
+
+def _forward(law):
+    """One compiled pass for a law: ln D_c, E* (and whether it exists), ln D_g.
+
+    Compiled once (and kept by JAX's persistent cache on the command line), rather than
+    dispatched operation by operation.
+    """
+    if _FORWARD.get(law.name, (None,))[0] is not law:
+
+        def forward(p, impact, width):
+            log_dc = law.log_dc(p, impact)
+            jam = ph.jamming_energy(law, {n: p[n] for n in law.params}, impact, p["A"], p["phi_c"])
+            log_dg = ph.log_residue_diameter(
+                impact.D,
+                jnp.exp(log_dc),
+                impact.d_grain,
+                impact.rho,
+                impact.rho_grain,
+                impact.sigma,
+                p["C1"],
+                p["C2"],
+                width,
+            )
+            return log_dc, jam.E_star, jam.ok, log_dg
+
+        _FORWARD[law.name] = (law, jax.jit(forward))
+    return _FORWARD[law.name][1]
+
+
 def predict_impact(
     liquid: Liquid,
     grain: Grain,
@@ -61,11 +122,14 @@ def predict_impact(
     """
     if not (D > 0 and math.isfinite(D)):
         raise InputError(f"D must be a positive, finite drop diameter (got {D})")
-    for name, v in (("E", E), ("U", U), ("h", h)):
+    for name, v in (("D", D), ("E", E), ("U", U), ("h", h)):
         if v is not None and not (v > 0 and math.isfinite(v)):
             raise InputError(f"{name} must be positive and finite (got {v})")
+        if v is not None and name != "E":  # the laws hold from drops to asteroids in E
+            _plausible(name, v)
     the_law = ph.get_law(law)
     p = law_parameters(the_law, params)
+    _check_constants(p)
     E, U = impact_kinematics(D, liquid.rho, E=E, U=U, h=h)
     impact = ph.Impact.of(
         E=E,
@@ -77,29 +141,13 @@ def predict_impact(
         rho_grain=grain.rho_grain,
         phi=grain.phi,
     )
-    Dc = float(the_law.crater_diameter(p, impact))
-    jam = ph.jamming_energy(the_law, {n: p[n] for n in the_law.params}, impact, p["A"], p["phi_c"])
-    E_star = float(jam.E_star) if bool(jam.ok) else None
-    marble = E_star is not None and E < E_star
-    Dg = (
-        float(
-            np.exp(
-                ph.log_residue_diameter(
-                    D,
-                    Dc,
-                    grain.d_grain,
-                    liquid.rho,
-                    grain.rho_grain,
-                    liquid.sigma,
-                    p["C1"],
-                    p["C2"],
-                    width,
-                )
-            )
-        )
-        if marble
-        else None
+    log_dc, E_star, ok, log_dg = (
+        np.asarray(v) for v in _forward(the_law)({k: float(v) for k, v in p.items()}, impact, width)
     )
+    Dc = float(np.exp(log_dc))
+    E_star = float(E_star) if bool(ok) else None
+    marble = E_star is not None and E < E_star
+    Dg = float(np.exp(log_dg)) if marble else None
     return {
         "liquid": liquid.name,
         "grain": grain.name,

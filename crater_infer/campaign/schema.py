@@ -70,3 +70,48 @@ PLAUSIBLE = {
 }
 ZERO_ALLOWED = {"Dc_err", "dc_err", "Dg_err", "h_err", "Estar_err"}
 TRANSITION_D_TOLERANCE = 0.02  # relative: a transition's D matches impacts within 2%
+
+# what each column means, for messages that must tell D from d_grain, Dc from dc
+MEANINGS = {
+    "D": "the drop diameter",
+    "E": "the impact energy",
+    "U": "the impact velocity",
+    "h": "the release height",
+    "Dc": "the crater diameter",
+    "dc": "the crater depth",
+    "Dg": "the residue diameter",
+    "d_grain": "the grain diameter",
+    "rho": "the liquid density",
+    "rho_grain": "the grain density",
+    "sigma": "the surface tension",
+    "eta": "the viscosity",
+    "phi": "the packing fraction",
+    "Estar": "the transition energy",
+}
+# common spellings of the columns, refused with the name to use
+SYNONYMS = {
+    "height": "h",
+    "release_height": "h",
+    "drop_height": "h",
+    "diameter": "D",
+    "drop_diameter": "D",
+    "drop_size": "D",
+    "energy": "E",
+    "impact_energy": "E",
+    "velocity": "U",
+    "speed": "U",
+    "crater_diameter": "Dc",
+    "crater": "Dc",
+    "depth": "dc",
+    "crater_depth": "dc",
+    "residue": "Dg",
+    "residue_diameter": "Dg",
+    "density": "rho",
+    "viscosity": "eta",
+    "surface_tension": "sigma",
+    "bed": "grain",
+    "grains": "grain",
+    "sand": "grain",
+    "liquids": "liquid",
+    "fluid": "liquid",
+}

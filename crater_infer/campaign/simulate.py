@@ -11,7 +11,7 @@ import tomli_w
 from .. import physics as ph
 from .._version import __version__
 from ..errors import InputError
-from ..io import atomic_path
+from ..io import atomic_path, check_writable
 from .load import load_campaign
 from .materials import get_grain, get_liquid
 
@@ -136,6 +136,9 @@ def _design_table(design: Design) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=["liquid", "grain", "run", "D", "h"])
 
 
+POSITIVE_PRIORS = ("lognormal", "halfnormal")  # a parameter with such a prior is positive
+
+
 def truth_params(law: ph.Law, params=None) -> dict:
     """The law's defaults and the paper's shared constants, replaced by ``params``."""
     p = {
@@ -149,7 +152,17 @@ def truth_params(law: ph.Law, params=None) -> dict:
             f"its parameters: {', '.join(p)}"
         )
     p.update(params or {})
-    return {k: float(v) for k, v in p.items()}
+    p = {k: float(v) for k, v in p.items()}
+    positive = [n for n, spec in law.params.items() if spec.prior["dist"] in POSITIVE_PRIORS]
+    for name in (*positive, "alpha", "C1", "C2", "A"):
+        if not (p[name] > 0 and math.isfinite(p[name])):
+            raise InputError(f"{name} = {p[name]:g}: {name} must be positive and finite")
+    if not 0 < p["phi_c"] < 1:
+        raise InputError(f"phi_c = {p['phi_c']:g} is not a packing fraction; it lies in (0, 1)")
+    bad = [n for n, v in p.items() if not math.isfinite(v)]
+    if bad:
+        raise InputError(f"{bad[0]} = {p[bad[0]]}: simulation parameters must be finite")
+    return p
 
 
 def simulate(
@@ -174,6 +187,8 @@ def simulate(
     residue is measured and the morphology is ring or pellet, above it asymmetric or
     splash. Depths are measured only where the marble bounces (``BOUNCE_WINDOW``).
     """
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed must be a whole number of at least 0 (got {seed!r})")
     the_law = ph.get_law(law)
     truth = truth_params(the_law, params)
     nz = {**DEFAULT_NOISE, **(noise or {})}
@@ -302,6 +317,7 @@ def simulate_campaign(
     force=False,
 ) -> Path:
     """Simulate a campaign and write it as a campaign folder, labelled synthetic."""
+    check_writable(folder, force, directory=True)  # before the work, not after it
     impacts, transitions, truth = simulate(
         law, params, design=design, seed=seed, noise=noise, width=width
     )

@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InputError
 from .materials import suggest
-from .schema import PLAUSIBLE, ZERO_ALLOWED
+from .schema import MEANINGS, PLAUSIBLE, SYNONYMS, ZERO_ALLOWED
 from .units import SI_UNITS, unit_factor
 
 _HEADER = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\[\s*([^\]]*?)\s*\])?\s*$")
@@ -53,6 +53,7 @@ class Table:
     units: dict  # name -> factor to SI
     rows: list  # file row number (1-based) of each record
     ignored: list
+    header_row: int = 1
 
 
 def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
@@ -60,6 +61,9 @@ def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
         text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError:
         problems.add(None, None, "is not UTF-8 text; save it as CSV (UTF-8)")
+        return None
+    except OSError as err:
+        problems.add(None, None, f"cannot be read ({err.strerror}); check its permissions")
         return None
     lines = [(i + 1, line) for i, line in enumerate(text.splitlines())]
     lines = [(i, s) for i, s in lines if s.strip() and not s.lstrip().startswith("#")]
@@ -80,6 +84,15 @@ def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
             names.append(None)
             continue
         name, unit = m.group(1), m.group(2)
+        name, problem = resolve_name(name, known)
+        if problem:
+            problems.add(header_row, cell, problem)
+            names.append(None)
+            continue
+        if name is None:
+            ignored.append(m.group(1))
+            names.append(None)
+            continue
         if name in seen:
             problems.add(
                 header_row,
@@ -89,21 +102,13 @@ def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
             names.append(None)
             continue
         seen[name] = j
-        if name not in known:
-            close = suggest(name, known)
-            if close:
-                problems.add(header_row, cell, f"unknown column{close}")
-            else:
-                ignored.append(name)
-            names.append(None)
-            continue
         kind = known[name]
         if unit:
             if kind is None:
                 problems.add(header_row, cell, "a text column takes no unit; remove the brackets")
             else:
                 try:
-                    units[name] = unit_factor(unit, kind, "unit")
+                    units[name] = _unit(unit, kind)
                 except InputError as err:
                     problems.add(header_row, cell, f"{err}; the column holds a {kind}")
         elif kind is not None:
@@ -114,6 +119,8 @@ def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
     columns = {n: [] for n in names if n is not None}
     rows = []
     for (row, _), cells in zip(lines[1:], parsed[1:]):
+        if not any(c.strip() for c in cells):  # a spreadsheet's empty row (",,,,")
+            continue
         if len(cells) != len(header):
             problems.add(
                 row,
@@ -127,7 +134,48 @@ def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
             if name is not None:
                 cell = cell.strip()
                 columns[name].append(cell if cell else None)
-    return Table(path, columns, units, rows, ignored)
+    if len(parsed) > 1 and not any(any(c.strip() for c in cells) for cells in parsed[1:]):
+        problems.add(None, None, "has a header but no data rows")
+    return Table(path, columns, units, rows, ignored, header_row)
+
+
+def _unit(unit: str, kind: str) -> float:
+    """A header's unit factor; ``MM`` and the like read as lower case where unambiguous."""
+    try:
+        return unit_factor(unit, kind, "unit")
+    except InputError:
+        if unit.lower() == unit:
+            raise
+        return unit_factor(unit.lower(), kind, "unit")
+
+
+def resolve_name(name: str, known: dict):
+    """(the known column a header names or None to ignore it, a problem or None).
+
+    Exact names first; then a unique case-insensitive match (``d`` is D); a header that
+    matches two known names but for case (``DC``: Dc or dc) is refused, saying which is
+    which; common spellings (``height``) and near misses are refused with the name to
+    use; anything else (``notes``) is ignored and listed.
+    """
+    if name in known:
+        return name, None
+    folded = [k for k in known if k.lower() == name.lower()]
+    if len(folded) == 1:
+        return folded[0], None
+    if folded:
+        which = "; ".join(f"{k} is {MEANINGS.get(k, k)}" for k in folded)
+        return None, f"ambiguous column: {which}; write the header as one of them exactly"
+    key = name.lower()
+    if SYNONYMS.get(key) in known:
+        target = SYNONYMS[key]
+        return None, (
+            f"unknown column; did you mean {target} ({MEANINGS.get(target, target)})? "
+            f"write the header as '{target} [unit]'"
+        )
+    close = suggest(name, known)
+    if close:
+        return None, f"unknown column{close}"
+    return None, None
 
 
 def numbers(table: Table, name: str, kind: str, problems: Problems) -> np.ndarray:
@@ -175,7 +223,7 @@ def require(table: Table, problems: Problems, names, hint: str) -> None:
     """Report each of ``names`` missing from the header (``hint`` may use {name})."""
     for name in names:
         if name not in table.columns:
-            problems.add(1, name, "missing column; " + hint.format(name=name))
+            problems.add(table.header_row, name, "missing column; " + hint.format(name=name))
 
 
 def numeric(table: Table, kinds: dict, problems: Problems) -> dict:

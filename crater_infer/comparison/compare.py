@@ -8,6 +8,7 @@ inside its likelihood). Fits whose observations differ are refused.
 import json
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -188,7 +189,13 @@ def compare(
             "n_refit": res["n_refit"],
             "per_observable": res["per_observable"],
             "fit_warnings": f.diagnostics["warnings"] if f.method == "nuts" else [],
+            "fit_ok": bool(f.diagnostics.get("ok", True)),
         }
+        if not row["fit_ok"]:
+            notes.append(
+                f"{name}: FIT FAILED its diagnostics ({f.diagnostics['failures'][0]}); "
+                "ranked last and left out of the verdict"
+            )
         if res["refit_error"]:
             notes.append(f"{name}: no exact refits ({res['refit_error']})")
         if res["n_high_k"]:
@@ -206,25 +213,29 @@ def compare(
             row["logo_group"] = group
         if "evidence" in criteria:
             if f.method != "nuts":
+                # no bridge estimate without NUTS draws: the Laplace one, with no error
                 row.update(
                     {
                         "log_evidence": laplace_log_evidence(f.ensure_problem().mode),
                         "log_evidence_err": float("nan"),
                         "evidence_reliable": False,
+                        "evidence_method": "laplace",
                     }
                 )
             else:
-                row.update(log_evidence(f, seed))
+                row.update(log_evidence(f, seed), evidence_method="bridge")
         rows[name] = row
 
-    # elpd differences with their standard errors, from the pointwise values
-    order = sorted(rows, key=lambda n: -rows[n]["elpd_loo"])
+    # elpd differences with their standard errors, from the pointwise values; a model
+    # whose fit failed is ranked after every sound one, so no verdict rests on it
+    order = sorted(rows, key=lambda n: (not rows[n]["fit_ok"], -rows[n]["elpd_loo"]))
     best = order[0]
     for name in order:
         d = loos[best]["elpd_i"] - loos[name]["elpd_i"]
         rows[name]["elpd_diff"] = -float(d.sum())
         rows[name]["dse"] = float(math.sqrt(d.size * np.var(d)))
     weights = _weights({n: loos[n] for n in order})
+    notes += weights.get("notes", [])
     for name in order:
         rows[name]["weight"] = weights["stacking"][name]
         rows[name]["weight_pseudo_bma"] = weights["pseudo_bma"][name]
@@ -236,9 +247,18 @@ def compare(
                 "log_bf": a["log_evidence"] - b["log_evidence"],
                 "err": math.hypot(a["log_evidence_err"], b["log_evidence_err"]),
                 "reliable": bool(a["evidence_reliable"] and b["evidence_reliable"]),
+                "method": "laplace"
+                if "laplace" in (a["evidence_method"], b["evidence_method"])
+                else "bridge",
             }
     ranked = [rows[n] for n in order]
-    text = verdict(ranked, bayes_factors, observables)
+    text = verdict([r for r in ranked if r["fit_ok"]], bayes_factors, observables)
+    failed = [r["model"] for r in ranked if not r["fit_ok"]]
+    if failed:
+        text += (
+            f" Not judged: {', '.join(failed)}, whose fit failed its diagnostics; "
+            "refit (more warmup and draws, --target-accept 0.95) before ranking it."
+        )
     return Comparison(
         observables, ranked, bayes_factors, best, text, fits, time.perf_counter() - t0, notes
     )
@@ -257,7 +277,16 @@ def _weights(loos: dict) -> dict:
         if len(data) == 1:
             out[key] = {n: 1.0 for n in data}
             continue
-        table = az.compare(data, method=method)
+        with warnings.catch_warnings(record=True) as caught:
+            # the optimiser of the weights warns where one model takes all the weight
+            # (a weight at its bound of 0 or 1); the weights are still right
+            warnings.simplefilter("always", RuntimeWarning)
+            table = az.compare(data, method=method)
+        if any(issubclass(w.category, RuntimeWarning) for w in caught):
+            out.setdefault("notes", []).append(
+                f"{method} weights: the optimiser met weights at their bounds (0 or 1), "
+                "as when one model dominates; NumPy's warnings about it were silenced"
+            )
         out[key] = {n: float(table.loc[n, "weight"]) for n in data}
     return out
 

@@ -6,10 +6,28 @@ DECISIVE_ELPD = 4.0  # an elpd difference below 4 nats is small whatever its se
 DECISIVE_SE = 2.0  # and a clear one exceeds its standard error twice
 
 
+def _bayes_factor(lbf) -> str:
+    """The Bayes factor in words, saying how it was estimated and how sure it is."""
+    if lbf.get("method") == "laplace":
+        return (
+            f"log Bayes factor {lbf['log_bf']:.1f} by the Laplace approximation (no error "
+            "estimate; exact only where the posteriors are Gaussian)"
+        )
+    if not lbf.get("reliable", True):
+        return (
+            f"log Bayes factor {lbf['log_bf']:.1f}, not reliable (the bridge-sampling "
+            "estimates on disjoint chains disagree, or with the Laplace one)"
+        )
+    return f"log Bayes factor {lbf['log_bf']:.1f} +- {lbf['err']:.2g}"
+
+
 def verdict(models, bf, observables):
+    """The verdict in words on ``models`` (ranked rows of sound fits)."""
+    if not models:
+        return "no fit passed its diagnostics; there is nothing to judge."
     best, others = models[0], models[1:]
     if not others:
-        return f"only {best['model']} was fitted; nothing to compare"
+        return f"only {best['model']} was fitted soundly; nothing to compare."
     runner = others[0]
     diff, dse = -runner["elpd_diff"], runner["dse"]
     lbf = bf.get(f"{best['model']}/{runner['model']}")
@@ -25,8 +43,7 @@ def verdict(models, bf, observables):
             f"elpd_loo, within the margin needed for a verdict"
         )
         if lbf is not None and math.isfinite(lbf["log_bf"]):
-            text += f" (log Bayes factor {lbf['log_bf']:.1f} +- {lbf['err']:.2g}"
-            text += ")" if lbf.get("reliable", True) else ", not reliable)"
+            text += f" ({_bayes_factor(lbf)})"
         return text + "."
     text = (
         f"{best['model']} is the clear winner on {', '.join(observables)}: ahead of "
@@ -35,8 +52,5 @@ def verdict(models, bf, observables):
         f"{best['weight']:.2f}"
     )
     if lbf is not None and math.isfinite(lbf["log_bf"]):
-        if lbf.get("reliable", True):
-            text += f"; log Bayes factor {lbf['log_bf']:.1f} +- {lbf['err']:.2g}"
-        else:
-            text += "; the Bayes factor is not reliable (evidence estimates disagree)"
+        text += f"; {_bayes_factor(lbf)}"
     return text + "."

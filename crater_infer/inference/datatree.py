@@ -8,25 +8,40 @@ import numpy as np
 from numpyro.infer import Predictive
 from numpyro.infer.util import log_likelihood
 
+from .. import physics as ph
 from .._version import __version__
+from ..campaign.schema import IMPACT_COLUMNS
+from ..campaign.units import SI_UNITS
 
 
 def _obs_dims(problem):
     return {b: [f"{b}_obs"] for b in problem.spec.blocks}
 
 
-def build_datatree(problem, posterior, sample_stats, k_ppc, k_prior, prior_draws, chains, draws):
+def predictive_draws(info, blocks, prior_draws):
+    """The compiled pass that draws the log likelihood, posterior and prior predictive."""
+    key = ("predictive", tuple(blocks), prior_draws)
+    if key not in info.compiled:
+        model = info.model
+
+        @jax.jit
+        def predictive(key, key_prior, s, data, obs):
+            ll = log_likelihood(model, s, data, obs=obs)
+            ppc = Predictive(model, posterior_samples=s, return_sites=list(blocks))(key, data)
+            prior = Predictive(model, num_samples=prior_draws)(key_prior, data)
+            return ll, ppc, prior
+
+        info.compiled[key] = predictive
+    return info.compiled[key]
+
+
+def build_datatree(
+    problem, info, posterior, sample_stats, k_ppc, k_prior, prior_draws, chains, draws
+):
     """ArviZ DataTree with every group a model comparison or a check needs."""
     blocks = problem.spec.blocks
     flat = {k: v.reshape((chains * draws,) + v.shape[2:]) for k, v in posterior.items()}
-
-    @jax.jit
-    def predictive(key, key_prior, s, data, obs):
-        ll = log_likelihood(problem.model, s, data, obs=obs)
-        ppc = Predictive(problem.model, posterior_samples=s, return_sites=list(blocks))(key, data)
-        prior = Predictive(problem.model, num_samples=prior_draws)(key_prior, data)
-        return ll, ppc, prior
-
+    predictive = predictive_draws(info, blocks, prior_draws)
     ll, ppc, prior = predictive(k_ppc, k_prior, flat, problem.data, problem.obs)
     ll = {k: np.asarray(v).reshape(chains, draws, -1) for k, v in ll.items() if k in blocks}
     ppc = {k: np.asarray(v).reshape(chains, draws, -1) for k, v in ppc.items()}
@@ -41,12 +56,14 @@ def build_datatree(problem, posterior, sample_stats, k_ppc, k_prior, prior_draws
             constant[f"{b}_impact"] = np.asarray(getattr(data, b).idx)
     if "Estar" in blocks:
         constant["Estar_transition"] = np.arange(len(problem.obs["Estar"]))
-    for k in ("D", "E"):
+    for k in ph.impact.FIELDS:  # what plotting needs, without reloading the campaign
         constant[k] = np.asarray(getattr(data.impacts, k))
+    constant["Pi"] = np.asarray(ph.pi_group(data.impacts.E, data.impacts.D, data.impacts.rho))
+    constant["impact_liquid"] = problem.ds.liquid.values.astype(str)
+    constant["impact_grain"] = problem.ds.grain.values.astype(str)
     dims = {
         **_obs_dims(problem),
-        "D": ["impact"],
-        "E": ["impact"],
+        **{k: ["impact"] for k in (*ph.impact.FIELDS, "Pi", "impact_liquid", "impact_grain")},
         **{f"{b}_impact": [f"{b}_obs"] for b in blocks if b != "Estar"},
         "Estar_transition": ["Estar_obs"],
         "z_liquid": ["liquid"],
@@ -66,7 +83,19 @@ def build_datatree(problem, posterior, sample_stats, k_ppc, k_prior, prior_draws
     }
     if sample_stats:
         groups["sample_stats"] = sample_stats
-    return az.from_dict(groups, dims=dims, coords=coords)
+    dt = az.from_dict(groups, dims=dims, coords=coords)
+    const = dt["constant_data"].to_dataset()
+    for name in const.data_vars:
+        kind = IMPACT_COLUMNS.get(name)
+        if kind is not None:
+            const[name].attrs["units"] = SI_UNITS[kind] or "1"
+    const["E"].attrs["units"] = "J"
+    const["Pi"].attrs.update(units="1", long_name="E / (rho g D^4)")
+    for b in problem.spec.blocks:
+        if b != "morphology":
+            dt["observed_data"][b].attrs["units"] = "J" if b == "Estar" else "m"
+    dt["constant_data"] = const
+    return dt
 
 
 def fit_attrs(problem, method, seed, chains, draws, warmup, mode, target_accept):

@@ -6,21 +6,21 @@ import arviz as az
 import numpy as np
 
 HDI_PROB = 0.94
-R_HAT_MAX = 1.01
-ESS_MIN = 400
+R_HAT_MAX = 1.01  # above it a warning
+R_HAT_FAIL = 1.05  # above it the chains plainly disagree: the fit fails its checks
+DIVERGENT_FAIL = 0.01  # divergent transitions in more than 1% of the draws: it fails
+ESS_MIN = 400  # recommended bulk ESS; below it a warning
+ESS_FAIL = 100  # below it the fit fails its checks
 BFMI_MIN = 0.3
 
 
-def diagnose(dt, names, method, mode_converged):
-    """(parameters, diagnostics): the posterior summary and what the checks found."""
-    names = [n for n in names if n in dt.posterior]
+def summarise(dt, names) -> dict:
+    """Mean, sd, 94% HDI, R-hat, ESS and MCSE of each variable (each element of a vector)."""
     summary = az.summary(dt, var_names=names, ci_prob=HDI_PROB, ci_kind="hdi", round_to="none")
     low_col = next(c for c in summary.columns if c.endswith("_lb"))
     high_col = next(c for c in summary.columns if c.endswith("_ub"))
-    params = {}
-    for name in names:
-        row = summary.loc[name]
-        params[name] = {
+    return {
+        str(name): {
             "mean": float(row["mean"]),
             "sd": float(row["sd"]),
             "hdi_low": float(row[low_col]),
@@ -30,31 +30,46 @@ def diagnose(dt, names, method, mode_converged):
             "ess_tail": float(row["ess_tail"]),
             "mcse_mean": float(row["mcse_mean"]),
         }
-    warnings = []
+        for name, row in summary.iterrows()
+    }
+
+
+def diagnose(dt, names, method, mode_converged):
+    """(parameters, diagnostics): the posterior summary and what the checks found."""
+    params = summarise(dt, [n for n in names if n in dt.posterior])
+    warnings, failures = [], []
     divergences = 0
     r_hats = [p["r_hat"] for p in params.values() if math.isfinite(p["r_hat"])]
     ess = [p["ess_bulk"] for p in params.values() if math.isfinite(p["ess_bulk"])]
     if not mode_converged:
-        warnings.append(
+        failures.append(
             "the posterior mode search did not converge; the Laplace metric may "
             "be poor: check the priors, or run more warmup"
         )
     if method == "nuts":
         divergences = int(dt.sample_stats["diverging"].sum())
         if divergences:
-            warnings.append(
+            # a few divergences are a warning; more than 1% of the draws, a failed fit
+            n_draws = dt.posterior.sizes["chain"] * dt.posterior.sizes["draw"]
+            (failures if divergences > DIVERGENT_FAIL * n_draws else warnings).append(
                 f"{divergences} divergent transitions: raise target_accept "
                 "(--target-accept 0.95) or reparametrise (e.g. drop pooling)"
             )
+        if dt.posterior.sizes["chain"] == 1:
+            warnings.append(
+                "one chain: R-hat, whether chains agree, is undefined and was not checked; "
+                "run 2 or more chains (--chains 4)"
+            )
         if r_hats and max(r_hats) > R_HAT_MAX:
             worst = max(params, key=lambda n: params[n]["r_hat"])
-            warnings.append(
+            (failures if max(r_hats) > R_HAT_FAIL else warnings).append(
                 f"r_hat of {worst} is {params[worst]['r_hat']:.3f} > {R_HAT_MAX}: "
                 "chains disagree; run more warmup and draws"
             )
         if ess and min(ess) < ESS_MIN:
             worst = min(params, key=lambda n: params[n]["ess_bulk"])
-            warnings.append(
+            # below ESS_FAIL nothing is estimated; up to ESS_MIN the fit is usable but rough
+            (failures if min(ess) < ESS_FAIL else warnings).append(
                 f"bulk ESS of {worst} is {params[worst]['ess_bulk']:.0f} < "
                 f"{ESS_MIN}: run more draws"
             )
@@ -70,13 +85,72 @@ def diagnose(dt, names, method, mode_converged):
             "unconstrained space; confirm with --method nuts"
         )
     diagnostics = {
+        "ok": not failures,  # False: the fit failed a check (see warnings); fit exits 3
+        "failures": failures,
         "divergences": divergences,
         "max_r_hat": max(r_hats) if r_hats else float("nan"),
         "min_ess_bulk": min(ess) if ess else float("nan"),
         "max_mcse_over_sd": max(p["mcse_mean"] / p["sd"] for p in params.values() if p["sd"] > 0),
-        "warnings": warnings,
+        "warnings": failures + warnings,
     }
     if method == "nuts":
         diagnostics["bfmi_min"] = float(np.nanmin(bfmi))
         diagnostics["mean_leapfrog_steps"] = float(dt.sample_stats["n_steps"].mean())
     return params, diagnostics
+
+
+PILE_UP = 0.01  # an HDI end within 1% of a prior's range from its bound piles against it
+CONFLICT_Z = 3.0  # a posterior mean beyond 3 prior sds from the prior's centre conflicts
+OBS_PER_PARAMETER = 3  # fewer observations than this per sampled parameter: unidentified
+
+
+def model_checks(parameters: dict, priors: dict, n_obs: int) -> list[str]:
+    """Warnings beyond the sampler: posteriors against a prior bound, prior-data conflict,
+    more parameters than the observations can identify."""
+    out = []
+    sampled = [n for n in parameters if n in priors and priors[n]["dist"] != "fixed"]
+    for name in sampled:
+        p, prior = parameters[name], priors[name]
+        if "low" in prior and "high" in prior:
+            span = prior["high"] - prior["low"]
+            for end, bound, value in (
+                ("lower", prior["low"], p["hdi_low"]),
+                ("upper", prior["high"], p["hdi_high"]),
+            ):
+                if abs(value - bound) < PILE_UP * span:
+                    out.append(
+                        f"the posterior of {name} piles against its prior's {end} bound "
+                        f"{bound:g} (94% HDI {p['hdi_low']:.4g} to {p['hdi_high']:.4g}): the "
+                        "data pull beyond it; widen the prior if the physics allows, or "
+                        "check the model"
+                    )
+        centre, scale = _prior_location(prior)
+        if prior["dist"] == "lognormal" and p["mean"] > 0:
+            z = abs(math.log(p["mean"]) - prior["loc"]) / prior["scale"]
+            if z > CONFLICT_Z:
+                out.append(
+                    f"prior-data conflict for {name}: its posterior mean {p['mean']:.4g} lies "
+                    f"{z:.1f} prior sds (in log) from the prior's median "
+                    f"{math.exp(prior['loc']):.4g}; check the prior or the data"
+                )
+        elif scale and abs(p["mean"] - centre) > CONFLICT_Z * scale:
+            out.append(
+                f"prior-data conflict for {name}: its posterior mean {p['mean']:.4g} lies "
+                f"{abs(p['mean'] - centre) / scale:.1f} prior sds from the prior's centre "
+                f"{centre:.4g}; check the prior (its reason: {prior.get('reason', '')}) "
+                "or the data"
+            )
+    if n_obs < OBS_PER_PARAMETER * len(sampled):
+        out.append(
+            f"{len(sampled)} parameters from {n_obs} observations: the data cannot identify "
+            "them all and the posterior largely repeats the priors; measure more, fix some "
+            'constants (dist = "fixed"), or fit fewer observables'
+        )
+    return out
+
+
+def _prior_location(prior: dict):
+    """(centre, sd) of a normal prior; (None, None) for the others (bounds are checked)."""
+    if prior["dist"] in ("normal", "truncnormal"):
+        return prior["loc"], prior["scale"]
+    return None, None

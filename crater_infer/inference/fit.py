@@ -8,14 +8,17 @@ no extra leapfrog steps and chains start inside the typical set even for large c
 """
 
 import contextlib
+import json
 import math
 import time
 
 import jax
+import numpy as np
 
+from .. import physics as ph
 from ..errors import InputError
 from .datatree import build_datatree, fit_attrs
-from .diagnostics import diagnose
+from .diagnostics import diagnose, model_checks, summarise
 from .mode import laplace_log_evidence, posterior_mode
 from .problem import build_problem
 from .refit import constrain
@@ -43,6 +46,22 @@ def compile_time():
         yield total
     finally:
         jax.monitoring.unregister_event_duration_listener(listen)
+
+
+def add_group_constants(dt, problem) -> list[str]:
+    """Add each group's prefactor to a pooled fit's posterior (``C_grain`` over ``grain``).
+
+    The constant of group g is ``C exp(tau z_g)``; with pooling over liquids and beds, each
+    is the constant of that liquid (or bed) at the other's population mean.
+    """
+    spec = problem.spec
+    if not spec.pool:
+        return []
+    pre = ph.get_law(spec.law).prefactor
+    post = dt["posterior"].to_dataset()
+    added = {f"{pre}_{g}": post[pre] * np.exp(post[f"tau_{g}"] * post[f"z_{g}"]) for g in spec.pool}
+    dt["posterior"] = post.assign(added)
+    return list(added)
 
 
 def fit(
@@ -91,9 +110,9 @@ def fit(
         k_init, k_run, k_ppc, k_prior = jax.random.split(key, 4)
         sample_stats, extra, posterior, sampler = {}, {}, None, None
         if method == "nuts":
-            sampler = nuts_sampler(problem, mode, chains, draws, warmup, target_accept, progress)
+            sampler = nuts_sampler(info, chains, draws, warmup, target_accept)
             posterior, sample_stats = run_nuts(
-                sampler, problem.data, problem.obs, mode, k_init, k_run, chains
+                sampler, info, problem.data, problem.obs, mode, k_init, k_run, progress
             )
         elif method == "laplace":
             flat = laplace_draws(mode, k_run, (chains, draws))
@@ -108,11 +127,17 @@ def fit(
         t_sample = time.perf_counter()
 
         dt = build_datatree(
-            problem, posterior, sample_stats, k_ppc, k_prior, prior_draws, chains, draws
+            problem, info, posterior, sample_stats, k_ppc, k_prior, prior_draws, chains, draws
         )
+        group_constants = add_group_constants(dt, problem)
         t_end = time.perf_counter()
     dt.attrs.update(fit_attrs(problem, method, seed, chains, draws, warmup, mode, target_accept))
     parameters, diagnostics = diagnose(dt, problem.spec.parameter_names(), method, mode.converged)
+    if group_constants:  # the pooled prefactor of each liquid and bed, e.g. C_grain[glass-90um]
+        parameters.update(summarise(dt, group_constants))
+    n_obs = sum(int(v.shape[0]) for v in problem.obs.values())
+    diagnostics["warnings"] += model_checks(parameters, problem.priors, n_obs)
+    diagnostics["warnings"] += json.loads(problem.ds.attrs.get("warnings", "[]"))
     runtime = {
         "total": t_end - t_start,
         "compile": compiled[0],

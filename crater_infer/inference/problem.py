@@ -8,6 +8,7 @@ import xarray as xr
 
 from .. import physics as ph
 from ..campaign import load_campaign
+from ..campaign.load import SHARED_PARAMETERS
 from ..errors import InputError
 from ..models import ModelData, ModelSpec, blocks_of, build_data, crater_model, resolve_priors
 from ..models.laws import check_law
@@ -36,6 +37,17 @@ def _law_of(ds, model):
     return ph.get_law(model)
 
 
+def check_prior_names(priors: dict, where: str) -> None:
+    """Refuse a campaign's prior that names no parameter of any registered law."""
+    known = {n for law in ph.LAWS.values() for n in law.params} | set(SHARED_PARAMETERS)
+    unknown = sorted(set(priors) - known)
+    if unknown:
+        raise InputError(
+            f"{where}: campaign.toml [priors] {unknown[0]!r} is not a parameter of any "
+            f"law; parameters: {', '.join(sorted(known))}"
+        )
+
+
 def build_problem(
     campaign, model="sh", *, priors=None, likelihood="lognormal", pool=(), eiv=False, blocks=None
 ) -> Problem:
@@ -54,6 +66,7 @@ def build_problem(
         check_law(law, ph.Impact(*(ds[k].values for k in ph.impact.FIELDS)), "on the campaign")
     data, obs, labels = build_data(ds, found, eiv=eiv)
     campaign_priors = json.loads(ds.attrs.get("priors", "{}") or "{}")
+    check_prior_names(campaign_priors, ds.attrs.get("source", "the campaign"))
     campaign_priors = {k: v for k, v in campaign_priors.items() if k in spec.parameter_names()}
     pri = resolve_priors(law, spec.parameter_names(), campaign_priors, priors)
     model_fn = functools.partial(crater_model, spec=spec, priors=pri)

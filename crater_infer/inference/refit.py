@@ -11,10 +11,7 @@ from .samplers import run_nuts
 
 def constrain(info, flat_draws, data, obs):
     """Constrained samples (dict of arrays, leading sample dims kept) from flat draws."""
-    lead = flat_draws.shape[:-1]
-    flat = flat_draws.reshape(-1, flat_draws.shape[-1])
-    out = info.batched_postprocess(flat, data, obs)
-    return {k: np.asarray(v).reshape(lead + v.shape[1:]) for k, v in out.items()}
+    return info.constrain(flat_draws, data, obs)
 
 
 def unconstrained_draws(result: FitResult):
@@ -45,9 +42,7 @@ def refit(result: FitResult, masks: dict, seed: int = 0, chains=None, draws=None
     key = jax.random.PRNGKey(seed)
     k_init, k_run = jax.random.split(key)
     if result.method == "nuts" and result.sampler is not None:
-        posterior, _ = run_nuts(
-            result.sampler, data, problem.obs, result.mode, k_init, k_run, result.sampler.num_chains
-        )
+        posterior, _ = run_nuts(result.sampler, info, data, problem.obs, result.mode, k_init, k_run)
         return {k: v.reshape((-1,) + v.shape[2:]) for k, v in posterior.items()}
     x, H, fx, it, converged = find_mode(
         info.flat_potential, result.mode.flat, (data, problem.obs), terms=info.newton_terms

@@ -77,13 +77,11 @@ class FitResult:
         sampler = None
         if self.method == "nuts":
             sampler = nuts_sampler(
-                problem,
-                mode,
+                info,
                 int(a["chains"]),
                 int(a["draws"]),
                 int(a["warmup"]),
                 float(a.get("target_accept", 0.85)),
-                False,
             )
         self.problem, self.transforms, self.mode, self.sampler = problem, info, mode, sampler
         return self
@@ -109,15 +107,16 @@ class FitResult:
 
     def table(self) -> str:
         """A readable summary table."""
+        took = f"{self.runtime['total']:.1f} s" if "total" in self.runtime else f"{self.path}"
+        w = max(12, 1 + max(map(len, self.parameters), default=0))
         lines = [
-            f"{self.spec.law} fit by {self.method} on {', '.join(self.spec.blocks)} "
-            f"({self.runtime['total']:.1f} s)",
-            f"{'parameter':<12}{'mean':>11}{'sd':>11}{'hdi 3%':>11}{'hdi 97%':>11}"
+            f"{self.spec.law} fit by {self.method} on {', '.join(self.spec.blocks)} ({took})",
+            f"{'parameter':<{w}}{'mean':>11}{'sd':>11}{'hdi 3%':>11}{'hdi 97%':>11}"
             f"{'r_hat':>7}{'ess':>7}{'mcse':>10}",
         ]
         for name, s in self.parameters.items():
             lines.append(
-                f"{name:<12}{s['mean']:>11.4g}{s['sd']:>11.3g}{s['hdi_low']:>11.4g}"
+                f"{name:<{w}}{s['mean']:>11.4g}{s['sd']:>11.3g}{s['hdi_low']:>11.4g}"
                 f"{s['hdi_high']:>11.4g}{_num(s['r_hat'], '.3f'):>7}"
                 f"{_num(s['ess_bulk'], '.0f'):>7}{s['mcse_mean']:>10.2g}"
             )

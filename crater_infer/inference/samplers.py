@@ -1,10 +1,12 @@
 """The samplers: NUTS in the Laplace metric, SVI from the Laplace fit, Laplace draws."""
 
+import functools
+
 import jax
 import jax.numpy as jnp
 import numpy as np
 import numpyro
-from numpyro.infer import MCMC, NUTS, SVI, Trace_ELBO, init_to_value
+from numpyro.infer import SVI, Trace_ELBO, init_to_value
 from numpyro.infer.autoguide import AutoMultivariateNormal
 
 
@@ -14,42 +16,122 @@ def laplace_draws(mode, key, shape):
     return mode.flat + jax.random.normal(key, (*shape, mode.flat.shape[0])) @ L.T
 
 
-def nuts_sampler(problem, mode, chains, draws, warmup, target_accept, progress):
-    """NUTS in the Laplace metric (dense, fixed: no adaptation, no regularisation)."""
-    kernel = NUTS(
-        problem.model,
-        inverse_mass_matrix=mode.cov,
-        dense_mass=True,
-        adapt_mass_matrix=False,
-        target_accept_prob=target_accept,
-    )
-    return MCMC(
-        kernel,
-        num_warmup=warmup,
-        num_samples=draws,
-        num_chains=chains,
-        chain_method="vectorized",
-        progress_bar=progress,
-        jit_model_args=True,
-    )
+class NutsRunner:
+    """NUTS in the Laplace metric (dense, fixed: no mass-matrix adaptation, no
+    regularisation), compiled once per model structure and budget.
+
+    Initialisation, warmup and draws run inside ``jax.jit`` with the chains vectorised,
+    and the data are arguments, so every campaign (or held-out subset) of the same
+    shapes reuses the compiled code. Iterations run in chunks (for the progress bar);
+    the draws do not depend on the chunk size, the random state being carried inside.
+    """
+
+    CHUNK = 250  # iterations per call, between progress updates
+
+    def __init__(self, flat_potential, chains, draws, warmup, target_accept):
+        from numpyro.infer.hmc import hmc
+
+        self.num_chains, self.draws, self.warmup = chains, draws, warmup
+        init_kernel, sample_kernel = hmc(
+            potential_fn_gen=lambda data, obs: functools.partial(
+                flat_potential, data=data, obs=obs
+            ),
+            algo="NUTS",
+        )
+
+        def init(key, u0, inverse_mass, data, obs):
+            return init_kernel(
+                u0,
+                warmup,
+                inverse_mass_matrix=inverse_mass,
+                dense_mass=True,
+                adapt_mass_matrix=False,
+                target_accept_prob=target_accept,
+                model_args=(data, obs),
+                rng_key=key,
+            )
+
+        def steps(state, out, start, n, data, obs):
+            # n iterations, recorded at start, start + 1, ...; warmup passes an index past
+            # the end of the buffers, where the writes are dropped: one compiled kernel
+            def step(i, carry):
+                s, out = carry
+                s = sample_kernel(s, model_args=(data, obs))
+                fields = (
+                    s.z,
+                    s.diverging,
+                    s.num_steps,
+                    s.energy,
+                    s.accept_prob,
+                    s.potential_energy,
+                )
+                out = tuple(o.at[i].set(f, mode="drop") for o, f in zip(out, fields))
+                return s, out
+
+            return jax.lax.fori_loop(start, start + n, step, (state, out))
+
+        self._init = jax.jit(jax.vmap(init, in_axes=(0, 0, None, None, None)))
+        self._steps = jax.jit(jax.vmap(steps, in_axes=(0, 0, None, None, None, None)))
+
+    def run(self, key, u0, inverse_mass, data, obs, progress=False):
+        """Flat unconstrained draws (chains, draws, d) and the sampler's statistics."""
+        keys = jax.random.split(key, self.num_chains)
+        state = self._init(keys, u0, inverse_mass, data, obs)
+        fields = (state.z, state.diverging, state.num_steps, state.energy)
+        fields += (state.accept_prob, state.potential_energy)
+        # one buffer per recorded field: (chains, draws, ...) of the field's own dtype
+        out = tuple(jnp.zeros((f.shape[0], self.draws, *f.shape[1:]), f.dtype) for f in fields)
+        bar = _bar(progress, self.warmup + self.draws)
+        for start in range(0, self.warmup, self.CHUNK):
+            n = min(self.CHUNK, self.warmup - start)
+            state, out = self._steps(state, out, self.draws, n, data, obs)  # not recorded
+            bar.update(n)
+        for start in range(0, self.draws, self.CHUNK):
+            n = min(self.CHUNK, self.draws - start)
+            state, out = self._steps(state, out, start, n, data, obs)
+            bar.update(n)
+        bar.close()
+        z, diverging, n_steps, energy, accept, potential = (np.asarray(o) for o in out)
+        stats = {
+            "diverging": diverging,
+            "n_steps": n_steps,
+            "energy": energy,
+            "acceptance_rate": accept,
+            "lp": -potential,
+        }
+        return z, stats
 
 
-def run_nuts(mcmc, data, obs, mode, k_init, k_run, chains):
-    """Run NUTS with chains started from the Laplace approximation."""
+def _bar(progress, total):
+    if not progress:
+        return _NoBar()
+    from tqdm.auto import tqdm
+
+    return tqdm(total=total, desc="NUTS (warmup, then draws)", unit="it", leave=False)
+
+
+class _NoBar:
+    def update(self, n):
+        pass
+
+    def close(self):
+        pass
+
+
+def nuts_sampler(info, chains, draws, warmup, target_accept):
+    """The compiled NUTS runner of a model and budget (made once, kept on ``info``)."""
+    key = ("nuts", chains, draws, warmup, float(target_accept))
+    if key not in info.compiled:
+        info.compiled[key] = NutsRunner(info.flat_potential, chains, draws, warmup, target_accept)
+    return info.compiled[key]
+
+
+def run_nuts(runner, info, data, obs, mode, k_init, k_run, progress=False):
+    """Run NUTS with chains started from the Laplace approximation: (posterior, stats)."""
     L = jnp.linalg.cholesky(mode.cov)
-    z0 = jax.random.normal(k_init, (chains, mode.flat.shape[0]))
-    init = jax.vmap(mode.unravel)(mode.flat + z0 @ L.T)
-    fields = ("diverging", "num_steps", "energy", "accept_prob", "potential_energy")
-    mcmc.run(k_run, data, obs=obs, init_params=init, extra_fields=fields)
-    posterior = {k: np.asarray(v) for k, v in mcmc.get_samples(group_by_chain=True).items()}
-    ex = mcmc.get_extra_fields(group_by_chain=True)
-    stats = {
-        "diverging": np.asarray(ex["diverging"]),
-        "n_steps": np.asarray(ex["num_steps"]),
-        "energy": np.asarray(ex["energy"]),
-        "acceptance_rate": np.asarray(ex["accept_prob"]),
-        "lp": -np.asarray(ex["potential_energy"]),
-    }
+    z0 = jax.random.normal(k_init, (runner.num_chains, mode.flat.shape[0]))
+    flat, stats = runner.run(k_run, mode.flat + z0 @ L.T, mode.cov, data, obs, progress)
+    posterior = info.constrain(flat, data, obs)
     return posterior, stats
 
 

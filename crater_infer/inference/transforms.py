@@ -1,10 +1,13 @@
 """A model's potential and constraining maps, compiled once for all data of its shapes."""
 
 import functools
-from dataclasses import dataclass
+import json
+from collections import OrderedDict
+from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 from jax.flatten_util import ravel_pytree
 
 from ..models import prior_centre
@@ -15,16 +18,25 @@ from .mode import newton_terms
 class Transforms:
     """A model's potential and constraining maps, jitted, with the functions built on them.
 
-    Each takes ``(u, data, obs)``: unconstrained values, then the model's data. The
-    compiled functions live on this object (not in a module-level cache), so they go
-    with the fit that holds them.
+    Each takes ``(u, data, obs)``: unconstrained values, then the model's data. One
+    Transforms serves every campaign of the same model structure (law, observables,
+    options, priors) and shapes, so nothing is traced or compiled twice; it holds no
+    data, only the model and its compiled functions.
     """
 
     model: callable
     potential_fn: callable
     postprocess_fn: callable
-    z: dict  # initial unconstrained values
+    z: dict  # initial unconstrained values (from the priors alone)
     unravel: callable
+    compiled: dict = field(default_factory=dict)  # samplers and predictive draws by budget
+
+    def constrain(self, flat_draws, data, obs):
+        """Constrained samples (dict of arrays, leading sample dims kept) from flat draws."""
+        lead = flat_draws.shape[:-1]
+        flat = jnp.reshape(flat_draws, (-1, flat_draws.shape[-1]))
+        out = self.batched_postprocess(flat, data, obs)
+        return {k: np.asarray(v).reshape(lead + v.shape[1:]) for k, v in out.items()}
 
     @functools.cached_property
     def flat_potential(self):
@@ -76,8 +88,36 @@ class Transforms:
         return jax.jit(lambda s, d, o: log_likelihood(model, s, d, obs=o))
 
 
+_CACHE: "OrderedDict[tuple, Transforms]" = OrderedDict()
+CACHE_SIZE = 16  # model structures kept compiled in one process
+
+
+def structure_key(problem) -> tuple:
+    """What decides the compiled code: the model (spec and priors) and the data's shapes."""
+    leaves, tree = jax.tree_util.tree_flatten((problem.data, problem.obs))
+    shapes = tuple((jnp.shape(a), jnp.result_type(a).name) for a in leaves)
+    return problem.spec, json.dumps(problem.priors, sort_keys=True), str(tree), shapes
+
+
 def model_transforms(problem) -> Transforms:
-    """Potential energy and transforms of a problem, jitted (no eager op-by-op tracing)."""
+    """The compiled potential and transforms of a problem's model structure.
+
+    Made once per structure (law, observables, options, priors, data shapes) and kept
+    for the process (the last ``CACHE_SIZE``), so a second campaign of the same
+    structure reuses every compiled function: no tracing, no compilation.
+    """
+    key = structure_key(problem)
+    if key in _CACHE:
+        _CACHE.move_to_end(key)
+        return _CACHE[key]
+    info = _build_transforms(problem)
+    _CACHE[key] = info
+    while len(_CACHE) > CACHE_SIZE:
+        _CACHE.popitem(last=False)
+    return info
+
+
+def _build_transforms(problem) -> Transforms:
     from numpyro.infer.util import constrain_fn, potential_energy, unconstrain_fn
 
     model = problem.model

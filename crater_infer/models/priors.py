@@ -17,15 +17,7 @@ Distributions: ``lognormal`` (``loc``, ``scale`` of the logarithm), ``normal`` (
 
 from ..errors import InputError
 from ..physics.laws import ALPHA_PRIOR, Law
-
-_ARGS = {
-    "lognormal": ("loc", "scale"),
-    "normal": ("loc", "scale"),
-    "uniform": ("low", "high"),
-    "halfnormal": ("scale",),
-    "truncnormal": ("loc", "scale", "low", "high"),
-    "fixed": ("value",),
-}
+from ..prior_spec import check_prior
 
 DEFAULT_PRIORS = {
     "alpha": ALPHA_PRIOR,
@@ -85,37 +77,6 @@ DEFAULT_PRIORS = {
         "reason": "prefactors of different beds differ by about 10%",
     },
 }
-
-
-def check_prior(name: str, spec) -> dict:
-    """A validated copy of one prior specification (a clear error otherwise)."""
-    if not isinstance(spec, dict) or "dist" not in spec:
-        raise InputError(
-            f"prior for {name!r} must be a table with 'dist', e.g. "
-            f'{{dist = "normal", loc = 0.17, scale = 0.02}}'
-        )
-    kind = spec["dist"]
-    if kind not in _ARGS:
-        raise InputError(
-            f"prior for {name!r}: unknown dist {kind!r}; use one of {', '.join(_ARGS)}"
-        )
-    missing = [a for a in _ARGS[kind] if a not in spec]
-    if missing:
-        raise InputError(f"prior for {name!r}: {kind} needs {', '.join(missing)}")
-    out = {"dist": kind}
-    for a in _ARGS[kind]:
-        try:
-            out[a] = float(spec[a])
-        except (TypeError, ValueError):
-            raise InputError(
-                f"prior for {name!r}: {a} must be a number (got {spec[a]!r})"
-            ) from None
-    if any(out.get(a, 1) <= 0 for a in ("scale",)):
-        raise InputError(f"prior for {name!r}: scale must be positive")
-    if "low" in out and not out["low"] < out["high"]:
-        raise InputError(f"prior for {name!r}: low must be below high")
-    out["reason"] = str(spec.get("reason", "set by the user"))
-    return out
 
 
 def default_prior(law: Law, name: str) -> dict:

@@ -1,0 +1,164 @@
+"""Fixed overhead of a fit: fresh process, second process, second fit in one process.
+
+Measures, on this machine, what a user waits for before any result:
+
+- ``crater-infer fit data/zhao2015-design --model sh`` (NUTS, 4 x 1000 draws, all five
+  observation blocks) in a fresh process with an empty compilation cache (cold), then in
+  a second process with the cache filled (warm); wall time including Python's imports;
+- in one Python process, a fit of that campaign and then of a second campaign of the same
+  design (another seed): the second fit's time and how many XLA compilations it caused;
+- a D_c-only fit of 225 impacts, cold, in a fresh process;
+- ``crater-infer predict --json``, cold and warm.
+
+Run from the repository root:
+
+    python -m benchmarks.overhead          # writes benchmarks/results/overhead.json
+"""
+
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+CAMPAIGN = ROOT / "data" / "zhao2015-design"
+
+SECOND_FIT = """
+import json, sys, time
+import jax
+import crater_infer as ci
+count = [0]
+def listen(event, seconds, **kw):
+    if event == "/jax/core/compile/backend_compile_duration":
+        count[0] += 1
+jax.monitoring.register_event_duration_secs_listener(listen)
+t0 = time.perf_counter(); first = ci.fit(sys.argv[1], "sh"); t1 = time.perf_counter()
+n0 = count[0]; second = ci.fit(sys.argv[2], "sh"); t2 = time.perf_counter()
+print(json.dumps({"first_s": t1 - t0, "second_s": t2 - t1, "second_compiles": count[0] - n0,
+                  "first_compiles": n0, "second_runtime_s": second.runtime,
+                  "second_max_r_hat": second.diagnostics["max_r_hat"]}))
+"""
+
+
+def _commit():
+    try:
+        return subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
+        ).stdout.strip()
+    except OSError:
+        return "unknown"
+
+
+def _timed(cmd, env):
+    t0 = time.perf_counter()
+    out = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
+    wall = time.perf_counter() - t0
+    if out.returncode not in (0, 3):
+        raise RuntimeError(out.stderr)
+    return wall, out.stdout
+
+
+def _cli(*args):
+    return [sys.executable, "-m", "crater_infer.cli", *map(str, args)]
+
+
+def _fit(campaign, cache, *extra):
+    env = {**os.environ, "CRATER_INFER_JAX_CACHE": cache}
+    cmd = _cli("fit", campaign, "--model", "sh", "--json", "--no-progress", *extra)
+    wall, out = _timed(cmd, env)
+    got = json.loads(out)
+    return {
+        "wall_s": wall,
+        "runtime_s": got["runtime_s"],
+        "max_r_hat": got["diagnostics"]["max_r_hat"],
+        "min_ess_bulk": got["diagnostics"]["min_ess_bulk"],
+        "max_mcse_over_sd": got["diagnostics"]["max_mcse_over_sd"],
+        "mean_leapfrog_steps": got["diagnostics"].get("mean_leapfrog_steps"),
+    }
+
+
+def _dc_only(folder: Path, n=225) -> Path:
+    """The first ``n`` impacts of zhao2015-design with D_c alone."""
+    import csv
+
+    rows = list(csv.reader((CAMPAIGN / "impacts.csv").open()))
+    keep = [
+        i
+        for i, h in enumerate(rows[0])
+        if h.split(" ")[0] in ("liquid", "grain", "run", "D", "h", "Dc", "Dc_err")
+    ]
+    folder.mkdir()
+    with (folder / "impacts.csv").open("w", newline="") as f:
+        writer = csv.writer(f)
+        for r in rows[: n + 1]:
+            writer.writerow([r[i] for i in keep])
+    return folder
+
+
+def main():
+    results = {"benchmark": "overhead", "commit": _commit(), "machine": "2 cores, CPU, float64"}
+    with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
+        cache = str(tmp / "cache")
+        results["fit_cold"] = _fit(CAMPAIGN, cache)
+        results["fit_warm"] = _fit(CAMPAIGN, cache)
+        print(
+            "fit zhao2015-design: cold",
+            round(results["fit_cold"]["wall_s"], 1),
+            "s, warm",
+            round(results["fit_warm"]["wall_s"], 1),
+            "s",
+        )
+
+        other = tmp / "other"
+        subprocess.run(
+            _cli("simulate", "--design", "zhao2015", "--seed", "11", "--out", other),
+            check=True,
+            capture_output=True,
+        )
+        env = {**os.environ, "CRATER_INFER_JAX_CACHE": "off"}
+        _, out = _timed([sys.executable, "-c", SECOND_FIT, str(CAMPAIGN), str(other)], env)
+        results["second_fit_same_process"] = json.loads(out.strip().splitlines()[-1])
+        print(
+            "second fit in the same process:",
+            round(results["second_fit_same_process"]["second_s"], 2),
+            "s,",
+            results["second_fit_same_process"]["second_compiles"],
+            "compilations",
+        )
+
+        dc = _dc_only(tmp / "dc225")
+        results["dc_only_225_cold"] = _fit(dc, str(tmp / "cache-dc"))
+        print("Dc-only 225 impacts, cold:", round(results["dc_only_225_cold"]["wall_s"], 1), "s")
+
+        predict = _cli(
+            "predict",
+            "--liquid",
+            "water",
+            "--grain",
+            "glass-90um",
+            "--D",
+            "3.1mm",
+            "--E",
+            "6e-5J",
+            "--json",
+        )
+        penv = {**os.environ, "CRATER_INFER_JAX_CACHE": str(tmp / "cache-p")}
+        results["predict_cold_s"] = _timed(predict, penv)[0]
+        results["predict_warm_s"] = _timed(predict, penv)[0]
+        print(
+            "predict --json: cold",
+            round(results["predict_cold_s"], 2),
+            "s, warm",
+            round(results["predict_warm_s"], 2),
+            "s",
+        )
+    (HERE / "results" / "overhead.json").write_text(json.dumps(results, indent=2))
+
+
+if __name__ == "__main__":
+    main()

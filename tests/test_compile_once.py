@@ -1,0 +1,67 @@
+"""Compile once per model structure: a second campaign of the same shapes compiles nothing."""
+
+import json
+import subprocess
+import sys
+
+import jax
+import numpy as np
+import pytest
+
+from crater_infer import fit
+
+from .helpers import campaign
+
+
+def _count_compiles():
+    count = [0]
+
+    def listen(event, seconds, **kwargs):
+        if event == "/jax/core/compile/backend_compile_duration":
+            count[0] += 1
+
+    jax.monitoring.register_event_duration_secs_listener(listen)
+    return count, listen
+
+
+@pytest.mark.slow
+def test_a_second_same_shaped_campaign_compiles_nothing_and_matches_a_fresh_process(tmp_path):
+    first, _ = campaign(tmp_path, keep=("Dc",), seed=1, name="first")
+    second, _ = campaign(tmp_path, keep=("Dc",), seed=2, name="second")
+    kwargs = dict(chains=2, draws=300, warmup=200, seed=7)
+    fit(first, "sh", **kwargs)
+    count, listen = _count_compiles()
+    try:
+        result = fit(second, "sh", **kwargs)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+    assert count[0] == 0, f"{count[0]} compilations in the second fit"
+
+    # the same seed in a fresh process gives the same draws
+    script = (
+        "import json, sys; import crater_infer as ci; "
+        f"r = ci.fit(sys.argv[1], 'sh', **{kwargs!r}); "
+        "print(json.dumps({k: r.datatree.posterior[k].values.tolist() for k in ('C', 'beta')}))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", script, str(tmp_path / "second")],
+        capture_output=True,
+        text=True,
+        check=True,
+        env={"CRATER_INFER_JAX_CACHE": "off", "PATH": "/usr/bin:/bin"},
+    )
+    fresh = json.loads(out.stdout.strip().splitlines()[-1])
+    for k in ("C", "beta"):
+        assert np.array_equal(np.asarray(fresh[k]), result.datatree.posterior[k].values), k
+
+
+def test_refits_and_laplace_fits_reuse_the_compiled_model(tmp_path):
+    first, _ = campaign(tmp_path, keep=("Dc", "dc"), seed=3, name="a")
+    second, _ = campaign(tmp_path, keep=("Dc", "dc"), seed=4, name="b")
+    fit(first, "quarter", method="laplace", draws=200)
+    count, listen = _count_compiles()
+    try:
+        fit(second, "quarter", method="laplace", draws=200)
+    finally:
+        jax.monitoring.unregister_event_duration_listener(listen)
+    assert count[0] == 0
