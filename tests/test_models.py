@@ -35,7 +35,7 @@ def test_dc_only_campaign_fits_only_the_diameter_law(tmp_path, monkeypatch):
         raise AssertionError("E* solved for a Dc-only campaign")
 
     monkeypatch.setattr(ph, "log_transition_energy", boom)
-    monkeypatch.setattr(ph.residue, "log_residue_diameter", boom)
+    monkeypatch.setattr(ph.observables, "log_residue_diameter_from_log", boom)
     info = model_transforms(problem)
     assert np.isfinite(float(info.potential_fn(info.z, problem.data, problem.obs)))
 

@@ -112,3 +112,74 @@ def test_float32_mode_is_refused_with_a_clear_message():
             ph.log_crater_diameter_sh(6e-5, 3.1e-3, 998.2, 1.74, 0.17)
     finally:
         jax.config.update("jax_enable_x64", True)
+
+
+def test_estar_is_flagged_where_the_law_has_no_crater_or_shrinks_with_energy():
+    from .helpers import impact
+
+    sh = ph.get_law("sh")
+
+    def estar(C, beta):
+        return ph.jamming_energy(sh, {"C": C, "beta": beta}, impact(), 1.19, 0.55).E_star
+
+    for C, beta in ((0.0, 0.17), (1.74, -0.05), (1.74, -0.3)):
+        sol = ph.jamming_energy(sh, {"C": C, "beta": beta}, impact(), 1.19, 0.55)
+        assert not bool(sol.ok) and float(sol.E_star) == np.inf, (C, beta)
+        grads = jax.grad(estar, argnums=(0, 1))(C, beta)
+        assert [float(g) for g in grads] == [0.0, 0.0], (C, beta)
+
+
+def test_spreading_law_limits_instead_of_nan():
+    law = ph.get_law("spreading")
+
+    def log_dc(E, eta):
+        return law.log_dc(
+            {"k": 0.9},
+            ph.Impact.of(
+                E=E,
+                D=3.1e-3,
+                rho=998.2,
+                sigma=0.0727,
+                eta=eta,
+                d_grain=9e-5,
+                rho_grain=2520.0,
+                phi=0.6,
+            ),
+        )
+
+    assert float(log_dc(0.0, 1e-3)) == -np.inf  # as every other law at E = 0
+    # the inviscid limit: D_max / D -> We^(1/2) / A
+    We = 998.2 * (2 * 6e-5 / (998.2 * np.pi / 6 * 3.1e-3**3)) * 3.1e-3 / 0.0727
+    expected = np.log(0.9 * 3.1e-3 * np.sqrt(We) / ph.A_LAAN)
+    assert float(log_dc(6e-5, 0.0)) == pytest.approx(expected, rel=1e-12)
+    assert float(log_dc(6e-5, 1e-40)) == pytest.approx(expected, rel=1e-6)
+
+
+def test_kinematics_gradients_at_the_ends():
+    g = jax.grad(lambda h: ph.energy_from_height(h, 3.1e-3, 998.2))(0.0)
+    m = 998.2 * np.pi / 6 * 3.1e-3**3
+    assert float(g) == pytest.approx(m * 9.81, rel=1e-12)  # dE/dh = m g at rest
+    assert float(ph.energy_from_height(0.5, 3.1e-3, 998.2)) == pytest.approx(
+        float(ph.impact_energy(ph.velocity_from_height(0.5, 3.1e-3, 998.2), 3.1e-3, 998.2)),
+        rel=1e-12,
+    )
+    ut = float(ph.terminal_velocity(3.1e-3))
+    for U in (ut, 1.5 * ut):
+        assert float(ph.height_from_velocity(U, 3.1e-3)) == np.inf
+        assert float(jax.grad(lambda u: ph.height_from_velocity(u, 3.1e-3))(U)) == 0.0
+
+
+def test_residue_of_an_overflowing_crater_is_not_nan():
+    # a sampler's excursion: ln D_c = 800 overflows D_c itself, but not ln D_g
+    def f(log_dc):
+        return ph.log_residue_diameter_from_log(
+            3.1e-3, log_dc, 9e-5, 998.2, 2520.0, 0.0727, 1.1, 1.55
+        )
+
+    for log_dc in (400.0, 800.0, 1e5):
+        assert np.isfinite(float(f(log_dc))) and np.isfinite(float(jax.grad(f)(log_dc)))
+    Dc = 0.011
+    assert float(f(np.log(Dc))) == pytest.approx(
+        float(ph.log_residue_diameter(3.1e-3, Dc, 9e-5, 998.2, 2520.0, 0.0727, 1.1, 1.55)),
+        rel=1e-13,
+    )

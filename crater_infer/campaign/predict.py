@@ -3,7 +3,6 @@
 import math
 
 import jax
-import jax.numpy as jnp
 import numpy as np
 
 from .. import physics as ph
@@ -86,9 +85,9 @@ def _forward(law):
         def forward(p, impact, width):
             log_dc = law.log_dc(p, impact)
             jam = ph.jamming_energy(law, {n: p[n] for n in law.params}, impact, p["A"], p["phi_c"])
-            log_dg = ph.log_residue_diameter(
+            log_dg = ph.log_residue_diameter_from_log(
                 impact.D,
-                jnp.exp(log_dc),
+                log_dc,
                 impact.d_grain,
                 impact.rho,
                 impact.rho_grain,

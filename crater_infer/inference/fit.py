@@ -31,14 +31,16 @@ METHODS = ("nuts", "svi", "laplace")
 
 @contextlib.contextmanager
 def compile_time():
-    """Seconds JAX spent compiling inside the block (a one-element list, filled on exit).
+    """Seconds XLA spent compiling inside the block (a one-element list, filled as it runs).
 
-    The listener is registered for the block only: importing the package registers none.
+    Only XLA's own compilation is counted: those events follow one another, where the
+    tracing events of nested functions nest and would count twice. The listener is
+    registered for the block only: importing the package registers none.
     """
     total = [0.0]
 
     def listen(event, seconds, **kwargs):
-        if event.startswith("/jax/core/compile") or "compile" in event and "cache" not in event:
+        if event == "/jax/core/compile/backend_compile_duration":
             total[0] += seconds
 
     jax.monitoring.register_event_duration_secs_listener(listen)
@@ -103,6 +105,7 @@ def fit(
         problem = build_problem(
             campaign, model, priors=priors, likelihood=likelihood, pool=pool, eiv=eiv, blocks=blocks
         )
+        t_setup = time.perf_counter()
         info = model_transforms(problem)
         mode = posterior_mode(problem, info)
         t_mode = time.perf_counter()
@@ -139,9 +142,12 @@ def fit(
     diagnostics["warnings"] += model_checks(parameters, problem.priors, n_obs)
     diagnostics["warnings"] += json.loads(problem.ds.attrs.get("warnings", "[]"))
     runtime = {
+        # setup + mode + sampling + postprocess = total; compile is the part of them that
+        # XLA spent compiling (tracing, the rest of the first call's overhead, is not in it)
         "total": t_end - t_start,
         "compile": compiled[0],
-        "mode": t_mode - t_start,
+        "setup": t_setup - t_start,
+        "mode": t_mode - t_setup,
         "sampling": t_sample - t_mode,  # warmup and draws, or the optimisation and draws
         "postprocess": t_end - t_sample,
     }

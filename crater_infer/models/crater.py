@@ -125,7 +125,7 @@ def crater_model(data: ModelData, obs=None, *, spec: ModelSpec, priors: dict):
         idx = data.eiv.idx
         h_true = data.eiv.h * jnp.exp(data.eiv.rel * z)
         D, rho = x.D[idx], x.rho[idx]
-        E_true = ph.impact_energy(ph.velocity_from_height(h_true, D, rho), D, rho)
+        E_true = ph.energy_from_height(h_true, D, rho)
         x = x._replace(E=x.E.at[idx].set(E_true))
         numpyro.deterministic("E_true", E_true)
 

@@ -25,6 +25,7 @@ from .jamming import (
 from .kinematics import (
     G,
     drop_mass,
+    energy_from_height,
     height_from_velocity,
     impact_energy,
     inverse_froude,
@@ -38,7 +39,13 @@ from .kinematics import (
 )
 from .laws import LAWS, PAPER_CONSTANTS, SHARED_CONSTANTS, Law, Param, get_law, law_table
 from .observables import log_observables, log_transition_energy
-from .residue import MARBLE_WIDTH, capillary_length, log_residue_diameter, marble_volume
+from .residue import (
+    MARBLE_WIDTH,
+    capillary_length,
+    log_residue_diameter,
+    log_residue_diameter_from_log,
+    marble_volume,
+)
 
 __all__ = [
     "A_LAAN",
@@ -55,6 +62,7 @@ __all__ = [
     "crater_depth",
     "drop_mass",
     "energy_conversion",
+    "energy_from_height",
     "get_law",
     "law_table",
     "height_from_velocity",
@@ -74,6 +82,7 @@ __all__ = [
     "log_pi_group",
     "log_observables",
     "log_residue_diameter",
+    "log_residue_diameter_from_log",
     "log_spreading_ratio_clanet",
     "log_spreading_ratio_laan",
     "log_transition_energy",

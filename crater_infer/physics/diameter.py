@@ -7,7 +7,7 @@ whole range from drop impacts (1e-7 J) to asteroid strikes (1e15 J).
 import jax.numpy as jnp
 
 from ._arrays import f64
-from .kinematics import G, log_pi_group, reynolds, velocity_from_energy, weber
+from .kinematics import G, log_pi_group, velocity_from_energy, weber
 
 A_LAAN = 1.24  # fitted constant of the Laan et al. (2014) spreading interpolation
 
@@ -73,8 +73,14 @@ def log_spreading_ratio_laan(We, Re, A=A_LAAN):
               \quad P = We\, Re^{-2/5}
     """
     We, Re = f64(We, Re)
-    log_p = jnp.log(We) - 0.4 * jnp.log(Re)
-    return 0.2 * jnp.log(Re) + 0.5 * log_p - jnp.logaddexp(jnp.log(A), 0.5 * log_p)
+    log_we = jnp.log(We)
+    return _log_laan(log_we, log_we - 0.4 * jnp.log(Re), A)
+
+
+def _log_laan(log_we, log_p, A=A_LAAN):
+    # Re^(1/5) P^(1/2) = We^(1/2): written so, it is -inf (not NaN) at We = 0, and finite
+    # in the inviscid limit Re -> inf (where D_max/D -> We^(1/2) / A)
+    return 0.5 * log_we - jnp.logaddexp(jnp.log(A), 0.5 * log_p)
 
 
 def log_spreading_ratio_clanet(We):
@@ -89,9 +95,12 @@ def log_crater_diameter_spreading(E, D, rho, sigma, eta, k):
     .. math:: D_c = k\, D_{max}(We, Re)
     """
     E, D, rho, sigma, eta, k = f64(E, D, rho, sigma, eta, k)
-    U = velocity_from_energy(E, D, rho)
-    ratio = log_spreading_ratio_laan(weber(U, D, rho, sigma), reynolds(U, D, rho, eta))
-    return jnp.log(k) + jnp.log(D) + ratio
+    # in logs: ln U = (ln 2E - ln m) / 2, We = rho U^2 D / sigma, P = We Re^(-2/5); each a
+    # sum of logarithms, so E = 0 or eta = 0 give a limit, never -inf + inf
+    log_u = 0.5 * (jnp.log(2 * E) - jnp.log(jnp.pi / 6 * rho * D**3))
+    log_we = jnp.log(rho) + 2 * log_u + jnp.log(D) - jnp.log(sigma)
+    log_p = 0.6 * (jnp.log(rho) + jnp.log(D)) + 1.6 * log_u - jnp.log(sigma) + 0.4 * jnp.log(eta)
+    return jnp.log(k) + jnp.log(D) + _log_laan(log_we, log_p)
 
 
 def log_crater_diameter_spreading_clanet(E, D, rho, sigma, k):

@@ -137,6 +137,10 @@ def _solve_one(law, params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_
     valid = (phi_c > 0) & (phi_c < 1) & (A > 0)
     for v in (*inputs, *params.values()):
         valid = valid & jnp.isfinite(v)
+    # parameters without a crater (C = 0: ln D_c = -inf) are invalid too, found before the
+    # solve so that their gradient is masked, not 0 * inf
+    probe = Impact(jnp.asarray(1e-6), D, rho, sigma, eta, d_grain, rho_grain, phi)
+    valid = valid & jnp.isfinite(jax.lax.stop_gradient(law.log_dc(params, probe)))
     # double where: invalid inputs (a sampler's overflow, phi_c >= 1) are replaced by
     # harmless ones before the solve, and the result is masked after it
     D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c = (
@@ -147,7 +151,16 @@ def _solve_one(law, params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_
     x = _root(law, rest)
     finite = jnp.isfinite(x)
     x = jnp.where(finite, x, 0.0)
-    ok = valid & finite & (jnp.abs(_raw_residual(x, (law, *rest))) < 1e-8)
+    args = (law, *jax.lax.stop_gradient(rest))
+    at = jax.lax.stop_gradient(x)
+    residual, slope = jax.jvp(lambda y: _raw_residual(y, args), (at,), (jnp.ones_like(at),))
+    lo, _ = _bracket(args)
+    # a physical root: the criterion met there, unmet at the bracket's lower end, crossed
+    # upward (the smallest root of a criterion growing with E; for beta < 0 the crater
+    # shrinks with E and none of this holds), with a finite crater (C = 0 has none)
+    ok = valid & finite & (jnp.abs(residual) < 1e-8)
+    ok = ok & (_raw_residual(lo, args) < 0) & (slope > 0)
+    ok = ok & jnp.isfinite(law.log_dc(params, Impact(jnp.exp(at), *rest[1:8])))
     return jnp.where(ok, jnp.exp(jnp.where(ok, x, 0.0)), jnp.inf), ok
 
 

@@ -80,12 +80,30 @@ def velocity_from_height(h, D, rho=RHO_WATER, g=G):
     return ut * jnp.sqrt(-jnp.expm1(-2 * g * h / ut**2))
 
 
+def energy_from_height(h, D, rho=RHO_WATER, g=G):
+    r"""Impact energy [J] after a fall from rest through height h [m] with quadratic drag.
+
+    .. math:: E = \tfrac12 m U_t^2 \left(1 - e^{-2 g h / U_t^2}\right)
+
+    the same as ``impact_energy(velocity_from_height(h, ...))`` without the square root,
+    so its gradient is finite at h = 0 (where it is m g).
+    """
+    h, D, rho = f64(h, D, rho)
+    ut = terminal_velocity(D, rho)
+    return 0.5 * drop_mass(D, rho) * ut**2 * -jnp.expm1(-2 * g * h / ut**2)
+
+
 def height_from_velocity(U, D, rho=RHO_WATER, g=G):
-    """Release height [m] that gives impact velocity U [m/s]; inf at or above U_t."""
+    """Release height [m] that gives impact velocity U [m/s]; inf at or above U_t.
+
+    Its gradient is finite below U_t and zero at and above it (where the height is inf).
+    """
     U, D, rho = f64(U, D, rho)
     ut = terminal_velocity(D, rho)
-    x = jnp.clip((U / ut) ** 2, 0.0, 1.0)
-    return -(ut**2) / (2 * g) * jnp.log1p(-x)
+    x = (U / ut) ** 2
+    reached = x >= 1
+    safe = jnp.where(reached, 0.5, jnp.maximum(x, 0.0))  # double where: no inf * 0 in grad
+    return jnp.where(reached, jnp.inf, -(ut**2) / (2 * g) * jnp.log1p(-safe))
 
 
 def weber(U, D, rho, sigma):

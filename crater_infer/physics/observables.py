@@ -9,7 +9,7 @@ import jax.numpy as jnp
 from .impact import Impact
 from .jamming import jamming_energy
 from .laws import Law
-from .residue import MARBLE_WIDTH, log_residue_diameter
+from .residue import MARBLE_WIDTH, log_residue_diameter_from_log
 
 
 def log_observables(
@@ -33,9 +33,9 @@ def log_observables(
     if "dc" in need:
         out["dc"] = jnp.log(params["alpha"]) + rows("dc", log_dc)
     if "Dg" in need:
-        out["Dg"] = log_residue_diameter(
+        out["Dg"] = log_residue_diameter_from_log(
             rows("Dg", x.D),
-            jnp.exp(rows("Dg", log_dc)),
+            rows("Dg", log_dc),
             rows("Dg", x.d_grain),
             rows("Dg", x.rho),
             rows("Dg", x.rho_grain),

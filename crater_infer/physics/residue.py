@@ -45,16 +45,32 @@ def log_residue_diameter(D, Dc, d_grain, rho, rho_grain, sigma, C1, C2, width=MA
     width 0.5 spreads the crossover over about a decade of D_m either side; any positive
     width, however small, stays differentiable.
     """
-    D, Dc, d_grain, rho, rho_grain, sigma, C1, C2, width = f64(
-        D, Dc, d_grain, rho, rho_grain, sigma, C1, C2, width
+    D, Dc = f64(D, Dc)
+    return log_residue_diameter_from_log(
+        D, jnp.log(Dc), d_grain, rho, rho_grain, sigma, C1, C2, width, g
     )
-    v_drop = jnp.pi / 6 * D**3
-    v_sand = jnp.pi / 6 * d_grain * Dc**2
-    v_m = v_drop + v_sand
-    rho_m = (rho * v_drop + rho_grain * v_sand) / v_m
-    log_dm = jnp.log(6 * v_m / jnp.pi) / 3
+
+
+def log_residue_diameter_from_log(
+    D, log_Dc, d_grain, rho, rho_grain, sigma, C1, C2, width=MARBLE_WIDTH, g=G
+):
+    """:func:`log_residue_diameter` from ln D_c, every volume in log space.
+
+    No volume or density is formed in linear space, so a crater diameter that overflows
+    (a sampler's excursion) gives a finite or infinite ln D_g, never NaN.
+    """
+    D, log_Dc, d_grain, rho, rho_grain, sigma, C1, C2, width = f64(
+        D, log_Dc, d_grain, rho, rho_grain, sigma, C1, C2, width
+    )
+    log_sixth_pi = jnp.log(jnp.pi / 6)
+    log_v_drop = log_sixth_pi + 3 * jnp.log(D)
+    log_v_sand = log_sixth_pi + jnp.log(d_grain) + 2 * log_Dc
+    log_v_m = jnp.logaddexp(log_v_drop, log_v_sand)
+    # the mixture density, a weighted mean with weights v_drop / v_m and v_sand / v_m
+    rho_m = rho * jnp.exp(log_v_drop - log_v_m) + rho_grain * jnp.exp(log_v_sand - log_v_m)
+    log_dm = (log_v_m - log_sixth_pi) / 3
     log_kinv = 0.5 * (jnp.log(sigma) - jnp.log(rho_m * g))
     log_small = jnp.log(C1) + log_dm
-    log_large = jnp.log(C2) + 0.5 * (jnp.log(3 * v_m / jnp.pi) - log_kinv)
+    log_large = jnp.log(C2) + 0.5 * (jnp.log(3 / jnp.pi) + log_v_m - log_kinv)
     w = jax.nn.sigmoid((log_dm - log_kinv) / width)
     return log_small + w * (log_large - log_small)
