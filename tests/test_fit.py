@@ -298,3 +298,15 @@ def test_the_fit_file_carries_what_plotting_needs(tmp_path):
     assert const["impact_liquid"].values.tolist() == ds.liquid.values.tolist()
     assert const["rho"].attrs["units"] == "kg/m^3" and const["E"].attrs["units"] == "J"
     assert np.allclose(const["Pi"], ds.E / (ds.rho * 9.81 * ds.D**4), rtol=1e-12)
+
+
+def test_a_law_that_misfits_is_told_by_its_residual_trends():
+    # quarter-demo is simulated from the 1/4-power law, which has no viscosity in it;
+    # sh's D^(1-4 beta) cannot follow it across liquids, and its residuals show it
+    def misfits(law):
+        result = fit(DATA / "quarter-demo", law, method="laplace", draws=300, blocks=("Dc",))
+        return [w for w in result.diagnostics["warnings"] if w.startswith("misfit")]
+
+    assert misfits("quarter") == []
+    found = misfits("sh")
+    assert found and "residuals of Dc trend with the viscosity" in found[0]

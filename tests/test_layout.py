@@ -114,14 +114,17 @@ def test_shipped_campaign_fits_are_unchanged(case):
     post = result.datatree.posterior
     # the same parameters (a pooled fit now also reports each group's constant)
     assert [n for n in result.parameters if "[" not in n] == list(ref["mean"])
+    # the same seed gives the same draws: Laplace draws to a millionth of a posterior sd;
+    # NUTS trajectories amplify rounding-level changes of the physics (a root solved to
+    # 2e-14 by another method) over hundreds of iterations, so to a thousandth
+    tol = 1e-6 if kwargs["method"] == "laplace" else 1e-3
     for name in ref["mean"]:
         sd = ref["sd"][name]
-        # the same seed gives the same draws: agreement to a millionth of a posterior sd
-        assert abs(float(post[name].mean()) - ref["mean"][name]) < 1e-6 * sd, name
-        assert abs(float(post[name].std()) - sd) < 1e-6 * sd, name
-        assert abs(float(post[name].values[0, 0]) - ref["first_draw"][name]) < 1e-6 * sd, name
+        assert abs(float(post[name].mean()) - ref["mean"][name]) < tol * sd, name
+        assert abs(float(post[name].std()) - sd) < tol * sd, name
+        assert abs(float(post[name].values[0, 0]) - ref["first_draw"][name]) < tol * sd, name
     ll = sum(float(result.datatree.log_likelihood[b].sum()) for b in result.spec.blocks)
-    assert np.isclose(ll, ref["ll_sum"], rtol=1e-9)
+    assert np.isclose(ll, ref["ll_sum"], rtol=1e-9 if kwargs["method"] == "laplace" else 1e-6)
 
 
 def test_readme_law_table_is_the_registrys():

@@ -154,3 +154,55 @@ def _prior_location(prior: dict):
     if prior["dist"] in ("normal", "truncnormal"):
         return prior["loc"], prior["scale"]
     return None, None
+
+
+TREND_P = 1e-4  # a residual trend this unlikely under a law that fits is reported
+INPUTS = ("E", "D", "eta", "sigma", "d_grain", "rho_grain")
+MEANING = {
+    "E": "the impact energy",
+    "D": "the drop size",
+    "eta": "the viscosity",
+    "sigma": "the surface tension",
+    "d_grain": "the grain size",
+    "rho_grain": "the grain density",
+}
+
+
+def _ranks(x):
+    order = np.argsort(x, kind="stable")
+    ranks = np.empty(x.size)
+    ranks[order] = np.arange(x.size)
+    return ranks
+
+
+def misfit_checks(dt, blocks) -> list[str]:
+    """Warnings where a diameter's (or depth's, residue's) residuals trend with an input.
+
+    The standardised residual of each observation against its posterior predictive (in
+    logs) should not depend on E, D, viscosity, surface tension, grain size or density
+    if the law captures how the observable does; a Spearman rank correlation whose
+    two-sided p-value is below ``TREND_P`` is reported. (On the shipped campaigns, the
+    true law shows no trend with p below 0.07; a wrong one, trends with p below 1e-10.)
+    """
+    out = []
+    for b in (b for b in ("Dc", "dc", "Dg") if b in blocks):
+        y = np.log(np.asarray(dt.observed_data[b].values, dtype=float))
+        pp = np.log(np.asarray(dt.posterior_predictive[b].values, dtype=float)).reshape(-1, y.size)
+        sd = pp.std(axis=0)
+        if y.size < 10 or not np.all(np.isfinite(pp)) or np.any(sd == 0):
+            continue
+        res = (y - pp.mean(axis=0)) / sd
+        rows = np.asarray(dt.constant_data[f"{b}_impact"].values)
+        for name in INPUTS:
+            x = np.log(np.asarray(dt.constant_data[name].values, dtype=float)[rows])
+            if np.ptp(x) == 0:
+                continue
+            rho = float(np.corrcoef(_ranks(x), _ranks(res))[0, 1])
+            p = math.erfc(abs(rho) * math.sqrt((y.size - 1) / 2))
+            if p < TREND_P:
+                out.append(
+                    f"misfit: the residuals of {b} trend with {MEANING[name]} (Spearman "
+                    f"{rho:+.2f}, p = {p:.1g}): the law misses how {b} depends on {name}; "
+                    "compare it with its rivals (crater-infer compare)"
+                )
+    return out

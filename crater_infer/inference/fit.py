@@ -18,7 +18,7 @@ import numpy as np
 from .. import physics as ph
 from ..errors import InputError
 from .datatree import build_datatree, fit_attrs
-from .diagnostics import diagnose, model_checks, summarise
+from .diagnostics import diagnose, misfit_checks, model_checks, summarise
 from .mode import laplace_log_evidence, posterior_mode
 from .problem import build_problem
 from .refit import constrain
@@ -140,6 +140,7 @@ def fit(
         parameters.update(summarise(dt, group_constants))
     n_obs = sum(int(v.shape[0]) for v in problem.obs.values())
     diagnostics["warnings"] += model_checks(parameters, problem.priors, n_obs)
+    diagnostics["warnings"] += misfit_checks(dt, problem.spec.blocks)
     diagnostics["warnings"] += json.loads(problem.ds.attrs.get("warnings", "[]"))
     runtime = {
         # setup + mode + sampling + postprocess = total; compile is the part of them that

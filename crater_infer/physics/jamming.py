@@ -87,22 +87,47 @@ def _bracket(args):
 
 
 _X_LIMIT = 200.0
-_BISECTIONS = 44  # the bracket (at most 400 wide in ln E) shrinks to below 3e-11
-_NEWTON_STEPS = 3  # then Newton's method polishes to machine precision
+X_TOL = 1e-12  # the bracket's width in ln E at which the iteration stops
+MAX_ITERATIONS = 100  # a bound only: 2000 random configurations took at most 8
+_NEWTON_STEPS = 1  # then one Newton step polishes to machine precision
 
 
 def _find_root(law, rest):
-    """Bisection on the guaranteed bracket, then safeguarded Newton steps (no gradient)."""
+    """Regula falsi with the Illinois rule on the guaranteed bracket, then a Newton step.
+
+    The Illinois rule (halving the residual at an end kept twice in a row) gives
+    superlinear convergence while the root stays bracketed. Over 2000 random
+    configurations (benchmarks/estar_solver.py) it needed 5.4 iterations on average and 8
+    at most, agreeing with 44 bisections and three Newton steps to 2e-14 in ln E, at half
+    the cost. Returns ln E* (no gradient: see ``_root``).
+    """
+    return solve_counted(law, rest)[0]
+
+
+def solve_counted(law, rest):
+    """(ln E*, the number of Illinois iterations it took): :func:`_find_root`'s work."""
     args = (law, *rest)
     lo0, hi0 = _bracket(args)
 
-    def halve(_, bracket):
-        lo, hi = bracket
-        mid = 0.5 * (lo + hi)
-        above = _residual(mid, args) > 0
-        return jnp.where(above, lo, mid), jnp.where(above, mid, hi)
+    def unfinished(c):
+        a, b, fa, fb, side, it, x = c
+        return (b - a > X_TOL) & (it < MAX_ITERATIONS)
 
-    lo, hi = jax.lax.fori_loop(0, _BISECTIONS, halve, (lo0, hi0))
+    def step(c):
+        a, b, fa, fb, side, it, _ = c
+        x = (a * fb - b * fa) / (fb - fa)
+        x = jnp.where(jnp.isfinite(x) & (x > a) & (x < b), x, 0.5 * (a + b))
+        fx = _residual(x, args)
+        above = fx > 0
+        a_new, b_new = jnp.where(above, a, x), jnp.where(above, x, b)
+        fa_new = jnp.where(above, jnp.where(side == 1, 0.5 * fa, fa), fx)
+        fb_new = jnp.where(above, fx, jnp.where(side == -1, 0.5 * fb, fb))
+        exact = fx == 0
+        a_new, b_new = jnp.where(exact, x, a_new), jnp.where(exact, x, b_new)
+        return a_new, b_new, fa_new, fb_new, jnp.where(above, 1, -1), it + 1, x
+
+    start = (lo0, hi0, _residual(lo0, args), _residual(hi0, args), 0, 0, hi0)
+    *_, iterations, x = jax.lax.while_loop(unfinished, step, start)
 
     def newton(_, x):
         g, dg = jax.jvp(lambda y: _residual(y, args), (x,), (jnp.ones_like(x),))
@@ -110,7 +135,7 @@ def _find_root(law, rest):
         inside = jnp.isfinite(step) & (step >= lo0) & (step <= hi0)
         return jnp.where(inside, step, x)
 
-    return jax.lax.fori_loop(0, _NEWTON_STEPS, newton, 0.5 * (lo + hi))
+    return jax.lax.fori_loop(0, _NEWTON_STEPS, newton, x), iterations
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
@@ -176,8 +201,9 @@ def jamming_energy(law: Law, params, config: Impact, A, phi_c) -> JammingSolutio
     .. math:: \frac{V_{sand}}{V_m - V_{imb}} = \phi_c, \qquad V_m - V_{imb} > 0,
 
     with :math:`V_{sand} = \pi d_g D_c^2 / 6` and D_c from ``law``. It is found on the
-    pole-free log form (see ``_residual``), which has a single root: bisection on a
-    guaranteed bracket to 3e-11 in ln E, then three safeguarded Newton steps. The pole of
+    pole-free log form (see ``_residual``), which has a single root: regula falsi with
+    the Illinois rule on a guaranteed bracket to 1e-12 in ln E (about 5 iterations), then
+    a safeguarded Newton step. The pole of
     the raw ratio plays no part. Gradients (of any order) come from the implicit function
     theorem through a ``custom_jvp``, never from the iterations; a scalar root needs no
     linear solver, so a sampler's divergent excursion yields a flagged ``inf``, never an
