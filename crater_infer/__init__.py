@@ -7,7 +7,7 @@ The inference and comparison layers (NumPyro, ArviZ) are imported on first use, 
 
 import importlib
 
-from ._config import enable_x64
+from ._config import enable_compilation_cache, enable_x64
 from ._version import __version__
 
 enable_x64()
@@ -57,6 +57,7 @@ __all__ = [
     "InputError",
     "Liquid",
     "compare",
+    "enable_compilation_cache",
     "enable_x64",
     "fit",
     "get_grain",

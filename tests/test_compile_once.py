@@ -55,9 +55,12 @@ def test_a_second_same_shaped_campaign_compiles_nothing_and_matches_a_fresh_proc
         assert np.array_equal(np.asarray(fresh[k]), result.datatree.posterior[k].values), k
 
 
-def test_refits_and_laplace_fits_reuse_the_compiled_model(tmp_path):
-    first, _ = campaign(tmp_path, keep=("Dc", "dc"), seed=3, name="a")
-    second, _ = campaign(tmp_path, keep=("Dc", "dc"), seed=4, name="b")
+def test_campaigns_of_similar_sizes_share_the_compiled_model(tmp_path):
+    # every observable: which impacts have depths, residues and labels differs by seed, so
+    # the blocks' lengths differ; padded to the same buckets, they share one compilation
+    first, _ = campaign(tmp_path, seed=3, name="a")
+    second, _ = campaign(tmp_path, seed=4, name="b")
+    assert int(np.isfinite(first.Dg).sum()) != int(np.isfinite(second.Dg).sum())
     fit(first, "quarter", method="laplace", draws=200)
     count, listen = _count_compiles()
     try:

@@ -170,3 +170,27 @@ def test_stiff_campaign_log_density_and_gradient_finite(tmp_path, law):
         else:
             assert float(value) == np.inf
     assert finite >= 100
+
+
+def test_padding_to_buckets_is_masked_and_stripped(tmp_path):
+    from crater_infer.models.data import bucket, build_data
+
+    assert [bucket(n) for n in (1, 16, 17, 100, 498, 512, 513)] == [16, 16, 20, 112, 512, 512, 640]
+    assert all(n <= bucket(n) <= max(16, 1.25 * n) for n in range(1, 5000))
+    ds, _ = campaign(tmp_path, seed=9)
+    problem = build_problem(ds, "sh")
+    n = problem.counts
+    assert n["impact"] == ds.sizes["impact"] and problem.data.impacts.D.shape[0] == bucket(
+        n["impact"]
+    )
+    for b in problem.spec.blocks:
+        mask = np.asarray(getattr(problem.data, b).mask)
+        assert mask.shape[0] == bucket(n[b]) and mask[: n[b]].all() and not mask[n[b] :].any()
+        assert problem.real_obs[b].shape == (n[b],)
+    # the padded model's log density is the unpadded one's
+    unpadded = build_problem(ds, "sh")
+    unpadded.data, unpadded.obs, _, _ = build_data(ds, problem.spec.blocks, pad=False)
+    info_pad, info_raw = model_transforms(problem), model_transforms(unpadded)
+    u_pad = info_pad.potential_fn(info_pad.z, problem.data, problem.obs)
+    u_raw = info_raw.potential_fn(info_raw.z, unpadded.data, unpadded.obs)
+    assert float(u_pad) == pytest.approx(float(u_raw), rel=1e-12)

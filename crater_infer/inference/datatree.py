@@ -43,6 +43,10 @@ def build_datatree(
     flat = {k: v.reshape((chains * draws,) + v.shape[2:]) for k, v in posterior.items()}
     predictive = predictive_draws(info, blocks, prior_draws)
     ll, ppc, prior = predictive(k_ppc, k_prior, flat, problem.data, problem.obs)
+    n = problem.counts  # without the padding
+    ll = {k: np.asarray(v)[..., : n[k]] for k, v in ll.items() if k in blocks}
+    ppc = {k: np.asarray(v)[..., : n[k]] for k, v in ppc.items()}
+    prior = {k: np.asarray(v)[..., : n[k]] if k in blocks else v for k, v in prior.items()}
     ll = {k: np.asarray(v).reshape(chains, draws, -1) for k, v in ll.items() if k in blocks}
     ppc = {k: np.asarray(v).reshape(chains, draws, -1) for k, v in ppc.items()}
     prior_params = {
@@ -53,12 +57,13 @@ def build_datatree(
     constant = {}
     for b in ("Dc", "dc", "Dg", "morphology"):
         if b in blocks:
-            constant[f"{b}_impact"] = np.asarray(getattr(data, b).idx)
+            constant[f"{b}_impact"] = np.asarray(getattr(data, b).idx)[: n[b]]
     if "Estar" in blocks:
-        constant["Estar_transition"] = np.arange(len(problem.obs["Estar"]))
+        constant["Estar_transition"] = np.arange(n["Estar"])
     for k in ph.impact.FIELDS:  # what plotting needs, without reloading the campaign
-        constant[k] = np.asarray(getattr(data.impacts, k))
-    constant["Pi"] = np.asarray(ph.pi_group(data.impacts.E, data.impacts.D, data.impacts.rho))
+        constant[k] = np.asarray(getattr(data.impacts, k))[: n["impact"]]
+    constant["Pi"] = ph.pi_group(constant["E"], constant["D"], constant["rho"])
+    constant["Pi"] = np.asarray(constant["Pi"])
     constant["impact_liquid"] = problem.ds.liquid.values.astype(str)
     constant["impact_grain"] = problem.ds.grain.values.astype(str)
     dims = {
@@ -78,7 +83,7 @@ def build_datatree(
         "posterior_predictive": ppc,
         "prior": prior_params,
         "prior_predictive": prior_pred,
-        "observed_data": {k: np.asarray(v) for k, v in problem.obs.items()},
+        "observed_data": {k: np.asarray(v) for k, v in problem.real_obs.items()},
         "constant_data": constant,
     }
     if sample_stats:
@@ -107,7 +112,7 @@ def fit_attrs(problem, method, seed, chains, draws, warmup, mode, target_accept)
         "campaign_laws_file": ds.attrs.get("laws_file", ""),
         "campaign_synthetic": int(ds.attrs.get("synthetic", 0)),
         "campaign_n_impacts": int(ds.sizes["impact"]),
-        "observations_fingerprint": observations_fingerprint(problem.obs),
+        "observations_fingerprint": observations_fingerprint(problem.real_obs),
         "model": problem.spec.law,
         "observables": ",".join(problem.spec.blocks),
         "likelihood": problem.spec.likelihood,

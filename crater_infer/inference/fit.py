@@ -138,7 +138,7 @@ def fit(
     parameters, diagnostics = diagnose(dt, problem.spec.parameter_names(), method, mode.converged)
     if group_constants:  # the pooled prefactor of each liquid and bed, e.g. C_grain[glass-90um]
         parameters.update(summarise(dt, group_constants))
-    n_obs = sum(int(v.shape[0]) for v in problem.obs.values())
+    n_obs = sum(problem.counts[b] for b in problem.obs)
     diagnostics["warnings"] += model_checks(parameters, problem.priors, n_obs)
     diagnostics["warnings"] += misfit_checks(dt, problem.spec.blocks)
     diagnostics["warnings"] += json.loads(problem.ds.attrs.get("warnings", "[]"))

@@ -4,6 +4,7 @@ import functools
 import json
 from dataclasses import dataclass
 
+import numpy as np
 import xarray as xr
 
 from .. import physics as ph
@@ -25,6 +26,12 @@ class Problem:
     obs: dict
     labels: dict
     model: callable
+    counts: dict  # the real rows of each block and of "impact" (the arrays are padded)
+
+    @property
+    def real_obs(self) -> dict:
+        """The observations without their padding."""
+        return {b: np.asarray(v)[: self.counts[b]] for b, v in self.obs.items()}
 
 
 def _law_of(ds, model):
@@ -64,10 +71,10 @@ def build_problem(
     if law.origin != ph.laws.SHIPPED:
         # a user's law is checked on this campaign's impacts before any sampling
         check_law(law, ph.Impact(*(ds[k].values for k in ph.impact.FIELDS)), "on the campaign")
-    data, obs, labels = build_data(ds, found, eiv=eiv)
+    data, obs, labels, counts = build_data(ds, found, eiv=eiv)
     campaign_priors = json.loads(ds.attrs.get("priors", "{}") or "{}")
     check_prior_names(campaign_priors, ds.attrs.get("source", "the campaign"))
     campaign_priors = {k: v for k, v in campaign_priors.items() if k in spec.parameter_names()}
     pri = resolve_priors(law, spec.parameter_names(), campaign_priors, priors)
     model_fn = functools.partial(crater_model, spec=spec, priors=pri)
-    return Problem(ds, spec, pri, data, obs, labels, model_fn)
+    return Problem(ds, spec, pri, data, obs, labels, model_fn, counts)

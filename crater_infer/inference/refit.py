@@ -60,4 +60,5 @@ def pointwise_log_likelihood(result: FitResult, samples: dict) -> dict:
     ll = result.transforms.batched_log_likelihood(
         {k: jnp.asarray(v) for k, v in samples.items()}, problem.data, problem.obs
     )
-    return {k: np.asarray(v) for k, v in ll.items() if k in problem.spec.blocks}
+    n = problem.counts
+    return {k: np.asarray(v)[..., : n[k]] for k, v in ll.items() if k in problem.spec.blocks}

@@ -67,7 +67,7 @@ class FitResult:
             eiv=self.spec.eiv,
             blocks=self.spec.blocks,
         )
-        if observations_fingerprint(problem.obs) != a["observations_fingerprint"]:
+        if observations_fingerprint(problem.real_obs) != a["observations_fingerprint"]:
             raise InputError(
                 f"{where}the campaign at {campaign} no longer holds the observations this "
                 "fit used (its fingerprint differs); refit with crater-infer fit"

@@ -15,6 +15,30 @@ from ..campaign import BELOW_ESTAR
 from ..errors import InputError
 
 SHAPE_BLOCKS = ("Dc", "dc", "Dg")  # positive observables, one per impact where measured
+BLOCK_NAMES = (*SHAPE_BLOCKS, "morphology", "Estar")
+
+
+def bucket(n: int) -> int:
+    """The padded length of n rows: at least 16, and at most 25% more than n.
+
+    Campaigns of similar sizes then share array shapes, so one compiled model serves
+    them all; the padded rows are masked out of the likelihood.
+    """
+    if n <= 16:
+        return 16
+    step = 2 ** (n.bit_length() - 3)
+    return -(-n // step) * step
+
+
+def _pad(a, n, fill=None):
+    """``a`` lengthened to ``n`` along its first axis (with its first value, or ``fill``)."""
+    a = np.asarray(a)
+    if a.shape[0] >= n:
+        return a
+    value = a[:1] if fill is None else np.full((1, *a.shape[1:]), fill, dtype=a.dtype)
+    if value.shape[0] == 0:
+        value = np.zeros((1, *a.shape[1:]), dtype=a.dtype)
+    return np.concatenate([a, np.repeat(value, n - a.shape[0], axis=0)])
 
 
 class Measured(NamedTuple):
@@ -76,11 +100,15 @@ class ModelData(NamedTuple):
     eiv: LatentHeights | None = None
 
     def with_masks(self, masks: dict) -> "ModelData":
-        """The same data with the observations where ``masks[block]`` is False held out."""
+        """The same data with the observations where ``masks[block]`` is False held out.
+
+        A mask covers the block's real observations; its padding stays masked.
+        """
         out = self
         for block, keep in masks.items():
             part = getattr(self, block)
-            out = out._replace(**{block: part._replace(mask=jnp.asarray(keep, dtype=bool))})
+            keep = _pad(np.asarray(keep, dtype=bool), part.mask.shape[0], False)
+            out = out._replace(**{block: part._replace(mask=jnp.asarray(keep))})
         return out
 
 
@@ -94,7 +122,7 @@ def _f64(a):
     return jnp.asarray(a, dtype=jnp.float64)
 
 
-def _measured(ds, name):
+def _measured(ds, name, pad):
     """(Measured, observations) of the positive observable ``name``."""
     value = ds[name].values
     use = np.isfinite(value)
@@ -103,8 +131,13 @@ def _measured(ds, name):
         use &= np.isin(ds.morphology.values, ("",) + BELOW_ESTAR)
     idx = np.flatnonzero(use)
     err = ds[f"{name}_err"].values[idx] if f"{name}_err" in ds else np.full(idx.size, np.nan)
-    part = Measured(jnp.asarray(idx), jnp.asarray(_rel(err, value[idx])), jnp.ones(idx.size, bool))
-    return part, jnp.asarray(value[idx])
+    n = pad(idx.size)
+    part = Measured(
+        jnp.asarray(_pad(idx, n, 0)),
+        jnp.asarray(_pad(_rel(err, value[idx]), n, 0.0)),
+        jnp.asarray(_pad(np.ones(idx.size, bool), n, False)),
+    )
+    return part, jnp.asarray(_pad(value[idx], n))
 
 
 class _Configurations:
@@ -128,15 +161,21 @@ class _Configurations:
         return np.asarray([first[k] for k in self.keys])
 
 
-def _labels(ds, configs):
+def _labels(ds, configs, pad):
     label = ds.morphology.values.astype(str)
     idx = np.flatnonzero(label != "")
     cfg = [configs.of(ds.liquid.values[i], ds.grain.values[i], ds.D.values[i]) for i in idx]
-    part = Labels(jnp.asarray(idx), jnp.asarray(cfg), jnp.ones(idx.size, dtype=bool))
-    return part, jnp.asarray(~np.isin(label[idx], BELOW_ESTAR), dtype=jnp.int32)
+    n = pad(idx.size)
+    part = Labels(
+        jnp.asarray(_pad(idx, n, 0)),
+        jnp.asarray(_pad(np.asarray(cfg, dtype=int), n, 0)),
+        jnp.asarray(_pad(np.ones(idx.size, dtype=bool), n, False)),
+    )
+    above = ~np.isin(label[idx], BELOW_ESTAR)
+    return part, jnp.asarray(_pad(above.astype(np.int32), n, 0), dtype=jnp.int32)
 
 
-def _transitions(ds, configs):
+def _transitions(ds, configs, pad):
     cfg = []
     for tl, tg, tD in zip(
         ds.transition_liquid.values, ds.transition_grain.values, ds.transition_D.values
@@ -145,10 +184,13 @@ def _transitions(ds, configs):
         nearest = same[np.argmin(np.abs(ds.D.values[same] - tD))]
         cfg.append(configs.of(tl, tg, ds.D.values[nearest]))
     err = ds.Estar_err.values if "Estar_err" in ds else np.full(len(cfg), np.nan)
+    n = pad(len(cfg))
     part = Transitions(
-        jnp.asarray(cfg), jnp.asarray(_rel(err, ds.Estar.values)), jnp.ones(len(cfg), dtype=bool)
+        jnp.asarray(_pad(np.asarray(cfg, dtype=int), n, 0)),
+        jnp.asarray(_pad(_rel(err, ds.Estar.values), n, 0.0)),
+        jnp.asarray(_pad(np.ones(len(cfg), dtype=bool), n, False)),
     )
-    return part, jnp.asarray(ds.Estar.values)
+    return part, jnp.asarray(_pad(ds.Estar.values, n))
 
 
 def _latent_heights(ds):
@@ -165,13 +207,21 @@ def _latent_heights(ds):
     )
 
 
-def build_data(ds, blocks, eiv=False):
-    """(data, obs, labels): the model's :class:`ModelData`, observations and material names."""
-    impacts = ph.Impact(*(_f64(ds[k].values) for k in ph.impact.FIELDS))
+def build_data(ds, blocks, eiv=False, pad=True):
+    """(data, obs, labels, counts): the model's :class:`ModelData`, observations (padded),
+    material names, and the real number of rows of each block (and of ``impact``).
+
+    With ``pad``, every block is lengthened to a :func:`bucket` size, its padding masked,
+    so campaigns of similar sizes share one compiled model (not with ``eiv``, whose latent
+    heights are parameters).
+    """
+    size = bucket if pad and not eiv else (lambda n: n)
+    n_impacts = ds.sizes["impact"]
+    impacts = ph.Impact(*(_f64(_pad(ds[k].values, size(n_impacts))) for k in ph.impact.FIELDS))
     fields, obs = {}, {}
     for name in SHAPE_BLOCKS:
         if name in blocks:
-            fields[name], obs[name] = _measured(ds, name)
+            fields[name], obs[name] = _measured(ds, name, size)
 
     liquids, liquid_idx = np.unique(ds.liquid.values.astype(str), return_inverse=True)
     grains, grain_idx = np.unique(ds.grain.values.astype(str), return_inverse=True)
@@ -181,18 +231,21 @@ def build_data(ds, blocks, eiv=False):
         # E* is solved once per configuration (liquid, grain, D), not per impact
         configs = _Configurations(ds)
         if "morphology" in blocks:
-            fields["morphology"], obs["morphology"] = _labels(ds, configs)
+            fields["morphology"], obs["morphology"] = _labels(ds, configs, size)
         if "Estar" in blocks:
-            fields["Estar"], obs["Estar"] = _transitions(ds, configs)
-        rows = configs.rows()
+            fields["Estar"], obs["Estar"] = _transitions(ds, configs, size)
+        rows = _pad(configs.rows(), size(len(configs.keys)))  # E* of padding: config 0's
         fields["configs"] = ph.Impact(
             None, *(_f64(ds[k].values[rows]) for k in ph.impact.FIELDS[1:])
         )
         cfg_liquid, cfg_grain = jnp.asarray(liquid_idx[rows]), jnp.asarray(grain_idx[rows])
+    n = size(n_impacts)
     groups = Groups(
-        Group(jnp.asarray(liquid_idx), jnp.arange(len(liquids)), cfg_liquid),
-        Group(jnp.asarray(grain_idx), jnp.arange(len(grains)), cfg_grain),
+        Group(jnp.asarray(_pad(liquid_idx, n, 0)), jnp.arange(len(liquids)), cfg_liquid),
+        Group(jnp.asarray(_pad(grain_idx, n, 0)), jnp.arange(len(grains)), cfg_grain),
     )
     if eiv:
         fields["eiv"] = _latent_heights(ds)
-    return ModelData(impacts, groups, **fields), obs, labels
+    counts = {"impact": n_impacts}
+    counts |= {b: int(np.asarray(fields[b].mask).sum()) for b in BLOCK_NAMES if b in fields}
+    return ModelData(impacts, groups, **fields), obs, labels, counts
