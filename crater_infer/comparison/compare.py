@@ -69,7 +69,8 @@ class Comparison:
 
             def g(k, fmt):
                 v = m.get(k)
-                return format(v, fmt) if isinstance(v, (int, float)) and math.isfinite(v) else "-"
+                ok = isinstance(v, (int, float)) and math.isfinite(v)
+                return format(v + 0.0, fmt) if ok else "-"  # + 0.0: no "-0.0"
 
             lines.append(
                 f"{m['model']:<18}{g('elpd_loo', '.1f'):>10}{g('se', '.1f'):>8}"
