@@ -25,5 +25,7 @@ def enable_compilation_cache(path=None) -> None:
     if str(path) == "off":
         return
     jax.config.update("jax_compilation_cache_dir", str(path))
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.2)
+    # every program, however small: the command line's eager steps (kinematics, the
+    # Laplace algebra) cost about 20 ms each to compile and a millisecond to load
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)

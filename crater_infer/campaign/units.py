@@ -29,8 +29,15 @@ SI_UNITS = {
 
 @lru_cache(maxsize=1)
 def registry() -> pint.UnitRegistry:
-    """The package's pint registry (``um`` and ``µm`` both mean micrometre)."""
-    return pint.UnitRegistry()
+    """The package's pint registry (``um`` and ``µm`` both mean micrometre).
+
+    pint keeps its parsed unit definitions in its own cache folder (``cache_folder=
+    ":auto:"``), so a registry takes about 15 ms instead of 0.4 s after the first.
+    """
+    try:
+        return pint.UnitRegistry(cache_folder=":auto:")
+    except OSError:  # no writable cache folder: parse the definitions every time
+        return pint.UnitRegistry()
 
 
 def _check_dimension(q, kind: str, what: str):
