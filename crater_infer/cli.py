@@ -233,6 +233,15 @@ def _probability(text):
     return value
 
 
+def _sampling_options(p) -> None:
+    """The options ``fit`` and ``compare`` share: method, budget, seed."""
+    p.add_argument("--method", default="nuts", choices=("nuts", "svi", "laplace"))
+    p.add_argument("--chains", type=_whole(1), default=4)
+    p.add_argument("--draws", type=_whole(10), default=1000)
+    p.add_argument("--warmup", type=_whole(0), default=500)
+    p.add_argument("--seed", type=_whole(0), default=0)
+
+
 class _Parser(argparse.ArgumentParser):
     """argparse with a one-line error message (and exit status 2)."""
 
@@ -290,11 +299,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("fit", help="fit a crater law to a campaign")
     p.add_argument("campaign", help="a campaign CSV file or folder")
     p.add_argument("--model", default="sh", help="crater-diameter law (default sh)")
-    p.add_argument("--method", default="nuts", choices=("nuts", "svi", "laplace"))
-    p.add_argument("--chains", type=_whole(1), default=4)
-    p.add_argument("--draws", type=_whole(10), default=1000)
-    p.add_argument("--warmup", type=_whole(0), default=500)
-    p.add_argument("--seed", type=_whole(0), default=0)
+    _sampling_options(p)
     p.add_argument("--likelihood", default="lognormal", choices=("lognormal", "student"))
     p.add_argument("--pool", help="partial pooling of the prefactor: liquid, grain or liquid,grain")
     p.add_argument(
@@ -331,11 +336,7 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("liquid", "grain", "run"),
         help="leave-one-group-out by this label (implies logo; default liquid)",
     )
-    p.add_argument("--method", default="nuts", choices=("nuts", "svi", "laplace"))
-    p.add_argument("--chains", type=_whole(1), default=4)
-    p.add_argument("--draws", type=_whole(10), default=1000)
-    p.add_argument("--warmup", type=_whole(0), default=500)
-    p.add_argument("--seed", type=_whole(0), default=0)
+    _sampling_options(p)
     p.add_argument(
         "--blocks",
         help="compare on these observables only, e.g. Dc (default: all the campaign measured)",

@@ -30,7 +30,7 @@ def load_laws(path) -> list[str]:
     if file is None:
         return []
     file = file.resolve()
-    before = {name: law for name, law in ph.LAWS.items()}
+    before = dict(ph.LAWS)
     name = f"crater_infer_campaign_laws_{abs(hash(str(file)))}"
     spec = importlib.util.spec_from_file_location(name, file)
     module = importlib.util.module_from_spec(spec)

@@ -59,6 +59,11 @@ SHARED_PARAMETERS = (
 )
 
 
+def known_parameters() -> set[str]:
+    """Every parameter a prior may name: each registered law's and the shared ones."""
+    return {n for law in ph.LAWS.values() for n in law.params} | set(SHARED_PARAMETERS)
+
+
 def check_meta(path: Path, meta: dict) -> None:
     """Refuse unknown keys of campaign.toml and priors that are malformed or name nothing.
 
@@ -78,7 +83,7 @@ def check_meta(path: Path, meta: dict) -> None:
             f"{path}: [priors] must be a table of name = {{dist = ..., ...}}, e.g. "
             'beta = {dist = "normal", loc = 0.17, scale = 0.02}'
         )
-    known = {n for law in ph.LAWS.values() for n in law.params} | set(SHARED_PARAMETERS)
+    known = known_parameters()
     for name, spec in priors.items():
         if name not in known and not meta.get("laws"):
             raise InputError(

@@ -5,6 +5,8 @@ import math
 import arviz as az
 import numpy as np
 
+from ..campaign.schema import MEANINGS
+
 HDI_PROB = 0.94
 R_HAT_MAX = 1.01  # above it a warning
 R_HAT_FAIL = 1.05  # above it the chains plainly disagree: the fit fails its checks
@@ -158,14 +160,6 @@ def _prior_location(prior: dict):
 
 TREND_P = 1e-4  # a residual trend this unlikely under a law that fits is reported
 INPUTS = ("E", "D", "eta", "sigma", "d_grain", "rho_grain")
-MEANING = {
-    "E": "the impact energy",
-    "D": "the drop size",
-    "eta": "the viscosity",
-    "sigma": "the surface tension",
-    "d_grain": "the grain size",
-    "rho_grain": "the grain density",
-}
 
 
 def _ranks(x):
@@ -201,7 +195,7 @@ def misfit_checks(dt, blocks) -> list[str]:
             p = math.erfc(abs(rho) * math.sqrt((y.size - 1) / 2))
             if p < TREND_P:
                 out.append(
-                    f"misfit: the residuals of {b} trend with {MEANING[name]} (Spearman "
+                    f"misfit: the residuals of {b} trend with {MEANINGS[name]} (Spearman "
                     f"{rho:+.2f}, p = {p:.1g}): the law misses how {b} depends on {name}; "
                     "compare it with its rivals (crater-infer compare)"
                 )

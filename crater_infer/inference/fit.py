@@ -21,7 +21,6 @@ from .datatree import build_datatree, fit_attrs
 from .diagnostics import diagnose, misfit_checks, model_checks, summarise
 from .mode import laplace_log_evidence, posterior_mode
 from .problem import build_problem
-from .refit import constrain
 from .result import FitResult
 from .samplers import laplace_draws, nuts_sampler, run_nuts, run_svi
 from .transforms import model_transforms
@@ -126,7 +125,7 @@ def fit(
             )
             extra["elbo"] = elbo
         if posterior is None:
-            posterior = constrain(info, flat, problem.data, problem.obs)
+            posterior = info.constrain(flat, problem.data, problem.obs)
         t_sample = time.perf_counter()
 
         dt = build_datatree(

@@ -72,9 +72,10 @@ def _newton_terms(potential, x, lam, args):
 def laplace_cov(H):
     """The inverse of a Hessian made positive definite (eigenvalues floored)."""
     w, V = jnp.linalg.eigh(0.5 * (H + H.T))
+    positive = bool(jnp.all(w > 0))
     floor = jnp.max(jnp.abs(w)) * 1e-12
     w = jnp.where(w > floor, w, jnp.maximum(jnp.abs(w), floor))
-    return (V / w) @ V.T, bool(jnp.all(jnp.linalg.eigvalsh(0.5 * (H + H.T)) > 0))
+    return (V / w) @ V.T, positive
 
 
 def posterior_mode(problem, info) -> Mode:

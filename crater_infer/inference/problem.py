@@ -9,7 +9,7 @@ import xarray as xr
 
 from .. import physics as ph
 from ..campaign import load_campaign
-from ..campaign.load import SHARED_PARAMETERS
+from ..campaign.load import known_parameters
 from ..errors import InputError
 from ..models import ModelData, ModelSpec, blocks_of, build_data, crater_model, resolve_priors
 from ..models.laws import check_law
@@ -46,7 +46,7 @@ def _law_of(ds, model):
 
 def check_prior_names(priors: dict, where: str) -> None:
     """Refuse a campaign's prior that names no parameter of any registered law."""
-    known = {n for law in ph.LAWS.values() for n in law.params} | set(SHARED_PARAMETERS)
+    known = known_parameters()
     unknown = sorted(set(priors) - known)
     if unknown:
         raise InputError(

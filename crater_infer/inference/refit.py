@@ -9,11 +9,6 @@ from .result import FitResult
 from .samplers import run_nuts
 
 
-def constrain(info, flat_draws, data, obs):
-    """Constrained samples (dict of arrays, leading sample dims kept) from flat draws."""
-    return info.constrain(flat_draws, data, obs)
-
-
 def unconstrained_draws(result: FitResult):
     """The posterior draws as flat unconstrained vectors, shape (chains, draws, d)."""
     result.ensure_problem()
@@ -50,7 +45,7 @@ def refit(result: FitResult, masks: dict, seed: int = 0, chains=None, draws=None
     cov, _ = laplace_cov(H)
     n = (chains or 2) * (draws or 1000)
     flat = x + jax.random.normal(k_run, (n, x.shape[0])) @ jnp.linalg.cholesky(cov).T
-    return constrain(info, flat, data, problem.obs)
+    return info.constrain(flat, data, problem.obs)
 
 
 def pointwise_log_likelihood(result: FitResult, samples: dict) -> dict:

@@ -128,9 +128,8 @@ def nuts_sampler(info, chains, draws, warmup, target_accept):
 
 def run_nuts(runner, info, data, obs, mode, k_init, k_run, progress=False):
     """Run NUTS with chains started from the Laplace approximation: (posterior, stats)."""
-    L = jnp.linalg.cholesky(mode.cov)
-    z0 = jax.random.normal(k_init, (runner.num_chains, mode.flat.shape[0]))
-    flat, stats = runner.run(k_run, mode.flat + z0 @ L.T, mode.cov, data, obs, progress)
+    start = laplace_draws(mode, k_init, (runner.num_chains,))
+    flat, stats = runner.run(k_run, start, mode.cov, data, obs, progress)
     posterior = info.constrain(flat, data, obs)
     return posterior, stats
 

@@ -6,6 +6,7 @@ does not measure is left out with its parameters and its computations: a D_c-onl
 campaign samples only the law and ``sigma_Dc``, and never solves for E*.
 """
 
+import dataclasses
 from dataclasses import dataclass
 
 import jax.numpy as jnp
@@ -67,17 +68,12 @@ class ModelSpec:
     @classmethod
     def unchecked(cls, law, blocks, likelihood="lognormal", pool=(), eiv=False) -> "ModelSpec":
         """A spec read back from a saved fit, whose law need not be registered now."""
-        spec = object.__new__(cls)
-        for name, value in (
-            ("law", law),
-            ("blocks", tuple(blocks)),
-            ("likelihood", likelihood),
-            ("nu", 4.0),
-            ("pool", tuple(pool)),
-            ("eiv", bool(eiv)),
-            ("width", ph.MARBLE_WIDTH),
-        ):
-            object.__setattr__(spec, name, value)
+        given = dict(
+            law=law, blocks=tuple(blocks), likelihood=likelihood, pool=tuple(pool), eiv=bool(eiv)
+        )
+        spec = object.__new__(cls)  # without __post_init__, which asks for the law
+        for f in dataclasses.fields(cls):
+            object.__setattr__(spec, f.name, given.get(f.name, f.default))
         return spec
 
     def parameter_names(self) -> list[str]:
