@@ -13,6 +13,7 @@ Measures, on this machine, what a user waits for before any result:
 Run from the repository root:
 
     python -m benchmarks.overhead          # writes benchmarks/results/overhead.json
+    python -m benchmarks.overhead OUT.json  # elsewhere (e.g. for a baseline checkout)
 """
 
 import json
@@ -30,14 +31,17 @@ CAMPAIGN = ROOT / "data" / "zhao2015-design"
 SECOND_FIT = """
 import json, sys, time
 import jax
-import crater_infer as ci
+try:
+    from crater_infer.inference import fit
+except ImportError:  # the package before its layers were folders (a baseline run)
+    from crater_infer.fit import fit
 count = [0]
 def listen(event, seconds, **kw):
     if event == "/jax/core/compile/backend_compile_duration":
         count[0] += 1
 jax.monitoring.register_event_duration_secs_listener(listen)
-t0 = time.perf_counter(); first = ci.fit(sys.argv[1], "sh"); t1 = time.perf_counter()
-n0 = count[0]; second = ci.fit(sys.argv[2], "sh"); t2 = time.perf_counter()
+t0 = time.perf_counter(); first = fit(sys.argv[1], "sh"); t1 = time.perf_counter()
+n0 = count[0]; second = fit(sys.argv[2], "sh"); t2 = time.perf_counter()
 print(json.dumps({"first_s": t1 - t0, "second_s": t2 - t1, "second_compiles": count[0] - n0,
                   "first_compiles": n0, "second_runtime_s": second.runtime,
                   "second_max_r_hat": second.diagnostics["max_r_hat"]}))
@@ -157,7 +161,8 @@ def main():
             round(results["predict_warm_s"], 2),
             "s",
         )
-    (HERE / "results" / "overhead.json").write_text(json.dumps(results, indent=2))
+    out = Path(sys.argv[1]) if len(sys.argv) > 1 else HERE / "results" / "overhead.json"
+    out.write_text(json.dumps(results, indent=2))
 
 
 if __name__ == "__main__":
