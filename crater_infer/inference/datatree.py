@@ -1,58 +1,121 @@
 """The fit as an ArviZ DataTree: draws, log likelihood, predictive checks, provenance."""
 
 import json
+import math
 
 import arviz as az
 import jax
 import numpy as np
-from numpyro.infer import Predictive
 from numpyro.infer.util import log_likelihood
 
 from .. import physics as ph
 from .._version import __version__
 from ..campaign.schema import IMPACT_COLUMNS
 from ..campaign.units import SI_UNITS
+from .transforms import ROWS
 
 
 def _obs_dims(problem):
     return {b: [f"{b}_obs"] for b in problem.spec.blocks}
 
 
-def predictive_draws(info, blocks, prior_draws):
-    """The compiled pass that draws the log likelihood, posterior and prior predictive."""
-    key = ("predictive", tuple(blocks), prior_draws)
+POINTWISE_VALUES = 10**8
+"""At most this many values (800 MB in float64) in each of the pointwise groups (the log
+likelihood and the posterior predictive draws); beyond, they keep every k-th draw of each
+chain, so a fit of 100,000 impacts stays within a few GiB. PSIS-LOO needs no more."""
+
+CHUNK_VALUES = 2**22  # pointwise values computed per compiled call (bounds the work memory)
+
+
+def pointwise_thinning(chains, draws, n_pointwise) -> int:
+    """Keep every k-th draw in the pointwise groups: the smallest k within the budget."""
+    return max(1, math.ceil(chains * draws * max(n_pointwise, 1) / POINTWISE_VALUES))
+
+
+def predictive_draws(info, blocks, chunk, prior_chunk):
+    """Compiled passes for the log likelihood and predictive draws, ``chunk`` draws a call.
+
+    Each draw has its own random key, so the draws do not depend on the chunking.
+    """
+    key = ("predictive", tuple(blocks), chunk, prior_chunk)
     if key not in info.compiled:
+        from numpyro import handlers
+
         model = info.model
 
-        @jax.jit
-        def predictive(key, key_prior, s, data, obs):
-            ll = log_likelihood(model, s, data, obs=obs)
-            ppc = Predictive(model, posterior_samples=s, return_sites=list(blocks))(key, data)
-            prior = Predictive(model, num_samples=prior_draws)(key_prior, data)
-            return ll, ppc, prior
+        def one(key, sample, data):
+            seeded = handlers.seed(handlers.substitute(model, data=sample), key)
+            trace = handlers.trace(seeded).get_trace(data)
+            return {b: trace[b]["value"] for b in blocks}
 
-        info.compiled[key] = predictive
+        def one_prior(key, data):
+            trace = handlers.trace(handlers.seed(model, key)).get_trace(data)
+            kinds = ("sample", "deterministic")
+            return {k: site["value"] for k, site in trace.items() if site["type"] in kinds}
+
+        @jax.jit
+        def posterior_pass(keys, s, data, obs):
+            ll = log_likelihood(model, s, data, obs=obs)
+            ppc = jax.vmap(one, in_axes=(0, 0, None))(keys, s, data)
+            return {**{("ll", b): ll[b] for b in blocks}, **{("ppc", b): ppc[b] for b in blocks}}
+
+        prior_pass = jax.jit(jax.vmap(one_prior, in_axes=(0, None)))
+        info.compiled[key] = posterior_pass, prior_pass
     return info.compiled[key]
+
+
+def _chunked(fn, keys, samples, chunk, widths, *args):
+    """``fn`` (returning a flat dict) over the leading axis of keys and samples, in chunks.
+
+    The last chunk is padded by repeating its final draw, so one compiled size serves all.
+    Each output goes into one preallocated array, trimmed along its last axis to
+    ``widths`` of its block (the name's last part) where given: the blocks' padding.
+    """
+    n = keys.shape[0]
+    out = {}
+    for start in range(0, n, chunk):
+        idx = np.minimum(np.arange(start, start + chunk), n - 1)
+        s = [jax.tree_util.tree_map(lambda v: v[idx], samples)] if samples is not None else []
+        keep = min(chunk, n - start)
+        for name, v in fn(keys[idx], *s, *args).items():
+            block = name[-1] if isinstance(name, tuple) else name
+            v = np.asarray(v)[:keep]
+            if block in widths:
+                v = v[..., : widths[block]]
+            if name not in out:
+                out[name] = np.empty((n, *v.shape[1:]), v.dtype)
+            out[name][start : start + keep] = v
+    return out
 
 
 def build_datatree(
     problem, info, posterior, sample_stats, k_ppc, k_prior, prior_draws, chains, draws
 ):
-    """ArviZ DataTree with every group a model comparison or a check needs."""
+    """ArviZ DataTree with every group a model comparison or a check needs.
+
+    The pointwise groups keep every draw up to :data:`POINTWISE_VALUES` values and every
+    k-th draw beyond (``pointwise_thinning``, recorded in the attributes).
+    """
     blocks = problem.spec.blocks
-    flat = {k: v.reshape((chains * draws,) + v.shape[2:]) for k, v in posterior.items()}
-    predictive = predictive_draws(info, blocks, prior_draws)
-    ll, ppc, prior = predictive(k_ppc, k_prior, flat, problem.data, problem.obs)
     n = problem.counts  # without the padding
-    ll = {k: np.asarray(v)[..., : n[k]] for k, v in ll.items() if k in blocks}
-    ppc = {k: np.asarray(v)[..., : n[k]] for k, v in ppc.items()}
-    prior = {k: np.asarray(v)[..., : n[k]] if k in blocks else v for k, v in prior.items()}
-    ll = {k: np.asarray(v).reshape(chains, draws, -1) for k, v in ll.items() if k in blocks}
-    ppc = {k: np.asarray(v).reshape(chains, draws, -1) for k, v in ppc.items()}
-    prior_params = {
-        k: np.asarray(v)[None] for k, v in prior.items() if k not in blocks and k in posterior
-    }
-    prior_pred = {k: np.asarray(v)[None] for k, v in prior.items() if k in blocks}
+    width = sum(np.shape(problem.obs[b])[0] for b in blocks)  # padded
+    thin = pointwise_thinning(chains, draws, width)
+    kept = len(range(0, draws, thin))
+    flat = {k: v[:, ::thin].reshape((chains * kept,) + v.shape[2:]) for k, v in posterior.items()}
+    chunk = max(1, min(ROWS, CHUNK_VALUES // max(width, 1)))  # one size for any budget
+    prior_chunk = max(1, min(prior_draws, CHUNK_VALUES // max(width, 1)))
+    posterior_pass, prior_pass = predictive_draws(info, blocks, chunk, prior_chunk)
+    keys = jax.random.split(k_ppc, chains * kept)
+    widths = {b: n[b] for b in blocks}
+    both = _chunked(posterior_pass, keys, flat, chunk, widths, problem.data, problem.obs)
+    ll = {b: both["ll", b] for b in blocks}
+    ppc = {b: both["ppc", b] for b in blocks}
+    prior_keys = jax.random.split(k_prior, prior_draws)
+    prior = _chunked(prior_pass, prior_keys, None, prior_chunk, widths, problem.data)
+    ll = {k: v.reshape(chains, kept, -1) for k, v in ll.items()}
+    ppc = {k: v.reshape(chains, kept, -1) for k, v in ppc.items()}
+    prior_params = {k: v[None] for k, v in prior.items() if k not in blocks and k in posterior}
+    prior_pred = {k: prior[k][None] for k in blocks}
     data = problem.data
     constant = {}
     for b in ("Dc", "dc", "Dg", "morphology"):
@@ -89,6 +152,10 @@ def build_datatree(
     if sample_stats:
         groups["sample_stats"] = sample_stats
     dt = az.from_dict(groups, dims=dims, coords=coords)
+    dt.attrs["pointwise_thinning"] = thin
+    if thin > 1:  # the pointwise groups' draws are the posterior's draws 0, k, 2k, ...
+        for g in ("log_likelihood", "posterior_predictive"):
+            dt[g] = dt[g].to_dataset().assign_coords(draw=np.arange(0, draws, thin))
     const = dt["constant_data"].to_dataset()
     for name in const.data_vars:
         kind = IMPACT_COLUMNS.get(name)

@@ -13,6 +13,8 @@ from jax.flatten_util import ravel_pytree
 from ..models import prior_centre
 from .mode import newton_terms
 
+ROWS = 1000  # draws per call of the batched functions: one compiled size for any budget
+
 
 @dataclass(eq=False)
 class Transforms:
@@ -32,11 +34,23 @@ class Transforms:
     compiled: dict = field(default_factory=dict)  # samplers and predictive draws by budget
 
     def constrain(self, flat_draws, data, obs):
-        """Constrained samples (dict of arrays, leading sample dims kept) from flat draws."""
+        """Constrained samples (dict of arrays, leading sample dims kept) from flat draws.
+
+        Computed ``ROWS`` draws a call (the last call padded), so any number of draws
+        reuses one compiled function.
+        """
         lead = flat_draws.shape[:-1]
-        flat = jnp.reshape(flat_draws, (-1, flat_draws.shape[-1]))
-        out = self.batched_postprocess(flat, data, obs)
-        return {k: np.asarray(v).reshape(lead + v.shape[1:]) for k, v in out.items()}
+        flat = np.reshape(np.asarray(flat_draws), (-1, flat_draws.shape[-1]))
+        n = flat.shape[0]
+        parts = []
+        for start in range(0, n, ROWS):
+            idx = np.minimum(np.arange(start, start + ROWS), n - 1)
+            out = self.batched_postprocess(flat[idx], data, obs)
+            parts.append({k: np.asarray(v)[: min(ROWS, n - start)] for k, v in out.items()})
+        return {
+            k: np.concatenate([p[k] for p in parts]).reshape(lead + parts[0][k].shape[1:])
+            for k in parts[0]
+        }
 
     @functools.cached_property
     def flat_potential(self):
