@@ -107,6 +107,7 @@ def _fit(args) -> int:
         chains=args.chains,
         draws=args.draws,
         warmup=args.warmup,
+        mcse=args.mcse or None,
         seed=args.seed,
         likelihood=args.likelihood,
         pool=_names(args.pool),
@@ -149,6 +150,7 @@ def _compare(args) -> int:
         chains=args.chains,
         draws=args.draws,
         warmup=args.warmup,
+        mcse=args.mcse or None,
         method=args.method,
         blocks=_names(args.blocks) or None,
         progress=_progress(args),
@@ -233,12 +235,30 @@ def _probability(text):
     return value
 
 
+def _fraction(text):
+    """An argparse type: a number from 0 (inclusive) to 1."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0 <= value < 1:
+        raise argparse.ArgumentTypeError(f"{value:g} is not between 0 and 1 (e.g. 0.02)")
+    return value
+
+
 def _sampling_options(p) -> None:
     """The options ``fit`` and ``compare`` share: method, budget, seed."""
     p.add_argument("--method", default="nuts", choices=("nuts", "svi", "laplace"))
     p.add_argument("--chains", type=_whole(1), default=4)
     p.add_argument("--draws", type=_whole(10), default=1000)
     p.add_argument("--warmup", type=_whole(0), default=500)
+    p.add_argument(
+        "--mcse",
+        type=_fraction,
+        default=0.02,
+        help="NUTS stops once every posterior mean's Monte Carlo error is below this "
+        "fraction of its sd (--draws is the most; 0 draws them all; default 0.02)",
+    )
     p.add_argument("--seed", type=_whole(0), default=0)
 
 

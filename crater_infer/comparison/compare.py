@@ -18,7 +18,7 @@ import xarray as xr
 
 from ..campaign import load_campaign
 from ..errors import InputError
-from ..inference import fit, laplace_log_evidence
+from ..inference import MCSE, fit, laplace_log_evidence
 from ..io import atomic_path, jsonable
 from .evidence import log_evidence
 from .logo import logo
@@ -123,6 +123,7 @@ def compare(
     chains=4,
     draws=1000,
     warmup=500,
+    mcse=MCSE,
     method="nuts",
     blocks=None,
     priors=None,
@@ -166,6 +167,7 @@ def compare(
                 chains=chains,
                 draws=draws,
                 warmup=warmup,
+                mcse=mcse,
                 seed=seed,
                 blocks=blocks,
                 priors=(priors or {}).get(m),

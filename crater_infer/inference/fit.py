@@ -26,6 +26,9 @@ from .samplers import laplace_draws, nuts_sampler, run_nuts, run_svi
 from .transforms import model_transforms
 
 METHODS = ("nuts", "svi", "laplace")
+MCSE = 0.02
+"""NUTS stops drawing once every parameter's Monte Carlo standard error of the mean is
+below this fraction of its posterior sd (checked every 250 draws; ``draws`` is the most)."""
 
 
 @contextlib.contextmanager
@@ -73,6 +76,7 @@ def fit(
     chains=4,
     draws=1000,
     warmup=500,
+    mcse=MCSE,
     seed=0,
     priors=None,
     likelihood="lognormal",
@@ -92,13 +96,17 @@ def fit(
     measured. ``priors`` overrides the defaults (and those of ``campaign.toml``);
     ``likelihood`` is ``lognormal`` or ``student``; ``pool`` any of ``liquid``,
     ``grain`` (partial pooling of the prefactor); ``eiv`` makes true release heights
-    latent where the campaign gives ``h_err``.
+    latent where the campaign gives ``h_err``. NUTS draws at most ``draws`` per chain and
+    stops earlier once the Monte Carlo standard error of every posterior mean is below
+    ``mcse`` times its sd (``mcse=None`` draws them all).
     """
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
     for name, v, low in (("chains", chains, 1), ("draws", draws, 10), ("warmup", warmup, 0)):
         if not isinstance(v, int) or v < low:
             raise InputError(f"{name} must be a whole number of at least {low} (got {v})")
+    if mcse is not None and not (isinstance(mcse, (int, float)) and 0 <= mcse < 1):
+        raise InputError(f"mcse must be a fraction between 0 and 1, or None (got {mcse!r})")
     with compile_time() as compiled:
         t_start = time.perf_counter()
         problem = build_problem(
@@ -114,7 +122,7 @@ def fit(
         if method == "nuts":
             sampler = nuts_sampler(info, chains, draws, warmup, target_accept)
             posterior, sample_stats = run_nuts(
-                sampler, info, problem.data, problem.obs, mode, k_init, k_run, progress
+                sampler, info, problem.data, problem.obs, mode, k_init, k_run, progress, mcse
             )
         elif method == "laplace":
             flat = laplace_draws(mode, k_run, (chains, draws))
@@ -127,13 +135,15 @@ def fit(
         if posterior is None:
             posterior = info.constrain(flat, problem.data, problem.obs)
         t_sample = time.perf_counter()
-
+        max_draws, draws = draws, next(iter(posterior.values())).shape[1]  # fewer if stopped early
         dt = build_datatree(
             problem, info, posterior, sample_stats, k_ppc, k_prior, prior_draws, chains, draws
         )
         group_constants = add_group_constants(dt, problem)
         t_end = time.perf_counter()
     dt.attrs.update(fit_attrs(problem, method, seed, chains, draws, warmup, mode, target_accept))
+    if method == "nuts":
+        dt.attrs.update(max_draws=int(max_draws), mcse_target=float(mcse or 0.0))
     parameters, diagnostics = diagnose(dt, problem.spec.parameter_names(), method, mode.converged)
     if group_constants:  # the pooled prefactor of each liquid and bed, e.g. C_grain[glass-90um]
         parameters.update(summarise(dt, group_constants))

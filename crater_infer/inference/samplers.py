@@ -73,8 +73,14 @@ class NutsRunner:
         self._init = jax.jit(jax.vmap(init, in_axes=(0, 0, None, None, None)))
         self._steps = jax.jit(jax.vmap(steps, in_axes=(0, 0, None, None, None, None)))
 
-    def run(self, key, u0, inverse_mass, data, obs, progress=False):
-        """Flat unconstrained draws (chains, draws, d) and the sampler's statistics."""
+    def run(self, key, u0, inverse_mass, data, obs, progress=False, mcse=None):
+        """Flat unconstrained draws (chains, draws, d) and the sampler's statistics.
+
+        With ``mcse`` (a fraction), the draws stop after the first chunk at which every
+        coordinate's Monte Carlo standard error of the mean is estimated below ``mcse``
+        times its posterior sd (bulk ESS of at least 1 / mcse^2): the draws returned are
+        then the first ones of the full run, the same to the bit.
+        """
         keys = jax.random.split(key, self.num_chains)
         state = self._init(keys, u0, inverse_mass, data, obs)
         fields = (state.z, state.diverging, state.num_steps, state.energy)
@@ -86,12 +92,16 @@ class NutsRunner:
             n = min(self.CHUNK, self.warmup - start)
             state, out = self._steps(state, out, self.draws, n, data, obs)  # not recorded
             bar.update(n)
+        done = self.draws
         for start in range(0, self.draws, self.CHUNK):
             n = min(self.CHUNK, self.draws - start)
             state, out = self._steps(state, out, start, n, data, obs)
             bar.update(n)
+            if mcse and start + n < self.draws and _accurate(out[0][:, : start + n], mcse):
+                done = start + n
+                break
         bar.close()
-        z, diverging, n_steps, energy, accept, potential = (np.asarray(o) for o in out)
+        z, diverging, n_steps, energy, accept, potential = (np.asarray(o)[:, :done] for o in out)
         stats = {
             "diverging": diverging,
             "n_steps": n_steps,
@@ -100,6 +110,17 @@ class NutsRunner:
             "lp": -potential,
         }
         return z, stats
+
+
+def _accurate(z, mcse) -> bool:
+    """Whether every coordinate of draws (chains, draws, d) has MCSE / sd below ``mcse``."""
+    from arviz_stats.base import array_stats
+
+    z = np.asarray(z)
+    if z.shape[0] * z.shape[1] < 4:
+        return False
+    ess = array_stats.ess(z, chain_axis=0, draw_axis=1, method="bulk")
+    return bool(np.all(np.isfinite(ess)) and np.min(ess) >= 1.0 / mcse**2)
 
 
 def _bar(progress, total):
@@ -126,10 +147,10 @@ def nuts_sampler(info, chains, draws, warmup, target_accept):
     return info.compiled[key]
 
 
-def run_nuts(runner, info, data, obs, mode, k_init, k_run, progress=False):
+def run_nuts(runner, info, data, obs, mode, k_init, k_run, progress=False, mcse=None):
     """Run NUTS with chains started from the Laplace approximation: (posterior, stats)."""
     start = laplace_draws(mode, k_init, (runner.num_chains,))
-    flat, stats = runner.run(k_run, start, mode.cov, data, obs, progress)
+    flat, stats = runner.run(k_run, start, mode.cov, data, obs, progress, mcse)
     posterior = info.constrain(flat, data, obs)
     return posterior, stats
 
