@@ -87,7 +87,10 @@ def _bracket(args):
 
 
 _X_LIMIT = 200.0
-X_TOL = 1e-12  # the bracket's width in ln E at which the iteration stops
+X_TOL = 1e-8
+# the bracket's width in ln E at which the iteration stops; the Newton step after it squares
+# the error: against 50-digit references (benchmarks/stability.py) widths of 1e-6 to 1e-12
+# all end within 1.6e-14 of the root, 1e-4 within 6e-12; 1e-8 keeps two decades of margin
 MAX_ITERATIONS = 100  # a bound only: 2000 random configurations took at most 8
 _NEWTON_STEPS = 1  # then one Newton step polishes to machine precision
 
@@ -96,10 +99,9 @@ def _find_root(law, rest):
     """Regula falsi with the Illinois rule on the guaranteed bracket, then a Newton step.
 
     The Illinois rule (halving the residual at an end kept twice in a row) gives
-    superlinear convergence while the root stays bracketed. Over 2000 random
-    configurations (benchmarks/estar_solver.py) it needed 5.4 iterations on average and 8
-    at most, agreeing with 44 bisections and three Newton steps to 2e-14 in ln E, at half
-    the cost. Returns ln E* (no gradient: see ``_root``).
+    superlinear convergence while the root stays bracketed; benchmarks/estar_solver.py
+    counts its iterations over 2000 random configurations and checks it against 44
+    bisections and three Newton steps. Returns ln E* (no gradient: see ``_root``).
     """
     return solve_counted(law, rest)[0]
 
@@ -202,8 +204,8 @@ def jamming_energy(law: Law, params, config: Impact, A, phi_c) -> JammingSolutio
 
     with :math:`V_{sand} = \pi d_g D_c^2 / 6` and D_c from ``law``. It is found on the
     pole-free log form (see ``_residual``), which has a single root: regula falsi with
-    the Illinois rule on a guaranteed bracket to 1e-12 in ln E (about 5 iterations), then
-    a safeguarded Newton step. The pole of
+    the Illinois rule on a guaranteed bracket to ``X_TOL`` in ln E (about 4.5 iterations),
+    then a safeguarded Newton step. The pole of
     the raw ratio plays no part. Gradients (of any order) come from the implicit function
     theorem through a ``custom_jvp``, never from the iterations; a scalar root needs no
     linear solver, so a sampler's divergent excursion yields a flagged ``inf``, never an
