@@ -32,36 +32,52 @@ def pointwise_thinning(chains, draws, n_pointwise) -> int:
     return max(1, math.ceil(chains * draws * max(n_pointwise, 1) / POINTWISE_VALUES))
 
 
-def predictive_draws(info, blocks, chunk, prior_chunk):
-    """Compiled passes for the log likelihood and predictive draws, ``chunk`` draws a call.
+def chunk_sizes(problem, prior_draws) -> tuple[int, int]:
+    """Draws per call of the posterior and prior passes (the same for any budget)."""
+    width = max(1, sum(np.shape(problem.obs[b])[0] for b in problem.spec.blocks))  # padded
+    per_call = max(1, CHUNK_VALUES // width)
+    return min(ROWS, per_call), min(prior_draws, per_call)
+
+
+def predictive_draws(info, problem, prior_draws):
+    """Compiled passes for the log likelihood and predictive draws, a chunk of draws a call.
 
     Each draw has its own random key, so the draws do not depend on the chunking.
     """
-    key = ("predictive", tuple(blocks), chunk, prior_chunk)
-    if key not in info.compiled:
-        from numpyro import handlers
+    from numpyro import handlers
 
-        model = info.model
+    blocks, model = problem.spec.blocks, info.model
+    data, obs = problem.data, problem.obs
+    chunk, prior_chunk = chunk_sizes(problem, prior_draws)
 
-        def one(key, sample, data):
-            seeded = handlers.seed(handlers.substitute(model, data=sample), key)
-            trace = handlers.trace(seeded).get_trace(data)
-            return {b: trace[b]["value"] for b in blocks}
+    def one(key, sample, data):
+        seeded = handlers.seed(handlers.substitute(model, data=sample), key)
+        trace = handlers.trace(seeded).get_trace(data)
+        return {b: trace[b]["value"] for b in blocks}
 
-        def one_prior(key, data):
-            trace = handlers.trace(handlers.seed(model, key)).get_trace(data)
-            kinds = ("sample", "deterministic")
-            return {k: site["value"] for k, site in trace.items() if site["type"] in kinds}
+    def one_prior(key, data):
+        trace = handlers.trace(handlers.seed(model, key)).get_trace(data)
+        kinds = ("sample", "deterministic")
+        return {k: site["value"] for k, site in trace.items() if site["type"] in kinds}
 
-        @jax.jit
-        def posterior_pass(keys, s, data, obs):
-            ll = log_likelihood(model, s, data, obs=obs)
-            ppc = jax.vmap(one, in_axes=(0, 0, None))(keys, s, data)
-            return {**{("ll", b): ll[b] for b in blocks}, **{("ppc", b): ppc[b] for b in blocks}}
+    def posterior_pass(keys, s, data, obs):
+        ll = log_likelihood(model, s, data, obs=obs)
+        ppc = jax.vmap(one, in_axes=(0, 0, None))(keys, s, data)
+        return {**{("ll", b): ll[b] for b in blocks}, **{("ppc", b): ppc[b] for b in blocks}}
 
-        prior_pass = jax.jit(jax.vmap(one_prior, in_axes=(0, None)))
-        info.compiled[key] = posterior_pass, prior_pass
-    return info.compiled[key]
+    def prior_pass(keys, data):
+        return jax.vmap(one_prior, in_axes=(0, None))(keys, data)
+
+    samples = {
+        k: jax.ShapeDtypeStruct((chunk, *v.shape[1:]), v.dtype)
+        for k, v in info.postprocess_program(data, obs).out_shapes().items()
+    }
+    keys = jax.random.split(jax.random.PRNGKey(0), chunk)
+    name = f"predictive-{'-'.join(blocks)}"
+    post = info.program(f"{name}-posterior", posterior_pass, (keys, samples, data, obs))
+    prior_keys = jax.random.split(jax.random.PRNGKey(0), prior_chunk)
+    prior = info.program(f"{name}-prior", prior_pass, (prior_keys, data))
+    return post, prior, chunk, prior_chunk
 
 
 def _chunked(fn, keys, samples, chunk, widths, *args):
@@ -102,9 +118,7 @@ def build_datatree(
     thin = pointwise_thinning(chains, draws, width)
     kept = len(range(0, draws, thin))
     flat = {k: v[:, ::thin].reshape((chains * kept,) + v.shape[2:]) for k, v in posterior.items()}
-    chunk = max(1, min(ROWS, CHUNK_VALUES // max(width, 1)))  # one size for any budget
-    prior_chunk = max(1, min(prior_draws, CHUNK_VALUES // max(width, 1)))
-    posterior_pass, prior_pass = predictive_draws(info, blocks, chunk, prior_chunk)
+    posterior_pass, prior_pass, chunk, prior_chunk = predictive_draws(info, problem, prior_draws)
     keys = jax.random.split(k_ppc, chains * kept)
     widths = {b: n[b] for b in blocks}
     both = _chunked(posterior_pass, keys, flat, chunk, widths, problem.data, problem.obs)

@@ -17,7 +17,7 @@ import numpy as np
 
 from .. import physics as ph
 from ..errors import InputError
-from .datatree import build_datatree, fit_attrs
+from .datatree import build_datatree, fit_attrs, predictive_draws
 from .diagnostics import diagnose, misfit_checks, model_checks, summarise
 from .mode import laplace_log_evidence, posterior_mode
 from .problem import build_problem
@@ -107,6 +107,7 @@ def fit(
             raise InputError(f"{name} must be a whole number of at least {low} (got {v})")
     if mcse is not None and not (isinstance(mcse, (int, float)) and 0 <= mcse < 1):
         raise InputError(f"mcse must be a fraction between 0 and 1, or None (got {mcse!r})")
+    sampler = None
     with compile_time() as compiled:
         t_start = time.perf_counter()
         problem = build_problem(
@@ -114,13 +115,18 @@ def fit(
         )
         t_setup = time.perf_counter()
         info = model_transforms(problem)
+        # every program of the fit, compiling side by side while the mode is found
+        info.newton(problem.data, problem.obs)
+        if method == "nuts":
+            sampler = nuts_sampler(info, chains, draws, warmup, target_accept)
+            sampler.programs(problem.data, problem.obs)
+        predictive_draws(info, problem, prior_draws)
         mode = posterior_mode(problem, info)
         t_mode = time.perf_counter()
         key = jax.random.PRNGKey(seed)
         k_init, k_run, k_ppc, k_prior = jax.random.split(key, 4)
-        sample_stats, extra, posterior, sampler = {}, {}, None, None
+        sample_stats, extra, posterior = {}, {}, None
         if method == "nuts":
-            sampler = nuts_sampler(info, chains, draws, warmup, target_accept)
             posterior, sample_stats = run_nuts(
                 sampler, info, problem.data, problem.obs, mode, k_init, k_run, progress, mcse
             )

@@ -28,11 +28,11 @@ def find_mode(potential, x0, args=(), max_iter=200, tol=1e-9, *, terms=None) -> 
     plus a damping ``lam`` (Levenberg-Marquardt), so it is affine invariant where the
     posterior is Gaussian (a tiny exponent sd is no harder than a large one) and safe
     where it is not. ``potential(x, *args)``; ``args`` are traced, so one compilation
-    serves every data set of the same shapes. ``terms`` is the compiled step
-    (:func:`newton_terms` of ``potential``), kept by the caller to reuse it. Returns
-    (x, H, value, iterations, converged).
+    serves every data set of the same shapes. ``terms(x, lam, args)`` is the compiled
+    step (by default :func:`newton_step` of ``potential`` under ``jax.jit``), kept by the
+    caller to reuse it. Returns (x, H, value, iterations, converged).
     """
-    _newton_terms = terms or newton_terms(potential)
+    _newton_terms = terms or jax.jit(functools.partial(newton_step, potential))
     x = jnp.asarray(x0, dtype=jnp.float64)
     lam, converged, it = 1e-6, False, 0
     fx, g, H, step = _newton_terms(x, lam, args)
@@ -55,12 +55,8 @@ def find_mode(potential, x0, args=(), max_iter=200, tol=1e-9, *, terms=None) -> 
     return x, H, float(fx), it, converged
 
 
-def newton_terms(potential):
-    """The compiled Newton step of ``potential``: (value, gradient, Hessian, step)."""
-    return jax.jit(functools.partial(_newton_terms, potential))
-
-
-def _newton_terms(potential, x, lam, args):
+def newton_step(potential, x, lam, args):
+    """The Newton step of ``potential`` at ``x``: (value, gradient, Hessian, step)."""
     grad = jax.grad(potential)
     H = jax.jacfwd(grad)(x, *args)
     g = grad(x, *args)
@@ -82,7 +78,10 @@ def posterior_mode(problem, info) -> Mode:
     """The posterior mode of a problem and its Laplace covariance (unconstrained space)."""
     flat0, unravel = ravel_pytree(info.z)
     x, H, fx, it, converged = find_mode(
-        info.flat_potential, flat0, (problem.data, problem.obs), terms=info.newton_terms
+        info.flat_potential,
+        flat0,
+        (problem.data, problem.obs),
+        terms=info.newton(problem.data, problem.obs),
     )
     cov, pd = laplace_cov(H)
     return Mode(x, cov, fx, it, converged and pd, unravel)

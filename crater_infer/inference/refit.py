@@ -40,7 +40,10 @@ def refit(result: FitResult, masks: dict, seed: int = 0, chains=None, draws=None
         posterior, _ = run_nuts(result.sampler, info, data, problem.obs, result.mode, k_init, k_run)
         return {k: v.reshape((-1,) + v.shape[2:]) for k, v in posterior.items()}
     x, H, fx, it, converged = find_mode(
-        info.flat_potential, result.mode.flat, (data, problem.obs), terms=info.newton_terms
+        info.flat_potential,
+        result.mode.flat,
+        (data, problem.obs),
+        terms=info.newton(data, problem.obs),
     )
     cov, _ = laplace_cov(H)
     n = (chains or 2) * (draws or 1000)

@@ -20,21 +20,23 @@ class NutsRunner:
     """NUTS in the Laplace metric (dense, fixed: no mass-matrix adaptation, no
     regularisation), compiled once per model structure and budget.
 
-    Initialisation, warmup and draws run inside ``jax.jit`` with the chains vectorised,
+    Initialisation, warmup and draws run as compiled programs with the chains vectorised,
     and the data are arguments, so every campaign (or held-out subset) of the same
-    shapes reuses the compiled code. Iterations run in chunks (for the progress bar);
-    the draws do not depend on the chunk size, the random state being carried inside.
+    shapes reuses them. Iterations run in chunks (for the progress bar); the draws do not
+    depend on the chunk size, the random state being carried inside.
     """
 
     CHUNK = 250  # iterations per call, between progress updates
 
-    def __init__(self, flat_potential, chains, draws, warmup, target_accept):
+    def __init__(self, info, chains, draws, warmup, target_accept):
         from numpyro.infer.hmc import hmc
 
+        self.info = info
         self.num_chains, self.draws, self.warmup = chains, draws, warmup
+        self.name = f"nuts-{chains}-{draws}-{warmup}-{target_accept!r}"
         init_kernel, sample_kernel = hmc(
             potential_fn_gen=lambda data, obs: functools.partial(
-                flat_potential, data=data, obs=obs
+                info.flat_potential, data=data, obs=obs
             ),
             algo="NUTS",
         )
@@ -70,8 +72,23 @@ class NutsRunner:
 
             return jax.lax.fori_loop(start, start + n, step, (state, out))
 
-        self._init = jax.jit(jax.vmap(init, in_axes=(0, 0, None, None, None)))
-        self._steps = jax.jit(jax.vmap(steps, in_axes=(0, 0, None, None, None, None)))
+        self._init_fn = jax.vmap(init, in_axes=(0, 0, None, None, None))
+        self._steps_fn = jax.vmap(steps, in_axes=(0, 0, None, None, None, None))
+
+    def programs(self, data, obs):
+        """The compiled initialisation and steps for data of these shapes (made once)."""
+        d = self.info.unravel_size
+        keys = jax.random.split(jax.random.PRNGKey(0), self.num_chains)
+        u0 = jnp.zeros((self.num_chains, d))
+        init = self.info.program(
+            f"{self.name}-init", self._init_fn, (keys, u0, jnp.eye(d), data, obs)
+        )
+        state = init.out_shapes()
+        out = _buffers(state, self.draws)
+        steps = self.info.program(
+            f"{self.name}-steps", self._steps_fn, (state, out, 0, self.CHUNK, data, obs)
+        )
+        return init, steps
 
     def run(self, key, u0, inverse_mass, data, obs, progress=False, mcse=None):
         """Flat unconstrained draws (chains, draws, d) and the sampler's statistics.
@@ -81,21 +98,19 @@ class NutsRunner:
         times its posterior sd (bulk ESS of at least 1 / mcse^2): the draws returned are
         then the first ones of the full run, the same to the bit.
         """
+        init, steps = self.programs(data, obs)
         keys = jax.random.split(key, self.num_chains)
-        state = self._init(keys, u0, inverse_mass, data, obs)
-        fields = (state.z, state.diverging, state.num_steps, state.energy)
-        fields += (state.accept_prob, state.potential_energy)
-        # one buffer per recorded field: (chains, draws, ...) of the field's own dtype
-        out = tuple(jnp.zeros((f.shape[0], self.draws, *f.shape[1:]), f.dtype) for f in fields)
+        state = init(keys, u0, inverse_mass, data, obs)
+        out = tuple(jnp.zeros(b.shape, b.dtype) for b in _buffers(state, self.draws))
         bar = _bar(progress, self.warmup + self.draws)
         for start in range(0, self.warmup, self.CHUNK):
             n = min(self.CHUNK, self.warmup - start)
-            state, out = self._steps(state, out, self.draws, n, data, obs)  # not recorded
+            state, out = steps(state, out, self.draws, n, data, obs)  # not recorded
             bar.update(n)
         done = self.draws
         for start in range(0, self.draws, self.CHUNK):
             n = min(self.CHUNK, self.draws - start)
-            state, out = self._steps(state, out, start, n, data, obs)
+            state, out = steps(state, out, start, n, data, obs)
             bar.update(n)
             if mcse and start + n < self.draws and _accurate(out[0][:, : start + n], mcse):
                 done = start + n
@@ -110,6 +125,13 @@ class NutsRunner:
             "lp": -potential,
         }
         return z, stats
+
+
+def _buffers(state, draws):
+    """One buffer per recorded field: (chains, draws, ...) of the field's own dtype."""
+    fields = (state.z, state.diverging, state.num_steps, state.energy)
+    fields += (state.accept_prob, state.potential_energy)
+    return tuple(jax.ShapeDtypeStruct((f.shape[0], draws, *f.shape[1:]), f.dtype) for f in fields)
 
 
 def _accurate(z, mcse) -> bool:
@@ -143,7 +165,7 @@ def nuts_sampler(info, chains, draws, warmup, target_accept):
     """The compiled NUTS runner of a model and budget (made once, kept on ``info``)."""
     key = ("nuts", chains, draws, warmup, float(target_accept))
     if key not in info.compiled:
-        info.compiled[key] = NutsRunner(info.flat_potential, chains, draws, warmup, target_accept)
+        info.compiled[key] = NutsRunner(info, chains, draws, warmup, target_accept)
     return info.compiled[key]
 
 

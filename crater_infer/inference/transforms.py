@@ -10,8 +10,10 @@ import jax.numpy as jnp
 import numpy as np
 from jax.flatten_util import ravel_pytree
 
+from .. import physics as ph
 from ..models import prior_centre
-from .mode import newton_terms
+from .ahead import Program, signature
+from .mode import newton_step
 
 ROWS = 1000  # draws per call of the batched functions: one compiled size for any budget
 
@@ -31,7 +33,32 @@ class Transforms:
     postprocess_fn: callable
     z: dict  # initial unconstrained values (from the priors alone)
     unravel: callable
+    store_key: str | None = None  # names the structure across processes (None: this one only)
     compiled: dict = field(default_factory=dict)  # samplers and predictive draws by budget
+
+    def program(self, name, fn, example) -> Program:
+        """``fn`` compiled ahead for arguments shaped like ``example`` (made once)."""
+        key = ("program", name, signature(example))
+        if key not in self.compiled:
+            store = None if self.store_key is None else f"{self.store_key}|{name}"
+            self.compiled[key] = Program(fn, example, store)
+        return self.compiled[key]
+
+    @functools.cached_property
+    def unravel_size(self) -> int:
+        """The length of the flat unconstrained vector."""
+        return int(ravel_pytree(self.z)[0].shape[0])
+
+    def newton(self, data, obs) -> Program:
+        """The Newton step of the mode finder, ``(x, lam, (data, obs))``."""
+        x0 = jnp.zeros(self.unravel_size)
+        fn = functools.partial(newton_step, self.flat_potential)
+        return self.program("newton", fn, (x0, 1e-6, (data, obs)))
+
+    def postprocess_program(self, data, obs) -> Program:
+        """Constrained values of ``ROWS`` flat vectors."""
+        rows = jnp.zeros((ROWS, self.unravel_size))
+        return self.program("constrain", self._batched_postprocess, (rows, data, obs))
 
     def constrain(self, flat_draws, data, obs):
         """Constrained samples (dict of arrays, leading sample dims kept) from flat draws.
@@ -43,9 +70,10 @@ class Transforms:
         flat = np.reshape(np.asarray(flat_draws), (-1, flat_draws.shape[-1]))
         n = flat.shape[0]
         parts = []
+        program = self.postprocess_program(data, obs)
         for start in range(0, n, ROWS):
             idx = np.minimum(np.arange(start, start + ROWS), n - 1)
-            out = self.batched_postprocess(flat[idx], data, obs)
+            out = program(flat[idx], data, obs)
             parts.append({k: np.asarray(v)[: min(ROWS, n - start)] for k, v in out.items()})
         return {
             k: np.concatenate([p[k] for p in parts]).reshape(lead + parts[0][k].shape[1:])
@@ -62,23 +90,14 @@ class Transforms:
         return potential
 
     @functools.cached_property
-    def newton_terms(self):
-        """The compiled Newton step of the mode finder."""
-        return newton_terms(self.flat_potential)
-
-    @functools.cached_property
     def batched_potential(self):
         """The potential at a batch of flat vectors, ``(u[n, d], data, obs) -> [n]``."""
         return jax.jit(jax.vmap(self.flat_potential, in_axes=(0, None, None)))
 
-    @functools.cached_property
-    def batched_postprocess(self):
+    def _batched_postprocess(self, flat, data, obs):
         """Constrained values (and deterministic sites) of a batch of flat vectors."""
-        return jax.jit(
-            jax.vmap(
-                lambda v, d, o: self.postprocess_fn(self.unravel(v), d, o), in_axes=(0, None, None)
-            )
-        )
+        one = lambda v: self.postprocess_fn(self.unravel(v), data, obs)  # noqa: E731
+        return jax.vmap(one)(flat)
 
     @functools.cached_property
     def batched_unconstrain(self):
@@ -151,4 +170,6 @@ def _build_transforms(problem) -> Transforms:
     post = jax.jit(
         lambda u, d, o: constrain_fn(model, (d,), {"obs": o}, u, return_deterministic=True)
     )
-    return Transforms(model, potential, post, z, ravel_pytree(z)[1])
+    shipped = ph.get_law(problem.spec.law).origin == ph.laws.SHIPPED
+    store_key = "|".join(map(str, structure_key(problem))) if shipped else None
+    return Transforms(model, potential, post, z, ravel_pytree(z)[1], store_key)
