@@ -1,8 +1,9 @@
 """crater_infer: Bayesian inference and model comparison for liquid-drop impact craters.
 
 Importing the package switches JAX to float64 (the package's one entry point for that).
-The inference and comparison layers (NumPyro, ArviZ) are imported on first use, so
-``import crater_infer`` and ``crater-infer predict`` stay quick.
+The inference and comparison layers (NumPyro, ArviZ) and the campaign readers (pandas,
+xarray) are imported on first use, so ``import crater_infer`` and ``crater-infer predict``
+stay quick.
 """
 
 import importlib
@@ -13,21 +14,15 @@ from ._version import __version__
 enable_x64()
 
 from . import physics  # noqa: E402
-from .campaign import (  # noqa: E402
-    Grain,
-    Liquid,
-    get_grain,
-    get_liquid,
-    load_campaign,
-    load_laws,
-    predict_impact,
-    simulate,
-    simulate_campaign,
-)
+from .campaign import Grain, Liquid, get_grain, get_liquid, predict_impact  # noqa: E402
 from .errors import InputError  # noqa: E402
 from .physics import LAWS, Impact  # noqa: E402
 
 _LAZY = {
+    "load_campaign": "crater_infer.campaign.load",
+    "load_laws": "crater_infer.campaign.laws_file",
+    "simulate": "crater_infer.campaign.simulate",
+    "simulate_campaign": "crater_infer.campaign.simulate",
     "register_law": "crater_infer.models.laws",
     "unregister_law": "crater_infer.models.laws",
     "fit": "crater_infer.inference.fit",

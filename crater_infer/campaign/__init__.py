@@ -1,14 +1,39 @@
 """Campaigns: reading a user's impacts safely, materials, units, transitions, simulation.
 
-Above the physics layer, below the models: nothing here imports NumPyro or ArviZ.
+Above the physics layer, below the models: nothing here imports NumPyro or ArviZ. The
+parts that need pandas and xarray load on first use, so ``crater-infer predict`` does
+without them.
 """
 
-from .laws_file import campaign_laws_file, load_laws
-from .load import load_campaign, observables, open_dataset, save_dataset, summary
+import importlib
+
 from .materials import Grain, Liquid, get_grain, get_liquid
 from .predict import predict_impact
 from .schema import BELOW_ESTAR, MORPHOLOGIES
-from .simulate import simulate, simulate_campaign, write_campaign
+
+_LAZY = {
+    "campaign_laws_file": "laws_file",
+    "load_laws": "laws_file",
+    "load_campaign": "load",
+    "observables": "load",
+    "open_dataset": "load",
+    "save_dataset": "load",
+    "summary": "load",
+    "simulate": "simulate",
+    "simulate_campaign": "simulate",
+    "write_campaign": "simulate",
+}
+
+
+def __getattr__(name):
+    if name in _LAZY:
+        return getattr(importlib.import_module(f"{__name__}.{_LAZY[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(list(globals()) + list(_LAZY))
+
 
 __all__ = [
     "BELOW_ESTAR",

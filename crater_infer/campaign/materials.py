@@ -1,10 +1,9 @@
 """The registry of liquids and grains shipped in ``data/`` (SI units, with sources)."""
 
+import csv
 import difflib
 from dataclasses import dataclass
 from functools import lru_cache
-
-import pandas as pd
 
 from .._paths import data_dir
 from ..errors import InputError
@@ -37,15 +36,27 @@ class Grain:
     source: str = ""
 
 
+@lru_cache(maxsize=2)
+def _rows(file: str) -> dict:
+    """A registry file's rows by name (read with the standard library: predict stays quick)."""
+    with (data_dir() / file).open(newline="") as f:
+        lines = [line for line in f if not line.lstrip().startswith("#")]
+    return {row["name"]: row for row in csv.DictReader(lines)}
+
+
 @lru_cache(maxsize=1)
-def liquids() -> pd.DataFrame:
-    """The liquid registry as a table indexed by name."""
+def liquids():
+    """The liquid registry as a table (pandas) indexed by name."""
+    import pandas as pd
+
     return pd.read_csv(data_dir() / "liquids.csv", comment="#").set_index("name")
 
 
 @lru_cache(maxsize=1)
-def grains() -> pd.DataFrame:
-    """The grain registry as a table indexed by name."""
+def grains():
+    """The grain registry as a table (pandas) indexed by name."""
+    import pandas as pd
+
     return pd.read_csv(data_dir() / "grains.csv", comment="#").set_index("name")
 
 
@@ -57,35 +68,33 @@ def suggest(name: str, names) -> str:
 
 def get_liquid(name: str) -> Liquid:
     """The registry's liquid called ``name``."""
-    table = liquids()
-    if name not in table.index:
+    table = _rows("liquids.csv")
+    if name not in table:
         raise InputError(
-            f"unknown liquid {name!r}{suggest(name, table.index)}; known: {', '.join(table.index)}"
+            f"unknown liquid {name!r}{suggest(name, table)}; known: {', '.join(table)}"
         )
-    row = table.loc[name]
+    row = table[name]
     return Liquid(
         name,
-        float(row.rho),
-        float(row.sigma),
-        float(row.eta),
-        row.verified == "yes",
-        str(row.source),
+        float(row["rho"]),
+        float(row["sigma"]),
+        float(row["eta"]),
+        row["verified"] == "yes",
+        str(row["source"]),
     )
 
 
 def get_grain(name: str) -> Grain:
     """The registry's grain called ``name``."""
-    table = grains()
-    if name not in table.index:
-        raise InputError(
-            f"unknown grain {name!r}{suggest(name, table.index)}; known: {', '.join(table.index)}"
-        )
-    row = table.loc[name]
+    table = _rows("grains.csv")
+    if name not in table:
+        raise InputError(f"unknown grain {name!r}{suggest(name, table)}; known: {', '.join(table)}")
+    row = table[name]
     return Grain(
         name,
-        float(row.d_grain),
-        float(row.rho_grain),
-        float(row.phi),
-        row.verified == "yes",
-        str(row.source),
+        float(row["d_grain"]),
+        float(row["rho_grain"]),
+        float(row["phi"]),
+        row["verified"] == "yes",
+        str(row["source"]),
     )
