@@ -110,6 +110,8 @@ def test_unreadable_folder(tmp_path, capsys, monkeypatch):
         (["simulate", "--params", "C=-1"], "C = -1: C must be positive"),
         (["fit", DATA / "quarter-demo", "--target-accept", "1.5"], "not between 0 and 1"),
         (["fit", DATA / "quarter-demo", "--chains", "0"], "--chains: 0 is below 1"),
+        (["fit", DATA / "quarter-demo", "--mcse", "2"], "--mcse: 2 is not between 0 and 1"),
+        (["compare", DATA / "quarter-demo", "--mcse", "x"], "--mcse: 'x' is not a number"),
         (["predict", *WATER, "--D", "1km", "--E", "6e-5J"], "implausible for D"),
         (["predict", *WATER, "--D", "3mm", "--E", "6e-5J", "--phi-c", "1.5"], "packing fraction"),
         (["predict", *WATER, "--D", "3mm", "--E", "6e-5J", "--A", "-1"], "--A must be positive"),

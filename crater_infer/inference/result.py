@@ -93,6 +93,11 @@ class FitResult:
             "method": self.method,
             "seed": self.seed,
             "observables": list(self.spec.blocks),
+            "budget": {
+                k: self.datatree.attrs[k]
+                for k in ("chains", "draws", "warmup", "max_draws", "mcse_target")
+                if k in self.datatree.attrs
+            },
             "parameters": self.parameters,
             "diagnostics": self.diagnostics,
             "runtime_s": self.runtime,
