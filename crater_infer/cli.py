@@ -251,7 +251,7 @@ def _sampling_options(p) -> None:
     p.add_argument("--method", default="nuts", choices=("nuts", "svi", "laplace"))
     p.add_argument("--chains", type=_whole(1), default=4)
     p.add_argument("--draws", type=_whole(10), default=1000)
-    p.add_argument("--warmup", type=_whole(0), default=500)
+    p.add_argument("--warmup", type=_whole(0), default=200, help="NUTS warmup (default 200)")
     p.add_argument(
         "--mcse",
         type=_fraction,

@@ -25,18 +25,20 @@ def _compiles():
 @pytest.mark.slow
 def test_nuts_stops_once_the_monte_carlo_error_is_met_with_the_same_first_draws(tmp_path):
     ds, _ = campaign(tmp_path, keep=("Dc",), seed=5)
-    full = fit(ds, "sh", chains=2, draws=750, warmup=200, seed=3, mcse=None)
-    # a loose target (MCSE below half the sd: ESS of 4) is met at the first check
-    early = fit(ds, "sh", chains=2, draws=750, warmup=200, seed=3, mcse=0.5)
-    assert early.datatree.posterior.sizes["draw"] == 250
-    assert early.datatree.attrs["draws"] == 250 and early.datatree.attrs["max_draws"] == 750
+    full = fit(ds, "sh", chains=4, draws=1000, warmup=200, seed=3, mcse=None)
+    # a loose target (MCSE below half the sd: ESS of 4) is met as soon as R-hat < 1.01
+    early = fit(ds, "sh", chains=4, draws=1000, warmup=200, seed=3, mcse=0.5)
+    drawn = early.datatree.posterior.sizes["draw"]
+    assert drawn in (250, 500, 750)
+    assert early.datatree.attrs["draws"] == drawn and early.datatree.attrs["max_draws"] == 1000
+    assert early.diagnostics["max_r_hat"] < 1.01
     for k in ("C", "beta"):
         np.testing.assert_array_equal(
-            early.datatree.posterior[k].values, full.datatree.posterior[k].values[:, :250]
+            early.datatree.posterior[k].values, full.datatree.posterior[k].values[:, :drawn]
         )
     # a target no budget meets draws them all, and says so through the reported error
-    strict = fit(ds, "sh", chains=2, draws=750, warmup=200, seed=3, mcse=0.001)
-    assert strict.datatree.posterior.sizes["draw"] == 750
+    strict = fit(ds, "sh", chains=4, draws=1000, warmup=200, seed=3, mcse=0.001)
+    assert strict.datatree.posterior.sizes["draw"] == 1000
     assert strict.diagnostics["max_mcse_over_sd"] > 0.001
     # the default meets its target: every parameter's MCSE below 2% of its sd
     default = fit(ds, "sh", seed=3)
@@ -47,13 +49,13 @@ def test_nuts_stops_once_the_monte_carlo_error_is_met_with_the_same_first_draws(
 @pytest.mark.slow
 def test_a_fit_stopped_at_another_draw_count_compiles_nothing_new(tmp_path):
     ds, _ = campaign(tmp_path, keep=("Dc",), seed=6)
-    fit(ds, "sh", chains=2, draws=750, warmup=200, seed=1, mcse=None)
+    fit(ds, "sh", chains=4, draws=1000, warmup=200, seed=1, mcse=None)
     count, listen = _compiles()
     try:
-        early = fit(ds, "sh", chains=2, draws=750, warmup=200, seed=2, mcse=0.5)
+        early = fit(ds, "sh", chains=4, draws=1000, warmup=200, seed=2, mcse=0.5)
     finally:
         jax.monitoring.unregister_event_duration_listener(listen)
-    assert early.datatree.posterior.sizes["draw"] == 250
+    assert early.datatree.posterior.sizes["draw"] < 1000
     assert count[0] == 0, f"{count[0]} compilations"
 
 

@@ -18,7 +18,7 @@ import xarray as xr
 
 from ..campaign import load_campaign
 from ..errors import InputError
-from ..inference import MCSE, fit, laplace_log_evidence
+from ..inference import MCSE, WARMUP, fit, laplace_log_evidence
 from ..io import atomic_path, jsonable
 from .evidence import log_evidence
 from .logo import logo
@@ -122,7 +122,7 @@ def compare(
     seed=0,
     chains=4,
     draws=1000,
-    warmup=500,
+    warmup=WARMUP,
     mcse=MCSE,
     method="nuts",
     blocks=None,

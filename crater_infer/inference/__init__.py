@@ -1,6 +1,6 @@
 """Inference layer: the problem, the mode and Laplace fit, samplers, DataTree, diagnostics."""
 
-from .fit import MCSE, METHODS, fit
+from .fit import MCSE, METHODS, WARMUP, fit
 from .mode import Mode, find_mode, laplace_log_evidence, posterior_mode
 from .problem import Problem, build_problem
 from .refit import pointwise_log_likelihood, refit, unconstrained_draws
@@ -10,6 +10,7 @@ from .transforms import Transforms, model_transforms
 __all__ = [
     "MCSE",
     "METHODS",
+    "WARMUP",
     "FitResult",
     "Mode",
     "Problem",

@@ -60,40 +60,44 @@ def predictive_draws(info, problem, prior_draws):
         kinds = ("sample", "deterministic")
         return {k: site["value"] for k, site in trace.items() if site["type"] in kinds}
 
-    def posterior_pass(keys, s, data, obs):
+    def draw_keys(key, idx):  # draw i's key, whatever the chunk it falls in
+        return jax.vmap(lambda i: jax.random.fold_in(key, i))(idx)
+
+    def posterior_pass(key, idx, s, data, obs):
+        keys = draw_keys(key, idx)
         ll = log_likelihood(model, s, data, obs=obs)
         ppc = jax.vmap(one, in_axes=(0, 0, None))(keys, s, data)
         return {**{("ll", b): ll[b] for b in blocks}, **{("ppc", b): ppc[b] for b in blocks}}
 
-    def prior_pass(keys, data):
-        return jax.vmap(one_prior, in_axes=(0, None))(keys, data)
+    def prior_pass(key, idx, data):
+        return jax.vmap(one_prior, in_axes=(0, None))(draw_keys(key, idx), data)
 
     samples = {
         k: jax.ShapeDtypeStruct((chunk, *v.shape[1:]), v.dtype)
         for k, v in info.postprocess_program(data, obs).out_shapes().items()
     }
-    keys = jax.random.split(jax.random.PRNGKey(0), chunk)
+    key = jax.random.PRNGKey(0)
     name = f"predictive-{'-'.join(blocks)}"
-    post = info.program(f"{name}-posterior", posterior_pass, (keys, samples, data, obs))
-    prior_keys = jax.random.split(jax.random.PRNGKey(0), prior_chunk)
-    prior = info.program(f"{name}-prior", prior_pass, (prior_keys, data))
+    post = info.program(
+        f"{name}-posterior", posterior_pass, (key, np.arange(chunk), samples, data, obs)
+    )
+    prior = info.program(f"{name}-prior", prior_pass, (key, np.arange(prior_chunk), data))
     return post, prior, chunk, prior_chunk
 
 
-def _chunked(fn, keys, samples, chunk, widths, *args):
-    """``fn`` (returning a flat dict) over the leading axis of keys and samples, in chunks.
+def _chunked(fn, key, n, samples, chunk, widths, *args):
+    """``fn(key, draw indices, ...)`` (returning a flat dict) over n draws, in chunks.
 
     The last chunk is padded by repeating its final draw, so one compiled size serves all.
     Each output goes into one preallocated array, trimmed along its last axis to
     ``widths`` of its block (the name's last part) where given: the blocks' padding.
     """
-    n = keys.shape[0]
     out = {}
     for start in range(0, n, chunk):
         idx = np.minimum(np.arange(start, start + chunk), n - 1)
         s = [jax.tree_util.tree_map(lambda v: v[idx], samples)] if samples is not None else []
         keep = min(chunk, n - start)
-        for name, v in fn(keys[idx], *s, *args).items():
+        for name, v in fn(key, idx, *s, *args).items():
             block = name[-1] if isinstance(name, tuple) else name
             v = np.asarray(v)[:keep]
             if block in widths:
@@ -119,13 +123,13 @@ def build_datatree(
     kept = len(range(0, draws, thin))
     flat = {k: v[:, ::thin].reshape((chains * kept,) + v.shape[2:]) for k, v in posterior.items()}
     posterior_pass, prior_pass, chunk, prior_chunk = predictive_draws(info, problem, prior_draws)
-    keys = jax.random.split(k_ppc, chains * kept)
     widths = {b: n[b] for b in blocks}
-    both = _chunked(posterior_pass, keys, flat, chunk, widths, problem.data, problem.obs)
+    both = _chunked(
+        posterior_pass, k_ppc, chains * kept, flat, chunk, widths, problem.data, problem.obs
+    )
     ll = {b: both["ll", b] for b in blocks}
     ppc = {b: both["ppc", b] for b in blocks}
-    prior_keys = jax.random.split(k_prior, prior_draws)
-    prior = _chunked(prior_pass, prior_keys, None, prior_chunk, widths, problem.data)
+    prior = _chunked(prior_pass, k_prior, prior_draws, None, prior_chunk, widths, problem.data)
     ll = {k: v.reshape(chains, kept, -1) for k, v in ll.items()}
     ppc = {k: v.reshape(chains, kept, -1) for k, v in ppc.items()}
     prior_params = {k: v[None] for k, v in prior.items() if k not in blocks and k in posterior}

@@ -29,6 +29,10 @@ METHODS = ("nuts", "svi", "laplace")
 MCSE = 0.02
 """NUTS stops drawing once every parameter's Monte Carlo standard error of the mean is
 below this fraction of its posterior sd (checked every 250 draws; ``draws`` is the most)."""
+WARMUP = 200
+"""NUTS warmup iterations. Warmup adapts only the step size (the metric is the Laplace
+covariance): on zhao2015-design 100, 200, 300 and 500 iterations gave the same error
+against a long reference run (benchmarks/RESULTS.md)."""
 
 
 @contextlib.contextmanager
@@ -75,7 +79,7 @@ def fit(
     method="nuts",
     chains=4,
     draws=1000,
-    warmup=500,
+    warmup=WARMUP,
     mcse=MCSE,
     seed=0,
     priors=None,
@@ -116,7 +120,7 @@ def fit(
         t_setup = time.perf_counter()
         info = model_transforms(problem)
         # every program of the fit, compiling side by side while the mode is found
-        info.newton(problem.data, problem.obs)
+        info.mode_program(problem.data, problem.obs)
         if method == "nuts":
             sampler = nuts_sampler(info, chains, draws, warmup, target_accept)
             sampler.programs(problem.data, problem.obs)

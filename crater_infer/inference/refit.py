@@ -2,11 +2,13 @@
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
-from .mode import find_mode, laplace_cov
 from .result import FitResult
 from .samplers import run_nuts
+
+REFIT_DRAWS = 250
+"""Draws per chain of a NUTS refit (4 x 250 by default): a held-out observation's log
+predictive density, a mean over the draws, needs far fewer than the fit's constants."""
 
 
 def unconstrained_draws(result: FitResult):
@@ -28,8 +30,8 @@ def refit(result: FitResult, masks: dict, seed: int = 0, chains=None, draws=None
 
     ``masks`` maps a block name to a boolean array, False where an observation is left
     out. The refit reuses the fit's compiled model and sampler (same shapes, other mask):
-    NUTS refits rerun the same MCMC; Laplace and SVI fits refit by the Laplace
-    approximation at the new mode.
+    NUTS refits rerun the same MCMC for ``REFIT_DRAWS`` draws per chain; Laplace and SVI
+    fits refit by the Laplace approximation at the new mode.
     """
     result.ensure_problem()
     problem, info = result.problem, result.transforms
@@ -37,15 +39,13 @@ def refit(result: FitResult, masks: dict, seed: int = 0, chains=None, draws=None
     key = jax.random.PRNGKey(seed)
     k_init, k_run = jax.random.split(key)
     if result.method == "nuts" and result.sampler is not None:
-        posterior, _ = run_nuts(result.sampler, info, data, problem.obs, result.mode, k_init, k_run)
+        posterior, _ = run_nuts(
+            result.sampler, info, data, problem.obs, result.mode, k_init, k_run, limit=REFIT_DRAWS
+        )
         return {k: v.reshape((-1,) + v.shape[2:]) for k, v in posterior.items()}
-    x, H, fx, it, converged = find_mode(
-        info.flat_potential,
-        result.mode.flat,
-        (data, problem.obs),
-        terms=info.newton(data, problem.obs),
+    x, H, fx, it, converged, cov, _ = info.mode_program(data, problem.obs)(
+        result.mode.flat, (data, problem.obs)
     )
-    cov, _ = laplace_cov(H)
     n = (chains or 2) * (draws or 1000)
     flat = x + jax.random.normal(k_run, (n, x.shape[0])) @ jnp.linalg.cholesky(cov).T
     return info.constrain(flat, data, problem.obs)
@@ -55,8 +55,6 @@ def pointwise_log_likelihood(result: FitResult, samples: dict) -> dict:
     """log p(y_i | theta_s) of every observation at the draws ``samples`` (flat), per block."""
     result.ensure_problem()
     problem = result.problem
-    ll = result.transforms.batched_log_likelihood(
-        {k: jnp.asarray(v) for k, v in samples.items()}, problem.data, problem.obs
-    )
+    ll = result.transforms.log_likelihood(samples, problem.data, problem.obs)
     n = problem.counts
-    return {k: np.asarray(v)[..., : n[k]] for k, v in ll.items() if k in problem.spec.blocks}
+    return {k: v[..., : n[k]] for k, v in ll.items() if k in problem.spec.blocks}

@@ -90,13 +90,14 @@ class NutsRunner:
         )
         return init, steps
 
-    def run(self, key, u0, inverse_mass, data, obs, progress=False, mcse=None):
+    def run(self, key, u0, inverse_mass, data, obs, progress=False, mcse=None, limit=None):
         """Flat unconstrained draws (chains, draws, d) and the sampler's statistics.
 
         With ``mcse`` (a fraction), the draws stop after the first chunk at which every
         coordinate's Monte Carlo standard error of the mean is estimated below ``mcse``
-        times its posterior sd (bulk ESS of at least 1 / mcse^2): the draws returned are
-        then the first ones of the full run, the same to the bit.
+        times its posterior sd (bulk ESS of at least 1 / mcse^2) and its R-hat below
+        1.01: the draws returned are then the first ones of the full run, to the bit.
+        ``limit`` draws at most that many per chain (refits, which need fewer).
         """
         init, steps = self.programs(data, obs)
         keys = jax.random.split(key, self.num_chains)
@@ -107,12 +108,17 @@ class NutsRunner:
             n = min(self.CHUNK, self.warmup - start)
             state, out = steps(state, out, self.draws, n, data, obs)  # not recorded
             bar.update(n)
-        done = self.draws
-        for start in range(0, self.draws, self.CHUNK):
-            n = min(self.CHUNK, self.draws - start)
+        total = min(self.draws, limit or self.draws)
+        done = total
+        for start in range(0, total, self.CHUNK):
+            n = min(self.CHUNK, total - start)
             state, out = steps(state, out, start, n, data, obs)
             bar.update(n)
-            if mcse and start + n < self.draws and _accurate(out[0][:, : start + n], mcse):
+            if (
+                mcse
+                and start + n < self.draws
+                and _accurate(np.asarray(out[0])[:, : start + n], mcse)
+            ):
                 done = start + n
                 break
         bar.close()
@@ -127,6 +133,9 @@ class NutsRunner:
         return z, stats
 
 
+R_HAT = 1.01  # early stopping also waits for every R-hat to fall below this
+
+
 def _buffers(state, draws):
     """One buffer per recorded field: (chains, draws, ...) of the field's own dtype."""
     fields = (state.z, state.diverging, state.num_steps, state.energy)
@@ -135,14 +144,24 @@ def _buffers(state, draws):
 
 
 def _accurate(z, mcse) -> bool:
-    """Whether every coordinate of draws (chains, draws, d) has MCSE / sd below ``mcse``."""
+    """Whether draws (chains, draws, d) have every coordinate's MCSE / sd below ``mcse``
+    (bulk ESS of at least 1 / mcse^2) and its R-hat below 1.01.
+
+    Both are rank-based, so on the unconstrained draws they equal those of the constrained
+    parameters that the diagnostics report.
+    """
     from arviz_stats.base import array_stats
 
     z = np.asarray(z)
-    if z.shape[0] * z.shape[1] < 4:
+    if z.shape[1] < 4:
         return False
     ess = array_stats.ess(z, chain_axis=0, draw_axis=1, method="bulk")
-    return bool(np.all(np.isfinite(ess)) and np.min(ess) >= 1.0 / mcse**2)
+    if not (np.all(np.isfinite(ess)) and np.min(ess) >= 1.0 / mcse**2):
+        return False
+    if z.shape[0] < 2:
+        return True
+    rhat = array_stats.rhat(z, chain_axis=0, draw_axis=1, method="rank")
+    return bool(np.all(rhat < R_HAT))
 
 
 def _bar(progress, total):
@@ -169,10 +188,10 @@ def nuts_sampler(info, chains, draws, warmup, target_accept):
     return info.compiled[key]
 
 
-def run_nuts(runner, info, data, obs, mode, k_init, k_run, progress=False, mcse=None):
+def run_nuts(runner, info, data, obs, mode, k_init, k_run, progress=False, mcse=None, limit=None):
     """Run NUTS with chains started from the Laplace approximation: (posterior, stats)."""
     start = laplace_draws(mode, k_init, (runner.num_chains,))
-    flat, stats = runner.run(k_run, start, mode.cov, data, obs, progress, mcse)
+    flat, stats = runner.run(k_run, start, mode.cov, data, obs, progress, mcse, limit)
     posterior = info.constrain(flat, data, obs)
     return posterior, stats
 

@@ -13,7 +13,7 @@ from jax.flatten_util import ravel_pytree
 from .. import physics as ph
 from ..models import prior_centre
 from .ahead import Program, signature
-from .mode import newton_step
+from .mode import find_mode
 
 ROWS = 1000  # draws per call of the batched functions: one compiled size for any budget
 
@@ -49,11 +49,11 @@ class Transforms:
         """The length of the flat unconstrained vector."""
         return int(ravel_pytree(self.z)[0].shape[0])
 
-    def newton(self, data, obs) -> Program:
-        """The Newton step of the mode finder, ``(x, lam, (data, obs))``."""
+    def mode_program(self, data, obs) -> Program:
+        """The mode finder, ``(x0, (data, obs))`` -> :func:`find_mode`'s results."""
         x0 = jnp.zeros(self.unravel_size)
-        fn = functools.partial(newton_step, self.flat_potential)
-        return self.program("newton", fn, (x0, 1e-6, (data, obs)))
+        fn = functools.partial(find_mode, self.flat_potential)
+        return self.program("mode", fn, (x0, (data, obs)))
 
     def postprocess_program(self, data, obs) -> Program:
         """Constrained values of ``ROWS`` flat vectors."""
@@ -112,13 +112,23 @@ class Transforms:
             )
         )
 
-    @functools.cached_property
-    def batched_log_likelihood(self):
-        """Pointwise log likelihood of every observation at a batch of samples."""
+    def log_likelihood(self, samples, data, obs):
+        """Pointwise log likelihood of every observation at flat samples, ``ROWS`` a call."""
         from numpyro.infer.util import log_likelihood
 
+        samples = {k: np.asarray(v) for k, v in samples.items()}
+        n = next(iter(samples.values())).shape[0]
+        example = ({k: v[:1].repeat(ROWS, 0) for k, v in samples.items()}, data, obs)
         model = self.model
-        return jax.jit(lambda s, d, o: log_likelihood(model, s, d, obs=o))
+        program = self.program(
+            "loglik", lambda s, d, o: log_likelihood(model, s, d, obs=o), example
+        )
+        parts = []
+        for start in range(0, n, ROWS):
+            idx = np.minimum(np.arange(start, start + ROWS), n - 1)
+            out = program({k: v[idx] for k, v in samples.items()}, data, obs)
+            parts.append({k: np.asarray(v)[: min(ROWS, n - start)] for k, v in out.items()})
+        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
 
 
 _CACHE: "OrderedDict[tuple, Transforms]" = OrderedDict()
