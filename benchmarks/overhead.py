@@ -103,7 +103,7 @@ def _dc_only(folder: Path, n=225) -> Path:
     return folder
 
 
-def main():
+def main(path=None):
     results = {"benchmark": "overhead", "commit": _commit(), "machine": "2 cores, CPU, float64"}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -161,9 +161,9 @@ def main():
             round(results["predict_warm_s"], 2),
             "s",
         )
-    out = Path(sys.argv[1]) if len(sys.argv) > 1 else HERE / "results" / "overhead.json"
-    out.write_text(json.dumps(results, indent=2))
+    path = Path(path) if path else HERE / "results" / "overhead.json"
+    path.write_text(json.dumps(results, indent=2))
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1] if len(sys.argv) > 1 else None)

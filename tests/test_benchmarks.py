@@ -1,0 +1,32 @@
+"""The benchmark command runs end to end on a tiny budget (its full run is not a test)."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.slow
+def test_error_vs_runtime_smoke_run_writes_results_and_a_figure(tmp_path):
+    cmd = [sys.executable, "-m", "benchmarks.error_vs_runtime", "--quick", "--out", str(tmp_path)]
+    cmd += ["--only", "conjugate,peers,sizes,stability"]
+    subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True)
+    md = (tmp_path / "RESULTS.md").read_text()
+    for heading in ("## Targets", "## Conjugate problems", "## Cost against campaign size"):
+        assert heading in md
+    assert "## Numerical stability against mpmath" in md
+    got = json.loads((tmp_path / "results" / "error_vs_runtime.json").read_text())
+    laplace = next(c for c in got["conjugate"] if c["method"] == "laplace")
+    warm = next(r for r in laplace["runs"] if r["warm"])
+    # the conjugate posterior is Gaussian: Laplace's evidence is exact, its draws near it
+    assert warm["log_evidence_error"] < 1e-6
+    assert warm["mean_error"] < 0.1 and warm["sd_error"] < 0.1
+    assert abs(warm["elpd_loo_error"]) < 0.5
+    assert all(v["nonfinite"] == 0 for v in got["stability"]["laws"].values())
+    assert max(v["Dc"] for v in got["stability"]["laws"].values()) < 1e-12
+    assert got["sizes"][0]["max_r_hat"] < 1.05
+    assert (tmp_path / "error_vs_runtime.png").stat().st_size > 10_000
