@@ -1,7 +1,7 @@
 """Error against run time: crater_infer's methods and budgets beside the peers, same run.
 
-Sections (each method runs in a fresh process: its first call is cold, a second call
-with another seed is warm):
+Sections (each method runs in a fresh process: its first call is cold, later calls
+with other seeds or budgets are warm):
 
 - conjugate: the log-linear ``sh`` and ``quarter`` laws with known noise and Gaussian
   priors on 300 simulated impacts, where the posterior, elpd_loo and the log evidence are

@@ -162,8 +162,9 @@ def fit(
     diagnostics["warnings"] += misfit_checks(dt, problem.spec.blocks)
     diagnostics["warnings"] += json.loads(problem.ds.attrs.get("warnings", "[]"))
     runtime = {
-        # setup + mode + sampling + postprocess = total; compile is the part of them that
-        # XLA spent compiling (tracing, the rest of the first call's overhead, is not in it)
+        # setup + mode + sampling + postprocess = total; compile is the CPU time XLA spent
+        # compiling, summed over the threads that compile side by side (so it can exceed
+        # the wall time), tracing not included
         "total": t_end - t_start,
         "compile": compiled[0],
         "setup": t_setup - t_start,
