@@ -12,7 +12,7 @@ from crater_infer import fit
 from .helpers import DATA
 
 PACKAGE = Path(__file__).resolve().parents[1] / "crater_infer"
-# physics -> campaign -> models -> inference -> comparison -> cli; the base modules
+# physics -> campaign -> models -> inference -> comparison -> plots -> cli; the base modules
 # (errors, io, configuration, paths, version) sit below them all
 LAYERS = {
     "errors": 0,
@@ -26,7 +26,8 @@ LAYERS = {
     "models": 3,
     "inference": 4,
     "comparison": 5,
-    "cli": 6,
+    "plots": 6,
+    "cli": 7,
 }
 
 

@@ -1,0 +1,253 @@
+"""Figures of a fit, in the seed paper's forms, for any campaign and law.
+
+Each function takes a fit (:func:`crater_infer.fit` or :func:`crater_infer.load_fit`) and
+returns a matplotlib figure. Points are the campaign's measurements, one colour per liquid
+and one marker per bed, the same in every figure of a campaign (:class:`Style`); lines are
+posterior medians and bands the 94% equal-tailed posterior intervals of the law (the
+constants' uncertainty, not the measurement scatter); axes are logarithmic where the paper's
+are. matplotlib is imported on first use.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import physics as ph
+
+BAND = (0.03, 0.97)  # the posterior interval drawn as a band
+CURVE_DRAWS = 200  # posterior draws a band is computed from
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
+
+
+@dataclass(frozen=True)
+class Style:
+    """One colour per liquid and one marker per bed, fixed by the campaign's names."""
+
+    colours: dict
+    markers: dict
+
+    @classmethod
+    def of(cls, fit) -> "Style":
+        import matplotlib.pyplot as plt
+
+        const = fit.datatree["constant_data"]
+        liquids = sorted(set(const["impact_liquid"].values.astype(str)))
+        grains = sorted(set(const["impact_grain"].values.astype(str)))
+        cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        return cls(
+            {n: cycle[i % len(cycle)] for i, n in enumerate(liquids)},
+            {n: MARKERS[i % len(MARKERS)] for i, n in enumerate(grains)},
+        )
+
+    def legend(self, ax) -> None:
+        """Legend beside the axes: colours for the liquids, markers (hollow) for the beds."""
+        for name, colour in self.colours.items():
+            ax.scatter([], [], color=colour, marker="o", label=name)
+        for name, marker in self.markers.items():
+            ax.scatter([], [], facecolors="none", edgecolors="k", marker=marker, label=name)
+        ax.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.02, 1))
+
+
+def _impacts(fit):
+    """The campaign's impacts (constant_data) as arrays, and each impact's labels."""
+    const = fit.datatree["constant_data"]
+    x = ph.Impact(*(np.asarray(const[k].values, dtype=float) for k in ph.impact.FIELDS))
+    return x, const["impact_liquid"].values.astype(str), const["impact_grain"].values.astype(str)
+
+
+def _observed(fit, block):
+    """(impact index, observed values) of one observation block."""
+    dt = fit.datatree
+    idx = np.asarray(dt["constant_data"][f"{block}_impact"].values, dtype=int)
+    return idx, np.asarray(dt["observed_data"][block].values, dtype=float)
+
+
+def _draws(fit, names, n=CURVE_DRAWS):
+    """``n`` posterior draws (evenly spaced over all chains) of the named parameters."""
+    post = fit.datatree["posterior"]
+    flat = {k: np.asarray(post[k].values).reshape(-1) for k in names}
+    pick = np.linspace(0, len(next(iter(flat.values()))) - 1, min(n, len(flat[names[0]])))
+    return {k: v[pick.astype(int)] for k, v in flat.items()}
+
+
+def law_curve(fit, config: ph.Impact, E):
+    """(median, low, high) of D_c [m] over energies ``E`` for one configuration."""
+    import jax
+
+    law = ph.get_law(fit.spec.law)
+    draws = _draws(fit, list(law.param_names))
+    x = config._replace(E=np.asarray(E, dtype=float))
+
+    def one(p):
+        return law.log_dc(p, x)
+
+    log_dc = np.asarray(jax.vmap(one)(draws))
+    q = np.exp(np.quantile(log_dc, (0.5, *BAND), axis=0))
+    return q[0], q[1], q[2]
+
+
+def _configs(x, liquid, grain, rows):
+    """The distinct (liquid, bed, drop size) configurations of the impacts ``rows``."""
+    seen = {}
+    for i in rows:
+        seen.setdefault((liquid[i], grain[i], round(float(x.D[i]), 9)), []).append(i)
+    return seen
+
+
+def crater_diameter(fit):
+    """D_c against E with the fitted law and its band for each drop size and bed, one panel
+    per liquid (the paper's Fig. 3A)."""
+    import matplotlib.pyplot as plt
+
+    style = Style.of(fit)
+    x, liquid, grain = _impacts(fit)
+    idx, Dc = _observed(fit, "Dc")
+    names = sorted(set(liquid[idx]))
+    cols = min(3, len(names))
+    rows_ = -(-len(names) // cols)
+    fig, axes = plt.subplots(
+        rows_,
+        cols,
+        figsize=(3.6 * cols + 1.8, 3.0 * rows_ + 0.6),
+        sharex=True,
+        sharey=True,
+        squeeze=False,
+        constrained_layout=True,
+    )
+    for ax, liq in zip(axes.flat, names):
+        colour = style.colours[liq]
+        mine = idx[liquid[idx] == liq]
+        for rows in _configs(x, liquid, grain, mine).values():
+            i = rows[0]
+            E = np.geomspace(x.E[rows].min(), x.E[rows].max(), 60)
+            config = ph.Impact(*(np.full(1, f[i]) for f in x))
+            mid, lo, hi = law_curve(fit, config, E)
+            ax.fill_between(E, lo, hi, color=colour, alpha=0.2, lw=0)
+            ax.plot(E, mid, color=colour, lw=0.8)
+        for bed in sorted(set(grain[mine])):
+            keep = (liquid[idx] == liq) & (grain[idx] == bed)
+            ax.scatter(
+                x.E[idx][keep], Dc[keep], s=10, color=colour, marker=style.markers[bed], zorder=3
+            )
+        ax.set(xscale="log", yscale="log", title=liq)
+        ax.title.set_fontsize(9)
+    for ax in axes.flat[len(names) :]:
+        ax.set_axis_off()
+    for ax in axes[-1]:
+        ax.set_xlabel("impact energy E [J]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("crater diameter $D_c$ [m]")
+    fig.suptitle(f"{fit.spec.law}: crater diameter against energy (band: 94% posterior)")
+    style.legend(axes[0, -1])
+    for ax in axes.flat[: len(names)]:
+        _tidy_log(ax)
+    return fig
+
+
+def collapse(fit, ax=None):
+    """Every D_c divided by the law's dependence on E, D and the materials, against E.
+
+    The law's own collapse variable (the paper's Fig. 3B for S-H: D_c / ((ρg)^-β D^(1-4β)
+    E^β) at the posterior median β): what remains is the prefactor, drawn with its band,
+    so a law that describes the data puts every point on one flat line.
+    """
+    import matplotlib.pyplot as plt
+
+    law = ph.get_law(fit.spec.law)
+    style = Style.of(fit)
+    x, liquid, grain = _impacts(fit)
+    idx, Dc = _observed(fit, "Dc")
+    draws = _draws(fit, list(law.param_names))
+    median = {k: float(np.median(v)) for k, v in draws.items()}
+    pre = law.prefactor
+    unit = {**median, pre: 1.0} if pre else median
+    shape = np.exp(np.asarray(law.log_dc(unit, x._replace(E=x.E))))[idx]
+    y = Dc / shape
+    fig, ax = _axes(ax, plt)
+    for liq, bed in sorted(set(zip(liquid[idx], grain[idx]))):
+        keep = (liquid[idx] == liq) & (grain[idx] == bed)
+        ax.scatter(
+            x.E[idx][keep], y[keep], s=12, color=style.colours[liq], marker=style.markers[bed]
+        )
+    level = draws[pre] if pre else np.ones(1)
+    lo, mid, hi = np.quantile(level, (BAND[0], 0.5, BAND[1]))
+    ax.axhspan(lo, hi, color="0.5", alpha=0.25, lw=0)
+    ax.axhline(mid, color="0.2", lw=1)
+    what = f"D_c / (law with {pre} = 1)" if pre else "D_c / law"
+    ax.set(
+        xscale="log",
+        yscale="log",
+        xlabel="impact energy E [J]",
+        ylabel=what,
+        title=f"{fit.spec.law}: collapse (the band is {pre or 'the law'}'s posterior)",
+    )
+    style.legend(ax)
+    _tidy_log(ax)
+    return fig
+
+
+def depth(fit, ax=None):
+    """d_c against D_c with the fitted aspect ratio α and its band (the paper's Fig. 4)."""
+    import matplotlib.pyplot as plt
+
+    if "dc" not in fit.spec.blocks:
+        raise ValueError("this fit has no crater depths (no dc observation block)")
+    style = Style.of(fit)
+    x, liquid, grain = _impacts(fit)
+    idx_d, dc = _observed(fit, "dc")
+    idx_D, Dc = _observed(fit, "Dc")
+    where = {int(i): k for k, i in enumerate(idx_D)}
+    both = [k for k, i in enumerate(idx_d) if int(i) in where]
+    depth_rows = np.asarray(both, dtype=int)
+    diam = Dc[[where[int(idx_d[k])] for k in both]]
+    fig, ax = _axes(ax, plt)
+    imp = idx_d[depth_rows]
+    for liq, bed in sorted(set(zip(liquid[imp], grain[imp]))):
+        keep = (liquid[imp] == liq) & (grain[imp] == bed)
+        ax.scatter(
+            diam[keep],
+            dc[depth_rows][keep],
+            s=12,
+            color=style.colours[liq],
+            marker=style.markers[bed],
+            zorder=3,
+        )
+    alpha = _draws(fit, ["alpha"])["alpha"]
+    lo, mid, hi = np.quantile(alpha, (BAND[0], 0.5, BAND[1]))
+    D = np.geomspace(diam.min() / 1.2, diam.max() * 1.2, 50)
+    ax.fill_between(D, lo * D, hi * D, color="0.5", alpha=0.3, lw=0)
+    ax.plot(D, mid * D, color="0.2", lw=1, label=f"α = {mid:.3g} (94%: {lo:.3g} to {hi:.3g})")
+    ax.set(
+        xscale="log",
+        yscale="log",
+        xlabel="crater diameter $D_c$ [m]",
+        ylabel="crater depth $d_c$ [m]",
+        title="depth against diameter",
+    )
+    style.legend(ax)
+    _tidy_log(ax)
+    return fig
+
+
+def _tidy_log(ax):
+    """Readable log axes: minor ticks labelled (1, 2, 5) only on an axis under a decade."""
+    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
+
+    for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
+        if axis.get_scale() != "log":
+            continue
+        if hi / lo < 10:
+            axis.set_minor_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+            fmt = ScalarFormatter()
+            fmt.set_powerlimits((-3, 4))
+            axis.set_minor_formatter(fmt)
+            axis.set_major_formatter(ScalarFormatter())
+        else:
+            axis.set_minor_formatter(NullFormatter())
+
+
+def _axes(ax, plt):
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(7.5, 4.5), constrained_layout=True)
+        return fig, ax
+    return ax.figure, ax

@@ -1,0 +1,103 @@
+"""The figures draw what they say: the campaign's points, the fitted law inside its band."""
+
+import matplotlib
+
+matplotlib.use("Agg")
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from matplotlib.collections import PathCollection, PolyCollection  # noqa: E402
+
+from crater_infer import fit, plots  # noqa: E402
+
+from .helpers import campaign  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def result(tmp_path_factory):
+    ds, _ = campaign(tmp_path_factory.mktemp("plots"), seed=12)
+    return fit(ds, "sh", method="laplace", chains=2, draws=300, seed=1)
+
+
+def _points(ax):
+    """Every scatter point drawn (legend stand-ins are empty)."""
+    pts = [np.asarray(c.get_offsets()) for c in ax.collections if isinstance(c, PathCollection)]
+    return np.concatenate([p for p in pts if len(p)])
+
+
+def _bands(ax):
+    return [c for c in ax.collections if isinstance(c, PolyCollection)]
+
+
+def _inside(band, xs, ys):
+    path = band.get_paths()[0]
+    # a point on the curve, nudged by nothing: inside or on the band's outline
+    return path.contains_points(np.column_stack([xs, ys]), radius=1e-12)
+
+
+def test_crater_diameter_has_the_campaigns_points_and_each_curve_inside_its_band(result):
+    fig = plots.crater_diameter(result)
+    axes = [ax for ax in fig.axes if ax.axison]
+    dt = result.datatree
+    idx = dt["constant_data"]["Dc_impact"].values
+    liquids = dt["constant_data"]["impact_liquid"].values.astype(str)[idx]
+    assert [ax.get_title() for ax in axes] == sorted(set(liquids))  # one panel per liquid
+    want = np.column_stack([dt["constant_data"]["E"].values[idx], dt["observed_data"]["Dc"].values])
+    got = np.concatenate([_points(ax) for ax in axes])
+    assert got.shape == want.shape
+    assert np.allclose(np.sort(got, axis=0), np.sort(want, axis=0))
+    for ax in axes:
+        assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
+    lines = [ln for ax in axes for ln in ax.get_lines() if len(ln.get_xdata()) > 2]
+    bands = [b for ax in axes for b in _bands(ax)]
+    assert len(lines) == len(bands) > 0
+    for line, band in zip(lines, bands):
+        x, y = np.asarray(line.get_xdata()), np.asarray(line.get_ydata())
+        verts = band.get_paths()[0].vertices
+        lo = np.interp(np.log(x), np.log(verts[:60, 0]), verts[:60, 1])
+        assert np.all(y >= lo * (1 - 1e-9))
+        assert _inside(band, x[1:-1], y[1:-1]).mean() > 0.9
+    plt.close(fig)
+
+
+def test_every_figure_gives_a_liquid_the_same_colour_and_a_bed_the_same_marker(result):
+    style = plots.Style.of(result)
+    a, b = plots.crater_diameter(result), plots.collapse(result)
+    for fig in (a, b):
+        legend = next(ax.get_legend() for ax in fig.axes if ax.get_legend())
+        labels = {t.get_text() for t in legend.get_texts()}
+        assert set(style.colours) | set(style.markers) <= labels
+    assert plots.Style.of(result) == style
+    plt.close(a)
+    plt.close(b)
+
+
+def test_collapse_of_sh_puts_the_points_at_the_prefactor(result):
+    fig = plots.collapse(result)
+    ax = fig.axes[0]
+    y = _points(ax)[:, 1]
+    C = float(result.datatree.posterior["C"].median())
+    # D_c / (D Pi^beta): scattered (5% noise) about C, no trend left in E
+    assert abs(np.median(y) / C - 1) < 0.05
+    x = _points(ax)[:, 0]
+    assert abs(np.corrcoef(np.log(x), np.log(y))[0, 1]) < 0.3
+    plt.close(fig)
+
+
+def test_depth_draws_alpha_through_the_points(result):
+    fig = plots.depth(result)
+    ax = fig.axes[0]
+    pts = _points(ax)
+    alpha = float(result.datatree.posterior["alpha"].median())
+    assert abs(np.median(pts[:, 1] / pts[:, 0]) / alpha - 1) < 0.05
+    line = next(ln for ln in ax.get_lines() if ln.get_label().startswith("α"))
+    assert np.allclose(line.get_ydata() / line.get_xdata(), alpha, rtol=1e-2)
+    plt.close(fig)
+
+
+def test_depth_of_a_fit_without_depths_says_so(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=2)
+    r = fit(ds, "sh", method="laplace", chains=1, draws=50)
+    with pytest.raises(ValueError, match="no crater depths"):
+        plots.depth(r)
