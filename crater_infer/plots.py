@@ -8,6 +8,7 @@ constants' uncertainty, not the measurement scatter); axes are logarithmic where
 are. matplotlib is imported on first use.
 """
 
+import textwrap
 from dataclasses import dataclass
 
 import numpy as np
@@ -251,3 +252,119 @@ def _axes(ax, plt):
         fig, ax = plt.subplots(figsize=(7.5, 4.5), constrained_layout=True)
         return fig, ax
     return ax.figure, ax
+
+
+def phase_diagram(fit):
+    """E* against drop size per liquid, one panel per bed, with its posterior band; the
+    campaign's morphology labels as points, filled below E* (ring, pellet) and hollow above
+    (asymmetric, splash) (the paper's Fig. 6)."""
+    import jax
+    import matplotlib.pyplot as plt
+
+    if "morphology" not in fit.spec.blocks and "Estar" not in fit.spec.blocks:
+        raise ValueError("this fit has no morphology labels or measured E* (no E* to draw)")
+    law = ph.get_law(fit.spec.law)
+    style = Style.of(fit)
+    x, liquid, grain = _impacts(fit)
+    names = [*law.param_names, "A", "phi_c"]
+    draws = _draws(fit, names, n=100)
+    beds = sorted(set(grain))
+    cols = min(4, len(beds))
+    rows_ = -(-len(beds) // cols)
+    fig, axes = plt.subplots(
+        rows_,
+        cols,
+        figsize=(3.4 * cols + 1.8, 3.0 * rows_ + 0.6),
+        sharex=True,
+        sharey=True,
+        squeeze=False,
+        constrained_layout=True,
+    )
+    for ax, bed in zip(axes.flat, beds):
+        for liq in sorted(set(liquid[grain == bed])):
+            rows = np.flatnonzero((liquid == liq) & (grain == bed))
+            i = rows[0]
+            D = np.geomspace(x.D[rows].min() / 1.3, x.D[rows].max() * 1.3, 25)
+            config = ph.Impact(None, D, *(np.full(D.size, f[i]) for f in x[2:]))
+
+            def one(p, config=config):
+                q = {k: p[k] for k in law.param_names}
+                return ph.jamming_energy(law, q, config, p["A"], p["phi_c"]).E_star
+
+            E_star = np.asarray(jax.vmap(one)(draws))
+            lo, mid, hi = np.quantile(E_star, (BAND[0], 0.5, BAND[1]), axis=0)
+            colour = style.colours[liq]
+            ax.fill_between(D * 1e3, lo, hi, color=colour, alpha=0.25, lw=0)
+            ax.plot(D * 1e3, mid, color=colour, lw=1)
+        if "morphology" in fit.spec.blocks:
+            idx, above = _observed(fit, "morphology")
+            for liq in sorted(set(liquid[idx][grain[idx] == bed])):
+                for up in (False, True):
+                    keep = (grain[idx] == bed) & (liquid[idx] == liq) & ((above > 0.5) == up)
+                    colour = style.colours[liq]
+                    ax.scatter(
+                        x.D[idx][keep] * 1e3,
+                        x.E[idx][keep],
+                        s=14,
+                        marker=style.markers[bed],
+                        facecolors="none" if up else colour,
+                        edgecolors=colour,
+                        zorder=3,
+                    )
+        ax.set(xscale="log", yscale="log", title=bed)
+        ax.title.set_fontsize(9)
+        _tidy_log(ax)
+    for ax in axes.flat[len(beds) :]:
+        ax.set_axis_off()
+    for ax in axes[-1]:
+        ax.set_xlabel("drop diameter D [mm]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("E* [J]")
+    fig.suptitle(
+        f"{fit.spec.law}: jamming transition energy E* (band: 94% posterior); impacts filled"
+        " below E* (ring, pellet), hollow above (asymmetric, splash)",
+        fontsize=9,
+    )
+    style.legend(axes[0, -1])
+    return fig
+
+
+def comparison(result):
+    """elpd_loo of each model with its standard error, the difference to the best with its
+    error, and the stacking weights (a :class:`crater_infer.Comparison`)."""
+    import matplotlib.pyplot as plt
+
+    models = [m for m in result.models if m.get("elpd_loo") is not None]
+    names = [m["model"] for m in models]
+    y = np.arange(len(models))[::-1]
+    fig, (ax, wx) = plt.subplots(
+        1,
+        2,
+        figsize=(8, 0.6 * len(models) + 1.6),
+        sharey=True,
+        gridspec_kw={"width_ratios": (3, 1)},
+        constrained_layout=True,
+    )
+    best = models[0]["elpd_loo"]
+    diff = np.array([m["elpd_loo"] - best for m in models])
+    dse = np.array([m.get("dse") or 0.0 for m in models])
+    se = np.array([m["se"] for m in models])
+    ax.errorbar(diff, y, xerr=se, fmt="o", color="0.6", capsize=0, label="elpd_loo ± se")
+    ax.errorbar(
+        diff,
+        y - 0.15,
+        xerr=dse,
+        fmt="s",
+        color="k",
+        ms=4,
+        capsize=3,
+        label="difference to the best ± its se",
+    )
+    ax.axvline(0, color="0.3", lw=0.8, ls=":")
+    ax.set(yticks=y, yticklabels=names, xlabel=f"elpd_loo - elpd_loo({names[0]}) [nats]")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.3), ncol=2, frameon=False)
+    weights = [m.get("weight") or 0.0 for m in models]
+    wx.barh(y, weights, color="0.5")
+    wx.set(xlim=(0, 1), xlabel="stacking weight")
+    fig.suptitle(textwrap.fill(result.verdict, 110), fontsize=8)
+    return fig

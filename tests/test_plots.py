@@ -101,3 +101,39 @@ def test_depth_of_a_fit_without_depths_says_so(tmp_path):
     r = fit(ds, "sh", method="laplace", chains=1, draws=50)
     with pytest.raises(ValueError, match="no crater depths"):
         plots.depth(r)
+
+
+def test_phase_diagram_draws_each_label_and_the_median_e_star_inside_its_band(result):
+    fig = plots.phase_diagram(result)
+    axes = [ax for ax in fig.axes if ax.axison]
+    dt = result.datatree
+    idx = dt["constant_data"]["morphology_impact"].values
+    above = dt["observed_data"]["morphology"].values > 0.5
+    points = [c for ax in axes for c in ax.collections if isinstance(c, PathCollection)]
+    drawn = [c for c in points if len(c.get_offsets())]
+    assert sum(len(c.get_offsets()) for c in drawn) == idx.size
+    hollow = sum(len(c.get_offsets()) for c in drawn if len(c.get_facecolors()) == 0)
+    assert hollow == int(above.sum())  # above E*: hollow markers
+    for ax in axes:
+        assert ax.get_yscale() == "log"
+        for line, band in zip(ax.get_lines(), _bands(ax)):
+            v = band.get_paths()[0].vertices
+            n = len(line.get_xdata())
+            lo, hi = v[1 : n + 1, 1], v[n + 2 : 2 * n + 2, 1][::-1]
+            y = np.asarray(line.get_ydata())
+            assert np.all((lo <= y * (1 + 1e-12)) & (y <= hi * (1 + 1e-12)))
+    plt.close(fig)
+
+
+def test_comparison_figure_shows_each_model_and_its_weight(tmp_path):
+    from crater_infer import compare
+
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=4)
+    fits = {m: fit(ds, m, method="laplace", chains=2, draws=200) for m in ("sh", "quarter")}
+    result = compare(fits, criteria=("loo",))
+    fig = plots.comparison(result)
+    ax, wx = fig.axes[:2]
+    assert [t.get_text() for t in ax.get_yticklabels()] == [m["model"] for m in result.models]
+    widths = sorted(p.get_width() for p in wx.patches)
+    assert np.allclose(widths, sorted(m["weight"] for m in result.models))
+    plt.close(fig)
