@@ -232,17 +232,16 @@ def depth(fit, ax=None):
 
 def _tidy_log(ax):
     """Readable log axes: minor ticks labelled (1, 2, 5) only on an axis under a decade."""
-    from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
+    plain = FuncFormatter(lambda v, _: f"{v:g}")
     for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
         if axis.get_scale() != "log":
             continue
         if hi / lo < 10:
             axis.set_minor_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
-            fmt = ScalarFormatter()
-            fmt.set_powerlimits((-3, 4))
-            axis.set_minor_formatter(fmt)
-            axis.set_major_formatter(ScalarFormatter())
+            axis.set_minor_formatter(plain)
+            axis.set_major_formatter(plain)
         else:
             axis.set_minor_formatter(NullFormatter())
 
@@ -367,4 +366,134 @@ def comparison(result):
     wx.barh(y, weights, color="0.5")
     wx.set(xlim=(0, 1), xlabel="stacking weight")
     fig.suptitle(textwrap.fill(result.verdict, 110), fontsize=8)
+    return fig
+
+
+def residue(fit):
+    """Residue diameter D_g against E below E*, with the marble model's band for each drop
+    size and bed and the median E* marked, one panel per liquid (the paper's Fig. 5)."""
+    import jax
+    import matplotlib.pyplot as plt
+
+    if "Dg" not in fit.spec.blocks:
+        raise ValueError("this fit has no residue diameters (no Dg observation block)")
+    law = ph.get_law(fit.spec.law)
+    style = Style.of(fit)
+    x, liquid, grain = _impacts(fit)
+    idx, Dg = _observed(fit, "Dg")
+    estar = [*law.param_names, "A", "phi_c"]
+    draws = _draws(fit, list(dict.fromkeys([*law.param_names, "C1", "C2", *estar])), n=100)
+    width = fit.spec.width
+    names = sorted(set(liquid[idx]))
+    cols = min(3, len(names))
+    rows_ = -(-len(names) // cols)
+    fig, axes = plt.subplots(
+        rows_,
+        cols,
+        figsize=(3.6 * cols + 1.8, 3.0 * rows_ + 0.6),
+        sharex=True,
+        sharey=True,
+        squeeze=False,
+        constrained_layout=True,
+    )
+    for ax, liq in zip(axes.flat, names):
+        colour = style.colours[liq]
+        mine = idx[liquid[idx] == liq]
+        for rows in _configs(x, liquid, grain, mine).values():
+            i = rows[0]
+            E = np.geomspace(x.E[rows].min(), x.E[rows].max(), 40)
+            one_x = ph.Impact(*(np.full(E.size, f[i]) for f in x))._replace(E=E)
+            config = ph.Impact(None, *(np.full(1, f[i]) for f in x[1:]))
+
+            def one(p, one_x=one_x, config=config):
+                log_dc = law.log_dc(p, one_x)
+                log_dg = ph.residue.log_residue_diameter_from_log(
+                    one_x.D,
+                    log_dc,
+                    one_x.d_grain,
+                    one_x.rho,
+                    one_x.rho_grain,
+                    one_x.sigma,
+                    p["C1"],
+                    p["C2"],
+                    width,
+                )
+                q = {k: p[k] for k in law.param_names}
+                e_star = ph.jamming_energy(law, q, config, p["A"], p["phi_c"]).E_star[0]
+                return jax.numpy.exp(log_dg), e_star
+
+            curves, e_star = (np.asarray(a) for a in jax.vmap(one)(draws))
+            lo, mid, hi = np.quantile(curves, (BAND[0], 0.5, BAND[1]), axis=0)
+            ax.fill_between(E, lo, hi, color=colour, alpha=0.2, lw=0)
+            ax.plot(E, mid, color=colour, lw=0.8)
+            ax.axvline(float(np.median(e_star)), color=colour, lw=0.6, ls=":")
+        for bed in sorted(set(grain[mine])):
+            keep = (liquid[idx] == liq) & (grain[idx] == bed)
+            ax.scatter(
+                x.E[idx][keep], Dg[keep], s=10, color=colour, marker=style.markers[bed], zorder=3
+            )
+        ax.set(xscale="log", yscale="log", title=liq)
+        ax.title.set_fontsize(9)
+        _tidy_log(ax)
+    for ax in axes.flat[len(names) :]:
+        ax.set_axis_off()
+    for ax in axes[-1]:
+        ax.set_xlabel("impact energy E [J]")
+    for ax in axes[:, 0]:
+        ax.set_ylabel("residue diameter $D_g$ [m]")
+    fig.suptitle(
+        f"{fit.spec.law}: residue below E* (band: 94% posterior; dotted: median E*)", fontsize=9
+    )
+    style.legend(axes[0, -1])
+    return fig
+
+
+INPUTS = (  # (field, label, scale, factor to the unit of the label)
+    ("E", "E [J]", "log", 1.0),
+    ("D", "D [mm]", "linear", 1e3),
+    ("eta", "η [Pa s]", "log", 1.0),
+    ("sigma", "σ [N/m]", "linear", 1.0),
+    ("d_grain", "$d_g$ [µm]", "log", 1e6),
+)
+
+
+def residuals(fit):
+    """Each observable's residuals, ln(observed) minus the mean of ln(posterior predictive),
+    against every input (E, D, η, σ, d_grain): where a law fails shows up here first."""
+    import matplotlib.pyplot as plt
+
+    blocks = [b for b in fit.spec.blocks if b in ("Dc", "dc", "Dg")]
+    style = Style.of(fit)
+    x, liquid, grain = _impacts(fit)
+    dt = fit.datatree
+    fig, axes = plt.subplots(
+        len(blocks),
+        len(INPUTS),
+        figsize=(2.6 * len(INPUTS) + 1.8, 2.2 * len(blocks) + 0.6),
+        sharey="row",
+        squeeze=False,
+        constrained_layout=True,
+    )
+    for row, b in zip(axes, blocks):
+        idx, y = _observed(fit, b)
+        pp = np.log(np.asarray(dt["posterior_predictive"][b].values, dtype=float))
+        r = np.log(y) - pp.reshape(-1, y.size).mean(0)
+        for ax, (name, label, scale, factor) in zip(row, INPUTS):
+            v = getattr(x, name)[idx] * factor
+            for liq, bed in sorted(set(zip(liquid[idx], grain[idx]))):
+                keep = (liquid[idx] == liq) & (grain[idx] == bed)
+                ax.scatter(
+                    v[keep], r[keep], s=6, color=style.colours[liq], marker=style.markers[bed]
+                )
+            ax.axhline(0, color="0.3", lw=0.8)
+            ax.set_xscale(scale)
+            if scale == "linear":
+                from matplotlib.ticker import MaxNLocator
+
+                ax.xaxis.set_major_locator(MaxNLocator(4))
+            ax.set_xlabel(label)
+            _tidy_log(ax)
+        row[0].set_ylabel(f"ln {b} residual")
+    fig.suptitle(f"{fit.spec.law}: residuals against the inputs", fontsize=9)
+    style.legend(axes[0, -1])
     return fig

@@ -137,3 +137,29 @@ def test_comparison_figure_shows_each_model_and_its_weight(tmp_path):
     widths = sorted(p.get_width() for p in wx.patches)
     assert np.allclose(widths, sorted(m["weight"] for m in result.models))
     plt.close(fig)
+
+
+def test_residue_draws_the_campaigns_residues_with_bands_and_e_star(result):
+    fig = plots.residue(result)
+    axes = [ax for ax in fig.axes if ax.axison]
+    dt = result.datatree
+    idx = dt["constant_data"]["Dg_impact"].values
+    want = np.column_stack([dt["constant_data"]["E"].values[idx], dt["observed_data"]["Dg"].values])
+    got = np.concatenate([_points(ax) for ax in axes])
+    assert np.allclose(np.sort(got, axis=0), np.sort(want, axis=0))
+    for ax in axes:
+        curves = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 2]
+        marks = [ln for ln in ax.get_lines() if ln.get_linestyle() == ":"]
+        assert len(curves) == len(_bands(ax)) == len(marks) > 0  # one E* per configuration
+    plt.close(fig)
+
+
+def test_residuals_are_small_and_drawn_against_every_input(result):
+    fig = plots.residuals(result)
+    axes = [ax for ax in fig.axes if ax.axison]
+    blocks = [b for b in result.spec.blocks if b in ("Dc", "dc", "Dg")]
+    assert len(axes) == len(blocks) * len(plots.INPUTS)
+    for ax in axes:
+        r = _points(ax)[:, 1]
+        assert abs(np.mean(r)) < 0.02 and np.std(r) < 0.15  # the law fits its own simulation
+    plt.close(fig)
