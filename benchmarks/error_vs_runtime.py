@@ -25,7 +25,6 @@ Writes ``benchmarks/RESULTS.md``, ``benchmarks/results/error_vs_runtime.json`` a
 import argparse
 import datetime
 import json
-import math
 import os
 import platform
 import subprocess
@@ -38,18 +37,10 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-SIGMA = 0.05  # the known relative scatter of the conjugate problem
-PRIORS = {
-    "sh": {
-        "C": {"dist": "lognormal", "loc": math.log(1.8), "scale": 0.3},
-        "beta": {"dist": "normal", "loc": 0.2, "scale": 0.05},
-        "sigma_Dc": {"dist": "fixed", "value": SIGMA},
-    },
-    "quarter": {
-        "K": {"dist": "lognormal", "loc": math.log(1.5), "scale": 0.7},
-        "sigma_Dc": {"dist": "fixed", "value": SIGMA},
-    },
-}
+sys.path.insert(0, str(ROOT))
+from tests.test_compare import PRIORS, SIGMA, regression  # noqa: E402  (the tests' problem)
+from tests.test_compare import exact as closed_forms  # noqa: E402
+
 TARGET_ERROR = 0.05  # in exact posterior sd
 
 
@@ -79,40 +70,15 @@ def conjugate_campaign(folder, n=300, seed=7):
     return load_campaign(Path(folder) / "conjugate")
 
 
-def regression(ds, law):
-    """(y, X, prior mean, prior sd, names) of the law's log-linear form."""
-    from crater_infer import physics as ph
-
-    if law == "sh":
-        x = np.asarray(ph.log_pi_group(ds.E.values, ds.D.values, ds.rho.values))
-        y = np.log(ds.Dc.values / ds.D.values)
-        X = np.column_stack([np.ones_like(x), x])
-        return y, X, np.array([math.log(1.8), 0.2]), np.array([0.3, 0.05]), ("log_C", "beta")
-    y = np.log(ds.Dc.values) - 0.25 * np.log(ds.E.values / (ds.rho_grain.values * 9.81))
-    return y, np.ones((y.size, 1)), np.array([math.log(1.5)]), np.array([0.7]), ("log_K",)
-
-
 def exact(ds, law):
-    """Exact posterior means and sds, elpd_loo and log evidence (on the D_c scale)."""
-    y, X, m0, s0, names = regression(ds, law)
+    """Exact posterior means and sds (of ln C and beta, or ln K), elpd_loo and log evidence."""
+    y, X, m0, s0 = regression(ds, law)
     P0 = np.diag(1 / s0**2)
-    P = P0 + X.T @ X / SIGMA**2
-    cov = np.linalg.inv(P)
-    h = P0 @ m0 + X.T @ y / SIGMA**2
-    mean = cov @ h
-    jac = -np.log(ds.Dc.values)
-    marg = SIGMA**2 * np.eye(y.size) + X @ np.diag(s0**2) @ X.T
-    r = y - X @ m0
-    log_z = -0.5 * (r @ np.linalg.solve(marg, r) + np.linalg.slogdet(marg)[1])
-    log_z += -0.5 * y.size * math.log(2 * math.pi) + jac.sum()
-    elpd = 0.0
-    for i in range(y.size):
-        Pi = P - np.outer(X[i], X[i]) / SIGMA**2
-        mi = np.linalg.solve(Pi, h - X[i] * y[i] / SIGMA**2)
-        var = SIGMA**2 + X[i] @ np.linalg.solve(Pi, X[i])
-        elpd += -0.5 * ((y[i] - X[i] @ mi) ** 2 / var + math.log(2 * math.pi * var)) + jac[i]
+    cov = np.linalg.inv(P0 + X.T @ X / SIGMA**2)
+    mean = cov @ (P0 @ m0 + X.T @ y / SIGMA**2)
+    log_z, elpd = closed_forms(ds, law)
     return {
-        "names": names,
+        "names": ("log_C", "beta") if law == "sh" else ("log_K",),
         "mean": mean.tolist(),
         "sd": np.sqrt(np.diag(cov)).tolist(),
         "elpd_loo": float(elpd),
@@ -198,7 +164,7 @@ def work_crater(law, method, chains, draws, warmup, mcse, seeds):
 def _peer_data():
     with tempfile.TemporaryDirectory() as tmp:
         ds = conjugate_campaign(tmp)
-    y, X, m0, s0, _ = regression(ds, "sh")
+    y, X, m0, s0 = regression(ds, "sh")
     return ds, y, X[:, 1], m0, s0
 
 

@@ -98,23 +98,12 @@ def _configs(x, liquid, grain, rows):
 def crater_diameter(fit):
     """D_c against E with the fitted law and its band for each drop size and bed, one panel
     per liquid (the paper's Fig. 3A)."""
-    import matplotlib.pyplot as plt
 
     style = Style.of(fit)
     x, liquid, grain = _impacts(fit)
     idx, Dc = _observed(fit, "Dc")
     names = sorted(set(liquid[idx]))
-    cols = min(3, len(names))
-    rows_ = -(-len(names) // cols)
-    fig, axes = plt.subplots(
-        rows_,
-        cols,
-        figsize=(3.6 * cols + 1.8, 3.0 * rows_ + 0.6),
-        sharex=True,
-        sharey=True,
-        squeeze=False,
-        constrained_layout=True,
-    )
+    fig, axes = _panels(len(names), 3, (3.6, 3.0))
     for ax, liq in zip(axes.flat, names):
         colour = style.colours[liq]
         mine = idx[liquid[idx] == liq]
@@ -132,10 +121,7 @@ def crater_diameter(fit):
             )
         ax.set(xscale="log", yscale="log", title=liq)
         ax.title.set_fontsize(9)
-    for ax in axes.flat[len(names) :]:
-        ax.set_axis_off()
-    for ax in axes[-1]:
-        ax.set_xlabel("impact energy E [J]")
+    _label_panels(axes, len(names), "impact energy E [J]")
     for ax in axes[:, 0]:
         ax.set_ylabel("crater diameter $D_c$ [m]")
     fig.suptitle(f"{fit.spec.law}: crater diameter against energy (band: 94% posterior)")
@@ -246,6 +232,31 @@ def _tidy_log(ax):
             axis.set_minor_formatter(NullFormatter())
 
 
+def _panels(n, most_columns, size):
+    """A grid of ``n`` panels with shared log axes, at most ``most_columns`` wide."""
+    import matplotlib.pyplot as plt
+
+    cols = min(most_columns, n)
+    rows = -(-n // cols)
+    return plt.subplots(
+        rows,
+        cols,
+        figsize=(size[0] * cols + 1.8, size[1] * rows + 0.6),
+        sharex=True,
+        sharey=True,
+        squeeze=False,
+        constrained_layout=True,
+    )
+
+
+def _label_panels(axes, n, xlabel):
+    """x labels on the bottom row; the spare panels of the grid hidden."""
+    for ax in axes.flat[n:]:
+        ax.set_axis_off()
+    for ax in axes[-1]:
+        ax.set_xlabel(xlabel)
+
+
 def _axes(ax, plt):
     if ax is None:
         fig, ax = plt.subplots(figsize=(7.5, 4.5), constrained_layout=True)
@@ -258,7 +269,6 @@ def phase_diagram(fit):
     campaign's morphology labels as points, filled below E* (ring, pellet) and hollow above
     (asymmetric, splash) (the paper's Fig. 6)."""
     import jax
-    import matplotlib.pyplot as plt
 
     if "morphology" not in fit.spec.blocks and "Estar" not in fit.spec.blocks:
         raise ValueError("this fit has no morphology labels or measured E* (no E* to draw)")
@@ -268,17 +278,7 @@ def phase_diagram(fit):
     names = [*law.param_names, "A", "phi_c"]
     draws = _draws(fit, names, n=100)
     beds = sorted(set(grain))
-    cols = min(4, len(beds))
-    rows_ = -(-len(beds) // cols)
-    fig, axes = plt.subplots(
-        rows_,
-        cols,
-        figsize=(3.4 * cols + 1.8, 3.0 * rows_ + 0.6),
-        sharex=True,
-        sharey=True,
-        squeeze=False,
-        constrained_layout=True,
-    )
+    fig, axes = _panels(len(beds), 4, (3.4, 3.0))
     for ax, bed in zip(axes.flat, beds):
         for liq in sorted(set(liquid[grain == bed])):
             rows = np.flatnonzero((liquid == liq) & (grain == bed))
@@ -313,10 +313,7 @@ def phase_diagram(fit):
         ax.set(xscale="log", yscale="log", title=bed)
         ax.title.set_fontsize(9)
         _tidy_log(ax)
-    for ax in axes.flat[len(beds) :]:
-        ax.set_axis_off()
-    for ax in axes[-1]:
-        ax.set_xlabel("drop diameter D [mm]")
+    _label_panels(axes, len(beds), "drop diameter D [mm]")
     for ax in axes[:, 0]:
         ax.set_ylabel("E* [J]")
     fig.suptitle(
@@ -373,7 +370,6 @@ def residue(fit):
     """Residue diameter D_g against E below E*, with the marble model's band for each drop
     size and bed and the median E* marked, one panel per liquid (the paper's Fig. 5)."""
     import jax
-    import matplotlib.pyplot as plt
 
     if "Dg" not in fit.spec.blocks:
         raise ValueError("this fit has no residue diameters (no Dg observation block)")
@@ -385,17 +381,7 @@ def residue(fit):
     draws = _draws(fit, list(dict.fromkeys([*law.param_names, "C1", "C2", *estar])), n=100)
     width = fit.spec.width
     names = sorted(set(liquid[idx]))
-    cols = min(3, len(names))
-    rows_ = -(-len(names) // cols)
-    fig, axes = plt.subplots(
-        rows_,
-        cols,
-        figsize=(3.6 * cols + 1.8, 3.0 * rows_ + 0.6),
-        sharex=True,
-        sharey=True,
-        squeeze=False,
-        constrained_layout=True,
-    )
+    fig, axes = _panels(len(names), 3, (3.6, 3.0))
     for ax, liq in zip(axes.flat, names):
         colour = style.colours[liq]
         mine = idx[liquid[idx] == liq]
@@ -435,10 +421,7 @@ def residue(fit):
         ax.set(xscale="log", yscale="log", title=liq)
         ax.title.set_fontsize(9)
         _tidy_log(ax)
-    for ax in axes.flat[len(names) :]:
-        ax.set_axis_off()
-    for ax in axes[-1]:
-        ax.set_xlabel("impact energy E [J]")
+    _label_panels(axes, len(names), "impact energy E [J]")
     for ax in axes[:, 0]:
         ax.set_ylabel("residue diameter $D_g$ [m]")
     fig.suptitle(

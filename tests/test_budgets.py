@@ -8,18 +8,7 @@ from crater_infer import fit
 from crater_infer.comparison import loo_with_refits
 from crater_infer.inference import build_problem, datatree
 
-from .helpers import campaign
-
-
-def _compiles():
-    count = [0]
-
-    def listen(event, seconds, **kwargs):
-        if event == "/jax/core/compile/backend_compile_duration":
-            count[0] += 1
-
-    jax.monitoring.register_event_duration_secs_listener(listen)
-    return count, listen
+from .helpers import campaign, count_compiles
 
 
 @pytest.mark.slow
@@ -50,7 +39,7 @@ def test_nuts_stops_once_the_monte_carlo_error_is_met_with_the_same_first_draws(
 def test_a_fit_stopped_at_another_draw_count_compiles_nothing_new(tmp_path):
     ds, _ = campaign(tmp_path, keep=("Dc",), seed=6)
     fit(ds, "sh", chains=4, draws=1000, warmup=200, seed=1, mcse=None)
-    count, listen = _compiles()
+    count, listen = count_compiles()
     try:
         early = fit(ds, "sh", chains=4, draws=1000, warmup=200, seed=2, mcse=0.5)
     finally:

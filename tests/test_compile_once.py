@@ -10,18 +10,7 @@ import pytest
 
 from crater_infer import fit
 
-from .helpers import campaign
-
-
-def _count_compiles():
-    count = [0]
-
-    def listen(event, seconds, **kwargs):
-        if event == "/jax/core/compile/backend_compile_duration":
-            count[0] += 1
-
-    jax.monitoring.register_event_duration_secs_listener(listen)
-    return count, listen
+from .helpers import campaign, count_compiles
 
 
 @pytest.mark.slow
@@ -30,7 +19,7 @@ def test_a_second_same_shaped_campaign_compiles_nothing_and_matches_a_fresh_proc
     second, _ = campaign(tmp_path, keep=("Dc",), seed=2, name="second")
     kwargs = dict(chains=2, draws=300, warmup=200, seed=7)
     fit(first, "sh", **kwargs)
-    count, listen = _count_compiles()
+    count, listen = count_compiles()
     try:
         result = fit(second, "sh", **kwargs)
     finally:
@@ -62,7 +51,7 @@ def test_campaigns_of_similar_sizes_share_the_compiled_model(tmp_path):
     second, _ = campaign(tmp_path, seed=4, name="b")
     assert int(np.isfinite(first.Dg).sum()) != int(np.isfinite(second.Dg).sum())
     fit(first, "quarter", method="laplace", draws=200)
-    count, listen = _count_compiles()
+    count, listen = count_compiles()
     try:
         fit(second, "quarter", method="laplace", draws=200)
     finally:
