@@ -480,3 +480,87 @@ def residuals(fit):
     fig.suptitle(f"{fit.spec.law}: residuals against the inputs", fontsize=9)
     style.legend(axes[0, -1])
     return fig
+
+
+CONTINUOUS = ("Dc", "dc", "Dg", "Estar")  # the blocks checked as distributions (in logs)
+
+
+def _log_predictive(fit, group):
+    """A DataTree of ln(predictive draws) and ln(observations) of the continuous blocks."""
+    import arviz as az
+
+    dt = fit.datatree
+    blocks = [b for b in fit.spec.blocks if b in CONTINUOUS]
+    pred = {b: np.log(np.asarray(dt[group][b].values, dtype=float)) for b in blocks}
+    obs = {b: np.log(np.asarray(dt["observed_data"][b].values, dtype=float)) for b in blocks}
+    dims = {b: [f"{b}_obs"] for b in blocks}
+    return az.from_dict({group: pred, "observed_data": obs}, dims=dims), blocks
+
+
+def predictive(fit, group="posterior_predictive", num_samples=50):
+    """Predictive check of each measured size (ln D_c, ln d_c, ln D_g, ln E*, natural logs
+    of SI values): the distribution of the observations (black) against ``num_samples``
+    predictive replicates (ArviZ's ``plot_ppc_dist``); ``group="prior_predictive"`` for the
+    prior predictive check."""
+    import arviz_plots as azp
+
+    dt, blocks = _log_predictive(fit, group)
+    if not blocks:
+        raise ValueError("this fit measured no sizes (only morphology labels)")
+    pc = azp.plot_ppc_dist(
+        dt, var_names=blocks, group=group, num_samples=num_samples, backend="matplotlib"
+    )
+    return pc.get_viz("figure")
+
+
+def morphology_check(fit, group="posterior_predictive"):
+    """The fraction of labelled impacts above E*, overall and on each bed: its predictive
+    94% interval and median (grey) against the campaign's fraction (black)."""
+    import matplotlib.pyplot as plt
+
+    if "morphology" not in fit.spec.blocks:
+        raise ValueError("this fit has no morphology labels")
+    dt = fit.datatree
+    _, _, grain = _impacts(fit)
+    idx, above = _observed(fit, "morphology")
+    pred = np.asarray(dt[group]["morphology"].values, dtype=float).reshape(-1, above.size)
+    parts = [("all", np.ones(above.size, dtype=bool))]
+    parts += [(bed, grain[idx] == bed) for bed in sorted(set(grain[idx]))]
+    fig, ax = plt.subplots(figsize=(6.5, 0.4 * len(parts) + 1.2), constrained_layout=True)
+    y = np.arange(len(parts))[::-1]
+    for row, (_, keep) in zip(y, parts):
+        lo, mid, hi = np.quantile(pred[:, keep].mean(1), (BAND[0], 0.5, BAND[1]))
+        ax.plot([lo, hi], [row, row], color="0.6", lw=5, solid_capstyle="butt")
+        ax.plot([mid], [row], "|", color="0.3", ms=12)
+        ax.plot([above[keep].mean()], [row], "o", color="k", ms=5)
+    ax.set(
+        yticks=y,
+        yticklabels=[f"{n} ({int(k.sum())})" for n, k in parts],
+        xlim=(0, 1),
+        xlabel="fraction of labelled impacts above E* (asymmetric or splash)",
+        title=f"{fit.spec.law}: {group.replace('_', ' ')} (grey, 94%) and campaign (black)",
+    )
+    ax.title.set_fontsize(9)
+    return fig
+
+
+def loo_pit(fit):
+    """LOO-PIT of each measured size with its simultaneous envelope (ArviZ's
+    ``plot_loo_pit``): uniform where the law's predictive distributions are calibrated."""
+    import arviz_plots as azp
+
+    blocks = [b for b in fit.spec.blocks if b in CONTINUOUS]
+    pc = azp.plot_loo_pit(fit.datatree, var_names=blocks, backend="matplotlib")
+    return pc.get_viz("figure")
+
+
+def pair(fit, var_names=None):
+    """Pairwise posterior draws of the constants (ArviZ's ``plot_pair``), e.g. how A and
+    φc trade off; by default every constant of the law and the shared models."""
+    import arviz_plots as azp
+
+    if var_names is None:
+        shared = [n for n in ph.SHARED_CONSTANTS if n in fit.datatree["posterior"]]
+        var_names = [*ph.get_law(fit.spec.law).param_names, *shared]
+    pc = azp.plot_pair(fit.datatree, var_names=list(var_names), backend="matplotlib")
+    return pc.get_viz("figure")

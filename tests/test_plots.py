@@ -163,3 +163,37 @@ def test_residuals_are_small_and_drawn_against_every_input(result):
         r = _points(ax)[:, 1]
         assert abs(np.mean(r)) < 0.02 and np.std(r) < 0.15  # the law fits its own simulation
     plt.close(fig)
+
+
+def test_predictive_checks_draw_every_measured_size_and_the_labels(result):
+    blocks = [b for b in result.spec.blocks if b in plots.CONTINUOUS]
+    for group in ("posterior_predictive", "prior_predictive"):
+        fig = plots.predictive(result, group=group)
+        titles = {ax.get_title() for ax in fig.axes}
+        assert set(blocks) <= titles
+        plt.close(fig)
+    fig = plots.morphology_check(result)
+    ax = fig.axes[0]
+    dt = result.datatree
+    grains = dt["constant_data"]["impact_grain"].values.astype(str)
+    idx = dt["constant_data"]["morphology_impact"].values
+    above = dt["observed_data"]["morphology"].values > 0.5
+    dots = [ln for ln in ax.get_lines() if ln.get_marker() == "o"]
+    assert len(dots) == 1 + len(set(grains[idx]))  # overall, then each bed
+    assert dots[0].get_xdata()[0] == pytest.approx(above.mean())
+    bars = [ln for ln in ax.get_lines() if ln.get_linewidth() == 5]
+    lo, hi = bars[0].get_xdata()
+    assert lo <= above.mean() <= hi  # the campaign's own simulator: inside its 94% interval
+    plt.close(fig)
+
+
+def test_loo_pit_and_pair_come_from_arviz(result):
+    fig = plots.loo_pit(result)
+    assert {b for b in result.spec.blocks if b in plots.CONTINUOUS} <= {
+        ax.get_title() for ax in fig.axes
+    }
+    plt.close(fig)
+    fig = plots.pair(result, ["A", "phi_c"])
+    labels = {ax.get_xlabel() for ax in fig.axes} | {ax.get_ylabel() for ax in fig.axes}
+    assert {"A", "phi_c"} <= labels
+    plt.close(fig)
