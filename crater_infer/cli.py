@@ -158,6 +158,42 @@ def _compare(args) -> int:
     return _report(result, args, save_comparison)
 
 
+def _report_command(args) -> int:
+    from .inference import load_fit
+    from .report import report
+
+    if args.demo:
+        from ._paths import data_dir
+
+        if args.campaign or args.fits:
+            raise InputError("--demo runs on the bundled zhao2015-design; give no campaign")
+        args.campaign = str(data_dir() / "zhao2015-design")
+    if (args.campaign is None) == (not args.fits):
+        raise InputError(
+            "give a campaign (crater-infer report CAMPAIGN), saved fits (--fits a.nc b.nc)"
+            " or --demo"
+        )
+    fits = [load_fit(path) for path in args.fits] if args.fits else None
+    if fits is None:
+        _campaign_laws(args.campaign, "report")
+    path = report(
+        args.campaign,
+        _names(args.models),
+        fits=fits,
+        out=args.out,
+        force=args.force,
+        say=lambda line: print(f"crater-infer report: {line}", file=sys.stderr, flush=True),
+        method=args.method,
+        chains=args.chains,
+        draws=args.draws,
+        warmup=args.warmup,
+        mcse=args.mcse or None,
+        seed=args.seed,
+    )
+    print(path)
+    return 0
+
+
 def _fmt(value, unit=""):
     if value is None:
         return "n/a"
@@ -366,6 +402,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
     p.set_defaults(run=_compare)
+
+    p = sub.add_parser("report", help="write a model-selection report (one HTML file)")
+    p.add_argument("campaign", nargs="?", help="a campaign CSV file or folder")
+    p.add_argument("--models", default="sh,quarter,spreading")
+    p.add_argument("--fits", nargs="+", metavar="FIT.nc", help="report on these saved fits")
+    p.add_argument("--demo", action="store_true", help="run on the bundled zhao2015-design")
+    _sampling_options(p)
+    p.add_argument("--out", default="report.html", help="the HTML file (default report.html)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
+    p.set_defaults(run=_report_command)
     return parser
 
 

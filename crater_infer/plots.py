@@ -556,11 +556,12 @@ def loo_pit(fit):
 
 def pair(fit, var_names=None):
     """Pairwise posterior draws of the constants (ArviZ's ``plot_pair``), e.g. how A and
-    φc trade off; by default every constant of the law and the shared models."""
+    φc trade off; by default the law's constants, then A, φc, α, C1, C2 (six at most)."""
     import arviz_plots as azp
 
-    if var_names is None:
-        shared = [n for n in ph.SHARED_CONSTANTS if n in fit.datatree["posterior"]]
-        var_names = [*ph.get_law(fit.spec.law).param_names, *shared]
+    if var_names is None:  # the law's constants and the jamming pair (at most 6 in all)
+        posterior = fit.datatree["posterior"]
+        extra = [n for n in ("A", "phi_c", "alpha", "C1", "C2") if n in posterior]
+        var_names = [*ph.get_law(fit.spec.law).param_names, *extra][:6]
     pc = azp.plot_pair(fit.datatree, var_names=list(var_names), backend="matplotlib")
     return pc.get_viz("figure")

@@ -27,6 +27,7 @@ LAYERS = {
     "inference": 4,
     "comparison": 5,
     "plots": 6,
+    "report": 6,
     "cli": 7,
 }
 

@@ -1,0 +1,269 @@
+"""A model-selection report: one self-contained HTML file (figures embedded).
+
+:func:`report` fits each model to a campaign (or takes saved fits), compares them, draws
+the figures the campaign supports (no depth section without depths, no E* section without
+labels or measured E*) and writes the campaign's summary, each model's constants and
+diagnostics, the predictive checks, the comparison table and verdict, the warnings, the
+priors, the seed, the version and how long each part took.
+"""
+
+import base64
+import html
+import io
+import json
+import time
+from pathlib import Path
+
+from . import plots
+from ._version import __version__
+from .comparison import compare
+from .inference import fit as fit_model
+from .io import atomic_path, check_writable
+
+DEFAULT_MODELS = ("sh", "quarter", "spreading")
+
+
+def _png(fig) -> str:
+    import matplotlib.pyplot as plt
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
+    plt.close(fig)
+    return base64.b64encode(buf.getvalue()).decode()
+
+
+def _table(header, rows) -> str:
+    """An HTML table; ``header`` None makes a key-value table (left-aligned, no header)."""
+    body = "".join(
+        "<tr>" + "".join(f"<td>{html.escape(str(c))}</td>" for c in row) + "</tr>" for row in rows
+    )
+    if header is None:
+        return f"<table class='kv'><tbody>{body}</tbody></table>"
+    head = "".join(f"<th>{html.escape(str(h))}</th>" for h in header)
+    return f"<table><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _g(value, digits=4):
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        return "0" if value == 0 else f"{value:.{digits}g}"  # never "-0"
+    return str(value)
+
+
+def sections_for(blocks) -> list[str]:
+    """The figure sections a fit on these observation blocks supports, in order."""
+    out = ["crater diameter"]
+    if "dc" in blocks:
+        out.append("depth")
+    if "Dg" in blocks:
+        out.append("residue")
+    if "morphology" in blocks or "Estar" in blocks:
+        out.append("E*")
+    return out
+
+
+FIGURES = {
+    "crater diameter": (plots.crater_diameter, plots.collapse),
+    "depth": (plots.depth,),
+    "residue": (plots.residue,),
+    "E*": (plots.phase_diagram,),
+}
+
+
+def report(
+    campaign=None,
+    models=DEFAULT_MODELS,
+    *,
+    fits=None,
+    out="report.html",
+    force=False,
+    say=print,
+    **sampling,
+) -> Path:
+    """Write the report of ``models`` on ``campaign`` (or of saved ``fits``) to ``out``.
+
+    ``sampling`` goes to :func:`crater_infer.fit` (method, chains, draws, warmup, seed...);
+    ``say`` receives a progress line for each step. Returns the path written.
+    """
+    check_writable(out, force)
+    times = {}
+    t0 = time.perf_counter()
+    if fits is None:
+        fits = {}
+        for m in models:
+            say(f"fitting {m} ...")
+            t = time.perf_counter()
+            fits[m] = fit_model(campaign, m, **sampling)
+            times[f"fit {m}"] = time.perf_counter() - t
+    elif not isinstance(fits, dict):
+        fits = {f.spec.law: f for f in fits}
+    say("comparing (PSIS-LOO with exact refits, bridge-sampling evidence) ...")
+    t = time.perf_counter()
+    result = compare(fits, criteria=("loo", "evidence"), seed=sampling.get("seed", 0))
+    times["compare"] = time.perf_counter() - t
+    best = fits[result.best] if result.best in fits else next(iter(fits.values()))
+    parts = [_header(best, fits), _comparison_section(result)]
+    say(f"drawing the figures of {best.spec.law} ...")
+    t = time.perf_counter()
+    parts.append(_figure("model comparison", plots.comparison(result)))
+    for name in sections_for(best.spec.blocks):
+        images = "".join(_img(f(best)) for f in FIGURES[name])
+        parts.append(f'<section id="{name}"><h2>{html.escape(name)}</h2>{images}</section>')
+    parts.append(_checks_section(best))
+    times["figures"] = time.perf_counter() - t
+    parts.append(_models_section(fits))
+    times["total"] = time.perf_counter() - t0
+    parts.append(_provenance(best, fits, times))
+    page = _page(best, "".join(parts))
+    with atomic_path(out, force=force) as tmp:
+        Path(tmp).write_text(page, encoding="utf-8")
+    say(f"wrote {out} ({times['total']:.0f} s)")
+    return Path(out)
+
+
+def _img(fig) -> str:
+    return f'<img alt="figure" src="data:image/png;base64,{_png(fig)}">'
+
+
+def _figure(title, fig) -> str:
+    return f"<section><h2>{html.escape(title)}</h2>{_img(fig)}</section>"
+
+
+def _header(best, fits) -> str:
+    a = best.attrs
+    const = best.datatree["constant_data"]
+    liquids = sorted(set(const["impact_liquid"].values.astype(str)))
+    beds = sorted(set(const["impact_grain"].values.astype(str)))
+    synthetic = (
+        "<p class='warn'>A synthetic campaign (simulated), not measurements.</p>"
+        if a.get("campaign_synthetic")
+        else ""
+    )
+    rows = [
+        ("campaign", a.get("campaign_title") or a.get("campaign_path", "")),
+        ("source", a.get("campaign_source", "")),
+        ("impacts", a.get("campaign_n_impacts", "")),
+        ("observables", ", ".join(best.spec.blocks)),
+        ("liquids", ", ".join(liquids)),
+        ("beds", ", ".join(beds)),
+        ("models", ", ".join(fits)),
+    ]
+    return f"<section id='campaign'><h2>Campaign</h2>{synthetic}{_table(None, rows)}</section>"
+
+
+def _comparison_section(result) -> str:
+    rows = [
+        (
+            m["model"],
+            _g(m.get("elpd_loo"), 6),
+            _g(m.get("se"), 3),
+            _g(m.get("elpd_diff"), 4),
+            _g(m.get("dse"), 3),
+            _g(m.get("weight"), 2),
+            _g(m.get("log_evidence"), 6),
+            _g(m.get("log_evidence_err"), 2),
+            "yes" if m.get("fit_ok", True) else "no",
+        )
+        for m in result.models
+    ]
+    table = _table(
+        ("model", "elpd_loo", "se", "diff", "dse", "weight", "log Z", "err", "fit sound"), rows
+    )
+    bf = "".join(
+        f"<li>{html.escape(k)}: log Bayes factor {_g(v.get('log_bf'))} ± {_g(v.get('err'), 2)}</li>"
+        for k, v in (result.bayes_factors or {}).items()
+    )
+    warns = "".join(f"<li>{html.escape(w)}</li>" for w in result.notes or [])
+    return (
+        "<section id='comparison'><h2>Which law do the data support?</h2>"
+        f"<p class='verdict'>{html.escape(result.verdict)}</p>{table}"
+        + (f"<h3>Bayes factors</h3><ul>{bf}</ul>" if bf else "")
+        + (f"<h3>Notes</h3><ul>{warns}</ul>" if warns else "")
+        + "</section>"
+    )
+
+
+def _checks_section(best) -> str:
+    figs = [plots.predictive(best), plots.predictive(best, "prior_predictive")]
+    if "morphology" in best.spec.blocks:
+        figs.append(plots.morphology_check(best))
+    figs += [plots.loo_pit(best), plots.residuals(best), plots.pair(best)]
+    images = "".join(_img(f) for f in figs)
+    return f"<section id='checks'><h2>Checks of {best.spec.law}</h2>{images}</section>"
+
+
+def _models_section(fits) -> str:
+    out = ["<section id='models'><h2>Constants and diagnostics</h2>"]
+    for name, f in fits.items():
+        rows = [
+            (
+                p,
+                _g(v["mean"]),
+                _g(v["sd"], 3),
+                _g(v.get("hdi_low")),
+                _g(v.get("hdi_high")),
+                _g(v.get("r_hat")),
+                _g(v.get("ess_bulk"), 4),
+            )
+            for p, v in f.parameters.items()
+        ]
+        d = f.diagnostics
+        status = "all clear" if d["ok"] else "failed: " + "; ".join(d.get("failures", []))
+        warns = "".join(f"<li>{html.escape(w)}</li>" for w in d.get("warnings", []))
+        priors = _table(
+            ("parameter", "prior"),
+            [
+                (k, json.dumps({a: b for a, b in v.items() if a != "reason"}))
+                for k, v in f.priors.items()
+            ],
+        )
+        out.append(
+            f"<h3>{html.escape(name)} ({f.method})</h3>"
+            + _table(("parameter", "mean", "sd", "hdi 3%", "hdi 97%", "r_hat", "ess"), rows)
+            + f"<p>diagnostics: {html.escape(status)}; divergences {d.get('divergences', 0)},"
+            f" max r_hat {_g(d.get('max_r_hat'))}</p>"
+            + (f"<ul>{warns}</ul>" if warns else "")
+            + f"<details><summary>priors</summary>{priors}</details>"
+        )
+    out.append("</section>")
+    return "".join(out)
+
+
+def _provenance(best, fits, times) -> str:
+    rows = [(k, f"{v:.1f} s") for k, v in times.items()]
+    a = best.attrs
+    info = [
+        ("crater_infer", __version__),
+        ("method", a.get("method")),
+        ("seed", a.get("seed")),
+        ("chains x draws (warmup)", f"{a.get('chains')} x {a.get('draws')} ({a.get('warmup')})"),
+    ]
+    return (
+        "<section id='provenance'><h2>Provenance and run time</h2>"
+        + _table(None, info)
+        + _table(("step", "wall time"), rows)
+        + "</section>"
+    )
+
+
+STYLE = """
+body { font-family: sans-serif; max-width: 1200px; margin: 2em auto; color: #222; }
+h1 { font-size: 1.6em; } h2 { border-bottom: 1px solid #ccc; padding-bottom: .2em; }
+table { border-collapse: collapse; margin: .6em 0; font-size: .9em; }
+td, th { border: 1px solid #ddd; padding: .2em .6em; text-align: right; }
+td:first-child, th:first-child { text-align: left; }
+img { max-width: 100%; display: block; margin: .8em 0; }
+.verdict { font-size: 1.1em; background: #f3f6fa; padding: .6em; border-left: 4px solid #4a7; }
+.warn { color: #a50; }
+table.kv td { text-align: left; }
+"""
+
+
+def _page(best, body) -> str:
+    title = html.escape(best.attrs.get("campaign_title") or "campaign")
+    return (
+        "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+        f"<title>crater_infer report: {title}</title><style>{STYLE}</style></head>"
+        f"<body><h1>Model-selection report: {title}</h1>{body}</body></html>"
+    )

@@ -1,0 +1,93 @@
+"""The report: valid, self-contained HTML with what it says, and only what the campaign has."""
+
+from html.parser import HTMLParser
+
+import pytest
+
+from crater_infer import cli, fit
+from crater_infer.report import report
+
+from .helpers import campaign
+
+
+class _Page(HTMLParser):
+    """Open/close balance, section ids, images and their sources, text."""
+
+    VOID = {"meta", "img", "br", "hr", "link", "input"}
+
+    def __init__(self):
+        super().__init__()
+        self.stack, self.sections, self.images, self.text, self.errors = [], [], [], [], []
+
+    def handle_starttag(self, tag, attrs):
+        attrs = dict(attrs)
+        if tag == "section" and "id" in attrs:
+            self.sections.append(attrs["id"])
+        if tag == "img":
+            self.images.append(attrs.get("src", ""))
+        if tag not in self.VOID:
+            self.stack.append(tag)
+
+    def handle_endtag(self, tag):
+        if not self.stack or self.stack.pop() != tag:
+            self.errors.append(tag)
+
+    def handle_data(self, data):
+        self.text.append(data)
+
+
+def _parse(path):
+    page = _Page()
+    page.feed(path.read_text())
+    assert page.errors == [] and page.stack == [], "unbalanced HTML"
+    return page
+
+
+@pytest.fixture(scope="module")
+def full(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("report")
+    ds, _ = campaign(tmp, seed=14)
+    fits = {m: fit(ds, m, method="laplace", chains=2, draws=200) for m in ("sh", "quarter")}
+    return report(fits=fits, out=tmp / "report.html", say=lambda line: None), fits
+
+
+@pytest.mark.slow
+def test_report_is_valid_html_with_the_comparison_verdict_and_every_figure(full):
+    path, fits = full
+    page = _parse(path)
+    text = " ".join(page.text)
+    assert "Which law do the data support?" in text and "clear winner" in text
+    for m in fits:
+        assert m in text
+    assert {"campaign", "comparison", "crater diameter", "depth", "residue", "E*"} <= set(
+        page.sections
+    )
+    # every figure embedded as a PNG: no network needed to open the file
+    assert page.images and all(src.startswith("data:image/png;base64,") for src in page.images)
+    # comparison, D_c and collapse, depth, residue, E*, five checks and morphology, pair
+    assert len(page.images) >= 12
+    for words in ("priors", "Provenance and run time", "crater_infer", "seed"):
+        assert words in text
+
+
+@pytest.mark.slow
+def test_a_dc_only_campaign_has_no_depth_residue_or_e_star_section(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=15)
+    fits = [fit(ds, m, method="laplace", chains=2, draws=200) for m in ("sh", "quarter")]
+    page = _parse(report(fits=fits, out=tmp_path / "r.html", say=lambda line: None))
+    assert "crater diameter" in page.sections
+    assert not {"depth", "residue", "E*"} & set(page.sections)
+    text = " ".join(page.text)
+    assert "morphology" not in text.lower().split("observables")[1].split("liquids")[0]
+
+
+def test_report_command_refuses_an_existing_file_and_a_missing_campaign(tmp_path, capsys):
+    out = tmp_path / "r.html"
+    out.write_text("keep me")
+    status = cli.main(["report", "--demo", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert status == 2 and "exists" in err and "Traceback" not in err
+    assert out.read_text() == "keep me"
+    assert cli.main(["report", "--out", str(tmp_path / "x.html")]) == 2
+    assert "give a campaign" in capsys.readouterr().err
+    assert not (tmp_path / "x.html").exists()
