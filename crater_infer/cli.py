@@ -103,12 +103,7 @@ def _fit(args) -> int:
     result = fit(
         args.campaign,
         args.model,
-        method=args.method,
-        chains=args.chains,
-        draws=args.draws,
-        warmup=args.warmup,
-        mcse=args.mcse or None,
-        seed=args.seed,
+        **_sampling(args),
         likelihood=args.likelihood,
         pool=_names(args.pool),
         eiv=args.eiv,
@@ -146,12 +141,7 @@ def _compare(args) -> int:
         fits=fits,
         criteria=criteria,
         group=args.group,
-        seed=args.seed,
-        chains=args.chains,
-        draws=args.draws,
-        warmup=args.warmup,
-        mcse=args.mcse or None,
-        method=args.method,
+        **_sampling(args),
         blocks=_names(args.blocks) or None,
         progress=_progress(args),
     )
@@ -183,12 +173,7 @@ def _report_command(args) -> int:
         out=args.out,
         force=args.force,
         say=lambda line: print(f"crater-infer report: {line}", file=sys.stderr, flush=True),
-        method=args.method,
-        chains=args.chains,
-        draws=args.draws,
-        warmup=args.warmup,
-        mcse=args.mcse or None,
-        seed=args.seed,
+        **_sampling(args),
     )
     print(path)
     return 0
@@ -269,6 +254,18 @@ def _probability(text):
     if not 0 < value < 1:
         raise argparse.ArgumentTypeError(f"{value:g} is not between 0 and 1 (e.g. 0.9)")
     return value
+
+
+def _sampling(args) -> dict:
+    """The keyword arguments of :func:`crater_infer.fit` from ``_sampling_options``."""
+    return {
+        "method": args.method,
+        "chains": args.chains,
+        "draws": args.draws,
+        "warmup": args.warmup,
+        "mcse": args.mcse or None,
+        "seed": args.seed,
+    }
 
 
 def _fraction(text):
