@@ -565,3 +565,37 @@ def pair(fit, var_names=None):
         var_names = [*ph.get_law(fit.spec.law).param_names, *extra][:6]
     pc = azp.plot_pair(fit.datatree, var_names=list(var_names), backend="matplotlib")
     return pc.get_viz("figure")
+
+
+def pareto_k(fit):
+    """PSIS-LOO's Pareto k of every observation, observable by observable, with the
+    threshold above which ``compare`` refits exactly (the joint LOO of all observables)."""
+    import matplotlib.pyplot as plt
+
+    from .comparison.loo import _joint, _loo
+
+    blocks = list(fit.spec.blocks)
+    ll = {b: np.asarray(fit.datatree["log_likelihood"][b].values) for b in blocks}
+    loo, _, k = _loo(_joint(ll, blocks))
+    fig, ax = plt.subplots(figsize=(8, 3.2), constrained_layout=True)
+    start = 0
+    for b in blocks:
+        n = ll[b].shape[-1]
+        ax.scatter(np.arange(start, start + n), k[start : start + n], s=8, label=f"{b} ({n})")
+        start += n
+    good = float(loo.good_k)
+    ax.axhline(good, color="0.3", lw=0.8, ls="--")
+    ax.text(
+        0,
+        good,
+        f" k = {good:.2f}: compare refits the highest (10 at most)",
+        va="bottom",
+        fontsize=7,
+    )
+    ax.set(
+        xlabel="observation (by observable)",
+        ylabel="Pareto k",
+        title=f"{fit.spec.law}: PSIS-LOO Pareto k ({int((k > good).sum())} above {good:.2f})",
+    )
+    ax.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.01, 1))
+    return fig

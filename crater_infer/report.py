@@ -188,7 +188,7 @@ def _checks_section(best) -> str:
     figs = [plots.predictive(best), plots.predictive(best, "prior_predictive")]
     if "morphology" in best.spec.blocks:
         figs.append(plots.morphology_check(best))
-    figs += [plots.loo_pit(best), plots.residuals(best), plots.pair(best)]
+    figs += [plots.loo_pit(best), plots.pareto_k(best), plots.residuals(best), plots.pair(best)]
     images = "".join(_img(f) for f in figs)
     return f"<section id='checks'><h2>Checks of {best.spec.law}</h2>{images}</section>"
 

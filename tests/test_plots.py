@@ -197,3 +197,14 @@ def test_loo_pit_and_pair_come_from_arviz(result):
     labels = {ax.get_xlabel() for ax in fig.axes} | {ax.get_ylabel() for ax in fig.axes}
     assert {"A", "phi_c"} <= labels
     plt.close(fig)
+
+
+def test_pareto_k_draws_one_point_per_observation_and_the_refit_threshold(result):
+    fig = plots.pareto_k(result)
+    ax = fig.axes[0]
+    n = sum(result.datatree["log_likelihood"][b].shape[-1] for b in result.spec.blocks)
+    assert len(_points(ax)) == n
+    legend = {t.get_text().split(" ")[0] for t in ax.get_legend().get_texts()}
+    assert legend == set(result.spec.blocks)
+    assert any(ln.get_linestyle() == "--" for ln in ax.get_lines())
+    plt.close(fig)
