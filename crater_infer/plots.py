@@ -95,40 +95,53 @@ def _configs(x, liquid, grain, rows):
     return seen
 
 
-def crater_diameter(fit):
-    """D_c against E with the fitted law and its band for each drop size and bed, one panel
-    per liquid (the paper's Fig. 3A)."""
-
+def _per_liquid(fit, block, n_energies, band, ylabel, title, **title_kw):
+    """One panel per liquid: the block's measurements against E, one marker per bed, and
+    ``band(ax, config, E, colour)`` drawn for each (bed, drop size) configuration."""
     style = Style.of(fit)
     x, liquid, grain = _impacts(fit)
-    idx, Dc = _observed(fit, "Dc")
+    idx, y = _observed(fit, block)
     names = sorted(set(liquid[idx]))
     fig, axes = _panels(len(names), 3, (3.6, 3.0))
     for ax, liq in zip(axes.flat, names):
         colour = style.colours[liq]
         mine = idx[liquid[idx] == liq]
         for rows in _configs(x, liquid, grain, mine).values():
-            i = rows[0]
-            E = np.geomspace(x.E[rows].min(), x.E[rows].max(), 60)
-            config = ph.Impact(*(np.full(1, f[i]) for f in x))
-            mid, lo, hi = law_curve(fit, config, E)
-            ax.fill_between(E, lo, hi, color=colour, alpha=0.2, lw=0)
-            ax.plot(E, mid, color=colour, lw=0.8)
+            E = np.geomspace(x.E[rows].min(), x.E[rows].max(), n_energies)
+            band(ax, ph.Impact(*(np.full(1, f[rows[0]]) for f in x)), E, colour)
         for bed in sorted(set(grain[mine])):
             keep = (liquid[idx] == liq) & (grain[idx] == bed)
             ax.scatter(
-                x.E[idx][keep], Dc[keep], s=10, color=colour, marker=style.markers[bed], zorder=3
+                x.E[idx][keep], y[keep], s=10, color=colour, marker=style.markers[bed], zorder=3
             )
         ax.set(xscale="log", yscale="log", title=liq)
         ax.title.set_fontsize(9)
+        _tidy_log(ax)
     _label_panels(axes, len(names), "impact energy E [J]")
     for ax in axes[:, 0]:
-        ax.set_ylabel("crater diameter $D_c$ [m]")
-    fig.suptitle(f"{fit.spec.law}: crater diameter against energy (band: 94% posterior)")
+        ax.set_ylabel(ylabel)
+    fig.suptitle(title, **title_kw)
     style.legend(axes[0, -1])
-    for ax in axes.flat[: len(names)]:
-        _tidy_log(ax)
     return fig
+
+
+def crater_diameter(fit):
+    """D_c against E with the fitted law and its band for each drop size and bed, one panel
+    per liquid (the paper's Fig. 3A)."""
+
+    def band(ax, config, E, colour):
+        mid, lo, hi = law_curve(fit, config, E)
+        ax.fill_between(E, lo, hi, color=colour, alpha=0.2, lw=0)
+        ax.plot(E, mid, color=colour, lw=0.8)
+
+    return _per_liquid(
+        fit,
+        "Dc",
+        60,
+        band,
+        "crater diameter $D_c$ [m]",
+        f"{fit.spec.law}: crater diameter against energy (band: 94% posterior)",
+    )
 
 
 def collapse(fit, ax=None):
@@ -374,61 +387,44 @@ def residue(fit):
     if "Dg" not in fit.spec.blocks:
         raise ValueError("this fit has no residue diameters (no Dg observation block)")
     law = ph.get_law(fit.spec.law)
-    style = Style.of(fit)
-    x, liquid, grain = _impacts(fit)
-    idx, Dg = _observed(fit, "Dg")
-    estar = [*law.param_names, "A", "phi_c"]
-    draws = _draws(fit, list(dict.fromkeys([*law.param_names, "C1", "C2", *estar])), n=100)
+    names = list(dict.fromkeys([*law.param_names, "C1", "C2", "A", "phi_c"]))
+    draws = _draws(fit, names, n=100)
     width = fit.spec.width
-    names = sorted(set(liquid[idx]))
-    fig, axes = _panels(len(names), 3, (3.6, 3.0))
-    for ax, liq in zip(axes.flat, names):
-        colour = style.colours[liq]
-        mine = idx[liquid[idx] == liq]
-        for rows in _configs(x, liquid, grain, mine).values():
-            i = rows[0]
-            E = np.geomspace(x.E[rows].min(), x.E[rows].max(), 40)
-            one_x = ph.Impact(*(np.full(E.size, f[i]) for f in x))._replace(E=E)
-            config = ph.Impact(None, *(np.full(1, f[i]) for f in x[1:]))
 
-            def one(p, one_x=one_x, config=config):
-                log_dc = law.log_dc(p, one_x)
-                log_dg = ph.residue.log_residue_diameter_from_log(
-                    one_x.D,
-                    log_dc,
-                    one_x.d_grain,
-                    one_x.rho,
-                    one_x.rho_grain,
-                    one_x.sigma,
-                    p["C1"],
-                    p["C2"],
-                    width,
-                )
-                q = {k: p[k] for k in law.param_names}
-                e_star = ph.jamming_energy(law, q, config, p["A"], p["phi_c"]).E_star[0]
-                return jax.numpy.exp(log_dg), e_star
+    def band(ax, config, E, colour):
+        x = config._replace(E=E)
 
-            curves, e_star = (np.asarray(a) for a in jax.vmap(one)(draws))
-            lo, mid, hi = np.quantile(curves, (BAND[0], 0.5, BAND[1]), axis=0)
-            ax.fill_between(E, lo, hi, color=colour, alpha=0.2, lw=0)
-            ax.plot(E, mid, color=colour, lw=0.8)
-            ax.axvline(float(np.median(e_star)), color=colour, lw=0.6, ls=":")
-        for bed in sorted(set(grain[mine])):
-            keep = (liquid[idx] == liq) & (grain[idx] == bed)
-            ax.scatter(
-                x.E[idx][keep], Dg[keep], s=10, color=colour, marker=style.markers[bed], zorder=3
+        def one(p):
+            log_dg = ph.residue.log_residue_diameter_from_log(
+                x.D,
+                law.log_dc(p, x),
+                x.d_grain,
+                x.rho,
+                x.rho_grain,
+                x.sigma,
+                p["C1"],
+                p["C2"],
+                width,
             )
-        ax.set(xscale="log", yscale="log", title=liq)
-        ax.title.set_fontsize(9)
-        _tidy_log(ax)
-    _label_panels(axes, len(names), "impact energy E [J]")
-    for ax in axes[:, 0]:
-        ax.set_ylabel("residue diameter $D_g$ [m]")
-    fig.suptitle(
-        f"{fit.spec.law}: residue below E* (band: 94% posterior; dotted: median E*)", fontsize=9
+            q = {k: p[k] for k in law.param_names}
+            e_star = ph.jamming_energy(law, q, config, p["A"], p["phi_c"]).E_star[0]
+            return jax.numpy.exp(log_dg), e_star
+
+        curves, e_star = (np.asarray(a) for a in jax.vmap(one)(draws))
+        lo, mid, hi = np.quantile(curves, (BAND[0], 0.5, BAND[1]), axis=0)
+        ax.fill_between(E, lo, hi, color=colour, alpha=0.2, lw=0)
+        ax.plot(E, mid, color=colour, lw=0.8)
+        ax.axvline(float(np.median(e_star)), color=colour, lw=0.6, ls=":")
+
+    return _per_liquid(
+        fit,
+        "Dg",
+        40,
+        band,
+        "residue diameter $D_g$ [m]",
+        f"{fit.spec.law}: residue below E* (band: 94% posterior; dotted: median E*)",
+        fontsize=9,
     )
-    style.legend(axes[0, -1])
-    return fig
 
 
 INPUTS = (  # (field, label, scale, factor to the unit of the label)

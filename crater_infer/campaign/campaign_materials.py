@@ -62,8 +62,8 @@ def resolve_materials(table, problems, overrides, extra, kind):
         }
         if name in extra:
             base, src = extra[name], extra[name]["source"]
-        elif name in registry.index:
-            base, src = registry.loc[name], str(registry.loc[name].source)
+        elif name in registry:
+            base, src = registry[name], registry[name]["source"]
         elif len(given) == len(props):
             base, src = {}, "impacts.csv columns"
         else:
@@ -71,7 +71,7 @@ def resolve_materials(table, problems, overrides, extra, kind):
             problems.add(
                 row,
                 kind,
-                f"unknown {kind} {name!r}{suggest(name, registry.index)}; "
+                f"unknown {kind} {name!r}{suggest(name, registry)}; "
                 f"use a registry name, define it in materials.csv, or give its "
                 f"{', '.join(lacking)} columns",
             )

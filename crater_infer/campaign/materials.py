@@ -44,20 +44,14 @@ def _rows(file: str) -> dict:
     return {row["name"]: row for row in csv.DictReader(lines)}
 
 
-@lru_cache(maxsize=1)
-def liquids():
-    """The liquid registry as a table (pandas) indexed by name."""
-    import pandas as pd
-
-    return pd.read_csv(data_dir() / "liquids.csv", comment="#").set_index("name")
+def liquids() -> dict:
+    """The liquid registry: each liquid's row (strings, as in the file) by name."""
+    return _rows("liquids.csv")
 
 
-@lru_cache(maxsize=1)
-def grains():
-    """The grain registry as a table (pandas) indexed by name."""
-    import pandas as pd
-
-    return pd.read_csv(data_dir() / "grains.csv", comment="#").set_index("name")
+def grains() -> dict:
+    """The grain registry: each bed's row (strings, as in the file) by name."""
+    return _rows("grains.csv")
 
 
 def suggest(name: str, names) -> str:
@@ -68,7 +62,7 @@ def suggest(name: str, names) -> str:
 
 def get_liquid(name: str) -> Liquid:
     """The registry's liquid called ``name``."""
-    table = _rows("liquids.csv")
+    table = liquids()
     if name not in table:
         raise InputError(
             f"unknown liquid {name!r}{suggest(name, table)}; known: {', '.join(table)}"
@@ -86,7 +80,7 @@ def get_liquid(name: str) -> Liquid:
 
 def get_grain(name: str) -> Grain:
     """The registry's grain called ``name``."""
-    table = _rows("grains.csv")
+    table = grains()
     if name not in table:
         raise InputError(f"unknown grain {name!r}{suggest(name, table)}; known: {', '.join(table)}")
     row = table[name]

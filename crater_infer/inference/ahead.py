@@ -33,7 +33,7 @@ FORMAT = 1  # of the files in the store
 
 @functools.cache
 def _pool():
-    workers = int(os.environ.get("CRATER_INFER_COMPILE_THREADS", 0)) or max(2, os.cpu_count() or 2)
+    workers = max(2, os.cpu_count() or 2)
     return concurrent.futures.ThreadPoolExecutor(workers, thread_name_prefix="crater-compile")
 
 

@@ -12,7 +12,7 @@ from .. import physics as ph
 from .._version import __version__
 from ..campaign.schema import IMPACT_COLUMNS
 from ..campaign.units import SI_UNITS
-from .transforms import ROWS
+from .transforms import ROWS, over_rows
 
 
 def _obs_dims(problem):
@@ -32,10 +32,14 @@ def pointwise_thinning(chains, draws, n_pointwise) -> int:
     return max(1, math.ceil(chains * draws * max(n_pointwise, 1) / POINTWISE_VALUES))
 
 
+def padded_width(problem) -> int:
+    """Observations of all blocks together, padding included: one draw's pointwise values."""
+    return sum(np.shape(problem.obs[b])[0] for b in problem.spec.blocks)
+
+
 def chunk_sizes(problem, prior_draws) -> tuple[int, int]:
     """Draws per call of the posterior and prior passes (the same for any budget)."""
-    width = max(1, sum(np.shape(problem.obs[b])[0] for b in problem.spec.blocks))  # padded
-    per_call = max(1, CHUNK_VALUES // width)
+    per_call = max(1, CHUNK_VALUES // max(padded_width(problem), 1))
     return min(ROWS, per_call), min(prior_draws, per_call)
 
 
@@ -76,36 +80,15 @@ def predictive_draws(info, problem, prior_draws):
         k: jax.ShapeDtypeStruct((chunk, *v.shape[1:]), v.dtype)
         for k, v in info.postprocess_program(data, obs).out_shapes().items()
     }
-    key = jax.random.PRNGKey(0)
+    key = jax.ShapeDtypeStruct((2,), np.uint32)  # a PRNG key
+
+    def idx(n):
+        return jax.ShapeDtypeStruct((n,), np.int64)
+
     name = f"predictive-{'-'.join(blocks)}"
-    post = info.program(
-        f"{name}-posterior", posterior_pass, (key, np.arange(chunk), samples, data, obs)
-    )
-    prior = info.program(f"{name}-prior", prior_pass, (key, np.arange(prior_chunk), data))
+    post = info.program(f"{name}-posterior", posterior_pass, (key, idx(chunk), samples, data, obs))
+    prior = info.program(f"{name}-prior", prior_pass, (key, idx(prior_chunk), data))
     return post, prior, chunk, prior_chunk
-
-
-def _chunked(fn, key, n, samples, chunk, widths, *args):
-    """``fn(key, draw indices, ...)`` (returning a flat dict) over n draws, in chunks.
-
-    The last chunk is padded by repeating its final draw, so one compiled size serves all.
-    Each output goes into one preallocated array, trimmed along its last axis to
-    ``widths`` of its block (the name's last part) where given: the blocks' padding.
-    """
-    out = {}
-    for start in range(0, n, chunk):
-        idx = np.minimum(np.arange(start, start + chunk), n - 1)
-        s = [jax.tree_util.tree_map(lambda v: v[idx], samples)] if samples is not None else []
-        keep = min(chunk, n - start)
-        for name, v in fn(key, idx, *s, *args).items():
-            block = name[-1] if isinstance(name, tuple) else name
-            v = np.asarray(v)[:keep]
-            if block in widths:
-                v = v[..., : widths[block]]
-            if name not in out:
-                out[name] = np.empty((n, *v.shape[1:]), v.dtype)
-            out[name][start : start + keep] = v
-    return out
 
 
 def build_datatree(
@@ -118,20 +101,27 @@ def build_datatree(
     """
     blocks = problem.spec.blocks
     n = problem.counts  # without the padding
-    width = sum(np.shape(problem.obs[b])[0] for b in blocks)  # padded
-    thin = pointwise_thinning(chains, draws, width)
+    thin = pointwise_thinning(chains, draws, padded_width(problem))
     kept = len(range(0, draws, thin))
     flat = {k: v[:, ::thin].reshape((chains * kept,) + v.shape[2:]) for k, v in posterior.items()}
     posterior_pass, prior_pass, chunk, prior_chunk = predictive_draws(info, problem, prior_draws)
-    widths = {b: n[b] for b in blocks}
-    both = _chunked(
-        posterior_pass, k_ppc, chains * kept, flat, chunk, widths, problem.data, problem.obs
+
+    def unpadded(name, v):  # a block's values without its padding rows
+        block = name[-1] if isinstance(name, tuple) else name
+        return v[..., : n[block]] if block in blocks else v
+
+    both = over_rows(
+        posterior_pass,
+        chains * kept,
+        chunk,
+        lambda idx: (k_ppc, idx, {k: v[idx] for k, v in flat.items()}, problem.data, problem.obs),
+        unpadded,
     )
-    ll = {b: both["ll", b] for b in blocks}
-    ppc = {b: both["ppc", b] for b in blocks}
-    prior = _chunked(prior_pass, k_prior, prior_draws, None, prior_chunk, widths, problem.data)
-    ll = {k: v.reshape(chains, kept, -1) for k, v in ll.items()}
-    ppc = {k: v.reshape(chains, kept, -1) for k, v in ppc.items()}
+    prior = over_rows(
+        prior_pass, prior_draws, prior_chunk, lambda idx: (k_prior, idx, problem.data), unpadded
+    )
+    ll = {b: both["ll", b].reshape(chains, kept, -1) for b in blocks}
+    ppc = {b: both["ppc", b].reshape(chains, kept, -1) for b in blocks}
     prior_params = {k: v[None] for k, v in prior.items() if k not in blocks and k in posterior}
     prior_pred = {k: prior[k][None] for k in blocks}
     data = problem.data
@@ -143,8 +133,7 @@ def build_datatree(
         constant["Estar_transition"] = np.arange(n["Estar"])
     for k in ph.impact.FIELDS:  # what plotting needs, without reloading the campaign
         constant[k] = np.asarray(getattr(data.impacts, k))[: n["impact"]]
-    constant["Pi"] = ph.pi_group(constant["E"], constant["D"], constant["rho"])
-    constant["Pi"] = np.asarray(constant["Pi"])
+    constant["Pi"] = np.asarray(ph.pi_group(constant["E"], constant["D"], constant["rho"]))
     constant["impact_liquid"] = problem.ds.liquid.values.astype(str)
     constant["impact_grain"] = problem.ds.grain.values.astype(str)
     dims = {

@@ -77,12 +77,10 @@ class NutsRunner:
 
     def programs(self, data, obs):
         """The compiled initialisation and steps for data of these shapes (made once)."""
-        d = self.info.unravel_size
-        keys = jax.random.split(jax.random.PRNGKey(0), self.num_chains)
-        u0 = jnp.zeros((self.num_chains, d))
-        init = self.info.program(
-            f"{self.name}-init", self._init_fn, (keys, u0, jnp.eye(d), data, obs)
-        )
+        c, d = self.num_chains, self.info.unravel_size
+        keys = jax.ShapeDtypeStruct((c, 2), np.uint32)  # a PRNG key per chain
+        u0, mass = (jax.ShapeDtypeStruct(shape, np.float64) for shape in ((c, d), (d, d)))
+        init = self.info.program(f"{self.name}-init", self._init_fn, (keys, u0, mass, data, obs))
         state = init.out_shapes()
         out = _buffers(state, self.draws)
         steps = self.info.program(

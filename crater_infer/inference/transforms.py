@@ -18,6 +18,27 @@ from .mode import find_mode
 ROWS = 1000  # draws per call of the batched functions: one compiled size for any budget
 
 
+def over_rows(fn, n, chunk, args_of, trim=None) -> dict:
+    """``fn(*args_of(idx))`` (returning a flat dict) over rows 0..n-1, ``chunk`` at a time.
+
+    The last chunk is padded by repeating its final row, so one compiled size serves any
+    ``n``; each output goes into one preallocated array, its rows in order, after
+    ``trim(name, value)`` where given (to drop a block's padding).
+    """
+    out = {}
+    for start in range(0, n, chunk):
+        idx = np.minimum(np.arange(start, start + chunk), n - 1)
+        keep = min(chunk, n - start)
+        for name, v in fn(*args_of(idx)).items():
+            v = np.asarray(v)[:keep]
+            if trim is not None:
+                v = trim(name, v)
+            if name not in out:
+                out[name] = np.empty((n, *v.shape[1:]), v.dtype)
+            out[name][start : start + keep] = v
+    return out
+
+
 @dataclass(eq=False)
 class Transforms:
     """A model's potential and constraining maps, jitted, with the functions built on them.
@@ -51,13 +72,13 @@ class Transforms:
 
     def mode_program(self, data, obs) -> Program:
         """The mode finder, ``(x0, (data, obs))`` -> :func:`find_mode`'s results."""
-        x0 = jnp.zeros(self.unravel_size)
+        x0 = jax.ShapeDtypeStruct((self.unravel_size,), jnp.float64)
         fn = functools.partial(find_mode, self.flat_potential)
         return self.program("mode", fn, (x0, (data, obs)))
 
     def postprocess_program(self, data, obs) -> Program:
         """Constrained values of ``ROWS`` flat vectors."""
-        rows = jnp.zeros((ROWS, self.unravel_size))
+        rows = jax.ShapeDtypeStruct((ROWS, self.unravel_size), jnp.float64)
         return self.program("constrain", self._batched_postprocess, (rows, data, obs))
 
     def constrain(self, flat_draws, data, obs):
@@ -68,17 +89,9 @@ class Transforms:
         """
         lead = flat_draws.shape[:-1]
         flat = np.reshape(np.asarray(flat_draws), (-1, flat_draws.shape[-1]))
-        n = flat.shape[0]
-        parts = []
         program = self.postprocess_program(data, obs)
-        for start in range(0, n, ROWS):
-            idx = np.minimum(np.arange(start, start + ROWS), n - 1)
-            out = program(flat[idx], data, obs)
-            parts.append({k: np.asarray(v)[: min(ROWS, n - start)] for k, v in out.items()})
-        return {
-            k: np.concatenate([p[k] for p in parts]).reshape(lead + parts[0][k].shape[1:])
-            for k in parts[0]
-        }
+        out = over_rows(program, flat.shape[0], ROWS, lambda idx: (flat[idx], data, obs))
+        return {k: v.reshape(lead + v.shape[1:]) for k, v in out.items()}
 
     @functools.cached_property
     def flat_potential(self):
@@ -118,17 +131,14 @@ class Transforms:
 
         samples = {k: np.asarray(v) for k, v in samples.items()}
         n = next(iter(samples.values())).shape[0]
-        example = ({k: v[:1].repeat(ROWS, 0) for k, v in samples.items()}, data, obs)
+        rows = {k: jax.ShapeDtypeStruct((ROWS, *v.shape[1:]), v.dtype) for k, v in samples.items()}
         model = self.model
         program = self.program(
-            "loglik", lambda s, d, o: log_likelihood(model, s, d, obs=o), example
+            "loglik", lambda s, d, o: log_likelihood(model, s, d, obs=o), (rows, data, obs)
         )
-        parts = []
-        for start in range(0, n, ROWS):
-            idx = np.minimum(np.arange(start, start + ROWS), n - 1)
-            out = program({k: v[idx] for k, v in samples.items()}, data, obs)
-            parts.append({k: np.asarray(v)[: min(ROWS, n - start)] for k, v in out.items()})
-        return {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
+        return over_rows(
+            program, n, ROWS, lambda idx: ({k: v[idx] for k, v in samples.items()}, data, obs)
+        )
 
 
 _CACHE: "OrderedDict[tuple, Transforms]" = OrderedDict()
