@@ -40,7 +40,7 @@ def regression(ds, law):
     return y, np.ones((y.size, 1)), np.array([math.log(1.5)]), np.array([0.7])
 
 
-def exact(ds, law):
+def exact(ds, law, pointwise=False):
     """Closed-form log evidence and leave-one-out elpd on the D_c scale (known sigma)."""
     y, X, m0, s0 = regression(ds, law)
     jac = -np.log(ds.Dc.values)  # from log D_c to D_c
@@ -52,13 +52,15 @@ def exact(ds, law):
     P0 = np.linalg.inv(S0)
     P = P0 + X.T @ X / SIGMA**2
     h = P0 @ m0 + X.T @ y / SIGMA**2
-    elpd = 0.0
+    elpd_i = np.empty(y.size)
     for i in range(y.size):
         Pi = P - np.outer(X[i], X[i]) / SIGMA**2
         mi = np.linalg.solve(Pi, h - X[i] * y[i] / SIGMA**2)
         var = SIGMA**2 + X[i] @ np.linalg.solve(Pi, X[i])
-        elpd += -0.5 * ((y[i] - X[i] @ mi) ** 2 / var + math.log(2 * math.pi * var)) + jac[i]
-    return log_z + jac.sum(), elpd
+        elpd_i[i] = -0.5 * ((y[i] - X[i] @ mi) ** 2 / var + math.log(2 * math.pi * var)) + jac[i]
+    if pointwise:
+        return log_z + jac.sum(), elpd_i
+    return log_z + jac.sum(), float(elpd_i.sum())
 
 
 @pytest.mark.slow
@@ -81,6 +83,24 @@ def test_loo_evidence_and_bayes_factor_match_closed_forms(tmp_path):
     got = result.bayes_factors["sh/quarter"]
     assert got["log_bf"] == pytest.approx(log_bf, abs=0.3) and got["log_bf"] > 0
     assert result.best == "sh"
+
+
+@pytest.mark.slow
+def test_nuts_refits_at_the_fits_step_size_give_the_exact_held_out_density(tmp_path):
+    from crater_infer.comparison.loo import heldout
+
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=21)
+    ds = ds.drop_vars("Dc_err")
+    f = fit(ds, "sh", priors=PRIORS["sh"], chains=4, draws=1000, seed=1)
+    step = f.datatree.sample_stats["step_size"].values
+    assert np.all(step > 0) and np.all(step == step[:, :1])  # one adapted size per chain
+    _, elpd_i = exact(ds, "sh", pointwise=True)
+    y = np.log(ds.Dc.values)
+    for i in (int(np.argmin(y)), int(np.argmax(y))):  # the most influential points
+        keep = np.ones(y.size, dtype=bool)
+        keep[i] = False
+        got = heldout(f, {"Dc": keep}, seed=i)["Dc"][0]
+        assert got == pytest.approx(elpd_i[i], abs=0.02), (i, got, elpd_i[i])
 
 
 @pytest.mark.slow
@@ -148,7 +168,7 @@ def test_high_pareto_k_points_are_refit_exactly(tmp_path):
         criteria=("loo",),
     )
     sh = next(m for m in result.models if m["model"] == "sh")
-    assert sh["n_high_k"] >= 1 and sh["n_refit"] == sh["n_high_k"]
+    assert sh["n_high_k"] >= 1 and sh["n_refit"] == sh["n_high_k"] - sh["n_bounded"] >= 1
     assert any("exact refits" in n for n in result.notes)
 
 

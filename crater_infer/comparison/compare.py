@@ -21,8 +21,8 @@ from ..errors import InputError
 from ..inference import MCSE, WARMUP, fit, laplace_log_evidence
 from ..io import atomic_path, jsonable
 from .evidence import log_evidence
-from .logo import logo
-from .loo import loo_with_refits
+from .logo import _group_labels, logo
+from .loo import NEGLIGIBLE, loo_with_refits
 from .verdict import verdict
 
 DEFAULT_MODELS = ("sh", "sh-derived", "quarter", "spreading", "power-e")
@@ -190,6 +190,7 @@ def compare(
             "pareto_k_max": res["pareto_k_max"],
             "n_high_k": res["n_high_k"],
             "n_refit": res["n_refit"],
+            "n_bounded": res["n_bounded"],
             "per_observable": res["per_observable"],
             "fit_warnings": f.diagnostics["warnings"] if f.method == "nuts" else [],
             "fit_ok": bool(f.diagnostics.get("ok", True)),
@@ -202,14 +203,17 @@ def compare(
         if res["refit_error"]:
             notes.append(f"{name}: no exact refits ({res['refit_error']})")
         if res["n_high_k"]:
+            rest = res["n_high_k"] - res["n_bounded"] - res["n_refit"]
             notes.append(
-                f"{name}: {res['n_high_k']} observation(s) with Pareto k > "
-                f"{res['good_k']:.2f}; {res['n_refit']} handled by exact refits"
+                f"{name}: {res['n_high_k']} observation(s) with Pareto k > {res['good_k']:.2f}; "
                 + (
-                    ""
-                    if res["n_refit"] == res["n_high_k"]
-                    else ", the rest left as PSIS estimates (elpd_loo less reliable)"
+                    f"{res['n_bounded']} need no refit (log likelihood within "
+                    f"{NEGLIGIBLE} nats over the draws, which bounds their error), "
+                    if res["n_bounded"]
+                    else ""
                 )
+                + f"{res['n_refit']} handled by exact refits"
+                + (f", {rest} left as PSIS estimates (elpd_loo less reliable)" if rest else "")
             )
         if "logo" in criteria:
             row.update({k: v for k, v in logo(f, group, seed).items()})
@@ -237,6 +241,15 @@ def compare(
         d = loos[best]["elpd_i"] - loos[name]["elpd_i"]
         rows[name]["elpd_diff"] = -float(d.sum())
         rows[name]["dse"] = float(math.sqrt(d.size * np.var(d)))
+    for key in ("liquid", "grain"):
+        try:
+            labels = observation_labels(fits[best], key)
+        except InputError:  # an old file whose campaign is gone: no per-group differences
+            continue
+        for name in order:
+            rows[name][f"by_{key}"] = _differences(
+                loos[name]["elpd_i"] - loos[best]["elpd_i"], labels
+            )
     weights = _weights({n: loos[n] for n in order})
     notes += weights.get("notes", [])
     for name in order:
@@ -265,6 +278,35 @@ def compare(
     return Comparison(
         observables, ranked, bayes_factors, best, text, fits, time.perf_counter() - t0, notes
     )
+
+
+def observation_labels(result, group: str) -> np.ndarray:
+    """The ``group`` (liquid or grain) of every observation, blocks side by side as in LOO."""
+    const = result.datatree["constant_data"]
+    if "Estar" in result.spec.blocks and f"Estar_{group}" not in const:
+        labels = _group_labels(result, group)  # a file written before transitions were labelled
+        return np.concatenate([labels[b] for b in result.spec.blocks])
+    parts = []
+    for b in result.spec.blocks:
+        if b == "Estar":
+            parts.append(const[f"Estar_{group}"].values.astype(str))
+        else:
+            idx = np.asarray(const[f"{b}_impact"].values, dtype=int)
+            parts.append(const[f"impact_{group}"].values.astype(str)[idx])
+    return np.concatenate(parts)
+
+
+def _differences(d: np.ndarray, labels: np.ndarray) -> dict:
+    """Sum of pointwise elpd differences per label, with its standard error."""
+    out = {}
+    for name in sorted(set(labels.tolist())):
+        part = d[labels == name]
+        out[name] = {
+            "elpd_diff": float(part.sum()),
+            "dse": float(math.sqrt(part.size * np.var(part))),
+            "n": int(part.size),
+        }
+    return out
 
 
 def _weights(loos: dict) -> dict:

@@ -11,6 +11,7 @@ from ..inference import FitResult, pointwise_log_likelihood, refit
 
 CERTAIN = 1e-6  # nats: a log likelihood that varies less across draws is certain
 MAX_REFITS = 10  # exact refits of high Pareto-k observations per model
+NEGLIGIBLE = 0.01  # nats: a high-k observation whose log likelihood varies less is not refit
 
 
 def _joint(ll: dict, blocks) -> np.ndarray:
@@ -72,15 +73,22 @@ def heldout(result, masks, seed):
 def loo_with_refits(result: FitResult, max_refits=MAX_REFITS, seed=0):
     """PSIS-LOO of a fit, with exact refits of the observations whose Pareto k is high.
 
-    Where no Pareto k is high nothing is refitted, so a fit loaded from its file needs no
-    campaign; where refits are needed and the campaign cannot be found, the PSIS
-    estimates are kept and ``refit_error`` says why.
+    A high-k observation whose log likelihood varies by less than ``NEGLIGIBLE`` across
+    the draws is not refitted: its LOO log density, a harmonic mean of the densities at
+    the draws, lies inside their range, so any estimate (PSIS's, an exact refit's) is
+    within that range of it (a morphology label far from E*, k high, log density 1e-6).
+    These are counted as ``n_bounded``. Where no Pareto k is high nothing is refitted, so
+    a fit loaded from its file needs no campaign; where refits are needed and the
+    campaign cannot be found, the PSIS estimates are kept and ``refit_error`` says why.
     """
     blocks = result.spec.blocks
     ll = {b: np.asarray(result.datatree.log_likelihood[b].values) for b in blocks}
     joint = _joint(ll, blocks)
     loo, elpd_i, k = _loo(joint)
-    high = np.flatnonzero(k > float(loo.good_k))
+    spread = np.ptp(joint.reshape(-1, joint.shape[-1]), axis=0)
+    unreliable = ~(k <= float(loo.good_k))  # k NaN: PSIS could not fit the tail at all
+    bounded = unreliable & (spread < NEGLIGIBLE)
+    high = np.flatnonzero(unreliable & ~bounded)
     slices = _block_slices(result)
     refitted, refit_error = [], None
     if high.size and max_refits:
@@ -88,7 +96,7 @@ def loo_with_refits(result: FitResult, max_refits=MAX_REFITS, seed=0):
             result.ensure_problem()
         except InputError as err:
             refit_error, max_refits = str(err), 0
-    for j in high[np.argsort(-k[high])][:max_refits]:
+    for j in high[np.argsort(-np.nan_to_num(k[high], nan=np.inf))][:max_refits]:
         block = next(b for b, s in slices.items() if s.start <= j < s.stop)
         keep = np.ones(slices[block].stop - slices[block].start, dtype=bool)
         keep[j - slices[block].start] = False
@@ -105,8 +113,9 @@ def loo_with_refits(result: FitResult, max_refits=MAX_REFITS, seed=0):
         "elpd_i": elpd_i,
         "elpd_loo": float(elpd_i.sum()),
         "se": float(math.sqrt(n * np.var(elpd_i))),
-        "pareto_k_max": float(k.max()),
-        "n_high_k": int(high.size),
+        "pareto_k_max": float(np.nanmax(k)) if np.isfinite(k).all() else float("inf"),
+        "n_high_k": int(high.size + bounded.sum()),
+        "n_bounded": int(bounded.sum()),
         "n_refit": len(refitted),
         "good_k": float(loo.good_k),
         "per_observable": per_block,

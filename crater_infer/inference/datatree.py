@@ -131,6 +131,8 @@ def build_datatree(
             constant[f"{b}_impact"] = np.asarray(getattr(data, b).idx)[: n[b]]
     if "Estar" in blocks:
         constant["Estar_transition"] = np.arange(n["Estar"])
+        constant["Estar_liquid"] = problem.ds.transition_liquid.values.astype(str)[: n["Estar"]]
+        constant["Estar_grain"] = problem.ds.transition_grain.values.astype(str)[: n["Estar"]]
     for k in ph.impact.FIELDS:  # what plotting needs, without reloading the campaign
         constant[k] = np.asarray(getattr(data.impacts, k))[: n["impact"]]
     constant["Pi"] = np.asarray(ph.pi_group(constant["E"], constant["D"], constant["rho"]))
@@ -141,6 +143,8 @@ def build_datatree(
         **{k: ["impact"] for k in (*ph.impact.FIELDS, "Pi", "impact_liquid", "impact_grain")},
         **{f"{b}_impact": [f"{b}_obs"] for b in blocks if b != "Estar"},
         "Estar_transition": ["Estar_obs"],
+        "Estar_liquid": ["Estar_obs"],
+        "Estar_grain": ["Estar_obs"],
         "z_liquid": ["liquid"],
         "z_grain": ["grain"],
         "h_z": ["eiv_row"],

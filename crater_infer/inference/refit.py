@@ -2,6 +2,7 @@
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .result import FitResult
 from .samplers import run_nuts
@@ -30,7 +31,8 @@ def refit(result: FitResult, masks: dict, seed: int = 0, chains=None, draws=None
 
     ``masks`` maps a block name to a boolean array, False where an observation is left
     out. The refit reuses the fit's compiled model and sampler (same shapes, other mask):
-    NUTS refits rerun the same MCMC for ``REFIT_DRAWS`` draws per chain; Laplace and SVI
+    NUTS refits rerun the same MCMC for ``REFIT_DRAWS`` draws per chain, at the fit's
+    adapted step sizes after a short burn-in (no warmup); Laplace and SVI
     fits refit by the Laplace approximation at the new mode.
     """
     result.ensure_problem()
@@ -39,8 +41,20 @@ def refit(result: FitResult, masks: dict, seed: int = 0, chains=None, draws=None
     key = jax.random.PRNGKey(seed)
     k_init, k_run = jax.random.split(key)
     if result.method == "nuts" and result.sampler is not None:
+        stats = result.datatree.get("sample_stats")
+        step_size = None  # fits saved before step sizes were recorded warm up again
+        if stats is not None and "step_size" in stats:
+            step_size = np.asarray(stats["step_size"].values)[:, -1]
         posterior, _ = run_nuts(
-            result.sampler, info, data, problem.obs, result.mode, k_init, k_run, limit=REFIT_DRAWS
+            result.sampler,
+            info,
+            data,
+            problem.obs,
+            result.mode,
+            k_init,
+            k_run,
+            limit=REFIT_DRAWS,
+            step_size=step_size,
         )
         return {k: v.reshape((-1,) + v.shape[2:]) for k, v in posterior.items()}
     x, H, fx, it, converged, cov, _ = info.mode_program(data, problem.obs)(

@@ -88,7 +88,18 @@ class NutsRunner:
         )
         return init, steps
 
-    def run(self, key, u0, inverse_mass, data, obs, progress=False, mcse=None, limit=None):
+    def run(
+        self,
+        key,
+        u0,
+        inverse_mass,
+        data,
+        obs,
+        progress=False,
+        mcse=None,
+        limit=None,
+        step_size=None,
+    ):
         """Flat unconstrained draws (chains, draws, d) and the sampler's statistics.
 
         With ``mcse`` (a fraction), the draws stop after the first chunk at which every
@@ -96,16 +107,30 @@ class NutsRunner:
         times its posterior sd (bulk ESS of at least 1 / mcse^2) and its R-hat below
         1.01: the draws returned are then the first ones of the full run, to the bit.
         ``limit`` draws at most that many per chain (refits, which need fewer).
+
+        With ``step_size`` (one per chain, a previous run's adapted ones) there is no
+        adaptation: ``BURN_IN`` iterations are run and dropped, then the draws. Refits
+        with a few observations held out start so, their posterior being the fit's
+        nearly: the step size the fit found serves them.
         """
         init, steps = self.programs(data, obs)
         keys = jax.random.split(key, self.num_chains)
         state = init(keys, u0, inverse_mass, data, obs)
         out = tuple(jnp.zeros(b.shape, b.dtype) for b in _buffers(state, self.draws))
-        bar = _bar(progress, self.warmup + self.draws)
-        for start in range(0, self.warmup, self.CHUNK):
-            n = min(self.CHUNK, self.warmup - start)
+        if step_size is None:
+            warmup = [
+                (start, min(self.CHUNK, self.warmup - start))
+                for start in range(0, self.warmup, self.CHUNK)
+            ]
+        else:  # past the warmup (the kernel no longer adapts), at the given step size
+            adapt = state.adapt_state._replace(step_size=jnp.asarray(step_size, dtype=float))
+            state = state._replace(i=jnp.full_like(state.i, self.warmup), adapt_state=adapt)
+            warmup = [(0, BURN_IN)]
+        bar = _bar(progress, sum(n for _, n in warmup) + self.draws)
+        for _, n in warmup:
             state, out = steps(state, out, self.draws, n, data, obs)  # not recorded
             bar.update(n)
+        adapted = np.asarray(state.adapt_state.step_size)
         total = min(self.draws, limit or self.draws)
         done = total
         for start in range(0, total, self.CHUNK):
@@ -127,10 +152,12 @@ class NutsRunner:
             "energy": energy,
             "acceptance_rate": accept,
             "lp": -potential,
+            "step_size": np.repeat(adapted[:, None], done, axis=1),
         }
         return z, stats
 
 
+BURN_IN = 50  # iterations dropped before the draws of a run that starts adapted (refits)
 R_HAT = 1.01  # early stopping also waits for every R-hat to fall below this
 
 
@@ -186,10 +213,22 @@ def nuts_sampler(info, chains, draws, warmup, target_accept):
     return info.compiled[key]
 
 
-def run_nuts(runner, info, data, obs, mode, k_init, k_run, progress=False, mcse=None, limit=None):
+def run_nuts(
+    runner,
+    info,
+    data,
+    obs,
+    mode,
+    k_init,
+    k_run,
+    progress=False,
+    mcse=None,
+    limit=None,
+    step_size=None,
+):
     """Run NUTS with chains started from the Laplace approximation: (posterior, stats)."""
     start = laplace_draws(mode, k_init, (runner.num_chains,))
-    flat, stats = runner.run(k_run, start, mode.cov, data, obs, progress, mcse, limit)
+    flat, stats = runner.run(k_run, start, mode.cov, data, obs, progress, mcse, limit, step_size)
     posterior = info.constrain(flat, data, obs)
     return posterior, stats
 

@@ -62,9 +62,13 @@ DEFAULT_PRIORS = {
         "reason": "relative scatter, tens of % at most",
     },
     "sigma_Estar": {
-        "dist": "halfnormal",
-        "scale": 0.5,
-        "reason": "relative scatter of the transition energy",
+        "dist": "lognormal",
+        "loc": -2.3,
+        "scale": 0.7,
+        "reason": "relative scatter of the transition energy, a few to tens of % (median "
+        "10%, 94% within 2.7% to 37%); never zero: no bed jams at one exact energy, and "
+        "labels alone (no measured E*) that a step separates perfectly would otherwise "
+        "drive it to zero, a funnel NUTS cannot sample",
     },
     "tau_liquid": {
         "dist": "halfnormal",
