@@ -30,6 +30,7 @@ _LAZY = {
     "FitResult": "crater_infer.inference.result",
     "compare": "crater_infer.comparison.compare",
     "Comparison": "crater_infer.comparison.compare",
+    "write_report": "crater_infer.report",
 }
 
 
@@ -66,5 +67,6 @@ __all__ = [
     "simulate",
     "simulate_campaign",
     "unregister_law",
+    "write_report",
     "__version__",
 ]

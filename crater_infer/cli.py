@@ -150,7 +150,7 @@ def _compare(args) -> int:
 
 def _report_command(args) -> int:
     from .inference import load_fit
-    from .report import report
+    from .report import write_report
 
     if args.demo:
         from ._paths import data_dir
@@ -166,11 +166,12 @@ def _report_command(args) -> int:
     fits = [load_fit(path) for path in args.fits] if args.fits else None
     if fits is None:
         _campaign_laws(args.campaign, "report")
-    path = report(
+    path = write_report(
         args.campaign,
         _names(args.models),
         fits=fits,
         out=args.out,
+        figures=args.figures,
         force=args.force,
         say=lambda line: print(f"crater-infer report: {line}", file=sys.stderr, flush=True),
         **_sampling(args),
@@ -407,8 +408,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--demo", action="store_true", help="run on the bundled zhao2015-design")
     _sampling_options(p)
     p.add_argument("--out", default="report.html", help="the HTML file (default report.html)")
-    p.add_argument("--force", action="store_true", help="replace an existing --out file")
+    p.add_argument("--figures", metavar="DIR", help="also write every figure as a PNG into DIR")
+    p.add_argument("--force", action="store_true", help="replace an existing --out (and --figures)")
     p.set_defaults(run=_report_command)
+
     return parser
 
 

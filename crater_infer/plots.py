@@ -8,7 +8,9 @@ constants' uncertainty, not the measurement scatter); axes are logarithmic where
 are. matplotlib is imported on first use.
 """
 
+import contextlib
 import textwrap
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,10 +81,7 @@ def law_curve(fit, config: ph.Impact, E):
     draws = _draws(fit, list(law.param_names))
     x = config._replace(E=np.asarray(E, dtype=float))
 
-    def one(p):
-        return law.log_dc(p, x)
-
-    log_dc = np.asarray(jax.vmap(one)(draws))
+    log_dc = np.asarray(jax.vmap(law.log_dc, in_axes=(0, None))(draws, x))
     q = np.exp(np.quantile(log_dc, (0.5, *BAND), axis=0))
     return q[0], q[1], q[2]
 
@@ -230,15 +229,16 @@ def depth(fit, ax=None):
 
 
 def _tidy_log(ax):
-    """Readable log axes: minor ticks labelled (1, 2, 5) only on an axis under a decade."""
+    """Readable log axes: on an axis spanning under two decades the 2s and 5s are labelled
+    too, in plain numbers (0.002, 0.005, 0.01); wider ones keep powers of ten only."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     plain = FuncFormatter(lambda v, _: f"{v:g}")
     for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
         if axis.get_scale() != "log":
             continue
-        if hi / lo < 10:
-            axis.set_minor_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+        if hi / lo < 100:
+            axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
             axis.set_minor_formatter(plain)
             axis.set_major_formatter(plain)
         else:
@@ -291,6 +291,12 @@ def phase_diagram(fit):
     names = [*law.param_names, "A", "phi_c"]
     draws = _draws(fit, names, n=100)
     beds = sorted(set(grain))
+
+    def one(p, config):
+        q = {k: p[k] for k in law.param_names}
+        return ph.jamming_energy(law, q, config, p["A"], p["phi_c"]).E_star
+
+    e_star_of = jax.jit(jax.vmap(one, in_axes=(0, None)))  # one program for every curve
     fig, axes = _panels(len(beds), 4, (3.4, 3.0))
     for ax, bed in zip(axes.flat, beds):
         for liq in sorted(set(liquid[grain == bed])):
@@ -298,12 +304,7 @@ def phase_diagram(fit):
             i = rows[0]
             D = np.geomspace(x.D[rows].min() / 1.3, x.D[rows].max() * 1.3, 25)
             config = ph.Impact(None, D, *(np.full(D.size, f[i]) for f in x[2:]))
-
-            def one(p, config=config):
-                q = {k: p[k] for k in law.param_names}
-                return ph.jamming_energy(law, q, config, p["A"], p["phi_c"]).E_star
-
-            E_star = np.asarray(jax.vmap(one)(draws))
+            E_star = np.asarray(e_star_of(draws, config))
             lo, mid, hi = np.quantile(E_star, (BAND[0], 0.5, BAND[1]), axis=0)
             colour = style.colours[liq]
             ax.fill_between(D * 1e3, lo, hi, color=colour, alpha=0.25, lw=0)
@@ -379,6 +380,59 @@ def comparison(result):
     return fig
 
 
+def elpd_by_group(result):
+    """Where each law wins: every model's elpd_loo minus the best model's, summed over the
+    observations of each liquid and of each bed, with the standard error of the difference
+    (a :class:`crater_infer.Comparison`). Right of zero, that model predicts the group better."""
+    import matplotlib.pyplot as plt
+
+    rivals = [m for m in result.models[1:] if m.get("by_liquid")]
+    if not rivals:
+        raise ValueError("a comparison of at least two models, with per-group differences")
+    keys = [k for k in ("liquid", "grain") if f"by_{k}" in rivals[0]]
+    groups = {k: sorted(rivals[0][f"by_{k}"]) for k in keys}
+    height = 0.32 * max(len(g) for g in groups.values()) * max(1, len(rivals) / 2) + 1.8
+    fig, axes = plt.subplots(
+        1, len(keys), figsize=(5 * len(keys) + 1, height), squeeze=False, constrained_layout=True
+    )
+    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"][::-1]  # not the liquids' colours
+    offsets = np.linspace(0.15, -0.15, len(rivals)) if len(rivals) > 1 else [0.0]
+    for ax, key in zip(axes[0], keys):
+        y = np.arange(len(groups[key]))[::-1]
+        for i, m in enumerate(rivals):
+            part = m[f"by_{key}"]
+            diff = np.array([part[g]["elpd_diff"] for g in groups[key]])
+            dse = np.array([part[g]["dse"] for g in groups[key]])
+            ax.errorbar(
+                diff,
+                y + offsets[i],
+                xerr=dse,
+                fmt="o",
+                ms=4,
+                capsize=2,
+                color=cycle[i % len(cycle)],
+                label=m["model"],
+            )
+        ax.axvline(0, color="0.3", lw=0.8, ls=":")
+        for edge in y[:-1] - 0.5:  # a rule between groups
+            ax.axhline(edge, color="0.9", lw=0.6, zorder=0)
+        ax.set(
+            yticks=y,
+            yticklabels=groups[key],
+            ylim=(-0.5, len(y) - 0.5),
+            xlabel=f"elpd_loo - elpd_loo({result.best}) [nats]",
+            title=f"per {'bed' if key == 'grain' else key}",
+        )
+        ax.margins(x=0.08)
+    axes[0, -1].legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.01, 1))
+    fig.suptitle(
+        f"Each model against {result.best}, group by group (right of 0: that model predicts "
+        "the group better)",
+        fontsize=9,
+    )
+    return fig
+
+
 def residue(fit):
     """Residue diameter D_g against E below E*, with the marble model's band for each drop
     size and bed and the median E* marked, one panel per liquid (the paper's Fig. 5)."""
@@ -391,26 +445,20 @@ def residue(fit):
     draws = _draws(fit, names, n=100)
     width = fit.spec.width
 
-    def band(ax, config, E, colour):
+    def one(p, config, E):
         x = config._replace(E=E)
+        log_dg = ph.residue.log_residue_diameter_from_log(
+            x.D, law.log_dc(p, x), x.d_grain, x.rho, x.rho_grain, x.sigma, p["C1"], p["C2"], width
+        )
+        q = {k: p[k] for k in law.param_names}
+        e_star = ph.jamming_energy(law, q, config, p["A"], p["phi_c"]).E_star[0]
+        return jax.numpy.exp(log_dg), e_star
 
-        def one(p):
-            log_dg = ph.residue.log_residue_diameter_from_log(
-                x.D,
-                law.log_dc(p, x),
-                x.d_grain,
-                x.rho,
-                x.rho_grain,
-                x.sigma,
-                p["C1"],
-                p["C2"],
-                width,
-            )
-            q = {k: p[k] for k in law.param_names}
-            e_star = ph.jamming_energy(law, q, config, p["A"], p["phi_c"]).E_star[0]
-            return jax.numpy.exp(log_dg), e_star
+    # one compiled program for every configuration (the same shapes), not an eager E* solve
+    curves_of = jax.jit(jax.vmap(one, in_axes=(0, None, None)))
 
-        curves, e_star = (np.asarray(a) for a in jax.vmap(one)(draws))
+    def band(ax, config, E, colour):
+        curves, e_star = (np.asarray(a) for a in curves_of(draws, config, E))
         lo, mid, hi = np.quantile(curves, (BAND[0], 0.5, BAND[1]), axis=0)
         ax.fill_between(E, lo, hi, color=colour, alpha=0.2, lw=0)
         ax.plot(E, mid, color=colour, lw=0.8)
@@ -481,6 +529,15 @@ def residuals(fit):
 CONTINUOUS = ("Dc", "dc", "Dg", "Estar")  # the blocks checked as distributions (in logs)
 
 
+@contextlib.contextmanager
+def _quiet_arviz():
+    """ArviZ's own deprecation notices (of pandas and xarray calls inside it) are not the
+    user's to act on: silenced while it draws."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=FutureWarning, module="arviz_(plots|stats)")
+        yield
+
+
 def _log_predictive(fit, group):
     """A DataTree of ln(predictive draws) and ln(observations) of the continuous blocks."""
     import arviz as az
@@ -503,10 +560,19 @@ def predictive(fit, group="posterior_predictive", num_samples=50):
     dt, blocks = _log_predictive(fit, group)
     if not blocks:
         raise ValueError("this fit measured no sizes (only morphology labels)")
-    pc = azp.plot_ppc_dist(
-        dt, var_names=blocks, group=group, num_samples=num_samples, backend="matplotlib"
+    with _quiet_arviz():
+        pc = azp.plot_ppc_dist(
+            dt, var_names=blocks, group=group, num_samples=num_samples, backend="matplotlib"
+        )
+    fig = pc.get_viz("figure")
+    units = "ln of metres" + (", E* of joules" if "Estar" in blocks else "")
+    fig.suptitle(
+        f"{fit.spec.law}: {group.replace('_', ' ')} check ({units}); black: the campaign, "
+        f"blue: {num_samples} replicates",
+        fontsize=9,
+        y=1.04,  # above the panels' titles (ArviZ's figure has no constrained layout)
     )
-    return pc.get_viz("figure")
+    return fig
 
 
 def morphology_check(fit, group="posterior_predictive"):
@@ -546,7 +612,8 @@ def loo_pit(fit):
     import arviz_plots as azp
 
     blocks = [b for b in fit.spec.blocks if b in CONTINUOUS]
-    pc = azp.plot_loo_pit(fit.datatree, var_names=blocks, backend="matplotlib")
+    with _quiet_arviz():
+        pc = azp.plot_loo_pit(fit.datatree, var_names=blocks, backend="matplotlib")
     return pc.get_viz("figure")
 
 
@@ -559,7 +626,8 @@ def pair(fit, var_names=None):
         posterior = fit.datatree["posterior"]
         extra = [n for n in ("A", "phi_c", "alpha", "C1", "C2") if n in posterior]
         var_names = [*ph.get_law(fit.spec.law).param_names, *extra][:6]
-    pc = azp.plot_pair(fit.datatree, var_names=list(var_names), backend="matplotlib")
+    with _quiet_arviz():
+        pc = azp.plot_pair(fit.datatree, var_names=list(var_names), backend="matplotlib")
     return pc.get_viz("figure")
 
 

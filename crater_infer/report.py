@@ -1,6 +1,6 @@
 """A model-selection report: one self-contained HTML file (figures embedded).
 
-:func:`report` fits each model to a campaign (or takes saved fits), compares them, draws
+:func:`write_report` fits each model to a campaign (or takes saved fits), compares them, draws
 the figures the campaign supports (no depth section without depths, no E* section without
 labels or measured E*) and writes the campaign's summary, each model's constants and
 diagnostics, the predictive checks, the comparison table and verdict, the warnings, the
@@ -23,13 +23,13 @@ from .io import atomic_path, check_writable
 DEFAULT_MODELS = ("sh", "quarter", "spreading")
 
 
-def _png(fig) -> str:
+def _png(fig) -> bytes:
     import matplotlib.pyplot as plt
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
     plt.close(fig)
-    return base64.b64encode(buf.getvalue()).decode()
+    return buf.getvalue()
 
 
 def _table(header, rows) -> str:
@@ -63,30 +63,27 @@ def sections_for(blocks) -> list[str]:
     return out
 
 
-FIGURES = {
-    "crater diameter": (plots.crater_diameter, plots.collapse),
-    "depth": (plots.depth,),
-    "residue": (plots.residue,),
-    "E*": (plots.phase_diagram,),
-}
-
-
-def report(
+def write_report(
     campaign=None,
     models=DEFAULT_MODELS,
     *,
     fits=None,
     out="report.html",
+    figures=None,
     force=False,
     say=print,
     **sampling,
 ) -> Path:
     """Write the report of ``models`` on ``campaign`` (or of saved ``fits``) to ``out``.
 
-    ``sampling`` goes to :func:`crater_infer.fit` (method, chains, draws, warmup, seed...);
-    ``say`` receives a progress line for each step. Returns the path written.
+    ``figures`` names a folder to write every figure into as a PNG as well (one file per
+    figure, named as in the report); ``sampling`` goes to :func:`crater_infer.fit`
+    (method, chains, draws, warmup, seed...); ``say`` receives a progress line for each
+    step. Returns the path written.
     """
     check_writable(out, force)
+    if figures is not None:
+        check_writable(figures, force, directory=True)
     times = {}
     t0 = time.perf_counter()
     if fits is None:
@@ -103,31 +100,72 @@ def report(
     result = compare(fits, criteria=("loo", "evidence"), seed=sampling.get("seed", 0))
     times["compare"] = time.perf_counter() - t
     best = fits[result.best] if result.best in fits else next(iter(fits.values()))
-    parts = [_header(best, fits), _comparison_section(result)]
     say(f"drawing the figures of {best.spec.law} ...")
     t = time.perf_counter()
-    parts.append(_figure("model comparison", plots.comparison(result)))
-    for name in sections_for(best.spec.blocks):
-        images = "".join(_img(f(best)) for f in FIGURES[name])
-        parts.append(f'<section id="{name}"><h2>{html.escape(name)}</h2>{images}</section>')
-    parts.append(_checks_section(best))
+    drawn = _draw(result, best)
     times["figures"] = time.perf_counter() - t
+    images = {
+        name: "".join(_img(png) for slug, png in drawn.items() if SECTION[slug] == name)
+        for name in set(SECTION.values())
+    }
+    parts = [_header(best, fits), _comparison_section(result, images["comparison"])]
+    for name in sections_for(best.spec.blocks):
+        parts.append(f'<section id="{name}"><h2>{html.escape(name)}</h2>{images[name]}</section>')
+    parts.append(
+        f"<section id='checks'><h2>Checks of {best.spec.law}</h2>{images['checks']}</section>"
+    )
     parts.append(_models_section(fits))
     times["total"] = time.perf_counter() - t0
     parts.append(_provenance(best, fits, times))
     page = _page(best, "".join(parts))
+    if figures is not None:
+        with atomic_path(figures, force=force, directory=True) as tmp:
+            for slug, png in drawn.items():
+                (Path(tmp) / f"{slug}.png").write_bytes(png)
+        say(f"wrote {len(drawn)} figures into {figures}")
     with atomic_path(out, force=force) as tmp:
         Path(tmp).write_text(page, encoding="utf-8")
     say(f"wrote {out} ({times['total']:.0f} s)")
     return Path(out)
 
 
-def _img(fig) -> str:
-    return f'<img alt="figure" src="data:image/png;base64,{_png(fig)}">'
+# every figure of the report: its file name, the function drawing it, its section
+FIGURES = (
+    ("comparison", lambda r, f: plots.comparison(r), "comparison"),
+    ("elpd-by-group", lambda r, f: plots.elpd_by_group(r), "comparison"),
+    ("crater-diameter", lambda r, f: plots.crater_diameter(f), "crater diameter"),
+    ("collapse", lambda r, f: plots.collapse(f), "crater diameter"),
+    ("depth", lambda r, f: plots.depth(f), "depth"),
+    ("residue", lambda r, f: plots.residue(f), "residue"),
+    ("phase-diagram", lambda r, f: plots.phase_diagram(f), "E*"),
+    ("posterior-predictive", lambda r, f: plots.predictive(f), "checks"),
+    ("prior-predictive", lambda r, f: plots.predictive(f, "prior_predictive"), "checks"),
+    ("morphology", lambda r, f: plots.morphology_check(f), "checks"),
+    ("loo-pit", lambda r, f: plots.loo_pit(f), "checks"),
+    ("pareto-k", lambda r, f: plots.pareto_k(f), "checks"),
+    ("residuals", lambda r, f: plots.residuals(f), "checks"),
+    ("pair", lambda r, f: plots.pair(f), "checks"),
+)
+SECTION = {slug: section for slug, _, section in FIGURES}
 
 
-def _figure(title, fig) -> str:
-    return f"<section><h2>{html.escape(title)}</h2>{_img(fig)}</section>"
+def _draw(result, best) -> dict:
+    """PNG bytes of every figure the comparison and the best fit support, by file name."""
+    sections = {"comparison", "checks", *sections_for(best.spec.blocks)}
+    out = {}
+    for slug, draw, section in FIGURES:
+        if section not in sections:
+            continue
+        if slug == "morphology" and "morphology" not in best.spec.blocks:
+            continue
+        if slug == "elpd-by-group" and len(result.models) < 2:
+            continue
+        out[slug] = _png(draw(result, best))
+    return out
+
+
+def _img(png: bytes) -> str:
+    return f'<img alt="figure" src="data:image/png;base64,{base64.b64encode(png).decode()}">'
 
 
 def _header(best, fits) -> str:
@@ -152,7 +190,7 @@ def _header(best, fits) -> str:
     return f"<section id='campaign'><h2>Campaign</h2>{synthetic}{_table(None, rows)}</section>"
 
 
-def _comparison_section(result) -> str:
+def _comparison_section(result, images) -> str:
     rows = [
         (
             m["model"],
@@ -177,20 +215,11 @@ def _comparison_section(result) -> str:
     warns = "".join(f"<li>{html.escape(w)}</li>" for w in result.notes or [])
     return (
         "<section id='comparison'><h2>Which law do the data support?</h2>"
-        f"<p class='verdict'>{html.escape(result.verdict)}</p>{table}"
+        f"<p class='verdict'>{html.escape(result.verdict)}</p>{table}{images}"
         + (f"<h3>Bayes factors</h3><ul>{bf}</ul>" if bf else "")
         + (f"<h3>Notes</h3><ul>{warns}</ul>" if warns else "")
         + "</section>"
     )
-
-
-def _checks_section(best) -> str:
-    figs = [plots.predictive(best), plots.predictive(best, "prior_predictive")]
-    if "morphology" in best.spec.blocks:
-        figs.append(plots.morphology_check(best))
-    figs += [plots.loo_pit(best), plots.pareto_k(best), plots.residuals(best), plots.pair(best)]
-    images = "".join(_img(f) for f in figs)
-    return f"<section id='checks'><h2>Checks of {best.spec.law}</h2>{images}</section>"
 
 
 def _models_section(fits) -> str:

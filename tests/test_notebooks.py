@@ -1,12 +1,48 @@
-"""The shipped notebooks run from top to bottom (fast settings, a time budget)."""
+"""The shipped notebooks run from top to bottom (fast settings) and show what they say."""
 
+import re
 from pathlib import Path
 
 import nbformat
 import pytest
 from nbclient import NotebookClient
 
-NOTEBOOKS = sorted((Path(__file__).resolve().parents[1] / "notebooks").glob("*.ipynb"))
+FOLDER = Path(__file__).resolve().parents[1] / "notebooks"
+NOTEBOOKS = sorted(FOLDER.glob("*.ipynb"))
+
+# what each notebook's outputs must hold (besides figures and no errors)
+EXPECT = {
+    "01-fit-a-new-campaign": (
+        r"row \d+, column 'D'",  # the validation errors name row and column
+        r"'watr'",
+        r"'height",
+        r"(\d) of 7 constants' 94% HDIs hold the simulated truth",
+    ),
+    "02-predictive-checks": (
+        r"\d+% of Dc inside their 94% predictive interval",
+        r"spreading: D_c scatters [\d.]+% about the law",
+    ),
+    "03-model-selection-report": (r"clear winner|cannot tell", r"log Bayes factor", r"wrote "),
+    "04-add-your-own-law": (
+        r"numpy-law refused",
+        r"forgets-kv refused",
+        r"kv",
+        r"clear winner|cannot tell",
+    ),
+}
+
+
+def test_the_four_notebooks_are_shipped_and_expected():
+    assert [p.stem for p in NOTEBOOKS] == sorted(EXPECT)
+
+
+def _no_library_code(nb):
+    """No function or class is defined in a notebook, except the law of 04 (the point)."""
+    for cell in nb.cells:
+        if cell.cell_type == "code":
+            for name in re.findall(r"^(?:def|class) (\w+)", cell.source, flags=re.M):
+                assert name in {"log_dc", "numpy_law", "forgets_kv"}, name
+            assert "matplotlib" not in cell.source, "figures come from crater_infer.plots"
 
 
 @pytest.mark.slow
@@ -16,11 +52,19 @@ def test_notebook_runs(path, monkeypatch):
     assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), (
         "commit notebooks without outputs"
     )
+    _no_library_code(nb)
     monkeypatch.setenv("CRATER_INFER_NOTEBOOK_FAST", "1")
     client = NotebookClient(
         nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}
     )
     client.execute()
-    text = "".join(o.get("text", "") for c in nb.cells for o in c.get("outputs", []))
-    assert "clear winner" in text or "cannot tell" in text
-    assert "inside their 94% predictive interval" in text
+    outputs = [o for c in nb.cells for o in c.get("outputs", [])]
+    text = "".join(o.get("text", "") for o in outputs)
+    for pattern in EXPECT[path.stem]:
+        assert re.search(pattern, text), f"{path.name}: no output matches {pattern!r}"
+    figure_cells = [c for c in nb.cells if c.cell_type == "code" and "plots." in c.source]
+    for cell in figure_cells:  # every figure call shows its figure inline
+        assert any("image/png" in o.get("data", {}) for o in cell.outputs), cell.source
+    if path.stem == "01-fit-a-new-campaign":
+        held = int(re.search(EXPECT[path.stem][-1], text).group(1))
+        assert held >= 5  # a 94% HDI misses the truth now and then, not often

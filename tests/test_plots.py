@@ -138,6 +138,19 @@ def test_comparison_figure_shows_each_model_and_its_weight(tmp_path):
     assert np.allclose(widths, sorted(m["weight"] for m in result.models))
     plt.close(fig)
 
+    # where each law wins: the per-group differences add up to the total, one point each
+    rival = result.models[1]
+    fig = plots.elpd_by_group(result)
+    for ax, key in zip(fig.axes, ("liquid", "grain")):
+        parts = rival[f"by_{key}"]
+        assert sum(p["elpd_diff"] for p in parts.values()) == pytest.approx(rival["elpd_diff"])
+        assert sum(p["n"] for p in parts.values()) == ds.sizes["impact"]
+        names = [t.get_text() for t in ax.get_yticklabels()]  # top down, sorted
+        assert names == sorted(set(ds[key].values.astype(str)))
+        x = ax.containers[0].lines[0].get_xdata()
+        np.testing.assert_allclose(x, [parts[g]["elpd_diff"] for g in names])
+    plt.close(fig)
+
 
 def test_residue_draws_the_campaigns_residues_with_bands_and_e_star(result):
     fig = plots.residue(result)

@@ -1,11 +1,12 @@
 """The report: valid, self-contained HTML with what it says, and only what the campaign has."""
 
+import base64
 from html.parser import HTMLParser
 
 import pytest
 
 from crater_infer import cli, fit
-from crater_infer.report import report
+from crater_infer.report import write_report
 
 from .helpers import campaign
 
@@ -48,7 +49,7 @@ def full(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("report")
     ds, _ = campaign(tmp, seed=14)
     fits = {m: fit(ds, m, method="laplace", chains=2, draws=200) for m in ("sh", "quarter")}
-    return report(fits=fits, out=tmp / "report.html", say=lambda line: None), fits
+    return write_report(fits=fits, out=tmp / "report.html", say=lambda line: None), fits
 
 
 @pytest.mark.slow
@@ -74,7 +75,7 @@ def test_report_is_valid_html_with_the_comparison_verdict_and_every_figure(full)
 def test_a_dc_only_campaign_has_no_depth_residue_or_e_star_section(tmp_path):
     ds, _ = campaign(tmp_path, keep=("Dc",), seed=15)
     fits = [fit(ds, m, method="laplace", chains=2, draws=200) for m in ("sh", "quarter")]
-    page = _parse(report(fits=fits, out=tmp_path / "r.html", say=lambda line: None))
+    page = _parse(write_report(fits=fits, out=tmp_path / "r.html", say=lambda line: None))
     assert "crater diameter" in page.sections
     assert not {"depth", "residue", "E*"} & set(page.sections)
     text = " ".join(page.text)
@@ -91,3 +92,29 @@ def test_report_command_refuses_an_existing_file_and_a_missing_campaign(tmp_path
     assert cli.main(["report", "--out", str(tmp_path / "x.html")]) == 2
     assert "give a campaign" in capsys.readouterr().err
     assert not (tmp_path / "x.html").exists()
+
+
+@pytest.mark.slow
+def test_report_command_reuses_saved_fits_and_writes_each_figure_as_png(tmp_path, capsys):
+    ds, _ = campaign(tmp_path, keep=("Dc", "dc"), seed=16)
+    paths = [
+        str(fit(ds, m, method="laplace", chains=2, draws=200).save(tmp_path / f"{m}.nc"))
+        for m in ("sh", "quarter")
+    ]
+    out, figures = tmp_path / "r.html", tmp_path / "figures"
+    status = cli.main(["report", "--fits", *paths, "--out", str(out), "--figures", str(figures)])
+    err = capsys.readouterr().err
+    assert status == 0, err
+    assert "fitting" not in err and "comparing" in err  # the saved fits, not new ones
+    page = _parse(out)
+    assert "depth" in page.sections and not {"residue", "E*"} & set(page.sections)
+    pngs = sorted(figures.glob("*.png"))
+    assert {p.stem for p in pngs} >= {"comparison", "elpd-by-group", "crater-diameter", "depth"}
+    embedded = {base64.b64decode(src.split(",", 1)[1]) for src in page.images}
+    assert {p.read_bytes() for p in pngs} == embedded  # the same figures, one file each
+    # the figures folder, like the report, is never replaced without --force
+    status = cli.main(
+        ["report", "--fits", *paths, "--out", str(tmp_path / "s.html"), "--figures", str(figures)]
+    )
+    assert status == 2 and "exists" in capsys.readouterr().err
+    assert not (tmp_path / "s.html").exists()

@@ -5,6 +5,7 @@ import math
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import xarray as xr
 
 from ..errors import InputError
@@ -103,6 +104,23 @@ class FitResult:
             "runtime_s": self.runtime,
             **self.extra,
         }
+
+    def coverage(self, level: float = 0.94, group: str = "posterior_predictive") -> dict:
+        """Fraction of each measured size (D_c, d_c, D_g, E*) inside its own equal-tailed
+        ``level`` predictive interval: near ``level`` where the model's scatter is right,
+        far below where the law misses the data, above where the scatter is overstated."""
+        if not 0 < level < 1:
+            raise InputError(f"level must be between 0 and 1, not {level}")
+        out = {}
+        for b in self.spec.blocks:
+            if b == "morphology":  # labels: see plots.morphology_check
+                continue
+            pred = np.asarray(self.datatree[group][b].values)
+            pred = pred.reshape(-1, pred.shape[-1])
+            lo, hi = np.quantile(pred, [(1 - level) / 2, (1 + level) / 2], axis=0)
+            y = np.asarray(self.datatree["observed_data"][b].values)
+            out[b] = float(np.mean((y >= lo) & (y <= hi)))
+        return out
 
     def save(self, path, force=False) -> Path:
         """Write the DataTree to NetCDF atomically; never replace a file without ``force``."""
