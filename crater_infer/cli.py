@@ -180,6 +180,90 @@ def _report_command(args) -> int:
     return 0
 
 
+def _workers(text):
+    """``--workers``: a whole number, 0 for this process."""
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError("0 (this process) or more workers")
+    return n
+
+
+def _positive(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (v > 0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text} is not a positive number")
+    return v
+
+
+def _calibrate(args) -> int:
+    from .calibrate import calibrate, check_out
+
+    check_out(args.out, args.force)
+    if args.design:
+        _campaign_laws(args.design, "calibrate")
+    result = calibrate(
+        args.model,
+        args.n,
+        design=args.design,
+        method=args.method,
+        blocks=_names(args.blocks) or None,
+        seed=args.seed,
+        chains=args.chains,
+        draws=args.draws,
+        prior_scale=args.prior_scale,
+        noise_scale=args.noise_scale,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=_progress(args),
+    )
+    result.save(args.out, force=args.force)
+    if args.json:
+        print(json.dumps(jsonable(result.summary), indent=2))
+    else:
+        print(result.table())
+        print(f"wrote {args.out}")
+    return 0 if result.passed else FAILED_DIAGNOSTICS
+
+
+def _fit_many(args) -> int:
+    from .batch import fit_many, summary_table
+
+    for c in args.campaigns:
+        _campaign_laws(c, "fit-many")
+    summary = fit_many(
+        args.campaigns,
+        args.model,
+        out=args.out,
+        force=args.force,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=_progress(args),
+        **_sampling(args),
+    )
+    print(json.dumps(jsonable(summary), indent=2) if args.json else summary_table(summary))
+    return 0 if all(r["ok"] for r in summary["campaigns"]) else FAILED_DIAGNOSTICS
+
+
+def _cluster_options(p, default_workers) -> None:
+    p.add_argument(
+        "--workers",
+        type=_workers,
+        default=default_workers,
+        help="worker processes of an embedded Dask cluster (0: in this process; "
+        f"default {default_workers if default_workers is not None else 'one per core'})",
+    )
+    p.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run on this Dask scheduler, e.g. tcp://host:8786"
+    )
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
+
+
 def _fmt(value, unit=""):
     if value is None:
         return "n/a"
@@ -411,6 +495,43 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--figures", metavar="DIR", help="also write every figure as a PNG into DIR")
     p.add_argument("--force", action="store_true", help="replace an existing --out (and --figures)")
     p.set_defaults(run=_report_command)
+
+    p = sub.add_parser("calibrate", help="simulation-based calibration of a model")
+    p.add_argument("--model", default="sh", help="the law to calibrate (default sh)")
+    p.add_argument("--n", type=_whole(2), default=200, help="simulations (default 200)")
+    p.add_argument("--design", help="campaign whose impacts are simulated (default quarter-demo)")
+    p.add_argument("--blocks", help="observables to simulate and fit, e.g. Dc,dc (default all)")
+    p.add_argument("--method", default="nuts", choices=("nuts", "svi", "laplace"))
+    p.add_argument("--chains", type=_whole(1), default=2)
+    p.add_argument("--draws", type=_whole(10), default=500)
+    p.add_argument("--seed", type=_whole(0), default=0)
+    p.add_argument(
+        "--prior-scale",
+        type=_positive,
+        default=1.0,
+        help="fit with priors this many times narrower than the simulated ones (a check)",
+    )
+    p.add_argument(
+        "--noise-scale",
+        type=_positive,
+        default=1.0,
+        help="simulate noise this many times the likelihood's (a check that must fail)",
+    )
+    _cluster_options(p, None)
+    p.add_argument("--out", required=True, help="results folder (sbc.nc, summary.json, PNGs)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out folder")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(run=_calibrate)
+
+    p = sub.add_parser("fit-many", help="fit one law to many campaigns (one compilation)")
+    p.add_argument("campaigns", nargs="+", help="campaign CSV files or folders")
+    p.add_argument("--model", required=True, help="crater-diameter law")
+    _sampling_options(p)
+    _cluster_options(p, 0)
+    p.add_argument("--out", help="folder for every fit (NAME.nc) and summary.json")
+    p.add_argument("--force", action="store_true", help="replace an existing --out folder")
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(run=_fit_many)
 
     return parser
 

@@ -28,6 +28,8 @@ LAYERS = {
     "comparison": 5,
     "plots": 6,
     "report": 6,
+    "batch": 6,
+    "calibrate": 6,
     "cli": 7,
 }
 

@@ -124,7 +124,14 @@ def get_design(name: str) -> Design:
     return DESIGNS[name]
 
 
-def _design_table(design: Design) -> pd.DataFrame:
+def _design_table(design) -> pd.DataFrame:
+    """The impacts of a design: a :class:`Design`, or a table of them (a DataFrame with
+    ``liquid``, ``grain``, ``run``, ``D`` and ``h`` in metres, e.g. a campaign's own)."""
+    if isinstance(design, pd.DataFrame):
+        missing = [c for c in ("liquid", "grain", "run", "D", "h") if c not in design.columns]
+        if missing:
+            raise InputError(f"a design table needs the columns {', '.join(missing)}")
+        return design[["liquid", "grain", "run", "D", "h"]].reset_index(drop=True)
     rows = []
     for b, block in enumerate(design.blocks):
         for liquid in block.liquids:
@@ -264,7 +271,7 @@ def simulate(
         "params": truth,
         "noise": nz,
         "seed": int(seed),
-        "design": design.name,
+        "design": getattr(design, "name", "table"),
         "marble_width": float(width),
         "version": __version__,
         "bounce_window": list(BOUNCE_WINDOW),

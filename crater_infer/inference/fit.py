@@ -91,6 +91,7 @@ def fit(
     svi_steps=2000,
     prior_draws=500,
     blocks=None,
+    widths=None,
 ) -> FitResult:
     """Fit a crater law to a campaign and return a :class:`FitResult`.
 
@@ -102,7 +103,9 @@ def fit(
     ``grain`` (partial pooling of the prefactor); ``eiv`` makes true release heights
     latent where the campaign gives ``h_err``. NUTS draws at most ``draws`` per chain and
     stops earlier once the Monte Carlo standard error of every posterior mean is below
-    ``mcse`` times its sd (``mcse=None`` draws them all).
+    ``mcse`` times its sd (``mcse=None`` draws them all). ``widths`` pads observation
+    blocks to at least so many rows (see :func:`crater_infer.models.data.build_data`), so
+    that a batch of campaigns whose counts differ shares one compilation.
     """
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
@@ -115,7 +118,14 @@ def fit(
     with compile_time() as compiled:
         t_start = time.perf_counter()
         problem = build_problem(
-            campaign, model, priors=priors, likelihood=likelihood, pool=pool, eiv=eiv, blocks=blocks
+            campaign,
+            model,
+            priors=priors,
+            likelihood=likelihood,
+            pool=pool,
+            eiv=eiv,
+            blocks=blocks,
+            widths=widths,
         )
         t_setup = time.perf_counter()
         info = model_transforms(problem)

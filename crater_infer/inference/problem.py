@@ -56,9 +56,18 @@ def check_prior_names(priors: dict, where: str) -> None:
 
 
 def build_problem(
-    campaign, model="sh", *, priors=None, likelihood="lognormal", pool=(), eiv=False, blocks=None
+    campaign,
+    model="sh",
+    *,
+    priors=None,
+    likelihood="lognormal",
+    pool=(),
+    eiv=False,
+    blocks=None,
+    widths=None,
 ) -> Problem:
-    """Assemble the model of a campaign (a path or a loaded Dataset)."""
+    """Assemble the model of a campaign (a path or a loaded Dataset); ``widths`` as in
+    :func:`crater_infer.models.data.build_data`."""
     ds = campaign if isinstance(campaign, xr.Dataset) else load_campaign(campaign)
     law = _law_of(ds, model)
     found = blocks_of(ds)
@@ -71,7 +80,7 @@ def build_problem(
     if law.origin != ph.laws.SHIPPED:
         # a user's law is checked on this campaign's impacts before any sampling
         check_law(law, ph.Impact(*(ds[k].values for k in ph.impact.FIELDS)), "on the campaign")
-    data, obs, labels, counts = build_data(ds, found, eiv=eiv)
+    data, obs, labels, counts = build_data(ds, found, eiv=eiv, widths=widths)
     campaign_priors = json.loads(ds.attrs.get("priors", "{}") or "{}")
     check_prior_names(campaign_priors, ds.attrs.get("source", "the campaign"))
     campaign_priors = {k: v for k, v in campaign_priors.items() if k in spec.parameter_names()}

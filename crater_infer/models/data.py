@@ -207,21 +207,28 @@ def _latent_heights(ds):
     )
 
 
-def build_data(ds, blocks, eiv=False, pad=True):
+def build_data(ds, blocks, eiv=False, pad=True, widths=None):
     """(data, obs, labels, counts): the model's :class:`ModelData`, observations (padded),
     material names, and the real number of rows of each block (and of ``impact``).
 
     With ``pad``, every block is lengthened to a :func:`bucket` size, its padding masked,
     so campaigns of similar sizes share one compiled model (not with ``eiv``, whose latent
-    heights are parameters).
+    heights are parameters). ``widths`` (block, ``impact`` or ``configs`` -> rows) pads
+    those to at least that many rows: a batch of campaigns whose counts differ (simulations
+    of one design, a lab's sessions) then shares one set of shapes.
     """
-    size = bucket if pad and not eiv else (lambda n: n)
+    base = bucket if pad and not eiv else (lambda n: n)
+
+    def sized(name):
+        return lambda n: max(base(n), int((widths or {}).get(name, 0)))
+
     n_impacts = ds.sizes["impact"]
+    size = sized("impact")
     impacts = ph.Impact(*(_f64(_pad(ds[k].values, size(n_impacts))) for k in ph.impact.FIELDS))
     fields, obs = {}, {}
     for name in SHAPE_BLOCKS:
         if name in blocks:
-            fields[name], obs[name] = _measured(ds, name, size)
+            fields[name], obs[name] = _measured(ds, name, sized(name))
 
     liquids, liquid_idx = np.unique(ds.liquid.values.astype(str), return_inverse=True)
     grains, grain_idx = np.unique(ds.grain.values.astype(str), return_inverse=True)
@@ -231,10 +238,10 @@ def build_data(ds, blocks, eiv=False, pad=True):
         # E* is solved once per configuration (liquid, grain, D), not per impact
         configs = _Configurations(ds)
         if "morphology" in blocks:
-            fields["morphology"], obs["morphology"] = _labels(ds, configs, size)
+            fields["morphology"], obs["morphology"] = _labels(ds, configs, sized("morphology"))
         if "Estar" in blocks:
-            fields["Estar"], obs["Estar"] = _transitions(ds, configs, size)
-        rows = _pad(configs.rows(), size(len(configs.keys)))  # E* of padding: config 0's
+            fields["Estar"], obs["Estar"] = _transitions(ds, configs, sized("Estar"))
+        rows = _pad(configs.rows(), sized("configs")(len(configs.keys)))  # padding: config 0
         fields["configs"] = ph.Impact(
             None, *(_f64(ds[k].values[rows]) for k in ph.impact.FIELDS[1:])
         )
@@ -247,5 +254,7 @@ def build_data(ds, blocks, eiv=False, pad=True):
     if eiv:
         fields["eiv"] = _latent_heights(ds)
     counts = {"impact": n_impacts}
+    if "configs" in fields:
+        counts["configs"] = len(configs.keys)
     counts |= {b: int(np.asarray(fields[b].mask).sum()) for b in BLOCK_NAMES if b in fields}
     return ModelData(impacts, groups, **fields), obs, labels, counts

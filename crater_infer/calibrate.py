@@ -1,0 +1,463 @@
+"""Simulation-based calibration of a model: its priors, simulator, likelihood and sampler.
+
+Each of ``n`` simulations draws the constants from the prior, simulates a campaign with
+the package's own simulator on a campaign's design (its impacts' liquids, beds, drop sizes
+and release heights), fits the model to it and ranks the drawn constant among the
+posterior draws (Talts et al. 2018). Where everything is consistent the ranks are uniform;
+the test is the ECDF of the ranks' PIT values against the uniform one, inside a
+simultaneous band (Säilynoja, Bürkner & Vehtari 2022, the envelope of
+``arviz_stats.ecdf_utils.ecdf_pit``), per parameter; central posterior intervals are also
+checked for their coverage at several levels.
+
+The simulator adds log-normal scatter of the drawn ``sigma_*`` (and no profilometer
+resolution or height error, which the likelihood does not model), so the simulations come
+from the model itself unless ``noise_scale`` or ``prior_scale`` deliberately make them
+differ: noise ``noise_scale`` times the likelihood's, or a fit whose priors are
+``prior_scale`` times narrower than the prior the constants are drawn from.
+"""
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from . import physics as ph
+from ._version import __version__
+from .batch import run_batch
+from .errors import InputError
+from .io import atomic_path, check_writable, jsonable
+
+LEVELS = (0.5, 0.8, 0.9, 0.95)  # central posterior intervals checked for coverage
+RANK_DRAWS = 99  # posterior draws a truth is ranked among (ranks 0 to 99)
+ENVELOPE = 0.99  # simultaneous probability of each parameter's band
+DESIGN = "quarter-demo"  # the bundled campaign whose design is simulated by default
+PER_TASK = 5  # simulations per task of a batch (a dead worker loses at most these)
+BLOCKS = ("Dc", "dc", "Dg", "morphology", "Estar")
+
+
+@dataclass(frozen=True)
+class Setting:
+    """What every simulation of one calibration shares (picklable, sent to workers)."""
+
+    model: str
+    design: object  # the design campaign (xarray.Dataset): its impacts and transitions
+    blocks: tuple
+    fit_priors: dict
+    method: str
+    chains: int
+    draws: int
+    noise_scale: float
+    seed: int
+    widths: dict  # every simulation padded to these rows: one compilation for all
+
+
+@dataclass
+class Calibration:
+    """The result of :func:`calibrate`: per simulation and per parameter, and the verdict."""
+
+    dataset: object  # xarray.Dataset: truth, rank, mean, sd, covered (sim, parameter[, level])
+    summary: dict  # per parameter: passed, worst ECDF excursion, coverage per level
+    figures: dict = field(default_factory=dict, repr=False)
+
+    @property
+    def passed(self) -> bool:
+        return all(p["passed"] for p in self.summary["parameters"].values())
+
+    def table(self) -> str:
+        s = self.summary
+        lines = [
+            f"SBC of {s['model']} ({s['method']}) on the design of {s['design']}: "
+            f"{s['n_ok']} of {s['n']} simulations, ranks among {RANK_DRAWS} draws, "
+            f"{s['wall_s']:.0f} s",
+            f"{'parameter':<14}{'ECDF':>8}{'band':>8}"
+            + "".join(f"{f'{int(100 * lv)}%':>7}" for lv in LEVELS)
+            + "  verdict",
+        ]
+        for name, p in s["parameters"].items():
+            cov = "".join(f"{p['coverage'][str(lv)]:>7.2f}" for lv in LEVELS)
+            verdict = "pass" if p["passed"] else "FAIL"
+            lines.append(
+                f"{name:<14}{p['ecdf_excursion']:>8.3f}{p['band_halfwidth']:>8.3f}{cov}  {verdict}"
+            )
+        lines.append(
+            "calibrated: every parameter's rank ECDF inside its "
+            f"{int(100 * ENVELOPE)}% simultaneous band"
+            if self.passed
+            else "NOT calibrated: "
+            + ", ".join(n for n, p in s["parameters"].items() if not p["passed"])
+        )
+        if s["retried"]:
+            lines.append(f"rerun after a worker died: tasks {[r['task'] for r in s['retried']]}")
+        return "\n".join(lines)
+
+    def save(self, folder, force=False) -> Path:
+        """Write sbc.nc, summary.json and the figures (PNG) into ``folder``, atomically."""
+        import matplotlib.pyplot as plt
+
+        with atomic_path(folder, force=force, directory=True) as tmp:
+            self.dataset.to_netcdf(tmp / "sbc.nc")
+            (tmp / "summary.json").write_text(json.dumps(jsonable(self.summary), indent=2))
+            for name, fig in self.figures.items():
+                fig.savefig(tmp / f"{name}.png", dpi=90, bbox_inches="tight")
+                plt.close(fig)
+        return Path(folder)
+
+
+def _design(ds) -> dict:
+    if not np.all(np.isfinite(ds.h.values)):
+        raise InputError(
+            "the design campaign gives some impacts by E or U, not h: SBC simulates release "
+            "heights; give a campaign with an h column for every impact"
+        )
+    run = ds.run.values.astype(str) if "run" in ds.coords else np.full(ds.sizes["impact"], "r")
+    return {
+        "liquid": ds.liquid.values.astype(str).tolist(),
+        "grain": ds.grain.values.astype(str).tolist(),
+        "run": run.tolist(),
+        "D": ds.D.values.tolist(),
+        "h": ds.h.values.tolist(),
+    }
+
+
+def _narrow(spec: dict, factor: float) -> dict:
+    """A prior ``factor`` times as wide about its centre (1: unchanged)."""
+    out = {k: v for k, v in spec.items() if k != "reason"}
+    if factor == 1 or out["dist"] == "fixed":
+        return out
+    if out["dist"] == "uniform":
+        mid, half = (out["low"] + out["high"]) / 2, (out["high"] - out["low"]) / 2
+        out["low"], out["high"] = mid - factor * half, mid + factor * half
+    else:
+        out["scale"] = factor * out["scale"]
+    return out
+
+
+def _draw_truths(priors: dict, n: int, seed: int) -> list[dict]:
+    import jax
+
+    from .models.priors import distribution
+
+    keys = jax.random.split(jax.random.PRNGKey(seed), len(priors))
+    values = {}
+    for key, (name, spec) in zip(keys, priors.items()):
+        d = distribution(spec)
+        values[name] = (
+            np.full(n, float(spec["value"])) if d is None else np.asarray(d.sample(key, (n,)))
+        )
+    return [{k: float(v[i]) for k, v in values.items()} for i in range(n)]
+
+
+def _observed(design, impacts, transitions, blocks):
+    """The design campaign with the simulated observations in place of its own.
+
+    Built in memory, not written and read back: a prior draw may give craters the file
+    reader would refuse as implausible (a depth above its diameter at a 60% scatter), and
+    calibration must cover every draw of the prior.
+    """
+    drop = [v for v in (*BLOCKS[:3], "morphology", "Dc_err", "dc_err", "Dg_err", "h_err")]
+    ds = design.drop_vars([v for v in drop if v in design])
+    for b in ("Dc", "dc", "Dg"):
+        if b in blocks:
+            ds[b] = ("impact", np.asarray(impacts[b].values, dtype=float))
+    if "morphology" in blocks:
+        ds["morphology"] = ("impact", np.asarray(impacts["morphology"].values).astype(str))
+    if "Estar" in blocks:
+        values = []
+        for tl, tg, tD in zip(
+            design.transition_liquid.values,
+            design.transition_grain.values,
+            design.transition_D.values,
+        ):
+            same = transitions[(transitions.liquid == tl) & (transitions.grain == tg)]
+            values.append(float(same.Estar.values[np.argmin(np.abs(same.D.values - tD))]))
+        ds = ds.drop_vars([v for v in ("Estar_err",) if v in ds])
+        ds["Estar"] = ("transition", np.asarray(values))
+    return ds
+
+
+def _one(setting: Setting, i: int, truth: dict) -> dict:
+    """Simulate campaign ``i`` at ``truth``, fit it, rank the truth among the draws."""
+    import pandas as pd
+
+    from .campaign.simulate import simulate
+    from .inference import fit
+
+    noise = {k: v * setting.noise_scale for k, v in truth.items() if k.startswith("sigma_")}
+    noise |= {"resolution_plane": 0.0, "resolution_depth": 0.0, "h_rel": 0.0}
+    params = {k: v for k, v in truth.items() if not k.startswith("sigma_")}
+    out = {"i": i, "ok": False, "error": ""}
+    try:
+        impacts, transitions, _ = simulate(
+            setting.model,
+            params,
+            design=pd.DataFrame(_design(setting.design)),
+            seed=setting.seed + i,
+            noise=noise,
+        )
+    except InputError as err:  # e.g. no physical E* at these constants
+        out["error"] = str(err)
+        return out
+    ds = _observed(setting.design, impacts, transitions, setting.blocks)
+    t = time.perf_counter()
+    f = fit(
+        ds,
+        setting.model,
+        method=setting.method,
+        chains=setting.chains,
+        draws=setting.draws,
+        seed=setting.seed + i,
+        priors=setting.fit_priors,
+        blocks=setting.blocks,
+        widths=setting.widths,
+    )
+    out["seconds"] = time.perf_counter() - t
+    post = f.datatree.posterior
+    names = list(truth)
+    flat = {k: np.asarray(post[k].values).reshape(-1) for k in names}
+    pick = np.linspace(0, flat[names[0]].size - 1, RANK_DRAWS).astype(int)
+    out.update(
+        ok=True,
+        fit_ok=bool(f.diagnostics.get("ok", True)),
+        rank=[int(np.sum(flat[k][pick] < truth[k])) for k in names],
+        mean=[float(flat[k].mean()) for k in names],
+        sd=[float(flat[k].std()) for k in names],
+        covered=[
+            [
+                bool(
+                    np.quantile(flat[k], (1 - lv) / 2)
+                    <= truth[k]
+                    <= np.quantile(flat[k], (1 + lv) / 2)
+                )
+                for lv in LEVELS
+            ]
+            for k in names
+        ],
+    )
+    return out
+
+
+def _run_task(task) -> list[dict]:
+    """A batch task: a few simulations in one worker (its compiled programs reused)."""
+    from ._config import enable_compilation_cache
+
+    enable_compilation_cache()
+    setting, items = task
+    return [_one(setting, i, truth) for i, truth in items]
+
+
+def calibrate(
+    model="sh",
+    n=200,
+    *,
+    design=None,
+    method="nuts",
+    blocks=None,
+    seed=0,
+    chains=2,
+    draws=500,
+    prior_scale=1.0,
+    noise_scale=1.0,
+    workers=None,
+    scheduler=None,
+    progress=False,
+) -> Calibration:
+    """Simulation-based calibration of ``model`` (see the module's description).
+
+    ``design`` is a campaign (path or Dataset) whose impacts are simulated (default the
+    bundled ``quarter-demo``); ``blocks`` the observables simulated and fitted (default all
+    the design measured); ``workers``/``scheduler`` as in :func:`crater_infer.batch.run_batch`.
+    """
+    import xarray as xr
+
+    from ._paths import data_dir
+    from .campaign import load_campaign
+    from .inference.problem import build_problem
+
+    if not (isinstance(n, int) and n >= 2):
+        raise InputError(f"--n must be a whole number of at least 2 (got {n!r})")
+    for name, v in (("prior scale", prior_scale), ("noise scale", noise_scale)):
+        if not (math.isfinite(v) and v > 0):
+            raise InputError(f"the {name} must be a positive number (got {v})")
+    if method not in ("nuts", "laplace", "svi"):
+        raise InputError(f"unknown method {method!r}; use nuts, laplace or svi")
+    if ph.get_law(model).origin != ph.laws.SHIPPED and (workers != 0 or scheduler):
+        raise InputError(
+            f"{model!r} is a law registered in this process; Dask workers do not know it: "
+            "calibrate it with workers=0"
+        )
+    where = design if design is not None else data_dir() / DESIGN
+    ds = design if isinstance(design, xr.Dataset) else load_campaign(where)
+    problem = build_problem(ds, model, blocks=blocks)
+    spec = problem.spec
+    priors = {k: v for k, v in problem.priors.items() if v["dist"] != "fixed"}
+    fit_priors = {k: _narrow(v, 1.0 / prior_scale) for k, v in problem.priors.items()}
+    fit_priors = {k: v for k, v in fit_priors.items() if v["dist"] != "fixed"}
+    n_impacts = ds.sizes["impact"]
+    n_configs = len(
+        {
+            (a, b, round(float(c), 9))
+            for a, b, c in zip(ds.liquid.values, ds.grain.values, ds.D.values)
+        }
+    )
+    widths = {b: n_impacts for b in ("impact", "Dc", "dc", "Dg", "morphology")}
+    widths |= {"Estar": n_configs, "configs": n_configs}
+    _design(ds)  # every impact has a release height
+    setting = Setting(
+        model,
+        ds,
+        spec.blocks,
+        fit_priors,
+        method,
+        chains,
+        draws,
+        noise_scale,
+        seed,
+        widths,
+    )
+    truths = _draw_truths(priors, n, seed)
+    items = list(enumerate(truths))
+    tasks = [(setting, items[k : k + PER_TASK]) for k in range(0, n, PER_TASK)]
+    t0 = time.perf_counter()
+    batch = run_batch(
+        _run_task, tasks, workers=workers, scheduler=scheduler, progress=progress, desc="SBC"
+    )
+    wall = time.perf_counter() - t0
+    rows = [r for task in batch.results for r in task]
+    return _summarise(rows, truths, list(priors), setting, str(where), prior_scale, batch, wall, xr)
+
+
+def _summarise(rows, truths, names, setting, where, prior_scale, batch, wall, xr):
+    from arviz_stats.ecdf_utils import ecdf_pit
+
+    ok = [r for r in rows if r["ok"]]
+    failed = [r for r in rows if not r["ok"]]
+    if len(ok) < 2:
+        raise InputError(
+            f"only {len(ok)} of {len(rows)} simulations could be fitted"
+            + (f" ({failed[0]['error']})" if failed else "")
+        )
+    rank = np.array([r["rank"] for r in ok])  # (sims, parameters)
+    covered = np.array([r["covered"] for r in ok])  # (sims, parameters, levels)
+    rng = np.random.default_rng(setting.seed)
+    pit = (rank + rng.uniform(size=rank.shape)) / (RANK_DRAWS + 1)  # exactly uniform if calibrated
+    parameters = {}
+    for j, name in enumerate(names):
+        x, ecdf, lo, hi = ecdf_pit(pit[:, j], ENVELOPE, n_simulations=1000)
+        parameters[name] = {
+            "passed": bool(np.all((ecdf >= lo - 1e-12) & (ecdf <= hi + 1e-12))),
+            "ecdf_excursion": float(np.max(np.abs(ecdf - x))),
+            # the band's half-width where the ECDF strays furthest
+            "band_halfwidth": float((hi - lo)[np.argmax(np.abs(ecdf - x))] / 2),
+            "coverage": {str(lv): float(covered[:, j, k].mean()) for k, lv in enumerate(LEVELS)},
+        }
+    idx = [r["i"] for r in ok]
+    dataset = xr.Dataset(
+        {
+            "truth": (("sim", "parameter"), np.array([[truths[i][k] for k in names] for i in idx])),
+            "rank": (("sim", "parameter"), rank),
+            "pit": (("sim", "parameter"), pit),
+            "mean": (("sim", "parameter"), np.array([r["mean"] for r in ok])),
+            "sd": (("sim", "parameter"), np.array([r["sd"] for r in ok])),
+            "covered": (("sim", "parameter", "level"), covered),
+            "fit_seconds": ("sim", np.array([r["seconds"] for r in ok])),
+            "fit_ok": ("sim", np.array([r["fit_ok"] for r in ok])),
+        },
+        coords={"sim": idx, "parameter": names, "level": list(LEVELS)},
+    )
+    summary = {
+        "model": setting.model,
+        "method": setting.method,
+        "design": where,
+        "blocks": list(setting.blocks),
+        "n": len(rows),
+        "n_ok": len(ok),
+        "not_simulated": [{"sim": r["i"], "why": r["error"]} for r in failed],
+        "rank_draws": RANK_DRAWS,
+        "envelope": ENVELOPE,
+        "levels": list(LEVELS),
+        "prior_scale": prior_scale,
+        "noise_scale": setting.noise_scale,
+        "seed": setting.seed,
+        "chains": setting.chains,
+        "draws": setting.draws,
+        "workers": batch.workers,
+        "retried": batch.retried,
+        "wall_s": wall,
+        "seconds_per_fit": float(np.mean([r["seconds"] for r in ok])),
+        "fits_failing_checks": int(sum(not r["fit_ok"] for r in ok)),
+        "parameters": parameters,
+        "passed": all(p["passed"] for p in parameters.values()),
+        "version": __version__,
+    }
+    dataset.attrs.update(
+        model=setting.model, method=setting.method, summary=json.dumps(jsonable(summary))
+    )
+    result = Calibration(dataset, summary)
+    result.figures = figures(result)
+    return result
+
+
+def figures(result: Calibration) -> dict:
+    """The rank ECDF differences with their simultaneous bands and the coverage of the
+    central intervals against their nominal levels.
+
+    The band is ``arviz_stats.ecdf_utils.ecdf_pit``'s envelope (Säilynoja et al. 2022), the
+    one the verdict uses; ArviZ's ``plot_ecdf_pit(method="envelope")`` would draw it, but
+    fails in arviz_plots 1.x (it passes an array where NumPy wants a count).
+    """
+    import matplotlib.pyplot as plt
+    from arviz_stats.ecdf_utils import ecdf_pit
+
+    ds = result.dataset
+    names = [str(p) for p in ds.parameter.values]
+    s = result.summary
+    cols = min(4, len(names))
+    rows = -(-len(names) // cols)
+    ecdf, axes = plt.subplots(
+        rows,
+        cols,
+        figsize=(3.2 * cols, 2.6 * rows),
+        squeeze=False,
+        sharey=True,
+        constrained_layout=True,
+    )
+    for ax, p in zip(axes.flat, names):
+        x, f, lo, hi = ecdf_pit(ds.pit.sel(parameter=p).values, ENVELOPE, n_simulations=1000)
+        ok = s["parameters"][p]["passed"]
+        ax.fill_between(x, lo - x, hi - x, step="post", color="0.85", lw=0)
+        ax.step(x, f - x, where="post", color="C0" if ok else "C3", lw=1)
+        ax.axhline(0, color="0.4", lw=0.6)
+        ax.set_title(f"{p}: {'pass' if ok else 'FAIL'}", fontsize=9)
+        ax.set_xlabel("PIT of the rank")
+    for ax in axes.flat[len(names) :]:
+        ax.set_visible(False)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("ECDF - uniform")
+    ecdf.suptitle(
+        f"SBC of {s['model']} ({s['method']}), {s['n_ok']} simulations: rank ECDF minus uniform "
+        f"in its {int(100 * ENVELOPE)}% simultaneous band",
+        fontsize=9,
+    )
+    fig, ax = plt.subplots(figsize=(5.5, 4), constrained_layout=True)
+    n = ds.sizes["sim"]
+    levels = np.asarray(LEVELS)
+    se = np.sqrt(levels * (1 - levels) / n)
+    ax.fill_between(levels, levels - 2 * se, levels + 2 * se, color="0.85", label="nominal ± 2 se")
+    ax.plot(levels, levels, color="0.4", lw=0.8)
+    for p in names:
+        ax.plot(levels, ds.covered.sel(parameter=p).mean("sim").values, "o-", ms=3, lw=0.8, label=p)
+    ax.set(
+        xlabel="nominal level of the central posterior interval",
+        ylabel="share of simulations whose truth it holds",
+        title=f"coverage over {n} simulations",
+    )
+    ax.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.01, 1))
+    return {"ecdf": ecdf, "coverage": fig}
+
+
+def check_out(out, force):
+    """Refuse a results folder that exists (before any work)."""
+    return check_writable(out, force, directory=True)
