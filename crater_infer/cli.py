@@ -250,6 +250,67 @@ def _fit_many(args) -> int:
     return 0 if all(r["ok"] for r in summary["campaigns"]) else FAILED_DIAGNOSTICS
 
 
+def _range(text, what):
+    """``1.5mm:5mm`` -> (0.0015, 0.005) in metres."""
+    from .campaign.units import parse_quantity
+
+    lo, sep, hi = (text or "").partition(":")
+    if not sep:
+        raise InputError(f"{what}: write a range low:high with units, e.g. 1.5mm:5mm")
+    return parse_quantity(lo, "length", what), parse_quantity(hi, "length", what)
+
+
+def _design(args) -> int:
+    from . import design as ds
+
+    if args.demo:
+        if args.campaign:
+            raise InputError("--demo runs on the bundled quarter-demo; give no campaign")
+        out = args.out or "design-demo"
+        plan, verdicts = ds.demo(
+            out,
+            budget=args.budget,
+            force=args.force,
+            say=lambda line: print(f"crater-infer design: {line}", file=sys.stderr, flush=True),
+            seed=args.seed,
+        )
+        for name, r in verdicts.items():
+            print(f"{name}: {r.verdict}")
+        print(f"wrote {out}")
+        return 0
+    if not args.campaign or not args.out:
+        raise InputError("give a campaign and --out plan.csv (or --demo)")
+    from .inference import fit
+
+    goal, *rest = args.goal
+    param = rest[0] if rest else None
+    if goal == "constrain" and param is None:
+        raise InputError("--goal constrain needs the constant, e.g. --goal constrain beta")
+    models = _names(args.models) or ("sh", "quarter")
+    from .io import check_writable
+
+    check_writable(args.out, args.force)
+    _campaign_laws(args.campaign, "design")
+    fits = {m: fit(args.campaign, m, blocks=("Dc",), seed=args.seed) for m in models}
+    plan = ds.plan(
+        fits,
+        goal,
+        budget=args.budget,
+        param=param,
+        liquids=_names(args.liquids) or None,
+        grains=_names(args.grains) or None,
+        D_range=_range(args.D, "--D") if args.D else ds.D_RANGE,
+        h_range=_range(args.h, "--h") if args.h else ds.H_RANGE,
+        seed=args.seed,
+    )
+    path = ds.write_plan(plan, args.out, ds.header_unit(args.campaign), force=args.force)
+    print(ds.plan_table(plan, ds.header_unit(args.campaign)).to_string(index=False))
+    for note in plan.notes:
+        print(note)
+    print(f"wrote {path}")
+    return 0
+
+
 def _cluster_options(p, default_workers) -> None:
     p.add_argument(
         "--workers",
@@ -533,6 +594,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(run=_fit_many)
 
+    p = sub.add_parser("design", help="plan the impacts that would tell laws apart")
+    p.add_argument("campaign", nargs="?", help="a campaign CSV file or folder")
+    p.add_argument(
+        "--goal",
+        nargs="+",
+        default=["discriminate"],
+        metavar="GOAL",
+        help="discriminate (the models), or constrain PARAM (e.g. constrain phi_c)",
+    )
+    p.add_argument(
+        "--models", default="sh,quarter", help="models to tell apart (default sh,quarter)"
+    )
+    p.add_argument("--budget", type=_whole(1), default=20, help="impacts to plan (default 20)")
+    p.add_argument("--liquids", help="liquids the lab has (default: the campaign's)")
+    p.add_argument("--grains", help="beds the lab has (default: the campaign's)")
+    p.add_argument("--D", help="drop sizes, e.g. 1.5mm:5mm (the default)")
+    p.add_argument("--h", help="release heights, e.g. 1cm:3m (the default)")
+    p.add_argument("--seed", type=_whole(0), default=0)
+    p.add_argument("--demo", action="store_true", help="plan and check it on quarter-demo")
+    p.add_argument("--out", help="plan.csv (with --demo: a folder, default design-demo)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out")
+    p.set_defaults(run=_design)
     return parser
 
 

@@ -30,6 +30,7 @@ LAYERS = {
     "report": 6,
     "batch": 6,
     "calibrate": 6,
+    "design": 6,
     "cli": 7,
 }
 
