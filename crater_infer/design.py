@@ -421,7 +421,7 @@ def scores_figure(p: Plan):
     for ax in axes[:, 0]:
         ax.set_ylabel("drop diameter D [mm]")
     what = (
-        "expected information about the model [nats]"
+        "expected log Bayes factor [nats]"
         if p.goal == "discriminate"
         else (f"expected reduction of the sd of {p.param}")
     )
