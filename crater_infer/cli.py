@@ -180,17 +180,6 @@ def _report_command(args) -> int:
     return 0
 
 
-def _workers(text):
-    """``--workers``: a whole number, 0 for this process."""
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError("0 (this process) or more workers")
-    return n
-
-
 def _positive(text):
     try:
         v = float(text)
@@ -314,7 +303,7 @@ def _design(args) -> int:
 def _cluster_options(p, default_workers) -> None:
     p.add_argument(
         "--workers",
-        type=_workers,
+        type=_whole(0),
         default=default_workers,
         help="worker processes of an embedded Dask cluster (0: in this process; "
         f"default {default_workers if default_workers is not None else 'one per core'})",
