@@ -273,6 +273,8 @@ def _design(args) -> int:
 
     goal, *rest = args.goal
     param = rest[0] if rest else None
+    if goal not in ds.GOALS or len(rest) > 1:
+        raise InputError(f"--goal {' '.join(args.goal)}: use discriminate, or constrain PARAM")
     if goal == "constrain" and param is None:
         raise InputError("--goal constrain needs the constant, e.g. --goal constrain beta")
     models = _names(args.models) or ("sh", "quarter")
@@ -280,6 +282,8 @@ def _design(args) -> int:
 
     check_writable(args.out, args.force)
     _campaign_laws(args.campaign, "design")
+    D_range = _range(args.D, "--D") if args.D else ds.D_RANGE  # read before any fit
+    h_range = _range(args.h, "--h") if args.h else ds.H_RANGE
     fits = {m: fit(args.campaign, m, blocks=("Dc",), seed=args.seed) for m in models}
     plan = ds.plan(
         fits,
@@ -288,8 +292,8 @@ def _design(args) -> int:
         param=param,
         liquids=_names(args.liquids) or None,
         grains=_names(args.grains) or None,
-        D_range=_range(args.D, "--D") if args.D else ds.D_RANGE,
-        h_range=_range(args.h, "--h") if args.h else ds.H_RANGE,
+        D_range=D_range,
+        h_range=h_range,
         seed=args.seed,
     )
     path = ds.write_plan(plan, args.out, ds.header_unit(args.campaign), force=args.force)
