@@ -193,16 +193,15 @@ class _Constrain:
             self.cov.append(cov)
             self.J.append(J)
             self.noise.append(np.mean(sigma[idx] ** 2) + resid)
-        self.sd_now = float(np.sqrt(self.cov[0][target, target]))
+        # the sd before any planned impact: scores are reductions from it (cumulative)
+        self.sd_before = [float(np.sqrt(c[target, target])) for c in self.cov]
 
     def _score(self, b):
         cov, J = self.cov[b], self.J[b]
         cj = cov @ J  # (p, X)
         denom = np.einsum("px,px->x", J, cj) + self.noise[b]
         var = cov[self.t, self.t] - cj[self.t] ** 2 / denom
-        return np.sqrt(self.cov[0][self.t, self.t] if b == 0 else cov[self.t, self.t]) - np.sqrt(
-            np.maximum(var, 0.0)
-        )
+        return self.sd_before[b] - np.sqrt(np.maximum(var, 0.0))
 
     def scores(self):
         boot = np.array([self._score(b) for b in range(1, len(self.cov))])
