@@ -28,7 +28,7 @@ from . import physics as ph
 from ._version import __version__
 from .batch import run_batch
 from .errors import InputError
-from .io import atomic_path, check_writable, jsonable
+from .io import atomic_path, jsonable
 
 LEVELS = (0.5, 0.8, 0.9, 0.95)  # central posterior intervals checked for coverage
 RANK_DRAWS = 99  # posterior draws a truth is ranked among (ranks 0 to 99)
@@ -44,6 +44,7 @@ class Setting:
 
     model: str
     design: object  # the design campaign (xarray.Dataset): its impacts and transitions
+    table: object  # its impacts as the simulator's design table (pandas.DataFrame)
     blocks: tuple
     fit_priors: dict
     method: str
@@ -60,11 +61,12 @@ class Calibration:
 
     dataset: object  # xarray.Dataset: truth, rank, mean, sd, covered (sim, parameter[, level])
     summary: dict  # per parameter: passed, worst ECDF excursion, coverage per level
+    bands: dict = field(default_factory=dict, repr=False)  # parameter -> ecdf_pit's arrays
     figures: dict = field(default_factory=dict, repr=False)
 
     @property
     def passed(self) -> bool:
-        return all(p["passed"] for p in self.summary["parameters"].values())
+        return self.summary["passed"]
 
     def table(self) -> str:
         s = self.summary
@@ -106,20 +108,25 @@ class Calibration:
         return Path(folder)
 
 
-def _design(ds) -> dict:
+def _design(ds):
+    """The design campaign's impacts as the simulator's design table."""
+    import pandas as pd
+
     if not np.all(np.isfinite(ds.h.values)):
         raise InputError(
             "the design campaign gives some impacts by E or U, not h: SBC simulates release "
             "heights; give a campaign with an h column for every impact"
         )
     run = ds.run.values.astype(str) if "run" in ds.coords else np.full(ds.sizes["impact"], "r")
-    return {
-        "liquid": ds.liquid.values.astype(str).tolist(),
-        "grain": ds.grain.values.astype(str).tolist(),
-        "run": run.tolist(),
-        "D": ds.D.values.tolist(),
-        "h": ds.h.values.tolist(),
-    }
+    return pd.DataFrame(
+        {
+            "liquid": ds.liquid.values.astype(str),
+            "grain": ds.grain.values.astype(str),
+            "run": run,
+            "D": ds.D.values,
+            "h": ds.h.values,
+        }
+    )
 
 
 def _narrow(spec: dict, factor: float) -> dict:
@@ -157,7 +164,7 @@ def _observed(design, impacts, transitions, blocks):
     reader would refuse as implausible (a depth above its diameter at a 60% scatter), and
     calibration must cover every draw of the prior.
     """
-    drop = [v for v in (*BLOCKS[:3], "morphology", "Dc_err", "dc_err", "Dg_err", "h_err")]
+    drop = (*BLOCKS[:4], "Dc_err", "dc_err", "Dg_err", "h_err")
     ds = design.drop_vars([v for v in drop if v in design])
     for b in ("Dc", "dc", "Dg"):
         if b in blocks:
@@ -180,8 +187,6 @@ def _observed(design, impacts, transitions, blocks):
 
 def _one(setting: Setting, i: int, truth: dict) -> dict:
     """Simulate campaign ``i`` at ``truth``, fit it, rank the truth among the draws."""
-    import pandas as pd
-
     from .campaign.simulate import simulate
     from .inference import fit
 
@@ -193,7 +198,7 @@ def _one(setting: Setting, i: int, truth: dict) -> dict:
         impacts, transitions, _ = simulate(
             setting.model,
             params,
-            design=pd.DataFrame(_design(setting.design)),
+            design=setting.table,
             seed=setting.seed + i,
             noise=noise,
         )
@@ -295,19 +300,16 @@ def calibrate(
     priors = {k: v for k, v in problem.priors.items() if v["dist"] != "fixed"}
     fit_priors = {k: _narrow(v, 1.0 / prior_scale) for k, v in problem.priors.items()}
     fit_priors = {k: v for k, v in fit_priors.items() if v["dist"] != "fixed"}
-    n_impacts = ds.sizes["impact"]
-    n_configs = len(
-        {
-            (a, b, round(float(c), 9))
-            for a, b, c in zip(ds.liquid.values, ds.grain.values, ds.D.values)
-        }
-    )
-    widths = {b: n_impacts for b in ("impact", "Dc", "dc", "Dg", "morphology")}
-    widths |= {"Estar": n_configs, "configs": n_configs}
-    _design(ds)  # every impact has a release height
+    # the design's rows (impacts, transitions, E* configurations) are every simulation's;
+    # only the sizes measured in a simulation vary: padded to the number of impacts
+    widths = {
+        **problem.counts,
+        **dict.fromkeys(("Dc", "dc", "Dg", "morphology"), ds.sizes["impact"]),
+    }
     setting = Setting(
         model,
         ds,
+        _design(ds),
         spec.blocks,
         fit_priors,
         method,
@@ -326,10 +328,11 @@ def calibrate(
     )
     wall = time.perf_counter() - t0
     rows = [r for task in batch.results for r in task]
-    return _summarise(rows, truths, list(priors), setting, str(where), prior_scale, batch, wall, xr)
+    return _summarise(rows, truths, list(priors), setting, str(where), prior_scale, batch, wall)
 
 
-def _summarise(rows, truths, names, setting, where, prior_scale, batch, wall, xr):
+def _summarise(rows, truths, names, setting, where, prior_scale, batch, wall):
+    import xarray as xr
     from arviz_stats.ecdf_utils import ecdf_pit
 
     ok = [r for r in rows if r["ok"]]
@@ -343,9 +346,9 @@ def _summarise(rows, truths, names, setting, where, prior_scale, batch, wall, xr
     covered = np.array([r["covered"] for r in ok])  # (sims, parameters, levels)
     rng = np.random.default_rng(setting.seed)
     pit = (rank + rng.uniform(size=rank.shape)) / (RANK_DRAWS + 1)  # exactly uniform if calibrated
-    parameters = {}
+    parameters, bands = {}, {}
     for j, name in enumerate(names):
-        x, ecdf, lo, hi = ecdf_pit(pit[:, j], ENVELOPE, n_simulations=1000)
+        x, ecdf, lo, hi = bands[name] = ecdf_pit(pit[:, j], ENVELOPE, n_simulations=1000)
         parameters[name] = {
             "passed": bool(np.all((ecdf >= lo - 1e-12) & (ecdf <= hi + 1e-12))),
             "ecdf_excursion": float(np.max(np.abs(ecdf - x))),
@@ -395,7 +398,7 @@ def _summarise(rows, truths, names, setting, where, prior_scale, batch, wall, xr
     dataset.attrs.update(
         model=setting.model, method=setting.method, summary=json.dumps(jsonable(summary))
     )
-    result = Calibration(dataset, summary)
+    result = Calibration(dataset, summary, bands)
     result.figures = figures(result)
     return result
 
@@ -409,7 +412,6 @@ def figures(result: Calibration) -> dict:
     fails in arviz_plots 1.x (it passes an array where NumPy wants a count).
     """
     import matplotlib.pyplot as plt
-    from arviz_stats.ecdf_utils import ecdf_pit
 
     ds = result.dataset
     names = [str(p) for p in ds.parameter.values]
@@ -425,7 +427,7 @@ def figures(result: Calibration) -> dict:
         constrained_layout=True,
     )
     for ax, p in zip(axes.flat, names):
-        x, f, lo, hi = ecdf_pit(ds.pit.sel(parameter=p).values, ENVELOPE, n_simulations=1000)
+        x, f, lo, hi = result.bands[p]
         ok = s["parameters"][p]["passed"]
         ax.fill_between(x, lo - x, hi - x, step="post", color="0.85", lw=0)
         ax.step(x, f - x, where="post", color="C0" if ok else "C3", lw=1)
@@ -456,8 +458,3 @@ def figures(result: Calibration) -> dict:
     )
     ax.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.01, 1))
     return {"ecdf": ecdf, "coverage": fig}
-
-
-def check_out(out, force):
-    """Refuse a results folder that exists (before any work)."""
-    return check_writable(out, force, directory=True)

@@ -191,9 +191,10 @@ def _positive(text):
 
 
 def _calibrate(args) -> int:
-    from .calibrate import calibrate, check_out
+    from .calibrate import calibrate
+    from .io import check_writable
 
-    check_out(args.out, args.force)
+    check_writable(args.out, args.force, directory=True)  # before any simulation
     if args.design:
         _campaign_laws(args.design, "calibrate")
     result = calibrate(
@@ -296,8 +297,9 @@ def _design(args) -> int:
         h_range=h_range,
         seed=args.seed,
     )
-    path = ds.write_plan(plan, args.out, ds.header_unit(args.campaign), force=args.force)
-    print(ds.plan_table(plan, ds.header_unit(args.campaign)).to_string(index=False))
+    h_unit = ds.header_unit(args.campaign)
+    path = ds.write_plan(plan, args.out, h_unit, force=args.force)
+    print(ds.plan_table(plan, h_unit).to_string(index=False))
     for note in plan.notes:
         print(note)
     print(f"wrote {path}")

@@ -519,6 +519,7 @@ def demo(out, *, budget=20, force=False, say=print, seed=0, **sampling):
     fig = scores_figure(p)
     png = rp._png(fig)
     h_unit = header_unit(where)
+    table = plan_table(p, h_unit)
     with atomic_path(out, force=force, directory=True) as tmp:
         tmp = Path(tmp)
         write_plan(p, tmp / "plan.csv", h_unit)
@@ -550,7 +551,7 @@ def demo(out, *, budget=20, force=False, say=print, seed=0, **sampling):
             "<h2>Candidates and the plan</h2>"
             + rp._img(png)
             + "<h2>The plan</h2>"
-            + rp._table(list(plan_table(p, h_unit).columns), plan_table(p, h_unit).values.tolist())
+            + rp._table(list(table.columns), table.values.tolist())
             + "<h2>A simulated follow-up (synthetic: the truth is quarter)</h2>"
             + rp._table(("campaign", "best", "lead in elpd_loo (nats)", "weight", "verdict"), rows)
             + "<p>"

@@ -118,16 +118,15 @@ class NutsRunner:
         state = init(keys, u0, inverse_mass, data, obs)
         out = tuple(jnp.zeros(b.shape, b.dtype) for b in _buffers(state, self.draws))
         if step_size is None:
-            warmup = [
-                (start, min(self.CHUNK, self.warmup - start))
-                for start in range(0, self.warmup, self.CHUNK)
+            unrecorded = [
+                min(self.CHUNK, self.warmup - k) for k in range(0, self.warmup, self.CHUNK)
             ]
         else:  # past the warmup (the kernel no longer adapts), at the given step size
             adapt = state.adapt_state._replace(step_size=jnp.asarray(step_size, dtype=float))
             state = state._replace(i=jnp.full_like(state.i, self.warmup), adapt_state=adapt)
-            warmup = [(0, BURN_IN)]
-        bar = _bar(progress, sum(n for _, n in warmup) + self.draws)
-        for _, n in warmup:
+            unrecorded = [BURN_IN]
+        bar = _bar(progress, sum(unrecorded) + self.draws)
+        for n in unrecorded:
             state, out = steps(state, out, self.draws, n, data, obs)  # not recorded
             bar.update(n)
         adapted = np.asarray(state.adapt_state.step_size)
