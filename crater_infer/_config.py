@@ -1,6 +1,13 @@
 """The one place where crater_infer sets JAX's global configuration."""
 
+import os
+import sys
+import tempfile
+from pathlib import Path
+
 import jax
+
+OFF = ("off", "false", "no", "0", "none", "")  # CRATER_INFER_JAX_CACHE values that disable it
 
 
 def enable_x64() -> None:
@@ -8,24 +15,96 @@ def enable_x64() -> None:
     jax.config.update("jax_enable_x64", True)
 
 
-def enable_compilation_cache(path=None) -> None:
+def cache_folder(path=None) -> Path | None:
+    """The compiled-program cache's folder: ``path``, else ``$CRATER_INFER_JAX_CACHE``, else
+    ``~/.cache/crater_infer/jax``; None where it is turned off (``off``, ``false``, ``0``)."""
+    value = path if path is not None else os.environ.get("CRATER_INFER_JAX_CACHE")
+    if value is not None and str(value).strip().lower() in OFF:
+        return None
+    return Path(value) if value is not None else Path.home() / ".cache" / "crater_infer" / "jax"
+
+
+def _usable(folder: Path) -> str | None:
+    """None if ``folder`` (created if missing) can hold the cache, else why not."""
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=folder, prefix=".probe-"):
+            pass
+    except (OSError, RuntimeError) as err:  # RuntimeError: no home folder to expand
+        return getattr(err, "strerror", None) or str(err)
+    return None
+
+
+_said = set()
+
+
+def enable_compilation_cache(path=None, quiet=False) -> Path | None:
     """Keep JAX's compiled programs on disk, so a repeated fit skips compilation.
 
     The folder is ``path``, else ``$CRATER_INFER_JAX_CACHE``, else
-    ``~/.cache/crater_infer/jax``; ``CRATER_INFER_JAX_CACHE=off`` disables the cache.
+    ``~/.cache/crater_infer/jax``; ``CRATER_INFER_JAX_CACHE=off`` (or ``false``, ``0``)
+    disables the cache. A folder that cannot be written (read-only, a file, no home)
+    leaves the cache off, said in one line on standard error. A damaged entry is removed
+    and compiled again, not warned about on every run. Returns the folder in use, or None.
     """
-    import os
-    from pathlib import Path
-
-    path = (
-        path
-        or os.environ.get("CRATER_INFER_JAX_CACHE")
-        or Path.home() / ".cache" / "crater_infer" / "jax"
-    )
-    if str(path) == "off":
-        return
-    jax.config.update("jax_compilation_cache_dir", str(path))
+    try:
+        folder = cache_folder(path)
+    except RuntimeError:  # Path.home() with no home to find
+        folder = None
+    if folder is None:
+        return None
+    why = _usable(folder)
+    if why is not None:
+        if not quiet and str(folder) not in _said:
+            _said.add(str(folder))
+            print(
+                f"crater-infer: the compiled-program cache {folder} cannot be used ({why}); "
+                "running without it (set CRATER_INFER_JAX_CACHE to a writable folder, or off)",
+                file=sys.stderr,
+            )
+        return None
+    _repair_damaged_entries()
+    jax.config.update("jax_compilation_cache_dir", str(folder))
     # every program, however small: the command line's eager steps (kinematics, the
     # Laplace algebra) cost about 20 ms each to compile and a millisecond to load
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    return folder
+
+
+def _repair_damaged_entries() -> None:
+    """Make JAX's disk cache drop an entry it cannot read (truncated, foreign), so the
+    program is compiled and written again; JAX itself keeps the entry and warns about it
+    in every later run. The check is the decompression JAX does next anyway."""
+    try:
+        from jax._src import compilation_cache as cc
+        from jax._src import lru_cache
+    except ImportError:  # another JAX layout: JAX's own behaviour stays
+        return
+    cls = getattr(lru_cache, "LRUCache", None)
+    if (
+        cls is None
+        or getattr(cls.get, "_crater_infer", False)
+        or not hasattr(cc, "decompress_executable")
+    ):
+        return
+    original = cls.get
+
+    def get(self, key):
+        value = original(self, key)
+        if value is None:
+            return None
+        try:
+            data = cc.decompress_executable(value)
+            cc.extract_executable_and_time(data)
+        except Exception:  # noqa: BLE001  (damaged: drop it, compile again)
+            for suffix in ("-cache", "-atime"):
+                try:
+                    (Path(self.path) / f"{key}{suffix}").unlink(missing_ok=True)
+                except OSError:
+                    pass
+            return None
+        return value
+
+    get._crater_infer = True
+    cls.get = get

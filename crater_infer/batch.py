@@ -14,23 +14,27 @@ import contextlib
 import json
 import logging
 import os
+import re
 import time
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .errors import InputError
+from . import physics as ph
+from .errors import InputError, Interrupted
 from .io import atomic_path, check_writable, jsonable
 
 
 @dataclass
 class Batch:
-    """The results of a batch, in the order of its tasks."""
+    """The results of a batch, in the order of its tasks (None for a task that did not
+    finish because the batch was interrupted)."""
 
     results: list
     retried: list = field(default_factory=list)  # {"task": i, "times": k} of rerun tasks
     workers: int = 0  # 0: this process
     wall_s: float = 0.0
+    interrupted: bool = False  # Ctrl-C: ``results`` holds what had finished
 
 
 def default_workers() -> int:
@@ -41,45 +45,114 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+_ADDRESS = re.compile(
+    r"^(?:(?:tcp|tls|ws|wss|ucx)://)?(?:\[[0-9A-Fa-f:]+\]|[A-Za-z0-9_.-]+):\d{1,5}$"
+)
+CONNECT_TIMEOUT = 10  # [s] for a --scheduler to answer
+
+
+def check_cluster(workers=None, scheduler=None) -> None:
+    """Refuse a malformed scheduler address and more local workers than cores."""
+    if scheduler is not None and not _ADDRESS.match(str(scheduler)):
+        raise InputError(
+            f"--scheduler {scheduler!r} is not a Dask scheduler address; write "
+            "tcp://HOST:PORT (as `dask scheduler` prints it, e.g. tcp://10.0.0.5:8786)"
+        )
+    cores = default_workers()
+    if scheduler is None and workers is not None and workers > cores:
+        raise InputError(
+            f"--workers {workers}: this machine has {cores} cores; a local cluster of more "
+            f"workers than cores only multiplies memory (each compiles its own programs): "
+            f"use at most {cores}, or --scheduler for more machines"
+        )
+
+
+@contextlib.contextmanager
+def _ignoring_interrupts():
+    """Start worker processes with Ctrl-C ignored (they inherit it), so that an interrupt
+    reaches this process alone, which stops them: no traceback from every worker."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    old = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _client(stack, workers, scheduler):
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        try:
+            return stack.enter_context(Client(scheduler, timeout=CONNECT_TIMEOUT))
+        except (OSError, TimeoutError) as err:
+            raise InputError(
+                f"--scheduler {scheduler}: no Dask scheduler answered within "
+                f"{CONNECT_TIMEOUT} s ({type(err).__name__}); start one with `dask scheduler` "
+                "or leave out --scheduler to run on this machine"
+            ) from None
+    n = default_workers() if workers is None else int(workers)
+    with _ignoring_interrupts():
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=None,
+            silence_logs=logging.CRITICAL,
+        )
+    stack.callback(_close_quietly, cluster)
+    return stack.enter_context(Client(cluster))
+
+
+def _close_quietly(cluster) -> None:
+    with contextlib.suppress(Exception):
+        cluster.close(timeout=10)
+
+
 def run_batch(fn, tasks, *, workers=0, scheduler=None, progress=False, desc="fits") -> Batch:
     """Run ``fn(task)`` for every task; see the module's description.
 
     ``workers`` 0 runs in this process; ``None`` one worker per core; ``scheduler`` the
     address of a running Dask scheduler (its workers need crater_infer installed).
+    Interrupted (Ctrl-C), it returns what had finished (``interrupted`` set).
     """
+    check_cluster(workers, scheduler)
     t0 = time.perf_counter()
     tasks = list(tasks)
     if scheduler is None and workers == 0:
-        out = []
+        out = [None] * len(tasks)
         with _bar(progress, len(tasks), desc) as bar:
-            for task in tasks:
-                out.append(fn(task))
-                bar.update(1)
+            try:
+                for i, task in enumerate(tasks):
+                    out[i] = fn(task)
+                    bar.update(1)
+            except KeyboardInterrupt:
+                return Batch(out, [], 0, time.perf_counter() - t0, interrupted=True)
         return Batch(out, [], 0, time.perf_counter() - t0)
-    from distributed import Client, LocalCluster, as_completed
+    from distributed import as_completed
 
     with contextlib.ExitStack() as stack:
-        if scheduler is None:
-            n = default_workers() if workers is None else int(workers)
-            cluster = stack.enter_context(
-                LocalCluster(
-                    n_workers=n,
-                    threads_per_worker=1,
-                    processes=True,
-                    dashboard_address=None,
-                    silence_logs=logging.ERROR,
-                )
-            )
-            client = stack.enter_context(Client(cluster))
-        else:
-            client = stack.enter_context(Client(scheduler))
+        client = _client(stack, workers, scheduler)
         n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
         token = uuid.uuid4().hex[:8]
         keys = [f"crater-infer-{desc}-{token}-{i}" for i in range(len(tasks))]
         futures = [client.submit(fn, t, key=k, pure=False) for t, k in zip(tasks, keys)]
+        interrupted = False
         with _bar(progress, len(tasks), desc) as bar:
-            for _ in as_completed(futures):
-                bar.update(1)
+            try:
+                for _ in as_completed(futures):
+                    bar.update(1)
+            except KeyboardInterrupt:
+                interrupted = True
+        if interrupted:
+            results = [f.result() if f.status == "finished" else None for f in futures]
+            client.cancel([f for f in futures if f.status != "finished"])
+            return Batch(results, [], n_workers, time.perf_counter() - t0, interrupted=True)
         results = client.gather(futures)  # raises the first task's error, if any
         reruns = client.run_on_scheduler(_suspicious, keys=keys)
         retried = [{"task": i, "times": reruns[k]} for i, k in enumerate(keys) if reruns.get(k)]
@@ -115,8 +188,12 @@ def _fit_task(task) -> dict:
     from ._config import enable_compilation_cache
     from .inference import fit
 
-    enable_compilation_cache()
+    enable_compilation_cache(quiet=True)
     campaign, model, kwargs, path = task
+    if model not in ph.LAWS:  # a law of the campaign's own laws file, on a worker
+        from .campaign import load_laws
+
+        load_laws(campaign)
     t = time.perf_counter()
     f = fit(campaign, model, **kwargs)
     if path is not None:
@@ -187,13 +264,15 @@ def fit_many(
     if not campaigns:
         raise InputError("give at least one campaign to fit")
     if out is not None:
-        check_writable(out, force, directory=True)
+        check_writable(out, force, directory=True, inputs=campaigns)
     fit_kwargs.setdefault("widths", common_widths(campaigns, fit_kwargs.get("blocks")))
     names = _names(campaigns)
     with contextlib.ExitStack() as stack:
         tmp = None
         if out is not None:
-            tmp = stack.enter_context(atomic_path(out, force=force, directory=True))
+            tmp = stack.enter_context(
+                atomic_path(out, force=force, directory=True, inputs=campaigns)
+            )
         tasks = [
             (c, model, fit_kwargs, None if tmp is None else str(Path(tmp) / f"{n}.nc"))
             for c, n in zip(campaigns, names)
@@ -201,15 +280,26 @@ def fit_many(
         batch = run_batch(
             _fit_task, tasks, workers=workers, scheduler=scheduler, progress=progress, desc="fits"
         )
+        done = [r for r in batch.results if r is not None]
+        if batch.interrupted and (tmp is None or not done):
+            raise KeyboardInterrupt
         summary = {
             "model": model,
-            "campaigns": batch.results,
+            "campaigns": done,
+            "interrupted": batch.interrupted,
             "workers": batch.workers,
             "retried": batch.retried,
             "wall_s": batch.wall_s,
         }
         if tmp is not None:
+            for c, n in zip(campaigns, names):  # a fit interrupted while it was written
+                if not any(r["campaign"] == c for r in done):
+                    (Path(tmp) / f"{n}.nc").unlink(missing_ok=True)
             (Path(tmp) / "summary.json").write_text(json.dumps(jsonable(summary), indent=2))
+    if batch.interrupted:
+        raise Interrupted(
+            f"interrupted; the {len(done)} finished fits of {len(campaigns)} were saved in {out}"
+        )
     return summary
 
 

@@ -28,11 +28,28 @@ from . import physics as ph
 from ._version import __version__
 from .batch import run_batch
 from .errors import InputError
-from .io import atomic_path, jsonable
+from .io import jsonable, write_result
 
 LEVELS = (0.5, 0.8, 0.9, 0.95)  # central posterior intervals checked for coverage
 RANK_DRAWS = 99  # posterior draws a truth is ranked among (ranks 0 to 99)
-ENVELOPE = 0.99  # simultaneous probability of each parameter's band
+FAMILY_LEVEL = 0.95  # a calibrated model passes every parameter's test with this probability
+MIN_N = 10  # fewer simulations detect nothing: noise 1.5x fails sigma_Dc only from n = 10
+SECONDS_PER_FIT = 1.2  # measured: NUTS on quarter-demo's 192 impacts (benchmarks.calibration)
+COMPILE_SECONDS = 30.0  # measured: the first fit of a worker, compiling
+
+
+def band_level(n_parameters: int) -> float:
+    """Each parameter's simultaneous band (Bonferroni over the parameters), so that the
+    verdict over all of them holds at FAMILY_LEVEL."""
+    return 1 - (1 - FAMILY_LEVEL) / max(1, n_parameters)
+
+
+def expected_seconds(n: int, impacts: int, workers: int, method: str) -> float:
+    """A rough wall time of a calibration, from the measured cost of one fit."""
+    per_fit = SECONDS_PER_FIT * max(impacts, 50) / 192 * (0.3 if method != "nuts" else 1.0)
+    return COMPILE_SECONDS + n * per_fit / max(1, workers)
+
+
 DESIGN = "quarter-demo"  # the bundled campaign whose design is simulated by default
 PER_TASK = 5  # simulations per task of a batch (a dead worker loses at most these)
 BLOCKS = ("Dc", "dc", "Dg", "morphology", "Estar")
@@ -84,9 +101,14 @@ class Calibration:
             lines.append(
                 f"{name:<14}{p['ecdf_excursion']:>8.3f}{p['band_halfwidth']:>8.3f}{cov}  {verdict}"
             )
+        level = f"{100 * s['envelope']:.2f}".rstrip("0").rstrip(".")
         lines.append(
-            "calibrated: every parameter's rank ECDF inside its "
-            f"{int(100 * ENVELOPE)}% simultaneous band"
+            f"each parameter's band holds {level}% of a calibrated model's ECDFs (Bonferroni over "
+            f"{len(s['parameters'])} parameters: all pass with probability "
+            f"{100 * s['family_level']:.0f}%)"
+        )
+        lines.append(
+            "calibrated: every parameter's rank ECDF inside its simultaneous band"
             if self.passed
             else "NOT calibrated: "
             + ", ".join(n for n, p in s["parameters"].items() if not p["passed"])
@@ -95,17 +117,32 @@ class Calibration:
             lines.append(f"rerun after a worker died: tasks {[r['task'] for r in s['retried']]}")
         return "\n".join(lines)
 
-    def save(self, folder, force=False) -> Path:
+    def save(self, folder, force=False, inputs=()) -> Path:
         """Write sbc.nc, summary.json and the figures (PNG) into ``folder``, atomically."""
-        import matplotlib.pyplot as plt
 
-        with atomic_path(folder, force=force, directory=True) as tmp:
+        def write(tmp):
             self.dataset.to_netcdf(tmp / "sbc.nc")
             (tmp / "summary.json").write_text(json.dumps(jsonable(self.summary), indent=2))
             for name, fig in self.figures.items():
-                fig.savefig(tmp / f"{name}.png", dpi=90, bbox_inches="tight")
-                plt.close(fig)
-        return Path(folder)
+                fig.savefig(tmp / f"{name}.png", dpi=150, bbox_inches="tight")
+
+        path = write_result(folder, write, force=force, directory=True, inputs=inputs)
+        self.close_figures()
+        return path
+
+    def close_figures(self) -> None:
+        import matplotlib.pyplot as plt
+
+        for fig in self.figures.values():
+            plt.close(fig)
+
+
+def _duration(seconds: float) -> str:
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    if seconds < 7200:
+        return f"{seconds / 60:.0f} min"
+    return f"{seconds / 3600:.1f} h"
 
 
 def _design(ds):
@@ -207,17 +244,24 @@ def _one(setting: Setting, i: int, truth: dict) -> dict:
         return out
     ds = _observed(setting.design, impacts, transitions, setting.blocks)
     t = time.perf_counter()
-    f = fit(
-        ds,
-        setting.model,
-        method=setting.method,
-        chains=setting.chains,
-        draws=setting.draws,
-        seed=setting.seed + i,
-        priors=setting.fit_priors,
-        blocks=setting.blocks,
-        widths=setting.widths,
-    )
+    try:
+        f = fit(
+            ds,
+            setting.model,
+            method=setting.method,
+            chains=setting.chains,
+            draws=setting.draws,
+            seed=setting.seed + i,
+            priors=setting.fit_priors,
+            blocks=setting.blocks,
+            widths=setting.widths,
+        )
+    except InputError as err:  # e.g. a draw whose campaign has no depth in the bounce window
+        out["error"] = f"not fitted: {str(err).splitlines()[0]}"
+        return out
+    except Exception as err:  # noqa: BLE001  (one failed fit never aborts the batch)
+        out["error"] = f"the fit failed: {type(err).__name__}: {str(err).splitlines()[0][:200]}"
+        return out
     out["seconds"] = time.perf_counter() - t
     post = f.datatree.posterior
     names = list(truth)
@@ -268,6 +312,7 @@ def calibrate(
     workers=None,
     scheduler=None,
     progress=False,
+    say=None,
 ) -> Calibration:
     """Simulation-based calibration of ``model`` (see the module's description).
 
@@ -281,8 +326,12 @@ def calibrate(
     from .campaign import load_campaign
     from .inference.problem import build_problem
 
-    if not (isinstance(n, int) and n >= 2):
-        raise InputError(f"--n must be a whole number of at least 2 (got {n!r})")
+    if not (isinstance(n, int) and n >= MIN_N):
+        raise InputError(
+            f"--n {n!r}: SBC with fewer than {MIN_N} simulations cannot detect a miscalibration "
+            f"(the simulator's noise 1.5 times the likelihood's fails only from n = {MIN_N}); "
+            f"use --n {MIN_N} or more (200 for a verdict)"
+        )
     for name, v in (("prior scale", prior_scale), ("noise scale", noise_scale)):
         if not (math.isfinite(v) and v > 0):
             raise InputError(f"the {name} must be a positive number (got {v})")
@@ -296,6 +345,18 @@ def calibrate(
     where = design if design is not None else data_dir() / DESIGN
     ds = design if isinstance(design, xr.Dataset) else load_campaign(where)
     problem = build_problem(ds, model, blocks=blocks)
+    from .batch import check_cluster, default_workers
+
+    check_cluster(workers, scheduler)
+    local = 1 if workers == 0 else default_workers() if workers is None else workers
+    expected = expected_seconds(n, ds.sizes["impact"], local, method)
+    if say is not None:
+        say(
+            f"{n} simulations on the design of {Path(str(where)).name} "
+            f"({ds.sizes['impact']} impacts): expected about {_duration(expected)} "
+            f"(measured about {SECONDS_PER_FIT} s a fit of 192 impacts by NUTS on 2 cores); "
+            "Ctrl-C keeps what finished"
+        )
     spec = problem.spec
     priors = {k: v for k, v in problem.priors.items() if v["dist"] != "fixed"}
     fit_priors = {k: _narrow(v, 1.0 / prior_scale) for k, v in problem.priors.items()}
@@ -321,13 +382,15 @@ def calibrate(
     )
     truths = _draw_truths(priors, n, seed)
     items = list(enumerate(truths))
-    tasks = [(setting, items[k : k + PER_TASK]) for k in range(0, n, PER_TASK)]
+    # in this process one simulation a task, so that Ctrl-C keeps every finished one
+    per_task = 1 if workers == 0 and scheduler is None else PER_TASK
+    tasks = [(setting, items[k : k + per_task]) for k in range(0, n, per_task)]
     t0 = time.perf_counter()
     batch = run_batch(
         _run_task, tasks, workers=workers, scheduler=scheduler, progress=progress, desc="SBC"
     )
     wall = time.perf_counter() - t0
-    rows = [r for task in batch.results for r in task]
+    rows = [r for task in batch.results if task is not None for r in task]
     return _summarise(rows, truths, list(priors), setting, str(where), prior_scale, batch, wall)
 
 
@@ -337,6 +400,8 @@ def _summarise(rows, truths, names, setting, where, prior_scale, batch, wall):
 
     ok = [r for r in rows if r["ok"]]
     failed = [r for r in rows if not r["ok"]]
+    if len(ok) < 2 and batch.interrupted:
+        raise KeyboardInterrupt
     if len(ok) < 2:
         raise InputError(
             f"only {len(ok)} of {len(rows)} simulations could be fitted"
@@ -347,8 +412,11 @@ def _summarise(rows, truths, names, setting, where, prior_scale, batch, wall):
     rng = np.random.default_rng(setting.seed)
     pit = (rank + rng.uniform(size=rank.shape)) / (RANK_DRAWS + 1)  # exactly uniform if calibrated
     parameters, bands = {}, {}
+    envelope = band_level(len(names))
     for j, name in enumerate(names):
-        x, ecdf, lo, hi = bands[name] = ecdf_pit(pit[:, j], ENVELOPE, n_simulations=1000)
+        x, ecdf, lo, hi = bands[name] = ecdf_pit(
+            pit[:, j], envelope, n_simulations=1000, rng=np.random.default_rng(setting.seed + j)
+        )
         parameters[name] = {
             "passed": bool(np.all((ecdf >= lo - 1e-12) & (ecdf <= hi + 1e-12))),
             "ecdf_excursion": float(np.max(np.abs(ecdf - x))),
@@ -379,7 +447,9 @@ def _summarise(rows, truths, names, setting, where, prior_scale, batch, wall):
         "n_ok": len(ok),
         "not_simulated": [{"sim": r["i"], "why": r["error"]} for r in failed],
         "rank_draws": RANK_DRAWS,
-        "envelope": ENVELOPE,
+        "envelope": envelope,
+        "family_level": FAMILY_LEVEL,
+        "interrupted": batch.interrupted,
         "levels": list(LEVELS),
         "prior_scale": prior_scale,
         "noise_scale": setting.noise_scale,
@@ -440,7 +510,8 @@ def figures(result: Calibration) -> dict:
         ax.set_ylabel("ECDF - uniform")
     ecdf.suptitle(
         f"SBC of {s['model']} ({s['method']}), {s['n_ok']} simulations: rank ECDF minus uniform "
-        f"in its {int(100 * ENVELOPE)}% simultaneous band",
+        f"in its {100 * s['envelope']:.2f}% simultaneous band (all pass at "
+        f"{100 * s['family_level']:.0f}%)",
         fontsize=9,
     )
     fig, ax = plt.subplots(figsize=(5.5, 4), constrained_layout=True)

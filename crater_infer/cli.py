@@ -1,11 +1,13 @@
 """The ``crater-infer`` command line."""
 
 import argparse
+import codecs
+import contextlib
 import json
 import sys
 
 from . import physics as ph
-from .errors import InputError
+from .errors import InputError, Interrupted
 from .io import jsonable
 
 FAILED_DIAGNOSTICS = 3  # exit status of a fit that ran but failed its diagnostics
@@ -77,17 +79,26 @@ def _progress(args) -> bool:
     return sys.stderr.isatty() if args.progress is None else args.progress
 
 
+def _inputs(args) -> list:
+    """The paths a command reads: ``--force`` never replaces them or a folder holding them."""
+    out = []
+    for name in ("campaign", "path", "design", "campaigns", "fits"):
+        value = getattr(args, name, None)
+        out += value if isinstance(value, list) else [value] if value else []
+    return out
+
+
 def _report(result, args, save) -> int:
     """Save ``result`` to ``--out`` if given, then print it as JSON or as a table."""
     if args.out:
-        save(result, args.out, force=args.force)
+        save(result, args.out, force=args.force, inputs=_inputs(args))
     if args.json:
         out = result.to_dict()
         if args.out:
             out["out"] = str(args.out)
-        print(json.dumps(jsonable(out)))
+        _print(json.dumps(jsonable(out)))
     else:
-        print(result.table())
+        _print(result.table())
         if args.out:
             print(f"saved {args.out}")
     return 0
@@ -98,7 +109,7 @@ def _fit(args) -> int:
     from .io import check_writable
 
     if args.out:
-        check_writable(args.out, args.force)
+        check_writable(args.out, args.force, inputs=_inputs(args))
     _campaign_laws(args.campaign, "fit")
     result = fit(
         args.campaign,
@@ -125,7 +136,7 @@ def _compare(args) -> int:
             "(crater-infer compare --fits a.nc b.nc), not both"
         )
     if args.out:
-        check_writable(args.out, args.force, directory=True)
+        check_writable(args.out, args.force, directory=True, inputs=_inputs(args))
     models, criteria = _names(args.models), _names(args.criteria)
     fits = None
     if args.fits:
@@ -194,7 +205,7 @@ def _calibrate(args) -> int:
     from .calibrate import calibrate
     from .io import check_writable
 
-    check_writable(args.out, args.force, directory=True)  # before any simulation
+    check_writable(args.out, args.force, directory=True, inputs=_inputs(args))  # before any work
     if args.design:
         _campaign_laws(args.design, "calibrate")
     result = calibrate(
@@ -211,10 +222,16 @@ def _calibrate(args) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
         progress=_progress(args),
+        say=lambda line: print(f"crater-infer calibrate: {line}", file=sys.stderr, flush=True),
     )
-    result.save(args.out, force=args.force)
+    result.save(args.out, force=args.force, inputs=_inputs(args))
+    if result.summary["interrupted"]:
+        raise Interrupted(
+            f"interrupted; the {result.summary['n_ok']} finished simulations were saved in "
+            f"{args.out} (summary.json marks them as interrupted)"
+        )
     if args.json:
-        print(json.dumps(jsonable(result.summary), indent=2))
+        _print(json.dumps(jsonable(result.summary), indent=2))
     else:
         print(result.table())
         print(f"wrote {args.out}")
@@ -236,17 +253,23 @@ def _fit_many(args) -> int:
         progress=_progress(args),
         **_sampling(args),
     )
-    print(json.dumps(jsonable(summary), indent=2) if args.json else summary_table(summary))
+    _print(json.dumps(jsonable(summary), indent=2) if args.json else summary_table(summary))
     return 0 if all(r["ok"] for r in summary["campaigns"]) else FAILED_DIAGNOSTICS
 
 
-def _range(text, what):
-    """``1.5mm:5mm`` -> (0.0015, 0.005) in metres."""
+def _range(text, what, example):
+    """``1.5mm:5mm`` -> (0.0015, 0.005) in metres; each end needs its unit."""
     from .campaign.units import parse_quantity
 
     lo, sep, hi = (text or "").partition(":")
     if not sep:
-        raise InputError(f"{what}: write a range low:high with units, e.g. 1.5mm:5mm")
+        raise InputError(f"{what}: write a range low:high with units, e.g. {example}")
+    for end in (lo, hi):
+        try:
+            float(end)
+        except ValueError:
+            continue
+        raise InputError(f"{what} {text}: give each end its unit, e.g. {example}")
     return parse_quantity(lo, "length", what), parse_quantity(hi, "length", what)
 
 
@@ -281,10 +304,11 @@ def _design(args) -> int:
     models = _names(args.models) or ("sh", "quarter")
     from .io import check_writable
 
-    check_writable(args.out, args.force)
+    check_writable(args.out, args.force, inputs=_inputs(args))
     _campaign_laws(args.campaign, "design")
-    D_range = _range(args.D, "--D") if args.D else ds.D_RANGE  # read before any fit
-    h_range = _range(args.h, "--h") if args.h else ds.H_RANGE
+    D_range = _range(args.D, "--D", "1.5mm:5mm") if args.D else ds.D_RANGE  # before any fit
+    h_range = _range(args.h, "--h", "1cm:3m") if args.h else ds.H_RANGE
+    ds.check_ranges(D_range, h_range)
     fits = {m: fit(args.campaign, m, blocks=("Dc",), seed=args.seed) for m in models}
     plan = ds.plan(
         fits,
@@ -298,7 +322,7 @@ def _design(args) -> int:
         seed=args.seed,
     )
     h_unit = ds.header_unit(args.campaign)
-    path = ds.write_plan(plan, args.out, h_unit, force=args.force)
+    path = ds.write_plan(plan, args.out, h_unit, force=args.force, inputs=_inputs(args))
     print(ds.plan_table(plan, h_unit).to_string(index=False))
     for note in plan.notes:
         print(note)
@@ -343,7 +367,7 @@ def _predict(args) -> int:
     params = {n: getattr(args, n) for n in constants() if getattr(args, n) is not None}
     out = predict_impact(liquid, grain, D, law=args.model, params=params, width=args.width, **given)
     if args.json:
-        print(json.dumps(out))
+        _print(json.dumps(out))
         return 0
     print(
         f"{out['liquid']} drop, D = {_fmt(out['D'] * 1e3, 'mm')}, on {out['grain']}; "
@@ -352,7 +376,7 @@ def _predict(args) -> int:
     rows = [
         ("E", out["E"], "J"),
         ("U", out["U"], "m/s"),
-        ("h", out["h"], "m"),
+        ("h", out["h"] if out["h"] is not None else "unreachable by free fall", "m"),
         ("Dc", out["Dc"] * 1e3, "mm"),
         ("dc", out["dc"] * 1e3, "mm"),
         ("Dg", None if out["Dg"] is None else out["Dg"] * 1e3, "mm"),
@@ -371,8 +395,12 @@ def _predict(args) -> int:
     return 0
 
 
-def _whole(low):
-    """An argparse type: a whole number of at least ``low``."""
+SEED_MAX = 2**32 - 1  # seeds are 32-bit (JAX's and NumPy's keys)
+DRAWS_MAX = 100_000  # a chain's draws are kept in memory, with their predictive draws
+
+
+def _whole(low, high=None):
+    """An argparse type: a whole number of at least ``low`` (and at most ``high``)."""
 
     def parse(text):
         try:
@@ -381,6 +409,8 @@ def _whole(low):
             raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
         if value < low:
             raise argparse.ArgumentTypeError(f"{value} is below {low}")
+        if high is not None and value > high:
+            raise argparse.ArgumentTypeError(f"{value} is above the largest allowed, {high}")
         return value
 
     return parse
@@ -424,7 +454,7 @@ def _sampling_options(p) -> None:
     """The options ``fit`` and ``compare`` share: method, budget, seed."""
     p.add_argument("--method", default="nuts", choices=("nuts", "svi", "laplace"))
     p.add_argument("--chains", type=_whole(1), default=4)
-    p.add_argument("--draws", type=_whole(10), default=1000)
+    p.add_argument("--draws", type=_whole(10, DRAWS_MAX), default=1000)
     p.add_argument("--warmup", type=_whole(0), default=200, help="NUTS warmup (default 200)")
     p.add_argument(
         "--mcse",
@@ -433,7 +463,7 @@ def _sampling_options(p) -> None:
         help="NUTS stops once every posterior mean's Monte Carlo error is below this "
         "fraction of its sd (--draws is the most; 0 draws them all; default 0.02)",
     )
-    p.add_argument("--seed", type=_whole(0), default=0)
+    p.add_argument("--seed", type=_whole(0, SEED_MAX), default=0)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -484,7 +514,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--law", default="sh", help="crater-diameter law (default sh)")
     p.add_argument("--params", help="true constants, e.g. C=1.74,beta=0.17 (default: the paper's)")
     p.add_argument("--design", default="zhao2015", help="zhao2015 (default), small or narrow")
-    p.add_argument("--seed", type=_whole(0), default=0, help="random seed (default 0)")
+    p.add_argument("--seed", type=_whole(0, SEED_MAX), default=0, help="random seed (default 0)")
     p.add_argument("--out", required=True, help="campaign folder to write")
     p.add_argument("--title", help="campaign title")
     p.add_argument("--force", action="store_true", help="replace an existing folder")
@@ -554,13 +584,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("calibrate", help="simulation-based calibration of a model")
     p.add_argument("--model", default="sh", help="the law to calibrate (default sh)")
-    p.add_argument("--n", type=_whole(2), default=200, help="simulations (default 200)")
+    p.add_argument("--n", type=_whole(1), default=200, help="simulations (default 200)")
     p.add_argument("--design", help="campaign whose impacts are simulated (default quarter-demo)")
     p.add_argument("--blocks", help="observables to simulate and fit, e.g. Dc,dc (default all)")
     p.add_argument("--method", default="nuts", choices=("nuts", "svi", "laplace"))
     p.add_argument("--chains", type=_whole(1), default=2)
-    p.add_argument("--draws", type=_whole(10), default=500)
-    p.add_argument("--seed", type=_whole(0), default=0)
+    p.add_argument("--draws", type=_whole(10, DRAWS_MAX), default=500)
+    p.add_argument("--seed", type=_whole(0, SEED_MAX), default=0)
     p.add_argument(
         "--prior-scale",
         type=_positive,
@@ -606,12 +636,40 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--grains", help="beds the lab has (default: the campaign's)")
     p.add_argument("--D", help="drop sizes, e.g. 1.5mm:5mm (the default)")
     p.add_argument("--h", help="release heights, e.g. 1cm:3m (the default)")
-    p.add_argument("--seed", type=_whole(0), default=0)
+    p.add_argument("--seed", type=_whole(0, SEED_MAX), default=0)
     p.add_argument("--demo", action="store_true", help="plan and check it on quarter-demo")
     p.add_argument("--out", help="plan.csv (with --demo: a folder, default design-demo)")
     p.add_argument("--force", action="store_true", help="replace an existing --out")
     p.set_defaults(run=_design)
     return parser
+
+
+_OUT = None  # where the result goes when standard output is kept for JSON
+
+
+def _print(text) -> None:
+    """Print a command's result (JSON or its table) on the real standard output."""
+    print(text, file=_OUT or sys.stdout)
+
+
+_PLAIN = {"±": "+-", "µ": "u", "−": "-", "×": "x", "≤": "<=", "≥": ">=", "→": "->", "·": "."}
+
+
+def _plain(err):
+    text = err.object[err.start : err.end]
+    return "".join(_PLAIN.get(c, "?") for c in text), err.end
+
+
+def _plain_text_where_needed() -> None:
+    """On a terminal that cannot encode ± or µ (PYTHONIOENCODING=ascii, a Latin-1 locale),
+    write them as +- and u rather than failing after the work is done."""
+    codecs.register_error("crater_infer_plain", _plain)
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            "±µ".encode(stream.encoding or "ascii")
+        except (UnicodeEncodeError, LookupError):
+            with contextlib.suppress(AttributeError, ValueError):
+                stream.reconfigure(errors="crater_infer_plain")
 
 
 def main(argv=None) -> int:
@@ -622,13 +680,25 @@ def main(argv=None) -> int:
         return done.code
     from ._config import enable_compilation_cache, enable_x64
 
+    _plain_text_where_needed()
     enable_x64()
     enable_compilation_cache()
     try:
+        if getattr(args, "json", False):  # a campaign law's print must not break the JSON
+            global _OUT
+            _OUT = sys.stdout
+            try:
+                with contextlib.redirect_stdout(sys.stderr):
+                    return args.run(args)
+            finally:
+                _OUT = None
         return args.run(args)
     except InputError as err:
         print(f"crater-infer {args.command}: error: {err}", file=sys.stderr)
         return 2
+    except Interrupted as done:
+        print(f"crater-infer {args.command}: {done}", file=sys.stderr)
+        return 130
     except KeyboardInterrupt:
         print(f"crater-infer {args.command}: interrupted; nothing was written", file=sys.stderr)
         return 130

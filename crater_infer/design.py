@@ -56,6 +56,29 @@ class Plan:
     notes: list = field(default_factory=list)
 
 
+def check_ranges(D_range, h_range) -> None:
+    """Refuse ranges (metres) that are not increasing, implausible (a unit slip, by the
+    campaign reader's own check) or hold drops that break up in free fall."""
+    from .campaign.load import TABLE_D_MAX
+    from .campaign.schema import implausible
+
+    for name, (lo, hi) in (("D", D_range), ("h", h_range)):
+        if not (0 < lo <= hi and math.isfinite(hi)):
+            raise InputError(f"--{name}: the range must be positive and increasing (got {lo}:{hi})")
+        for end in (lo, hi):
+            reason = implausible(name, end)
+            if reason:
+                raise InputError(
+                    f"--{name}: {end:g} m is {reason}; write the range with units, "
+                    f"e.g. {'1.5mm:5mm' if name == 'D' else '1cm:3m'}"
+                )
+    if D_range[1] > TABLE_D_MAX:
+        raise InputError(
+            f"--D: drops up to {D_range[1] * 1e3:g} mm; drops larger than {TABLE_D_MAX * 1e3:g} mm "
+            "break up in free fall (past the terminal-velocity table): plan at most 5.8mm"
+        )
+
+
 def _candidates(liquids, grains, D_range, h_range, n_D=N_D, n_h=N_H):
     import pandas as pd
 
@@ -241,9 +264,7 @@ def plan(
         raise InputError(f"unknown goal {goal!r}; use discriminate or constrain")
     if not (isinstance(budget, int) and budget >= 1):
         raise InputError(f"--budget must be a whole number of at least 1 (got {budget!r})")
-    for name, (lo, hi) in (("--D", D_range), ("--h", h_range)):
-        if not (0 < lo <= hi and math.isfinite(hi)):
-            raise InputError(f"{name}: the range must be positive and increasing (got {lo}:{hi})")
+    check_ranges(D_range, h_range)
     first = next(iter(fits.values()))
     const = first.datatree["constant_data"]
     liquids = list(liquids or sorted(set(const["impact_liquid"].values.astype(str))))
@@ -369,20 +390,20 @@ def plan_table(p: Plan, h_unit="cm", run="plan"):
     )
 
 
-def write_plan(p: Plan, path, h_unit="cm", force=False):
+def write_plan(p: Plan, path, h_unit="cm", force=False, inputs=()):
     """Write the plan as a campaign CSV (atomically; never over a file without ``force``)."""
     from pathlib import Path
 
-    from .io import atomic_path, check_writable
+    from .io import GENERATOR, atomic_path, check_writable
 
-    check_writable(path, force)
+    check_writable(path, force, inputs=inputs)
     table = plan_table(p, h_unit)
     head = (
-        f"# crater_infer design plan: goal {p.goal}"
+        f"# {GENERATOR} design plan: goal {p.goal}"
         + (f" {p.param}" if p.param else "")
         + f", models {', '.join(p.models)}; measure Dc (and what else you can) and append\n"
     )
-    with atomic_path(path, force=force) as tmp:
+    with atomic_path(path, force=force, inputs=inputs) as tmp:
         Path(tmp).write_text(head + table.to_csv(index=False), encoding="utf-8")
     return Path(path)
 

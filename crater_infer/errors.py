@@ -6,3 +6,7 @@ class InputError(ValueError):
 
     The command line prints the message on one line and exits with status 2.
     """
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C after part of a long run was saved; the message says where."""

@@ -1,6 +1,8 @@
 """Atomic writes: a result appears whole or not at all, and never replaces one silently."""
 
 import glob
+import hashlib
+import json
 import math
 import os
 import re
@@ -11,31 +13,116 @@ from pathlib import Path
 
 from .errors import InputError
 
+MANIFEST = ".crater-infer"  # in every results folder: what crater-infer wrote there
+GENERATOR = "crater_infer"  # named at the top of the text files it writes (report, plan)
 
-def check_writable(path, force: bool = False, directory: bool = False) -> Path:
+
+def check_writable(path, force: bool = False, directory: bool = False, inputs=()) -> Path:
     """``path`` as a Path, if a result can be written there (checked before any work).
 
-    An :class:`InputError` if it exists and ``force`` is not set, if it is a folder where
-    a file goes (or a file where a folder goes), or if its folder is missing or cannot be
-    written.
+    An :class:`InputError` if it exists and ``force`` is not set; if its folder is missing
+    or cannot be written; or if its name is too long. ``force`` replaces only what
+    crater-infer wrote (a fit file, a report, a plan, a results folder holding nothing
+    else), never one of ``inputs`` (the paths the command reads) or a folder holding
+    one, the working directory, a folder where a file goes (or the reverse), or anything
+    that is not a regular file or folder.
     """
     path = Path(path)
-    if path.exists() and not force:
-        raise InputError(f"{path} exists; choose another name or pass --force to replace it")
-    if path.exists() and path.is_dir() != directory:
-        what = "a folder" if path.is_dir() else "a file"
-        raise InputError(
-            f"{path} is {what}; --force replaces only {'a folder' if directory else 'a file'} "
-            "of results: choose another name"
-        )
+    if os.path.lexists(path):
+        if not force:
+            raise InputError(f"{path} exists; choose another name or pass --force to replace it")
+        _check_replaceable(path, directory, inputs)
     if not path.parent.is_dir():
         raise InputError(f"{path.parent} does not exist; create the folder first")
     if not os.access(path.parent, os.W_OK | os.X_OK):
         raise InputError(f"{path.parent} cannot be written; choose a folder you can write to")
+    try:
+        limit = os.pathconf(path.parent, "PC_NAME_MAX")
+    except (OSError, ValueError):
+        limit = 255
+    if len(path.name.encode()) > limit:
+        raise InputError(
+            f"{path.name[:40]}...: the name is {len(path.name.encode())} bytes, more than "
+            f"the {limit} this file system allows; choose a shorter name"
+        )
     return path
 
 
+def _check_replaceable(path: Path, directory: bool, inputs) -> None:
+    """Refuse ``--force`` over anything crater-infer did not write (see check_writable)."""
+    wanted = "a folder" if directory else "a file"
+    if path.is_symlink() or not (path.is_file() or path.is_dir()):
+        raise InputError(
+            f"{path} is not a regular {'folder' if directory else 'file'} (a link, device, "
+            f"pipe or socket); --force replaces only {wanted} of crater-infer's results: "
+            "choose another name"
+        )
+    if path.is_dir() != directory:
+        what = "a folder" if path.is_dir() else "a file"
+        raise InputError(
+            f"{path} is {what}; --force replaces only {wanted} of results: choose another name"
+        )
+    real = path.resolve()
+    if real == Path.cwd().resolve() or real in Path.cwd().resolve().parents:
+        raise InputError(f"{path} is the working directory or holds it; choose another name")
+    for given in inputs:
+        if given is None:
+            continue
+        g = Path(given).resolve()
+        if g == real or real in g.parents:
+            raise InputError(
+                f"{path} {'is' if g == real else 'holds'} an input of this command ({given}); "
+                "--force never replaces inputs: choose another name"
+            )
+    if not written_here(path):
+        raise InputError(
+            f"{path} was not written by crater-infer (or holds other files too); --force "
+            "replaces only crater-infer's own results: choose another name or move it"
+        )
+
+
+def written_here(path: Path) -> bool:
+    """Whether ``path`` is a result crater-infer wrote: a folder whose manifest lists every
+    file in it, a fit (NetCDF with crater-infer's provenance), or a report or plan whose
+    first line names crater_infer."""
+    path = Path(path)
+    if path.is_dir():
+        try:
+            listed = set(json.loads((path / MANIFEST).read_text())["files"])
+        except (OSError, ValueError, KeyError, TypeError):
+            return False
+        present = {str(p.relative_to(path)) for p in path.rglob("*") if not p.is_dir()}
+        return present - {MANIFEST} <= listed
+    try:
+        with open(path, "rb") as fh:
+            head = fh.read(4096)
+    except OSError:
+        return False
+    if head.startswith(b"\x89HDF\r\n\x1a\n"):
+        try:
+            import netCDF4
+
+            with netCDF4.Dataset(path) as nc:
+                return "crater_infer_version" in nc.ncattrs()
+        except (OSError, RuntimeError, ValueError):
+            return False
+    if head.startswith(b"<!DOCTYPE html>"):  # a report (its generator, or an older title)
+        return any(
+            mark in head
+            for mark in (f'name="generator" content="{GENERATOR}'.encode(), b"<title>crater_infer")
+        )
+    return GENERATOR.encode() in head.split(b"\n", 1)[0]  # a plan's first line
+
+
 _TAG = "crater-infer"  # temporary names: .NAME.crater-infer-PID.XXXX[.tmp], .old. for swaps
+
+
+def _short(name: str) -> str:
+    """``name``, or for a long one a prefix and a digest: temporary names must fit."""
+    if len(name.encode()) <= 120:
+        return name
+    digest = hashlib.sha1(name.encode()).hexdigest()[:12]
+    return name.encode()[:80].decode(errors="ignore") + "-" + digest
 
 
 def _alive(pid: int) -> bool:
@@ -55,9 +142,14 @@ def clean_stale(path) -> None:
     killed write had moved aside (``.old.``) is restored if nothing has replaced it.
     """
     path = Path(path)
-    pattern = re.compile(rf"\.{re.escape(path.name)}\.{_TAG}-(\d+)\.(old\.)?")
+    name = _short(path.name)
+    pattern = re.compile(rf"\.{re.escape(name)}\.{_TAG}-(\d+)\.(old\.)?")
     stale = []
-    for p in path.parent.glob(f".{glob.escape(path.name)}.{_TAG}-*"):
+    try:
+        found = list(path.parent.glob(f".{glob.escape(name)}.{_TAG}-*"))
+    except OSError:
+        return
+    for p in found:
         m = pattern.match(p.name)
         if m and not _alive(int(m.group(1))):
             stale.append((not m.group(2), p))  # the moved-aside results first
@@ -71,17 +163,59 @@ def clean_stale(path) -> None:
             p.unlink(missing_ok=True)
 
 
+def _manifest(folder: Path) -> None:
+    files = sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if not p.is_dir())
+    (folder / MANIFEST).write_text(
+        json.dumps({"written_by": GENERATOR, "files": files}, indent=1) + "\n"
+    )
+
+
+def _move_in(tmp: Path, path: Path, directory: bool) -> None:
+    """Move a finished result into place without replacing what appeared meanwhile.
+
+    A file is linked under its name (which fails where a file exists) and then unlinked
+    from its temporary name; a folder is renamed, which fails over a folder holding
+    anything (every results folder holds its manifest). Where something appeared, the
+    result is kept beside it under another name, which the error says.
+    """
+    try:
+        if directory:
+            os.rename(tmp, path)
+        else:
+            try:
+                os.link(tmp, path)
+            except (PermissionError, NotImplementedError) as err:  # no hard links here
+                if path.exists():
+                    raise FileExistsError(str(path)) from err
+                os.rename(tmp, path)
+            else:
+                tmp.unlink()
+        return
+    except (FileExistsError, IsADirectoryError, NotADirectoryError, OSError) as err:
+        if not os.path.lexists(path) and not isinstance(err, FileExistsError):
+            raise
+    kept = path.with_name(f"{_short(path.stem)}.{os.getpid()}{path.suffix}")
+    os.rename(tmp, kept)
+    raise InputError(
+        f"{path} appeared while this run worked (another run wrote it); this run's result "
+        f"is kept as {kept}"
+    )
+
+
 @contextmanager
-def atomic_path(path, force: bool = False, directory: bool = False):
+def atomic_path(path, force: bool = False, directory: bool = False, inputs=()):
     """Yield a temporary path beside ``path``; on success move it into place.
 
     On any error the temporary file (or folder) is removed and ``path`` is untouched;
     what a killed process left behind is cleaned up by the next write of the same name.
+    Without ``force``, a result that another run put at ``path`` meanwhile is never
+    replaced (this one is kept under another name, and an :class:`InputError` says so).
+    A folder gets a manifest of what was written, which is what lets ``force`` replace it.
     """
     clean_stale(path)
-    path = check_writable(path, force, directory)
+    path = check_writable(path, force, directory, inputs)
     parent = path.parent
-    prefix = f".{path.name}.{_TAG}-{os.getpid()}."
+    prefix = f".{_short(path.name)}.{_TAG}-{os.getpid()}."
     umask = os.umask(0)
     os.umask(umask)
     if directory:
@@ -95,7 +229,10 @@ def atomic_path(path, force: bool = False, directory: bool = False):
     try:
         yield tmp
         if directory:
-            if path.exists():
+            _manifest(tmp)
+        if force and os.path.lexists(path):
+            check_writable(path, force, directory, inputs)  # still ours, still allowed
+            if directory:
                 old = Path(tempfile.mkdtemp(prefix=f"{prefix}old.", dir=parent))
                 os.replace(path, old / path.name)
                 os.replace(tmp, path)
@@ -103,13 +240,41 @@ def atomic_path(path, force: bool = False, directory: bool = False):
             else:
                 os.replace(tmp, path)
         else:
-            os.replace(tmp, path)
+            _move_in(tmp, path, directory)
     except BaseException:
         if directory:
             shutil.rmtree(tmp, ignore_errors=True)
         else:
             tmp.unlink(missing_ok=True)
         raise
+
+
+def write_result(path, write, *, force=False, directory=False, inputs=()) -> Path:
+    """``write(tmp)`` a result to ``path`` atomically, and keep it where that fails.
+
+    A result that took minutes must survive a full disk: if writing it at ``path`` fails
+    (no space, a quota, a file system error), it is written into the temporary folder
+    instead (``$CRATER_INFER_RESCUE``, else the system's), and the :class:`InputError`
+    says where. Refusals (an existing file, a name not allowed) are raised as they are.
+    """
+    try:
+        with atomic_path(path, force=force, directory=directory, inputs=inputs) as tmp:
+            write(tmp)
+        return Path(path)
+    except OSError as err:
+        reason = err.strerror or str(err)
+    rescue = Path(os.environ.get("CRATER_INFER_RESCUE") or tempfile.gettempdir())
+    kept = rescue / f"crater-infer-{os.getpid()}-{_short(Path(path).name)}"
+    try:
+        with atomic_path(kept, directory=directory) as tmp:
+            write(tmp)
+    except (OSError, InputError) as err2:
+        raise InputError(
+            f"{path} could not be written ({reason}), nor a copy in {rescue} "
+            f"({getattr(err2, 'strerror', None) or err2}); nothing was saved: free some space "
+            "and run again"
+        ) from None
+    raise InputError(f"{path} could not be written ({reason}); the result was saved as {kept}")
 
 
 def jsonable(x):

@@ -441,7 +441,10 @@ def residue(fit):
     if "Dg" not in fit.spec.blocks:
         raise ValueError("this fit has no residue diameters (no Dg observation block)")
     law = ph.get_law(fit.spec.law)
-    names = list(dict.fromkeys([*law.param_names, "C1", "C2", "A", "phi_c"]))
+    # E* is marked where the fit learned it (morphology labels or measured E*)
+    with_estar = all(n in fit.datatree["posterior"] for n in ("A", "phi_c"))
+    jam = ("A", "phi_c") if with_estar else ()
+    names = list(dict.fromkeys([*law.param_names, "C1", "C2", *jam]))
     draws = _draws(fit, names, n=100)
     width = fit.spec.width
 
@@ -450,6 +453,8 @@ def residue(fit):
         log_dg = ph.residue.log_residue_diameter_from_log(
             x.D, law.log_dc(p, x), x.d_grain, x.rho, x.rho_grain, x.sigma, p["C1"], p["C2"], width
         )
+        if not with_estar:
+            return jax.numpy.exp(log_dg), jax.numpy.nan
         q = {k: p[k] for k in law.param_names}
         e_star = ph.jamming_energy(law, q, config, p["A"], p["phi_c"]).E_star[0]
         return jax.numpy.exp(log_dg), e_star
@@ -462,7 +467,8 @@ def residue(fit):
         lo, mid, hi = np.quantile(curves, (BAND[0], 0.5, BAND[1]), axis=0)
         ax.fill_between(E, lo, hi, color=colour, alpha=0.2, lw=0)
         ax.plot(E, mid, color=colour, lw=0.8)
-        ax.axvline(float(np.median(e_star)), color=colour, lw=0.6, ls=":")
+        if with_estar:
+            ax.axvline(float(np.median(e_star)), color=colour, lw=0.6, ls=":")
 
     return _per_liquid(
         fit,
@@ -470,7 +476,8 @@ def residue(fit):
         40,
         band,
         "residue diameter $D_g$ [m]",
-        f"{fit.spec.law}: residue below E* (band: 94% posterior; dotted: median E*)",
+        f"{fit.spec.law}: residue below E* (band: 94% posterior"
+        + ("; dotted: median E*)" if with_estar else ")"),
         fontsize=9,
     )
 

@@ -18,7 +18,7 @@ from . import plots
 from ._version import __version__
 from .comparison import compare
 from .inference import fit as fit_model
-from .io import atomic_path, check_writable
+from .io import GENERATOR, check_writable, write_result
 
 DEFAULT_MODELS = ("sh", "quarter", "spreading")
 
@@ -53,8 +53,8 @@ def _g(value, digits=4):
 
 def sections_for(blocks) -> list[str]:
     """The figure sections a fit on these observation blocks supports, in order."""
-    out = ["crater diameter"]
-    if "dc" in blocks:
+    out = ["crater diameter"] if "Dc" in blocks else []
+    if "dc" in blocks and "Dc" in blocks:  # Fig. 4 draws d_c against the measured D_c
         out.append("depth")
     if "Dg" in blocks:
         out.append("residue")
@@ -81,9 +81,11 @@ def write_report(
     (method, chains, draws, warmup, seed...); ``say`` receives a progress line for each
     step. Returns the path written.
     """
-    check_writable(out, force)
+    given = (fits.values() if isinstance(fits, dict) else fits) or []
+    inputs = [campaign, *(getattr(f, "path", None) for f in given)]
+    check_writable(out, force, inputs=inputs)
     if figures is not None:
-        check_writable(figures, force, directory=True)
+        check_writable(figures, force, directory=True, inputs=inputs)
     times = {}
     t0 = time.perf_counter()
     if fits is None:
@@ -119,44 +121,53 @@ def write_report(
     parts.append(_provenance(best, fits, times))
     page = _page(best, "".join(parts))
     if figures is not None:
-        with atomic_path(figures, force=force, directory=True) as tmp:
+
+        def write_figures(tmp):
             for slug, png in drawn.items():
                 (Path(tmp) / f"{slug}.png").write_bytes(png)
+
+        write_result(figures, write_figures, force=force, directory=True, inputs=inputs)
         say(f"wrote {len(drawn)} figures into {figures}")
-    with atomic_path(out, force=force) as tmp:
-        Path(tmp).write_text(page, encoding="utf-8")
+    write_result(
+        out, lambda tmp: Path(tmp).write_text(page, encoding="utf-8"), force=force, inputs=inputs
+    )
     say(f"wrote {out} ({times['total']:.0f} s)")
     return Path(out)
 
 
-# every figure of the report: its file name, the function drawing it, its section
+# every figure of the report: its file name, the function drawing it, its section, and the
+# observables it needs one of (None: any fit)
+SIZES = ("Dc", "dc", "Dg", "Estar")
 FIGURES = (
-    ("comparison", lambda r, f: plots.comparison(r), "comparison"),
-    ("elpd-by-group", lambda r, f: plots.elpd_by_group(r), "comparison"),
-    ("crater-diameter", lambda r, f: plots.crater_diameter(f), "crater diameter"),
-    ("collapse", lambda r, f: plots.collapse(f), "crater diameter"),
-    ("depth", lambda r, f: plots.depth(f), "depth"),
-    ("residue", lambda r, f: plots.residue(f), "residue"),
-    ("phase-diagram", lambda r, f: plots.phase_diagram(f), "E*"),
-    ("posterior-predictive", lambda r, f: plots.predictive(f), "checks"),
-    ("prior-predictive", lambda r, f: plots.predictive(f, "prior_predictive"), "checks"),
-    ("morphology", lambda r, f: plots.morphology_check(f), "checks"),
-    ("loo-pit", lambda r, f: plots.loo_pit(f), "checks"),
-    ("pareto-k", lambda r, f: plots.pareto_k(f), "checks"),
-    ("residuals", lambda r, f: plots.residuals(f), "checks"),
-    ("pair", lambda r, f: plots.pair(f), "checks"),
+    ("comparison", lambda r, f: plots.comparison(r), "comparison", None),
+    ("elpd-by-group", lambda r, f: plots.elpd_by_group(r), "comparison", None),
+    ("crater-diameter", lambda r, f: plots.crater_diameter(f), "crater diameter", ("Dc",)),
+    ("collapse", lambda r, f: plots.collapse(f), "crater diameter", ("Dc",)),
+    ("depth", lambda r, f: plots.depth(f), "depth", ("dc",)),
+    ("residue", lambda r, f: plots.residue(f), "residue", ("Dg",)),
+    ("phase-diagram", lambda r, f: plots.phase_diagram(f), "E*", ("morphology", "Estar")),
+    ("posterior-predictive", lambda r, f: plots.predictive(f), "checks", SIZES),
+    (
+        "prior-predictive",
+        lambda r, f: plots.predictive(f, "prior_predictive"),
+        "checks",
+        SIZES,
+    ),
+    ("morphology", lambda r, f: plots.morphology_check(f), "checks", ("morphology",)),
+    ("loo-pit", lambda r, f: plots.loo_pit(f), "checks", SIZES),
+    ("pareto-k", lambda r, f: plots.pareto_k(f), "checks", None),
+    ("residuals", lambda r, f: plots.residuals(f), "checks", ("Dc", "dc", "Dg")),
+    ("pair", lambda r, f: plots.pair(f), "checks", None),
 )
-SECTION = {slug: section for slug, _, section in FIGURES}
+SECTION = {slug: section for slug, _, section, _ in FIGURES}
 
 
 def _draw(result, best) -> dict:
     """PNG bytes of every figure the comparison and the best fit support, by file name."""
     sections = {"comparison", "checks", *sections_for(best.spec.blocks)}
     out = {}
-    for slug, draw, section in FIGURES:
-        if section not in sections:
-            continue
-        if slug == "morphology" and "morphology" not in best.spec.blocks:
+    for slug, draw, section, needs in FIGURES:
+        if section not in sections or (needs and not set(needs) & set(best.spec.blocks)):
             continue
         if slug == "elpd-by-group" and len(result.models) < 2:
             continue
@@ -293,6 +304,7 @@ def _page(best, body) -> str:
     title = html.escape(best.attrs.get("campaign_title") or "campaign")
     return (
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>"
+        f'<meta name="generator" content="{GENERATOR} {__version__}">'
         f"<title>crater_infer report: {title}</title><style>{STYLE}</style></head>"
         f"<body><h1>Model-selection report: {title}</h1>{body}</body></html>"
     )

@@ -37,13 +37,14 @@ def test_sbc_of_sh_passes_and_the_miscalibrated_settings_fail():
 
 def test_calibrate_command_writes_its_report_and_refuses_an_existing_folder(tmp_path, capsys):
     out = tmp_path / "sbc"
-    argv = ["calibrate", "--model", "sh", "--n", "6", "--method", "laplace", "--blocks", "Dc"]
+    argv = ["calibrate", "--model", "sh", "--n", "10", "--method", "laplace", "--blocks", "Dc"]
     argv += ["--workers", "0", "--draws", "200", "--out", str(out), "--json"]
     status = cli.main(argv)
     summary = json.loads(capsys.readouterr().out)
-    assert status in (0, 3)  # six simulations pass or fail by chance: both are reported
-    assert summary["n_ok"] == 6 and set(summary["parameters"]) == {"C", "beta", "sigma_Dc"}
+    assert status in (0, 3)  # ten simulations pass or fail by chance: both are reported
+    assert summary["n_ok"] == 10 and set(summary["parameters"]) == {"C", "beta", "sigma_Dc"}
     assert sorted(p.name for p in out.iterdir()) == [
+        ".crater-infer",
         "coverage.png",
         "ecdf.png",
         "sbc.nc",
@@ -70,6 +71,7 @@ def test_batch_fits_are_the_one_by_one_fits(tmp_path):
             assert row["parameters"][name]["mean"] == p["mean"]
             assert row["parameters"][name]["sd"] == p["sd"]
     assert sorted(p.name for p in (tmp_path / "fits").iterdir()) == [
+        ".crater-infer",  # the manifest: what --force may replace
         "c0.nc",
         "c1.nc",
         "c2.nc",

@@ -185,9 +185,8 @@ def test_transitions_attach(tmp_path):
             "liquid,grain,D,E [J]\nwater,glass-90um,3.1,1e-5\n",
             2,
             "D",
-            "3.1 means 3.1 m, implausible for D (almost surely a unit slip); if the column is in "
-            "mm, "
-            "write its header as 'D [mm]'",
+            "3.1 means 3.1 m, implausible for D (the drop diameter: 1e-05 to 0.05 m), almost "
+            "surely a unit slip; if the column is in mm, write its header as 'D [mm]'",
         ),
         (
             "liquid,grain,D [mm],E\nwater,glass-90um,3.1,65\n",

@@ -183,6 +183,11 @@ def test_fit_never_overwrites_without_force(tmp_path, capsys):
     status = main(["fit", str(tmp_path / "c"), "--method", "laplace", "--out", str(out)])
     assert status == 2 and "exists" in capsys.readouterr().err
     assert out.read_text() == "an earlier result"
+    argv = ["fit", str(tmp_path / "c"), "--method", "laplace", "--out", str(out), "--force"]
+    assert main(argv) == 2 and "not written by crater-infer" in capsys.readouterr().err
+    assert out.read_text() == "an earlier result"  # --force never replaces a user's file
+    out.unlink()
+    assert main(argv[:-1]) == 0
     assert (
         main(
             [

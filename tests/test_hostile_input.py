@@ -1,5 +1,6 @@
 """What a user hits: bad input exits 2 with one line naming what to fix, and writes nothing."""
 
+import json
 import os
 import shutil
 from pathlib import Path
@@ -127,10 +128,11 @@ def test_bad_command_lines(tmp_path, capsys, argv, message):
     assert not (tmp_path / "sim").exists()
 
 
-@pytest.mark.parametrize("text", ["6e-5J", "1e15J", "60uJ", "60 µJ"])
+@pytest.mark.parametrize("text", ["6e-5J", "1e-3J", "60uJ", "60 µJ"])
 def test_energies_glued_to_their_unit_parse(capsys, text):
     status, out, err = _run(capsys, ["predict", *WATER, "--D", "3.1mm", "--E", text, "--json"])
     assert status == 0, err
+    assert json.loads(out)["E"] == pytest.approx(1e-3 if text == "1e-3J" else 6e-5, rel=1e-12)
 
 
 def test_outputs_are_checked_before_any_work(tmp_path, capsys):

@@ -64,8 +64,16 @@ def test_cli_simulate_never_overwrites_without_force(tmp_path, capsys):
     assert main(["simulate", "--seed", "1", "--out", str(out)]) == 2
     assert "exists" in capsys.readouterr().err
     assert (out / "mine.txt").read_text() == "precious"
-    assert main(["simulate", "--seed", "1", "--design", "small", "--out", str(out), "--force"]) == 0
-    assert not (out / "mine.txt").exists() and (out / "impacts.csv").exists()
+    # --force replaces only what crater-infer wrote: never a folder holding a user's file
+    argv = ["simulate", "--seed", "1", "--design", "small", "--out", str(out), "--force"]
+    assert main(argv) == 2 and "not written by crater-infer" in capsys.readouterr().err
+    assert (out / "mine.txt").read_text() == "precious"
+    (out / "mine.txt").unlink()
+    out.rmdir()
+    assert main(argv[:-1]) == 0 and (out / "impacts.csv").exists()
+    first = (out / "impacts.csv").read_text()
+    argv[2] = "2"
+    assert main(argv) == 0 and (out / "impacts.csv").read_text() != first  # ours: replaced
     assert [p.name for p in tmp_path.iterdir()] == ["camp"]  # no temporary left behind
 
 

@@ -5,12 +5,15 @@ from pathlib import Path
 import numpy as np
 
 from .materials import GRAIN_PROPERTIES, LIQUID_PROPERTIES, grains, liquids, suggest
+from .materials import grains as _grains
+from .materials import liquids as _liquids
 from .schema import MATERIAL_COLUMNS
 from .table import Problems, numeric, read_table, require, texts
 
 
-def read_materials_file(path: Path) -> tuple[dict, dict]:
-    """Liquids and grains defined in a campaign's ``materials.csv``."""
+def read_materials_file(path: Path) -> tuple[dict, dict, list]:
+    """Liquids and grains defined in a campaign's ``materials.csv``, and warnings (a name
+    of the registry redefined). A name defined twice with different values is refused."""
     problems = Problems(path)
     table = read_table(path, MATERIAL_COLUMNS, problems)
     problems.raise_if_any()
@@ -23,7 +26,7 @@ def read_materials_file(path: Path) -> tuple[dict, dict]:
     )
     problems.raise_if_any()
     values = numeric(table, MATERIAL_COLUMNS, problems)
-    liquids, grains = {}, {}
+    liquids, grains, defined, warnings = {}, {}, {}, []
     for i, row in enumerate(table.rows):
         kind, name = table.columns["kind"][i], table.columns["name"][i]
         props = LIQUID_PROPERTIES if kind == "liquid" else GRAIN_PROPERTIES
@@ -36,9 +39,27 @@ def read_materials_file(path: Path) -> tuple[dict, dict]:
             continue
         source = (table.columns.get("source") or [None] * len(table.rows))[i] or f"{path.name}"
         entry = {p: float(values[p][i]) for p in props} | {"source": source}
+        if (kind, name) in defined:
+            first, before = defined[kind, name]
+            if any(before[p] != entry[p] for p in props):
+                problems.add(
+                    row,
+                    "name",
+                    f"the {kind} {name!r} is defined again with other values (first on row "
+                    f"{first}); keep one row per {kind}, or give the variant another name",
+                )
+            continue
+        defined[kind, name] = (row, entry)
+        registry = _liquids() if kind == "liquid" else _grains()
+        if name in registry:
+            changes = ", ".join(f"{p} {float(registry[name][p]):g} -> {entry[p]:g}" for p in props)
+            warnings.append(
+                f"{path}, row {row}, column 'name': redefines the registry's {kind} {name!r} "
+                f"({changes}); the campaign's values are used"
+            )
         (liquids if kind == "liquid" else grains)[name] = entry
     problems.raise_if_any()
-    return liquids, grains
+    return liquids, grains, warnings
 
 
 def resolve_materials(table, problems, overrides, extra, kind):

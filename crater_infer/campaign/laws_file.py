@@ -1,5 +1,6 @@
 """A campaign's own crater laws: the Python file named by ``[laws] file`` in campaign.toml."""
 
+import contextlib
 import importlib.util
 import sys
 import traceback
@@ -35,8 +36,14 @@ def load_laws(path) -> list[str]:
     spec = importlib.util.spec_from_file_location(name, file)
     module = importlib.util.module_from_spec(spec)
     try:
-        with ph.laws.registering_from(str(file)):
+        # the campaign's code prints to standard error: standard output may be JSON
+        with ph.laws.registering_from(str(file)), contextlib.redirect_stdout(sys.stderr):
             spec.loader.exec_module(module)
+    except SystemExit as err:
+        raise InputError(
+            f"{file}: the campaign's laws file called sys.exit({err.code!r}); a laws file "
+            "only registers laws: remove the call"
+        ) from None
     except InputError as err:
         raise InputError(f"{file}: {err}") from None
     except Exception as err:  # the user's code: report where it failed, in one line

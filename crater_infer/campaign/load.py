@@ -233,9 +233,42 @@ def _dataset(table, num, kin, liquid, grain) -> xr.Dataset:
 TABLE_D_MAX = 5.8e-3  # [m] the largest drop of the Gunn & Kinzer terminal-velocity table
 
 
+def _rows(rows) -> str:
+    return ", ".join(map(str, rows[:5])) + (" ..." if len(rows) > 5 else "")
+
+
+def repeated_rows(table: Table, columns) -> list[tuple[int, int]]:
+    """(row, the earlier row it repeats) of every record equal to an earlier one in
+    ``columns`` (the cells as written)."""
+    seen, out = {}, []
+    for i, row in enumerate(table.rows):
+        key = tuple(table.columns[c][i] for c in columns if c in table.columns)
+        if key in seen:
+            out.append((row, seen[key]))
+        else:
+            seen[key] = row
+    return out
+
+
 def _warnings(table: Table, num: dict) -> list[str]:
     """What the campaign holds that it can read but should not trust without a look."""
     out = []
+    measured = [c for c in ("Dc", "dc", "Dg", "morphology") if c in table.columns]
+    copies = repeated_rows(table, list(table.columns)) if measured else []
+    if copies:
+        out.append(
+            f"{table.path}, rows {_rows([r for r, _ in copies])}: {len(copies)} row(s) repeat "
+            f"earlier rows cell for cell (rows {_rows([e for _, e in copies])}); each copy "
+            "counts again in the fit: delete the copies unless they are repeated measurements"
+        )
+    if len(table.rows) > 1 and len(np.unique(num["D"])) == 1:
+        given = [num[c] for c in ("E", "U", "h") if c in num]
+        if all(len(np.unique(v[np.isfinite(v)])) <= 1 for v in given):
+            out.append(
+                f"{table.path}: all {len(table.rows)} impacts share one drop size and one "
+                "impact energy (or height); a law's exponents (beta) cannot be learned from "
+                "them (their posterior stays their prior): vary D or h"
+            )
     large = [row for row, D in zip(table.rows, num["D"]) if D > TABLE_D_MAX]
     if large:
         rows = ", ".join(map(str, large[:5])) + (" ..." if len(large) > 5 else "")
@@ -285,13 +318,15 @@ def load_campaign(path) -> xr.Dataset:
     Raises :class:`crater_infer.InputError` listing every problem found.
     """
     impacts_path, folder = locate(path)
-    meta, extra_liquids, extra_grains = {}, {}, {}
+    meta, extra_liquids, extra_grains, material_warnings = {}, {}, {}, []
     if folder is not None:
         if (folder / "campaign.toml").is_file():
             meta = read_toml(folder / "campaign.toml")
             check_meta(folder / "campaign.toml", meta)
         if (folder / "materials.csv").is_file():
-            extra_liquids, extra_grains = read_materials_file(folder / "materials.csv")
+            extra_liquids, extra_grains, material_warnings = read_materials_file(
+                folder / "materials.csv"
+            )
     own_laws = laws_file(folder, meta)
 
     table, energy_cols, problems = _read_impacts(impacts_path)
@@ -303,9 +338,10 @@ def load_campaign(path) -> xr.Dataset:
 
     kin = _kinematics(num, energy_cols, liquid[1]["rho"], len(table.rows))
     ds = _dataset(table, num, kin, liquid, grain)
-    warnings = _warnings(table, num)
+    warnings = material_warnings + _warnings(table, num)
     if folder is not None and (folder / "transitions.csv").is_file():
-        ds = attach_transitions(ds, folder / "transitions.csv")
+        ds, transition_warnings = attach_transitions(ds, folder / "transitions.csv")
+        warnings += transition_warnings
     ds.attrs.update(
         {
             "title": str(meta.get("title", impacts_path.stem)),

@@ -8,7 +8,7 @@ import numpy as np
 from .. import physics as ph
 from ..errors import InputError
 from .materials import Grain, Liquid
-from .schema import PLAUSIBLE
+from .schema import PLAUSIBLE, implausible, si_unit
 
 
 def impact_kinematics(D, rho, E=None, U=None, h=None):
@@ -44,16 +44,16 @@ def law_parameters(law: ph.Law, overrides=None) -> dict:
     return params
 
 
+EXAMPLES = {"D": "3.1mm", "E": "60uJ", "U": "2.5m/s", "h": "50cm"}
+
+
 def _plausible(name, value):
-    """Refuse a value outside the range the campaign reader accepts (a unit slip)."""
-    lo, hi, unit = PLAUSIBLE[name]
-    if not lo <= value <= hi:
+    """Refuse a value the campaign reader would refuse (almost surely a unit slip)."""
+    reason = implausible(name, value)
+    if reason:
         raise InputError(
-            f"--{name} {value:g} (SI) is implausible for {name} (almost surely a unit slip); "
-            f"it must lie between {lo:g} and {hi:g} in SI units; write e.g. 3.1{unit}"
-            if name == "D"
-            else f"--{name} {value:g} (SI) is implausible for {name}; it must lie between "
-            f"{lo:g} and {hi:g} in SI units"
+            f"--{name} {value:g} {si_unit(name)} is {reason}; almost surely a unit slip "
+            f"(bare numbers are SI): give the unit, e.g. --{name} {EXAMPLES[name]}"
         )
 
 
@@ -102,6 +102,13 @@ def _forward(law):
     return _FORWARD[law.name][1]
 
 
+def _height(U, D, rho):
+    """The release height giving U with air drag, or None where free fall never reaches U
+    (faster than the drop's terminal velocity)."""
+    h = float(ph.height_from_velocity(U, D, rho))
+    return h if math.isfinite(h) else None
+
+
 def predict_impact(
     liquid: Liquid,
     grain: Grain,
@@ -124,12 +131,18 @@ def predict_impact(
     for name, v in (("D", D), ("E", E), ("U", U), ("h", h)):
         if v is not None and not (v > 0 and math.isfinite(v)):
             raise InputError(f"{name} must be positive and finite (got {v})")
-        if v is not None and name != "E":  # the laws hold from drops to asteroids in E
+        if v is not None:
             _plausible(name, v)
     the_law = ph.get_law(law)
     p = law_parameters(the_law, params)
     _check_constants(p)
     E, U = impact_kinematics(D, liquid.rho, E=E, U=U, h=h)
+    if implausible("U", U):  # an energy no drop of this size and liquid reaches
+        raise InputError(
+            f"--E {E:g} J gives a {D * 1e3:g} mm {liquid.name} drop U = {U:.3g} m/s, implausible "
+            f"for a drop impact ({PLAUSIBLE['U'][0]:g} to {PLAUSIBLE['U'][1]:g} m/s); check the "
+            "energy's unit (e.g. 60uJ)"
+        )
     impact = ph.Impact.of(
         E=E,
         D=D,
@@ -155,7 +168,7 @@ def predict_impact(
         "D": float(D),
         "E": E,
         "U": U,
-        "h": float(ph.height_from_velocity(U, D, liquid.rho)),
+        "h": _height(U, D, liquid.rho),
         "Dc": Dc,
         "dc": float(ph.crater_depth(Dc, p["alpha"])),
         "Dg": Dg,

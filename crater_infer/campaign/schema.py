@@ -115,3 +115,25 @@ SYNONYMS = {
     "liquids": "liquid",
     "fluid": "liquid",
 }
+
+
+def si_unit(name: str) -> str:
+    """The SI unit of a numeric column."""
+    from .units import SI_UNITS
+
+    return SI_UNITS[IMPACT_COLUMNS.get(name) or TRANSITION_COLUMNS[name]]
+
+
+def implausible(name: str, si: float) -> str | None:
+    """Why an SI value of ``name`` is implausible (almost surely a unit slip), or None.
+
+    The one plausibility check of every quantity: the campaign reader, ``predict``,
+    ``simulate`` and ``design`` all use it.
+    """
+    if name not in PLAUSIBLE or not si > 0:
+        return None
+    lo, hi, _ = PLAUSIBLE[name]
+    if lo <= si <= hi:
+        return None
+    u = si_unit(name)
+    return f"implausible for {name} ({MEANINGS.get(name, name)}: {lo:g} to {hi:g} {u})"

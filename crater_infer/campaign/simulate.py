@@ -11,7 +11,7 @@ import tomli_w
 from .. import physics as ph
 from .._version import __version__
 from ..errors import InputError
-from ..io import atomic_path, check_writable
+from ..io import check_writable, write_result
 from .load import load_campaign
 from .materials import get_grain, get_liquid
 
@@ -302,13 +302,36 @@ def write_campaign(folder, impacts, transitions=None, meta=None, force: bool = F
     Refuses to replace an existing folder unless ``force``; an error midway leaves nothing.
     """
     folder = Path(folder)
-    with atomic_path(folder, force=force, directory=True) as tmp:
+
+    def write(tmp):
         (tmp / "impacts.csv").write_text(_csv(impacts, _MM_COLUMNS), encoding="utf-8")
         if transitions is not None and len(transitions):
             (tmp / "transitions.csv").write_text(_csv(transitions, ("D",)), encoding="utf-8")
         (tmp / "campaign.toml").write_text(tomli_w.dumps(meta or {}), encoding="utf-8")
-        load_campaign(tmp)  # what is written must read back
-    return folder
+        try:
+            load_campaign(tmp)  # what is written must read back
+        except InputError as err:
+            first = str(err).splitlines()[-1].replace(str(tmp), str(folder))
+            truth = (meta or {}).get("truth", {}).get("params", {})
+            raise InputError(
+                "the simulated campaign is not one a lab could measure at "
+                + ", ".join(f"{k}={v:g}" for k, v in truth.items())
+                + f" ({first}); choose constants nearer the defaults"
+            ) from None
+
+    return write_result(folder, write, force=force, directory=True)
+
+
+def _within_priors(law: ph.Law, params: dict) -> None:
+    """Refuse a simulated truth outside the support of its uniform prior (e.g. beta in
+    [1/7, 1/4]): no fit could recover it, and the craters are rarely a lab's."""
+    for name, value in params.items():
+        prior = law.params[name].prior if name in law.params else None
+        if prior and prior["dist"] == "uniform" and not prior["low"] <= value <= prior["high"]:
+            raise InputError(
+                f"--params {name}={value:g} lies outside {name}'s prior, uniform on "
+                f"[{prior['low']:g}, {prior['high']:g}]; choose a value inside it"
+            )
 
 
 def simulate_campaign(
@@ -325,6 +348,7 @@ def simulate_campaign(
 ) -> Path:
     """Simulate a campaign and write it as a campaign folder, labelled synthetic."""
     check_writable(folder, force, directory=True)  # before the work, not after it
+    _within_priors(ph.get_law(law), params or {})
     impacts, transitions, truth = simulate(
         law, params, design=design, seed=seed, noise=noise, width=width
     )

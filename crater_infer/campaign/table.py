@@ -16,9 +16,10 @@ import numpy as np
 
 from ..errors import InputError
 from .materials import suggest
-from .schema import MEANINGS, PLAUSIBLE, SYNONYMS, ZERO_ALLOWED
-from .units import SI_UNITS, unit_factor
+from .schema import MEANINGS, PLAUSIBLE, SYNONYMS, ZERO_ALLOWED, implausible, si_unit
+from .units import unit_factor
 
+_DECIMAL_COMMA = re.compile(r"^[+-]?\d*,\d+$")
 _HEADER = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\[\s*([^\]]*?)\s*\])?\s*$")
 
 
@@ -56,6 +57,77 @@ class Table:
     header_row: int = 1
 
 
+def _lines(text: str) -> list[str]:
+    """The file's lines, as a spreadsheet counts them (LF, CRLF or CR line ends)."""
+    return text.replace("\r\n", "\n").replace("\r", "\n").split("\n")
+
+
+# the states of a CSV record as its characters are read (Python's csv module, strict=False)
+_START, _PLAIN, _QUOTED, _CLOSED = range(4)
+
+
+def _scan(line: str, state: int, field: int) -> tuple[int, int]:
+    """(state, field index) after reading ``line`` from ``state`` in field ``field``.
+
+    A quote opens a quoted cell only at the start of a cell; inside one, a doubled quote is
+    a quote and commas and line ends are data.
+    """
+    for ch in line:
+        if state == _QUOTED:
+            if ch == '"':
+                state = _CLOSED
+        elif ch == ",":
+            state, field = _START, field + 1
+        elif ch == '"' and state in (_START, _CLOSED):
+            state = _QUOTED
+        else:
+            state = _PLAIN
+    return state, field
+
+
+@dataclass
+class Record:
+    """One CSV record: its cells and the file rows it spans (more than one where a quoted
+    cell holds a line break)."""
+
+    row: int
+    last_row: int
+    cells: list
+
+
+def records(text: str, problems: Problems) -> list[Record]:
+    """Every record of a CSV text, read as CSV first: quoted cells are data (they may hold
+    commas, line breaks and lines that start with ``#``); comments (``#`` first) and blank
+    lines are skipped only outside quotes. A quote that never closes is reported at the row
+    that opened it, and nothing after it is read."""
+    out, lines = [], _lines(text)
+    i = 0
+    while i < len(lines):
+        line = lines[i]
+        if not line.strip() or line.lstrip().startswith("#"):
+            i += 1
+            continue
+        first, state, field, chunk = i, _START, 0, []
+        while True:
+            chunk.append(lines[i])
+            state, field = _scan(lines[i], state, field)
+            i += 1
+            if state != _QUOTED or i == len(lines):
+                break
+            state = _QUOTED  # the line end is data inside the quoted cell
+        if state == _QUOTED:
+            problems.add(
+                first + 1,
+                None,
+                f'a quote (") opens a cell (field {field + 1}) that never closes, so every '
+                "later row would be read into it; close the quote or remove it",
+            )
+            return out
+        cells = next(csv.reader(io.StringIO("\n".join(chunk))), [])
+        out.append(Record(first + 1, i, cells))
+    return out
+
+
 def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
     try:
         text = path.read_text(encoding="utf-8-sig")
@@ -65,13 +137,16 @@ def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
     except OSError as err:
         problems.add(None, None, f"cannot be read ({err.strerror}); check its permissions")
         return None
-    lines = [(i + 1, line) for i, line in enumerate(text.splitlines())]
-    lines = [(i, s) for i, s in lines if s.strip() and not s.lstrip().startswith("#")]
-    if not lines:
-        problems.add(None, None, "is empty; it needs a header row and one row per record")
+    parsed = records(text, problems)
+    if not parsed:
+        if not problems.items:
+            problems.add(None, None, "is empty; it needs a header row and one row per record")
         return None
-    parsed = list(csv.reader(io.StringIO("\n".join(s for _, s in lines))))
-    header_row, header = lines[0][0], parsed[0]
+    header_row, header = parsed[0].row, parsed[0].cells
+    if _separator(path, header_row, header, problems):
+        return None
+    while len(header) > 1 and not header[-1].strip():  # a trailing comma on every line
+        header = header[:-1]
     names, units, seen, ignored = [], {}, {}, []
     for j, cell in enumerate(header):
         m = _HEADER.match(cell)
@@ -114,29 +189,101 @@ def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
         elif kind is not None:
             units[name] = 1.0
         names.append(name)
-    if len(parsed) == 1:
+    data = [r for r in parsed[1:] if any(c.strip() for c in r.cells)]  # not ",,,,"
+    if not data:
         problems.add(None, None, "has a header but no data rows")
+    elif _units_row(data[0], names, known, problems):
+        return None
     columns = {n: [] for n in names if n is not None}
     rows = []
-    for (row, _), cells in zip(lines[1:], parsed[1:]):
-        if not any(c.strip() for c in cells):  # a spreadsheet's empty row (",,,,")
-            continue
+    for record in data:
+        cells = record.cells
+        while len(cells) > len(header) and not cells[-1].strip():  # trailing empty cells
+            cells = cells[:-1]
         if len(cells) != len(header):
+            spans = (
+                f" (a quoted cell runs from row {record.row} to row {record.last_row}: check "
+                "for an unclosed quote)"
+                if record.last_row > record.row
+                else ""
+            )
             problems.add(
-                row,
+                record.row,
                 None,
-                f"has {len(cells)} fields but the header has {len(header)}; "
-                "check for a missing or extra comma",
+                f"has {len(cells)} fields but the header has {len(header)}{spans}; check for a "
+                "missing or extra comma (a decimal comma, 3,1 for 3.1, splits a number in two)",
             )
             continue
-        rows.append(row)
+        swallowed = _swallowed_rows(record, len(header))
+        if swallowed:
+            problems.add(
+                record.row,
+                None,
+                f"a quoted cell runs from row {record.row} to row {record.last_row} and holds "
+                f"{swallowed} line(s) that look like rows of the table; check for an unclosed "
+                "quote",
+            )
+            continue
+        rows.append(record.row)
         for name, cell in zip(names, cells):
             if name is not None:
                 cell = cell.strip()
                 columns[name].append(cell if cell else None)
-    if len(parsed) > 1 and not any(any(c.strip() for c in cells) for cells in parsed[1:]):
-        problems.add(None, None, "has a header but no data rows")
     return Table(path, columns, units, rows, ignored, header_row)
+
+
+def _swallowed_rows(record, n_fields) -> int:
+    """How many lines inside the record's multi-line cells read as whole rows of the table
+    (as when a stray quote opens a cell that a later stray quote closes)."""
+    if record.last_row == record.row:
+        return 0
+    lines = [ln for cell in record.cells if "\n" in cell for ln in cell.split("\n")[1:]]
+    return sum(len(next(csv.reader([ln]), [])) >= max(2, n_fields - 1) for ln in lines)
+
+
+def _separator(path, row, header, problems) -> bool:
+    """Whether the header shows a file separated by semicolons or tabs (reported)."""
+    if len(header) != 1:
+        return False
+    for sep, what in ((";", "semicolons"), ("\t", "tabs")):
+        if sep in header[0]:
+            problems.add(
+                row,
+                None,
+                f"the columns are separated by {what}, not commas; save the file as CSV "
+                "(comma-delimited) with a point as the decimal mark (3.1, not 3,1)",
+            )
+            return True
+    return False
+
+
+def _units_row(record, names, known, problems) -> bool:
+    """Whether the first data row holds units (``mm``, ``[cm]``) instead of an impact."""
+    unit_like, numeric_cells = [], 0
+    for name, cell in zip(names, record.cells):
+        cell = cell.strip().strip("[]()")
+        if name is None or known[name] is None or not cell:
+            continue
+        try:
+            float(cell)
+            numeric_cells += 1
+            continue
+        except ValueError:
+            pass
+        try:
+            unit_factor(cell, known[name], "unit")
+            unit_like.append(f"{name} [{cell}]")
+        except InputError:
+            return False
+    if not unit_like or numeric_cells:
+        return False
+    problems.add(
+        record.row,
+        None,
+        "holds units, not an impact; put each unit in its column's header "
+        f"({', '.join(unit_like[:3])}{', ...' if len(unit_like) > 3 else ''}) and delete the row",
+    )
+    return True
 
 
 def _unit(unit: str, kind: str) -> float:
@@ -182,14 +329,18 @@ def numbers(table: Table, name: str, kind: str, problems: Problems) -> np.ndarra
     """Column ``name`` (a ``kind`` of quantity) in SI, NaN where empty; each bad cell reported."""
     out = np.full(len(table.rows), np.nan)
     factor = table.units.get(name, 1.0)
-    lo, hi, unit = PLAUSIBLE.get(name, (None, None, None))
+    unit = PLAUSIBLE.get(name, (None, None, None))[2]
     for i, (row, cell) in enumerate(zip(table.rows, table.columns[name])):
         if cell is None:
             continue
         try:
             value = float(cell)
         except ValueError:
-            problems.add(row, name, f"{cell!r} is text in a numeric column; write a number")
+            if _DECIMAL_COMMA.match(cell):
+                fixed = cell.replace(",", ".")
+                problems.add(row, name, f"{cell!r} has a decimal comma; write {fixed}")
+            else:
+                problems.add(row, name, f"{cell!r} is text in a numeric column; write a number")
             continue
         if not math.isfinite(value):
             problems.add(
@@ -207,12 +358,14 @@ def numbers(table: Table, name: str, kind: str, problems: Problems) -> np.ndarra
         if name == "phi" and not si < 1:
             problems.add(row, name, f"{cell} is not a packing fraction; it must lie in (0, 1)")
             continue
-        if lo is not None and si > 0 and not (lo <= si <= hi):
+        reason = implausible(name, si)
+        if reason:
             problems.add(
                 row,
                 name,
-                f"{cell} means {si:g} {SI_UNITS[kind]}, implausible for {name} (almost surely "
-                f"a unit slip); if the column is in {unit}, write its header as '{name} [{unit}]'",
+                f"{cell} means {si:g} {si_unit(name)}, {reason}, almost surely a unit "
+                f"slip; if the column is in {unit}, "
+                f"write its header as '{name} [{unit}]'",
             )
             continue
         out[i] = si

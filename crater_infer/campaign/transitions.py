@@ -9,7 +9,9 @@ from .schema import TRANSITION_COLUMNS, TRANSITION_D_TOLERANCE
 from .table import Problems, numeric, read_table, require, texts
 
 
-def attach_transitions(ds: xr.Dataset, path: Path) -> xr.Dataset:
+def attach_transitions(ds: xr.Dataset, path: Path) -> tuple[xr.Dataset, list]:
+    """The campaign with its measured transitions, and warnings about them (repeated rows,
+    or one liquid, bed and drop size given E* values far apart)."""
     problems = Problems(path)
     table = read_table(path, TRANSITION_COLUMNS, problems)
     problems.raise_if_any()
@@ -51,6 +53,7 @@ def attach_transitions(ds: xr.Dataset, path: Path) -> xr.Dataset:
                 f"{', '.join(f'{d * 1e3:.3g}' for d in np.unique(imp_D[same]))} mm",
             )
     problems.raise_if_any()
+    warnings = _disagreements(path, table, num, liquids, grains)
     ds = ds.assign_coords(
         transition_liquid=("transition", liquids.astype(str)),
         transition_grain=("transition", grains.astype(str)),
@@ -59,4 +62,33 @@ def attach_transitions(ds: xr.Dataset, path: Path) -> xr.Dataset:
     ds["Estar"] = ("transition", num["Estar"], {"units": "J"})
     if "Estar_err" in num:
         ds["Estar_err"] = ("transition", num["Estar_err"], {"units": "J"})
-    return ds
+    return ds, warnings
+
+
+SPREAD = 1.5  # E* of one liquid, bed and drop size further apart than this ratio: warned
+
+
+def _disagreements(path, table, num, liquids, grains) -> list:
+    out = []
+    D, E = num["D"], num["Estar"]
+    for i, row in enumerate(table.rows):
+        for j in range(i):
+            same = liquids[i] == liquids[j] and grains[i] == grains[j]
+            if not same or abs(D[i] / D[j] - 1) > TRANSITION_D_TOLERANCE:
+                continue
+            ratio = max(E[i], E[j]) / min(E[i], E[j])
+            if ratio == 1 and all(
+                table.columns[c][i] == table.columns[c][j] for c in table.columns
+            ):
+                out.append(
+                    f"{path}, row {row}: repeats row {table.rows[j]}; a repeated E* counts "
+                    "twice in the fit: delete the copy"
+                )
+            elif ratio > SPREAD:
+                out.append(
+                    f"{path}, rows {table.rows[j]} and {row}: E* of {liquids[i]} on {grains[i]} "
+                    f"at D = {D[i] * 1e3:.3g} mm differ {ratio:.1f}-fold ({E[j]:.3g} and "
+                    f"{E[i]:.3g} J); check the rows or their units"
+                )
+            break
+    return out

@@ -36,7 +36,7 @@ def registry() -> pint.UnitRegistry:
     """
     try:
         return pint.UnitRegistry(cache_folder=":auto:")
-    except OSError:  # no writable cache folder: parse the definitions every time
+    except Exception:  # noqa: BLE001  (no writable or a damaged cache: parse the definitions)
         return pint.UnitRegistry()
 
 

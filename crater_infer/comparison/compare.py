@@ -19,7 +19,7 @@ import xarray as xr
 from ..campaign import load_campaign
 from ..errors import InputError
 from ..inference import MCSE, WARMUP, fit, laplace_log_evidence
-from ..io import atomic_path, jsonable
+from ..io import jsonable, write_result
 from .evidence import log_evidence
 from .logo import _group_labels, logo
 from .loo import NEGLIGIBLE, loo_with_refits
@@ -180,6 +180,13 @@ def compare(
     observables = list(first.spec.blocks)
 
     rows, loos, notes = {}, {}, []
+    methods = {name: f.method for name, f in fits.items()}
+    if len(set(methods.values())) > 1:
+        notes.append(
+            "the fits were made by different methods ("
+            + ", ".join(f"{n}: {m}" for n, m in methods.items())
+            + "): their elpd differ by the approximations too; fit every model by one method"
+        )
     for name, f in fits.items():
         res = loo_with_refits(f, seed=seed)
         loos[name] = res
@@ -336,10 +343,12 @@ def _weights(loos: dict) -> dict:
     return out
 
 
-def save_comparison(comparison: Comparison, folder, force=False) -> Path:
+def save_comparison(comparison: Comparison, folder, force=False, inputs=()) -> Path:
     """Write comparison.json and every fit's DataTree into ``folder``, atomically."""
-    with atomic_path(folder, force=force, directory=True) as tmp:
+
+    def write(tmp):
         (tmp / "comparison.json").write_text(json.dumps(jsonable(comparison.to_dict()), indent=2))
         for name, f in comparison.fits.items():
             f.datatree.to_netcdf(tmp / f"fit-{name}.nc")
-    return Path(folder)
+
+    return write_result(folder, write, force=force, directory=True, inputs=inputs)

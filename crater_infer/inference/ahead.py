@@ -109,10 +109,13 @@ class Program:
         self.out_tree = box["tree"]
         if self.path is not None:
             blob = {"out_tree": self.out_tree, "exported": exported.serialize()}
-            self.path.parent.mkdir(parents=True, exist_ok=True)
             tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}")
-            tmp.write_bytes(pickle.dumps(blob))
-            os.replace(tmp, self.path)  # atomic: a concurrent process sees all or nothing
+            try:
+                self.path.parent.mkdir(parents=True, exist_ok=True)
+                tmp.write_bytes(pickle.dumps(blob))
+                os.replace(tmp, self.path)  # atomic: a concurrent process sees all or nothing
+            except OSError:  # a full or read-only store: this process keeps its export
+                tmp.unlink(missing_ok=True)
         return exported
 
     def __call__(self, *args):

@@ -77,6 +77,13 @@ def build_problem(
             raise InputError(f"the campaign does not measure {', '.join(missing)}")
         found = tuple(b for b in found if b in blocks)
     spec = ModelSpec(law=model, blocks=found, likelihood=likelihood, pool=tuple(pool), eiv=eiv)
+    for label in spec.pool:
+        groups = sorted(set(ds[label].values.astype(str)))
+        if len(groups) < 2:
+            raise InputError(
+                f"--pool {label}: the campaign has one {label} ({groups[0]}); partial pooling "
+                f"needs at least two {label}s to pool over: leave out --pool {label}"
+            )
     if law.origin != ph.laws.SHIPPED:
         # a user's law is checked on this campaign's impacts before any sampling
         check_law(law, ph.Impact(*(ds[k].values for k in ph.impact.FIELDS)), "on the campaign")

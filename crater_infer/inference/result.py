@@ -9,7 +9,7 @@ import numpy as np
 import xarray as xr
 
 from ..errors import InputError
-from ..io import atomic_path
+from ..io import write_result
 from ..models import ModelSpec
 from .datatree import observations_fingerprint
 from .diagnostics import diagnose
@@ -122,11 +122,11 @@ class FitResult:
             out[b] = float(np.mean((y >= lo) & (y <= hi)))
         return out
 
-    def save(self, path, force=False) -> Path:
-        """Write the DataTree to NetCDF atomically; never replace a file without ``force``."""
-        with atomic_path(path, force=force) as tmp:
-            self.datatree.to_netcdf(tmp)
-        return Path(path)
+    def save(self, path, force=False, inputs=()) -> Path:
+        """Write the DataTree to NetCDF atomically; never replace a file without ``force``
+        (nor, with it, anything crater-infer did not write); kept elsewhere if the write
+        fails (:func:`crater_infer.io.write_result`)."""
+        return write_result(path, self.datatree.to_netcdf, force=force, inputs=inputs)
 
     def table(self) -> str:
         """A readable summary table."""

@@ -106,6 +106,20 @@ def current_origin() -> str:
     return _ORIGIN.get()
 
 
+def _same_origin(a: str, b: str) -> bool:
+    """Whether two laws come from one campaign file, or from two files alike byte for byte
+    (the sessions of one lab, each with its copy of laws.py)."""
+    if a in ("python", SHIPPED) or b in ("python", SHIPPED):
+        return False
+    if a == b:
+        return True
+    try:
+        with open(a, "rb") as fa, open(b, "rb") as fb:
+            return fa.read() == fb.read()
+    except OSError:
+        return False
+
+
 def add_law(law: Law, replace: bool = False) -> Law:
     """Put a checked record into :data:`LAWS` (``register_law`` checks it first).
 
@@ -113,7 +127,12 @@ def add_law(law: Law, replace: bool = False) -> Law:
     campaign file (a campaign loaded twice in one session).
     """
     old = LAWS.get(law.name)
-    if old is not None and not replace and not (old.origin == law.origin != "python"):
+    if old is not None and old.origin == SHIPPED and law.origin not in (SHIPPED, "python"):
+        raise InputError(
+            f"the campaign's laws file may not replace the shipped law {law.name!r} (results "
+            f"would still say {law.name!r}); give its law another name, e.g. {law.name}-lab"
+        )
+    if old is not None and not replace and not _same_origin(old.origin, law.origin):
         where = "shipped with crater_infer" if old.origin == SHIPPED else f"from {old.origin}"
         raise InputError(
             f"a law called {law.name!r} exists ({where}); choose another name, "
