@@ -652,9 +652,10 @@ def write(result, out: Path):
                 ),
                 "",
             ]
-    # keep the section another benchmark writes (benchmarks/calibration.py)
+    # keep the sections other benchmarks write (calibration.py, kernels.py, first_contact.py)
     previous = (out / "RESULTS.md").read_text() if (out / "RESULTS.md").exists() else ""
-    start, end = "<!-- calibration: ", "<!-- /calibration -->"
-    if start in previous and end in previous:
-        md += ["", previous[previous.index(start) : previous.index(end) + len(end)]]
+    for name in ("calibration", "kernels", "first-contact"):
+        start, end = f"<!-- {name}: ", f"<!-- /{name} -->"
+        if start in previous and end in previous:
+            md += ["", previous[previous.index(start) : previous.index(end) + len(end)]]
     (out / "RESULTS.md").write_text("\n".join(md) + "\n")

@@ -8,7 +8,7 @@ stay quick.
 
 import importlib
 
-from ._config import enable_compilation_cache, enable_x64
+from ._config import disable_compilation_cache, enable_compilation_cache, enable_x64
 from ._version import __version__
 
 enable_x64()
@@ -53,6 +53,7 @@ __all__ = [
     "InputError",
     "Liquid",
     "compare",
+    "disable_compilation_cache",
     "enable_compilation_cache",
     "enable_x64",
     "fit",

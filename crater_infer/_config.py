@@ -36,6 +36,23 @@ def _usable(folder: Path) -> str | None:
 
 
 _said = set()
+_chosen = []  # [folder or None] once the cache was enabled or disabled in this process
+
+
+def disable_compilation_cache() -> None:
+    """Compile afresh in this process (and write nothing to disk); the Python API's default
+    is the cache, as the command line's."""
+    _chosen[:] = [None]
+    jax.config.update("jax_compilation_cache_dir", None)
+
+
+def default_compilation_cache() -> Path | None:
+    """The cache the first fit of a process turns on by itself, unless
+    :func:`enable_compilation_cache` or :func:`disable_compilation_cache` was called
+    (``CRATER_INFER_JAX_CACHE=off`` turns it off)."""
+    if not _chosen:
+        enable_compilation_cache()
+    return _chosen[0]
 
 
 def enable_compilation_cache(path=None, quiet=False) -> Path | None:
@@ -51,6 +68,7 @@ def enable_compilation_cache(path=None, quiet=False) -> Path | None:
         folder = cache_folder(path)
     except RuntimeError:  # Path.home() with no home to find
         folder = None
+    _chosen[:] = [None]
     if folder is None:
         return None
     why = _usable(folder)
@@ -69,6 +87,7 @@ def enable_compilation_cache(path=None, quiet=False) -> Path | None:
     # Laplace algebra) cost about 20 ms each to compile and a millisecond to load
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
+    _chosen[:] = [folder]
     return folder
 
 

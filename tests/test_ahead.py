@@ -1,9 +1,11 @@
 """Programs compiled ahead: a second process loads the traced programs instead of tracing."""
 
+import hashlib
 import json
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import jax.numpy as jnp
 import numpy as np
@@ -25,19 +27,19 @@ import crater_infer as ci
 ci.enable_compilation_cache(sys.argv[2])
 r = ci.fit(sys.argv[1], "sh", chains=2, draws=250, warmup=150, seed=5)
 print(json.dumps({"traced": traced, "beta": r.datatree.posterior["beta"].values.tolist(),
-                  "ppc": r.datatree.posterior_predictive["Dc"].values[0, :3].tolist()}))
+                  "ppc": r.datatree.posterior_predictive["Dc"].values[0, :3].tolist(),
+                  "files": {p.name: str(p.path) for p in r.info.programs()}}))
 """
 
 
-def _run(folder, cache):
+def _run(folder, cache, wait=True):
     env = {**os.environ, "CRATER_INFER_JAX_CACHE": "off"}
-    out = subprocess.run(
-        [sys.executable, "-c", FIT, str(folder), str(cache)],
-        capture_output=True,
-        text=True,
-        env=env,
-        check=True,
-    )
+    cmd = [sys.executable, "-c", FIT, str(folder), str(cache)]
+    if not wait:
+        return subprocess.Popen(
+            cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env
+        )
+    out = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True)
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
@@ -102,3 +104,73 @@ def test_user_laws_are_not_kept_across_processes(tmp_path):
         assert model_transforms(build_problem(ds, "sh")).store_key is not None
     finally:
         ci.unregister_law("toy-e")
+
+
+@pytest.mark.slow
+def test_any_state_of_the_store_gives_the_draws_of_an_empty_one(tmp_path):
+    campaign(tmp_path, keep=("Dc", "dc"), seed=2)
+    folder = tmp_path / "c"
+    empty = _run(folder, tmp_path / "empty")
+    draws = lambda r: (r["beta"], r["ppc"])  # noqa: E731
+    cache = tmp_path / "cache"
+    # two processes on an empty store at once
+    both = [_run(folder, cache, wait=False) for _ in range(2)]
+    for p in both:
+        out, err = p.communicate(timeout=600)
+        assert p.returncode == 0, err
+        assert draws(json.loads(out.strip().splitlines()[-1])) == draws(empty)
+    # the steps program's export gone, the initialisation's kept (a kernel whose steps
+    # needed its initialisation to have run in the same process crashed here)
+    files = empty["files"]
+    steps = [
+        Path(f.replace(str(tmp_path / "empty"), str(cache)))
+        for n, f in files.items()
+        if n.endswith("-steps")
+    ]
+    assert steps and all(p.exists() for p in steps)
+    for p in steps:
+        p.unlink()
+    assert draws(_run(folder, cache)) == draws(empty)
+    # a foreign file: the right header and checksum over another program's bytes
+    for p in steps:
+        body = b"\x00" * 8 + b"{}"
+        p.write_bytes(ahead.MAGIC + hashlib.sha256(body).digest() + body)
+    assert draws(_run(folder, cache)) == draws(empty)
+    # every file under the cache folder, exports and JAX's entries, truncated to half
+    for p in cache.rglob("*"):
+        if p.is_file():
+            p.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
+    assert draws(_run(folder, cache)) == draws(empty)
+
+
+def test_the_package_never_unpickles():
+    import ast
+
+    root = Path(ahead.__file__).resolve().parents[1]
+    for path in root.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in getattr(node, "names", [])]
+            module = getattr(node, "module", None) or ""
+            assert "pickle" not in names and not module.startswith("pickle"), path
+
+
+def test_the_python_api_keeps_compiled_programs_by_default(tmp_path):
+    ds_path = tmp_path / "c"
+    campaign(tmp_path, keep=("Dc",), seed=4)
+    code = "import crater_infer as ci, sys; ci.fit(sys.argv[1], 'sh', method='laplace', draws=100)"
+    env = {k: v for k, v in os.environ.items() if k != "CRATER_INFER_JAX_CACHE"}
+    env["HOME"] = str(tmp_path / "home")
+    subprocess.run(
+        [sys.executable, "-c", code, str(ds_path)], env=env, check=True, capture_output=True
+    )
+    exports = list((tmp_path / "home" / ".cache" / "crater_infer" / "jax").rglob("*.bin"))
+    assert exports, "the Python API wrote no compiled program"
+    off = code.replace(
+        "import crater_infer as ci, sys;",
+        "import crater_infer as ci, sys; ci.disable_compilation_cache();",
+    )
+    env["HOME"] = str(tmp_path / "home2")
+    subprocess.run(
+        [sys.executable, "-c", off, str(ds_path)], env=env, check=True, capture_output=True
+    )
+    assert not (tmp_path / "home2" / ".cache" / "crater_infer").exists()

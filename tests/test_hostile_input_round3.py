@@ -281,7 +281,7 @@ def test_a_damaged_cache_is_repaired_not_warned_about(tmp_path):
     assert all(s > 0 for s in sizes)
 
 
-def test_a_damaged_pint_cache_costs_a_parse_not_a_crash(tmp_path, capsys):
+def test_reading_units_writes_and_unpickles_no_cache(tmp_path):
     env = {
         "HOME": str(tmp_path),
         "XDG_CACHE_HOME": str(tmp_path / ".cache"),
@@ -291,12 +291,9 @@ def test_a_damaged_pint_cache_costs_a_parse_not_a_crash(tmp_path, capsys):
         "from crater_infer.campaign.units import parse_quantity as q;"
         "print(q('3.1mm', 'length', 'D'))"
     )
-    assert _python(code, env).stdout.strip() == "0.0031"
-    for p in (tmp_path / ".cache").rglob("*"):
-        if p.is_file():
-            p.write_bytes(p.read_bytes()[: p.stat().st_size // 2])
     run = _python(code, env)
     assert run.returncode == 0 and run.stdout.strip() == "0.0031", run.stderr
+    assert not [p for p in tmp_path.rglob("*") if p.is_file()]  # pint's pickles: none
 
 
 # 6: one plausibility check for every quantity -----------------------------------------------

@@ -19,6 +19,7 @@ from .materials import suggest
 from .schema import MEANINGS, PLAUSIBLE, SYNONYMS, ZERO_ALLOWED, implausible, si_unit
 from .units import unit_factor
 
+_UNIT_LIKE = re.compile(r"^[A-Za-zµ][A-Za-zµ/*^ ._0-9-]*$")  # mm, m/s, mPa s, kg/m^3
 _DECIMAL_COMMA = re.compile(r"^[+-]?\d*,\d+$")
 _HEADER = re.compile(r"^\s*([A-Za-z_][A-Za-z0-9_]*)\s*(?:\[\s*([^\]]*?)\s*\])?\s*$")
 
@@ -264,6 +265,8 @@ def _units_row(record, names, known, problems) -> bool:
         cell = cell.strip().strip("[]()")
         if name is None or known[name] is None or not cell:
             continue
+        if not _UNIT_LIKE.match(cell):
+            return False
         try:
             float(cell)
             numeric_cells += 1

@@ -31,13 +31,11 @@ SI_UNITS = {
 def registry() -> pint.UnitRegistry:
     """The package's pint registry (``um`` and ``µm`` both mean micrometre).
 
-    pint keeps its parsed unit definitions in its own cache folder (``cache_folder=
-    ":auto:"``), so a registry takes about 15 ms instead of 0.4 s after the first.
+    pint's disk cache of parsed definitions is left off: it unpickles its files, and a
+    damaged one broke every later run. Parsing the definitions takes about 0.15 s, once
+    per process, and only where a unit is read.
     """
-    try:
-        return pint.UnitRegistry(cache_folder=":auto:")
-    except Exception:  # noqa: BLE001  (no writable or a damaged cache: parse the definitions)
-        return pint.UnitRegistry()
+    return pint.UnitRegistry(cache_folder=None)
 
 
 def _check_dimension(q, kind: str, what: str):
@@ -53,14 +51,7 @@ def unit_factor(unit: str, kind: str, what: str) -> float:
     ureg = registry()
     try:
         q = ureg.Quantity(1.0, unit.replace("µ", "u"))
-    except (
-        pint.errors.UndefinedUnitError,
-        pint.errors.DefinitionSyntaxError,
-        AttributeError,
-        TypeError,
-        ValueError,
-        AssertionError,
-    ) as err:
+    except Exception as err:  # noqa: BLE001  (pint's parser raises many kinds, tokenize's too)
         raise InputError(f"{what}: {unit!r} is not a unit pint knows ({err})") from None
     _check_dimension(q, kind, what)
     return _clean(float(q.to(SI_UNITS[kind] or ureg.dimensionless).magnitude))

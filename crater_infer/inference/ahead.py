@@ -20,15 +20,18 @@ JAX version; user laws (whose code the key cannot see) are exported afresh per p
 import concurrent.futures
 import functools
 import hashlib
+import importlib
+import json
 import os
-import pickle
 from pathlib import Path
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-FORMAT = 1  # of the files in the store
+FORMAT = 2  # of the files in the store
+MAGIC = b"crater-infer export 2\n"  # then the SHA-256 of the rest, then the rest
+TRUSTED = ("crater_infer.", "blackjax.", "numpyro.")  # whose NamedTuples a stored tree names
 
 
 @functools.cache
@@ -71,7 +74,10 @@ class Program:
     across processes; without it the program is exported for this process only.
     """
 
-    def __init__(self, fn, example, key=None):
+    def __init__(self, fn, example, key=None, name="", before_export=None):
+        self.name = name
+        self.compile_s = None  # CPU seconds of this thread compiling (or loading) it
+        self.loaded = False  # whether the export came from the store (not traced here)
         leaves, self.in_tree = jax.tree_util.tree_flatten(example)
         self.avals = _avals(leaves)
         self.path = None
@@ -82,19 +88,46 @@ class Program:
             ).hexdigest()
             self.path = folder / f"{digest}.bin"
         exported = self._load()
+        self.loaded = exported is not None
         if exported is None:
+            if before_export is not None:  # what tracing ``fn`` needs done first
+                before_export()
             exported = self._export(fn)
         self._lowered = jax.jit(exported.call).lower(*self.avals)
-        self._future = _pool().submit(self._lowered.compile)
+        self._future = _pool().submit(self._compile)
+
+    def _compile(self):
+        import time
+
+        t = time.thread_time()
+        try:
+            return self._lowered.compile()
+        finally:
+            self.compile_s = time.thread_time() - t
+
+    def size(self) -> int:
+        """The size of the lowered program (characters of its StableHLO text)."""
+        return len(self._lowered.as_text())
 
     def _load(self):
-        if self.path is None or not self.path.exists():
+        """The stored export, if a whole and sound one is there; None otherwise (a missing,
+        truncated, foreign or damaged file is exported afresh, never trusted)."""
+        if self.path is None:
             return None
         try:
-            blob = pickle.loads(self.path.read_bytes())
-            self.out_tree = blob["out_tree"]
-            return jax.export.deserialize(blob["exported"])
-        except Exception:  # noqa: BLE001  (a damaged or foreign file: export afresh)
+            blob = self.path.read_bytes()
+        except OSError:
+            return None
+        if not blob.startswith(MAGIC) or len(blob) < len(MAGIC) + 40:
+            return None
+        digest, body = blob[len(MAGIC) : len(MAGIC) + 32], blob[len(MAGIC) + 32 :]
+        if hashlib.sha256(body).digest() != digest:
+            return None
+        try:
+            n = int.from_bytes(body[:8], "little")
+            self.out_tree = tree_from_json(json.loads(body[8 : 8 + n]))
+            return jax.export.deserialize(bytearray(body[8 + n :]))
+        except Exception:  # noqa: BLE001  (sound bytes of another layout: export afresh)
             return None
 
     def _export(self, fn):
@@ -108,11 +141,13 @@ class Program:
         exported = jax.export.export(jax.jit(flat))(*self.avals)
         self.out_tree = box["tree"]
         if self.path is not None:
-            blob = {"out_tree": self.out_tree, "exported": exported.serialize()}
+            tree = json.dumps(tree_to_json(self.out_tree)).encode()
+            body = len(tree).to_bytes(8, "little") + tree + bytes(exported.serialize())
+            blob = MAGIC + hashlib.sha256(body).digest() + body
             tmp = self.path.with_name(f".{self.path.name}.{os.getpid()}")
             try:
                 self.path.parent.mkdir(parents=True, exist_ok=True)
-                tmp.write_bytes(pickle.dumps(blob))
+                tmp.write_bytes(blob)
                 os.replace(tmp, self.path)  # atomic: a concurrent process sees all or nothing
             except OSError:  # a full or read-only store: this process keeps its export
                 tmp.unlink(missing_ok=True)
@@ -135,3 +170,53 @@ def signature(args) -> tuple:
     """What a Program is compiled for: the arguments' structure, shapes and dtypes."""
     leaves, tree = jax.tree_util.tree_flatten(args)
     return (str(tree), _avals(leaves))
+
+
+def tree_to_json(treedef):
+    """A pytree structure as JSON: lists, tuples, dicts, None and NamedTuples (by name).
+
+    What the store keeps instead of a pickle: reading it back builds containers and
+    NamedTuples of trusted modules only, and runs no other code.
+    """
+
+    def encode(node):
+        if isinstance(node, int):  # a leaf's index
+            return node
+        if node is None:
+            return {"none": 1}
+        if isinstance(node, tuple) and hasattr(node, "_fields"):
+            cls = type(node)
+            return {"nt": f"{cls.__module__}:{cls.__qualname__}", "of": [encode(v) for v in node]}
+        if isinstance(node, (tuple, list)):
+            return {"tuple" if isinstance(node, tuple) else "list": [encode(v) for v in node]}
+        if isinstance(node, dict):
+            return {"dict": [[k, encode(v)] for k, v in node.items()]}
+        raise TypeError(f"cannot store a pytree node of type {type(node).__name__}")
+
+    skeleton = jax.tree_util.tree_unflatten(treedef, list(range(treedef.num_leaves)))
+    return encode(skeleton)
+
+
+def tree_from_json(data):
+    """The pytree structure :func:`tree_to_json` wrote."""
+
+    def decode(node):
+        if isinstance(node, int):
+            return node
+        if "none" in node:
+            return None
+        if "nt" in node:
+            module, _, name = node["nt"].partition(":")
+            if not module.startswith(TRUSTED):
+                raise ValueError(f"untrusted type {node['nt']}")
+            cls = importlib.import_module(module)
+            for part in name.split("."):
+                cls = getattr(cls, part)
+            return cls(*(decode(v) for v in node["of"]))
+        if "tuple" in node:
+            return tuple(decode(v) for v in node["tuple"])
+        if "list" in node:
+            return [decode(v) for v in node["list"]]
+        return {k: decode(v) for k, v in node["dict"]}
+
+    return jax.tree_util.tree_structure(decode(data))

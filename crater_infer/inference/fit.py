@@ -116,6 +116,7 @@ def fit(
         raise InputError(f"mcse must be a fraction between 0 and 1, or None (got {mcse!r})")
     sampler = None
     with compile_time() as compiled:
+        programs_before = None
         t_start = time.perf_counter()
         problem = build_problem(
             campaign,
@@ -129,6 +130,7 @@ def fit(
         )
         t_setup = time.perf_counter()
         info = model_transforms(problem)
+        programs_before = set(map(id, info.programs()))
         # every program of the fit, compiling side by side while the mode is found
         info.mode_program(problem.data, problem.obs)
         if method == "nuts":
@@ -181,6 +183,13 @@ def fit(
         "mode": t_mode - t_setup,
         "sampling": t_sample - t_mode,  # warmup and draws, or the optimisation and draws
         "postprocess": t_end - t_sample,
+    }
+    # the programs this fit made: each one's compile CPU seconds and whether its export came
+    # from the store (a second process neither traces nor, with JAX's cache, compiles)
+    runtime["programs"] = {
+        p.name: {"compile_cpu_s": p.compile_s, "from_store": p.loaded}
+        for p in info.programs()
+        if id(p) not in programs_before
     }
     ess = [p["ess_bulk"] for p in parameters.values() if math.isfinite(p["ess_bulk"])]
     if ess and runtime["sampling"] > 0:

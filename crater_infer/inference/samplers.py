@@ -80,11 +80,24 @@ class NutsRunner:
         c, d = self.num_chains, self.info.unravel_size
         keys = jax.ShapeDtypeStruct((c, 2), np.uint32)  # a PRNG key per chain
         u0, mass = (jax.ShapeDtypeStruct(shape, np.float64) for shape in ((c, d), (d, d)))
-        init = self.info.program(f"{self.name}-init", self._init_fn, (keys, u0, mass, data, obs))
+        example = (keys, u0, mass, data, obs)
+        init = self.info.program(f"{self.name}-init", self._init_fn, example)
+
+        def settings_ready():
+            # NumPyro's sample_kernel reads settings (tree depth, the adaptation's update)
+            # that its init_kernel keeps in closure variables: where the initialisation
+            # came from the store, trace it (abstractly, nothing runs) before the steps,
+            # so tracing them never depends on which programs a cache folder held
+            if init.loaded:
+                jax.eval_shape(self._init_fn, *example)
+
         state = init.out_shapes()
         out = _buffers(state, self.draws)
         steps = self.info.program(
-            f"{self.name}-steps", self._steps_fn, (state, out, 0, self.CHUNK, data, obs)
+            f"{self.name}-steps",
+            self._steps_fn,
+            (state, out, 0, self.CHUNK, data, obs),
+            before_export=settings_ready,
         )
         return init, steps
 

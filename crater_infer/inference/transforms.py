@@ -57,13 +57,18 @@ class Transforms:
     store_key: str | None = None  # names the structure across processes (None: this one only)
     compiled: dict = field(default_factory=dict)  # samplers and predictive draws by budget
 
-    def program(self, name, fn, example) -> Program:
-        """``fn`` compiled ahead for arguments shaped like ``example`` (made once)."""
+    def program(self, name, fn, example, before_export=None) -> Program:
+        """``fn`` compiled ahead for arguments shaped like ``example`` (made once);
+        ``before_export`` runs first where ``fn`` must be traced (not loaded)."""
         key = ("program", name, signature(example))
         if key not in self.compiled:
             store = None if self.store_key is None else f"{self.store_key}|{name}"
-            self.compiled[key] = Program(fn, example, store)
+            self.compiled[key] = Program(fn, example, store, name=name, before_export=before_export)
         return self.compiled[key]
+
+    def programs(self) -> list[Program]:
+        """Every program made for this structure, in the order made."""
+        return [p for p in self.compiled.values() if isinstance(p, Program)]
 
     @functools.cached_property
     def unravel_size(self) -> int:
@@ -159,6 +164,9 @@ def model_transforms(problem) -> Transforms:
     for the process (the last ``CACHE_SIZE``), so a second campaign of the same
     structure reuses every compiled function: no tracing, no compilation.
     """
+    from .._config import default_compilation_cache
+
+    default_compilation_cache()  # compiled programs kept on disk, as on the command line
     key = structure_key(problem)
     if key in _CACHE:
         _CACHE.move_to_end(key)

@@ -1,0 +1,159 @@
+"""The NUTS kernel: NumPyro's ``hmc()`` (the package's), NUTS assembled from NumPyro's pure
+pieces, and BlackJAX's NUTS (``benchmarks/pure_kernels.py``), on the same potential.
+
+Both run NUTS in the same fixed dense metric (the Laplace covariance), the step size
+adapted by dual averaging over the same warmup, the chains vectorised, on the same
+potential (NumPyro's ``potential_energy`` of the flat unconstrained vector). For each
+kernel and campaign, in a fresh process with the compilation caches off:
+
+- XLA compile CPU-seconds of the initialisation and steps programs,
+- the size of the lowered steps program (characters of StableHLO text),
+- leapfrog steps per draw,
+- ESS per second of sampling, warm (a second fit in the same process), the smallest bulk
+  ESS over the parameters divided by the sampling phase's wall time.
+
+NumPyro's ``hmc()`` keeps its settings (tree depth, the adaptation's update) in closure
+variables that its ``init_kernel`` sets; the package traces the initialisation
+(abstractly) before tracing the steps wherever the initialisation came from the store.
+The other two take every setting as an argument or state.
+
+    python -m benchmarks.kernels     # writes benchmarks/results/kernels.json
+"""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+KERNELS = ("numpyro-hmc", "numpyro-pure", "blackjax")
+CAMPAIGNS = {"zhao2015-design (sh, 5 observables)": ROOT / "data" / "zhao2015-design"}
+
+CHILD = r"""
+import json, sys, time
+import functools
+import jax, jax.numpy as jnp, numpy as np
+import crater_infer as ci
+from crater_infer.inference import samplers
+
+kernel, campaign, blocks = sys.argv[1], sys.argv[2], sys.argv[3]
+blocks = tuple(blocks.split(",")) if blocks else None
+
+if kernel != "numpyro-hmc":  # the package's runner is NumPyro's hmc()
+    from benchmarks import pure_kernels
+
+    samplers.NutsRunner = {
+        "numpyro-pure": pure_kernels.PureRunner,
+        "blackjax": pure_kernels.BlackjaxRunner,
+    }[kernel]
+
+ci.disable_compilation_cache()
+t, cpu0 = time.perf_counter(), time.process_time()
+cold = ci.fit(campaign, "sh", blocks=blocks)
+cold_s, cold_cpu = time.perf_counter() - t, time.process_time() - cpu0
+warm = ci.fit(campaign, "sh", blocks=blocks, seed=1)
+runner = warm.sampler
+init, steps = runner.programs(warm.problem.data, warm.problem.obs)
+cpu = {"init": init.compile_s, "steps": steps.compile_s}  # the compiling thread's CPU time
+n_steps = np.asarray(warm.datatree.sample_stats["n_steps"].values)
+ess = min(p["ess_bulk"] for p in warm.parameters.values())
+print(json.dumps({
+    "kernel": kernel,
+    "cold_fit_s": cold_s,
+    "cold_fit_cpu_s": cold_cpu,
+    "cold_xla_compile_s": cold.runtime["compile"],
+    "compile_cpu_s": cpu,
+    "lowered_chars": {"init": init.size(), "steps": steps.size()},
+    "leapfrog_per_draw": float(n_steps.mean()),
+    "draws": int(n_steps.size),
+    "sampling_s_warm": warm.runtime["sampling"],
+    "min_ess_bulk": ess,
+    "ess_per_s_warm": ess / warm.runtime["sampling"],
+    "means": {k: v["mean"] for k, v in warm.parameters.items()},
+    "divergences": warm.diagnostics["divergences"],
+}))
+"""
+
+
+def run_one(kernel, campaign, blocks=""):
+    env = {**os.environ, "CRATER_INFER_JAX_CACHE": "off"}
+    out = subprocess.run(
+        [sys.executable, "-c", CHILD, kernel, str(campaign), blocks],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=ROOT,
+        check=True,
+    )
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(out=HERE / "results" / "kernels.json"):
+    from benchmarks.overhead import _commit
+
+    results = {"commit": _commit(), "campaigns": {}}
+    cases = dict(CAMPAIGNS)
+    for name, campaign in cases.items():
+        for blocks in ("", "Dc"):
+            label = name if not blocks else f"{name.split(' ')[0]} (sh, D_c only)"
+            results["campaigns"][label] = {
+                kernel: run_one(kernel, campaign, blocks) for kernel in KERNELS
+            }
+            print(label, json.dumps(results["campaigns"][label], indent=1)[:2000], flush=True)
+    Path(out).write_text(json.dumps(results, indent=2))
+    write_section(results)
+    return results
+
+
+START, END = "<!-- kernels: written by benchmarks/kernels.py -->", "<!-- /kernels -->"
+
+
+def write_section(results, path=HERE / "RESULTS.md"):
+    rows = []
+    for campaign, by_kernel in results["campaigns"].items():
+        for kernel, r in by_kernel.items():
+            rows.append(
+                f"| {campaign} | {kernel} | {r['compile_cpu_s']['init']:.1f} + "
+                f"{r['compile_cpu_s']['steps']:.1f} | {r['lowered_chars']['steps'] / 1e3:.0f}k | "
+                f"{r['leapfrog_per_draw']:.2f} | {r['sampling_s_warm']:.2f} s | "
+                f"{r['ess_per_s_warm']:.0f} | {r['cold_fit_s']:.1f} s, "
+                f"{r['cold_fit_cpu_s']:.0f} CPU s |"
+            )
+    section = "\n".join(
+        [
+            START,
+            "## The NUTS kernel",
+            "",
+            f"`python -m benchmarks.kernels`, commit {results['commit']}: the same potential, "
+            "metric (the Laplace covariance), starting points, warmup (200, step size only) and "
+            "early stopping; compile CPU-seconds of the initialisation and steps programs "
+            "(the compiling thread's CPU time; XLA's own worker threads add to it), the steps "
+            "program's StableHLO size, "
+            "leapfrog steps per draw, and the warm sampling phase (warmup and draws) with its "
+            "smallest bulk ESS per second.",
+            "",
+            "| campaign | kernel | compile CPU s (init + steps) | steps program | leapfrog "
+            "per draw | sampling, warm | min ESS/s | cold fit (wall, process CPU) |",
+            "|---|---|---|---|---|---|---|---|",
+            *rows,
+            "",
+            "The package keeps NumPyro's `hmc()`: it compiles no slower and samples fastest "
+            "on the full model. Its settings live in closure variables that its `init_kernel` "
+            "sets, so the package traces the initialisation (abstractly, nothing runs) before "
+            "tracing the steps wherever the initialisation's export came from the store: "
+            "tracing the steps never depends on which programs a cache folder held.",
+            END,
+        ]
+    )
+    text = path.read_text() if path.exists() else ""
+    if START in text and END in text:
+        text = text[: text.index(START)] + section + text[text.index(END) + len(END) :]
+    else:
+        text = text.rstrip("\n") + "\n\n" + section + "\n"
+    path.write_text(text)
+
+
+if __name__ == "__main__":
+    main(*sys.argv[1:])
