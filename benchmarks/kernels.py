@@ -119,7 +119,7 @@ def write_section(results, path=HERE / "RESULTS.md"):
                 f"{r['compile_cpu_s']['steps']:.1f} | {r['lowered_chars']['steps'] / 1e3:.0f}k | "
                 f"{r['leapfrog_per_draw']:.2f} | {r['sampling_s_warm']:.2f} s | "
                 f"{r['ess_per_s_warm']:.0f} | {r['cold_fit_s']:.1f} s, "
-                f"{r['cold_fit_cpu_s']:.0f} CPU s |"
+                f"{r['cold_fit_cpu_s']:.0f} CPU s, XLA {r['cold_xla_compile_s']:.0f} s |"
             )
     section = "\n".join(
         [
@@ -134,13 +134,16 @@ def write_section(results, path=HERE / "RESULTS.md"):
             "leapfrog steps per draw, and the warm sampling phase (warmup and draws) with its "
             "smallest bulk ESS per second.",
             "",
-            "| campaign | kernel | compile CPU s (init + steps) | steps program | leapfrog "
-            "per draw | sampling, warm | min ESS/s | cold fit (wall, process CPU) |",
+            "| campaign | kernel | compiling thread CPU s (init + steps) | steps program | leapfrog "
+            "per draw | sampling, warm | min ESS/s | cold fit (wall, process CPU, XLA compiling) |",
             "|---|---|---|---|---|---|---|---|",
             *rows,
             "",
-            "The package keeps NumPyro's `hmc()`: it compiles no slower and samples fastest "
-            "on the full model. Its settings live in closure variables that its `init_kernel` "
+            "XLA's compile time (summed over every program of the fit) is what a cold fit "
+            "waits for, and it is the same for the three kernels within 10%: the kernel is not "
+            "what makes a cold fit slow; the potential (the E* solve inside every leapfrog "
+            "step) is. The package keeps NumPyro's `hmc()`: it samples fastest, 1.8 to 2.1 "
+            "times the ESS per second of the others on the full model. Its settings live in closure variables that its `init_kernel` "
             "sets, so the package traces the initialisation (abstractly, nothing runs) before "
             "tracing the steps wherever the initialisation's export came from the store: "
             "tracing the steps never depends on which programs a cache folder held.",
