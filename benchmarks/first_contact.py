@@ -92,9 +92,34 @@ def main(out=HERE / "results" / "first_contact.json"):
     return results
 
 
+WHY = """Why the targets are not met, what was tried, and what would meet them (measured on
+the commit above):
+
+- A cold fit waits for XLA. On `zhao2015-design` (sh, every observable) the fit's programs
+  take about 46 CPU-seconds of XLA compiling on 2 cores; compiled one at a time, the mode
+  finder (Newton steps with the Hessian) takes about 7 s of wall time, NUTS's
+  initialisation 4 s and its steps 7 s, the posterior and prior predictive passes 2 and 3 s.
+  Compiled side by side they already keep both cores busy (26 s wall, 48 s of process
+  CPU), so compiling the three laws of `report --demo` side by side would not pay here.
+- The NUTS kernel is not the cost: NumPyro's `hmc()`, NUTS from NumPyro's pure pieces and
+  BlackJAX's NUTS compile within 10% of each other (the kernels section); NumPyro's
+  `hmc()` samples fastest and is kept.
+- XLA's cheap optimisation (`xla_backend_optimization_level=0`,
+  `xla_llvm_disable_expensive_passes`) for the programs that run once (the mode finder and
+  the predictive passes) cut XLA's compile time by 4% and left the cold fit's wall time as
+  it was (27.2 s against 25.9 s): dropped.
+- A second process (7.3 s) spends about 2.6 s importing JAX, NumPyro, ArviZ and xarray,
+  about 2.5 s deserializing its six executables from JAX's cache, and 1.7 s sampling.
+- What would meet them: smaller programs. The potential solves for E* inside every
+  leapfrog step and every Newton step (a bracketed root search in a while loop,
+  differentiated twice for the Hessian); a fixed number of safeguarded Newton steps from a
+  closed-form start, and a mode finder on the gradient alone (quasi-Newton) with the
+  Hessian computed once at the end, would shrink the two largest programs."""
+
+
 def write_section(results, path=HERE / "RESULTS.md"):
     rows = [
-        f"| `crater-infer {name.split(',')[0]}`{name[len(name.split(',')[0]) :]} | "
+        f"| `crater-infer {name.rsplit(', ', 1)[0]}`, {name.rsplit(', ', 1)[1]} | "
         f"{wall:.1f} s | {TARGETS.get(name, '-')} s | "
         f"{'yes' if name in TARGETS and wall <= TARGETS[name] else 'no'} |"
         for name, wall in results["rows"].items()
@@ -112,6 +137,8 @@ def write_section(results, path=HERE / "RESULTS.md"):
             "| what | wall time | target | met |",
             "|---|---|---|---|",
             *rows,
+            "",
+            WHY,
             END,
         ]
     )

@@ -134,8 +134,9 @@ def write_section(results, path=HERE / "RESULTS.md"):
             "leapfrog steps per draw, and the warm sampling phase (warmup and draws) with its "
             "smallest bulk ESS per second.",
             "",
-            "| campaign | kernel | compiling thread CPU s (init + steps) | steps program | leapfrog "
-            "per draw | sampling, warm | min ESS/s | cold fit (wall, process CPU, XLA compiling) |",
+            "| campaign | kernel | compiling thread CPU s (init + steps) | steps program "
+            "| leapfrog per draw | sampling, warm | min ESS/s "
+            "| cold fit (wall, process CPU, XLA compiling) |",
             "|---|---|---|---|---|---|---|---|",
             *rows,
             "",
@@ -143,9 +144,10 @@ def write_section(results, path=HERE / "RESULTS.md"):
             "waits for, and it is the same for the three kernels within 10%: the kernel is not "
             "what makes a cold fit slow; the potential (the E* solve inside every leapfrog "
             "step) is. The package keeps NumPyro's `hmc()`: it samples fastest, 1.8 to 2.1 "
-            "times the ESS per second of the others on the full model. Its settings live in closure variables that its `init_kernel` "
-            "sets, so the package traces the initialisation (abstractly, nothing runs) before "
-            "tracing the steps wherever the initialisation's export came from the store: "
+            "times the ESS per second of the others on the full model. Its settings live in "
+            "closure variables that its `init_kernel` sets, so the package traces the "
+            "initialisation (abstractly, nothing runs) before tracing the steps wherever "
+            "the initialisation's export came from the store: "
             "tracing the steps never depends on which programs a cache folder held.",
             END,
         ]

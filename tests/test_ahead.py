@@ -28,7 +28,7 @@ ci.enable_compilation_cache(sys.argv[2])
 r = ci.fit(sys.argv[1], "sh", chains=2, draws=250, warmup=150, seed=5)
 print(json.dumps({"traced": traced, "beta": r.datatree.posterior["beta"].values.tolist(),
                   "ppc": r.datatree.posterior_predictive["Dc"].values[0, :3].tolist(),
-                  "files": {p.name: str(p.path) for p in r.info.programs()}}))
+                  "files": {p.name: str(p.path) for p in r.transforms.programs()}}))
 """
 
 
@@ -149,7 +149,9 @@ def test_the_package_never_unpickles():
     root = Path(ahead.__file__).resolve().parents[1]
     for path in root.rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
-            names = [a.name for a in getattr(node, "names", [])]
+            if not isinstance(node, (ast.Import, ast.ImportFrom)):
+                continue
+            names = [a.name for a in node.names]
             module = getattr(node, "module", None) or ""
             assert "pickle" not in names and not module.startswith("pickle"), path
 
@@ -174,3 +176,18 @@ def test_the_python_api_keeps_compiled_programs_by_default(tmp_path):
         [sys.executable, "-c", off, str(ds_path)], env=env, check=True, capture_output=True
     )
     assert not (tmp_path / "home2" / ".cache" / "crater_infer").exists()
+
+
+def test_stored_output_trees_come_back_as_they_were(tmp_path, monkeypatch):
+    monkeypatch.setattr(ahead, "store_folder", lambda: tmp_path)
+
+    def fn(x):  # a dict with tuple keys, a NamedTuple, None, lists: what the programs return
+        from crater_infer.physics import Impact
+
+        return {("ll", "Dc"): x, ("ppc", "Dc"): [x, None]}, {"impact": Impact(*([x] * 8))}
+
+    first = ahead.Program(fn, (jnp.ones(2),), key="trees")
+    again = ahead.Program(fn, (jnp.ones(2),), key="trees")
+    assert again.loaded and again.out_tree == first.out_tree
+    out = again(jnp.arange(2.0))
+    assert np.array_equal(np.asarray(out[0][("ll", "Dc")]), [0.0, 1.0])

@@ -23,6 +23,7 @@ import hashlib
 import importlib
 import json
 import os
+import time
 from pathlib import Path
 
 import jax
@@ -30,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 FORMAT = 2  # of the files in the store
+
 MAGIC = b"crater-infer export 2\n"  # then the SHA-256 of the rest, then the rest
 TRUSTED = ("crater_infer.", "blackjax.", "numpyro.")  # whose NamedTuples a stored tree names
 
@@ -97,8 +99,6 @@ class Program:
         self._future = _pool().submit(self._compile)
 
     def _compile(self):
-        import time
-
         t = time.thread_time()
         try:
             return self._lowered.compile()
@@ -189,8 +189,12 @@ def tree_to_json(treedef):
             return {"nt": f"{cls.__module__}:{cls.__qualname__}", "of": [encode(v) for v in node]}
         if isinstance(node, (tuple, list)):
             return {"tuple" if isinstance(node, tuple) else "list": [encode(v) for v in node]}
-        if isinstance(node, dict):
-            return {"dict": [[k, encode(v)] for k, v in node.items()]}
+        if isinstance(node, dict):  # keys: strings, or tuples of strings (("ll", "Dc"))
+            return {
+                "dict": [
+                    [list(k) if isinstance(k, tuple) else k, encode(v)] for k, v in node.items()
+                ]
+            }
         raise TypeError(f"cannot store a pytree node of type {type(node).__name__}")
 
     skeleton = jax.tree_util.tree_unflatten(treedef, list(range(treedef.num_leaves)))
@@ -217,6 +221,6 @@ def tree_from_json(data):
             return tuple(decode(v) for v in node["tuple"])
         if "list" in node:
             return [decode(v) for v in node["list"]]
-        return {k: decode(v) for k, v in node["dict"]}
+        return {tuple(k) if isinstance(k, list) else k: decode(v) for k, v in node["dict"]}
 
     return jax.tree_util.tree_structure(decode(data))

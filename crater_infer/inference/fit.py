@@ -19,13 +19,12 @@ from .. import physics as ph
 from ..errors import InputError
 from .datatree import build_datatree, fit_attrs, predictive_draws
 from .diagnostics import diagnose, misfit_checks, model_checks, summarise
-from .mode import laplace_log_evidence, posterior_mode
+from .mode import posterior_mode
 from .problem import build_problem
 from .result import FitResult
-from .samplers import laplace_draws, nuts_sampler, run_nuts, run_svi
+from .samplers import METHODS, Sampling
 from .transforms import model_transforms
 
-METHODS = ("nuts", "svi", "laplace")
 MCSE = 0.02
 """NUTS stops drawing once every parameter's Monte Carlo standard error of the mean is
 below this fraction of its posterior sd (checked every 250 draws; ``draws`` is the most)."""
@@ -133,29 +132,18 @@ def fit(
         programs_before = set(map(id, info.programs()))
         # every program of the fit, compiling side by side while the mode is found
         info.mode_program(problem.data, problem.obs)
-        if method == "nuts":
-            sampler = nuts_sampler(info, chains, draws, warmup, target_accept)
-            sampler.programs(problem.data, problem.obs)
+        how = METHODS[method]
+        sampling = Sampling(chains, draws, warmup, mcse, target_accept, svi_steps, progress)
+        sampler = how.prepare(info, problem, sampling)
         predictive_draws(info, problem, prior_draws)
         mode = posterior_mode(problem, info)
         t_mode = time.perf_counter()
         key = jax.random.PRNGKey(seed)
         k_init, k_run, k_ppc, k_prior = jax.random.split(key, 4)
-        sample_stats, extra, posterior = {}, {}, None
-        if method == "nuts":
-            posterior, sample_stats = run_nuts(
-                sampler, info, problem.data, problem.obs, mode, k_init, k_run, progress, mcse
-            )
-        elif method == "laplace":
-            flat = laplace_draws(mode, k_run, (chains, draws))
-            extra["log_evidence_laplace"] = laplace_log_evidence(mode)
-        else:
-            flat, elbo = run_svi(
-                problem, mode, info, k_run, k_ppc, chains, draws, svi_steps, progress
-            )
-            extra["elbo"] = elbo
+        drawn = how.draw(problem, info, mode, sampler, (k_init, k_run, k_ppc), sampling)
+        sample_stats, extra, posterior = drawn.stats, drawn.extra, drawn.posterior
         if posterior is None:
-            posterior = info.constrain(flat, problem.data, problem.obs)
+            posterior = info.constrain(drawn.flat, problem.data, problem.obs)
         t_sample = time.perf_counter()
         max_draws, draws = draws, next(iter(posterior.values())).shape[1]  # fewer if stopped early
         dt = build_datatree(
@@ -164,7 +152,7 @@ def fit(
         group_constants = add_group_constants(dt, problem)
         t_end = time.perf_counter()
     dt.attrs.update(fit_attrs(problem, method, seed, chains, draws, warmup, mode, target_accept))
-    if method == "nuts":
+    if how.mcmc:
         dt.attrs.update(max_draws=int(max_draws), mcse_target=float(mcse or 0.0))
     parameters, diagnostics = diagnose(dt, problem.spec.parameter_names(), method, mode.converged)
     if group_constants:  # the pooled prefactor of each liquid and bed, e.g. C_grain[glass-90um]

@@ -1,6 +1,7 @@
 """The samplers: NUTS in the Laplace metric, SVI from the Laplace fit, Laplace draws."""
 
 import functools
+from dataclasses import dataclass, field
 
 import jax
 import jax.numpy as jnp
@@ -276,3 +277,106 @@ def run_svi(problem, mode, info, k_run, k_draw, chains, draws, steps, progress):
     flat_guide = loc + jax.random.normal(k_draw, (chains, draws, loc.shape[0])) @ tril.T
     flat = jnp.empty_like(flat_guide).at[..., perm].set(flat_guide)
     return flat, float(-np.asarray(result.losses)[-100:].mean())
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """How a fit draws: the options every method reads (defaults in one place)."""
+
+    chains: int = 4
+    draws: int = 1000
+    warmup: int = 200
+    mcse: float | None = 0.02
+    target_accept: float = 0.85
+    svi_steps: int = 2000
+    progress: bool = False
+
+
+@dataclass
+class Draws:
+    """What a method returns: flat unconstrained draws (chains, draws, d) or constrained
+    ones, the sampler's statistics (MCMC only) and anything else to record."""
+
+    flat: object = None
+    posterior: dict | None = None
+    stats: dict = field(default_factory=dict)
+    extra: dict = field(default_factory=dict)
+
+
+class Method:
+    """One way to draw from a campaign's posterior, once its mode and Laplace covariance
+    are known: ``prepare`` (compile ahead, while the mode is found), then ``draw``."""
+
+    name = ""
+    mcmc = False  # draws from Markov chains: sample_stats, R-hat, divergences, refits
+
+    def prepare(self, info, problem, sampling: Sampling):
+        """Start compiling what ``draw`` will run; returns the sampler kept on the fit."""
+        return None
+
+    def draw(self, problem, info, mode, sampler, keys, sampling: Sampling) -> Draws:
+        raise NotImplementedError
+
+
+class Nuts(Method):
+    """NUTS in the Laplace metric, chains started from the Laplace approximation."""
+
+    name, mcmc = "nuts", True
+
+    def prepare(self, info, problem, sampling):
+        runner = nuts_sampler(
+            info, sampling.chains, sampling.draws, sampling.warmup, sampling.target_accept
+        )
+        runner.programs(problem.data, problem.obs)
+        return runner
+
+    def draw(self, problem, info, mode, sampler, keys, sampling):
+        k_init, k_run, _ = keys
+        posterior, stats = run_nuts(
+            sampler,
+            info,
+            problem.data,
+            problem.obs,
+            mode,
+            k_init,
+            k_run,
+            sampling.progress,
+            sampling.mcse,
+        )
+        return Draws(posterior=posterior, stats=stats)
+
+
+class Laplace(Method):
+    """Draws of the Laplace approximation; its log evidence comes with it."""
+
+    name = "laplace"
+
+    def draw(self, problem, info, mode, sampler, keys, sampling):
+        from .mode import laplace_log_evidence
+
+        flat = laplace_draws(mode, keys[1], (sampling.chains, sampling.draws))
+        return Draws(flat=flat, extra={"log_evidence_laplace": laplace_log_evidence(mode)})
+
+
+class Svi(Method):
+    """SVI with a full-rank Gaussian guide started at the Laplace approximation."""
+
+    name = "svi"
+
+    def draw(self, problem, info, mode, sampler, keys, sampling):
+        _, k_run, k_draw = keys
+        flat, elbo = run_svi(
+            problem,
+            mode,
+            info,
+            k_run,
+            k_draw,
+            sampling.chains,
+            sampling.draws,
+            sampling.svi_steps,
+            sampling.progress,
+        )
+        return Draws(flat=flat, extra={"elbo": elbo})
+
+
+METHODS = {m.name: m for m in (Nuts(), Svi(), Laplace())}
