@@ -108,7 +108,7 @@ the commit above):
   `xla_llvm_disable_expensive_passes`) for the programs that run once (the mode finder and
   the predictive passes) cut XLA's compile time by 4% and left the cold fit's wall time as
   it was (27.2 s against 25.9 s): dropped.
-- A second process (7.3 s) spends about 2.6 s importing JAX, NumPyro, ArviZ and xarray,
+- A second process (about 7.5 s) spends about 2.6 s importing JAX, NumPyro, ArviZ and xarray,
   about 2.5 s deserializing its six executables from JAX's cache, and 1.7 s sampling.
 - What would meet them: smaller programs. The potential solves for E* inside every
   leapfrog step and every Newton step (a bracketed root search in a while loop,
@@ -118,6 +118,8 @@ the commit above):
 
 
 def write_section(results, path=HERE / "RESULTS.md"):
+    from benchmarks.sections import put_section
+
     rows = [
         f"| `crater-infer {name.rsplit(', ', 1)[0]}`, {name.rsplit(', ', 1)[1]} | "
         f"{wall:.1f} s | {TARGETS.get(name, '-')} s | "
@@ -142,12 +144,7 @@ def write_section(results, path=HERE / "RESULTS.md"):
             END,
         ]
     )
-    text = path.read_text() if path.exists() else ""
-    if START in text and END in text:
-        text = text[: text.index(START)] + section + text[text.index(END) + len(END) :]
-    else:
-        text = text.rstrip("\n") + "\n\n" + section + "\n"
-    path.write_text(text)
+    put_section(path, START, END, section)
 
 
 if __name__ == "__main__":

@@ -111,6 +111,8 @@ START, END = "<!-- kernels: written by benchmarks/kernels.py -->", "<!-- /kernel
 
 
 def write_section(results, path=HERE / "RESULTS.md"):
+    from benchmarks.sections import put_section
+
     rows = []
     for campaign, by_kernel in results["campaigns"].items():
         for kernel, r in by_kernel.items():
@@ -152,12 +154,7 @@ def write_section(results, path=HERE / "RESULTS.md"):
             END,
         ]
     )
-    text = path.read_text() if path.exists() else ""
-    if START in text and END in text:
-        text = text[: text.index(START)] + section + text[text.index(END) + len(END) :]
-    else:
-        text = text.rstrip("\n") + "\n\n" + section + "\n"
-    path.write_text(text)
+    put_section(path, START, END, section)
 
 
 if __name__ == "__main__":

@@ -192,31 +192,9 @@ class PureRunner:
         )
         return init, steps
 
-    def run(
-        self,
-        key,
-        u0,
-        inverse_mass,
-        data,
-        obs,
-        progress=False,
-        mcse=None,
-        limit=None,
-        step_size=None,
-    ):
-        """Flat unconstrained draws (chains, draws, d) and the sampler's statistics.
-
-        With ``mcse`` (a fraction), the draws stop after the first chunk at which every
-        coordinate's Monte Carlo standard error of the mean is estimated below ``mcse``
-        times its posterior sd (bulk ESS of at least 1 / mcse^2) and its R-hat below
-        1.01: the draws returned are then the first ones of the full run, to the bit.
-        ``limit`` draws at most that many per chain (refits, which need fewer).
-
-        With ``step_size`` (one per chain, a previous run's adapted ones) there is no
-        adaptation: ``BURN_IN`` iterations are run and dropped, then the draws. Refits
-        with a few observations held out start so, their posterior being the fit's
-        nearly: the step size the fit found serves them.
-        """
+    def run(self, key, u0, inverse_mass, data, obs, progress=False, mcse=None, **kw):
+        """As :meth:`crater_infer.inference.samplers.NutsRunner.run`, on this kernel."""
+        limit, step_size = kw.get("limit"), kw.get("step_size")
         init, steps = self.programs(data, obs)
         keys = jax.random.split(key, self.num_chains)
         state = init(keys, u0, data, obs)
@@ -252,16 +230,7 @@ class PureRunner:
                 done = start + n
                 break
         bar.close()
-        z, diverging, n_steps, energy, accept, potential = (np.asarray(o)[:, :done] for o in out)
-        stats = {
-            "diverging": diverging,
-            "n_steps": n_steps,
-            "energy": energy,
-            "acceptance_rate": accept,
-            "lp": -potential,
-            "step_size": np.repeat(adapted[:, None], done, axis=1),
-        }
-        return z, stats
+        return samplers.recorded(out, done, adapted)
 
 
 def blackjax_init(key, position, potential):

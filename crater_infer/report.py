@@ -110,7 +110,9 @@ def write_report(
         name: "".join(_img(png) for slug, png in drawn.items() if SECTION[slug] == name)
         for name in set(SECTION.values())
     }
-    parts = [_header(best, fits), _comparison_section(result, images["comparison"])]
+    misfit = any(m.get("misfits") for m in result.models[:1])
+    top = f"<p class='verdict{' misfit' if misfit else ''}'>{html.escape(result.verdict)}</p>"
+    parts = [top, _header(best, fits), _comparison_section(result, images["comparison"])]
     for name in sections_for(best.spec.blocks):
         parts.append(f'<section id="{name}"><h2>{html.escape(name)}</h2>{images[name]}</section>')
     parts.append(
@@ -296,6 +298,7 @@ td:first-child, th:first-child { text-align: left; }
 img { max-width: 100%; display: block; margin: .8em 0; }
 .verdict { font-size: 1.1em; background: #f3f6fa; padding: .6em; border-left: 4px solid #4a7; }
 .warn { color: #a50; }
+.verdict.misfit { border-left-color: #c60; background: #fdf5ec; }
 table.kv td { text-align: left; }
 """
 

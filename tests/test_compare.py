@@ -294,3 +294,47 @@ def test_compare_on_the_crater_diameter_alone_from_the_command_line(tmp_path, ca
     assert main([*argv, "--blocks", "Dc", "--criteria", "loo", "--draws", "300", "--json"]) == 0
     got = json.loads(capsys.readouterr().out)
     assert got["observables"] == ["Dc"] and got["best"] == "quarter"
+
+
+@pytest.mark.slow
+def test_a_verdict_never_crowns_a_law_that_misfits(tmp_path):
+    import jax.numpy as jnp
+
+    import crater_infer as ci
+    from crater_infer.comparison.verdict import verdict
+
+    # M-open: the truth has a viscous term that none of the compared laws has
+    def log_dc(p, x):
+        log_pi = jnp.log(x.E) - jnp.log(x.rho * 9.81) - 4 * jnp.log(x.D)
+        return (
+            jnp.log(p["C"]) + jnp.log(x.D) + p["beta"] * log_pi - p["kv"] * jnp.log1p(x.eta / 1e-3)
+        )
+
+    ci.register_law(
+        "truth-viscous",
+        log_dc,
+        {
+            "C": {"prior": {"dist": "lognormal", "loc": 0.59, "scale": 0.5}, "default": 1.74},
+            "beta": {"prior": {"dist": "uniform", "low": 0.143, "high": 0.25}, "default": 0.17},
+            "kv": {"prior": {"dist": "normal", "loc": 0.0, "scale": 0.5}, "default": 0.4},
+        },
+    )
+    try:
+        ds = campaign(tmp_path, law="truth-viscous", keep=("Dc",), seed=5)[0]
+    finally:
+        ci.unregister_law("truth-viscous")
+    result = compare(ds, ["sh", "quarter"], method="laplace", criteria=("loo",))
+    assert "clear winner" not in result.verdict
+    assert "misfits" in result.verdict and "trend with" in result.verdict, result.verdict
+    assert "04-add-your-own-law" in result.verdict
+    # a law that fits keeps its verdict; every law misfitting is said first
+    rows = [
+        {"model": "a", "elpd_diff": 0.0, "dse": 0.0, "weight": 1.0, "misfits": []},
+        {"model": "b", "elpd_diff": -50.0, "dse": 5.0, "weight": 0.0, "misfits": []},
+    ]
+    assert "clear winner" in verdict(rows, {}, ["Dc"])
+    trend = "misfit: the residuals of Dc trend with the viscosity (Spearman -0.86, p = 1e-27): x"
+    for r in rows:
+        r["misfits"] = [trend]
+    text = verdict(rows, {}, ["Dc"])
+    assert text.startswith("every law compared misfits") and "viscosity" in text

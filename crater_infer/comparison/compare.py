@@ -19,6 +19,7 @@ import xarray as xr
 from ..campaign import load_campaign
 from ..errors import InputError
 from ..inference import MCSE, WARMUP, fit, laplace_log_evidence
+from ..inference.diagnostics import misfit_checks
 from ..io import jsonable, write_result
 from .evidence import log_evidence
 from .logo import _group_labels, logo
@@ -80,6 +81,8 @@ class Comparison:
             )
         lines += self.notes
         lines.append(self.verdict)
+        if self.verdict.startswith("every law compared misfits"):  # said first, too
+            lines.insert(0, "WARNING: every law compared misfits these data (see the verdict)")
         return "\n".join(lines)
 
 
@@ -201,6 +204,8 @@ def compare(
             "per_observable": res["per_observable"],
             "fit_warnings": f.diagnostics["warnings"] if f.method == "nuts" else [],
             "fit_ok": bool(f.diagnostics.get("ok", True)),
+            # where the law's residuals trend with an input: the law misses the physics
+            "misfits": misfit_checks(f.datatree, f.spec.blocks),
         }
         if not row["fit_ok"]:
             notes.append(

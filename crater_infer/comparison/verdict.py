@@ -21,10 +21,41 @@ def _bayes_factor(lbf) -> str:
     return f"log Bayes factor {lbf['log_bf']:.1f} +- {lbf['err']:.2g}"
 
 
+ADD_A_LAW = (
+    "add a law that describes them (crater_infer.register_law; notebooks/04-add-your-own-law)"
+)
+
+
+def how_it_misfits(warning: str) -> str:
+    """``the residuals of Dc trend with the viscosity (Spearman -0.86, p = 1e-27)`` from a
+    fit's misfit warning."""
+    return warning.removeprefix("misfit: ").split("): ", 1)[0] + ")"
+
+
 def verdict(models, bf, observables):
-    """The verdict in words on ``models`` (ranked rows of sound fits)."""
+    """The verdict in words on ``models`` (ranked rows of sound fits).
+
+    Where the best law misfits (its residuals trend with an input), the verdict says it is
+    the best of those compared, that it misfits and how, never that it is a clear winner;
+    where every law misfits, it says so first.
+    """
     if not models:
         return "no fit passed its diagnostics; there is nothing to judge."
+    best = models[0]
+    if best.get("misfits"):
+        text = (
+            f"{best['model']} is the best of the laws compared on {', '.join(observables)}, "
+            f"but it misfits: {how_it_misfits(best['misfits'][0])}"
+        )
+        more = len(best["misfits"]) - 1
+        text += f" (and {more} more trend{'s' if more > 1 else ''})" if more > 0 else ""
+        if all(m.get("misfits") for m in models):
+            text = f"every law compared misfits these data. {text[0].upper()}{text[1:]}"
+        return f"{text}. Its lead says which law is least wrong, not that it is right: {ADD_A_LAW}."
+    return _ranked(models, bf, observables)
+
+
+def _ranked(models, bf, observables):
     best, others = models[0], models[1:]
     if not others:
         return f"only {best['model']} was fitted soundly; nothing to compare."

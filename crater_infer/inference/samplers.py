@@ -158,16 +158,22 @@ class NutsRunner:
                 done = start + n
                 break
         bar.close()
-        z, diverging, n_steps, energy, accept, potential = (np.asarray(o)[:, :done] for o in out)
-        stats = {
-            "diverging": diverging,
-            "n_steps": n_steps,
-            "energy": energy,
-            "acceptance_rate": accept,
-            "lp": -potential,
-            "step_size": np.repeat(adapted[:, None], done, axis=1),
-        }
-        return z, stats
+        return recorded(out, done, adapted)
+
+
+def recorded(out, done, step_size):
+    """(flat draws, the sampler's statistics) of the first ``done`` draws of the buffers
+    (position, divergence, leapfrog steps, energy, acceptance, potential per draw)."""
+    z, diverging, n_steps, energy, accept, potential = (np.asarray(o)[:, :done] for o in out)
+    stats = {
+        "diverging": diverging,
+        "n_steps": n_steps,
+        "energy": energy,
+        "acceptance_rate": accept,
+        "lp": -potential,
+        "step_size": np.repeat(np.asarray(step_size)[:, None], done, axis=1),
+    }
+    return z, stats
 
 
 BURN_IN = 50  # iterations dropped before the draws of a run that starts adapted (refits)
