@@ -11,6 +11,7 @@ import base64
 import html
 import io
 import json
+import math
 import time
 from pathlib import Path
 
@@ -47,6 +48,8 @@ def _g(value, digits=4):
     if value is None:
         return "-"
     if isinstance(value, float):
+        if not math.isfinite(value):  # no estimate (a Laplace evidence has no error)
+            return "-"
         return "0" if value == 0 else f"{value:.{digits}g}"  # never "-0"
     return str(value)
 
@@ -228,7 +231,7 @@ def _comparison_section(result, images) -> str:
     warns = "".join(f"<li>{html.escape(w)}</li>" for w in result.notes or [])
     return (
         "<section id='comparison'><h2>Which law do the data support?</h2>"
-        f"<p class='verdict'>{html.escape(result.verdict)}</p>{table}{images}"
+        f"{table}{images}"
         + (f"<h3>Bayes factors</h3><ul>{bf}</ul>" if bf else "")
         + (f"<h3>Notes</h3><ul>{warns}</ul>" if warns else "")
         + "</section>"

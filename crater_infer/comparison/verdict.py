@@ -50,7 +50,7 @@ def verdict(models, bf, observables):
         more = len(best["misfits"]) - 1
         text += f" (and {more} more trend{'s' if more > 1 else ''})" if more > 0 else ""
         if all(m.get("misfits") for m in models):
-            text = f"every law compared misfits these data. {text[0].upper()}{text[1:]}"
+            text = f"every law compared misfits these data; {text}"
         return f"{text}. Its lead says which law is least wrong, not that it is right: {ADD_A_LAW}."
     return _ranked(models, bf, observables)
 
