@@ -2,14 +2,9 @@
 
 import jax
 import jax.numpy as jnp
-import numpy as np
 
 from .result import FitResult
-from .samplers import run_nuts
-
-REFIT_DRAWS = 250
-"""Draws per chain of a NUTS refit (4 x 250 by default): a held-out observation's log
-predictive density, a mean over the draws, needs far fewer than the fit's constants."""
+from .samplers import METHODS
 
 
 def unconstrained_draws(result: FitResult):
@@ -36,33 +31,9 @@ def refit(result: FitResult, masks: dict, seed: int = 0, chains=None, draws=None
     fits refit by the Laplace approximation at the new mode.
     """
     result.ensure_problem()
-    problem, info = result.problem, result.transforms
-    data = problem.data.with_masks(masks)
-    key = jax.random.PRNGKey(seed)
-    k_init, k_run = jax.random.split(key)
-    if result.method == "nuts" and result.sampler is not None:
-        stats = result.datatree.get("sample_stats")
-        step_size = None  # fits saved before step sizes were recorded warm up again
-        if stats is not None and "step_size" in stats:
-            step_size = np.asarray(stats["step_size"].values)[:, -1]
-        posterior, _ = run_nuts(
-            result.sampler,
-            info,
-            data,
-            problem.obs,
-            result.mode,
-            k_init,
-            k_run,
-            limit=REFIT_DRAWS,
-            step_size=step_size,
-        )
-        return {k: v.reshape((-1,) + v.shape[2:]) for k, v in posterior.items()}
-    x, H, fx, it, converged, cov, _ = info.mode_program(data, problem.obs)(
-        result.mode.flat, (data, problem.obs)
-    )
-    n = (chains or 2) * (draws or 1000)
-    flat = x + jax.random.normal(k_run, (n, x.shape[0])) @ jnp.linalg.cholesky(cov).T
-    return info.constrain(flat, data, problem.obs)
+    data = result.problem.data.with_masks(masks)
+    keys = jax.random.split(jax.random.PRNGKey(seed))
+    return METHODS[result.method].refit(result, data, keys, chains or 2, draws or 1000)
 
 
 def pointwise_log_likelihood(result: FitResult, samples: dict) -> dict:

@@ -177,6 +177,9 @@ def recorded(out, done, step_size):
 
 
 BURN_IN = 50  # iterations dropped before the draws of a run that starts adapted (refits)
+REFIT_DRAWS = 250
+"""Draws per chain of a NUTS refit (4 x 250 by default): a held-out observation's log
+predictive density, a mean over the draws, needs far fewer than the fit's constants."""
 R_HAT = 1.01  # early stopping also waits for every R-hat to fall below this
 
 
@@ -323,6 +326,19 @@ class Method:
     def draw(self, problem, info, mode, sampler, keys, sampling: Sampling) -> Draws:
         raise NotImplementedError
 
+    def refit(self, result, data, keys, chains, draws) -> dict:
+        """Flat posterior draws of ``result``'s model on ``data`` (observations held out
+        by its masks): by default the Laplace approximation at the new mode."""
+        problem, info = result.problem, result.transforms
+        x, _, _, _, _, cov, _ = info.mode_program(data, problem.obs)(
+            result.mode.flat, (data, problem.obs)
+        )
+        flat = (
+            x
+            + jax.random.normal(keys[1], (chains * draws, x.shape[0])) @ jnp.linalg.cholesky(cov).T
+        )
+        return info.constrain(flat, data, problem.obs)
+
 
 class Nuts(Method):
     """NUTS in the Laplace metric, chains started from the Laplace approximation."""
@@ -350,6 +366,28 @@ class Nuts(Method):
             sampling.mcse,
         )
         return Draws(posterior=posterior, stats=stats)
+
+    def refit(self, result, data, keys, chains, draws):
+        """The fit's own chains rerun on the new data for ``REFIT_DRAWS`` draws, at the
+        fit's adapted step sizes after a short burn-in (a loaded fit, whose sampler is not
+        at hand, refits by the Laplace approximation)."""
+        if result.sampler is None:
+            return super().refit(result, data, keys, chains, draws)
+        stats = result.datatree.get("sample_stats")
+        step_size = None  # fits saved before step sizes were recorded warm up again
+        if stats is not None and "step_size" in stats:
+            step_size = np.asarray(stats["step_size"].values)[:, -1]
+        posterior, _ = run_nuts(
+            result.sampler,
+            result.transforms,
+            data,
+            result.problem.obs,
+            result.mode,
+            *keys,
+            limit=REFIT_DRAWS,
+            step_size=step_size,
+        )
+        return {k: v.reshape((-1,) + v.shape[2:]) for k, v in posterior.items()}
 
 
 class Laplace(Method):
