@@ -105,6 +105,7 @@ def _repair_damaged_entries() -> None:
         cls is None
         or getattr(cls.get, "_crater_infer", False)
         or not hasattr(cc, "decompress_executable")
+        or not hasattr(cc, "extract_executable_and_time")
     ):
         return
     original = cls.get

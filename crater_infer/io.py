@@ -191,7 +191,7 @@ def _move_in(tmp: Path, path: Path, directory: bool) -> None:
             else:
                 tmp.unlink()
         return
-    except (FileExistsError, IsADirectoryError, NotADirectoryError, OSError) as err:
+    except OSError as err:  # FileExistsError, or a folder over a folder that holds files
         if not os.path.lexists(path) and not isinstance(err, FileExistsError):
             raise
     kept = path.with_name(f"{_short(path.stem)}.{os.getpid()}{path.suffix}")

@@ -5,8 +5,6 @@ from pathlib import Path
 import numpy as np
 
 from .materials import GRAIN_PROPERTIES, LIQUID_PROPERTIES, grains, liquids, suggest
-from .materials import grains as _grains
-from .materials import liquids as _liquids
 from .schema import MATERIAL_COLUMNS
 from .table import Problems, numeric, read_table, require, texts
 
@@ -26,7 +24,8 @@ def read_materials_file(path: Path) -> tuple[dict, dict, list]:
     )
     problems.raise_if_any()
     values = numeric(table, MATERIAL_COLUMNS, problems)
-    liquids, grains, defined, warnings = {}, {}, {}, []
+    defined = {"liquid": {}, "grain": {}}  # name -> (first row, properties)
+    warnings = []
     for i, row in enumerate(table.rows):
         kind, name = table.columns["kind"][i], table.columns["name"][i]
         props = LIQUID_PROPERTIES if kind == "liquid" else GRAIN_PROPERTIES
@@ -39,8 +38,8 @@ def read_materials_file(path: Path) -> tuple[dict, dict, list]:
             continue
         source = (table.columns.get("source") or [None] * len(table.rows))[i] or f"{path.name}"
         entry = {p: float(values[p][i]) for p in props} | {"source": source}
-        if (kind, name) in defined:
-            first, before = defined[kind, name]
+        if name in defined[kind]:
+            first, before = defined[kind][name]
             if any(before[p] != entry[p] for p in props):
                 problems.add(
                     row,
@@ -49,17 +48,17 @@ def read_materials_file(path: Path) -> tuple[dict, dict, list]:
                     f"{first}); keep one row per {kind}, or give the variant another name",
                 )
             continue
-        defined[kind, name] = (row, entry)
-        registry = _liquids() if kind == "liquid" else _grains()
+        defined[kind][name] = (row, entry)
+        registry = liquids() if kind == "liquid" else grains()
         if name in registry:
             changes = ", ".join(f"{p} {float(registry[name][p]):g} -> {entry[p]:g}" for p in props)
             warnings.append(
                 f"{path}, row {row}, column 'name': redefines the registry's {kind} {name!r} "
                 f"({changes}); the campaign's values are used"
             )
-        (liquids if kind == "liquid" else grains)[name] = entry
     problems.raise_if_any()
-    return liquids, grains, warnings
+    found = {k: {n: e for n, (_, e) in d.items()} for k, d in defined.items()}
+    return found["liquid"], found["grain"], warnings
 
 
 def resolve_materials(table, problems, overrides, extra, kind):

@@ -23,7 +23,7 @@ from ..prior_spec import check_prior
 from .campaign_materials import read_materials_file, resolve_materials
 from .materials import suggest
 from .schema import IMPACT_COLUMNS, MORPHOLOGIES
-from .table import Problems, Table, numeric, read_table, require, texts
+from .table import Problems, Table, numeric, read_table, repeated_rows, require, texts
 from .transitions import attach_transitions
 from .units import SI_UNITS
 
@@ -237,24 +237,11 @@ def _rows(rows) -> str:
     return ", ".join(map(str, rows[:5])) + (" ..." if len(rows) > 5 else "")
 
 
-def repeated_rows(table: Table, columns) -> list[tuple[int, int]]:
-    """(row, the earlier row it repeats) of every record equal to an earlier one in
-    ``columns`` (the cells as written)."""
-    seen, out = {}, []
-    for i, row in enumerate(table.rows):
-        key = tuple(table.columns[c][i] for c in columns if c in table.columns)
-        if key in seen:
-            out.append((row, seen[key]))
-        else:
-            seen[key] = row
-    return out
-
-
 def _warnings(table: Table, num: dict) -> list[str]:
     """What the campaign holds that it can read but should not trust without a look."""
     out = []
     measured = [c for c in ("Dc", "dc", "Dg", "morphology") if c in table.columns]
-    copies = repeated_rows(table, list(table.columns)) if measured else []
+    copies = repeated_rows(table) if measured else []
     if copies:
         out.append(
             f"{table.path}, rows {_rows([r for r, _ in copies])}: {len(copies)} row(s) repeat "

@@ -260,25 +260,19 @@ def _separator(path, row, header, problems) -> bool:
 
 def _units_row(record, names, known, problems) -> bool:
     """Whether the first data row holds units (``mm``, ``[cm]``) instead of an impact."""
-    unit_like, numeric_cells = [], 0
+    unit_like = []
     for name, cell in zip(names, record.cells):
         cell = cell.strip().strip("[]()")
         if name is None or known[name] is None or not cell:
             continue
-        if not _UNIT_LIKE.match(cell):
+        if not _UNIT_LIKE.match(cell):  # a number, or text that is no unit: an impact
             return False
-        try:
-            float(cell)
-            numeric_cells += 1
-            continue
-        except ValueError:
-            pass
         try:
             unit_factor(cell, known[name], "unit")
-            unit_like.append(f"{name} [{cell}]")
         except InputError:
             return False
-    if not unit_like or numeric_cells:
+        unit_like.append(f"{name} [{cell}]")
+    if not unit_like:
         return False
     problems.add(
         record.row,
@@ -389,6 +383,19 @@ def numeric(table: Table, kinds: dict, problems: Problems) -> dict:
         for n, k in kinds.items()
         if k is not None and n in table.columns
     }
+
+
+def repeated_rows(table: Table) -> list[tuple[int, int]]:
+    """(row, the earlier row it repeats) of every record equal to an earlier one, cell for
+    cell as written in the columns read."""
+    seen, out = {}, []
+    for i, row in enumerate(table.rows):
+        key = tuple(cells[i] for cells in table.columns.values())
+        if key in seen:
+            out.append((row, seen[key]))
+        else:
+            seen[key] = row
+    return out
 
 
 def texts(table: Table, name: str) -> np.ndarray:

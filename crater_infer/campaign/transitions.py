@@ -6,7 +6,7 @@ import numpy as np
 import xarray as xr
 
 from .schema import TRANSITION_COLUMNS, TRANSITION_D_TOLERANCE
-from .table import Problems, numeric, read_table, require, texts
+from .table import Problems, numeric, read_table, repeated_rows, require, texts
 
 
 def attach_transitions(ds: xr.Dataset, path: Path) -> tuple[xr.Dataset, list]:
@@ -69,22 +69,19 @@ SPREAD = 1.5  # E* of one liquid, bed and drop size further apart than this rati
 
 
 def _disagreements(path, table, num, liquids, grains) -> list:
-    out = []
+    out = [
+        f"{path}, row {row}: repeats row {first}; a repeated E* counts twice in the fit: "
+        "delete the copy"
+        for row, first in repeated_rows(table)
+    ]
     D, E = num["D"], num["Estar"]
     for i, row in enumerate(table.rows):
-        for j in range(i):
+        for j in range(i):  # the first earlier transition of the same configuration
             same = liquids[i] == liquids[j] and grains[i] == grains[j]
             if not same or abs(D[i] / D[j] - 1) > TRANSITION_D_TOLERANCE:
                 continue
             ratio = max(E[i], E[j]) / min(E[i], E[j])
-            if ratio == 1 and all(
-                table.columns[c][i] == table.columns[c][j] for c in table.columns
-            ):
-                out.append(
-                    f"{path}, row {row}: repeats row {table.rows[j]}; a repeated E* counts "
-                    "twice in the fit: delete the copy"
-                )
-            elif ratio > SPREAD:
+            if ratio > SPREAD:
                 out.append(
                     f"{path}, rows {table.rows[j]} and {row}: E* of {liquids[i]} on {grains[i]} "
                     f"at D = {D[i] * 1e3:.3g} mm differ {ratio:.1f}-fold ({E[j]:.3g} and "

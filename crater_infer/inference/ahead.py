@@ -33,7 +33,7 @@ import numpy as np
 FORMAT = 2  # of the files in the store
 
 MAGIC = b"crater-infer export 2\n"  # then the SHA-256 of the rest, then the rest
-TRUSTED = ("crater_infer.", "blackjax.", "numpyro.")  # whose NamedTuples a stored tree names
+TRUSTED = ("crater_infer.", "numpyro.")  # whose NamedTuples a stored tree may name
 
 
 @functools.cache

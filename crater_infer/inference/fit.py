@@ -115,7 +115,6 @@ def fit(
         raise InputError(f"mcse must be a fraction between 0 and 1, or None (got {mcse!r})")
     sampler = None
     with compile_time() as compiled:
-        programs_before = None
         t_start = time.perf_counter()
         problem = build_problem(
             campaign,

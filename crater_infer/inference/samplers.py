@@ -11,10 +11,14 @@ from numpyro.infer import SVI, Trace_ELBO, init_to_value
 from numpyro.infer.autoguide import AutoMultivariateNormal
 
 
+def gaussian_draws(mean, cov, key, shape):
+    """Draws of N(mean, cov) (flat, unconstrained), of leading ``shape``."""
+    return mean + jax.random.normal(key, (*shape, mean.shape[0])) @ jnp.linalg.cholesky(cov).T
+
+
 def laplace_draws(mode, key, shape):
     """Draws of the Laplace approximation (flat, unconstrained), of leading ``shape``."""
-    L = jnp.linalg.cholesky(mode.cov)
-    return mode.flat + jax.random.normal(key, (*shape, mode.flat.shape[0])) @ L.T
+    return gaussian_draws(mode.flat, mode.cov, key, shape)
 
 
 class NutsRunner:
@@ -290,15 +294,16 @@ def run_svi(problem, mode, info, k_run, k_draw, chains, draws, steps, progress):
 
 @dataclass(frozen=True)
 class Sampling:
-    """How a fit draws: the options every method reads (defaults in one place)."""
+    """How a fit draws: the options every method reads (their defaults are
+    :func:`crater_infer.fit`'s)."""
 
-    chains: int = 4
-    draws: int = 1000
-    warmup: int = 200
-    mcse: float | None = 0.02
-    target_accept: float = 0.85
-    svi_steps: int = 2000
-    progress: bool = False
+    chains: int
+    draws: int
+    warmup: int
+    mcse: float | None
+    target_accept: float
+    svi_steps: int
+    progress: bool
 
 
 @dataclass
@@ -333,10 +338,7 @@ class Method:
         x, _, _, _, _, cov, _ = info.mode_program(data, problem.obs)(
             result.mode.flat, (data, problem.obs)
         )
-        flat = (
-            x
-            + jax.random.normal(keys[1], (chains * draws, x.shape[0])) @ jnp.linalg.cholesky(cov).T
-        )
+        flat = gaussian_draws(x, cov, keys[1], (chains * draws,))
         return info.constrain(flat, data, problem.obs)
 
 
