@@ -28,7 +28,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-KERNELS = ("numpyro-hmc", "numpyro-pure", "blackjax")
+KERNELS = ("numpyro-hmc", "numpyro-hmc-sequential", "numpyro-pure", "blackjax")
 CAMPAIGNS = {"zhao2015-design (sh, 5 observables)": ROOT / "data" / "zhao2015-design"}
 
 CHILD = r"""
@@ -41,7 +41,9 @@ from crater_infer.inference import samplers
 kernel, campaign, blocks = sys.argv[1], sys.argv[2], sys.argv[3]
 blocks = tuple(blocks.split(",")) if blocks else None
 
-if kernel != "numpyro-hmc":  # the package's runner is NumPyro's hmc()
+if kernel == "numpyro-hmc-sequential":  # the chains one after another, not vectorised
+    samplers.NutsRunner.SEQUENTIAL = True
+elif kernel != "numpyro-hmc":  # the package's runner is NumPyro's hmc()
     from benchmarks import pure_kernels
 
     samplers.NutsRunner = {

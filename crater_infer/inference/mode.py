@@ -2,6 +2,7 @@
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -20,7 +21,34 @@ class Mode:
     unravel: callable = field(repr=False)
 
 
-def find_mode(potential, x0, args=(), max_iter=200, tol=1e-9) -> tuple:
+class _Search(NamedTuple):
+    """The mode finder's state: the point, its value, gradient, Hessian and Newton step at
+    damping ``lam``, the iterations taken, and whether it has finished and converged."""
+
+    x: jax.Array
+    value: jax.Array
+    grad: jax.Array
+    hessian: jax.Array
+    step: jax.Array
+    lam: jax.Array
+    iterations: jax.Array
+    finished: jax.Array
+    converged: jax.Array
+
+
+class Found(NamedTuple):
+    """What :func:`find_mode` returns."""
+
+    x: jax.Array
+    hessian: jax.Array
+    value: jax.Array
+    iterations: jax.Array
+    converged: jax.Array
+    cov: jax.Array
+    positive: jax.Array
+
+
+def find_mode(potential, x0, args=(), max_iter=200, tol=1e-9) -> Found:
     """Minimise ``potential`` (a function of a flat vector) by damped saddle-free Newton.
 
     Each step solves with the Hessian's eigenvalues replaced by their absolute values
@@ -29,58 +57,71 @@ def find_mode(potential, x0, args=(), max_iter=200, tol=1e-9) -> tuple:
     where it is not. ``potential(x, *args)``. The whole iteration is one traceable
     loop (``jax.lax.while_loop``): under ``jax.jit``, or as a compiled program with the
     data as arguments (:meth:`Transforms.mode_program`), it runs without returning to
-    Python. Returns (x, H, value, iterations, converged, covariance, positive definite).
+    Python. The Hessian is evaluated at one place in the loop (a rejected step is damped
+    from the Hessian already at hand), so the compiled program holds one copy of it.
     """
     x0 = jnp.asarray(x0, dtype=jnp.float64)
-    lam0 = jnp.asarray(1e-6)
-    fx, g, H, step = newton_step(potential, x0, lam0, args)
-    # (x, value, gradient, Hessian, step, lam, iterations, finished, converged)
-    no = jnp.asarray(False)
-    start = (x0, fx, g, H, step, lam0, jnp.asarray(0), no, no)
+    no, zero = jnp.asarray(False), jnp.zeros_like(x0)
+    # iteration 0 evaluates x0 itself: a zero step from an infinite value, always taken
+    start = _Search(
+        x0,
+        jnp.asarray(jnp.inf),
+        zero,
+        jnp.zeros((x0.size, x0.size)),
+        zero,
+        jnp.asarray(1e-5),
+        jnp.asarray(0),
+        no,
+        no,
+    )
 
     def unfinished(c):
-        return ~c[7] & (c[6] < max_iter)
+        return ~c.finished & (c.iterations <= max_iter)
 
     def iteration(c):
-        x, fx, g, H, step, lam, it, _, _ = c
-        it = it + 1
-        decrement = -g @ step
-        converged = jnp.isfinite(decrement) & (decrement < tol)
-        stop = ~jnp.isfinite(decrement) | converged
+        decrement = -c.grad @ c.step
+        started = c.iterations > 0
+        finite = jnp.isfinite(decrement) & jnp.isfinite(c.value)
+        converged = started & finite & (decrement < tol)
+        stop = started & ~finite | converged
 
         def attempt(_):
-            new = newton_step(potential, x + step, lam / 10, args)
-            accept = jnp.isfinite(new[0]) & (new[0] <= fx + 1e-12)
-
-            def take(_):
-                return (x + step, *new, jnp.maximum(lam / 10, 1e-12), no)
-
-            def damp(_):
-                lam_up = lam * 10
-                again = newton_step(potential, x, lam_up, args)
-                return (x, *again, lam_up, lam_up > 1e8)
-
-            return jax.lax.cond(accept, take, damp, None)
+            value, g, H = _second_order(potential, c.x + c.step, args)
+            accept = jnp.isfinite(value) & (value <= c.value + 1e-12)
+            lam = jnp.where(accept, jnp.maximum(c.lam / 10, 1e-12), c.lam * 10)
+            taken = (c.x + c.step, value, g, H)
+            x, value, g, H = jax.tree.map(
+                lambda a, b: jnp.where(accept, a, b), taken, (c.x, c.value, c.grad, c.hessian)
+            )
+            return x, value, g, H, _newton(g, H, lam), lam, ~accept & (lam > 1e8)
 
         def keep(_):
-            return (x, fx, g, H, step, lam, ~no)
+            return c.x, c.value, c.grad, c.hessian, c.step, c.lam, ~no
 
-        x, fx, g, H, step, lam, done = jax.lax.cond(stop, keep, attempt, None)
-        return (x, fx, g, H, step, lam, it, done, converged)
+        x, value, g, H, step, lam, done = jax.lax.cond(stop, keep, attempt, None)
+        return _Search(x, value, g, H, step, lam, c.iterations + 1, done, converged)
 
-    x, fx, g, H, step, lam, it, _, converged = jax.lax.while_loop(unfinished, iteration, start)
-    cov, positive = laplace_cov(H)
-    return x, H, fx, it, converged, cov, positive
+    c = jax.lax.while_loop(unfinished, iteration, start)
+    cov, positive = laplace_cov(c.hessian)
+    return Found(c.x, c.hessian, c.value, c.iterations - 1, c.converged, cov, positive)
+
+
+def _second_order(potential, x, args):
+    """(value, gradient, Hessian) of ``potential`` at ``x``."""
+    grad = jax.grad(potential)
+    return potential(x, *args), grad(x, *args), jax.jacfwd(grad)(x, *args)
+
+
+def _newton(g, H, lam):
+    """The saddle-free Newton step at damping ``lam``."""
+    w, V = jnp.linalg.eigh(0.5 * (H + H.T))
+    return -V @ ((V.T @ g) / (jnp.abs(w) + lam * jnp.max(jnp.abs(w)) + 1e-300))
 
 
 def newton_step(potential, x, lam, args):
     """The Newton step of ``potential`` at ``x``: (value, gradient, Hessian, step)."""
-    grad = jax.grad(potential)
-    H = jax.jacfwd(grad)(x, *args)
-    g = grad(x, *args)
-    w, V = jnp.linalg.eigh(0.5 * (H + H.T))
-    step = -V @ ((V.T @ g) / (jnp.abs(w) + lam * jnp.max(jnp.abs(w)) + 1e-300))
-    return potential(x, *args), g, H, step
+    value, g, H = _second_order(potential, x, args)
+    return value, g, H, _newton(g, H, lam)
 
 
 def laplace_cov(H):

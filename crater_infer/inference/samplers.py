@@ -32,6 +32,9 @@ class NutsRunner:
     """
 
     CHUNK = 250  # iterations per call, between progress updates
+    SEQUENTIAL = (
+        True  # chains in sequence: a smaller program, 1.3-1.5x the warm speed (benchmarks.kernels)
+    )
 
     def __init__(self, info, chains, draws, warmup, target_accept):
         from numpyro.infer.hmc import hmc
@@ -39,6 +42,7 @@ class NutsRunner:
         self.info = info
         self.num_chains, self.draws, self.warmup = chains, draws, warmup
         self.name = f"nuts-{chains}-{draws}-{warmup}-{target_accept!r}"
+        self.name += "-sequential" if self.SEQUENTIAL else ""
         init_kernel, sample_kernel = hmc(
             potential_fn_gen=lambda data, obs: functools.partial(
                 info.flat_potential, data=data, obs=obs
@@ -78,7 +82,14 @@ class NutsRunner:
             return jax.lax.fori_loop(start, start + n, step, (state, out))
 
         self._init_fn = jax.vmap(init, in_axes=(0, 0, None, None, None))
-        self._steps_fn = jax.vmap(steps, in_axes=(0, 0, None, None, None, None))
+        if self.SEQUENTIAL:  # chains one after another inside the program
+
+            def chains(state, out, start, n, data, obs):
+                return jax.lax.map(lambda c: steps(*c, start, n, data, obs), (state, out))
+
+            self._steps_fn = chains
+        else:
+            self._steps_fn = jax.vmap(steps, in_axes=(0, 0, None, None, None, None))
 
     def programs(self, data, obs):
         """The compiled initialisation and steps for data of these shapes (made once)."""
