@@ -1,9 +1,11 @@
 """The NUTS kernel: NumPyro's ``hmc()`` (the package's), NUTS assembled from NumPyro's pure
 pieces, and BlackJAX's NUTS (``benchmarks/pure_kernels.py``), on the same potential.
 
-Both run NUTS in the same fixed dense metric (the Laplace covariance), the step size
-adapted by dual averaging over the same warmup, the chains vectorised, on the same
-potential (NumPyro's ``potential_energy`` of the flat unconstrained vector). For each
+All run NUTS in the same fixed dense metric (the Laplace covariance), the step size
+adapted by dual averaging over the same warmup, on the same potential (NumPyro's
+``potential_energy`` of the flat unconstrained vector). The package's runner
+(``numpyro-hmc``) runs its chains one after another inside its program;
+``numpyro-hmc-vmapped`` is it with the chains vectorised, as the other two. For each
 kernel and campaign, in a fresh process with the compilation caches off:
 
 - XLA compile CPU-seconds of the initialisation and steps programs,
@@ -28,7 +30,7 @@ from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-KERNELS = ("numpyro-hmc", "numpyro-hmc-sequential", "numpyro-pure", "blackjax")
+KERNELS = ("numpyro-hmc", "numpyro-hmc-vmapped", "numpyro-pure", "blackjax")
 CAMPAIGNS = {"zhao2015-design (sh, 5 observables)": ROOT / "data" / "zhao2015-design"}
 
 CHILD = r"""
@@ -41,8 +43,8 @@ from crater_infer.inference import samplers
 kernel, campaign, blocks = sys.argv[1], sys.argv[2], sys.argv[3]
 blocks = tuple(blocks.split(",")) if blocks else None
 
-if kernel == "numpyro-hmc-sequential":  # the chains one after another, not vectorised
-    samplers.NutsRunner.SEQUENTIAL = True
+if kernel == "numpyro-hmc-vmapped":  # the package's runner with its chains vectorised
+    samplers.NutsRunner.SEQUENTIAL = False
 elif kernel != "numpyro-hmc":  # the package's runner is NumPyro's hmc()
     from benchmarks import pure_kernels
 
@@ -145,10 +147,13 @@ def write_section(results, path=HERE / "RESULTS.md"):
             *rows,
             "",
             "XLA's compile time (summed over every program of the fit) is what a cold fit "
-            "waits for, and it is the same for the three kernels within 10%: the kernel is not "
+            "waits for, and it is the same for the kernels within 10%: the kernel is not "
             "what makes a cold fit slow; the potential (the E* solve inside every leapfrog "
-            "step) is. The package keeps NumPyro's `hmc()`: it samples fastest, 1.8 to 2.1 "
-            "times the ESS per second of the others on the full model. Its settings live in "
+            "step) is. The package keeps NumPyro's `hmc()`, its chains run one after another "
+            "inside the steps program (`jax.lax.map` over the chains): the same draws as "
+            "the vectorised chains (`numpyro-hmc-vmapped`), a smaller "
+            "program, and faster, since a vectorised tree-building loop runs every chain "
+            "until the slowest one's tree is built. `hmc()` keeps its settings in "
             "closure variables that its `init_kernel` sets, so the package traces the "
             "initialisation (abstractly, nothing runs) before tracing the steps wherever "
             "the initialisation's export came from the store: "

@@ -192,9 +192,11 @@ class PureRunner:
         )
         return init, steps
 
-    def run(self, key, u0, inverse_mass, data, obs, progress=False, mcse=None, **kw):
+    def run(
+        self, key, u0, inverse_mass, data, obs, progress=False, mcse=None, limit=None,
+        step_size=None,
+    ):  # fmt: skip
         """As :meth:`crater_infer.inference.samplers.NutsRunner.run`, on this kernel."""
-        limit, step_size = kw.get("limit"), kw.get("step_size")
         init, steps = self.programs(data, obs)
         keys = jax.random.split(key, self.num_chains)
         state = init(keys, u0, data, obs)
