@@ -30,6 +30,8 @@ _LAZY = {
     "FitResult": "crater_infer.inference.result",
     "compare": "crater_infer.comparison.compare",
     "Comparison": "crater_infer.comparison.compare",
+    "predict": "crater_infer.comparison.stacked",
+    "Prediction": "crater_infer.inference.prediction",
     "write_report": "crater_infer.report",
 }
 
@@ -47,6 +49,7 @@ def __dir__():
 __all__ = [
     "LAWS",
     "Comparison",
+    "Prediction",
     "FitResult",
     "Grain",
     "Impact",
@@ -63,6 +66,7 @@ __all__ = [
     "load_fit",
     "load_laws",
     "physics",
+    "predict",
     "predict_impact",
     "register_law",
     "simulate",

@@ -352,18 +352,124 @@ def _fmt(value, unit=""):
     return f"{value:.4g}{(' ' + unit) if unit else ''}"
 
 
-def _predict(args) -> int:
-    from .campaign import get_grain, get_liquid, predict_impact
+def _one_impact(args):
+    """The impact given by --liquid, --grain, --D and one of --E, --U, --h."""
+    from .campaign import get_grain, get_liquid
     from .campaign.units import parse_quantity
 
-    liquid = get_liquid(args.liquid)
-    grain = get_grain(args.grain)
-    D = parse_quantity(args.D, "length", "--D")
+    missing = [f"--{n}" for n in ("liquid", "grain", "D") if getattr(args, n) is None]
+    energy = [n for n in ("E", "U", "h") if getattr(args, n) is not None]
+    if missing or len(energy) != 1:
+        where = " or --impacts PLAN.csv" if args.fit else ""
+        raise InputError(
+            f"give the impact: --liquid, --grain, --D and one of --E, --U, --h{where} "
+            f"({'missing ' + ', '.join(missing) if missing else 'give exactly one energy'})"
+        )
     given = {
         "E": parse_quantity(args.E, "energy", "--E") if args.E is not None else None,
         "U": parse_quantity(args.U, "velocity", "--U") if args.U is not None else None,
         "h": parse_quantity(args.h, "length", "--h") if args.h is not None else None,
     }
+    D = parse_quantity(args.D, "length", "--D")
+    return get_liquid(args.liquid), get_grain(args.grain), D, given
+
+
+def _parse_weights(text):
+    """``sh=0.7,quarter=0.3`` -> {"sh": 0.7, "quarter": 0.3} (None: the stacking weights)."""
+    if text is None:
+        return None
+    out = {}
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        name, _, value = item.rpartition("=")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            name = ""
+        if not name.strip():
+            raise InputError(
+                f"--weights: cannot read {item!r}; write model=weight pairs, "
+                "e.g. sh=0.7,quarter=0.3"
+            )
+    return out
+
+
+def _predict_from_fits(args) -> int:
+    """``predict --fit``: the posterior predictive of fitted laws, stacked over several."""
+    from pathlib import Path
+
+    from .comparison.stacked import predict
+    from .inference import load_fit
+    from .io import check_writable
+    from .predict_table import campaign_units, lines, one_impact, write_table
+
+    if args.out and not args.impacts:
+        raise InputError("--out writes the predictions of a plan: give --impacts PLAN.csv too")
+    if args.impacts and any(getattr(args, n) is not None for n in ("liquid", "grain", "D")):
+        raise InputError(
+            "give the impacts either as --impacts PLAN.csv or as --liquid, "
+            "--grain, --D and --h, not both"
+        )
+    given = [n for n in constants() if getattr(args, n) is not None]
+    if given:
+        raise InputError(
+            f"--{given[0].replace('_', '-')} sets a constant; with --fit the constants are "
+            "the fit's posterior: leave it out (or predict without --fit)"
+        )
+    if args.out:
+        check_writable(args.out, args.force, inputs=[*args.fit, args.impacts])
+    loaded = [load_fit(path) for path in args.fit]
+    for f in loaded:
+        if f.spec.law not in ph.LAWS and f.attrs.get("campaign_laws_file"):
+            _campaign_laws(f.attrs["campaign_laws_file"], "predict")
+    laws = [f.spec.law for f in loaded]  # by law; two fits of one law by file too
+    fits = {
+        law if laws.count(law) == 1 else f"{law} ({Path(path).name})": f
+        for law, path, f in zip(laws, args.fit, loaded)
+    }
+    if args.impacts:
+        from .campaign import load_campaign
+
+        _campaign_laws(args.impacts, "predict")
+        impacts = load_campaign(args.impacts)
+    else:
+        liquid, grain, D, energy = _one_impact(args)
+        impacts = one_impact(liquid, grain, D, **energy)
+    weights = _parse_weights(args.weights)
+    result = predict(
+        fits, impacts, weights=weights, level=args.level, draws=args.draws, seed=args.seed
+    )
+    units = campaign_units(loaded[0])
+    if args.out:
+        write_table(
+            result,
+            Path(args.impacts),
+            impacts,
+            args.out,
+            units,
+            force=args.force,
+            inputs=[*args.fit, args.impacts],
+        )
+    if args.json:
+        out = result.to_dict(units)
+        if args.out:
+            out["out"] = str(args.out)
+        _print(json.dumps(jsonable(out)))
+        return 0
+    _print("\n".join(lines(result, units)))
+    if args.out:
+        print(f"saved {args.out}")
+    return 0
+
+
+def _predict(args) -> int:
+    from .campaign import predict_impact
+
+    if args.fit:
+        return _predict_from_fits(args)
+    for name in ("impacts", "out", "weights"):
+        if getattr(args, name) is not None:
+            raise InputError(f"--{name} needs --fit FIT.nc (predictions from a fit)")
+    liquid, grain, D, given = _one_impact(args)
     params = {n: getattr(args, n) for n in constants() if getattr(args, n) is not None}
     out = predict_impact(liquid, grain, D, law=args.model, params=params, width=args.width, **given)
     if args.json:
@@ -481,11 +587,38 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
-    p = sub.add_parser("predict", help="predict the imprint of one impact at given constants")
-    p.add_argument("--liquid", required=True, help="registry liquid name, e.g. water")
-    p.add_argument("--grain", required=True, help="registry grain name, e.g. glass-90um")
-    p.add_argument("--D", required=True, help="drop diameter, e.g. 3.1mm (bare numbers are SI)")
-    how = p.add_mutually_exclusive_group(required=True)
+    p = sub.add_parser(
+        "predict",
+        help="predict the imprint of new impacts from fits (--fit), or at given constants",
+    )
+    p.add_argument(
+        "--fit",
+        action="append",
+        default=[],
+        metavar="FIT.nc",
+        help="a saved fit (crater-infer fit --out); several are stacked by their weights",
+    )
+    p.add_argument(
+        "--impacts",
+        metavar="PLAN.csv",
+        help="new impacts in the campaign format (e.g. a plan from crater-infer design)",
+    )
+    p.add_argument("--out", metavar="CSV", help="write the plan with the predictions (with --fit)")
+    p.add_argument("--force", action="store_true", help="replace an existing --out file")
+    p.add_argument(
+        "--level", type=float, default=0.94, help="the predictive interval's probability (0.94)"
+    )
+    p.add_argument(
+        "--weights",
+        metavar="NAME=W,...",
+        help="each fit's weight, e.g. sh=0.7,quarter=0.3 (default: the stacking weights)",
+    )
+    p.add_argument("--draws", type=int, default=4000, help="posterior draws used (4000)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of the scatter draws")
+    p.add_argument("--liquid", help="registry liquid name, e.g. water")
+    p.add_argument("--grain", help="registry grain name, e.g. glass-90um")
+    p.add_argument("--D", help="drop diameter, e.g. 3.1mm (bare numbers are SI)")
+    how = p.add_mutually_exclusive_group()
     how.add_argument("--E", help="impact energy, e.g. 6e-5J")
     how.add_argument("--U", help="impact velocity, e.g. 2.5m/s")
     how.add_argument("--h", help="release height (converted with air drag), e.g. 0.5m")

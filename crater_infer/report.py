@@ -19,6 +19,7 @@ from . import plots
 from ._version import __version__
 from .comparison import compare
 from .inference import fit as fit_model
+from .inference.diagnostics import SENSITIVITY
 from .io import GENERATOR, check_writable, write_result
 
 DEFAULT_MODELS = ("sh", "quarter", "spreading")
@@ -63,6 +64,8 @@ def sections_for(blocks) -> list[str]:
         out.append("residue")
     if "morphology" in blocks or "Estar" in blocks:
         out.append("E*")
+    if "Dc" in blocks:
+        out.append("prediction")
     return out
 
 
@@ -163,8 +166,20 @@ FIGURES = (
     ("pareto-k", lambda r, f: plots.pareto_k(f), "checks", None),
     ("residuals", lambda r, f: plots.residuals(f), "checks", ("Dc", "dc", "Dg")),
     ("pair", lambda r, f: plots.pair(f), "checks", None),
+    ("sensitivity", lambda r, f: plots.sensitivity(f), "checks", None),
+    (
+        "prediction",
+        lambda r, f: plots.prediction(r.fits, weights=_weights(r)),
+        "prediction",
+        ("Dc",),
+    ),
 )
 SECTION = {slug: section for slug, _, section, _ in FIGURES}
+
+
+def _weights(result) -> dict:
+    """The comparison's stacking weights (with its exact refits), by model."""
+    return {m["model"]: m["weight"] for m in result.models if m.get("weight") is not None}
 
 
 def _draw(result, best) -> dict:
@@ -176,6 +191,8 @@ def _draw(result, best) -> dict:
             continue
         if slug == "elpd-by-group" and len(result.models) < 2:
             continue
+        if slug == "sensitivity" and "log_prior" not in best.datatree.children:
+            continue  # a fit saved before the log prior was recorded
         out[slug] = _png(draw(result, best))
     return out
 
@@ -263,6 +280,14 @@ def _models_section(fits) -> str:
                 for k, v in f.priors.items()
             ],
         )
+        found = d.get("sensitivity") or {}
+        sens = _table(
+            ("parameter", "to the prior", "to the likelihood", "diagnosis"),
+            [
+                (k, _g(v["prior"], 3), _g(v["likelihood"], 3), v["diagnosis"])
+                for k, v in found.items()
+            ],
+        )
         out.append(
             f"<h3>{html.escape(name)} ({f.method})</h3>"
             + _table(("parameter", "mean", "sd", "hdi 3%", "hdi 97%", "r_hat", "ess"), rows)
@@ -270,6 +295,12 @@ def _models_section(fits) -> str:
             f" max r_hat {_g(d.get('max_r_hat'))}</p>"
             + (f"<ul>{warns}</ul>" if warns else "")
             + f"<details><summary>priors</summary>{priors}</details>"
+            + (
+                "<details><summary>power-scaling sensitivity (Kallioinen et al. 2024; "
+                f"threshold {SENSITIVITY})</summary>{sens}</details>"
+                if found
+                else ""
+            )
         )
     out.append("</section>")
     return "".join(out)

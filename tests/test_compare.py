@@ -246,13 +246,13 @@ def test_compare_cli_bad_input(tmp_path, capsys):
 
 
 def test_loo_of_observations_certain_at_every_draw():
-    from crater_infer.comparison.loo import _loo
+    from crater_infer.comparison.loo import psis_loo
 
     rng = np.random.default_rng(0)
     joint = rng.normal(-1.0, 0.2, (2, 400, 6))
     joint[..., 2] = 0.0  # a morphology label with probability 1 at every draw
     joint[..., 4] = -1e-9 * rng.random((2, 400))  # ... or 1 to within 1e-9
-    loo, elpd_i, k = _loo(joint)
+    loo, elpd_i, k = psis_loo(joint)
     assert elpd_i[2] == 0.0 and k[2] == 0.0
     assert elpd_i[4] == pytest.approx(-5e-10, abs=1e-10) and k[4] == 0.0
     assert np.all(np.isfinite(elpd_i)) and np.all(k[[0, 1, 3, 5]] < 0.7)

@@ -31,6 +31,7 @@ LAYERS = {
     "batch": 6,
     "calibrate": 6,
     "design": 6,
+    "predict_table": 6,
     "cli": 7,
 }
 

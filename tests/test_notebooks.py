@@ -16,6 +16,7 @@ EXPECT = {
         r"row \d+, column 'D'",  # the validation errors name row and column
         r"'watr'",
         r"'height",
+        r"ethanol on glass-427um, D 2.5 mm: D_c [\d.]+ mm \(94%: [\d.]+ to [\d.]+; the law",
         r"(\d) of 7 constants' 94% HDIs hold the simulated truth",
     ),
     "02-predictive-checks": (

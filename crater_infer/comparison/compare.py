@@ -104,7 +104,7 @@ def check_comparable(fits: dict) -> None:
         )
 
 
-def _named(fits) -> dict:
+def named_fits(fits) -> dict:
     """Fits by name: a dict as given, a list by each fit's law."""
     if isinstance(fits, dict):
         return dict(fits)
@@ -155,7 +155,7 @@ def compare(
     if fits is None and isinstance(campaign, (list, tuple, dict)):
         campaign, fits = None, campaign
     if fits is not None:
-        fits = _named(fits)
+        fits = named_fits(fits)
     else:
         if campaign is None:
             raise InputError("give a campaign to fit the models to, or the fits to compare")
@@ -262,7 +262,7 @@ def compare(
             rows[name][f"by_{key}"] = _differences(
                 loos[name]["elpd_i"] - loos[best]["elpd_i"], labels
             )
-    weights = _weights({n: loos[n] for n in order})
+    weights = model_weights({n: loos[n] for n in order})
     notes += weights.get("notes", [])
     for name in order:
         rows[name]["weight"] = weights["stacking"][name]
@@ -321,7 +321,7 @@ def _differences(d: np.ndarray, labels: np.ndarray) -> dict:
     return out
 
 
-def _weights(loos: dict) -> dict:
+def model_weights(loos: dict) -> dict:
     """Stacking and pseudo-BMA weights (ArviZ), from the refit-corrected pointwise elpd."""
     out = {}
     for method, key in (("stacking", "stacking"), ("BB-pseudo-BMA", "pseudo_bma")):

@@ -14,12 +14,12 @@ MAX_REFITS = 10  # exact refits of high Pareto-k observations per model
 NEGLIGIBLE = 0.01  # nats: a high-k observation whose log likelihood varies less is not refit
 
 
-def _joint(ll: dict, blocks) -> np.ndarray:
+def joint_log_likelihood(ll: dict, blocks) -> np.ndarray:
     """Pointwise log likelihood of all blocks side by side: (..., n_total)."""
     return np.concatenate([ll[b] for b in blocks], axis=-1)
 
 
-def _loo(joint: np.ndarray):
+def psis_loo(joint: np.ndarray):
     """PSIS-LOO (ArviZ) of a (chain, draw, n) pointwise log likelihood.
 
     Returns (loo, elpd_i, pareto_k). An observation whose log likelihood varies by less
@@ -83,8 +83,8 @@ def loo_with_refits(result: FitResult, max_refits=MAX_REFITS, seed=0):
     """
     blocks = result.spec.blocks
     ll = {b: np.asarray(result.datatree.log_likelihood[b].values) for b in blocks}
-    joint = _joint(ll, blocks)
-    loo, elpd_i, k = _loo(joint)
+    joint = joint_log_likelihood(ll, blocks)
+    loo, elpd_i, k = psis_loo(joint)
     spread = np.ptp(joint.reshape(-1, joint.shape[-1]), axis=0)
     unreliable = ~(k <= float(loo.good_k))  # k NaN: PSIS could not fit the tail at all
     bounded = unreliable & (spread < NEGLIGIBLE)

@@ -36,8 +36,9 @@ def summarise(dt, names) -> dict:
     }
 
 
-def diagnose(dt, names, method, mode_converged):
-    """(parameters, diagnostics): the posterior summary and what the checks found."""
+def diagnose(dt, names, method, mode_converged, sensitive=True):
+    """(parameters, diagnostics): the posterior summary and what the checks found
+    (``sensitive``: with the power-scaling sensitivity to the prior and the likelihood)."""
     params = summarise(dt, [n for n in names if n in dt.posterior])
     warnings, failures = [], []
     divergences = 0
@@ -86,6 +87,8 @@ def diagnose(dt, names, method, mode_converged):
             f"{method} is an approximation: intervals are Gaussian in the "
             "unconstrained space; confirm with --method nuts"
         )
+    found = sensitivity(dt) if sensitive else {}
+    warnings += sensitivity_checks(found)
     diagnostics = {
         "ok": not failures,  # False: the fit failed a check (see warnings); fit exits 3
         "failures": failures,
@@ -94,6 +97,7 @@ def diagnose(dt, names, method, mode_converged):
         "min_ess_bulk": min(ess) if ess else float("nan"),
         "max_mcse_over_sd": max(p["mcse_mean"] / p["sd"] for p in params.values() if p["sd"] > 0),
         "warnings": failures + warnings,
+        "sensitivity": found,  # power-scaling sensitivity of each constant (see sensitivity)
     }
     if method == "nuts":
         diagnostics["bfmi_min"] = float(np.nanmin(bfmi))
@@ -199,4 +203,86 @@ def misfit_checks(dt, blocks) -> list[str]:
                     f"{rho:+.2f}, p = {p:.1g}): the law misses how {b} depends on {name}; "
                     "compare it with its rivals (crater-infer compare)"
                 )
+    return out
+
+
+SENSITIVITY = 0.05
+"""Power-scaling sensitivity (Kallioinen et al. 2024) at or above which a posterior moves
+with the prior (or the likelihood): the threshold of ``arviz_stats.psense_summary``."""
+
+
+def log_prior(dt, priors: dict) -> dict:
+    """Each sampled constant's log prior density at each posterior draw (chain, draw)."""
+    from ..models.priors import distribution
+
+    out = {}
+    for name, spec in priors.items():
+        d = distribution(spec)
+        if d is None or name not in dt.posterior or dt.posterior[name].ndim != 2:
+            continue
+        out[name] = np.asarray(d.log_prob(np.asarray(dt.posterior[name].values)))
+    return out
+
+
+def add_log_prior(dt, priors: dict) -> None:
+    """Put each sampled constant's log prior density in the DataTree's ``log_prior`` group
+    (what power-scaling the prior needs)."""
+    import xarray as xr
+
+    post = dt.posterior
+    values = {n: (("chain", "draw"), v) for n, v in log_prior(dt, priors).items()}
+    if values:
+        dt["log_prior"] = xr.Dataset(values, coords={"chain": post.chain, "draw": post.draw})
+
+
+def sensitivity(dt) -> dict:
+    """Power-scaling sensitivity of each constant's posterior to the prior and to the
+    likelihood (``arviz_stats.psense``, by Pareto-smoothed importance weights, no refit),
+    with a diagnosis: ``prior-data conflict`` (both above :data:`SENSITIVITY`), ``prior
+    dominates`` (the prior above, the likelihood below: the data say little), ``weak data``
+    (both below: a flat prior, such as a uniform one, cannot be power-scaled, and the data
+    move the posterior little), else ``ok``."""
+    import warnings
+
+    import xarray as xr
+    from arviz_stats import psense
+
+    if "log_prior" not in dt.children or dt.attrs.get("pointwise_thinning", 1) != 1:
+        return {}
+    names = [n for n in dt["log_prior"].data_vars if n in dt.posterior]
+    if not names:
+        return {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # PSIS's k warnings: a sensitivity is a diagnostic
+        prior = psense(dt, var_names=names, group="prior")
+        like = psense(dt, var_names=names, group="likelihood")
+    out = {}
+    for n in names:
+        p, lk = float(xr.DataArray(prior[n]).max()), float(xr.DataArray(like[n]).max())
+        if p >= SENSITIVITY:
+            verdict = "prior-data conflict" if lk >= SENSITIVITY else "prior dominates"
+        else:
+            verdict = "weak data" if lk < SENSITIVITY else "ok"
+        out[n] = {"prior": p, "likelihood": lk, "diagnosis": verdict}
+    return out
+
+
+_SAYS = {
+    "prior-data conflict": "the prior and the data pull its posterior apart",
+    "prior dominates": "its posterior follows its prior: the data say little about it",
+    "weak data": "the data move its posterior little (it stays near its prior)",
+}
+
+
+def sensitivity_checks(found: dict) -> list[str]:
+    """A warning naming each constant whose posterior the prior moves, or the data do not."""
+    out = []
+    for name, s in found.items():
+        if s["diagnosis"] == "ok":
+            continue
+        out.append(
+            f"prior sensitivity of {name}: {_SAYS[s['diagnosis']]} (power-scaling sensitivity "
+            f"to the prior {s['prior']:.3f}, to the likelihood {s['likelihood']:.3f}; threshold "
+            f"{SENSITIVITY}): measure what informs it, or state its prior in campaign.toml"
+        )
     return out

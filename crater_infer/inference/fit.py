@@ -18,7 +18,7 @@ import numpy as np
 from .. import physics as ph
 from ..errors import InputError
 from .datatree import build_datatree, fit_attrs, predictive_draws
-from .diagnostics import diagnose, misfit_checks, model_checks, summarise
+from .diagnostics import add_log_prior, diagnose, misfit_checks, model_checks, summarise
 from .mode import posterior_mode
 from .problem import build_problem
 from .result import FitResult
@@ -91,6 +91,7 @@ def fit(
     prior_draws=500,
     blocks=None,
     widths=None,
+    sensitivity=True,
 ) -> FitResult:
     """Fit a crater law to a campaign and return a :class:`FitResult`.
 
@@ -105,6 +106,8 @@ def fit(
     ``mcse`` times its sd (``mcse=None`` draws them all). ``widths`` pads observation
     blocks to at least so many rows (see :func:`crater_infer.models.data.build_data`), so
     that a batch of campaigns whose counts differ shares one compilation.
+    ``sensitivity`` checks how far the prior (and the likelihood) move each constant's
+    posterior (power-scaling, ``diagnostics["sensitivity"]``; about 0.4 s).
     """
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
@@ -149,11 +152,14 @@ def fit(
             problem, info, posterior, sample_stats, k_ppc, k_prior, prior_draws, chains, draws
         )
         group_constants = add_group_constants(dt, problem)
+        add_log_prior(dt, problem.priors)
         t_end = time.perf_counter()
     dt.attrs.update(fit_attrs(problem, method, seed, chains, draws, warmup, mode, target_accept))
     if how.mcmc:
         dt.attrs.update(max_draws=int(max_draws), mcse_target=float(mcse or 0.0))
-    parameters, diagnostics = diagnose(dt, problem.spec.parameter_names(), method, mode.converged)
+    parameters, diagnostics = diagnose(
+        dt, problem.spec.parameter_names(), method, mode.converged, sensitivity
+    )
     if group_constants:  # the pooled prefactor of each liquid and bed, e.g. C_grain[glass-90um]
         parameters.update(summarise(dt, group_constants))
     n_obs = sum(problem.counts[b] for b in problem.obs)

@@ -35,7 +35,7 @@ class FitResult:
     problem: "Problem | None" = field(default=None, repr=False)
     mode: "Mode | None" = field(default=None, repr=False)
     transforms: "Transforms | None" = field(default=None, repr=False)
-    sampler: object = field(default=None, repr=False)  # the MCMC object, reused by refits
+    sampler: object = field(default=None, repr=False)  # the NUTS runner, reused by refits
     path: Path | None = None  # the NetCDF file it was loaded from, if any
 
     @property
@@ -121,6 +121,22 @@ class FitResult:
             y = np.asarray(self.datatree["observed_data"][b].values)
             out[b] = float(np.mean((y >= lo) & (y <= hi)))
         return out
+
+    def predict(self, impacts, level: float = 0.94, *, draws: int = 4000, seed: int = 0):
+        """The posterior predictive of every size this fit models at new ``impacts``.
+
+        ``impacts``: a campaign CSV or folder, or a Dataset from
+        :func:`crater_infer.load_campaign` (liquid, grain, D and one of E, U, h per row;
+        measured columns are ignored). For each posterior draw (at most ``draws``) the
+        laws give the noiseless curve (D_c, d_c = alpha D_c, D_g where the impact is
+        below that draw's E*, E*) and the likelihood's scatter a new measurement.
+        Returns a :class:`crater_infer.Prediction`: the draws (xarray), and per impact the
+        median, the equal-tailed ``level`` interval, the mean and sd of the log of a new
+        measurement, the curve's median and interval, and ``p_above_Estar``.
+        """
+        from .prediction import predict_fit
+
+        return predict_fit(self, impacts, level, draws=draws, seed=seed)
 
     def save(self, path, force=False, inputs=()) -> Path:
         """Write the DataTree to NetCDF atomically; never replace a file without ``force``

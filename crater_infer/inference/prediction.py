@@ -1,0 +1,331 @@
+"""Posterior prediction of new impacts: every observable a fit models, with its uncertainty.
+
+For each posterior draw of the constants the laws give the noiseless value at the new
+impact (the "curve": D_c from the law, d_c = alpha D_c, D_g from the residue law, E* from
+the jamming criterion); the likelihood's scatter added to it gives a new measurement.
+The predictive of a new measurement holds both the constants' uncertainty and the
+scatter; the curve's holds the first alone. Both are given, labelled.
+"""
+
+import math
+from dataclasses import dataclass, field
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pandas as pd
+import xarray as xr
+from jax.scipy.special import ndtr
+
+from .. import physics as ph
+from ..errors import InputError
+
+SHAPES = ("Dc", "dc", "Dg")  # the positive sizes a fit predicts, in this order
+DRAWS = 4000  # posterior draws a prediction uses at most (evenly spaced over the chains)
+STATS = ("median", "low", "high", "log_mean", "log_sd", "curve_median", "curve_low", "curve_high")
+"""The summary of each size: the predictive of a new measurement (median, the interval
+at ``level``, the mean and sd of its natural log) and of the noiseless curve."""
+
+
+@dataclass
+class Prediction:
+    """Predictions at new impacts: draws, their summary and what they came from.
+
+    ``draws``: an xarray Dataset on (``sample``, ``impact``) in SI units: each size's new
+    measurement (``Dc``, ...) and noiseless curve (``Dc_curve``, ...), ``Estar`` (the
+    noiseless transition energy) where the fit models it, and the law each sample came
+    from (``model``). ``summary``: one row per impact, ``<name>_<stat>`` for each size
+    (:data:`STATS`, SI units) and ``p_above_Estar``. ``weights``: each law's share of the
+    samples (1 for a single fit).
+    """
+
+    draws: xr.Dataset
+    summary: pd.DataFrame
+    level: float
+    weights: dict
+    sizes: tuple
+    notes: list = field(default_factory=list)
+
+    def to_dict(self, units=None) -> dict:
+        """The JSON object of ``crater-infer predict --fit ... --json``: per impact its
+        conditions and every summary value, sizes in ``units`` (name -> unit, default m)."""
+        from ..campaign.units import unit_factor
+
+        rows = []
+        for _, r in self.summary.iterrows():
+            row = {k: _plain(r[k]) for k in ("liquid", "grain", "D", "E", "U", "h")}
+            for name in self.sizes:
+                unit = (units or {}).get(name, "m")
+                f = unit_factor(unit, "length", name)
+                row[name] = {"unit": unit, **{s: _plain(_in(r, name, s, f)) for s in STATS}}
+            if "p_above_Estar" in r:
+                row["p_above_Estar"] = _plain(r["p_above_Estar"])
+            if "Estar_median" in r:
+                row["Estar"] = {
+                    "unit": "J",
+                    **{s: _plain(r[f"Estar_{s}"]) for s in ("median", "low", "high")},
+                }
+            rows.append(row)
+        return {
+            "level": self.level,
+            "weights": self.weights,
+            "interval": "equal-tailed",
+            "impacts": rows,
+            "notes": self.notes,
+        }
+
+
+def _in(row, name, stat, factor):
+    """A summary value in the unit of SI ``factor``: the log mean of the value in that unit,
+    the log sd as it is, every other value divided."""
+    value = row[f"{name}_{stat}"]
+    if stat == "log_mean":
+        return value - math.log(factor)
+    return value if stat == "log_sd" else value / factor
+
+
+def _plain(v):
+    if isinstance(v, (np.floating, float)):
+        return float(v) if math.isfinite(v) else None
+    if isinstance(v, np.integer):
+        return int(v)
+    return v
+
+
+def check_level(level) -> float:
+    if not (isinstance(level, (int, float)) and 0 < level < 1):
+        raise InputError(f"level must be a probability between 0 and 1 (got {level!r})")
+    return float(level)
+
+
+def new_impacts(impacts) -> xr.Dataset:
+    """New impacts as a campaign Dataset: a Dataset as :func:`load_campaign` gives, or a
+    campaign CSV or folder (measured columns, if any, are ignored)."""
+    if isinstance(impacts, xr.Dataset):
+        return impacts
+    from ..campaign import load_campaign
+
+    return load_campaign(impacts)
+
+
+def impacts_at(liquid, grain, D, E) -> xr.Dataset:
+    """New impacts of one liquid and bed (objects with their properties, as
+    :func:`crater_infer.get_liquid` gives) at drop sizes ``D`` [m] and energies ``E`` [J]
+    (broadcast together), as a campaign Dataset."""
+    D, E = np.broadcast_arrays(np.asarray(D, dtype=float), np.asarray(E, dtype=float))
+    D, E = D.ravel(), E.ravel()
+    U = np.asarray(ph.velocity_from_energy(E, D, liquid.rho))
+    h = np.asarray(ph.height_from_velocity(U, D, liquid.rho))
+    values = {"D": D, "E": E, "U": U, "h": np.where(np.isfinite(h), h, np.nan)}
+    for k in ("rho", "sigma", "eta"):
+        values[k] = np.full(D.size, float(getattr(liquid, k)))
+    for k in ("d_grain", "rho_grain", "phi"):
+        values[k] = np.full(D.size, float(getattr(grain, k)))
+    coords = {
+        "liquid": ("impact", [liquid.name] * D.size),
+        "grain": ("impact", [grain.name] * D.size),
+    }
+    return xr.Dataset({k: ("impact", v) for k, v in values.items()}, coords=coords)
+
+
+def _impact(ds) -> ph.Impact:
+    return ph.Impact(*(np.asarray(ds[k].values, dtype=float) for k in ph.impact.FIELDS))
+
+
+def posterior_constants(fit, draws=DRAWS) -> tuple[dict, np.ndarray]:
+    """Every global constant of ``fit``'s model: (name -> (samples,), the flat draw indices),
+    at most ``draws`` samples evenly spaced over the chains; a constant the prior fixes
+    repeats its value."""
+    post = fit.datatree["posterior"]
+    total = post.sizes["chain"] * post.sizes["draw"]
+    pick = np.unique(np.linspace(0, total - 1, min(draws, total)).round().astype(int))
+    out = {}
+    for name in fit.spec.parameter_names():
+        if name in post:
+            out[name] = np.asarray(post[name].values, dtype=float).reshape(total)[pick]
+        elif fit.priors.get(name, {}).get("dist") == "fixed":
+            out[name] = np.full(pick.size, float(fit.priors[name]["value"]))
+        else:
+            raise InputError(f"the fit of {fit.spec.law} has no posterior draws of {name}")
+    return out, pick
+
+
+def _pooled(fit, p, pick, ds, key):
+    """The prefactor at each (sample, impact) where the fit pools it: the fitted group
+    offset for a liquid or bed the campaign had, a fresh draw from the population for
+    one it had not."""
+    law = ph.get_law(fit.spec.law)
+    post = fit.datatree["posterior"]
+    log_offset = np.zeros((pick.size, ds.sizes["impact"]))
+    for kind in fit.spec.pool:
+        z = np.asarray(post[f"z_{kind}"].values, dtype=float)
+        z = z.reshape(-1, z.shape[-1])[pick]
+        known = [str(v) for v in post[kind].values]
+        key, k = jax.random.split(key)
+        fresh = np.asarray(jax.random.normal(k, (pick.size, ds.sizes["impact"])))
+        names = ds[kind].values.astype(str)
+        zi = np.stack(
+            [z[:, known.index(n)] if n in known else fresh[:, i] for i, n in enumerate(names)],
+            axis=1,
+        )
+        log_offset += p[f"tau_{kind}"][:, None] * zi
+    p = dict(p)
+    p[law.prefactor] = p[law.prefactor][:, None] * np.exp(log_offset)
+    return p, key
+
+
+_CURVES = {}
+
+
+def _curves(law, sizes, jammed, width):
+    """One compiled pass per law and outputs: the log curves of ``sizes`` and log E*."""
+    key = (law.name, sizes, jammed, width)
+    if _CURVES.get(key, (None,))[0] is not law:
+
+        def curves(p, x):
+            out = ph.log_observables(law, p, x, need=sizes, width=width)
+            if jammed:
+                out["Estar"], out["Estar_ok"] = ph.log_transition_energy(law, p, x)
+            return out
+
+        _CURVES[key] = (law, jax.jit(curves))
+    return _CURVES[key][1]
+
+
+def _noise(key, shape, spec):
+    if spec.likelihood == "student":
+        return jax.random.t(key, spec.nu, shape)
+    return jax.random.normal(key, shape)
+
+
+def summarise_draws(ds, draws, sizes, level, jammed, p_above) -> pd.DataFrame:
+    q = [(1 - level) / 2, 0.5, (1 + level) / 2]
+    table = {
+        "liquid": ds.liquid.values.astype(str),
+        "grain": ds.grain.values.astype(str),
+        **{k: np.asarray(ds[k].values, dtype=float) for k in ("D", "E", "U", "h")},
+    }
+    with np.errstate(all="ignore"), _quiet():
+        for name in sizes:
+            y, c = draws[name], draws[f"{name}_curve"]
+            low, med, high = np.nanquantile(y, q, axis=0)
+            clow, cmed, chigh = np.nanquantile(c, q, axis=0)
+            logs = np.log(y)
+            table |= {
+                f"{name}_median": med,
+                f"{name}_low": low,
+                f"{name}_high": high,
+                f"{name}_log_mean": np.nanmean(logs, axis=0),
+                f"{name}_log_sd": np.nanstd(logs, axis=0, ddof=1),
+                f"{name}_curve_median": cmed,
+                f"{name}_curve_low": clow,
+                f"{name}_curve_high": chigh,
+            }
+        if jammed:
+            low, med, high = np.nanquantile(draws["Estar"], q, axis=0)
+            table |= {"Estar_median": med, "Estar_low": low, "Estar_high": high}
+            table["p_above_Estar"] = p_above
+    return pd.DataFrame(table)
+
+
+class _quiet:
+    """Silence NumPy's warning for an all-NaN column (D_g above E* in every draw)."""
+
+    def __enter__(self):
+        import warnings
+
+        self._w = warnings.catch_warnings()
+        self._w.__enter__()
+        warnings.simplefilter("ignore", RuntimeWarning)
+
+    def __exit__(self, *exc):
+        self._w.__exit__(*exc)
+
+
+def predict_fit(fit, impacts, level=0.94, *, draws=DRAWS, seed=0) -> Prediction:
+    """The posterior predictive of every size ``fit`` models at new ``impacts``.
+
+    See :meth:`crater_infer.FitResult.predict`.
+    """
+    level = check_level(level)
+    ds = new_impacts(impacts)
+    samples = sample_sizes(fit, ds, draws, jax.random.PRNGKey(seed))
+    sizes = tuple(n for n in SHAPES if n in samples)
+    jammed = "Estar" in samples
+    p_above = samples.pop("p_above") if jammed else None
+    draw_ds = draws_dataset(ds, samples, np.full(samples[sizes[0]].shape[0], fit.spec.law))
+    p_above = p_above.mean(axis=0) if jammed else None
+    summary = summarise_draws(ds, samples, sizes, level, jammed, p_above)
+    notes = prediction_notes(fit, ds)
+    return Prediction(draw_ds, summary, level, {fit.spec.law: 1.0}, sizes, notes)
+
+
+def sample_sizes(fit, ds, draws, key) -> dict:
+    """Draws (samples, impacts) of each size's measurement and curve, E* and the
+    probability of being above it, in SI units."""
+    spec = fit.spec
+    law = ph.get_law(spec.law)
+    p, pick = posterior_constants(fit, draws)
+    if spec.pool:
+        p, key = _pooled(fit, p, pick, ds, key)
+    sizes = tuple(n for n in SHAPES if n in spec.blocks) or ("Dc",)
+    jammed = "A" in p and "phi_c" in p
+    shaped = {k: v if np.ndim(v) == 2 else np.asarray(v)[:, None] for k, v in p.items()}
+    x = _impact(ds)
+    logs = {k: np.asarray(v) for k, v in _curves(law, sizes, jammed, spec.width)(shaped, x).items()}
+    n = (pick.size, ds.sizes["impact"])
+    out = {}
+    for name in sizes:
+        key, k = jax.random.split(key)
+        curve = np.broadcast_to(logs[name], n)
+        sigma = p.get(f"sigma_{name}")
+        noise = 0.0 if sigma is None else sigma[:, None] * np.asarray(_noise(k, n, spec))
+        out[name], out[f"{name}_curve"] = np.exp(curve + noise), np.exp(curve)
+    if jammed:
+        log_estar = np.where(logs["Estar_ok"], logs["Estar"], np.nan)
+        out["Estar"] = np.exp(log_estar)
+        log_e = np.log(np.asarray(ds.E.values, dtype=float))[None, :]
+        sigma = p.get("sigma_Estar", np.zeros(pick.size))[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = (log_e - log_estar) / sigma
+        out["p_above"] = np.where(np.isfinite(log_estar), np.asarray(ndtr(jnp.asarray(z))), 1.0)
+        if "Dg" in out:  # the residue is a marble's: none above E*
+            marble = log_e < log_estar
+            out["Dg"] = np.where(marble, out["Dg"], np.nan)
+            out["Dg_curve"] = np.where(marble, out["Dg_curve"], np.nan)
+    return out
+
+
+def draws_dataset(ds, samples, model) -> xr.Dataset:
+    coords = {
+        "liquid": ("impact", ds.liquid.values.astype(str)),
+        "grain": ("impact", ds.grain.values.astype(str)),
+        "model": ("sample", np.asarray(model, dtype=str)),
+    }
+    out = xr.Dataset(
+        {k: (("sample", "impact"), np.asarray(v)) for k, v in samples.items()}, coords=coords
+    )
+    for k in ("D", "E", "U", "h"):
+        out[k] = ("impact", np.asarray(ds[k].values, dtype=float))
+    for k in out.data_vars:
+        out[k].attrs["units"] = "J" if k in ("E", "Estar") else "m/s" if k == "U" else "m"
+        if k.endswith("_curve"):
+            out[k].attrs["meaning"] = "the law's noiseless value (the constants' uncertainty)"
+        elif k in SHAPES:
+            out[k].attrs["meaning"] = "a new measurement (the constants' uncertainty and scatter)"
+    return out
+
+
+def prediction_notes(fit, ds) -> list:
+    notes = []
+    measured = [c for c in ("Dc", "dc", "Dg", "morphology") if c in ds]
+    if measured or ("Estar" in ds and ds.sizes.get("transition", 0)):
+        notes.append(
+            f"the impacts' measured columns ({', '.join(measured) or 'transitions'}) are "
+            "ignored: a prediction uses their conditions only"
+        )
+    if "Dg" in fit.spec.blocks and "A" not in fit.spec.parameter_names():
+        notes.append(
+            "the fit does not model E*: D_g is predicted at every impact, as if each were below E*"
+        )
+    return notes

@@ -1,0 +1,180 @@
+"""Prediction from fits: a conjugate closed form, coverage of new impacts, stacking over
+laws, and the command line's contract and refusals."""
+
+import csv
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+import crater_infer as ci
+from crater_infer import fit, load_campaign
+from crater_infer.campaign.simulate import simulate, write_campaign
+from crater_infer.cli import main
+from crater_infer.predict_table import one_impact
+
+from .helpers import campaign, sh_log_pi
+from .test_compare import PRIORS
+from .test_fit import CONJUGATE_PRIORS, conjugate_posterior
+
+LEVEL = 0.94
+Z = stats.norm.ppf((1 + LEVEL) / 2)
+
+
+def run(capsys, *argv):
+    try:
+        status = main(list(argv))
+    except SystemExit as exit_:
+        status = exit_.code
+    out = capsys.readouterr()
+    return status, out.out, out.err
+
+
+def test_the_predictive_interval_of_a_conjugate_model_is_the_closed_form(tmp_path):
+    # log D_c / D = ln C + beta ln Pi + noise of known sd: the posterior of (ln C, beta) is
+    # Gaussian, and so is the predictive of a new log D_c (the Student-t of unknown
+    # scatter with its degrees of freedom infinite): mean x'm, variance x'Sx + sigma^2
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=12)
+    ds = ds.drop_vars("Dc_err")
+    sigma = CONJUGATE_PRIORS["sigma_Dc"]["value"]
+    m, _ = conjugate_posterior(ds, (math.log(1.8), 0.2), (0.3, 0.05), sigma)
+    x = sh_log_pi(ds)
+    X = np.column_stack([np.ones_like(x), x])
+    P0 = np.diag(1 / np.array([0.3, 0.05]) ** 2)
+    S = np.linalg.inv(P0 + X.T @ X / sigma**2)
+    result = fit(ds, "sh", method="laplace", priors=CONJUGATE_PRIORS, draws=2000)
+    new = one_impact(ci.get_liquid("ethanol"), ci.get_grain("glass-427um"), 2.4e-3, h=0.8)
+    got = result.predict(new, level=LEVEL, draws=8000)
+    row = got.summary.iloc[0]
+    xn = np.array([1.0, float(sh_log_pi(new)[0])])
+    mean = math.log(2.4e-3) + xn @ m
+    sd_curve = math.sqrt(xn @ S @ xn)
+    sd_new = math.sqrt(sd_curve**2 + sigma**2)
+    # Monte Carlo error of a 97% quantile of 8000 draws: about 0.03 sd
+    assert abs(math.log(row["Dc_median"]) - mean) < 0.05 * sd_new
+    assert abs(math.log(row["Dc_low"]) - (mean - Z * sd_new)) < 0.1 * sd_new
+    assert abs(math.log(row["Dc_high"]) - (mean + Z * sd_new)) < 0.1 * sd_new
+    assert abs(row["Dc_log_mean"] - mean) < 0.05 * sd_new
+    assert abs(row["Dc_log_sd"] - sd_new) < 0.05 * sd_new
+    assert abs(math.log(row["Dc_curve_low"]) - (mean - Z * sd_curve)) < 0.1 * sd_curve
+    assert abs(math.log(row["Dc_curve_high"]) - (mean + Z * sd_curve)) < 0.1 * sd_curve
+    draws = got.draws
+    assert draws["Dc"].shape == (8000, 1) and draws["Dc"].attrs["units"] == "m"
+    assert "noiseless" in draws["Dc_curve"].attrs["meaning"]
+
+
+def test_the_intervals_of_new_impacts_cover_them_at_their_level(tmp_path):
+    # fitted on the small design, predicted at the 498 impacts of another (other liquids
+    # and beds), simulated from the same truth with new noise: the share inside the 94%
+    # intervals is binomial about 0.94 (sd 0.011), so 0.90 to 0.98 is 3.8 sd either side
+    ds, _ = campaign(tmp_path, keep=("Dc", "dc"), seed=4)
+    result = fit(ds, "sh", method="laplace", draws=1000)
+    impacts, _, _ = simulate("sh", design="zhao2015", seed=99)
+    write_campaign(tmp_path / "new", impacts, None, {"title": "new"})
+    new = load_campaign(tmp_path / "new")
+    got = result.predict(new, level=LEVEL)
+    for name in ("Dc", "dc"):
+        y = new[name].values
+        seen = np.isfinite(y)
+        s = got.summary[seen]
+        inside = (y[seen] >= s[f"{name}_low"]) & (y[seen] <= s[f"{name}_high"])
+        assert seen.sum() > 100
+        assert 0.90 <= inside.mean() <= 0.98, (name, inside.mean(), seen.sum())
+
+
+@pytest.fixture(scope="module")
+def two_fits(tmp_path_factory):
+    """sh and quarter fitted (Laplace, D_c only) to a campaign simulated from sh, saved."""
+    tmp = tmp_path_factory.mktemp("predict")
+    campaign(tmp, keep=("Dc",), seed=21)
+    fits = {}
+    for law in ("sh", "quarter"):
+        f = fit(tmp / "c", law, method="laplace", priors=PRIORS[law], draws=1000)
+        f.save(tmp / f"{law}.nc")
+        fits[law] = f
+    return tmp, fits
+
+
+def test_stacking_gives_the_winner_and_uses_weights_given(two_fits):
+    tmp, fits = two_fits
+    new = one_impact(ci.get_liquid("water"), ci.get_grain("glass-90um"), 3.1e-3, h=0.5)
+    stacked = ci.predict(list(fits.values()), new)
+    assert stacked.weights["sh"] > 0.95
+    alone = fits["sh"].predict(new)
+    sd = alone.summary["Dc_log_sd"].iloc[0]
+    median = stacked.summary["Dc_median"].iloc[0]
+    assert abs(math.log(median / alone.summary["Dc_median"].iloc[0])) < 0.1 * sd
+    by_hand = ci.predict(fits, new, weights={"quarter": 3.0})
+    assert by_hand.weights == {"sh": 0.0, "quarter": 1.0}
+    assert set(by_hand.draws.model.values) == {"quarter"}
+    quarter = fits["quarter"].predict(new).summary["Dc_median"].iloc[0]
+    assert abs(math.log(by_hand.summary["Dc_median"].iloc[0] / quarter)) < 0.1 * sd
+    half = ci.predict(fits, new, weights={"sh": 1, "quarter": 1}, draws=1000)
+    assert list(half.draws.model.values).count("sh") == 500
+
+
+def test_the_command_line_predicts_one_impact_and_a_plan(two_fits, capsys):
+    tmp, _ = two_fits
+    fits = ["--fit", str(tmp / "sh.nc"), "--fit", str(tmp / "quarter.nc")]
+    status, out, err = run(
+        capsys, "predict", *fits, "--liquid", "water", "--grain", "glass-90um", "--D",
+        "3.1mm", "--h", "50cm", "--json",
+    )  # fmt: skip
+    assert status == 0, err
+    got = json.loads(out)
+    assert got["level"] == LEVEL and set(got["weights"]) == {"sh", "quarter"}
+    dc = got["impacts"][0]["Dc"]
+    assert dc["unit"] == "mm" and dc["low"] < dc["median"] < dc["high"]
+    assert 5 < dc["median"] < 20  # millimetres
+    # a plan in cm and mm with a measured column (allowed, ignored, said once)
+    plan = tmp / "plan.csv"
+    plan.write_text(
+        "liquid,grain,D [mm],h [cm],Dc [mm],note\n"
+        "water,glass-90um,3.1,50,11.0,first\n"
+        "ethanol,glass-427um,2.0,120,,second\n"
+    )
+    out_csv = tmp / "predictions.csv"
+    status, out, err = run(
+        capsys, "predict", *fits, "--impacts", str(plan), "--out", str(out_csv), "--level",
+        "0.9",
+    )  # fmt: skip
+    assert status == 0, err
+    assert out.count("measured columns") == 1
+    with out_csv.open() as f:
+        rows = list(csv.DictReader(f))
+    assert [r["note"] for r in rows] == ["first", "second"]
+    assert rows[0]["h [cm]"] == "50" and rows[0]["Dc [mm]"] == "11.0"
+    for r in rows:
+        assert float(r["Dc_low [mm]"]) < float(r["Dc_median [mm]"]) < float(r["Dc_high [mm]"])
+    # an existing --out without --force: refused, the file kept
+    before = out_csv.read_bytes()
+    status, out, err = run(capsys, "predict", *fits, "--impacts", str(plan), "--out", str(out_csv))
+    assert status == 2 and "--force" in err and len(err.strip().splitlines()) == 1
+    assert out_csv.read_bytes() == before
+
+
+def test_bad_predictions_are_refused_in_one_line(two_fits, tmp_path, capsys):
+    tmp, _ = two_fits
+    sh = ["--fit", str(tmp / "sh.nc")]
+    impact = ["--liquid", "water", "--grain", "glass-90um", "--D", "3.1mm", "--h", "50cm"]
+    # a fit of another campaign
+    campaign(tmp_path, keep=("Dc",), seed=5, name="other")
+    fit(tmp_path / "other", "sh", method="laplace", draws=200).save(tmp_path / "other.nc")
+    cases = [
+        ([*sh, "--fit", str(tmp_path / "other.nc"), *impact], "cannot be stacked"),
+        ([*sh, "--liquid", "unobtainium", "--grain", "glass-90um", "--D", "3mm", "--h", "1m"],
+         "unobtainium"),
+        ([*sh, *impact, "--level", "1.5"], "level"),
+        ([*sh, *impact, "--weights", "spreading=1"], "spreading"),
+        ([*sh, *impact, "--C", "1.7"], "posterior"),
+        ([*sh, "--liquid", "water"], "--grain"),
+        ([*sh, *impact, "--out", str(tmp_path / "x.csv")], "--impacts"),
+        (["--impacts", str(tmp_path / "plan.csv"), *impact], "--fit"),
+    ]  # fmt: skip
+    for argv, says in cases:
+        status, out, err = run(capsys, "predict", *argv)
+        assert status == 2, (argv, err)
+        assert says in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "x.csv").exists()
