@@ -178,3 +178,27 @@ def test_bad_predictions_are_refused_in_one_line(two_fits, tmp_path, capsys):
         assert status == 2, (argv, err)
         assert says in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err
     assert not (tmp_path / "x.csv").exists()
+
+
+def test_a_handful_of_labels_leaves_a_and_phi_c_to_their_priors_and_says_so(tmp_path):
+    impacts, _, _ = simulate("sh", design="small", seed=3)
+    impacts = impacts.drop(columns=[c for c in impacts.columns if c.startswith(("dc", "Dg"))])
+    keep = np.random.default_rng(0).choice(len(impacts), 6, replace=False)
+    labels = impacts["morphology"].copy()
+    labels[:] = ""
+    labels.iloc[keep] = impacts["morphology"].iloc[keep]
+    impacts["morphology"] = labels
+    write_campaign(tmp_path / "few", impacts, None, {"title": "six labels"})
+    result = fit(tmp_path / "few", "sh", method="laplace")
+    found = result.diagnostics["sensitivity"]
+    assert set(found) == {"C", "beta", "sigma_Dc", "A", "phi_c", "sigma_Estar"}
+    for name in ("A", "phi_c"):
+        assert found[name]["diagnosis"] != "ok", found[name]
+        assert any(w.startswith(f"prior sensitivity of {name}:") for w in result.diagnostics[
+            "warnings"])  # fmt: skip
+    for name in ("C", "beta"):  # 192 diameters pin the law down
+        assert found[name]["diagnosis"] == "ok", found[name]
+    assert "threshold 0.05" in next(w for w in result.diagnostics["warnings"] if " A:" in w)
+    # the sensitivity is the fit's: in --json, and again from the saved file
+    result.save(tmp_path / "few.nc")
+    assert ci.load_fit(tmp_path / "few.nc").diagnostics["sensitivity"] == found

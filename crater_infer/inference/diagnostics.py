@@ -268,7 +268,8 @@ def sensitivity(dt) -> dict:
 
 
 _SAYS = {
-    "prior-data conflict": "the prior and the data pull its posterior apart",
+    "prior-data conflict": "its posterior moves with its prior and with the data (the prior "
+    "and the data may disagree, or the data pin it down only in part)",
     "prior dominates": "its posterior follows its prior: the data say little about it",
     "weak data": "the data move its posterior little (it stays near its prior)",
 }
