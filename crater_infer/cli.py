@@ -9,6 +9,7 @@ import sys
 from . import physics as ph
 from .errors import InputError, Interrupted
 from .io import jsonable
+from .sampling import DEFAULTS, METHOD, METHOD_NAMES
 
 FAILED_DIAGNOSTICS = 3  # exit status of a fit that ran but failed its diagnostics
 
@@ -56,16 +57,20 @@ def _validate(args) -> int:
 def _simulate(args) -> int:
     from .campaign import simulate_campaign
 
+    if args.old_law is not None:
+        print("crater-infer simulate: --law is now --model (as in every command)", file=sys.stderr)
+        args.model = args.old_law
+
     folder = simulate_campaign(
         args.out,
-        args.law,
+        args.model,
         _parse_params(args.params),
         design=args.design,
         seed=args.seed,
         force=args.force,
         title=args.title,
     )
-    print(f"wrote {folder} (synthetic, law {args.law}, seed {args.seed})")
+    print(f"wrote {folder} (synthetic, law {args.model}, seed {args.seed})")
     return 0
 
 
@@ -274,13 +279,13 @@ def _range(text, what, example):
 
 
 def _design(args) -> int:
-    from . import design as ds
+    from . import design
 
     if args.demo:
         if args.campaign:
             raise InputError("--demo runs on the bundled quarter-demo; give no campaign")
         out = args.out or "design-demo"
-        plan, verdicts = ds.demo(
+        plan, verdicts = design.demo(
             out,
             budget=args.budget,
             force=args.force,
@@ -297,7 +302,7 @@ def _design(args) -> int:
 
     goal, *rest = args.goal
     param = rest[0] if rest else None
-    if goal not in ds.GOALS or len(rest) > 1:
+    if goal not in design.GOALS or len(rest) > 1:
         raise InputError(f"--goal {' '.join(args.goal)}: use discriminate, or constrain PARAM")
     if goal == "constrain" and param is None:
         raise InputError("--goal constrain needs the constant, e.g. --goal constrain beta")
@@ -306,11 +311,11 @@ def _design(args) -> int:
 
     check_writable(args.out, args.force, inputs=_inputs(args))
     _campaign_laws(args.campaign, "design")
-    D_range = _range(args.D, "--D", "1.5mm:5mm") if args.D else ds.D_RANGE  # before any fit
-    h_range = _range(args.h, "--h", "1cm:3m") if args.h else ds.H_RANGE
-    ds.check_ranges(D_range, h_range)
+    D_range = _range(args.D, "--D", "1.5mm:5mm") if args.D else design.D_RANGE  # before any fit
+    h_range = _range(args.h, "--h", "1cm:3m") if args.h else design.H_RANGE
+    design.check_ranges(D_range, h_range)
     fits = {m: fit(args.campaign, m, blocks=("Dc",), seed=args.seed) for m in models}
-    plan = ds.plan(
+    plan = design.plan(
         fits,
         goal,
         budget=args.budget,
@@ -321,9 +326,9 @@ def _design(args) -> int:
         h_range=h_range,
         seed=args.seed,
     )
-    h_unit = ds.header_unit(args.campaign)
-    path = ds.write_plan(plan, args.out, h_unit, force=args.force, inputs=_inputs(args))
-    print(ds.plan_table(plan, h_unit).to_string(index=False))
+    h_unit = design.header_unit(args.campaign)
+    path = design.write_plan(plan, args.out, h_unit, force=args.force, inputs=_inputs(args))
+    print(design.plan_table(plan, h_unit).to_string(index=False))
     for note in plan.notes:
         print(note)
     print(f"wrote {path}")
@@ -558,16 +563,19 @@ def _fraction(text):
 
 def _sampling_options(p) -> None:
     """The options ``fit`` and ``compare`` share: method, budget, seed."""
-    p.add_argument("--method", default="nuts", choices=("nuts", "svi", "laplace"))
-    p.add_argument("--chains", type=_whole(1), default=4)
-    p.add_argument("--draws", type=_whole(10, DRAWS_MAX), default=1000)
-    p.add_argument("--warmup", type=_whole(0), default=200, help="NUTS warmup (default 200)")
+    d = DEFAULTS
+    p.add_argument("--method", default=METHOD, choices=METHOD_NAMES)
+    p.add_argument("--chains", type=_whole(1), default=d.chains)
+    p.add_argument("--draws", type=_whole(10, DRAWS_MAX), default=d.draws)
+    p.add_argument(
+        "--warmup", type=_whole(0), default=d.warmup, help=f"NUTS warmup (default {d.warmup})"
+    )
     p.add_argument(
         "--mcse",
         type=_fraction,
-        default=0.02,
+        default=d.mcse,
         help="NUTS stops once every posterior mean's Monte Carlo error is below this "
-        "fraction of its sd (--draws is the most; 0 draws them all; default 0.02)",
+        f"fraction of its sd (--draws is the most; 0 draws them all; default {d.mcse})",
     )
     p.add_argument("--seed", type=_whole(0, SEED_MAX), default=0)
 
@@ -644,7 +652,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(run=_validate)
 
     p = sub.add_parser("simulate", help="write a synthetic campaign from a crater law")
-    p.add_argument("--law", default="sh", help="crater-diameter law (default sh)")
+    p.add_argument("--model", default="sh", help="crater-diameter law (default sh)")
+    p.add_argument("--law", dest="old_law", help=argparse.SUPPRESS)  # the flag's old name
     p.add_argument("--params", help="true constants, e.g. C=1.74,beta=0.17 (default: the paper's)")
     p.add_argument("--design", default="zhao2015", help="zhao2015 (default), small or narrow")
     p.add_argument("--seed", type=_whole(0, SEED_MAX), default=0, help="random seed (default 0)")
@@ -665,7 +674,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="errors in variables: true release heights latent (needs h_err)",
     )
     p.add_argument(
-        "--target-accept", type=_probability, default=0.85, help="NUTS target acceptance"
+        "--target-accept",
+        type=_probability,
+        default=DEFAULTS.target_accept,
+        help="NUTS target acceptance",
     )
     p.add_argument("--out", help="write the ArviZ DataTree to this NetCDF file")
     p.add_argument("--force", action="store_true", help="replace an existing --out file")

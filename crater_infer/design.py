@@ -479,7 +479,7 @@ def _with_impacts(ds, new, folder):
 
 
 def demo(out, *, budget=20, force=False, say=print, seed=0, **sampling):
-    """The issue's demonstration on ``quarter-demo``: a plan that would separate quarter
+    """The demonstration on ``quarter-demo``: a plan that would separate quarter
     from power-e, and a simulated follow-up of the plan against as many random impacts."""
     import html
     import json

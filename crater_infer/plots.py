@@ -643,7 +643,7 @@ def pareto_k(fit):
     threshold above which ``compare`` refits exactly (the joint LOO of all observables)."""
     import matplotlib.pyplot as plt
 
-    from .comparison.loo import joint_log_likelihood, psis_loo
+    from .comparison.loo import MAX_REFITS, joint_log_likelihood, psis_loo
 
     blocks = list(fit.spec.blocks)
     ll = {b: np.asarray(fit.datatree["log_likelihood"][b].values) for b in blocks}
@@ -659,7 +659,7 @@ def pareto_k(fit):
     ax.text(
         0,
         good,
-        f" k = {good:.2f}: compare refits the highest (10 at most)",
+        f" k = {good:.2f}: compare refits the highest ({MAX_REFITS} at most)",
         va="bottom",
         fontsize=7,
     )
@@ -717,7 +717,7 @@ def prediction(fits, liquid=None, grain=None, D=None, E=None, *, level=0.94, wei
 
     from .comparison.compare import named_fits
     from .comparison.stacked import predict
-    from .inference.prediction import impacts_at
+    from .inference.prediction import DRAWS, impacts_at
 
     fits = named_fits([fits] if hasattr(fits, "datatree") else fits)
     first = next(iter(fits.values()))
@@ -732,13 +732,13 @@ def prediction(fits, liquid=None, grain=None, D=None, E=None, *, level=0.94, wei
     cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     pct = f"{100 * level:g}%"
     for i, (name, f) in enumerate(fits.items()):
-        s = f.predict(grid, level=level, draws=2000).summary
+        s = f.predict(grid, level=level, draws=DRAWS).summary  # the stacked pass's shape
         c = cycle[i % len(cycle)]
         ax.fill_between(E, s["Dc_low"], s["Dc_high"], color=c, alpha=0.18, lw=0)
         ax.plot(E, s["Dc_median"], color=c, lw=1, label=f"{name}: median, {pct} predictive")
     title = f"prediction: {liquid} drop, D = {D * 1e3:.3g} mm, on {grain}"
     if len(fits) > 1:
-        stacked = predict(fits, grid, weights=weights, level=level, draws=4000)
+        stacked = predict(fits, grid, weights=weights, level=level, draws=DRAWS)
         s = stacked.summary
         w = ", ".join(f"{n} {v:.2f}" for n, v in stacked.weights.items())
         ax.plot(E, s["Dc_low"], color="k", lw=1, ls="--", label=f"stacked ({w})")

@@ -302,6 +302,7 @@ def test_a_verdict_never_crowns_a_law_that_misfits(tmp_path):
 
     import crater_infer as ci
     from crater_infer.comparison.verdict import verdict
+    from crater_infer.inference.diagnostics import misfit_checks
 
     # M-open: the truth has a viscous term that none of the compared laws has
     def log_dc(p, x):
@@ -327,6 +328,10 @@ def test_a_verdict_never_crowns_a_law_that_misfits(tmp_path):
     assert "clear winner" not in result.verdict
     assert "misfits" in result.verdict and "trend with" in result.verdict, result.verdict
     assert "04-add-your-own-law" in result.verdict
+    # each row carries its fit's misfit and prior checks
+    for row in result.models:
+        assert row["misfits"] == misfit_checks(result.fits[row["model"]].datatree, ("Dc",))
+        assert isinstance(row["prior_checks"], list)
     # a law that fits keeps its verdict; every law misfitting is said first
     rows = [
         {"model": "a", "elpd_diff": 0.0, "dse": 0.0, "weight": 1.0, "misfits": []},

@@ -21,6 +21,7 @@ LAYERS = {
     "_paths": 0,
     "_version": 0,
     "prior_spec": 0,
+    "sampling": 0,
     "physics": 1,
     "campaign": 2,
     "models": 3,
@@ -138,3 +139,23 @@ def test_readme_law_table_is_the_registrys():
 
     readme = (PACKAGE.parent / "README.md").read_text()
     assert ph.law_table() in readme, "regenerate with crater_infer.physics.law_table()"
+
+
+def test_the_command_line_and_the_library_share_the_sampling_defaults():
+    import inspect
+
+    from crater_infer import cli
+    from crater_infer.comparison import compare
+    from crater_infer.inference import fit as fit_function
+    from crater_infer.inference.samplers import METHODS
+    from crater_infer.sampling import DEFAULTS, METHOD, METHOD_NAMES
+
+    assert set(METHOD_NAMES) == set(METHODS)
+    args = cli.build_parser().parse_args(["fit", "somewhere"])
+    for function in (fit_function, compare):
+        defaults = {k: v.default for k, v in inspect.signature(function).parameters.items()}
+        for name in ("chains", "draws", "warmup", "mcse"):
+            assert defaults[name] == getattr(DEFAULTS, name) == getattr(args, name), name
+        assert defaults["method"] == METHOD == args.method
+    assert args.target_accept == DEFAULTS.target_accept
+    assert inspect.signature(fit_function).parameters["svi_steps"].default == DEFAULTS.svi_steps

@@ -5,6 +5,7 @@ positive observable on its own scale, D_c in metres, so a log-normal law's Jacob
 inside its likelihood). Fits whose observations differ are refused.
 """
 
+import dataclasses
 import json
 import math
 import time
@@ -18,14 +19,18 @@ import xarray as xr
 
 from ..campaign import load_campaign
 from ..errors import InputError
-from ..inference import MCSE, WARMUP, fit, laplace_log_evidence
+from ..inference import fit, laplace_log_evidence
 from ..inference.diagnostics import misfit_checks
 from ..io import jsonable, write_result
+from ..sampling import DEFAULTS, METHOD
 from .evidence import log_evidence
-from .logo import _group_labels, logo
+from .logo import group_labels, logo
 from .loo import NEGLIGIBLE, loo_with_refits
 from .verdict import verdict
 
+PRIOR_CHECKS = ("prior sensitivity of", "prior-data conflict for", "the posterior of")
+"""How the fit's warnings about its priors begin (power-scaling sensitivity, a posterior
+far from its prior, a posterior piled against a prior bound)."""
 DEFAULT_MODELS = ("sh", "sh-derived", "quarter", "spreading", "power-e")
 CRITERIA = ("loo", "logo", "evidence")
 GROUPS = ("liquid", "grain", "run")
@@ -123,11 +128,11 @@ def compare(
     group=None,
     fits=None,
     seed=0,
-    chains=4,
-    draws=1000,
-    warmup=WARMUP,
-    mcse=MCSE,
-    method="nuts",
+    chains=DEFAULTS.chains,
+    draws=DEFAULTS.draws,
+    warmup=DEFAULTS.warmup,
+    mcse=DEFAULTS.mcse,
+    method=METHOD,
     blocks=None,
     priors=None,
     progress=False,
@@ -206,6 +211,8 @@ def compare(
             "fit_ok": bool(f.diagnostics.get("ok", True)),
             # where the law's residuals trend with an input: the law misses the physics
             "misfits": misfit_checks(f.datatree, f.spec.blocks),
+            # where the prior, not the data, decides a constant (or they disagree)
+            "prior_checks": [w for w in f.diagnostics["warnings"] if w.startswith(PRIOR_CHECKS)],
         }
         if not row["fit_ok"]:
             notes.append(
@@ -296,7 +303,7 @@ def observation_labels(result, group: str) -> np.ndarray:
     """The ``group`` (liquid or grain) of every observation, blocks side by side as in LOO."""
     const = result.datatree["constant_data"]
     if "Estar" in result.spec.blocks and f"Estar_{group}" not in const:
-        labels = _group_labels(result, group)  # a file written before transitions were labelled
+        labels = group_labels(result, group)  # a file written before transitions were labelled
         return np.concatenate([labels[b] for b in result.spec.blocks])
     parts = []
     for b in result.spec.blocks:
@@ -327,10 +334,13 @@ def model_weights(loos: dict) -> dict:
     for method, key in (("stacking", "stacking"), ("BB-pseudo-BMA", "pseudo_bma")):
         data = {}
         for name, res in loos.items():
-            loo = res["loo"]
-            loo.elpd_i = loo.elpd_i.copy(data=res["elpd_i"])
-            loo.elpd, loo.se = res["elpd_loo"], res["se"]
-            data[name] = loo
+            loo = res["loo"]  # ArviZ's result, with the refit-corrected values (a copy)
+            data[name] = dataclasses.replace(
+                loo,
+                elpd_i=loo.elpd_i.copy(data=res["elpd_i"]),
+                elpd=res["elpd_loo"],
+                se=res["se"],
+            )
         if len(data) == 1:
             out[key] = {n: 1.0 for n in data}
             continue

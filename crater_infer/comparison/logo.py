@@ -9,7 +9,7 @@ from ..inference import FitResult
 from .loo import heldout
 
 
-def _group_labels(result: FitResult, group: str):
+def group_labels(result: FitResult, group: str):
     """The group label of every observation of every block."""
     ds = result.ensure_problem().problem.ds
     if group not in ds.coords and group not in ds:
@@ -29,7 +29,7 @@ def _group_labels(result: FitResult, group: str):
 
 def logo(result: FitResult, group: str, seed=0):
     """Leave-one-group-out elpd by refitting without each group (one compilation)."""
-    labels = _group_labels(result, group)
+    labels = group_labels(result, group)
     names = sorted(set(np.concatenate(list(labels.values()))))
     if len(names) < 2:
         raise InputError(

@@ -89,8 +89,12 @@ def predict(fits, impacts, weights=None, level=0.94, *, draws=DRAWS, seed=0) -> 
         key, k = jax.random.split(key)
         if n == 0:
             continue
-        s = sample_sizes(fits[name], ds, n, k)
-        n = next(iter(s.values())).shape[0]  # fewer where the fit holds fewer draws
+        # every fit's samples at one shape (one compiled pass per law), then its share
+        s = sample_sizes(fits[name], ds, draws, k)
+        total = next(iter(s.values())).shape[0]  # fewer where the fit holds fewer draws
+        pick = np.linspace(0, total - 1, min(n, total)).round().astype(int)
+        s = {key: v[pick] for key, v in s.items()}
+        n = pick.size
         jammed &= "Estar" in s
         if "p_above" in s:
             p_above = p_above + weights[name] * s.pop("p_above").mean(axis=0)

@@ -17,21 +17,17 @@ import numpy as np
 
 from .. import physics as ph
 from ..errors import InputError
+from ..sampling import DEFAULTS, METHOD, Sampling
 from .datatree import build_datatree, fit_attrs, predictive_draws
 from .diagnostics import add_log_prior, diagnose, misfit_checks, model_checks, summarise
 from .mode import posterior_mode
 from .problem import build_problem
 from .result import FitResult
-from .samplers import METHODS, Sampling
+from .samplers import METHODS
 from .transforms import model_transforms
 
-MCSE = 0.02
-"""NUTS stops drawing once every parameter's Monte Carlo standard error of the mean is
-below this fraction of its posterior sd (checked every 250 draws; ``draws`` is the most)."""
-WARMUP = 200
-"""NUTS warmup iterations. Warmup adapts only the step size (the metric is the Laplace
-covariance): on zhao2015-design 100, 200, 300 and 500 iterations gave the same error
-against a long reference run (benchmarks/RESULTS.md)."""
+MCSE = DEFAULTS.mcse  # the defaults of every option are crater_infer.sampling's
+WARMUP = DEFAULTS.warmup
 
 
 @contextlib.contextmanager
@@ -75,19 +71,19 @@ def fit(
     campaign,
     model="sh",
     *,
-    method="nuts",
-    chains=4,
-    draws=1000,
-    warmup=WARMUP,
-    mcse=MCSE,
+    method=METHOD,
+    chains=DEFAULTS.chains,
+    draws=DEFAULTS.draws,
+    warmup=DEFAULTS.warmup,
+    mcse=DEFAULTS.mcse,
     seed=0,
     priors=None,
     likelihood="lognormal",
     pool=(),
     eiv=False,
     progress=False,
-    target_accept=0.85,
-    svi_steps=2000,
+    target_accept=DEFAULTS.target_accept,
+    svi_steps=DEFAULTS.svi_steps,
     prior_draws=500,
     blocks=None,
     widths=None,
@@ -135,7 +131,15 @@ def fit(
         # every program of the fit, compiling side by side while the mode is found
         info.mode_program(problem.data, problem.obs)
         how = METHODS[method]
-        sampling = Sampling(chains, draws, warmup, mcse, target_accept, svi_steps, progress)
+        sampling = Sampling(
+            chains=chains,
+            draws=draws,
+            warmup=warmup,
+            mcse=mcse,
+            target_accept=target_accept,
+            svi_steps=svi_steps,
+            progress=progress,
+        )
         sampler = how.prepare(info, problem, sampling)
         predictive_draws(info, problem, prior_draws)
         mode = posterior_mode(problem, info)
@@ -188,17 +192,17 @@ def fit(
     if ess and runtime["sampling"] > 0:
         runtime["min_ess_bulk_per_s"] = min(ess) / runtime["sampling"]
     return FitResult(
-        dt,
-        problem.spec,
-        method,
-        seed,
-        parameters,
-        diagnostics,
-        runtime,
-        problem.priors,
-        extra,
-        problem,
-        mode,
-        info,
-        sampler,
+        datatree=dt,
+        spec=problem.spec,
+        method=method,
+        seed=seed,
+        parameters=parameters,
+        diagnostics=diagnostics,
+        runtime=runtime,
+        priors=problem.priors,
+        extra=extra,
+        problem=problem,
+        mode=mode,
+        transforms=info,
+        sampler=sampler,
     )

@@ -19,9 +19,9 @@ from .samplers import nuts_sampler
 from .transforms import Transforms, model_transforms
 
 
-@dataclass
+@dataclass(kw_only=True)
 class FitResult:
-    """A fit: the DataTree and everything the report needs."""
+    """A fit: the DataTree and everything the report needs (built by keyword)."""
 
     datatree: xr.DataTree
     spec: ModelSpec
@@ -201,5 +201,13 @@ def load_fit(path) -> FitResult:
         dt, list(priors), a["method"], bool(a.get("mode_converged", 1))
     )
     return FitResult(
-        dt, spec, a["method"], int(a["seed"]), parameters, diagnostics, {}, priors, path=path
+        datatree=dt,
+        spec=spec,
+        method=a["method"],
+        seed=int(a["seed"]),
+        parameters=parameters,
+        diagnostics=diagnostics,
+        runtime={},
+        priors=priors,
+        path=path,
     )

@@ -10,6 +10,8 @@ import numpyro
 from numpyro.infer import SVI, Trace_ELBO, init_to_value
 from numpyro.infer.autoguide import AutoMultivariateNormal
 
+from ..sampling import Sampling
+
 
 def gaussian_draws(mean, cov, key, shape):
     """Draws of N(mean, cov) (flat, unconstrained), of leading ``shape``."""
@@ -301,20 +303,6 @@ def run_svi(problem, mode, info, k_run, k_draw, chains, draws, steps, progress):
     flat_guide = loc + jax.random.normal(k_draw, (chains, draws, loc.shape[0])) @ tril.T
     flat = jnp.empty_like(flat_guide).at[..., perm].set(flat_guide)
     return flat, float(-np.asarray(result.losses)[-100:].mean())
-
-
-@dataclass(frozen=True)
-class Sampling:
-    """How a fit draws: the options every method reads (their defaults are
-    :func:`crater_infer.fit`'s)."""
-
-    chains: int
-    draws: int
-    warmup: int
-    mcse: float | None
-    target_accept: float
-    svi_steps: int
-    progress: bool
 
 
 @dataclass

@@ -1,0 +1,31 @@
+"""How a fit draws: the options every method reads and their defaults, in one place for the
+library (:func:`crater_infer.fit`, :func:`crater_infer.compare`) and the command line."""
+
+from dataclasses import dataclass
+
+METHOD_NAMES = ("nuts", "svi", "laplace")  # the methods of inference.samplers.METHODS
+METHOD = "nuts"
+
+
+@dataclass(frozen=True)
+class Sampling:
+    """How a fit draws.
+
+    ``warmup``: NUTS warmup iterations; warmup adapts only the step size (the metric is
+    the Laplace covariance): on zhao2015-design 100, 200, 300 and 500 iterations gave the
+    same error against a long reference run (benchmarks/RESULTS.md). ``mcse``: NUTS stops
+    drawing once every parameter's Monte Carlo standard error of the mean is below this
+    fraction of its posterior sd (checked every 250 draws; ``draws`` is the most; None
+    draws them all).
+    """
+
+    chains: int = 4
+    draws: int = 1000
+    warmup: int = 200
+    mcse: float | None = 0.02
+    target_accept: float = 0.85
+    svi_steps: int = 2000
+    progress: bool = False
+
+
+DEFAULTS = Sampling()
