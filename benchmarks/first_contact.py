@@ -7,12 +7,14 @@ kept (the second time). Wall times include Python's imports.
 
     python -m benchmarks.first_contact     # writes results/first_contact.json and its
                                            # section of RESULTS.md
+    python -m benchmarks.first_contact --keep DIR   # and keeps the report it wrote in DIR
 """
 
+import argparse
 import json
 import os
+import shutil
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -24,7 +26,7 @@ START, END = (
     "<!-- /first-contact -->",
 )
 
-TARGETS = {  # the first-contact issue's targets (seconds)
+TARGETS = {  # the first-contact targets (seconds)
     "report --demo, empty HOME": 60,
     "report --demo, second time": 20,
     "fit zhao2015-design --model sh, empty HOME": 15,
@@ -46,7 +48,7 @@ def _timed(cmd, cwd, home):
     return wall, run.stdout
 
 
-def main(out=HERE / "results" / "first_contact.json"):
+def main(out=HERE / "results" / "first_contact.json", keep=None):
     from benchmarks.overhead import _commit, _dc_only
 
     results = {"commit": _commit(), "cores": os.cpu_count(), "rows": {}}
@@ -87,34 +89,50 @@ def main(out=HERE / "results" / "first_contact.json"):
                 label = "second time" if name.startswith("report") else "second process"
                 results["rows"][f"{name}, {label}"] = second
                 print(name, label, round(second, 1), flush=True)
+        if keep is not None:  # the report, to look at
+            Path(keep).mkdir(parents=True, exist_ok=True)
+            shutil.copy(tmp / "r.html", Path(keep) / "report-demo.html")
     Path(out).write_text(json.dumps(results, indent=2))
     write_section(results)
     return results
 
 
 WHY = """Why the targets are not met, what was tried, and what would meet them (measured on
-the commit above):
+the commit above, on the machine of this run: it compiles and samples about twice as slowly
+as the one of the earlier records; the kernels section gives both runners on it):
 
 - A cold fit waits for XLA. On `zhao2015-design` (sh, every observable) the fit's programs
-  take about 46 CPU-seconds of XLA compiling on 2 cores; compiled one at a time, the mode
-  finder (Newton steps with the Hessian) takes about 7 s of wall time, NUTS's
-  initialisation 4 s and its steps 7 s, the posterior and prior predictive passes 2 and 3 s.
-  Compiled side by side they already keep both cores busy (26 s wall, 48 s of process
-  CPU), so compiling the three laws of `report --demo` side by side would not pay here.
+  take about 90 CPU-seconds of XLA compiling on this machine (46 on the earlier one), the two
+  cores busy throughout, so compiling the three laws of `report --demo` side by side would
+  not pay here.
+- Kept: NUTS chains run one after another inside the steps program (`jax.lax.map`) instead
+  of vectorised: the same draws, a steps program 17% smaller (25% for D_c alone), warm
+  sampling 1.2 to 1.8 times faster (a vectorised tree-building loop runs every chain until
+  the slowest one's tree is built); the cold fit is a little quicker (54.0 s against 54.7 s,
+  14.7 s against 18.1 s for D_c alone).
+- Kept: the mode finder evaluates the Hessian at one place in its loop (a rejected step is
+  damped from the Hessian at hand) instead of three: 16 CPU-seconds to compile instead of 22,
+  the same mode to the last digit.
+- Tried: the E* solve as a fixed number of steps (10 Illinois steps and 2 Newton steps,
+  no while loop): no smaller (the gradient's compile 6.4 CPU-s against 6.1). The E* solve is
+  half of the gradient's compile time: with E* replaced by a constant (the bound of what any
+  solver could give) the gradient compiles in 3.2 CPU-s instead of 6.1 and the Hessian in 7.9
+  instead of 10.5; the rest is the model itself (five observables, their masks and padding).
 - The NUTS kernel is not the cost: NumPyro's `hmc()`, NUTS from NumPyro's pure pieces and
-  BlackJAX's NUTS compile within 10% of each other (the kernels section); NumPyro's
-  `hmc()` samples fastest and is kept.
+  BlackJAX's NUTS compile within 10% of each other (the kernels section); `hmc()`, with its
+  chains in sequence, samples fastest and is kept.
 - XLA's cheap optimisation (`xla_backend_optimization_level=0`,
   `xla_llvm_disable_expensive_passes`) for the programs that run once (the mode finder and
   the predictive passes) cut XLA's compile time by 4% and left the cold fit's wall time as
-  it was (27.2 s against 25.9 s): dropped.
-- A second process (about 7.5 s) spends about 2.6 s importing JAX, NumPyro, ArviZ and xarray,
-  about 2.5 s deserializing its six executables from JAX's cache, and 1.7 s sampling.
-- What would meet them: smaller programs. The potential solves for E* inside every
-  leapfrog step and every Newton step (a bracketed root search in a while loop,
-  differentiated twice for the Hessian); a fixed number of safeguarded Newton steps from a
-  closed-form start, and a mode finder on the gradient alone (quasi-Newton) with the
-  Hessian computed once at the end, would shrink the two largest programs."""
+  it was: dropped.
+- A second process spends about 2.6 s (on the earlier machine) importing JAX, NumPyro,
+  ArviZ and xarray, about 2.5 s deserializing its six executables from JAX's cache, and the
+  rest sampling.
+- What would meet them: compiled programs shipped for the bundled designs (a newcomer's
+  first commands run on them), or a potential written for this model (the E* solve in
+  closed form where the law allows it, e.g. beta = 1/4, and one flat vector of parameters
+  instead of NumPyro's traced model), which would halve the gradient's compile; neither is
+  done here."""
 
 
 def write_section(results, path=HERE / "RESULTS.md"):
@@ -148,4 +166,8 @@ def write_section(results, path=HERE / "RESULTS.md"):
 
 
 if __name__ == "__main__":
-    main(*sys.argv[1:])
+    cli = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    cli.add_argument("out", nargs="?", default=HERE / "results" / "first_contact.json")
+    cli.add_argument("--keep", help="a folder to keep the report in")
+    args = cli.parse_args()
+    main(args.out, keep=args.keep)
