@@ -97,12 +97,16 @@ def main(out=HERE / "results" / "first_contact.json", keep=None):
     return results
 
 
-WHY = """Why the targets are not met, what was tried, and what would meet them (measured on
-the commit above, on the machine of this run: it compiles and samples about twice as slowly
-as the one of the earlier records; the kernels section gives both runners on it):
+WHY = """Why the targets are not met, what was tried, and what would meet them. Machines
+differ from day to day: the install took 60 s on this run's and 42 s on the one of the
+earlier records (129, 43, 32.5, 7.8, 12.2, 117 and 204 s down the table, at 1700644); besides
+the machine, every fit now also computes its prior sensitivity and the report draws the
+prediction and sensitivity sections (in the report's own step times, warm: 5 s a fit,
+11.5 s the comparison, 27 s of 54 s the figures). The figures below were measured at
+357da31 on a machine slower than this run's (a cold fit 54 s there, 42 s here):
 
 - A cold fit waits for XLA. On `zhao2015-design` (sh, every observable) the fit's programs
-  take about 90 CPU-seconds of XLA compiling on this machine (46 on the earlier one), the two
+  took about 90 CPU-seconds of XLA compiling on that machine (46 on the earlier one), the two
   cores busy throughout, so compiling the three laws of `report --demo` side by side would
   not pay here.
 - Kept: NUTS chains run one after another inside the steps program (`jax.lax.map`) instead

@@ -1,0 +1,135 @@
+"""``crater-infer predict --fit``: predictions of fitted laws at new impacts, as a table.
+
+The new impacts are one impact given on the command line or a plan in the campaign CSV
+format (``--impacts``, e.g. what ``crater-infer design`` wrote). The table written by
+``--out`` keeps every column of the plan and adds, for each size the fits model,
+``<name>_median``, ``<name>_low``, ``<name>_high`` in the campaign's units, and
+``p_above_Estar`` where the fits model E*.
+"""
+
+import csv
+import io
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from ..errors import InputError
+
+UNITS = {"Dc": "mm", "dc": "mm", "Dg": "mm"}  # where the fitted campaign names none
+
+
+def one_impact(liquid, grain, D, *, E=None, U=None, h=None) -> xr.Dataset:
+    """One new impact as a campaign Dataset (registry liquid and grain, SI values)."""
+    from ..campaign.predict import check_plausible, impact_kinematics, release_height
+
+    for name, v in (("D", D), ("E", E), ("U", U), ("h", h)):
+        if v is not None:
+            check_plausible(name, v)
+    E, U = impact_kinematics(D, liquid.rho, E=E, U=U, h=h)
+    height = release_height(U, D, liquid.rho) if h is None else h
+    values = {
+        "D": D,
+        "E": E,
+        "U": U,
+        "h": np.nan if height is None else height,
+        "rho": liquid.rho,
+        "sigma": liquid.sigma,
+        "eta": liquid.eta,
+        "d_grain": grain.d_grain,
+        "rho_grain": grain.rho_grain,
+        "phi": grain.phi,
+    }
+    coords = {"liquid": ("impact", [liquid.name]), "grain": ("impact", [grain.name])}
+    return xr.Dataset({k: ("impact", [float(v)]) for k, v in values.items()}, coords=coords)
+
+
+def campaign_units(fit) -> dict:
+    """The unit of each size in the header of the campaign the fit was made from."""
+    from .design import header_unit
+
+    campaign = fit.attrs.get("campaign_path") or fit.attrs.get("campaign_source") or ""
+    return {n: header_unit(campaign, n, default) for n, default in UNITS.items()}
+
+
+def _raw(path: Path, ds) -> tuple[list, list]:
+    """The plan's header and, for each impact of ``ds``, its cells as written."""
+    from ..campaign.table import Problems, records
+
+    parsed = records(path.read_text(encoding="utf-8-sig"), Problems(path))
+    header = list(parsed[0].cells)
+    while len(header) > 1 and not header[-1].strip():
+        header.pop()
+    by_row = {r.row: r.cells for r in parsed[1:]}
+    rows = [list(by_row[int(r)][: len(header)]) for r in ds.file_row.values]
+    return header, rows
+
+
+def write_table(prediction, plan: Path, ds, out, units, *, force=False, inputs=()) -> Path:
+    """The plan with the predictions appended, written atomically to ``out``."""
+    from ..campaign.units import unit_factor
+    from ..io import write_result
+
+    header, rows = _raw(plan, ds)
+    s = prediction.summary
+    added, columns = [], []
+    for name in prediction.sizes:
+        f = unit_factor(units[name], "length", name)
+        for stat in ("median", "low", "high"):
+            added.append(f"{name}_{stat} [{units[name]}]")
+            columns.append(np.asarray(s[f"{name}_{stat}"], dtype=float) / f)
+    if "p_above_Estar" in s:
+        added.append("p_above_Estar")
+        columns.append(np.asarray(s["p_above_Estar"], dtype=float))
+    clash = [c for c in added if c in header]
+    if clash:
+        raise InputError(
+            f"{plan}: the plan already has a column {clash[0]!r}; give the plan without "
+            "earlier predictions"
+        )
+    text = io.StringIO()
+    w = csv.writer(text, lineterminator="\n")
+    w.writerow(header + added)
+    for i, cells in enumerate(rows):
+        w.writerow(cells + ["" if not np.isfinite(c[i]) else f"{c[i]:.6g}" for c in columns])
+
+    def write(tmp):
+        Path(tmp).write_text(text.getvalue(), encoding="utf-8")
+
+    return write_result(out, write, force=force, inputs=inputs)
+
+
+def lines(prediction, units) -> list[str]:
+    """The prediction as readable lines, one block per impact."""
+    from ..campaign.units import unit_factor
+
+    p, out = prediction, []
+    pct = f"{100 * p.level:g}%"
+    if len(p.weights) > 1:
+        out.append(
+            "stacked over " + ", ".join(f"{n} (weight {w:.3f})" for n, w in p.weights.items())
+        )
+    for _, r in p.summary.iterrows():
+        h = "" if not np.isfinite(r["h"]) else f", h = {r['h'] * 100:.4g} cm"
+        out.append(
+            f"{r['liquid']} drop, D = {r['D'] * 1e3:.4g} mm, on {r['grain']}: "
+            f"E = {r['E']:.4g} J, U = {r['U']:.4g} m/s{h}"
+        )
+        for name in p.sizes:
+            f = unit_factor(units[name], "length", name)
+            if not np.isfinite(r[f"{name}_median"]):
+                out.append(f"  {name:<6} n/a (above E* in every draw: no marble)")
+                continue
+            out.append(
+                f"  {name:<6} {r[f'{name}_median'] / f:.4g} {units[name]}, {pct} interval "
+                f"{r[f'{name}_low'] / f:.4g} to {r[f'{name}_high'] / f:.4g} (a new "
+                f"measurement); the law alone {r[f'{name}_curve_low'] / f:.4g} to "
+                f"{r[f'{name}_curve_high'] / f:.4g}"
+            )
+        if "p_above_Estar" in r:
+            out.append(
+                f"  E*     {r['Estar_median']:.4g} J ({pct}: {r['Estar_low']:.4g} to "
+                f"{r['Estar_high']:.4g}); P(above E*) = {r['p_above_Estar']:.3f}"
+            )
+    out += [f"note: {n}" for n in p.notes]
+    return out
