@@ -35,7 +35,7 @@ MARK = ("<!-- calibration: written by benchmarks/calibration.py -->", "<!-- /cal
 BATCH = """
 import json, sys
 import crater_infer as ci
-from crater_infer.batch import fit_many
+from crater_infer.workflows.batch import fit_many
 ci.enable_compilation_cache()
 s = fit_many(sys.argv[2:], "sh", workers=int(sys.argv[1]))
 print(json.dumps({"wall_s": s["wall_s"], "seconds": [r["seconds"] for r in s["campaigns"]],
@@ -45,7 +45,7 @@ print(json.dumps({"wall_s": s["wall_s"], "seconds": [r["seconds"] for r in s["ca
 DETECT = """
 import json
 import crater_infer as ci
-from crater_infer.calibrate import calibrate
+from crater_infer.workflows.calibrate import calibrate
 ci.enable_compilation_cache()
 out = []
 for name, kw in (("noise x1.2", {"noise_scale": 1.2}), ("noise x1.5", {"noise_scale": 1.5}),

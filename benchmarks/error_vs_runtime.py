@@ -145,7 +145,7 @@ def work_crater(law, method, chains, draws, warmup, mcse, seeds):
             }
             t0 = time.perf_counter()
             loo = loo_with_refits(f)
-            row["elpd_loo_error"] = abs(loo["elpd_loo"] - truth["elpd_loo"])
+            row["elpd_loo_error"] = abs(loo.elpd_loo - truth["elpd_loo"])
             row["loo_s"] = time.perf_counter() - t0
             t0 = time.perf_counter()
             if method == "laplace":

@@ -25,19 +25,19 @@ HERE = Path(__file__).resolve().parent
 
 def bisection_root(law, rest, bisections=44, newton_steps=3):
     """The reference: bisection on the solver's bracket, then Newton steps."""
-    args = (law, *rest)
-    lo0, hi0 = J._bracket(args)
+    inputs = J.Inputs(*rest)
+    lo0, hi0 = J._bracket(inputs)
 
     def halve(_, bracket):
         lo, hi = bracket
         mid = 0.5 * (lo + hi)
-        above = J._residual(mid, args) > 0
+        above = J._residual(mid, law, inputs) > 0
         return jnp.where(above, lo, mid), jnp.where(above, mid, hi)
 
     lo, hi = jax.lax.fori_loop(0, bisections, halve, (lo0, hi0))
 
     def newton(_, x):
-        g, dg = jax.jvp(lambda y: J._residual(y, args), (x,), (jnp.ones_like(x),))
+        g, dg = jax.jvp(lambda y: J._residual(y, law, inputs), (x,), (jnp.ones_like(x),))
         return x - g / dg
 
     return jax.lax.fori_loop(0, newton_steps, newton, 0.5 * (lo + hi))

@@ -77,9 +77,9 @@ def mp_log_dc(law, p, E, D, rho, sigma, eta, d_grain, rho_grain, phi):
     return mp.log(p["k"] * D * ratio)
 
 
-def mp_log_dg(D, log_dc, d_grain, rho, rho_grain, sigma, C1, C2, width):
+def mp_log_dg(D, log_Dc, d_grain, rho, rho_grain, sigma, C1, C2, width):
     D, d_grain, rho, rho_grain, sigma = map(_m, (D, d_grain, rho, rho_grain, sigma))
-    Dc = mp.exp(log_dc)
+    Dc = mp.exp(log_Dc)
     v_drop, v_sand = PI / 6 * D**3, PI / 6 * d_grain * Dc**2
     v_m = v_drop + v_sand
     rho_m = (rho * v_drop + rho_grain * v_sand) / v_m
@@ -162,10 +162,10 @@ def laws_and_observables(sample_every=7):
             nonfinite += sum(int((~np.isfinite(v)).sum()) for v in logs.values())
             # float32 inputs: the package computes in float64 from the rounded values
             x32 = ph.Impact(*(np.asarray(np.asarray(f, np.float32), np.float64) for f in x))
-            log32 = np.asarray(law.log_dc(p, x32))
+            log32 = np.asarray(law.log_diameter(p, x32))
 
             def one(q, xi):
-                return law.log_dc(q, xi)
+                return law.log_diameter(q, xi)
 
             grads = jax.vmap(jax.grad(one), in_axes=(None, 0))(
                 {k: jnp.asarray(v) for k, v in p.items()}, x
@@ -215,10 +215,10 @@ def sharpest_crossover():
     worst, nonfinite = 0.0, 0
     D = np.geomspace(0.5e-3, 10e-3, 400)
     for width in (0.5, 0.05, 1e-3):
-        log_dc = np.log(np.full_like(D, 8e-3))
+        log_Dc = np.log(np.full_like(D, 8e-3))
         got = np.asarray(
             ph.residue.log_residue_diameter_from_log(
-                D, log_dc, 90e-6, RHO, 2520.0, 0.072, SHARED["C1"], SHARED["C2"], width
+                D, log_Dc, 90e-6, RHO, 2520.0, 0.072, SHARED["C1"], SHARED["C2"], width
             )
         )
         g = np.asarray(

@@ -166,7 +166,7 @@ def _compare(args) -> int:
 
 def _report_command(args) -> int:
     from .inference import load_fit
-    from .report import write_report
+    from .workflows.report import write_report
 
     if args.demo:
         from ._paths import data_dir
@@ -207,8 +207,8 @@ def _positive(text):
 
 
 def _calibrate(args) -> int:
-    from .calibrate import calibrate
     from .io import check_writable
+    from .workflows.calibrate import calibrate
 
     check_writable(args.out, args.force, directory=True, inputs=_inputs(args))  # before any work
     if args.design:
@@ -244,7 +244,7 @@ def _calibrate(args) -> int:
 
 
 def _fit_many(args) -> int:
-    from .batch import fit_many, summary_table
+    from .workflows.batch import fit_many, summary_table
 
     for c in args.campaigns:
         _campaign_laws(c, "fit-many")
@@ -279,7 +279,7 @@ def _range(text, what, example):
 
 
 def _design(args) -> int:
-    from . import design
+    from .workflows import design
 
     if args.demo:
         if args.campaign:
@@ -405,7 +405,7 @@ def _predict_from_fits(args) -> int:
     from .comparison.stacked import predict
     from .inference import load_fit
     from .io import check_writable
-    from .predict_table import campaign_units, lines, one_impact, write_table
+    from .workflows.predict_table import campaign_units, lines, one_impact, write_table
 
     if args.out and not args.impacts:
         raise InputError("--out writes the predictions of a plan: give --impacts PLAN.csv too")

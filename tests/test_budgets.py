@@ -81,4 +81,4 @@ def test_pointwise_groups_keep_every_kth_draw_beyond_their_budget(tmp_path, monk
     np.testing.assert_allclose(
         again, dt.log_likelihood["Dc"].values.reshape(-1, n), rtol=1e-12, atol=1e-12
     )
-    assert np.isfinite(loo_with_refits(result)["elpd_loo"])
+    assert np.isfinite(loo_with_refits(result).elpd_loo)

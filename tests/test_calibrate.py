@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 
 from crater_infer import cli, fit
-from crater_infer.batch import _fit_task, fit_many, run_batch
-from crater_infer.calibrate import calibrate
+from crater_infer.workflows.batch import _fit_task, fit_many, run_batch
+from crater_infer.workflows.calibrate import calibrate
 
 from .helpers import campaign
 

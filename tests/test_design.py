@@ -6,7 +6,7 @@ import pytest
 
 from crater_infer import cli, fit, load_campaign
 from crater_infer import physics as ph
-from crater_infer.design import plan, write_plan
+from crater_infer.workflows.design import plan, write_plan
 
 from .helpers import campaign
 from .test_compare import PRIORS, SIGMA, regression

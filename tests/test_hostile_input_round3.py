@@ -401,7 +401,7 @@ def test_a_scheduler_that_does_not_answer_is_said_in_one_line(tmp_path, capsys):
 
 
 def test_an_interrupted_batch_returns_what_finished():
-    from crater_infer.batch import run_batch
+    from crater_infer.workflows.batch import run_batch
 
     def task(i):
         if i == 3:
@@ -418,7 +418,7 @@ def test_an_interrupted_batch_returns_what_finished():
 def test_calibrate_leaves_out_a_simulation_it_cannot_fit_and_saves_on_ctrl_c(
     tmp_path, capsys, monkeypatch
 ):
-    import crater_infer.calibrate as cal
+    import crater_infer.workflows.calibrate as cal
 
     real = cal.fit if hasattr(cal, "fit") else None
     import crater_infer.inference as inference
@@ -471,13 +471,13 @@ def test_calibrate_leaves_out_a_simulation_it_cannot_fit_and_saves_on_ctrl_c(
 
 
 def test_sbc_states_its_family_wise_level_and_refuses_too_few_simulations(tmp_path, capsys):
-    from crater_infer.calibrate import FAMILY_LEVEL, band_level
+    from crater_infer.workflows.calibrate import FAMILY_LEVEL, band_level
 
     assert band_level(11) == pytest.approx(1 - (1 - FAMILY_LEVEL) / 11)
     status, _, err = _run(capsys, ["calibrate", "--n", "2", "--out", tmp_path / "sbc"])
     assert status == 2
     _one_line(err, "--n 2", "cannot detect")
-    r = ci.calibrate.calibrate("sh", 10, method="laplace", blocks=("Dc",), workers=0, draws=100)
+    r = ci.calibrate("sh", 10, method="laplace", blocks=("Dc",), workers=0, draws=100)
     assert r.summary["family_level"] == FAMILY_LEVEL
     assert r.summary["envelope"] == pytest.approx(band_level(3))
     assert "Bonferroni over 3 parameters" in r.table()
@@ -645,7 +645,7 @@ def test_report_on_campaigns_without_crater_diameters(tmp_path, capsys):
 
 
 def test_a_worker_loads_a_campaigns_own_law_from_its_file(tmp_path):
-    from crater_infer.batch import _fit_task
+    from crater_infer.workflows.batch import _fit_task
 
     from .test_user_laws import _campaign_with_laws
 

@@ -12,8 +12,8 @@ from crater_infer import fit
 from .helpers import DATA
 
 PACKAGE = Path(__file__).resolve().parents[1] / "crater_infer"
-# physics -> campaign -> models -> inference -> comparison -> plots -> cli; the base modules
-# (errors, io, configuration, paths, version) sit below them all
+# physics -> campaign -> models -> inference -> comparison -> plots -> workflows -> cli; the
+# base modules (errors, io, configuration, paths, version, options) sit below them all
 LAYERS = {
     "errors": 0,
     "io": 0,
@@ -28,12 +28,8 @@ LAYERS = {
     "inference": 4,
     "comparison": 5,
     "plots": 6,
-    "report": 6,
-    "batch": 6,
-    "calibrate": 6,
-    "design": 6,
-    "predict_table": 6,
-    "cli": 7,
+    "workflows": 7,
+    "cli": 8,
 }
 
 
@@ -91,6 +87,43 @@ def test_no_module_imports_from_a_layer_above_it_nor_the_package_init():
                 upward.append((_module_name(path), target))
     assert upward == []
     assert from_init == []
+
+
+def _private(name: str) -> bool:
+    return name.startswith("_") and not name.startswith("__")
+
+
+def _private_uses(path: Path, text: str | None = None):
+    """Another module's private names a file imports, or reaches through a module or name
+    it imported (``rp._png``)."""
+    text = path.read_text() if text is None else text
+    found = [(t, n) for t, names in _imports(path, text) for n in names if _private(n)]
+    tree = ast.parse(text)
+    aliases = {
+        a.asname or a.name
+        for node in ast.walk(tree)
+        if isinstance(node, ast.ImportFrom)
+        and (node.level or (node.module or "").startswith("crater_infer"))
+        for a in node.names
+    }
+    found += [
+        (node.value.id, node.attr)
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Attribute)
+        and isinstance(node.value, ast.Name)
+        and node.value.id in aliases
+        and _private(node.attr)
+        and node.attr not in ("_replace", "_asdict", "_fields", "_make")  # NamedTuple's API
+    ]
+    return found
+
+
+def test_no_module_uses_another_modules_private_names():
+    assert [(_module_name(p), u) for p in _modules() for u in _private_uses(p)] == []
+    # the check sees both forms
+    path = PACKAGE / "workflows" / "design.py"
+    text = path.read_text() + "\nfrom ..campaign.load import _x\nfrom . import pages\npages._y\n"
+    assert _private_uses(path, text) == [("crater_infer.campaign.load", "_x"), ("pages", "_y")]
 
 
 def test_the_import_graph_test_catches_an_upward_import():

@@ -29,6 +29,7 @@ EXPECT = {
         r"forgets-kv refused",
         r"kv",
         r"clear winner|cannot tell",
+        r"kappa +0\.1\d",  # the user's observable's constant, near its simulated 0.13
     ),
 }
 

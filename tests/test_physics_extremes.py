@@ -27,7 +27,7 @@ def test_every_law_finite_with_finite_gradients_over_extremes(name):
     E, D, eta = _grid()
 
     def f(p, E, D, eta):
-        return law.log_dc(p, ph.Impact(E, D, 1000.0, 0.07, eta, 90e-6, 2520.0, 0.6))
+        return law.log_diameter(p, ph.Impact(E, D, 1000.0, 0.07, eta, 90e-6, 2520.0, 0.6))
 
     value = jax.jit(jax.vmap(f, in_axes=(None, 0, 0, 0)))(p, E, D, eta)
     assert bool(jnp.all(jnp.isfinite(value)))

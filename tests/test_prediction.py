@@ -13,7 +13,7 @@ import crater_infer as ci
 from crater_infer import fit, load_campaign
 from crater_infer.campaign.simulate import simulate, write_campaign
 from crater_infer.cli import main
-from crater_infer.predict_table import one_impact
+from crater_infer.workflows.predict_table import one_impact
 
 from .helpers import campaign, sh_log_pi
 from .test_compare import PRIORS
@@ -63,6 +63,43 @@ def test_the_predictive_interval_of_a_conjugate_model_is_the_closed_form(tmp_pat
     draws = got.draws
     assert draws["Dc"].shape == (8000, 1) and draws["Dc"].attrs["units"] == "m"
     assert "noiseless" in draws["Dc_curve"].attrs["meaning"]
+
+
+FLAT = {  # wide enough to be flat where the likelihood lives: ln C and beta uniform,
+    # ln sigma uniform (the Jeffreys prior 1/sigma)
+    "C": {"dist": "lognormal", "loc": math.log(1.8), "scale": 50.0},
+    "beta": {"dist": "normal", "loc": 0.2, "scale": 50.0},
+    "sigma_Dc": {"dist": "lognormal", "loc": math.log(0.05), "scale": 50.0},
+}
+
+
+@pytest.mark.slow
+def test_with_the_scatter_unknown_the_predictive_is_the_closed_form_student_t(tmp_path):
+    # log D_c / D = ln C + beta ln Pi + N(0, sigma^2) with flat priors on ln C, beta and
+    # ln sigma: the predictive of a new log D_c is Student-t with n - 2 degrees of freedom,
+    # centre x'b and scale s sqrt(1 + x'(X'X)^-1 x) (b least squares, s^2 = RSS / (n - 2)).
+    # Eight impacts: t_6's 97% quantile is 2.31 scales against the Gaussian's 1.88
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=12)
+    ds = ds.drop_vars("Dc_err").isel(impact=np.linspace(0, ds.sizes["impact"] - 1, 8).astype(int))
+    x, y = sh_log_pi(ds), np.log(ds.Dc.values / ds.D.values)
+    X = np.column_stack([np.ones_like(x), x])
+    b, rss, *_ = np.linalg.lstsq(X, y, rcond=None)
+    dof = len(y) - 2
+    s2 = float(rss[0]) / dof
+    result = fit(ds, "sh", priors=FLAT, chains=4, draws=4000, mcse=None, seed=5)
+    assert result.diagnostics["divergences"] == 0
+    new = one_impact(ci.get_liquid("ethanol"), ci.get_grain("glass-427um"), 2.4e-3, h=0.8)
+    row = result.predict(new, level=LEVEL, draws=16000).summary.iloc[0]
+    xn = np.array([1.0, float(sh_log_pi(new)[0])])
+    centre = math.log(2.4e-3) + xn @ b
+    scale = math.sqrt(s2 * (1 + xn @ np.linalg.inv(X.T @ X) @ xn))
+    t = stats.t.ppf((1 + LEVEL) / 2, dof)
+    # Monte Carlo error of t_6's 97% quantile at an ESS of some thousands: about 0.05 scale
+    assert abs(math.log(row["Dc_median"]) - centre) < 0.1 * scale
+    assert abs(math.log(row["Dc_low"]) - (centre - t * scale)) < 0.15 * scale
+    assert abs(math.log(row["Dc_high"]) - (centre + t * scale)) < 0.15 * scale
+    # the check can fail: a Gaussian predictive of the same scale is 0.43 scales narrower
+    assert math.log(row["Dc_high"] / row["Dc_low"]) > 2 * (Z + 0.25) * scale
 
 
 def test_the_intervals_of_new_impacts_cover_them_at_their_level(tmp_path):

@@ -6,7 +6,7 @@ from html.parser import HTMLParser
 import pytest
 
 from crater_infer import cli, fit
-from crater_infer.report import write_report
+from crater_infer.workflows.report import write_report
 
 from .helpers import campaign
 

@@ -40,6 +40,8 @@ def test_registered_law_is_listed_with_its_record(toy):
     assert TOY in ci.LAWS and ci.LAWS[TOY] is toy
     assert toy.params["kv"].prior["dist"] == "normal" and toy.params["kv"].default == 0.05
     assert toy.prefactor == "C" and toy.origin == "python"
+    # ln D_c is the law's log_diameter (dc is the depth); the former name still reads it
+    assert toy.log_diameter is toy_log_dc and toy.log_dc is toy_log_dc
 
 
 def test_predict_python_and_command_line(toy, capsys):
@@ -92,7 +94,7 @@ def _bad(log_dc, params=None, **kw):
 
 
 def test_bad_user_laws_are_refused_before_any_sampling():
-    with pytest.raises(ci.InputError, match="'bad-law'.*log_dc is nan"):
+    with pytest.raises(ci.InputError, match="'bad-law'.*log_diameter is nan"):
         _bad(lambda p, x: jnp.log(p["C"] - 2.0) + p["beta"] * p["kv"] * x.D)
     with pytest.raises(ci.InputError, match="'bad-law'.*shape"):
         _bad(lambda p, x: jnp.sum(toy_log_dc(p, x)))

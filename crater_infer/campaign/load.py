@@ -208,7 +208,7 @@ def _dataset(table, num, kin, liquid, grain) -> xr.Dataset:
     names, props, sources = liquid
     gnames, gprops, gsources = grain
     data = {"D": num["D"], "E": kin["E"], "U": kin["U"], "h": kin["h"], **props, **gprops}
-    for name in ("Dc", "dc", "Dg", "Dc_err", "dc_err", "Dg_err", "h_err"):
+    for name in (*ph.sizes(), *(f"{n}_err" for n in ph.sizes()), "h_err"):
         if name in num:
             data[name] = num[name]
     coords = {"liquid": ("impact", names.astype(str)), "grain": ("impact", gnames.astype(str))}
@@ -240,7 +240,7 @@ def _rows(rows) -> str:
 def _warnings(table: Table, num: dict) -> list[str]:
     """What the campaign holds that it can read but should not trust without a look."""
     out = []
-    measured = [c for c in ("Dc", "dc", "Dg", "morphology") if c in table.columns]
+    measured = [c for c in ph.measured_columns() if c in table.columns]
     copies = repeated_rows(table) if measured else []
     if copies:
         out.append(
@@ -349,8 +349,8 @@ def load_campaign(path) -> xr.Dataset:
 
 
 def observables(ds: xr.Dataset) -> list[str]:
-    """The observables a campaign measured: any of Dc, dc, Dg, morphology, Estar."""
-    found = [n for n in ("Dc", "dc", "Dg") if n in ds and np.isfinite(ds[n].values).any()]
+    """The observables a campaign measured: any of :data:`crater_infer.physics.OBSERVABLES`."""
+    found = [n for n in ph.sizes() if n in ds and np.isfinite(ds[n].values).any()]
     if "morphology" in ds and (ds["morphology"].values != "").any():
         found.append("morphology")
     if "Estar" in ds and ds.sizes.get("transition", 0):

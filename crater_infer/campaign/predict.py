@@ -47,7 +47,7 @@ def law_parameters(law: ph.Law, overrides=None) -> dict:
 EXAMPLES = {"D": "3.1mm", "E": "60uJ", "U": "2.5m/s", "h": "50cm"}
 
 
-def _plausible(name, value):
+def check_plausible(name, value):
     """Refuse a value the campaign reader would refuse (almost surely a unit slip)."""
     reason = implausible(name, value)
     if reason:
@@ -83,11 +83,11 @@ def _forward(law):
     if _FORWARD.get(law.name, (None,))[0] is not law:
 
         def forward(p, impact, width):
-            log_dc = law.log_dc(p, impact)
+            log_Dc = law.log_diameter(p, impact)
             jam = ph.jamming_energy(law, {n: p[n] for n in law.params}, impact, p["A"], p["phi_c"])
             log_dg = ph.log_residue_diameter_from_log(
                 impact.D,
-                log_dc,
+                log_Dc,
                 impact.d_grain,
                 impact.rho,
                 impact.rho_grain,
@@ -96,13 +96,13 @@ def _forward(law):
                 p["C2"],
                 width,
             )
-            return log_dc, jam.E_star, jam.ok, log_dg
+            return log_Dc, jam.E_star, jam.ok, log_dg
 
         _FORWARD[law.name] = (law, jax.jit(forward))
     return _FORWARD[law.name][1]
 
 
-def _height(U, D, rho):
+def release_height(U, D, rho):
     """The release height giving U with air drag, or None where free fall never reaches U
     (faster than the drop's terminal velocity)."""
     h = float(ph.height_from_velocity(U, D, rho))
@@ -132,7 +132,7 @@ def predict_impact(
         if v is not None and not (v > 0 and math.isfinite(v)):
             raise InputError(f"{name} must be positive and finite (got {v})")
         if v is not None:
-            _plausible(name, v)
+            check_plausible(name, v)
     the_law = ph.get_law(law)
     p = law_parameters(the_law, params)
     _check_constants(p)
@@ -153,10 +153,10 @@ def predict_impact(
         rho_grain=grain.rho_grain,
         phi=grain.phi,
     )
-    log_dc, E_star, ok, log_dg = (
+    log_Dc, E_star, ok, log_dg = (
         np.asarray(v) for v in _forward(the_law)({k: float(v) for k, v in p.items()}, impact, width)
     )
-    Dc = float(np.exp(log_dc))
+    Dc = float(np.exp(log_Dc))
     E_star = float(E_star) if bool(ok) else None
     marble = E_star is not None and E < E_star
     Dg = float(np.exp(log_dg)) if marble else None
@@ -168,7 +168,7 @@ def predict_impact(
         "D": float(D),
         "E": E,
         "U": U,
-        "h": _height(U, D, liquid.rho),
+        "h": release_height(U, D, liquid.rho),
         "Dc": Dc,
         "dc": float(ph.crater_depth(Dc, p["alpha"])),
         "Dg": Dg,

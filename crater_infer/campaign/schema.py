@@ -1,4 +1,12 @@
-"""What a campaign file may hold: its columns, their kinds of quantity, plausible ranges."""
+"""What a campaign file may hold: its columns, their kinds of quantity, plausible ranges.
+
+The measured columns (D_c, d_c, D_g, morphology, E* and their ``_err`` columns) come from
+the observables' records (:data:`crater_infer.physics.OBSERVABLES`)."""
+
+from ..physics.observables import OBSERVABLES
+
+_SIZES = [o for o in OBSERVABLES.values() if o.size]
+_MEASURED = [o for o in OBSERVABLES.values() if o.plausible is not None]
 
 MORPHOLOGIES = ("ring", "pellet", "asymmetric", "splash")
 BELOW_ESTAR = ("ring", "pellet")
@@ -14,12 +22,8 @@ IMPACT_COLUMNS = {
     "E": "energy",
     "U": "velocity",
     "h": "length",
-    "Dc": "length",
-    "dc": "length",
-    "Dg": "length",
-    "Dc_err": "length",
-    "dc_err": "length",
-    "Dg_err": "length",
+    **{o.name: o.quantity for o in _SIZES},
+    **{f"{o.name}_err": o.quantity for o in _SIZES if o.err_plausible is not None},
     "h_err": "length",
     "rho": "density",
     "sigma": "surface tension",
@@ -32,8 +36,12 @@ TRANSITION_COLUMNS = {
     "liquid": None,
     "grain": None,
     "D": "length",
-    "Estar": "energy",
-    "Estar_err": "energy",
+    **{
+        k: o.quantity
+        for o in OBSERVABLES.values()
+        if o.table == "transitions"
+        for k in (o.name, f"{o.name}_err")
+    },
 }
 MATERIAL_COLUMNS = {
     "kind": None,
@@ -53,22 +61,22 @@ PLAUSIBLE = {
     "h": (1e-6, 1e4, "cm"),
     "U": (1e-3, 100.0, "m/s"),
     "E": (1e-14, 1.0, "uJ"),
-    "Dc": (1e-5, 0.5, "mm"),
-    "dc": (1e-7, 0.1, "mm"),
-    "Dg": (1e-5, 0.5, "mm"),
-    "Dc_err": (0, 0.05, "mm"),
-    "dc_err": (0, 0.01, "mm"),
-    "Dg_err": (0, 0.05, "mm"),
+    **{o.name: (*o.plausible, o.unit) for o in _SIZES},
+    **{f"{o.name}_err": (*o.err_plausible, o.unit) for o in _SIZES if o.err_plausible},
     "h_err": (0, 100.0, "cm"),
     "d_grain": (1e-7, 0.01, "um"),
     "rho": (300.0, 5000.0, "kg/m^3"),
     "rho_grain": (300.0, 20000.0, "kg/m^3"),
     "sigma": (1e-3, 1.0, "mN/m"),
     "eta": (1e-5, 1e3, "mPa s"),
-    "Estar": (1e-14, 1.0, "uJ"),
-    "Estar_err": (0, 1.0, "uJ"),
+    **{
+        k: (*r, o.unit)
+        for o in OBSERVABLES.values()
+        if o.table == "transitions"
+        for k, r in ((o.name, o.plausible), (f"{o.name}_err", o.err_plausible))
+    },
 }
-ZERO_ALLOWED = {"Dc_err", "dc_err", "Dg_err", "h_err", "Estar_err"}
+ZERO_ALLOWED = {"h_err", *(f"{o.name}_err" for o in _MEASURED if o.err_plausible)}
 TRANSITION_D_TOLERANCE = 0.02  # relative: a transition's D matches impacts within 2%
 
 # what each column means, for messages that must tell D from d_grain, Dc from dc
@@ -77,16 +85,14 @@ MEANINGS = {
     "E": "the impact energy",
     "U": "the impact velocity",
     "h": "the release height",
-    "Dc": "the crater diameter",
-    "dc": "the crater depth",
-    "Dg": "the residue diameter",
+    **{o.name: o.meaning for o in _SIZES},
     "d_grain": "the grain diameter",
     "rho": "the liquid density",
     "rho_grain": "the grain density",
     "sigma": "the surface tension",
     "eta": "the viscosity",
     "phi": "the packing fraction",
-    "Estar": "the transition energy",
+    **{o.name: o.meaning for o in OBSERVABLES.values() if o.table == "transitions"},
 }
 # common spellings of the columns, refused with the name to use
 SYNONYMS = {
@@ -100,12 +106,7 @@ SYNONYMS = {
     "impact_energy": "E",
     "velocity": "U",
     "speed": "U",
-    "crater_diameter": "Dc",
-    "crater": "Dc",
-    "depth": "dc",
-    "crater_depth": "dc",
-    "residue": "Dg",
-    "residue_diameter": "Dg",
+    **{spelling: o.name for o in OBSERVABLES.values() for spelling in o.synonyms},
     "density": "rho",
     "viscosity": "eta",
     "surface_tension": "sigma",
@@ -115,6 +116,25 @@ SYNONYMS = {
     "liquids": "liquid",
     "fluid": "liquid",
 }
+
+
+def add_observable(o) -> None:
+    """Make a user's observable's columns (``name``, ``name_err``) known to the reader."""
+    IMPACT_COLUMNS[o.name] = IMPACT_COLUMNS[f"{o.name}_err"] = o.quantity
+    lo, hi = o.plausible
+    PLAUSIBLE[o.name] = (lo, hi, o.unit)
+    PLAUSIBLE[f"{o.name}_err"] = (0, hi, o.unit)
+    ZERO_ALLOWED.add(f"{o.name}_err")
+    MEANINGS[o.name] = o.meaning
+
+
+def remove_observable(name: str) -> None:
+    """Forget a user's observable's columns (:func:`add_observable` undone)."""
+    for table in (IMPACT_COLUMNS, PLAUSIBLE):
+        table.pop(name, None)
+        table.pop(f"{name}_err", None)
+    ZERO_ALLOWED.discard(f"{name}_err")
+    MEANINGS.pop(name, None)
 
 
 def si_unit(name: str) -> str:

@@ -146,11 +146,17 @@ def _design_table(design) -> pd.DataFrame:
 POSITIVE_PRIORS = ("lognormal", "halfnormal")  # a parameter with such a prior is positive
 
 
+def _users():
+    """The user's registered observables (simulated after every shipped one)."""
+    return [o for o in ph.OBSERVABLES.values() if o.origin != "crater_infer"]
+
+
 def truth_params(law: ph.Law, params=None) -> dict:
     """The law's defaults and the paper's shared constants, replaced by ``params``."""
     p = {
         **{n: ph.PAPER_CONSTANTS[n] for n in ph.SHARED_CONSTANTS},
         **{n: spec.default for n, spec in law.params.items()},
+        **{n: v for o in _users() for n, v in o.defaults.items() if n != o.scatter},
     }
     unknown = [n for n in (params or {}) if n not in p]
     if unknown:
@@ -198,7 +204,7 @@ def simulate(
         raise InputError(f"seed must be a whole number of at least 0 (got {seed!r})")
     the_law = ph.get_law(law)
     truth = truth_params(the_law, params)
-    nz = {**DEFAULT_NOISE, **(noise or {})}
+    nz = {**DEFAULT_NOISE, **{o.scatter: o.defaults[o.scatter] for o in _users()}, **(noise or {})}
     design = get_design(design) if isinstance(design, str) else design
     rng = np.random.Generator(np.random.PCG64(seed))
 
@@ -254,6 +260,9 @@ def simulate(
     )
     if nz["h_rel"] > 0:
         impacts["h_err"] = nz["h_rel"] * t.h.to_numpy()
+    for o in _users():  # after every shipped draw: the shipped columns stay as they were
+        value = np.exp(log[o.name] + rng.normal(0, nz[o.scatter], n))
+        impacts[o.name] = np.where(below, value, np.nan) if o.below_estar else value
 
     configs = t.drop_duplicates(["liquid", "grain", "D"]).reset_index(drop=True)
     xc = ph.Impact(E=None, **{c: configs[c].to_numpy() for c in ph.impact.FIELDS if c != "E"})
@@ -280,7 +289,7 @@ def simulate(
     return impacts, transitions, record
 
 
-_MM_COLUMNS = ("D", "h", "Dc", "dc", "Dg", "Dc_err", "dc_err", "Dg_err", "h_err")
+_MM_COLUMNS = ("D", "h", *ph.SIZES, *(f"{n}_err" for n in ph.SIZES), "h_err")
 
 
 def _csv(table: pd.DataFrame, mm_columns) -> str:
@@ -292,6 +301,8 @@ def _csv(table: pd.DataFrame, mm_columns) -> str:
             renames[c] = f"{c} [mm]"
         elif c == "Estar":
             renames[c] = "Estar [J]"
+        elif c in ph.OBSERVABLES and ph.OBSERVABLES[c].si_unit:  # a user's, in SI
+            renames[c] = f"{c} [{ph.OBSERVABLES[c].si_unit}]"
     out = out.rename(columns=renames)
     return out.to_csv(index=False, float_format="%.10g", lineterminator="\n")
 

@@ -27,6 +27,20 @@ SI_UNITS = {
 }
 
 
+def add_kind(kind: str, unit: str) -> str:
+    """A kind of quantity measured in ``unit`` (any unit pint knows), under the name
+    ``kind``; returns its SI unit. Refused with a message where pint cannot read it."""
+    ureg = registry()
+    try:
+        q = ureg.Quantity(1.0, unit.replace("µ", "u"))
+    except Exception as err:  # noqa: BLE001  (pint's parser raises many kinds)
+        raise InputError(f"unit {unit!r} is not a unit pint knows ({err})") from None
+    base = q.to_base_units()
+    DIMENSIONS.setdefault(kind, str(q.dimensionality) if not q.dimensionless else "")
+    SI_UNITS.setdefault(kind, f"{base.units:~}" if not q.dimensionless else "")
+    return SI_UNITS[kind]
+
+
 @lru_cache(maxsize=1)
 def registry() -> pint.UnitRegistry:
     """The package's pint registry (``um`` and ``µm`` both mean micrometre).

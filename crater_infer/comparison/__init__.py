@@ -11,7 +11,7 @@ from .compare import (
 )
 from .evidence import Evidence, bridge_sampling, log_evidence
 from .logo import logo
-from .loo import loo_with_refits
+from .loo import Loo, loo_with_refits
 from .verdict import verdict
 
 __all__ = [
@@ -20,6 +20,7 @@ __all__ = [
     "Comparison",
     "ComparisonError",
     "Evidence",
+    "Loo",
     "bridge_sampling",
     "check_comparable",
     "compare",

@@ -5,7 +5,6 @@ positive observable on its own scale, D_c in metres, so a log-normal law's Jacob
 inside its likelihood). Fits whose observations differ are refused.
 """
 
-import dataclasses
 import json
 import math
 import time
@@ -200,13 +199,13 @@ def compare(
         loos[name] = res
         row = {
             "model": name,
-            "elpd_loo": res["elpd_loo"],
-            "se": res["se"],
-            "pareto_k_max": res["pareto_k_max"],
-            "n_high_k": res["n_high_k"],
-            "n_refit": res["n_refit"],
-            "n_bounded": res["n_bounded"],
-            "per_observable": res["per_observable"],
+            "elpd_loo": res.elpd_loo,
+            "se": res.se,
+            "pareto_k_max": res.pareto_k_max,
+            "n_high_k": res.n_high_k,
+            "n_refit": res.n_refit,
+            "n_bounded": res.n_bounded,
+            "per_observable": res.per_observable,
             "fit_warnings": f.diagnostics["warnings"] if f.method == "nuts" else [],
             "fit_ok": bool(f.diagnostics.get("ok", True)),
             # where the law's residuals trend with an input: the law misses the physics
@@ -219,19 +218,19 @@ def compare(
                 f"{name}: FIT FAILED its diagnostics ({f.diagnostics['failures'][0]}); "
                 "ranked last and left out of the verdict"
             )
-        if res["refit_error"]:
-            notes.append(f"{name}: no exact refits ({res['refit_error']})")
-        if res["n_high_k"]:
-            rest = res["n_high_k"] - res["n_bounded"] - res["n_refit"]
+        if res.refit_error:
+            notes.append(f"{name}: no exact refits ({res.refit_error})")
+        if res.n_high_k:
+            rest = res.n_high_k - res.n_bounded - res.n_refit
             notes.append(
-                f"{name}: {res['n_high_k']} observation(s) with Pareto k > {res['good_k']:.2f}; "
+                f"{name}: {res.n_high_k} observation(s) with Pareto k > {res.good_k:.2f}; "
                 + (
-                    f"{res['n_bounded']} need no refit (log likelihood within "
+                    f"{res.n_bounded} need no refit (log likelihood within "
                     f"{NEGLIGIBLE} nats over the draws, which bounds their error), "
-                    if res["n_bounded"]
+                    if res.n_bounded
                     else ""
                 )
-                + f"{res['n_refit']} handled by exact refits"
+                + f"{res.n_refit} handled by exact refits"
                 + (f", {rest} left as PSIS estimates (elpd_loo less reliable)" if rest else "")
             )
         if "logo" in criteria:
@@ -257,7 +256,7 @@ def compare(
     order = sorted(rows, key=lambda n: (not rows[n]["fit_ok"], -rows[n]["elpd_loo"]))
     best = order[0]
     for name in order:
-        d = loos[best]["elpd_i"] - loos[name]["elpd_i"]
+        d = loos[best].elpd_i - loos[name].elpd_i
         rows[name]["elpd_diff"] = -float(d.sum())
         rows[name]["dse"] = float(math.sqrt(d.size * np.var(d)))
     for key in ("liquid", "grain"):
@@ -266,9 +265,7 @@ def compare(
         except InputError:  # an old file whose campaign is gone: no per-group differences
             continue
         for name in order:
-            rows[name][f"by_{key}"] = _differences(
-                loos[name]["elpd_i"] - loos[best]["elpd_i"], labels
-            )
+            rows[name][f"by_{key}"] = _differences(loos[name].elpd_i - loos[best].elpd_i, labels)
     weights = model_weights({n: loos[n] for n in order})
     notes += weights.get("notes", [])
     for name in order:
@@ -329,18 +326,11 @@ def _differences(d: np.ndarray, labels: np.ndarray) -> dict:
 
 
 def model_weights(loos: dict) -> dict:
-    """Stacking and pseudo-BMA weights (ArviZ), from the refit-corrected pointwise elpd."""
+    """Stacking and pseudo-BMA weights (ArviZ) from each model's :class:`~.loo.Loo` (its
+    refit-corrected pointwise elpd)."""
     out = {}
     for method, key in (("stacking", "stacking"), ("BB-pseudo-BMA", "pseudo_bma")):
-        data = {}
-        for name, res in loos.items():
-            loo = res["loo"]  # ArviZ's result, with the refit-corrected values (a copy)
-            data[name] = dataclasses.replace(
-                loo,
-                elpd_i=loo.elpd_i.copy(data=res["elpd_i"]),
-                elpd=res["elpd_loo"],
-                se=res["se"],
-            )
+        data = {name: res.elpd_data() for name, res in loos.items()}
         if len(data) == 1:
             out[key] = {n: 1.0 for n in data}
             continue

@@ -19,7 +19,7 @@ def group_labels(result: FitResult, group: str):
     out = {}
     for b in result.spec.blocks:
         if b != "Estar":
-            out[b] = labels[np.asarray(getattr(data, b).idx)[: result.problem.counts[b]]]
+            out[b] = labels[np.asarray(data.block(b).idx)[: result.problem.counts[b]]]
         else:
             if group == "run":
                 raise InputError("transitions carry no run label; leave out by liquid or grain")

@@ -1,7 +1,9 @@
 """PSIS-LOO (ArviZ) with exact refits of the observations whose Pareto k is high."""
 
+import dataclasses
 import math
 import warnings
+from dataclasses import dataclass, field
 
 import arviz as az
 import numpy as np
@@ -12,6 +14,42 @@ from ..inference import FitResult, pointwise_log_likelihood, refit
 CERTAIN = 1e-6  # nats: a log likelihood that varies less across draws is certain
 MAX_REFITS = 10  # exact refits of high Pareto-k observations per model
 NEGLIGIBLE = 0.01  # nats: a high-k observation whose log likelihood varies less is not refit
+
+
+@dataclass(frozen=True)
+class Loo:
+    """The PSIS-LOO of a fit: its pointwise elpd (refit-corrected where refits ran) and
+    ArviZ's result they came from, with what the refits did."""
+
+    elpd_i: np.ndarray  # one value per observation, the blocks side by side
+    loo: object = field(repr=False)  # ArviZ's ELPDData (the PSIS values, before refits)
+    pareto_k_max: float = math.nan
+    n_high_k: int = 0  # observations with k above good_k
+    n_bounded: int = 0  # of those, the ones whose error is bounded without a refit
+    n_refit: int = 0  # of those, the ones refitted exactly
+    per_observable: dict = field(default_factory=dict)  # block: {"elpd_loo", "se"}
+    refit_error: str | None = None  # why refits could not run, if they could not
+
+    @property
+    def elpd_loo(self) -> float:
+        return float(self.elpd_i.sum())
+
+    @property
+    def se(self) -> float:
+        return float(math.sqrt(self.elpd_i.size * np.var(self.elpd_i)))
+
+    @property
+    def good_k(self) -> float:
+        return float(self.loo.good_k)
+
+    def elpd_data(self):
+        """ArviZ's result with these pointwise values (a copy: ArviZ's is never edited)."""
+        return dataclasses.replace(
+            self.loo,
+            elpd_i=self.loo.elpd_i.copy(data=self.elpd_i),
+            elpd=self.elpd_loo,
+            se=self.se,
+        )
 
 
 def joint_log_likelihood(ll: dict, blocks) -> np.ndarray:
@@ -70,7 +108,7 @@ def heldout(result, masks, seed):
     return out
 
 
-def loo_with_refits(result: FitResult, max_refits=MAX_REFITS, seed=0):
+def loo_with_refits(result: FitResult, max_refits=MAX_REFITS, seed=0) -> Loo:
     """PSIS-LOO of a fit, with exact refits of the observations whose Pareto k is high.
 
     A high-k observation whose log likelihood varies by less than ``NEGLIGIBLE`` across
@@ -108,17 +146,13 @@ def loo_with_refits(result: FitResult, max_refits=MAX_REFITS, seed=0):
             "elpd_loo": float(elpd_i[s].sum()),
             "se": float(math.sqrt((s.stop - s.start) * np.var(elpd_i[s]))),
         }
-    n = elpd_i.size
-    return {
-        "elpd_i": elpd_i,
-        "elpd_loo": float(elpd_i.sum()),
-        "se": float(math.sqrt(n * np.var(elpd_i))),
-        "pareto_k_max": float(np.nanmax(k)) if np.isfinite(k).all() else float("inf"),
-        "n_high_k": int(high.size + bounded.sum()),
-        "n_bounded": int(bounded.sum()),
-        "n_refit": len(refitted),
-        "good_k": float(loo.good_k),
-        "per_observable": per_block,
-        "loo": loo,
-        "refit_error": refit_error,
-    }
+    return Loo(
+        elpd_i,
+        loo,
+        pareto_k_max=float(np.nanmax(k)) if np.isfinite(k).all() else math.inf,
+        n_high_k=int(high.size + bounded.sum()),
+        n_bounded=int(bounded.sum()),
+        n_refit=len(refitted),
+        per_observable=per_block,
+        refit_error=refit_error,
+    )

@@ -5,6 +5,7 @@ import math
 import jax
 import numpy as np
 
+from .. import physics as ph
 from ..errors import InputError
 from ..inference.prediction import (
     DRAWS,
@@ -17,7 +18,7 @@ from ..inference.prediction import (
     summarise_draws,
 )
 from .compare import check_comparable, model_weights, named_fits
-from .loo import joint_log_likelihood, psis_loo
+from .loo import Loo, joint_log_likelihood, psis_loo
 
 
 def stacking_weights(fits: dict) -> dict:
@@ -27,8 +28,7 @@ def stacking_weights(fits: dict) -> dict:
     for name, fit in fits.items():
         ll = {b: np.asarray(fit.datatree["log_likelihood"][b].values) for b in fit.spec.blocks}
         loo, elpd_i, _ = psis_loo(joint_log_likelihood(ll, fit.spec.blocks))
-        se = float(np.sqrt(elpd_i.size * np.var(elpd_i)))
-        loos[name] = {"loo": loo, "elpd_i": elpd_i, "elpd_loo": float(elpd_i.sum()), "se": se}
+        loos[name] = Loo(elpd_i, loo)
     return model_weights(loos)["stacking"]
 
 
@@ -102,7 +102,7 @@ def predict(fits, impacts, weights=None, level=0.94, *, draws=DRAWS, seed=0) -> 
         models += [name] * n
     common = set.intersection(*(set(s) for s in parts))
     samples = {k: np.concatenate([s[k] for s in parts]) for k in parts[0] if k in common}
-    sizes = tuple(n for n in ("Dc", "dc", "Dg") if n in samples)
+    sizes = tuple(n for n in ph.sizes() if n in samples)
     if not jammed:
         samples.pop("Estar", None)
     summary = summarise_draws(ds, samples, sizes, level, jammed, p_above)

@@ -126,9 +126,9 @@ def build_datatree(
     prior_pred = {k: prior[k][None] for k in blocks}
     data = problem.data
     constant = {}
-    for b in ("Dc", "dc", "Dg", "morphology"):
+    for b in ph.measured_columns():
         if b in blocks:
-            constant[f"{b}_impact"] = np.asarray(getattr(data, b).idx)[: n[b]]
+            constant[f"{b}_impact"] = np.asarray(data.block(b).idx)[: n[b]]
     if "Estar" in blocks:
         constant["Estar_transition"] = np.arange(n["Estar"])
         constant["Estar_liquid"] = problem.ds.transition_liquid.values.astype(str)[: n["Estar"]]

@@ -5,6 +5,7 @@ import math
 import arviz as az
 import numpy as np
 
+from .. import physics as ph
 from ..campaign.schema import MEANINGS
 
 HDI_PROB = 0.94
@@ -183,7 +184,7 @@ def misfit_checks(dt, blocks) -> list[str]:
     true law shows no trend with p below 0.07; a wrong one, trends with p below 1e-10.)
     """
     out = []
-    for b in (b for b in ("Dc", "dc", "Dg") if b in blocks):
+    for b in (b for b in ph.sizes() if b in blocks):
         y = np.log(np.asarray(dt.observed_data[b].values, dtype=float))
         pp = np.log(np.asarray(dt.posterior_predictive[b].values, dtype=float)).reshape(-1, y.size)
         sd = pp.std(axis=0)

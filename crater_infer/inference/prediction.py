@@ -20,7 +20,7 @@ from jax.scipy.special import ndtr
 from .. import physics as ph
 from ..errors import InputError
 
-SHAPES = ("Dc", "dc", "Dg")  # the positive sizes a fit predicts, in this order
+SHAPES = ph.SIZES  # the shipped positive sizes a fit predicts (ph.sizes(): every one)
 DRAWS = 4000  # posterior draws a prediction uses at most (evenly spaced over the chains)
 STATS = ("median", "low", "high", "log_mean", "log_sd", "curve_median", "curve_low", "curve_high")
 """The summary of each size: the predictive of a new measurement (median, the interval
@@ -250,7 +250,7 @@ def predict_fit(fit, impacts, level=0.94, *, draws=DRAWS, seed=0) -> Prediction:
     level = check_level(level)
     ds = new_impacts(impacts)
     samples = sample_sizes(fit, ds, draws, jax.random.PRNGKey(seed))
-    sizes = tuple(n for n in SHAPES if n in samples)
+    sizes = tuple(n for n in ph.sizes() if n in samples)
     jammed = "Estar" in samples
     p_above = samples.pop("p_above") if jammed else None
     draw_ds = draws_dataset(ds, samples, np.full(samples[sizes[0]].shape[0], fit.spec.law))
@@ -268,7 +268,7 @@ def sample_sizes(fit, ds, draws, key) -> dict:
     p, pick = posterior_constants(fit, draws)
     if spec.pool:
         p, key = _pooled(fit, p, pick, ds, key)
-    sizes = tuple(n for n in SHAPES if n in spec.blocks) or ("Dc",)
+    sizes = tuple(n for n in ph.sizes() if n in spec.blocks) or ("Dc",)
     jammed = "A" in p and "phi_c" in p
     shaped = {k: v if np.ndim(v) == 2 else np.asarray(v)[:, None] for k, v in p.items()}
     x = _impact(ds)
@@ -289,10 +289,11 @@ def sample_sizes(fit, ds, draws, key) -> dict:
         with np.errstate(divide="ignore", invalid="ignore"):
             z = (log_e - log_estar) / sigma
         out["p_above"] = np.where(np.isfinite(log_estar), np.asarray(ndtr(jnp.asarray(z))), 1.0)
-        if "Dg" in out:  # the residue is a marble's: none above E*
-            marble = log_e < log_estar
-            out["Dg"] = np.where(marble, out["Dg"], np.nan)
-            out["Dg_curve"] = np.where(marble, out["Dg_curve"], np.nan)
+        marble = log_e < log_estar
+        for name in (n for n in sizes if ph.OBSERVABLES[n].below_estar):
+            # the residue is a marble's: none above E*
+            out[name] = np.where(marble, out[name], np.nan)
+            out[f"{name}_curve"] = np.where(marble, out[f"{name}_curve"], np.nan)
     return out
 
 
@@ -308,17 +309,19 @@ def draws_dataset(ds, samples, model) -> xr.Dataset:
     for k in ("D", "E", "U", "h"):
         out[k] = ("impact", np.asarray(ds[k].values, dtype=float))
     for k in out.data_vars:
-        out[k].attrs["units"] = "J" if k in ("E", "Estar") else "m/s" if k == "U" else "m"
+        o = ph.OBSERVABLES.get(k.removesuffix("_curve"))
+        si = o.si_unit if o is not None else None
+        out[k].attrs["units"] = si or ("J" if k == "E" else "m/s" if k == "U" else "m")
         if k.endswith("_curve"):
             out[k].attrs["meaning"] = "the law's noiseless value (the constants' uncertainty)"
-        elif k in SHAPES:
+        elif k in ph.sizes():
             out[k].attrs["meaning"] = "a new measurement (the constants' uncertainty and scatter)"
     return out
 
 
 def prediction_notes(fit, ds) -> list:
     notes = []
-    measured = [c for c in ("Dc", "dc", "Dg", "morphology") if c in ds]
+    measured = [n for n in ph.measured_columns() if n in ds]
     if measured or ("Estar" in ds and ds.sizes.get("transition", 0)):
         notes.append(
             f"the impacts' measured columns ({', '.join(measured) or 'transitions'}) are "

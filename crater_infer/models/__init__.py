@@ -3,6 +3,7 @@
 from .crater import BLOCK_PARAMS, BLOCKS, LIKELIHOODS, ModelSpec, blocks_of, crater_model
 from .data import ModelData, build_data
 from .laws import check_law, prior_centre, register_law, unregister_law
+from .observables import check_observable, register_observable, unregister_observable
 from .priors import DEFAULT_PRIORS, check_prior, default_prior, distribution, resolve_priors
 
 __all__ = [
@@ -15,12 +16,15 @@ __all__ = [
     "blocks_of",
     "build_data",
     "check_law",
+    "check_observable",
     "check_prior",
     "crater_model",
     "default_prior",
     "distribution",
     "prior_centre",
     "register_law",
+    "register_observable",
     "resolve_priors",
     "unregister_law",
+    "unregister_observable",
 ]

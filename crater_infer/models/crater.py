@@ -17,19 +17,13 @@ from jax.scipy.special import log_ndtr
 from .. import physics as ph
 from ..campaign import observables
 from ..errors import InputError
-from .data import SHAPE_BLOCKS, ModelData
+from .data import ModelData
 from .priors import distribution
 
-BLOCKS = ("Dc", "dc", "Dg", "morphology", "Estar")
+BLOCKS = ph.observables.SHIPPED  # one observation block per observable, in this order
 LIKELIHOODS = ("lognormal", "student")
 POOLS = ("liquid", "grain")
-BLOCK_PARAMS = {
-    "Dc": ("sigma_Dc",),
-    "dc": ("alpha", "sigma_dc"),
-    "Dg": ("C1", "C2", "sigma_Dg"),
-    "morphology": ("A", "phi_c", "sigma_Estar"),
-    "Estar": ("A", "phi_c", "sigma_Estar"),
-}
+BLOCK_PARAMS = {name: ph.OBSERVABLES[name].params for name in BLOCKS}  # the shipped blocks'
 
 
 @dataclass(frozen=True)
@@ -61,8 +55,8 @@ class ModelSpec:
             )
         if not self.blocks:
             raise InputError(
-                "the campaign measures none of Dc, dc, Dg, morphology, Estar; "
-                "there is nothing to fit"
+                f"the campaign measures none of {', '.join(ph.OBSERVABLES)}; there is nothing "
+                "to fit"
             )
 
     @classmethod
@@ -80,7 +74,7 @@ class ModelSpec:
         """Every global parameter of the model, in a fixed order."""
         names = list(ph.get_law(self.law).params)
         for block in self.blocks:
-            names += [n for n in BLOCK_PARAMS[block] if n not in names]
+            names += [n for n in ph.OBSERVABLES[block].params if n not in names]
         names += [f"tau_{p}" for p in self.pool]
         return names
 
@@ -88,7 +82,7 @@ class ModelSpec:
 def blocks_of(ds) -> tuple[str, ...]:
     """The observation blocks a campaign supports, in the package's order."""
     found = observables(ds)
-    return tuple(b for b in BLOCKS if b in found)
+    return tuple(b for b in ph.OBSERVABLES if b in found)
 
 
 def _observe(name, d, mask, value):
@@ -142,12 +136,12 @@ def crater_model(data: ModelData, obs=None, *, spec: ModelSpec, priors: dict):
         if log_cfg is not None:
             p_cfg[pre] = p[pre] * jnp.exp(log_cfg)
 
-    shape_blocks = [b for b in SHAPE_BLOCKS if b in spec.blocks]
+    shape_blocks = [b for b in ph.sizes() if b in spec.blocks]
     if shape_blocks:
-        index = {b: getattr(data, b).idx for b in shape_blocks}
+        index = {b: data.block(b).idx for b in shape_blocks}
         log_mu = ph.log_observables(law, p_imp, x, need=shape_blocks, width=spec.width, index=index)
         for b in shape_blocks:
-            part = getattr(data, b)
+            part = data.block(b)
             scale = jnp.sqrt(p[f"sigma_{b}"] ** 2 + part.err_rel**2)
             _observe(b, _positive(log_mu[b], scale, spec), part.mask, obs.get(b))
 

@@ -14,8 +14,7 @@ from .. import physics as ph
 from ..campaign import BELOW_ESTAR
 from ..errors import InputError
 
-SHAPE_BLOCKS = ("Dc", "dc", "Dg")  # positive observables, one per impact where measured
-BLOCK_NAMES = (*SHAPE_BLOCKS, "morphology", "Estar")
+SHAPE_BLOCKS = ph.SIZES  # the shipped positive observables, each a field of ModelData
 
 
 def bucket(n: int) -> int:
@@ -98,6 +97,13 @@ class ModelData(NamedTuple):
     Estar: Transitions | None = None
     configs: ph.Impact | None = None  # (liquid, grain, D) configurations where E* is solved
     eiv: LatentHeights | None = None
+    more: dict | None = None  # the user's observables: name -> Measured
+
+    def block(self, name: str):
+        """The observation block ``name`` (a shipped one's field, or one of ``more``)."""
+        if name in self._fields:
+            return getattr(self, name)
+        return (self.more or {})[name]
 
     def with_masks(self, masks: dict) -> "ModelData":
         """The same data with the observations where ``masks[block]`` is False held out.
@@ -106,9 +112,13 @@ class ModelData(NamedTuple):
         """
         out = self
         for block, keep in masks.items():
-            part = getattr(self, block)
+            part = self.block(block)
             keep = _pad(np.asarray(keep, dtype=bool), part.mask.shape[0], False)
-            out = out._replace(**{block: part._replace(mask=jnp.asarray(keep))})
+            part = part._replace(mask=jnp.asarray(keep))
+            if block in self._fields:
+                out = out._replace(**{block: part})
+            else:
+                out = out._replace(more={**out.more, block: part})
         return out
 
 
@@ -126,7 +136,7 @@ def _measured(ds, name, pad):
     """(Measured, observations) of the positive observable ``name``."""
     value = ds[name].values
     use = np.isfinite(value)
-    if name == "Dg" and "morphology" in ds:
+    if ph.OBSERVABLES[name].below_estar and "morphology" in ds:
         # the liquid-marble model describes residues below E* only
         use &= np.isin(ds.morphology.values, ("",) + BELOW_ESTAR)
     idx = np.flatnonzero(use)
@@ -225,10 +235,13 @@ def build_data(ds, blocks, eiv=False, pad=True, widths=None):
     n_impacts = ds.sizes["impact"]
     size = sized("impact")
     impacts = ph.Impact(*(_f64(_pad(ds[k].values, size(n_impacts))) for k in ph.impact.FIELDS))
-    fields, obs = {}, {}
-    for name in SHAPE_BLOCKS:
+    fields, obs, more = {}, {}, {}
+    for name in ph.sizes():
         if name in blocks:
-            fields[name], obs[name] = _measured(ds, name, sized(name))
+            part, obs[name] = _measured(ds, name, sized(name))
+            (fields if name in SHAPE_BLOCKS else more)[name] = part
+    if more:
+        fields["more"] = more
 
     liquids, liquid_idx = np.unique(ds.liquid.values.astype(str), return_inverse=True)
     grains, grain_idx = np.unique(ds.grain.values.astype(str), return_inverse=True)
@@ -256,5 +269,6 @@ def build_data(ds, blocks, eiv=False, pad=True, widths=None):
     counts = {"impact": n_impacts}
     if "configs" in fields:
         counts["configs"] = len(configs.keys)
-    counts |= {b: int(np.asarray(fields[b].mask).sum()) for b in BLOCK_NAMES if b in fields}
+    counts |= {b: int(np.asarray(fields[b].mask).sum()) for b in ph.OBSERVABLES if b in fields}
+    counts |= {b: int(np.asarray(part.mask).sum()) for b, part in more.items()}
     return ModelData(impacts, groups, **fields), obs, labels, counts

@@ -14,7 +14,7 @@ from .priors import DEFAULT_PRIORS, check_prior
 
 # names a law's parameter cannot take: the impact's fields, the shared model's own
 # parameters and observables, and the command line's options of ``predict``
-RESERVED = set(ph.impact.FIELDS) | {"U", "h", "Dc", "dc", "Dg", "Estar", "morphology"}
+RESERVED = set(ph.impact.FIELDS) | {"U", "h", "marble_width", *ph.OBSERVABLES}
 RESERVED |= {n for n in DEFAULT_PRIORS if n not in ph.SHARED_CONSTANTS}
 RESERVED |= {"liquid", "grain", "model", "json", "width", "help", "h_z", "E_true"}
 
@@ -59,23 +59,23 @@ def check_law(law: ph.Law, impacts: ph.Impact = CHECK_IMPACTS, where: str = "") 
     }
     at = f" at the centre of its priors {where}".rstrip()
     try:
-        value = jnp.asarray(law.log_dc(centre, impacts))
-        grads = jax.grad(lambda p: jnp.sum(law.log_dc(p, impacts)))(centre)
+        value = jnp.asarray(law.log_diameter(centre, impacts))
+        grads = jax.grad(lambda p: jnp.sum(law.log_diameter(p, impacts)))(centre)
     except Exception as err:  # the user's function, traced by JAX
         raise InputError(
-            f"law {law.name!r}: log_dc(p, impact) cannot be evaluated and differentiated "
+            f"law {law.name!r}: log_diameter(p, impact) cannot be evaluated and differentiated "
             f"by JAX ({type(err).__name__}: {err}); write it with jax.numpy, taking "
             "parameters from p and the impact's fields (E, D, rho, ...) as arrays"
         ) from None
     if value.shape != (n,):
         raise InputError(
-            f"law {law.name!r}: log_dc returned shape {value.shape} for {n} impacts; it "
+            f"law {law.name!r}: log_diameter returned shape {value.shape} for {n} impacts; it "
             f"must return one ln D_c per impact, shape ({n},)"
         )
     bad = np.flatnonzero(~np.isfinite(np.asarray(value)))
     if bad.size:
         raise InputError(
-            f"law {law.name!r}: log_dc is {float(value[bad[0]])}{at} (impact "
+            f"law {law.name!r}: log_diameter is {float(value[bad[0]])}{at} (impact "
             f"{bad[0] + 1} of {n}); it must return a finite ln D_c [ln m] there"
         )
     for name, g in grads.items():
@@ -88,9 +88,48 @@ def check_law(law: ph.Law, impacts: ph.Impact = CHECK_IMPACTS, where: str = "") 
             )
 
 
+def check_params(what: str, params: Mapping, owner: str | None = None) -> dict:
+    """Each parameter of a user's law or observable as a :class:`crater_infer.physics.Param`
+    (its prior checked, its default a finite number); ``what`` names the owner in errors."""
+    if not isinstance(params, Mapping):
+        raise InputError(
+            f'{what}: params must map each parameter name to {{"prior": {{...}}, "default": value}}'
+        )
+    records = {}
+    for pname, entry in params.items():
+        if not isinstance(pname, str) or not pname.isidentifier() or keyword.iskeyword(pname):
+            raise InputError(f"{what}: parameter name {pname!r} is not an identifier")
+        if pname in RESERVED or pname.startswith(("sigma_", "tau_", "z_")):
+            raise InputError(
+                f"{what}: parameter name {pname!r} is taken by the package (impact "
+                "fields, noise and pooling parameters, command-line options); rename it"
+            )
+        if not isinstance(entry, Mapping) or set(entry) - {"prior", "default"}:
+            raise InputError(
+                f"{what}, parameter {pname!r}: give {{'prior': {{...}}, 'default': value}}"
+            )
+        if "prior" not in entry or "default" not in entry:
+            missing = " and ".join(k for k in ("prior", "default") if k not in entry)
+            raise InputError(f"{what}, parameter {pname!r}: {missing} missing")
+        prior = check_prior(pname, entry["prior"])
+        if prior["reason"] == "set by the user":
+            prior["reason"] = f"set by the author of {owner or what}"
+        try:
+            default = float(entry["default"])
+        except (TypeError, ValueError):
+            default = math.nan
+        if not math.isfinite(default) or isinstance(entry["default"], bool):
+            raise InputError(
+                f"{what}, parameter {pname!r}: default must be a finite number "
+                f"(got {entry['default']!r})"
+            )
+        records[pname] = ph.Param(prior, default, published=True)
+    return records
+
+
 def register_law(
     name: str,
-    log_dc,
+    log_diameter,
     params: Mapping,
     *,
     prefactor: str | None = None,
@@ -100,7 +139,7 @@ def register_law(
 ) -> ph.Law:
     """Add a crater-diameter law; after this, ``name`` works like a shipped law.
 
-    ``log_dc(p, impact)`` returns ln D_c (D_c in metres) from ``p``, a mapping of the
+    ``log_diameter(p, impact)`` returns ln D_c (D_c in metres) from ``p``, a mapping of the
     law's parameter names to values, and ``impact``, a :class:`crater_infer.Impact` whose
     fields ``E, D, rho, sigma, eta, d_grain, rho_grain, phi`` are SI arrays; write it with
     ``jax.numpy``. ``params`` maps each parameter name to ``{"prior": {...}, "default":
@@ -117,42 +156,14 @@ def register_law(
             f"law name {name!r}: give a non-empty name without spaces, commas or slashes "
             "(it is used in --models lists and file names)"
         )
-    if not callable(log_dc):
-        raise InputError(f"law {name!r}: log_dc must be a function log_dc(p, impact)")
+    if not callable(log_diameter):
+        raise InputError(f"law {name!r}: log_diameter must be a function log_diameter(p, impact)")
     if not isinstance(params, Mapping) or not params:
         raise InputError(
             f"law {name!r}: params must map each parameter name to "
             '{"prior": {...}, "default": value}'
         )
-    records = {}
-    for pname, entry in params.items():
-        if not isinstance(pname, str) or not pname.isidentifier() or keyword.iskeyword(pname):
-            raise InputError(f"law {name!r}: parameter name {pname!r} is not an identifier")
-        if pname in RESERVED or pname.startswith(("sigma_", "tau_", "z_")):
-            raise InputError(
-                f"law {name!r}: parameter name {pname!r} is taken by the package (impact "
-                "fields, noise and pooling parameters, command-line options); rename it"
-            )
-        if not isinstance(entry, Mapping) or set(entry) - {"prior", "default"}:
-            raise InputError(
-                f"law {name!r}, parameter {pname!r}: give {{'prior': {{...}}, 'default': value}}"
-            )
-        if "prior" not in entry or "default" not in entry:
-            missing = " and ".join(k for k in ("prior", "default") if k not in entry)
-            raise InputError(f"law {name!r}, parameter {pname!r}: {missing} missing")
-        prior = check_prior(pname, entry["prior"])
-        if prior["reason"] == "set by the user":
-            prior["reason"] = f"set by the author of {name!r}"
-        try:
-            default = float(entry["default"])
-        except (TypeError, ValueError):
-            default = math.nan
-        if not math.isfinite(default) or isinstance(entry["default"], bool):
-            raise InputError(
-                f"law {name!r}, parameter {pname!r}: default must be a finite number "
-                f"(got {entry['default']!r})"
-            )
-        records[pname] = ph.Param(prior, default, published=True)
+    records = check_params(f"law {name!r}", params, repr(name))
     if prefactor is not None and prefactor not in records:
         raise InputError(
             f"law {name!r}: prefactor {prefactor!r} is not one of its parameters "
@@ -160,7 +171,7 @@ def register_law(
         )
     law = ph.Law(
         name,
-        log_dc,
+        log_diameter,
         records,
         prefactor=prefactor,
         reference=str(reference),

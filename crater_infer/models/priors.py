@@ -15,6 +15,7 @@ Distributions: ``lognormal`` (``loc``, ``scale`` of the logarithm), ``normal`` (
 (``loc``, ``scale``, ``low``, ``high``), ``fixed`` (``value``: not sampled).
 """
 
+from .. import physics as ph
 from ..errors import InputError
 from ..physics.laws import ALPHA_PRIOR, Law
 from ..prior_spec import check_prior
@@ -89,6 +90,9 @@ def default_prior(law: Law, name: str) -> dict:
         return dict(law.params[name].prior)
     if name in DEFAULT_PRIORS:
         return dict(DEFAULT_PRIORS[name])
+    for o in ph.OBSERVABLES.values():  # a user's observable's own parameters
+        if name in o.priors:
+            return dict(o.priors[name])
     raise InputError(f"no default prior for {name!r}")
 
 

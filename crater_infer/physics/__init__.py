@@ -38,7 +38,16 @@ from .kinematics import (
     weber,
 )
 from .laws import LAWS, PAPER_CONSTANTS, SHARED_CONSTANTS, Law, Param, get_law, law_table
-from .observables import log_observables, log_transition_energy
+from .observables import (
+    OBSERVABLES,
+    SIZES,
+    Observable,
+    continuous,
+    log_observables,
+    log_transition_energy,
+    measured_columns,
+    sizes,
+)
 from .residue import (
     MARBLE_WIDTH,
     capillary_length,
@@ -48,6 +57,12 @@ from .residue import (
 )
 
 __all__ = [
+    "OBSERVABLES",
+    "SIZES",
+    "Observable",
+    "continuous",
+    "measured_columns",
+    "sizes",
     "A_LAAN",
     "G",
     "LAWS",

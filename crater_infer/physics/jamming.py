@@ -18,6 +18,41 @@ class JammingSolution(NamedTuple):
     ok: jax.Array
 
 
+class Inputs(NamedTuple):
+    """What E* depends on besides the law: the law's parameters (a mapping), the impact's
+    configuration (SI) and the bed's imbibition prefactor A and jamming fraction phi_c."""
+
+    params: dict
+    D: jax.Array
+    rho: jax.Array
+    sigma: jax.Array
+    eta: jax.Array
+    d_grain: jax.Array
+    rho_grain: jax.Array
+    phi: jax.Array
+    A: jax.Array
+    phi_c: jax.Array
+
+    def impact(self, E) -> Impact:
+        """The impact of these inputs at energy ``E``."""
+        return Impact(
+            E, self.D, self.rho, self.sigma, self.eta, self.d_grain, self.rho_grain, self.phi
+        )
+
+
+class _Bracket(NamedTuple):
+    """The regula falsi's state: the bracket [a, b] in ln E, the residual at each end,
+    which end was kept last (1: a, -1: b), the iterations so far and the latest point."""
+
+    a: jax.Array
+    b: jax.Array
+    fa: jax.Array
+    fb: jax.Array
+    side: jax.Array
+    it: jax.Array
+    x: jax.Array
+
+
 def log_imbibed_volume(E, D, rho, sigma, eta, d_grain, A):
     r"""log of the liquid volume imbibed into the bed during impact [log m^3] (Eq. 4).
 
@@ -49,40 +84,40 @@ def jamming_ratio(V_sand, V_m, V_imb):
     return V_sand / (V_m - V_imb)
 
 
-def _raw_residual(x, args):
+def _raw_residual(x, law, inputs: Inputs):
     r"""The pole-free jamming criterion in log form, as a function of x = ln E.
 
     Multiplying Eq. 5 through by :math:`V_m - V_{imb}` gives
     :math:`(1 - \phi_c) V_{sand} + \phi_c V_{imb} = \phi_c V_{drop}`; its log difference
     is monotone increasing in E for growing D_c and has no pole.
     """
-    law, params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c = args
+    i = inputs
     E = jnp.exp(x)
-    log_dc = law.log_dc(params, Impact(E, D, rho, sigma, eta, d_grain, rho_grain, phi))
-    log_vsand = jnp.log(jnp.pi / 6 * d_grain) + 2 * log_dc
-    log_vimb = log_imbibed_volume(E, D, rho, sigma, eta, d_grain, A)
-    lhs = jnp.logaddexp(jnp.log1p(-phi_c) + log_vsand, jnp.log(phi_c) + log_vimb)
-    return lhs - jnp.log(phi_c * jnp.pi / 6 * D**3)
+    log_Dc = law.log_diameter(i.params, i.impact(E))
+    log_vsand = jnp.log(jnp.pi / 6 * i.d_grain) + 2 * log_Dc
+    log_vimb = log_imbibed_volume(E, i.D, i.rho, i.sigma, i.eta, i.d_grain, i.A)
+    lhs = jnp.logaddexp(jnp.log1p(-i.phi_c) + log_vsand, jnp.log(i.phi_c) + log_vimb)
+    return lhs - jnp.log(i.phi_c * jnp.pi / 6 * i.D**3)
 
 
-def _residual(x, args):
+def _residual(x, law, inputs: Inputs):
     """The criterion as the solver sees it: :func:`_raw_residual`, finite everywhere."""
-    raw = _raw_residual(x, args)
+    raw = _raw_residual(x, law, inputs)
     # Far outside the physical range (a sampler's divergent excursion) the terms can
     # overflow; the solver then sees a finite stand-in of slope 1 whose "root" fails the
     # residual check below, so E* is flagged instead of a NaN reaching the linear solve.
     return jnp.where(jnp.isfinite(raw), raw, x - 2 * _X_LIMIT)
 
 
-def _bracket(args):
+def _bracket(inputs: Inputs):
     """A bracket [lo, hi] in ln E with G(lo) < 0 <= G(hi).
 
     At ``hi`` the imbibition term alone meets the criterion, so G(hi) >= 0; ``lo`` is
     an energy so small (1e-87 J) that neither term is anywhere near it.
     """
-    law, params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c = args
-    log_vdrop = jnp.log(jnp.pi / 6 * D**3)
-    x_imb = 2 * (log_vdrop - log_imbibed_volume(1.0, D, rho, sigma, eta, d_grain, A))
+    i = inputs
+    log_vdrop = jnp.log(jnp.pi / 6 * i.D**3)
+    x_imb = 2 * (log_vdrop - log_imbibed_volume(1.0, i.D, i.rho, i.sigma, i.eta, i.d_grain, i.A))
     return jnp.asarray(-_X_LIMIT), jnp.clip(x_imb, -_X_LIMIT + 1.0, _X_LIMIT)
 
 
@@ -95,7 +130,7 @@ MAX_ITERATIONS = 100  # a bound only: 2000 random configurations took at most 8
 _NEWTON_STEPS = 1  # then one Newton step polishes to machine precision
 
 
-def _find_root(law, rest):
+def _find_root(law, inputs):
     """Regula falsi with the Illinois rule on the guaranteed bracket, then a Newton step.
 
     The Illinois rule (halving the residual at an end kept twice in a row) gives
@@ -103,56 +138,56 @@ def _find_root(law, rest):
     counts its iterations over 2000 random configurations and checks it against 44
     bisections and three Newton steps. Returns ln E* (no gradient: see ``_root``).
     """
-    return solve_counted(law, rest)[0]
+    return solve_counted(law, inputs)[0]
 
 
-def solve_counted(law, rest):
-    """(ln E*, the number of Illinois iterations it took): :func:`_find_root`'s work."""
-    args = (law, *rest)
-    lo0, hi0 = _bracket(args)
+def solve_counted(law, inputs):
+    """(ln E*, the number of Illinois iterations it took): :func:`_find_root`'s work.
+    ``inputs``: an :class:`Inputs` (or the same fields in a tuple)."""
+    inputs = Inputs(*inputs)
+    lo0, hi0 = _bracket(inputs)
 
-    def unfinished(c):
-        a, b, fa, fb, side, it, x = c
-        return (b - a > X_TOL) & (it < MAX_ITERATIONS)
+    def unfinished(c: _Bracket):
+        return (c.b - c.a > X_TOL) & (c.it < MAX_ITERATIONS)
 
-    def step(c):
-        a, b, fa, fb, side, it, _ = c
+    def step(c: _Bracket):
+        a, b, fa, fb = c.a, c.b, c.fa, c.fb
         x = (a * fb - b * fa) / (fb - fa)
         x = jnp.where(jnp.isfinite(x) & (x > a) & (x < b), x, 0.5 * (a + b))
-        fx = _residual(x, args)
+        fx = _residual(x, law, inputs)
         above = fx > 0
         a_new, b_new = jnp.where(above, a, x), jnp.where(above, x, b)
-        fa_new = jnp.where(above, jnp.where(side == 1, 0.5 * fa, fa), fx)
-        fb_new = jnp.where(above, fx, jnp.where(side == -1, 0.5 * fb, fb))
+        fa_new = jnp.where(above, jnp.where(c.side == 1, 0.5 * fa, fa), fx)
+        fb_new = jnp.where(above, fx, jnp.where(c.side == -1, 0.5 * fb, fb))
         exact = fx == 0
         a_new, b_new = jnp.where(exact, x, a_new), jnp.where(exact, x, b_new)
-        return a_new, b_new, fa_new, fb_new, jnp.where(above, 1, -1), it + 1, x
+        return _Bracket(a_new, b_new, fa_new, fb_new, jnp.where(above, 1, -1), c.it + 1, x)
 
-    start = (lo0, hi0, _residual(lo0, args), _residual(hi0, args), 0, 0, hi0)
-    *_, iterations, x = jax.lax.while_loop(unfinished, step, start)
+    start = _Bracket(lo0, hi0, _residual(lo0, law, inputs), _residual(hi0, law, inputs), 0, 0, hi0)
+    end = jax.lax.while_loop(unfinished, step, start)
 
     def newton(_, x):
-        g, dg = jax.jvp(lambda y: _residual(y, args), (x,), (jnp.ones_like(x),))
+        g, dg = jax.jvp(lambda y: _residual(y, law, inputs), (x,), (jnp.ones_like(x),))
         step = x - g / dg
         inside = jnp.isfinite(step) & (step >= lo0) & (step <= hi0)
         return jnp.where(inside, step, x)
 
-    return jax.lax.fori_loop(0, _NEWTON_STEPS, newton, x), iterations
+    return jax.lax.fori_loop(0, _NEWTON_STEPS, newton, end.x), end.it
 
 
 @functools.partial(jax.custom_jvp, nondiff_argnums=(0,))
-def _root(law, rest):
+def _root(law, inputs: Inputs):
     """ln E* as a function of the parameters, differentiable by the implicit function theorem."""
-    return _find_root(law, rest)
+    return _find_root(law, inputs)
 
 
 @_root.defjvp
 def _root_jvp(law, primals, tangents):
-    (rest,), (t_rest,) = primals, tangents
-    x = _root(law, rest)
+    (inputs,), (t_inputs,) = primals, tangents
+    x = _root(law, inputs)
     # G(x*(theta), theta) = 0  =>  dx*/dtheta = -(dG/dtheta) / (dG/dx)
-    _, dg_dtheta = jax.jvp(lambda r: _residual(x, (law, *r)), (rest,), (t_rest,))
-    _, dg_dx = jax.jvp(lambda y: _residual(y, (law, *rest)), (x,), (jnp.ones_like(x),))
+    _, dg_dtheta = jax.jvp(lambda i: _residual(x, law, i), (inputs,), (t_inputs,))
+    _, dg_dx = jax.jvp(lambda y: _residual(y, law, inputs), (x,), (jnp.ones_like(x),))
     return x, -dg_dtheta / dg_dx
 
 
@@ -167,27 +202,27 @@ def _solve_one(law, params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_
     # parameters without a crater (C = 0: ln D_c = -inf) are invalid too, found before the
     # solve so that their gradient is masked, not 0 * inf
     probe = Impact(jnp.asarray(1e-6), D, rho, sigma, eta, d_grain, rho_grain, phi)
-    valid = valid & jnp.isfinite(jax.lax.stop_gradient(law.log_dc(params, probe)))
+    valid = valid & jnp.isfinite(jax.lax.stop_gradient(law.log_diameter(params, probe)))
     # double where: invalid inputs (a sampler's overflow, phi_c >= 1) are replaced by
     # harmless ones before the solve, and the result is masked after it
     D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c = (
         jnp.where(valid, v, s) for v, s in zip(inputs, _SAFE)
     )
     params = {k: jnp.where(valid, v, 1.0) for k, v in params.items()}
-    rest = (params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c)
-    x = _root(law, rest)
+    inputs = Inputs(params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c)
+    x = _root(law, inputs)
     finite = jnp.isfinite(x)
     x = jnp.where(finite, x, 0.0)
-    args = (law, *jax.lax.stop_gradient(rest))
+    fixed = jax.lax.stop_gradient(inputs)
     at = jax.lax.stop_gradient(x)
-    residual, slope = jax.jvp(lambda y: _raw_residual(y, args), (at,), (jnp.ones_like(at),))
-    lo, _ = _bracket(args)
+    residual, slope = jax.jvp(lambda y: _raw_residual(y, law, fixed), (at,), (jnp.ones_like(at),))
+    lo, _ = _bracket(fixed)
     # a physical root: the criterion met there, unmet at the bracket's lower end, crossed
     # upward (the smallest root of a criterion growing with E; for beta < 0 the crater
     # shrinks with E and none of this holds), with a finite crater (C = 0 has none)
     ok = valid & finite & (jnp.abs(residual) < 1e-8)
-    ok = ok & (_raw_residual(lo, args) < 0) & (slope > 0)
-    ok = ok & jnp.isfinite(law.log_dc(params, Impact(jnp.exp(at), *rest[1:8])))
+    ok = ok & (_raw_residual(lo, law, fixed) < 0) & (slope > 0)
+    ok = ok & jnp.isfinite(law.log_diameter(params, inputs.impact(jnp.exp(at))))
     return jnp.where(ok, jnp.exp(jnp.where(ok, x, 0.0)), jnp.inf), ok
 
 

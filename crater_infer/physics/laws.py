@@ -1,6 +1,6 @@
 """The crater-diameter laws: one record per law, the single source of truth.
 
-A record holds the law's name, its ``log_dc(p, impact)`` (ln D_c with D_c in metres, from
+A record holds the law's name, its ``log_diameter(p, impact)`` (ln D_c with D_c in metres, from
 ``p``, a mapping of the law's parameter names to values, and an :class:`Impact`), and for
 each parameter its prior (with the reason for it), a default value for simulation and
 prediction, and whether that value is published; it names the prefactor that partial
@@ -40,10 +40,10 @@ class Param:
 
 @dataclass(frozen=True)
 class Law:
-    """A crater-diameter law: ``log_dc(p, impact)`` returns ln D_c [ln m]."""
+    """A crater-diameter law: ``log_diameter(p, impact)`` returns ln D_c [ln m]."""
 
     name: str
-    log_dc: Callable = field(repr=False)
+    log_diameter: Callable = field(repr=False)
     params: Mapping[str, Param] = field(repr=False)
     prefactor: str | None = None  # the parameter that partial pooling varies, if any
     reference: str = ""
@@ -57,7 +57,12 @@ class Law:
 
     def crater_diameter(self, params, impact: Impact):
         """D_c [m] at ``impact``."""
-        return jnp.exp(self.log_dc(params, impact))
+        return jnp.exp(self.log_diameter(params, impact))
+
+    @property
+    def log_dc(self) -> Callable:
+        """The former name of :attr:`log_diameter` (``dc`` is the crater depth elsewhere)."""
+        return self.log_diameter
 
 
 LAWS: dict[str, Law] = {}
@@ -106,7 +111,7 @@ def current_origin() -> str:
     return _ORIGIN.get()
 
 
-def _same_origin(a: str, b: str) -> bool:
+def same_origin(a: str, b: str) -> bool:
     """Whether two laws come from one campaign file, or from two files alike byte for byte
     (the sessions of one lab, each with its copy of laws.py)."""
     if a in ("python", SHIPPED) or b in ("python", SHIPPED):
@@ -132,7 +137,7 @@ def add_law(law: Law, replace: bool = False) -> Law:
             f"the campaign's laws file may not replace the shipped law {law.name!r} (results "
             f"would still say {law.name!r}); give its law another name, e.g. {law.name}-lab"
         )
-    if old is not None and not replace and not _same_origin(old.origin, law.origin):
+    if old is not None and not replace and not same_origin(old.origin, law.origin):
         where = "shipped with crater_infer" if old.origin == SHIPPED else f"from {old.origin}"
         raise InputError(
             f"a law called {law.name!r} exists ({where}); choose another name, "

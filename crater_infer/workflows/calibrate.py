@@ -53,7 +53,7 @@ def expected_seconds(n: int, impacts: int, workers: int, method: str) -> float:
 
 DESIGN = "quarter-demo"  # the bundled campaign whose design is simulated by default
 PER_TASK = 5  # simulations per task of a batch (a dead worker loses at most these)
-BLOCKS = ("Dc", "dc", "Dg", "morphology", "Estar")
+BLOCKS = ph.observables.SHIPPED
 
 
 @dataclass(frozen=True)
@@ -202,9 +202,10 @@ def _observed(design, impacts, transitions, blocks):
     reader would refuse as implausible (a depth above its diameter at a 60% scatter), and
     calibration must cover every draw of the prior.
     """
-    drop = (*BLOCKS[:4], "Dc_err", "dc_err", "Dg_err", "h_err")
+    measured = [n for n, o in ph.OBSERVABLES.items() if o.table == "impacts"]
+    drop = (*measured, *(f"{n}_err" for n in ph.SIZES), "h_err")
     ds = design.drop_vars([v for v in drop if v in design])
-    for b in ("Dc", "dc", "Dg"):
+    for b in ph.SIZES:
         if b in blocks:
             ds[b] = ("impact", np.asarray(impacts[b].values, dtype=float))
     if "morphology" in blocks:
@@ -368,7 +369,7 @@ def calibrate(
     # only the sizes measured in a simulation vary: padded to the number of impacts
     widths = {
         **problem.counts,
-        **dict.fromkeys(("Dc", "dc", "Dg", "morphology"), ds.sizes["impact"]),
+        **{n: ds.sizes["impact"] for n, o in ph.OBSERVABLES.items() if o.table == "impacts"},
     }
     setting = Setting(
         model,

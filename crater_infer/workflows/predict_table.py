@@ -14,9 +14,19 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from .. import physics as ph
 from ..errors import InputError
 
-UNITS = {"Dc": "mm", "dc": "mm", "Dg": "mm"}  # where the fitted campaign names none
+
+def _unit(name) -> str:
+    """A size's unit where the fitted campaign names none (its record's)."""
+    o = ph.OBSERVABLES.get(name)
+    return o.unit if o is not None else "mm"
+
+
+def _kind(name) -> str:
+    o = ph.OBSERVABLES.get(name)
+    return o.quantity if o is not None else "length"
 
 
 def one_impact(liquid, grain, D, *, E=None, U=None, h=None) -> xr.Dataset:
@@ -49,7 +59,8 @@ def campaign_units(fit) -> dict:
     from .design import header_unit
 
     campaign = fit.attrs.get("campaign_path") or fit.attrs.get("campaign_source") or ""
-    return {n: header_unit(campaign, n, default) for n, default in UNITS.items()}
+    sizes = [b for b in fit.spec.blocks if b in ph.sizes()] or ["Dc"]
+    return {n: header_unit(campaign, n, _unit(n)) for n in sizes}
 
 
 def _raw(path: Path, ds) -> tuple[list, list]:
@@ -74,7 +85,7 @@ def write_table(prediction, plan: Path, ds, out, units, *, force=False, inputs=(
     s = prediction.summary
     added, columns = [], []
     for name in prediction.sizes:
-        f = unit_factor(units[name], "length", name)
+        f = unit_factor(units[name], _kind(name), name)
         for stat in ("median", "low", "high"):
             added.append(f"{name}_{stat} [{units[name]}]")
             columns.append(np.asarray(s[f"{name}_{stat}"], dtype=float) / f)
@@ -116,7 +127,7 @@ def lines(prediction, units) -> list[str]:
             f"E = {r['E']:.4g} J, U = {r['U']:.4g} m/s{h}"
         )
         for name in p.sizes:
-            f = unit_factor(units[name], "length", name)
+            f = unit_factor(units[name], _kind(name), name)
             if not np.isfinite(r[f"{name}_median"]):
                 out.append(f"  {name:<6} n/a (above E* in every draw: no marble)")
                 continue

@@ -124,7 +124,7 @@ def write_report(
 
 # every figure of the report: its file name, the function drawing it, its section, and the
 # observables it needs one of (None: any fit)
-SIZES = ("Dc", "dc", "Dg", "Estar")
+SIZES = "continuous"  # any block with a log-normal likelihood (the sizes, E*, a user's)
 FIGURES = (
     ("comparison", lambda r, f: plots.comparison(r), "comparison", None),
     ("elpd-by-group", lambda r, f: plots.elpd_by_group(r), "comparison", None),
@@ -143,7 +143,7 @@ FIGURES = (
     ("morphology", lambda r, f: plots.morphology_check(f), "checks", ("morphology",)),
     ("loo-pit", lambda r, f: plots.loo_pit(f), "checks", SIZES),
     ("pareto-k", lambda r, f: plots.pareto_k(f), "checks", None),
-    ("residuals", lambda r, f: plots.residuals(f), "checks", ("Dc", "dc", "Dg")),
+    ("residuals", lambda r, f: plots.residuals(f), "checks", "sizes"),
     ("pair", lambda r, f: plots.pair(f), "checks", None),
     ("sensitivity", lambda r, f: plots.sensitivity(f), "checks", None),
     (
@@ -166,6 +166,15 @@ def _draw(result, best) -> dict:
     sections = {"comparison", "checks", *sections_for(best.spec.blocks)}
     out = {}
     for slug, draw, section, needs in FIGURES:
+        if isinstance(needs, str):  # the fit's continuous blocks (or sizes), if any
+            pick = (
+                plots.common.continuous_blocks
+                if needs == "continuous"
+                else plots.common.size_blocks
+            )
+            needs = pick(best)
+            if not needs:
+                continue
         if section not in sections or (needs and not set(needs) & set(best.spec.blocks)):
             continue
         if slug == "elpd-by-group" and len(result.models) < 2:

@@ -1,0 +1,242 @@
+"""The checks of a fit: prior and posterior predictive, the morphology labels, LOO-PIT, Pareto
+k, residuals against every input, pair plots and prior sensitivity."""
+
+import warnings
+
+import numpy as np
+
+from .. import physics as ph
+from .common import (
+    BAND,
+    Style,
+    continuous_blocks,
+    impacts,
+    observed,
+    quiet_arviz,
+    size_blocks,
+    tidy_log,
+)
+
+INPUTS = (  # (field, label, scale, factor to the unit of the label)
+    ("E", "E [J]", "log", 1.0),
+    ("D", "D [mm]", "linear", 1e3),
+    ("eta", "η [Pa s]", "log", 1.0),
+    ("sigma", "σ [N/m]", "linear", 1.0),
+    ("d_grain", "$d_g$ [µm]", "log", 1e6),
+)
+
+
+def residuals(fit):
+    """Each observable's residuals, ln(observed) minus the mean of ln(posterior predictive),
+    against every input (E, D, η, σ, d_grain): where a law fails shows up here first."""
+    import matplotlib.pyplot as plt
+
+    blocks = size_blocks(fit)
+    style = Style.of(fit)
+    x, liquid, grain = impacts(fit)
+    dt = fit.datatree
+    fig, axes = plt.subplots(
+        len(blocks),
+        len(INPUTS),
+        figsize=(2.6 * len(INPUTS) + 1.8, 2.2 * len(blocks) + 0.6),
+        sharey="row",
+        squeeze=False,
+        constrained_layout=True,
+    )
+    for row, b in zip(axes, blocks):
+        idx, y = observed(fit, b)
+        pp = np.log(np.asarray(dt["posterior_predictive"][b].values, dtype=float))
+        r = np.log(y) - pp.reshape(-1, y.size).mean(0)
+        for ax, (name, label, scale, factor) in zip(row, INPUTS):
+            v = getattr(x, name)[idx] * factor
+            for liq, bed in sorted(set(zip(liquid[idx], grain[idx]))):
+                keep = (liquid[idx] == liq) & (grain[idx] == bed)
+                ax.scatter(
+                    v[keep], r[keep], s=6, color=style.colours[liq], marker=style.markers[bed]
+                )
+            ax.axhline(0, color="0.3", lw=0.8)
+            ax.set_xscale(scale)
+            if scale == "linear":
+                from matplotlib.ticker import MaxNLocator
+
+                ax.xaxis.set_major_locator(MaxNLocator(4))
+            ax.set_xlabel(label)
+            tidy_log(ax)
+        row[0].set_ylabel(f"ln {b} residual")
+    fig.suptitle(f"{fit.spec.law}: residuals against the inputs", fontsize=9)
+    style.legend(axes[0, -1])
+    return fig
+
+
+CONTINUOUS = ph.continuous()  # the shipped blocks checked as distributions (in logs)
+
+
+def _log_predictive(fit, group):
+    """A DataTree of ln(predictive draws) and ln(observations) of the continuous blocks."""
+    import arviz as az
+
+    dt = fit.datatree
+    blocks = continuous_blocks(fit)
+    pred = {b: np.log(np.asarray(dt[group][b].values, dtype=float)) for b in blocks}
+    obs = {b: np.log(np.asarray(dt["observed_data"][b].values, dtype=float)) for b in blocks}
+    dims = {b: [f"{b}_obs"] for b in blocks}
+    return az.from_dict({group: pred, "observed_data": obs}, dims=dims), blocks
+
+
+def predictive(fit, group="posterior_predictive", num_samples=50):
+    """Predictive check of each measured size (ln D_c, ln d_c, ln D_g, ln E*, natural logs
+    of SI values): the distribution of the observations (black) against ``num_samples``
+    predictive replicates (ArviZ's ``plot_ppc_dist``); ``group="prior_predictive"`` for the
+    prior predictive check."""
+    import arviz_plots as azp
+
+    dt, blocks = _log_predictive(fit, group)
+    if not blocks:
+        raise ValueError("this fit measured no sizes (only morphology labels)")
+    with quiet_arviz():
+        pc = azp.plot_ppc_dist(
+            dt, var_names=blocks, group=group, num_samples=num_samples, backend="matplotlib"
+        )
+    fig = pc.get_viz("figure")
+    units = "ln of metres" + (", E* of joules" if "Estar" in blocks else "")
+    fig.suptitle(
+        f"{fit.spec.law}: {group.replace('_', ' ')} check ({units}); black: the campaign, "
+        f"blue: {num_samples} replicates",
+        fontsize=9,
+        y=1.04,  # above the panels' titles (ArviZ's figure has no constrained layout)
+    )
+    return fig
+
+
+def morphology_check(fit, group="posterior_predictive"):
+    """The fraction of labelled impacts above E*, overall and on each bed: its predictive
+    94% interval and median (grey) against the campaign's fraction (black)."""
+    import matplotlib.pyplot as plt
+
+    if "morphology" not in fit.spec.blocks:
+        raise ValueError("this fit has no morphology labels")
+    dt = fit.datatree
+    _, _, grain = impacts(fit)
+    idx, above = observed(fit, "morphology")
+    pred = np.asarray(dt[group]["morphology"].values, dtype=float).reshape(-1, above.size)
+    parts = [("all", np.ones(above.size, dtype=bool))]
+    parts += [(bed, grain[idx] == bed) for bed in sorted(set(grain[idx]))]
+    fig, ax = plt.subplots(figsize=(6.5, 0.4 * len(parts) + 1.2), constrained_layout=True)
+    y = np.arange(len(parts))[::-1]
+    for row, (_, keep) in zip(y, parts):
+        lo, mid, hi = np.quantile(pred[:, keep].mean(1), (BAND[0], 0.5, BAND[1]))
+        ax.plot([lo, hi], [row, row], color="0.6", lw=5, solid_capstyle="butt")
+        ax.plot([mid], [row], "|", color="0.3", ms=12)
+        ax.plot([above[keep].mean()], [row], "o", color="k", ms=5)
+    ax.set(
+        yticks=y,
+        yticklabels=[f"{n} ({int(k.sum())})" for n, k in parts],
+        xlim=(0, 1),
+        xlabel="fraction of labelled impacts above E* (asymmetric or splash)",
+        title=f"{fit.spec.law}: {group.replace('_', ' ')} (grey, 94%) and campaign (black)",
+    )
+    ax.title.set_fontsize(9)
+    return fig
+
+
+def loo_pit(fit):
+    """LOO-PIT of each measured size with its simultaneous envelope (ArviZ's
+    ``plot_loo_pit``): uniform where the law's predictive distributions are calibrated."""
+    import arviz_plots as azp
+
+    blocks = continuous_blocks(fit)
+    with quiet_arviz():
+        pc = azp.plot_loo_pit(fit.datatree, var_names=blocks, backend="matplotlib")
+    return pc.get_viz("figure")
+
+
+def pair(fit, var_names=None):
+    """Pairwise posterior draws of the constants (ArviZ's ``plot_pair``), e.g. how A and
+    φc trade off; by default the law's constants, then A, φc, α, C1, C2 (six at most)."""
+    import arviz_plots as azp
+
+    if var_names is None:  # the law's constants and the jamming pair (at most 6 in all)
+        posterior = fit.datatree["posterior"]
+        extra = [n for n in ("A", "phi_c", "alpha", "C1", "C2") if n in posterior]
+        var_names = [*ph.get_law(fit.spec.law).param_names, *extra][:6]
+    with quiet_arviz():
+        pc = azp.plot_pair(fit.datatree, var_names=list(var_names), backend="matplotlib")
+    return pc.get_viz("figure")
+
+
+def pareto_k(fit):
+    """PSIS-LOO's Pareto k of every observation, observable by observable, with the
+    threshold above which ``compare`` refits exactly (the joint LOO of all observables)."""
+    import matplotlib.pyplot as plt
+
+    from ..comparison.loo import MAX_REFITS, joint_log_likelihood, psis_loo
+
+    blocks = list(fit.spec.blocks)
+    ll = {b: np.asarray(fit.datatree["log_likelihood"][b].values) for b in blocks}
+    loo, _, k = psis_loo(joint_log_likelihood(ll, blocks))
+    fig, ax = plt.subplots(figsize=(8, 3.2), constrained_layout=True)
+    start = 0
+    for b in blocks:
+        n = ll[b].shape[-1]
+        ax.scatter(np.arange(start, start + n), k[start : start + n], s=8, label=f"{b} ({n})")
+        start += n
+    good = float(loo.good_k)
+    ax.axhline(good, color="0.3", lw=0.8, ls="--")
+    ax.text(
+        0,
+        good,
+        f" k = {good:.2f}: compare refits the highest ({MAX_REFITS} at most)",
+        va="bottom",
+        fontsize=7,
+    )
+    ax.set(
+        xlabel="observation (by observable)",
+        ylabel="Pareto k",
+        title=f"{fit.spec.law}: PSIS-LOO Pareto k ({int((k > good).sum())} above {good:.2f})",
+    )
+    ax.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.01, 1))
+    return fig
+
+
+def sensitivity(fit, var_names=None):
+    """How each constant's posterior moves when the prior (left) or the likelihood (right)
+    is power-scaled by 0.8 and 1.25 (ArviZ's ``plot_psense_dist``, Kallioinen et al.
+    2024): curves that part show a posterior the prior (or the data) moves. By default the
+    constants the sensitivity check flagged, else the law's and A, φc (six at most)."""
+    import arviz_plots as azp
+    import xarray as xr
+
+    dt = fit.datatree
+    if "log_prior" not in dt.children:
+        raise ValueError("this fit has no log prior (fitted before version 0.2): refit it")
+    found = fit.diagnostics.get("sensitivity", {})
+    if var_names is None:
+        flagged = [n for n, s in found.items() if s["diagnosis"] != "ok"]
+        usual = [*ph.get_law(fit.spec.law).param_names, "A", "phi_c"]
+        var_names = list(dict.fromkeys(flagged + usual))
+    names = [n for n in var_names if n in dt["log_prior"].data_vars][:6]
+    # ArviZ names a dimension of its own "alpha" (the power): the constant alpha is renamed
+    renamed = {n: f"{n} " for n in names if n == "alpha"}
+    small = xr.DataTree.from_dict(
+        {
+            "posterior": dt.posterior.to_dataset()[names].rename(renamed),
+            "log_prior": dt["log_prior"].to_dataset()[names].rename(renamed),
+            "log_likelihood": dt["log_likelihood"].to_dataset(),
+        }
+    )
+    with quiet_arviz(), warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # PSIS's k notices: a diagnostic
+        pc = azp.plot_psense_dist(
+            small,
+            var_names=[renamed.get(n, n) for n in names],
+            backend="matplotlib",
+            figure_kwargs={"figsize": (9, 1.9 * len(names) + 0.8)},
+        )
+    fig = pc.get_viz("figure")
+    fig.subplots_adjust(hspace=1.0)  # ArviZ's two-line titles clear the ticks above
+    fig.suptitle(
+        f"{fit.spec.law}: prior and likelihood sensitivity (power-scaled by 0.8, 1, 1.25)",
+        fontsize=9,
+        y=1.02,
+    )
+    return fig

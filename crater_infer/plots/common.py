@@ -1,0 +1,117 @@
+"""What every figure shares: the campaign's impacts and measurements as arrays, posterior
+draws, one style per campaign, readable log axes."""
+
+import contextlib
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import physics as ph
+
+BAND = (0.03, 0.97)  # the posterior interval drawn as a band
+
+
+CURVE_DRAWS = 200  # posterior draws a band is computed from
+
+
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
+
+
+@dataclass(frozen=True)
+class Style:
+    """One colour per liquid and one marker per bed, fixed by the campaign's names."""
+
+    colours: dict
+    markers: dict
+
+    @classmethod
+    def of(cls, fit) -> "Style":
+        import matplotlib.pyplot as plt
+
+        const = fit.datatree["constant_data"]
+        liquids = sorted(set(const["impact_liquid"].values.astype(str)))
+        grains = sorted(set(const["impact_grain"].values.astype(str)))
+        cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+        return cls(
+            {n: cycle[i % len(cycle)] for i, n in enumerate(liquids)},
+            {n: MARKERS[i % len(MARKERS)] for i, n in enumerate(grains)},
+        )
+
+    def legend(self, ax) -> None:
+        """Legend beside the axes: colours for the liquids, markers (hollow) for the beds."""
+        for name, colour in self.colours.items():
+            ax.scatter([], [], color=colour, marker="o", label=name)
+        for name, marker in self.markers.items():
+            ax.scatter([], [], facecolors="none", edgecolors="k", marker=marker, label=name)
+        ax.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.02, 1))
+
+
+def continuous_blocks(fit) -> list:
+    """The fit's blocks with a log-normal likelihood (the sizes and E*; a user's observable
+    read from a file where it is no longer registered is one too)."""
+    return [
+        b
+        for b in fit.spec.blocks
+        if getattr(ph.OBSERVABLES.get(b), "likelihood", "lognormal") == "lognormal"
+    ]
+
+
+def size_blocks(fit) -> list:
+    """The fit's positive sizes measured per impact (every continuous block but E*)."""
+    return [b for b in continuous_blocks(fit) if b != "Estar"]
+
+
+def impacts(fit):
+    """The campaign's impacts (constant_data) as arrays, and each impact's labels."""
+    const = fit.datatree["constant_data"]
+    x = ph.Impact(*(np.asarray(const[k].values, dtype=float) for k in ph.impact.FIELDS))
+    return x, const["impact_liquid"].values.astype(str), const["impact_grain"].values.astype(str)
+
+
+def observed(fit, block):
+    """(impact index, observed values) of one observation block."""
+    dt = fit.datatree
+    idx = np.asarray(dt["constant_data"][f"{block}_impact"].values, dtype=int)
+    return idx, np.asarray(dt["observed_data"][block].values, dtype=float)
+
+
+def posterior_draws(fit, names, n=CURVE_DRAWS):
+    """``n`` posterior draws (evenly spaced over all chains) of the named parameters."""
+    post = fit.datatree["posterior"]
+    flat = {k: np.asarray(post[k].values).reshape(-1) for k in names}
+    pick = np.linspace(0, len(next(iter(flat.values()))) - 1, min(n, len(flat[names[0]])))
+    return {k: v[pick.astype(int)] for k, v in flat.items()}
+
+
+def tidy_log(ax):
+    """Readable log axes: on an axis spanning under two decades the 2s and 5s are labelled
+    too, in plain numbers (0.002, 0.005, 0.01); wider ones keep powers of ten only."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+
+    plain = FuncFormatter(lambda v, _: f"{v:g}")
+    for axis, (lo, hi) in ((ax.xaxis, ax.get_xlim()), (ax.yaxis, ax.get_ylim())):
+        if axis.get_scale() != "log":
+            continue
+        if hi / lo < 100:
+            axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+            axis.set_minor_formatter(plain)
+            axis.set_major_formatter(plain)
+        else:
+            axis.set_minor_formatter(NullFormatter())
+
+
+def figure_axes(ax, plt):
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(7.5, 4.5), constrained_layout=True)
+        return fig, ax
+    return ax.figure, ax
+
+
+@contextlib.contextmanager
+def quiet_arviz():
+    """ArviZ's own deprecation notices (of pandas and xarray calls inside it) are not the
+    user's to act on: silenced while it draws."""
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", category=FutureWarning, module="arviz_(plots|stats)")
+        yield

@@ -1,0 +1,100 @@
+"""The comparison's figures: each law's elpd and its differences, and the differences per
+liquid and bed."""
+
+import textwrap
+
+import numpy as np
+
+
+def comparison(result):
+    """elpd_loo of each model with its standard error, the difference to the best with its
+    error, and the stacking weights (a :class:`crater_infer.Comparison`)."""
+    import matplotlib.pyplot as plt
+
+    models = [m for m in result.models if m.get("elpd_loo") is not None]
+    names = [m["model"] for m in models]
+    y = np.arange(len(models))[::-1]
+    fig, (ax, wx) = plt.subplots(
+        1,
+        2,
+        figsize=(8, 0.6 * len(models) + 1.6),
+        sharey=True,
+        gridspec_kw={"width_ratios": (3, 1)},
+        constrained_layout=True,
+    )
+    best = models[0]["elpd_loo"]
+    diff = np.array([m["elpd_loo"] - best for m in models])
+    dse = np.array([m.get("dse") or 0.0 for m in models])
+    se = np.array([m["se"] for m in models])
+    ax.errorbar(diff, y, xerr=se, fmt="o", color="0.6", capsize=0, label="elpd_loo ± se")
+    ax.errorbar(
+        diff,
+        y - 0.15,
+        xerr=dse,
+        fmt="s",
+        color="k",
+        ms=4,
+        capsize=3,
+        label="difference to the best ± its se",
+    )
+    ax.axvline(0, color="0.3", lw=0.8, ls=":")
+    ax.set(yticks=y, yticklabels=names, xlabel=f"elpd_loo - elpd_loo({names[0]}) [nats]")
+    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.3), ncol=2, frameon=False)
+    weights = [m.get("weight") or 0.0 for m in models]
+    wx.barh(y, weights, color="0.5")
+    wx.set(xlim=(0, 1), xlabel="stacking weight")
+    fig.suptitle(textwrap.fill(result.verdict, 110), fontsize=8)
+    return fig
+
+
+def elpd_by_group(result):
+    """Where each law wins: every model's elpd_loo minus the best model's, summed over the
+    observations of each liquid and of each bed, with the standard error of the difference
+    (a :class:`crater_infer.Comparison`). Right of zero, that model predicts the group better."""
+    import matplotlib.pyplot as plt
+
+    rivals = [m for m in result.models[1:] if m.get("by_liquid")]
+    if not rivals:
+        raise ValueError("a comparison of at least two models, with per-group differences")
+    keys = [k for k in ("liquid", "grain") if f"by_{k}" in rivals[0]]
+    groups = {k: sorted(rivals[0][f"by_{k}"]) for k in keys}
+    height = 0.32 * max(len(g) for g in groups.values()) * max(1, len(rivals) / 2) + 1.8
+    fig, axes = plt.subplots(
+        1, len(keys), figsize=(5 * len(keys) + 1, height), squeeze=False, constrained_layout=True
+    )
+    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"][::-1]  # not the liquids' colours
+    offsets = np.linspace(0.15, -0.15, len(rivals)) if len(rivals) > 1 else [0.0]
+    for ax, key in zip(axes[0], keys):
+        y = np.arange(len(groups[key]))[::-1]
+        for i, m in enumerate(rivals):
+            part = m[f"by_{key}"]
+            diff = np.array([part[g]["elpd_diff"] for g in groups[key]])
+            dse = np.array([part[g]["dse"] for g in groups[key]])
+            ax.errorbar(
+                diff,
+                y + offsets[i],
+                xerr=dse,
+                fmt="o",
+                ms=4,
+                capsize=2,
+                color=cycle[i % len(cycle)],
+                label=m["model"],
+            )
+        ax.axvline(0, color="0.3", lw=0.8, ls=":")
+        for edge in y[:-1] - 0.5:  # a rule between groups
+            ax.axhline(edge, color="0.9", lw=0.6, zorder=0)
+        ax.set(
+            yticks=y,
+            yticklabels=groups[key],
+            ylim=(-0.5, len(y) - 0.5),
+            xlabel=f"elpd_loo - elpd_loo({result.best}) [nats]",
+            title=f"per {'bed' if key == 'grain' else key}",
+        )
+        ax.margins(x=0.08)
+    axes[0, -1].legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.01, 1))
+    fig.suptitle(
+        f"Each model against {result.best}, group by group (right of 0: that model predicts "
+        "the group better)",
+        fontsize=9,
+    )
+    return fig

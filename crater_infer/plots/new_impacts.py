@@ -1,0 +1,97 @@
+"""Prediction at new impacts: D_c against E with each law's predictive band and the stacked one."""
+
+import numpy as np
+
+from .common import impacts, observed, tidy_log
+
+
+def _materials(fit, liquid, grain):
+    """The liquid and bed of that name with the properties the fit's campaign gave them
+    (its own materials included), else the registry's."""
+    from types import SimpleNamespace
+
+    from ..campaign import get_grain, get_liquid
+
+    const = fit.datatree["constant_data"]
+    liquids = const["impact_liquid"].values.astype(str)
+    grains = const["impact_grain"].values.astype(str)
+
+    def of(name, names, fields, registry):
+        rows = np.flatnonzero(names == name)
+        if rows.size == 0:
+            return registry(name)
+        values = {k: float(const[k].values[rows[0]]) for k in fields}
+        return SimpleNamespace(name=name, **values)
+
+    return (
+        of(liquid, liquids, ("rho", "sigma", "eta"), get_liquid),
+        of(grain, grains, ("d_grain", "rho_grain", "phi"), get_grain),
+    )
+
+
+def _usual_conditions(fit):
+    """The campaign's most measured (liquid, bed, drop size) and its energy range."""
+    x, liquid, grain = impacts(fit)
+    keys = list(zip(liquid, grain, np.round(x.D, 6)))
+    liq, bed, D = max(set(keys), key=keys.count)
+    return liq, bed, float(D), (float(x.E.min()), float(x.E.max()))
+
+
+def prediction(fits, liquid=None, grain=None, D=None, E=None, *, level=0.94, weights=None):
+    """D_c against E at one liquid, bed and drop size: each fit's predictive band of a new
+    measurement (the constants' uncertainty and the scatter) and, for several fits, the
+    stacked one (:func:`crater_infer.predict`), with the campaign's measurements there.
+
+    ``fits``: one fit, a list or a dict name -> fit (of one campaign). By default the
+    campaign's most measured liquid, bed and drop size, over its energies (``E``: the
+    range, or the energies, in J).
+    """
+    import matplotlib.pyplot as plt
+
+    from ..comparison.compare import named_fits
+    from ..comparison.stacked import predict
+    from ..inference.prediction import DRAWS, impacts_at
+
+    fits = named_fits([fits] if hasattr(fits, "datatree") else fits)
+    first = next(iter(fits.values()))
+    usual = _usual_conditions(first)
+    liquid, grain = liquid or usual[0], grain or usual[1]
+    D = float(D if D is not None else usual[2])
+    E = usual[3] if E is None else E
+    E = np.geomspace(E[0] / 2, E[1] * 2, 60) if np.size(E) == 2 else np.asarray(E, float)
+    liq, bed = _materials(first, liquid, grain)
+    grid = impacts_at(liq, bed, D, E)
+    fig, ax = plt.subplots(figsize=(7.5, 4.8), constrained_layout=True)
+    cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    pct = f"{100 * level:g}%"
+    for i, (name, f) in enumerate(fits.items()):
+        s = f.predict(grid, level=level, draws=DRAWS).summary  # the stacked pass's shape
+        c = cycle[i % len(cycle)]
+        ax.fill_between(E, s["Dc_low"], s["Dc_high"], color=c, alpha=0.18, lw=0)
+        ax.plot(E, s["Dc_median"], color=c, lw=1, label=f"{name}: median, {pct} predictive")
+    title = f"prediction: {liquid} drop, D = {D * 1e3:.3g} mm, on {grain}"
+    if len(fits) > 1:
+        stacked = predict(fits, grid, weights=weights, level=level, draws=DRAWS)
+        s = stacked.summary
+        w = ", ".join(f"{n} {v:.2f}" for n, v in stacked.weights.items())
+        ax.plot(E, s["Dc_low"], color="k", lw=1, ls="--", label=f"stacked ({w})")
+        ax.plot(E, s["Dc_high"], color="k", lw=1, ls="--")
+        ax.plot(E, s["Dc_median"], color="k", lw=1.2)
+    x, liquids, grains = impacts(first)
+    if "Dc" in first.spec.blocks:
+        idx, y = observed(first, "Dc")
+        here = (liquids[idx] == liquid) & (grains[idx] == grain)
+        here &= np.isclose(x.D[idx], D, rtol=0.01)
+        if here.any():
+            ax.scatter(x.E[idx][here], y[here], s=12, color="k", zorder=3, label="measured")
+    ax.set(
+        xscale="log",
+        yscale="log",
+        xlabel="impact energy E [J]",
+        ylabel="crater diameter $D_c$ [m]",
+        title=title,
+    )
+    ax.title.set_fontsize(10)
+    ax.legend(fontsize=7, frameon=False, loc="upper left")
+    tidy_log(ax)
+    return fig
