@@ -8,6 +8,7 @@ import os
 import re
 import shutil
 import tempfile
+from collections.abc import Mapping
 from contextlib import contextmanager
 from pathlib import Path
 
@@ -279,7 +280,7 @@ def write_result(path, write, *, force=False, directory=False, inputs=()) -> Pat
 
 def jsonable(x):
     """NaN and inf as null, so the output is strict JSON."""
-    if isinstance(x, dict):
+    if isinstance(x, Mapping):  # a dict, or a record that reads as one (a comparison row)
         return {k: jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
         return [jsonable(v) for v in x]

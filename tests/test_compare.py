@@ -343,3 +343,18 @@ def test_a_verdict_never_crowns_a_law_that_misfits(tmp_path):
         r["misfits"] = [trend]
     text = verdict(rows, {}, ["Dc"])
     assert text.startswith("every law compared misfits") and "viscosity" in text
+
+
+def test_a_comparison_row_is_a_record_that_reads_as_its_json_object():
+    from crater_infer.comparison import ModelRow
+    from crater_infer.io import jsonable
+
+    row = ModelRow("sh", 10.0, 1.0, 0.4, 0, 0, 0, {}, [], True, [], [])
+    assert row["elpd_loo"] == row.elpd_loo == 10.0 and row.get("log_evidence") is None
+    assert "weight" not in row  # what was not computed is absent, not null
+    row.set({"log_evidence": -3.0, "log_evidence_err": float("nan")})
+    row.weight = 1.0
+    assert dict(row)["weight"] == 1.0 and list(row)[:2] == ["model", "elpd_loo"]
+    assert json.loads(json.dumps(jsonable(row)))["log_evidence_err"] is None  # strict JSON
+    with pytest.raises(KeyError, match="no 'elpd_typo'"):
+        row.set({"elpd_typo": 1.0})

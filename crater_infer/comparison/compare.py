@@ -5,10 +5,12 @@ positive observable on its own scale, D_c in metres, so a log-normal law's Jacob
 inside its likelihood). Fits whose observations differ are refused.
 """
 
+import dataclasses
 import json
 import math
 import time
 import warnings
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -40,11 +42,67 @@ class ComparisonError(InputError):
 
 
 @dataclass
+class ModelRow(Mapping):
+    """One model's row of a comparison. It reads as a mapping too (``row["elpd_loo"]``,
+    ``row.get("log_evidence")``, ``dict(row)``: the object of ``compare --json``), holding
+    the keys of what was computed: the criteria not asked for are absent."""
+
+    model: str
+    elpd_loo: float  # PSIS-LOO, refit-corrected (nats)
+    se: float
+    pareto_k_max: float
+    n_high_k: int
+    n_refit: int
+    n_bounded: int
+    per_observable: dict  # block: {"elpd_loo", "se"}
+    fit_warnings: list
+    fit_ok: bool  # the fit passed its diagnostics
+    misfits: list  # where the law's residuals trend with an input
+    prior_checks: list  # where the prior, not the data, decides a constant
+    elpd_diff: float | None = None  # against the best model, with its standard error
+    dse: float | None = None
+    by_liquid: dict | None = None  # the differences per liquid and per bed
+    by_grain: dict | None = None
+    weight: float | None = None  # stacking
+    weight_pseudo_bma: float | None = None
+    elpd_logo: float | None = None  # leave one group out
+    logo_se: float | None = None
+    per_group: dict | None = None
+    logo_group: str | None = None
+    log_evidence: float | None = None  # bridge sampling (or Laplace)
+    log_evidence_err: float | None = None
+    log_evidence_laplace: float | None = None
+    evidence_reliable: bool | None = None
+    evidence_method: str | None = None
+
+    def _keys(self):
+        return [f.name for f in dataclasses.fields(self) if getattr(self, f.name) is not None]
+
+    def __getitem__(self, key):
+        if key not in self._keys():
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __iter__(self):
+        return iter(self._keys())
+
+    def __len__(self):
+        return len(self._keys())
+
+    def set(self, values: dict) -> None:
+        """Fill in what a criterion computed (its keys are fields)."""
+        for key, value in values.items():
+            if key not in self.__dataclass_fields__:
+                raise KeyError(f"a comparison row has no {key!r}")
+            setattr(self, key, value)
+
+
+@dataclass
 class Comparison:
     """The result of :func:`compare`."""
 
     observables: list
-    models: list  # one dict per model, ranked
+    models: list  # one ModelRow per model, ranked
     bayes_factors: dict
     best: str
     verdict: str
@@ -56,7 +114,7 @@ class Comparison:
         """The JSON object of ``crater-infer compare --json``."""
         return {
             "observables": self.observables,
-            "models": self.models,
+            "models": [dict(m) for m in self.models],
             "bayes_factors": self.bayes_factors,
             "best": self.best,
             "verdict": self.verdict,
@@ -197,23 +255,21 @@ def compare(
     for name, f in fits.items():
         res = loo_with_refits(f, seed=seed)
         loos[name] = res
-        row = {
-            "model": name,
-            "elpd_loo": res.elpd_loo,
-            "se": res.se,
-            "pareto_k_max": res.pareto_k_max,
-            "n_high_k": res.n_high_k,
-            "n_refit": res.n_refit,
-            "n_bounded": res.n_bounded,
-            "per_observable": res.per_observable,
-            "fit_warnings": f.diagnostics["warnings"] if f.method == "nuts" else [],
-            "fit_ok": bool(f.diagnostics.get("ok", True)),
-            # where the law's residuals trend with an input: the law misses the physics
-            "misfits": misfit_checks(f.datatree, f.spec.blocks),
-            # where the prior, not the data, decides a constant (or they disagree)
-            "prior_checks": [w for w in f.diagnostics["warnings"] if w.startswith(PRIOR_CHECKS)],
-        }
-        if not row["fit_ok"]:
+        row = ModelRow(
+            model=name,
+            elpd_loo=res.elpd_loo,
+            se=res.se,
+            pareto_k_max=res.pareto_k_max,
+            n_high_k=res.n_high_k,
+            n_refit=res.n_refit,
+            n_bounded=res.n_bounded,
+            per_observable=res.per_observable,
+            fit_warnings=f.diagnostics["warnings"] if f.method == "nuts" else [],
+            fit_ok=bool(f.diagnostics.get("ok", True)),
+            misfits=misfit_checks(f.datatree, f.spec.blocks),
+            prior_checks=[w for w in f.diagnostics["warnings"] if w.startswith(PRIOR_CHECKS)],
+        )
+        if not row.fit_ok:
             notes.append(
                 f"{name}: FIT FAILED its diagnostics ({f.diagnostics['failures'][0]}); "
                 "ranked last and left out of the verdict"
@@ -234,12 +290,12 @@ def compare(
                 + (f", {rest} left as PSIS estimates (elpd_loo less reliable)" if rest else "")
             )
         if "logo" in criteria:
-            row.update({k: v for k, v in logo(f, group, seed).items()})
-            row["logo_group"] = group
+            row.set(logo(f, group, seed))
+            row.logo_group = group
         if "evidence" in criteria:
             if f.method != "nuts":
                 # no bridge estimate without NUTS draws: the Laplace one, with no error
-                row.update(
+                row.set(
                     {
                         "log_evidence": laplace_log_evidence(f.ensure_problem().mode),
                         "log_evidence_err": float("nan"),
@@ -248,44 +304,45 @@ def compare(
                     }
                 )
             else:
-                row.update(log_evidence(f, seed), evidence_method="bridge")
+                row.set({**log_evidence(f, seed), "evidence_method": "bridge"})
         rows[name] = row
 
     # elpd differences with their standard errors, from the pointwise values; a model
     # whose fit failed is ranked after every sound one, so no verdict rests on it
-    order = sorted(rows, key=lambda n: (not rows[n]["fit_ok"], -rows[n]["elpd_loo"]))
+    order = sorted(rows, key=lambda n: (not rows[n].fit_ok, -rows[n].elpd_loo))
     best = order[0]
     for name in order:
         d = loos[best].elpd_i - loos[name].elpd_i
-        rows[name]["elpd_diff"] = -float(d.sum())
-        rows[name]["dse"] = float(math.sqrt(d.size * np.var(d)))
+        rows[name].elpd_diff = -float(d.sum())
+        rows[name].dse = float(math.sqrt(d.size * np.var(d)))
     for key in ("liquid", "grain"):
         try:
             labels = observation_labels(fits[best], key)
         except InputError:  # an old file whose campaign is gone: no per-group differences
             continue
         for name in order:
-            rows[name][f"by_{key}"] = _differences(loos[name].elpd_i - loos[best].elpd_i, labels)
+            by_group = _differences(loos[name].elpd_i - loos[best].elpd_i, labels)
+            setattr(rows[name], f"by_{key}", by_group)
     weights = model_weights({n: loos[n] for n in order})
     notes += weights.get("notes", [])
     for name in order:
-        rows[name]["weight"] = weights["stacking"][name]
-        rows[name]["weight_pseudo_bma"] = weights["pseudo_bma"][name]
+        rows[name].weight = weights["stacking"][name]
+        rows[name].weight_pseudo_bma = weights["pseudo_bma"][name]
     bayes_factors = {}
     if "evidence" in criteria:
         for name in order[1:]:
             a, b = rows[best], rows[name]
             bayes_factors[f"{best}/{name}"] = {
-                "log_bf": a["log_evidence"] - b["log_evidence"],
-                "err": math.hypot(a["log_evidence_err"], b["log_evidence_err"]),
-                "reliable": bool(a["evidence_reliable"] and b["evidence_reliable"]),
+                "log_bf": a.log_evidence - b.log_evidence,
+                "err": math.hypot(a.log_evidence_err, b.log_evidence_err),
+                "reliable": bool(a.evidence_reliable and b.evidence_reliable),
                 "method": "laplace"
-                if "laplace" in (a["evidence_method"], b["evidence_method"])
+                if "laplace" in (a.evidence_method, b.evidence_method)
                 else "bridge",
             }
     ranked = [rows[n] for n in order]
-    text = verdict([r for r in ranked if r["fit_ok"]], bayes_factors, observables)
-    failed = [r["model"] for r in ranked if not r["fit_ok"]]
+    text = verdict([r for r in ranked if r.fit_ok], bayes_factors, observables)
+    failed = [r.model for r in ranked if not r.fit_ok]
     if failed:
         text += (
             f" Not judged: {', '.join(failed)}, whose fit failed its diagnostics; "
