@@ -9,7 +9,7 @@ import sys
 from . import physics as ph
 from .errors import InputError, Interrupted
 from .io import jsonable
-from .sampling import DEFAULTS, METHOD, METHOD_NAMES
+from .sampling import CALIBRATION, DEFAULTS, METHOD, METHOD_NAMES
 
 FAILED_DIAGNOSTICS = 3  # exit status of a fit that ran but failed its diagnostics
 
@@ -158,7 +158,7 @@ def _compare(args) -> int:
         criteria=criteria,
         group=args.group,
         **_sampling(args),
-        blocks=_names(args.blocks) or None,
+        observables=_names(args.observables) or None,
         progress=_progress(args),
     )
     return _report(result, args, save_comparison)
@@ -218,7 +218,7 @@ def _calibrate(args) -> int:
         args.n,
         design=args.design,
         method=args.method,
-        blocks=_names(args.blocks) or None,
+        observables=_names(args.observables) or None,
         seed=args.seed,
         chains=args.chains,
         draws=args.draws,
@@ -314,7 +314,7 @@ def _design(args) -> int:
     D_range = _range(args.D, "--D", "1.5mm:5mm") if args.D else design.D_RANGE  # before any fit
     h_range = _range(args.h, "--h", "1cm:3m") if args.h else design.H_RANGE
     design.check_ranges(D_range, h_range)
-    fits = {m: fit(args.campaign, m, blocks=("Dc",), seed=args.seed) for m in models}
+    fits = {m: fit(args.campaign, m, observables=("Dc",), seed=args.seed) for m in models}
     plan = design.plan(
         fits,
         goal,
@@ -707,7 +707,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     _sampling_options(p)
     p.add_argument(
-        "--blocks",
+        "--observables",
+        "--blocks",  # the option's former name
+        dest="observables",
         help="compare on these observables only, e.g. Dc (default: all the campaign measured)",
     )
     p.add_argument("--out", help="folder for comparison.json and every fit's NetCDF")
@@ -731,10 +733,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--model", default="sh", help="the law to calibrate (default sh)")
     p.add_argument("--n", type=_whole(1), default=200, help="simulations (default 200)")
     p.add_argument("--design", help="campaign whose impacts are simulated (default quarter-demo)")
-    p.add_argument("--blocks", help="observables to simulate and fit, e.g. Dc,dc (default all)")
-    p.add_argument("--method", default="nuts", choices=("nuts", "svi", "laplace"))
-    p.add_argument("--chains", type=_whole(1), default=2)
-    p.add_argument("--draws", type=_whole(10, DRAWS_MAX), default=500)
+    p.add_argument(
+        "--observables",
+        "--blocks",  # the option's former name
+        dest="observables",
+        help="observables to simulate and fit, e.g. Dc,dc (default all)",
+    )
+    p.add_argument("--method", default=METHOD, choices=METHOD_NAMES)
+    p.add_argument("--chains", type=_whole(1), default=CALIBRATION.chains)
+    p.add_argument("--draws", type=_whole(10, DRAWS_MAX), default=CALIBRATION.draws)
     p.add_argument("--seed", type=_whole(0, SEED_MAX), default=0)
     p.add_argument(
         "--prior-scale",

@@ -29,3 +29,21 @@ class Sampling:
 
 
 DEFAULTS = Sampling()
+
+
+CALIBRATION = Sampling(chains=2, draws=500)
+"""How :func:`crater_infer.calibrate` fits each simulation by default (a smaller budget:
+hundreds of fits)."""
+
+
+def observables_option(observables=None, blocks=None):
+    """The observables a fit or comparison uses: ``observables``, or ``blocks`` (the
+    option's former name); both given must agree."""
+    from .errors import InputError
+
+    if observables is not None and blocks is not None and tuple(observables) != tuple(blocks):
+        raise InputError(
+            f"observables={tuple(observables)} and blocks={tuple(blocks)}: blocks is the "
+            "former name of observables; give one"
+        )
+    return observables if observables is not None else blocks

@@ -192,3 +192,28 @@ def test_the_command_line_and_the_library_share_the_sampling_defaults():
         assert defaults["method"] == METHOD == args.method
     assert args.target_accept == DEFAULTS.target_accept
     assert inspect.signature(fit_function).parameters["svi_steps"].default == DEFAULTS.svi_steps
+
+
+def test_one_word_for_the_observables_a_fit_uses(tmp_path):
+    import inspect
+
+    from crater_infer import InputError, cli
+    from crater_infer.comparison import compare
+    from crater_infer.inference import fit as fit_function
+    from crater_infer.sampling import CALIBRATION, observables_option
+    from crater_infer.workflows.calibrate import calibrate
+
+    for function in (fit_function, compare, calibrate):
+        assert "observables" in inspect.signature(function).parameters, function
+    # the former name still works, and the two must agree
+    assert observables_option(None, ("Dc",)) == ("Dc",) == observables_option(("Dc",), None)
+    with pytest.raises(InputError, match="former name of observables"):
+        observables_option(("Dc",), ("dc",))
+    parser = cli.build_parser()
+    for command in (["compare", "c"], ["calibrate", "--out", "o"]):
+        for flag in ("--observables", "--blocks"):
+            assert parser.parse_args([*command, flag, "Dc"]).observables == "Dc"
+    args = parser.parse_args(["calibrate", "--out", "o"])
+    assert (args.chains, args.draws) == (CALIBRATION.chains, CALIBRATION.draws)
+    defaults = {k: v.default for k, v in inspect.signature(calibrate).parameters.items()}
+    assert (defaults["chains"], defaults["draws"]) == (args.chains, args.draws)

@@ -23,7 +23,7 @@ from ..errors import InputError
 from ..inference import fit, laplace_log_evidence
 from ..inference.diagnostics import misfit_checks
 from ..io import jsonable, write_result
-from ..sampling import DEFAULTS, METHOD
+from ..sampling import DEFAULTS, METHOD, observables_option
 from .evidence import log_evidence
 from .logo import group_labels, logo
 from .loo import NEGLIGIBLE, loo_with_refits
@@ -190,9 +190,10 @@ def compare(
     warmup=DEFAULTS.warmup,
     mcse=DEFAULTS.mcse,
     method=METHOD,
-    blocks=None,
+    observables=None,
     priors=None,
     progress=False,
+    blocks=None,
 ) -> Comparison:
     """Compare crater laws on a campaign, or compare fits already made.
 
@@ -202,9 +203,11 @@ def compare(
     compared as they are (``fits=`` takes the same). It then computes PSIS-LOO (with
     exact refits of high Pareto-k observations), stacking and pseudo-BMA weights,
     optionally leave-one-``group``-out elpd (``logo``) and bridge-sampling evidence with
-    Bayes factors against the best model (``evidence``).
+    Bayes factors against the best model (``evidence``). ``observables`` compares on those
+    only (e.g. ``("Dc",)``; ``blocks``, the option's former name, is accepted too).
     """
     t0 = time.perf_counter()
+    observables_given = observables_option(observables, blocks)
     bad = [c for c in criteria if c not in CRITERIA]
     if bad:
         raise InputError(f"unknown criterion {bad[0]!r}; use loo, logo, evidence")
@@ -234,7 +237,7 @@ def compare(
                 warmup=warmup,
                 mcse=mcse,
                 seed=seed,
-                blocks=blocks,
+                observables=observables_given,
                 priors=(priors or {}).get(m),
                 progress=progress,
             )

@@ -17,7 +17,7 @@ import numpy as np
 
 from .. import physics as ph
 from ..errors import InputError
-from ..sampling import DEFAULTS, METHOD, Sampling
+from ..sampling import DEFAULTS, METHOD, Sampling, observables_option
 from .datatree import build_datatree, fit_attrs, predictive_draws
 from .diagnostics import add_log_prior, diagnose, misfit_checks, model_checks, summarise
 from .mode import posterior_mode
@@ -85,9 +85,10 @@ def fit(
     target_accept=DEFAULTS.target_accept,
     svi_steps=DEFAULTS.svi_steps,
     prior_draws=500,
-    blocks=None,
+    observables=None,
     widths=None,
     sensitivity=True,
+    blocks=None,
 ) -> FitResult:
     """Fit a crater law to a campaign and return a :class:`FitResult`.
 
@@ -95,8 +96,9 @@ def fit(
     ``sh-free``, ``sh-derived``, ``quarter``, ``spreading``, ``spreading-clanet``,
     ``power-e``). The model holds one observation block per observable the campaign
     measured. ``priors`` overrides the defaults (and those of ``campaign.toml``);
-    ``likelihood`` is ``lognormal`` or ``student``; ``pool`` any of ``liquid``,
-    ``grain`` (partial pooling of the prefactor); ``eiv`` makes true release heights
+    ``observables`` fits only those (e.g. ``("Dc",)``; ``blocks``, the option's former
+    name, is accepted too). ``likelihood`` is ``lognormal`` or ``student``; ``pool`` any
+    of ``liquid``, ``grain`` (partial pooling of the prefactor); ``eiv`` makes true release heights
     latent where the campaign gives ``h_err``. NUTS draws at most ``draws`` per chain and
     stops earlier once the Monte Carlo standard error of every posterior mean is below
     ``mcse`` times its sd (``mcse=None`` draws them all). ``widths`` pads observation
@@ -122,7 +124,7 @@ def fit(
             likelihood=likelihood,
             pool=pool,
             eiv=eiv,
-            blocks=blocks,
+            blocks=observables_option(observables, blocks),
             widths=widths,
         )
         t_setup = time.perf_counter()

@@ -29,6 +29,7 @@ from .. import plots
 from .._version import __version__
 from ..errors import InputError
 from ..io import jsonable, write_result
+from ..sampling import CALIBRATION, METHOD, METHOD_NAMES, observables_option
 from .batch import run_batch
 
 LEVELS = (0.5, 0.8, 0.9, 0.95)  # central posterior intervals checked for coverage
@@ -305,24 +306,25 @@ def calibrate(
     n=200,
     *,
     design=None,
-    method="nuts",
-    blocks=None,
+    method=METHOD,
+    observables=None,
     seed=0,
-    chains=2,
-    draws=500,
+    chains=CALIBRATION.chains,
+    draws=CALIBRATION.draws,
     prior_scale=1.0,
     noise_scale=1.0,
     workers=None,
     scheduler=None,
     progress=False,
     say=None,
+    blocks=None,
 ) -> Calibration:
     """Simulation-based calibration of ``model`` (see the module's description).
 
     ``design`` is a campaign (path or Dataset) whose impacts are simulated (default the
-    bundled ``quarter-demo``); ``blocks`` the observables simulated and fitted (default all
-    the design measured); ``workers``/``scheduler`` as in
-    :func:`crater_infer.workflows.batch.run_batch`.
+    bundled ``quarter-demo``); ``observables`` those simulated and fitted (default all the
+    design measured; ``blocks``, the option's former name, is accepted too);
+    ``workers``/``scheduler`` as in :func:`crater_infer.workflows.batch.run_batch`.
     """
     import xarray as xr
 
@@ -330,6 +332,7 @@ def calibrate(
     from ..campaign import load_campaign
     from ..inference.problem import build_problem
 
+    blocks = observables_option(observables, blocks)
     if not (isinstance(n, int) and n >= MIN_N):
         raise InputError(
             f"--n {n!r}: SBC with fewer than {MIN_N} simulations cannot detect a miscalibration "
@@ -339,7 +342,7 @@ def calibrate(
     for name, v in (("prior scale", prior_scale), ("noise scale", noise_scale)):
         if not (math.isfinite(v) and v > 0):
             raise InputError(f"the {name} must be a positive number (got {v})")
-    if method not in ("nuts", "laplace", "svi"):
+    if method not in METHOD_NAMES:
         raise InputError(f"unknown method {method!r}; use nuts, laplace or svi")
     if ph.get_law(model).origin != ph.laws.SHIPPED and (workers != 0 or scheduler):
         raise InputError(

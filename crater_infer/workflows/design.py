@@ -458,7 +458,7 @@ def demo(out, *, budget=20, force=False, say=print, seed=0, **sampling):
     ds = load_campaign(where)
     truth = read_toml(where / "campaign.toml")["truth"]
     models = ("quarter", "power-e")
-    kw = dict(blocks=("Dc",), seed=seed, **sampling)
+    kw = dict(observables=("Dc",), seed=seed, **sampling)
     say("fitting quarter and power-e to quarter-demo (D_c) ...")
     fits = {m: fit(ds, m, **kw) for m in models}
     before = compare(fits, criteria=("loo",), seed=seed)
