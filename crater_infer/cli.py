@@ -306,7 +306,7 @@ def _design(args) -> int:
         raise InputError(f"--goal {' '.join(args.goal)}: use discriminate, or constrain PARAM")
     if goal == "constrain" and param is None:
         raise InputError("--goal constrain needs the constant, e.g. --goal constrain beta")
-    models = _names(args.models) or ("sh", "quarter")
+    models = _names(args.models) or ph.laws.PLANNED
     from .io import check_writable
 
     check_writable(args.out, args.force, inputs=_inputs(args))
@@ -698,7 +698,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FIT.nc",
         help="compare these saved fits (crater-infer fit --out) instead of fitting",
     )
-    p.add_argument("--models", default="sh,sh-derived,quarter,spreading,power-e")
+    p.add_argument("--models", default=",".join(ph.laws.COMPARED))
     p.add_argument("--criteria", default="loo,evidence", help="any of loo, logo, evidence")
     p.add_argument(
         "--group",
@@ -720,7 +720,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("report", help="write a model-selection report (one HTML file)")
     p.add_argument("campaign", nargs="?", help="a campaign CSV file or folder")
-    p.add_argument("--models", default="sh,quarter,spreading")
+    p.add_argument("--models", default=",".join(ph.laws.REPORTED))
     p.add_argument("--fits", nargs="+", metavar="FIT.nc", help="report on these saved fits")
     p.add_argument("--demo", action="store_true", help="run on the bundled zhao2015-design")
     _sampling_options(p)
@@ -780,9 +780,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="GOAL",
         help="discriminate (the models), or constrain PARAM (e.g. constrain phi_c)",
     )
-    p.add_argument(
-        "--models", default="sh,quarter", help="models to tell apart (default sh,quarter)"
-    )
+    planned = ",".join(ph.laws.PLANNED)
+    p.add_argument("--models", default=planned, help=f"models to tell apart (default {planned})")
     p.add_argument("--budget", type=_whole(1), default=20, help="impacts to plan (default 20)")
     p.add_argument("--liquids", help="liquids the lab has (default: the campaign's)")
     p.add_argument("--grains", help="beds the lab has (default: the campaign's)")

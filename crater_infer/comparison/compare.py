@@ -18,6 +18,7 @@ import arviz as az
 import numpy as np
 import xarray as xr
 
+from .. import physics as ph
 from ..campaign import load_campaign
 from ..errors import InputError
 from ..inference import fit, laplace_log_evidence
@@ -32,7 +33,7 @@ from .verdict import verdict
 PRIOR_CHECKS = ("prior sensitivity of", "prior-data conflict for", "the posterior of")
 """How the fit's warnings about its priors begin (power-scaling sensitivity, a posterior
 far from its prior, a posterior piled against a prior bound)."""
-DEFAULT_MODELS = ("sh", "sh-derived", "quarter", "spreading", "power-e")
+DEFAULT_MODELS = ph.laws.COMPARED
 CRITERIA = ("loo", "logo", "evidence")
 GROUPS = ("liquid", "grain", "run")
 

@@ -66,6 +66,9 @@ class Law:
 
 
 LAWS: dict[str, Law] = {}
+COMPARED = ("sh", "sh-derived", "quarter", "spreading", "power-e")  # compare's default laws
+REPORTED = ("sh", "quarter", "spreading")  # the report's: the three the paper weighs
+PLANNED = ("sh", "quarter")  # what design tells apart by default
 """Every registered law by name: the shipped ones, then any registered by the user."""
 
 PAPER_CONSTANTS = {

@@ -13,6 +13,7 @@ import math
 import time
 from pathlib import Path
 
+from .. import physics as ph
 from .. import plots
 from .._version import __version__
 from ..comparison import compare
@@ -21,7 +22,7 @@ from ..inference.diagnostics import SENSITIVITY
 from ..io import check_writable, write_result
 from . import pages
 
-DEFAULT_MODELS = ("sh", "quarter", "spreading")
+DEFAULT_MODELS = ph.laws.REPORTED
 
 
 def _g(value, digits=4):
