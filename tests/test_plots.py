@@ -61,6 +61,27 @@ def test_crater_diameter_has_the_campaigns_points_and_each_curve_inside_its_band
     plt.close(fig)
 
 
+def test_with_a_drop_size_per_impact_the_law_spans_each_liquid_and_beds_energies(tmp_path):
+    # the lab case: every drop's own measured D (no two alike); one curve per bed, at the
+    # bed's median D, over its energies (not one zero-length curve per drop)
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=5)
+    rng = np.random.default_rng(0)
+    ds["D"] = ds.D * np.exp(0.03 * rng.standard_normal(ds.sizes["impact"]))
+    f = fit(ds, "sh", method="laplace", draws=200)
+    fig = plots.crater_diameter(f)
+    liquid, grain = ds.liquid.values.astype(str), ds.grain.values.astype(str)
+    for ax in [a for a in fig.axes if a.axison]:
+        mine = liquid == ax.get_title()
+        lines = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 2]
+        beds = sorted(set(grain[mine]))
+        assert len(lines) == len(beds) == len(_bands(ax))
+        for line, bed in zip(lines, beds):
+            E = ds.E.values[mine & (grain == bed)]
+            x = np.asarray(line.get_xdata())
+            assert np.isclose(x.min(), E.min()) and np.isclose(x.max(), E.max())
+    plt.close(fig)
+
+
 def test_every_figure_gives_a_liquid_the_same_colour_and_a_bed_the_same_marker(result):
     style = plots.Style.of(result)
     a, b = plots.crater_diameter(result), plots.collapse(result)

@@ -21,17 +21,35 @@ def law_curve(fit, config: ph.Impact, E):
     return q[0], q[1], q[2]
 
 
-def _configs(x, liquid, grain, rows):
-    """The distinct (liquid, bed, drop size) configurations of the impacts ``rows``."""
-    seen = {}
+MAX_SIZES = 4  # distinct drop sizes of a liquid on a bed drawn one curve each
+
+
+def _curves(x, liquid, grain, rows):
+    """(impacts, drop size) of each curve to draw for the impacts ``rows``: one per drop
+    size of each (liquid, bed) over that size's energies; where a liquid on a bed has more
+    than ``MAX_SIZES`` sizes (a lab measuring each drop), one at their median over all its
+    energies; a size met at one energy only is drawn over its liquid and bed's energies."""
+    pairs = {}
     for i in rows:
-        seen.setdefault((liquid[i], grain[i], round(float(x.D[i]), 9)), []).append(i)
-    return seen
+        pairs.setdefault((liquid[i], grain[i]), []).append(i)
+    out = []
+    for pair in pairs.values():
+        pair = np.asarray(pair)
+        sizes = {}
+        for i in pair:
+            sizes.setdefault(round(float(x.D[i]), 9), []).append(i)
+        if len(sizes) > MAX_SIZES:
+            out.append((pair, float(np.median(x.D[pair]))))
+            continue
+        for D, same in sizes.items():
+            same = np.asarray(same)
+            out.append((same if np.ptp(x.E[same]) > 0 else pair, D))
+    return out
 
 
 def _per_liquid(fit, block, n_energies, band, ylabel, title, **title_kw):
     """One panel per liquid: the block's measurements against E, one marker per bed, and
-    ``band(ax, config, E, colour)`` drawn for each (bed, drop size) configuration."""
+    ``band(ax, config, E, colour)`` drawn for each curve of :func:`_curves`."""
     style = Style.of(fit)
     x, liquid, grain = impacts(fit)
     idx, y = observed(fit, block)
@@ -40,9 +58,10 @@ def _per_liquid(fit, block, n_energies, band, ylabel, title, **title_kw):
     for ax, liq in zip(axes.flat, names):
         colour = style.colours[liq]
         mine = idx[liquid[idx] == liq]
-        for rows in _configs(x, liquid, grain, mine).values():
+        for rows, D in _curves(x, liquid, grain, mine):
             E = np.geomspace(x.E[rows].min(), x.E[rows].max(), n_energies)
-            band(ax, ph.Impact(*(np.full(1, f[rows[0]]) for f in x)), E, colour)
+            config = ph.Impact(*(np.full(1, f[rows[0]]) for f in x))._replace(D=np.full(1, D))
+            band(ax, config, E, colour)
         for bed in sorted(set(grain[mine])):
             keep = (liquid[idx] == liq) & (grain[idx] == bed)
             ax.scatter(
