@@ -121,9 +121,8 @@ SYNONYMS = {
 def add_observable(o) -> None:
     """Make a user's observable's columns (``name``, ``name_err``) known to the reader."""
     IMPACT_COLUMNS[o.name] = IMPACT_COLUMNS[f"{o.name}_err"] = o.quantity
-    lo, hi = o.plausible
-    PLAUSIBLE[o.name] = (lo, hi, o.unit)
-    PLAUSIBLE[f"{o.name}_err"] = (0, hi, o.unit)
+    PLAUSIBLE[o.name] = (*o.plausible, o.unit)
+    PLAUSIBLE[f"{o.name}_err"] = (*o.err_plausible, o.unit)
     ZERO_ALLOWED.add(f"{o.name}_err")
     MEANINGS[o.name] = o.meaning
 

@@ -148,7 +148,7 @@ POSITIVE_PRIORS = ("lognormal", "halfnormal")  # a parameter with such a prior i
 
 def _users():
     """The user's registered observables (simulated after every shipped one)."""
-    return [o for o in ph.OBSERVABLES.values() if o.origin != "crater_infer"]
+    return [o for n, o in ph.OBSERVABLES.items() if n not in ph.observables.SHIPPED]
 
 
 def truth_params(law: ph.Law, params=None) -> dict:

@@ -30,11 +30,7 @@ SI_UNITS = {
 def add_kind(kind: str, unit: str) -> str:
     """A kind of quantity measured in ``unit`` (any unit pint knows), under the name
     ``kind``; returns its SI unit. Refused with a message where pint cannot read it."""
-    ureg = registry()
-    try:
-        q = ureg.Quantity(1.0, unit.replace("µ", "u"))
-    except Exception as err:  # noqa: BLE001  (pint's parser raises many kinds)
-        raise InputError(f"unit {unit!r} is not a unit pint knows ({err})") from None
+    q = _quantity(unit, f"observable {kind!r}")
     base = q.to_base_units()
     DIMENSIONS.setdefault(kind, str(q.dimensionality) if not q.dimensionless else "")
     SI_UNITS.setdefault(kind, f"{base.units:~}" if not q.dimensionless else "")
@@ -60,15 +56,19 @@ def _check_dimension(q, kind: str, what: str):
         )
 
 
-def unit_factor(unit: str, kind: str, what: str) -> float:
-    """The factor that converts a value in ``unit`` to SI for a quantity of ``kind``."""
-    ureg = registry()
+def _quantity(unit: str, what: str):
+    """One ``unit`` as a pint quantity, or an error naming ``what`` it was given for."""
     try:
-        q = ureg.Quantity(1.0, unit.replace("µ", "u"))
+        return registry().Quantity(1.0, unit.replace("µ", "u"))
     except Exception as err:  # noqa: BLE001  (pint's parser raises many kinds, tokenize's too)
         raise InputError(f"{what}: {unit!r} is not a unit pint knows ({err})") from None
+
+
+def unit_factor(unit: str, kind: str, what: str) -> float:
+    """The factor that converts a value in ``unit`` to SI for a quantity of ``kind``."""
+    q = _quantity(unit, what)
     _check_dimension(q, kind, what)
-    return _clean(float(q.to(SI_UNITS[kind] or ureg.dimensionless).magnitude))
+    return _clean(float(q.to(SI_UNITS[kind] or registry().dimensionless).magnitude))
 
 
 def _clean(x: float) -> float:

@@ -5,7 +5,6 @@ positive observable on its own scale, D_c in metres, so a log-normal law's Jacob
 inside its likelihood). Fits whose observations differ are refused.
 """
 
-import dataclasses
 import json
 import math
 import time
@@ -77,10 +76,10 @@ class ModelRow(Mapping):
     evidence_method: str | None = None
 
     def _keys(self):
-        return [f.name for f in dataclasses.fields(self) if getattr(self, f.name) is not None]
+        return [k for k in self.__dataclass_fields__ if getattr(self, k) is not None]
 
     def __getitem__(self, key):
-        if key not in self._keys():
+        if key not in self.__dataclass_fields__ or getattr(self, key) is None:
             raise KeyError(key)
         return getattr(self, key)
 

@@ -14,12 +14,9 @@ from ..campaign import schema
 from ..campaign.units import add_kind
 from ..errors import InputError
 from .laws import CHECK_IMPACTS, RESERVED, check_params, prior_centre
+from .priors import DEFAULT_PRIORS
 
-SCATTER_PRIOR = {
-    "dist": "halfnormal",
-    "scale": 0.3,
-    "reason": "relative scatter, tens of % at most",
-}
+SCATTER_PRIOR = DEFAULT_PRIORS["sigma_Dc"]  # a relative scatter, as the shipped sizes'
 SCATTER_DEFAULT = 0.05  # the scatter ``simulate`` draws with
 
 

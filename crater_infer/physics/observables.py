@@ -17,6 +17,7 @@ import jax.numpy as jnp
 
 from .impact import Impact
 from .jamming import jamming_energy
+from .laws import SHIPPED as PACKAGE
 from .laws import Law
 from .residue import MARBLE_WIDTH, log_residue_diameter_from_log
 
@@ -46,7 +47,7 @@ class Observable:
     reference: str = ""
     priors: dict = field(default_factory=dict, repr=False)  # its own parameters' priors
     defaults: dict = field(default_factory=dict, repr=False)  # and values for simulate
-    origin: str = "crater_infer"  # "crater_infer", "python" or a campaign's laws file
+    origin: str = PACKAGE  # the package's, "python" or a campaign's laws file
 
     @property
     def size(self) -> bool:
