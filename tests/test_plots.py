@@ -11,7 +11,7 @@ from matplotlib.collections import PathCollection, PolyCollection  # noqa: E402
 
 from crater_infer import fit, plots  # noqa: E402
 
-from .helpers import campaign  # noqa: E402
+from .helpers import DATA, campaign  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -20,10 +20,95 @@ def result(tmp_path_factory):
     return fit(ds, "sh", method="laplace", chains=2, draws=300, seed=1)
 
 
+@pytest.fixture(scope="module")
+def lab(tmp_path_factory):
+    """The lab case: each drop its own measured D, every observable."""
+    ds, _ = campaign(tmp_path_factory.mktemp("lab"), seed=21)
+    rng = np.random.default_rng(1)
+    ds["D"] = ds.D * np.exp(0.04 * rng.standard_normal(ds.sizes["impact"]))
+    return fit(ds, "sh", method="laplace", draws=200, seed=2)
+
+
+FIGURES = {
+    "crater_diameter": plots.crater_diameter,
+    "collapse": plots.collapse,
+    "depth": plots.depth,
+    "residue": plots.residue,
+    "phase_diagram": plots.phase_diagram,
+    "predictive": plots.predictive,
+    "morphology_check": plots.morphology_check,
+    "loo_pit": plots.loo_pit,
+    "pareto_k": plots.pareto_k,
+    "residuals": plots.residuals,
+    "pair": plots.pair,
+    "prediction": plots.prediction,
+}
+
+
+@pytest.mark.parametrize("name", sorted(FIGURES))
+@pytest.mark.parametrize("which", ["demo", "lab"])
+def test_every_figure_keeps_its_text_inside_its_axes_and_saves_as_pdf_and_svg(
+    name, which, result, lab
+):
+    import io
+
+    fig = FIGURES[name](result if which == "demo" else lab)
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    for ax in fig.axes:
+        box = ax.get_window_extent(renderer)
+        for text in ax.texts:  # annotations inside their panel, not on its edge
+            t = text.get_window_extent(renderer)
+            assert box.x0 - 1 <= t.x0 and t.x1 <= box.x1 + 1, text.get_text()
+            assert box.y0 - 1 <= t.y0 and t.y1 <= box.y1 + 1, text.get_text()
+        for label in (ax.get_xlabel(), ax.get_ylabel()):  # SI lengths and energies: scaled
+            assert "[m]" not in label and "[J]" not in label, label
+    for form in ("pdf", "svg"):
+        buf = io.BytesIO()
+        fig.savefig(buf, format=form)
+        assert buf.getbuffer().nbytes > 1000
+    plt.close(fig)
+
+
+def test_phase_diagram_gives_a_bed_with_many_liquids_a_panel_per_liquid(tmp_path):
+    from crater_infer.plots.paper import MAX_LIQUIDS
+
+    f = fit(DATA / "zhao2015-design", "sh", method="laplace", draws=60, observables=("morphology",))
+    fig = plots.phase_diagram(f)
+    axes = [ax for ax in fig.axes if ax.axison]
+    const = f.datatree["constant_data"]
+    liquid = const["impact_liquid"].values.astype(str)
+    grain = const["impact_grain"].values.astype(str)
+    titles = [ax.get_title() for ax in axes]
+    for bed in sorted(set(grain)):
+        many = len(set(liquid[grain == bed])) > MAX_LIQUIDS
+        mine = [t for t in titles if t.split(", ")[0] == bed]
+        assert len(mine) == (len(set(liquid[grain == bed])) if many else 1)
+    for ax in axes:  # every panel readable: a few E* curves at most
+        assert len([ln for ln in ax.get_lines() if len(ln.get_xdata()) > 2]) <= MAX_LIQUIDS
+    plt.close(fig)
+
+
 def _points(ax):
     """Every scatter point drawn (legend stand-ins are empty)."""
     pts = [np.asarray(c.get_offsets()) for c in ax.collections if isinstance(c, PathCollection)]
     return np.concatenate([p for p in pts if len(p)])
+
+
+FACTOR = {"[µJ]": 1e6, "[mJ]": 1e3, "[J]": 1.0, "[mm]": 1e3, "[m]": 1.0}
+
+
+def _factor(label):
+    """The factor from SI to the unit an axis label names."""
+    return next(f for unit, f in FACTOR.items() if label.endswith(unit))
+
+
+def _si(ax):
+    """The axes' points in SI units, read back through its labels' units."""
+    fig_axes = [a for a in ax.figure.axes if a.axison]
+    xlabel = next(a.get_xlabel() for a in fig_axes if a.get_xlabel())
+    ylabel = next(a.get_ylabel() for a in fig_axes if a.get_ylabel())
+    return _points(ax) / [_factor(xlabel), _factor(ylabel)]
 
 
 def _bands(ax):
@@ -44,11 +129,18 @@ def test_crater_diameter_has_the_campaigns_points_and_each_curve_inside_its_band
     liquids = dt["constant_data"]["impact_liquid"].values.astype(str)[idx]
     assert [ax.get_title() for ax in axes] == sorted(set(liquids))  # one panel per liquid
     want = np.column_stack([dt["constant_data"]["E"].values[idx], dt["observed_data"]["Dc"].values])
-    got = np.concatenate([_points(ax) for ax in axes])
+    got = np.concatenate([_si(ax) for ax in axes])
     assert got.shape == want.shape
     assert np.allclose(np.sort(got, axis=0), np.sort(want, axis=0))
+    assert axes[-1].get_xlabel() == "impact energy E [µJ]"  # drops: µJ, sizes in mm
+    assert axes[0].get_ylabel() == "crater diameter $D_c$ [mm]"
     for ax in axes:
         assert ax.get_xscale() == "log" and ax.get_yscale() == "log"
+        # each curve named in the panel's legend, with its bed's marker and its line style
+        entries = ax.get_legend().legend_handles
+        curves = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 2]
+        assert [h.get_linestyle() for h in entries] == [c.get_linestyle() for c in curves]
+        assert all(", D " in t.get_text() for t in ax.get_legend().get_texts())
     lines = [ln for ax in axes for ln in ax.get_lines() if len(ln.get_xdata()) > 2]
     bands = [b for ax in axes for b in _bands(ax)]
     assert len(lines) == len(bands) > 0
@@ -76,33 +168,62 @@ def test_with_a_drop_size_per_impact_the_law_spans_each_liquid_and_beds_energies
         beds = sorted(set(grain[mine]))
         assert len(lines) == len(beds) == len(_bands(ax))
         for line, bed in zip(lines, beds):
-            E = ds.E.values[mine & (grain == bed)]
+            E = ds.E.values[mine & (grain == bed)] * 1e6  # µJ
             x = np.asarray(line.get_xdata())
             assert np.isclose(x.min(), E.min()) and np.isclose(x.max(), E.max())
     plt.close(fig)
 
 
+def _legend(fig):
+    """The figure's legend of liquids and beds (the figure's own, or its one axes')."""
+    if fig.legends:
+        return fig.legends[0]
+    return next(ax.get_legend() for ax in fig.axes if ax.get_legend())
+
+
 def test_every_figure_gives_a_liquid_the_same_colour_and_a_bed_the_same_marker(result):
     style = plots.Style.of(result)
-    a, b = plots.crater_diameter(result), plots.collapse(result)
-    for fig in (a, b):
-        legend = next(ax.get_legend() for ax in fig.axes if ax.get_legend())
-        labels = {t.get_text() for t in legend.get_texts()}
-        assert set(style.colours) | set(style.markers) <= labels
+    figs = [plots.crater_diameter(result), plots.collapse(result), plots.residue(result)]
+    for fig in figs:
+        legend = _legend(fig)
+        labels = [t.get_text() for t in legend.get_texts()]
+        assert set(style.colours) | set(style.markers) <= set(labels)
+        handles = dict(zip(labels, legend.legend_handles))
+        for bed, marker in style.markers.items():  # filled, as the points are
+            assert handles[bed].get_marker() == marker
+            assert handles[bed].get_markerfacecolor() != "none"
+        points = [c for ax in fig.axes for c in ax.collections if isinstance(c, PathCollection)]
+        assert all(len(c.get_facecolors()) for c in points if len(c.get_offsets()))
+        plt.close(fig)
     assert plots.Style.of(result) == style
-    plt.close(a)
-    plt.close(b)
 
 
-def test_collapse_of_sh_puts_the_points_at_the_prefactor(result):
+def test_collapse_of_sh_is_one_line_of_slope_beta_through_dc_over_d_against_pi(result):
     fig = plots.collapse(result)
     ax = fig.axes[0]
-    y = _points(ax)[:, 1]
-    C = float(result.datatree.posterior["C"].median())
-    # D_c / (D Pi^beta): scattered (5% noise) about C, no trend left in E
-    assert abs(np.median(y) / C - 1) < 0.05
-    x = _points(ax)[:, 0]
-    assert abs(np.corrcoef(np.log(x), np.log(y))[0, 1]) < 0.3
+    dt = result.datatree
+    const = dt["constant_data"]
+    idx = const["Dc_impact"].values
+    E, D, rho = (const[k].values[idx] for k in ("E", "D", "rho"))
+    want = np.column_stack([E / (rho * 9.81 * D**4), dt["observed_data"]["Dc"].values / D])
+    assert np.allclose(np.sort(_points(ax), axis=0), np.sort(want, axis=0))
+    assert ax.get_xscale() == ax.get_yscale() == "log"
+    (line,) = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 2]  # one line: collapsed
+    x, y = np.log(line.get_xdata()), np.log(line.get_ydata())
+    slope, level = np.polyfit(x, y, 1)
+    beta = float(dt.posterior["beta"].median())
+    C = float(dt.posterior["C"].median())
+    assert slope == pytest.approx(beta, abs=0.01) and np.exp(level) == pytest.approx(C, rel=0.05)
+    assert "slope β" in " ".join(t.get_text() for t in _legend(fig).get_texts())
+    plt.close(fig)
+
+
+def test_collapse_of_a_law_that_does_not_collapse_draws_each_configuration(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=3)
+    f = fit(ds, "quarter", method="laplace", draws=100)
+    fig = plots.collapse(f)
+    lines = [ln for ln in fig.axes[0].get_lines() if len(ln.get_xdata()) > 2]
+    assert len(lines) > 1 and "does not collapse" in fig.axes[0].get_title()
     plt.close(fig)
 
 
@@ -154,7 +275,12 @@ def test_comparison_figure_shows_each_model_and_its_weight(tmp_path):
     result = compare(fits, criteria=("loo",))
     fig = plots.comparison(result)
     ax, wx = fig.axes[:2]
-    assert [t.get_text() for t in ax.get_yticklabels()] == [m["model"] for m in result.models]
+    labels = [t.get_text().split("\n")[0] for t in ax.get_yticklabels()]
+    assert labels == [m["model"] for m in result.models]
+    x = ax.containers[0].lines[0].get_xdata()  # the differences, with their own errors
+    np.testing.assert_allclose(
+        x, [m["elpd_loo"] - result.models[0]["elpd_loo"] for m in result.models]
+    )
     widths = sorted(p.get_width() for p in wx.patches)
     assert np.allclose(widths, sorted(m["weight"] for m in result.models))
     plt.close(fig)
@@ -166,10 +292,12 @@ def test_comparison_figure_shows_each_model_and_its_weight(tmp_path):
         parts = rival[f"by_{key}"]
         assert sum(p["elpd_diff"] for p in parts.values()) == pytest.approx(rival["elpd_diff"])
         assert sum(p["n"] for p in parts.values()) == ds.sizes["impact"]
-        names = [t.get_text() for t in ax.get_yticklabels()]  # top down, sorted
+        labels = [t.get_text() for t in ax.get_yticklabels()]  # top down, sorted, counted
+        names = [t.rsplit(" (", 1)[0] for t in labels]
         assert names == sorted(set(ds[key].values.astype(str)))
-        x = ax.containers[0].lines[0].get_xdata()
-        np.testing.assert_allclose(x, [parts[g]["elpd_diff"] for g in names])
+        assert labels == [f"{g} ({parts[g]['n']})" for g in names]
+        x = ax.containers[0].lines[0].get_xdata()  # per observation: sum over count
+        np.testing.assert_allclose(x, [parts[g]["elpd_diff"] / parts[g]["n"] for g in names])
     plt.close(fig)
 
 
@@ -179,12 +307,18 @@ def test_residue_draws_the_campaigns_residues_with_bands_and_e_star(result):
     dt = result.datatree
     idx = dt["constant_data"]["Dg_impact"].values
     want = np.column_stack([dt["constant_data"]["E"].values[idx], dt["observed_data"]["Dg"].values])
-    got = np.concatenate([_points(ax) for ax in axes])
+    got = np.concatenate([_si(ax) for ax in axes])
     assert np.allclose(np.sort(got, axis=0), np.sort(want, axis=0))
+    ends = []
     for ax in axes:
-        curves = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 2]
-        marks = [ln for ln in ax.get_lines() if ln.get_linestyle() == ":"]
-        assert len(curves) == len(_bands(ax)) == len(marks) > 0  # one E* per configuration
+        lines = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 2]
+        solid = [ln for ln in lines if ln.get_linestyle() != ":"]
+        assert len(solid) == len(_bands(ax)) > 0  # one band per configuration
+        ends += [ln.get_xdata()[-1] for ln in solid]
+    ticks = [ln for ax in axes for ln in ax.get_lines() if ln.get_marker() == "|"]
+    assert ticks  # each curve ends at its median E* (where that falls in its energies)
+    for t in ticks:
+        assert np.isclose(ends, t.get_xdata()[0]).any()
     plt.close(fig)
 
 

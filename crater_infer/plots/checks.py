@@ -18,12 +18,13 @@ from .common import (
 )
 
 INPUTS = (  # (field, label, scale, factor to the unit of the label)
-    ("E", "E [J]", "log", 1.0),
+    ("E", "E [µJ]", "log", 1e6),
     ("D", "D [mm]", "linear", 1e3),
-    ("eta", "η [Pa s]", "log", 1.0),
-    ("sigma", "σ [N/m]", "linear", 1.0),
+    ("eta", "η [mPa s]", "log", 1e3),
+    ("sigma", "σ [mN/m]", "linear", 1e3),
     ("d_grain", "$d_g$ [µm]", "log", 1e6),
 )
+FEW = 8  # an input with this many distinct values or fewer gets a tick at each
 
 
 def residuals(fit):
@@ -55,17 +56,37 @@ def residuals(fit):
                     v[keep], r[keep], s=6, color=style.colours[liq], marker=style.markers[bed]
                 )
             ax.axhline(0, color="0.3", lw=0.8)
-            ax.set_xscale(scale)
-            if scale == "linear":
-                from matplotlib.ticker import MaxNLocator
-
-                ax.xaxis.set_major_locator(MaxNLocator(4))
+            _input_axis(ax, v, scale)
             ax.set_xlabel(label)
-            tidy_log(ax)
         row[0].set_ylabel(f"ln {b} residual")
     fig.suptitle(f"{fit.spec.law}: residuals against the inputs", fontsize=9)
-    style.legend(axes[0, -1])
+    style.legend(fig)
     return fig
+
+
+def _input_axis(ax, values, scale):
+    """An input's axis: log only where the values span a factor 3 or more; a tick at each
+    value where there are few (the beds' grain sizes, the liquids' viscosities), plain
+    numbers, never overprinted."""
+    from matplotlib.ticker import FixedLocator, MaxNLocator, NullLocator
+
+    distinct = np.unique(np.round(values, 6))
+    log = scale == "log" and distinct.max() / distinct.min() >= 3
+    ax.set_xscale("log" if log else "linear")
+    if distinct.size <= FEW:
+        ticks = [distinct[0]]
+        span = np.log(distinct.max() / distinct.min()) if log else np.ptp(distinct)
+        for v in distinct[1:]:  # skip a value too close to the last ticked one to read
+            gap = np.log(v / ticks[-1]) if log else v - ticks[-1]
+            if gap > 0.07 * span:
+                ticks.append(v)
+        ax.xaxis.set_major_locator(FixedLocator(ticks))
+        ax.xaxis.set_minor_locator(NullLocator())
+        ax.set_xticks(ticks, [f"{t:.3g}" for t in ticks], rotation=45 if len(ticks) > 4 else 0)
+    else:
+        if not log:
+            ax.xaxis.set_major_locator(MaxNLocator(4))
+        tidy_log(ax)
 
 
 CONTINUOUS = ph.continuous()  # the shipped blocks checked as distributions (in logs)
@@ -131,7 +152,7 @@ def morphology_check(fit, group="posterior_predictive"):
     ax.set(
         yticks=y,
         yticklabels=[f"{n} ({int(k.sum())})" for n, k in parts],
-        xlim=(0, 1),
+        xlim=(-0.03, 1.03),  # a fraction of 0 or 1 drawn whole
         xlabel="fraction of labelled impacts above E* (asymmetric or splash)",
         title=f"{fit.spec.law}: {group.replace('_', ' ')} (grey, 94%) and campaign (black)",
     )
@@ -139,15 +160,39 @@ def morphology_check(fit, group="posterior_predictive"):
     return fig
 
 
-def loo_pit(fit):
-    """LOO-PIT of each measured size with its simultaneous envelope (ArviZ's
-    ``plot_loo_pit``): uniform where the law's predictive distributions are calibrated."""
+def loo_pit(fit, method="pot_c"):
+    """LOO-PIT of each measured size as ArviZ draws it (``plot_loo_pit``): the Δ-ECDF of the
+    leave-one-out probability integral transforms, near zero where the law's predictive
+    distributions are calibrated. ArviZ 1.x tests uniformity with the POT-C test (valid for
+    the dependent LOO-PIT values) instead of the simultaneous envelope of ArviZ 0.x: each
+    panel says the test's p-value, points that drive a departure are highlighted.
+    ``method="envelope"`` draws the envelope instead (it assumes independent values)."""
     import arviz_plots as azp
 
     blocks = continuous_blocks(fit)
-    with quiet_arviz():
-        pc = azp.plot_loo_pit(fit.datatree, var_names=blocks, backend="matplotlib")
-    return pc.get_viz("figure")
+    with quiet_arviz(), warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Method 'envelope'", category=UserWarning)
+        pc = azp.plot_loo_pit(fit.datatree, var_names=blocks, method=method, backend="matplotlib")
+    fig = pc.get_viz("figure")
+    for ax in fig.axes:  # ArviZ's "p=0.47(α=0.01)" sits on the panel's top edge
+        for text in [t for t in ax.texts if t.get_text().startswith("p=")]:
+            p = text.get_text().split("(")[0].removeprefix("p=")
+            text.set(
+                text=f"uniformity (POT-C) p = {p}",
+                x=0.02,
+                y=0.04,
+                transform=ax.transAxes,
+                va="bottom",
+                ha="left",
+                fontsize=8,
+            )
+    what = "p < 0.01 flags a departure" if method != "envelope" else "94% envelope"
+    fig.suptitle(
+        f"{fit.spec.law}: LOO-PIT Δ-ECDF of each observable (calibrated: near 0; {what})",
+        fontsize=9,
+        y=1.03,
+    )
+    return fig
 
 
 def pair(fit, var_names=None):
@@ -161,7 +206,17 @@ def pair(fit, var_names=None):
         var_names = [*ph.get_law(fit.spec.law).param_names, *extra][:6]
     with quiet_arviz():
         pc = azp.plot_pair(fit.datatree, var_names=list(var_names), backend="matplotlib")
-    return pc.get_viz("figure")
+    fig = pc.get_viz("figure")
+    for ax in fig.axes:
+        ax.xaxis.label.set_fontsize(11)
+        ax.yaxis.label.set_fontsize(11)
+        ax.tick_params(labelsize=8)
+    fig.suptitle(
+        f"{fit.spec.law}: posterior draws of each pair of constants (how they trade off)",
+        fontsize=10,
+        y=1.02,
+    )
+    return fig
 
 
 def pareto_k(fit):
@@ -183,12 +238,16 @@ def pareto_k(fit):
     good = float(loo.good_k)
     ax.axhline(good, color="0.3", lw=0.8, ls="--")
     ax.text(
-        0,
+        0.01,
         good,
         f" k = {good:.2f}: compare refits the highest ({MAX_REFITS} at most)",
         va="bottom",
         fontsize=7,
+        transform=ax.get_yaxis_transform(),
     )
+    finite = k[np.isfinite(k)]
+    top = max(finite.max(initial=good), good) + 0.25  # the label inside the axes
+    ax.set_ylim(min(finite.min(initial=0), 0) - 0.05, top)
     ax.set(
         xlabel="observation (by observable)",
         ylabel="Pareto k",

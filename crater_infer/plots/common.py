@@ -15,7 +15,21 @@ BAND = (0.03, 0.97)  # the posterior interval drawn as a band
 CURVE_DRAWS = 200  # posterior draws a band is computed from
 
 
-MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
+MARKERS = ("o", "s", "^", "D", "v", ">", "*", "<", "h", "p")  # distinct at print size
+BED_COLOUR = "0.35"  # a bed's marker in a legend: filled, as the points are
+
+MM = 1e3  # every length of a figure is in millimetres
+
+
+def energy_unit(E) -> tuple[float, str]:
+    """(factor, unit) of the energies of a figure, chosen by their range: µJ for a campaign
+    of drops (below 10 mJ), mJ below 10 J, J above."""
+    top = float(np.nanmax(E))
+    if top < 1e-2:
+        return 1e6, "µJ"
+    if top < 10:
+        return 1e3, "mJ"
+    return 1.0, "J"
 
 
 @dataclass(frozen=True)
@@ -38,13 +52,25 @@ class Style:
             {n: MARKERS[i % len(MARKERS)] for i, n in enumerate(grains)},
         )
 
-    def legend(self, ax) -> None:
-        """Legend beside the axes: colours for the liquids, markers (hollow) for the beds."""
-        for name, colour in self.colours.items():
-            ax.scatter([], [], color=colour, marker="o", label=name)
-        for name, marker in self.markers.items():
-            ax.scatter([], [], facecolors="none", edgecolors="k", marker=marker, label=name)
-        ax.legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.02, 1))
+    def handles(self, liquids=True) -> list:
+        """Legend entries: a filled circle in each liquid's colour, each bed's marker filled
+        in grey (the points are filled: the marker is what tells the beds apart)."""
+        from matplotlib.lines import Line2D
+
+        def dot(marker, colour, label):
+            return Line2D([], [], ls="", marker=marker, ms=6, color=colour, label=label)
+
+        out = [dot("o", c, n) for n, c in self.colours.items()] if liquids else []
+        return out + [dot(m, BED_COLOUR, n) for n, m in self.markers.items()]
+
+    def legend(self, where, extra=(), liquids=True) -> None:
+        """Legend beside an axes, or on the right of a figure of many panels: the liquids'
+        colours, the beds' markers, then ``extra`` entries (what the lines and bands are)."""
+        kw = dict(handles=[*self.handles(liquids), *extra], fontsize=8, frameon=False)
+        if hasattr(where, "legends"):  # a figure (its panels keep their own room)
+            where.legend(loc="outside right upper", **kw)
+        else:
+            where.legend(loc="upper left", bbox_to_anchor=(1.02, 1), **kw)
 
 
 def continuous_blocks(fit) -> list:
@@ -86,7 +112,8 @@ def posterior_draws(fit, names, n=CURVE_DRAWS):
 
 def tidy_log(ax):
     """Readable log axes: on an axis spanning under two decades the 2s and 5s are labelled
-    too, in plain numbers (0.002, 0.005, 0.01); wider ones keep powers of ten only."""
+    too (and the 3s under one decade), in plain numbers (0.002, 0.005, 0.01); wider ones keep
+    powers of ten only."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     plain = FuncFormatter(lambda v, _: f"{v:g}")
@@ -94,7 +121,8 @@ def tidy_log(ax):
         if axis.get_scale() != "log":
             continue
         if hi / lo < 100:
-            axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
+            subs = (2.0, 3.0, 5.0) if hi / lo < 10 else (2.0, 5.0)
+            axis.set_minor_locator(LogLocator(subs=subs))
             axis.set_minor_formatter(plain)
             axis.set_major_formatter(plain)
         else:
@@ -103,7 +131,7 @@ def tidy_log(ax):
 
 def figure_axes(ax, plt):
     if ax is None:
-        fig, ax = plt.subplots(figsize=(7.5, 4.5), constrained_layout=True)
+        fig, ax = plt.subplots(figsize=(8.5, 4.5), constrained_layout=True)
         return fig, ax
     return ax.figure, ax
 

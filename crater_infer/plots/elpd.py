@@ -7,8 +7,9 @@ import numpy as np
 
 
 def comparison(result):
-    """elpd_loo of each model with its standard error, the difference to the best with its
-    error, and the stacking weights (a :class:`crater_infer.Comparison`)."""
+    """Each model's elpd_loo difference to the best with the standard error of the
+    difference (each model's own elpd_loo ± se in its label), and the stacking weights (a
+    :class:`crater_infer.Comparison`)."""
     import matplotlib.pyplot as plt
 
     models = [m for m in result.models if m.get("elpd_loo") is not None]
@@ -25,21 +26,14 @@ def comparison(result):
     best = models[0]["elpd_loo"]
     diff = np.array([m["elpd_loo"] - best for m in models])
     dse = np.array([m.get("dse") or 0.0 for m in models])
-    se = np.array([m["se"] for m in models])
-    ax.errorbar(diff, y, xerr=se, fmt="o", color="0.6", capsize=0, label="elpd_loo ± se")
-    ax.errorbar(
-        diff,
-        y - 0.15,
-        xerr=dse,
-        fmt="s",
-        color="k",
-        ms=4,
-        capsize=3,
-        label="difference to the best ± its se",
-    )
+    # what decides is the difference and its own error (the rows' se, 100 nats and more on
+    # a large campaign, share most of their error); each row's elpd ± se is in its label
+    ax.errorbar(diff, y, xerr=dse, fmt="s", color="k", ms=5, capsize=3, label="difference ± its se")
     ax.axvline(0, color="0.3", lw=0.8, ls=":")
-    ax.set(yticks=y, yticklabels=names, xlabel=f"elpd_loo - elpd_loo({names[0]}) [nats]")
-    ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.3), ncol=2, frameon=False)
+    labels = [f"{m['model']}\n(elpd {m['elpd_loo']:.1f} ± {m['se']:.1f})" for m in models]
+    ax.set(yticks=y, yticklabels=labels, xlabel=f"elpd_loo − elpd_loo({names[0]}) [nats]")
+    ax.margins(x=0.1)
+    ax.legend(fontsize=8, loc="lower left", frameon=False)
     weights = [m.get("weight") or 0.0 for m in models]
     wx.barh(y, weights, color="0.5")
     wx.set(xlim=(0, 1), xlabel="stacking weight")
@@ -48,9 +42,10 @@ def comparison(result):
 
 
 def elpd_by_group(result):
-    """Where each law wins: every model's elpd_loo minus the best model's, summed over the
-    observations of each liquid and of each bed, with the standard error of the difference
-    (a :class:`crater_infer.Comparison`). Right of zero, that model predicts the group better."""
+    """Where each law wins: every model's elpd_loo minus the best model's per observation of
+    each liquid and of each bed (the group's sum over its count, so a large group does not
+    look worse for its size), with the standard error of that mean (a
+    :class:`crater_infer.Comparison`). Right of zero, that model predicts the group better."""
     import matplotlib.pyplot as plt
 
     rivals = [m for m in result.models[1:] if m.get("by_liquid")]
@@ -68,8 +63,9 @@ def elpd_by_group(result):
         y = np.arange(len(groups[key]))[::-1]
         for i, m in enumerate(rivals):
             part = m[f"by_{key}"]
-            diff = np.array([part[g]["elpd_diff"] for g in groups[key]])
-            dse = np.array([part[g]["dse"] for g in groups[key]])
+            n = np.array([part[g]["n"] for g in groups[key]], dtype=float)
+            diff = np.array([part[g]["elpd_diff"] for g in groups[key]]) / n
+            dse = np.array([part[g]["dse"] for g in groups[key]]) / n
             ax.errorbar(
                 diff,
                 y + offsets[i],
@@ -85,16 +81,16 @@ def elpd_by_group(result):
             ax.axhline(edge, color="0.9", lw=0.6, zorder=0)
         ax.set(
             yticks=y,
-            yticklabels=groups[key],
+            yticklabels=[f"{g} ({rivals[0][f'by_{key}'][g]['n']})" for g in groups[key]],
             ylim=(-0.5, len(y) - 0.5),
-            xlabel=f"elpd_loo - elpd_loo({result.best}) [nats]",
+            xlabel=f"elpd difference to {result.best} per observation [nats]",
             title=f"per {'bed' if key == 'grain' else key}",
         )
         ax.margins(x=0.08)
     axes[0, -1].legend(fontsize=7, frameon=False, loc="upper left", bbox_to_anchor=(1.01, 1))
     fig.suptitle(
-        f"Each model against {result.best}, group by group (right of 0: that model predicts "
-        "the group better)",
+        f"Each model against {result.best}, group by group, per observation (the group's count"
+        " in brackets; right of 0: that model predicts the group better)",
         fontsize=9,
     )
     return fig

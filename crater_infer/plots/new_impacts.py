@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .common import impacts, observed, tidy_log
+from .common import MM, energy_unit, impacts, observed, tidy_log
 
 
 def _materials(fit, liquid, grain):
@@ -62,36 +62,40 @@ def prediction(fits, liquid=None, grain=None, D=None, E=None, *, level=0.94, wei
     liq, bed = _materials(first, liquid, grain)
     grid = impacts_at(liq, bed, D, E)
     fig, ax = plt.subplots(figsize=(7.5, 4.8), constrained_layout=True)
+    k, e_unit = energy_unit(E)
+    Ek = E * k
     cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     pct = f"{100 * level:g}%"
     for i, (name, f) in enumerate(fits.items()):
         s = f.predict(grid, level=level, draws=DRAWS).summary  # the stacked pass's shape
         c = cycle[i % len(cycle)]
-        ax.fill_between(E, s["Dc_low"], s["Dc_high"], color=c, alpha=0.18, lw=0)
-        ax.plot(E, s["Dc_median"], color=c, lw=1, label=f"{name}: median, {pct} predictive")
+        ax.fill_between(Ek, s["Dc_low"] * MM, s["Dc_high"] * MM, color=c, alpha=0.25, lw=0)
+        ax.plot(Ek, s["Dc_median"] * MM, color=c, lw=1.2, label=f"{name}: median, {pct} predictive")
     title = f"prediction: {liquid} drop, D = {D * 1e3:.3g} mm, on {grain}"
     if len(fits) > 1:
         stacked = predict(fits, grid, weights=weights, level=level, draws=DRAWS)
         s = stacked.summary
         w = ", ".join(f"{n} {v:.2f}" for n, v in stacked.weights.items())
-        ax.plot(E, s["Dc_low"], color="k", lw=1, ls="--", label=f"stacked ({w})")
-        ax.plot(E, s["Dc_high"], color="k", lw=1, ls="--")
-        ax.plot(E, s["Dc_median"], color="k", lw=1.2)
+        ax.plot(Ek, s["Dc_low"] * MM, color="k", lw=1, ls="--", label=f"stacked ({w})")
+        ax.plot(Ek, s["Dc_high"] * MM, color="k", lw=1, ls="--")
+        ax.plot(Ek, s["Dc_median"] * MM, color="k", lw=1.2)
     x, liquids, grains = impacts(first)
     if "Dc" in first.spec.blocks:
         idx, y = observed(first, "Dc")
         here = (liquids[idx] == liquid) & (grains[idx] == grain)
         here &= np.isclose(x.D[idx], D, rtol=0.01)
         if here.any():
-            ax.scatter(x.E[idx][here], y[here], s=12, color="k", zorder=3, label="measured")
+            ax.scatter(
+                x.E[idx][here] * k, y[here] * MM, s=16, color="k", zorder=3, label="measured"
+            )
     ax.set(
         xscale="log",
         yscale="log",
-        xlabel="impact energy E [J]",
-        ylabel="crater diameter $D_c$ [m]",
+        xlabel=f"impact energy E [{e_unit}]",
+        ylabel="crater diameter $D_c$ [mm]",
         title=title,
     )
     ax.title.set_fontsize(10)
-    ax.legend(fontsize=7, frameon=False, loc="upper left")
+    ax.legend(fontsize=8, frameon=False, loc="upper left")
     tidy_log(ax)
     return fig

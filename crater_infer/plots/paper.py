@@ -1,15 +1,27 @@
 """The seed paper's figures for any campaign and law: D_c against E (Fig. 3A), the collapse
-(Fig. 3B), the depth (Fig. 4), the phase diagram (Fig. 5) and the residue (Fig. 6)."""
+D_c/D against Π (Fig. 3B), the depth (Fig. 4), the residue (Fig. 5) and the phase diagram
+(Fig. 6). Lengths are in mm, energies in µJ, mJ or J as the campaign's range asks."""
 
 import numpy as np
 
 from .. import physics as ph
-from .common import BAND, Style, figure_axes, impacts, observed, posterior_draws, tidy_log
+from .common import (
+    BAND,
+    BED_COLOUR,
+    MM,
+    Style,
+    energy_unit,
+    figure_axes,
+    impacts,
+    observed,
+    posterior_draws,
+    tidy_log,
+)
 from .grid import label_panels, panels
 
 
 def law_curve(fit, config: ph.Impact, E):
-    """(median, low, high) of D_c [m] over energies ``E`` for one configuration."""
+    """(median, low, high) of D_c [m] over energies ``E`` [J] for one configuration."""
     import jax
 
     law = ph.get_law(fit.spec.law)
@@ -22,125 +34,208 @@ def law_curve(fit, config: ph.Impact, E):
 
 
 MAX_SIZES = 4  # distinct drop sizes of a liquid on a bed drawn one curve each
+MAX_CURVES = 6  # curves in one panel; a liquid with more gets a panel per bed
+LINESTYLES = ("-", "--", "-.", (0, (6, 2, 1, 2, 1, 2)))  # a bed's curves, by drop size
+# (dotted is kept for a residue curve above its E*)
 
 
 def _curves(x, liquid, grain, rows):
-    """(impacts, drop size) of each curve to draw for the impacts ``rows``: one per drop
-    size of each (liquid, bed) over that size's energies; where a liquid on a bed has more
-    than ``MAX_SIZES`` sizes (a lab measuring each drop), one at their median over all its
-    energies; a size met at one energy only is drawn over its liquid and bed's energies."""
+    """(impacts, drop size, label) of each curve to draw for the impacts ``rows``: one per
+    drop size of each (liquid, bed) over that size's energies; where a liquid on a bed has
+    more than ``MAX_SIZES`` sizes (a lab measuring each drop), one at their median over all
+    its energies; a size met at one energy only is drawn over its liquid and bed's
+    energies."""
     pairs = {}
     for i in rows:
         pairs.setdefault((liquid[i], grain[i]), []).append(i)
     out = []
-    for pair in pairs.values():
+    for (_, bed), pair in pairs.items():
         pair = np.asarray(pair)
         sizes = {}
         for i in pair:
             sizes.setdefault(round(float(x.D[i]), 9), []).append(i)
         if len(sizes) > MAX_SIZES:
-            out.append((pair, float(np.median(x.D[pair]))))
+            D = float(np.median(x.D[pair]))
+            out.append((pair, D, f"{bed}, D {D * MM:.2g} mm (median)"))
             continue
-        for D, same in sizes.items():
+        for D, same in sorted(sizes.items()):
             same = np.asarray(same)
-            out.append((same if np.ptp(x.E[same]) > 0 else pair, D))
+            rows_ = same if np.ptp(x.E[same]) > 0 else pair
+            out.append((rows_, D, f"{bed}, D {D * MM:.2g} mm"))
     return out
 
 
-def _per_liquid(fit, block, n_energies, band, ylabel, title, **title_kw):
-    """One panel per liquid: the block's measurements against E, one marker per bed, and
-    ``band(ax, config, E, colour)`` drawn for each curve of :func:`_curves`."""
+def _split(x, names, other, rows, most, count):
+    """Panels (title, impacts) of ``rows``, one per value of ``names``; a value whose
+    ``count(rows)`` exceeds ``most`` is split into one panel per value of ``other``."""
+    out = []
+    for name in sorted(set(names[rows])):
+        mine = rows[names[rows] == name]
+        if count(mine) <= most:
+            out.append((name, mine))
+            continue
+        for o in sorted(set(other[mine])):
+            out.append((f"{name}, {o}", mine[other[mine] == o]))
+    return out
+
+
+def _config(x, rows, D):
+    """The configuration (materials) of impact ``rows[0]`` with drop size ``D``, no E."""
+    return ph.Impact(*(np.full(1, f[rows[0]]) for f in x))._replace(D=np.full(1, D))
+
+
+def _curve_handle(colour, marker, ls, label):
+    from matplotlib.lines import Line2D
+
+    return Line2D([], [], color=colour, ls=ls, marker=marker, ms=4, lw=1.2, label=label)
+
+
+def _per_liquid(fit, block, n_energies, band, ylabel, title, extra=()):
+    """One panel per liquid (per liquid and bed where a liquid has more than
+    ``MAX_CURVES`` curves): the block's measurements [mm] against E, one marker per bed,
+    and ``band(ax, config, E, colour, ls)`` drawn for each curve of :func:`_curves`, each
+    named in the panel's legend (its bed's marker, its drop size)."""
     style = Style.of(fit)
     x, liquid, grain = impacts(fit)
     idx, y = observed(fit, block)
-    names = sorted(set(liquid[idx]))
-    fig, axes = panels(len(names), 3, (3.6, 3.0))
-    for ax, liq in zip(axes.flat, names):
+    k, e_unit = energy_unit(x.E)
+    groups = _split(x, liquid, grain, idx, MAX_CURVES, lambda r: len(_curves(x, liquid, grain, r)))
+    fig, axes = panels(len(groups), 3, (3.8, 3.2))
+    for ax, (name, mine) in zip(axes.flat, groups):
+        liq = liquid[mine[0]]
         colour = style.colours[liq]
-        mine = idx[liquid[idx] == liq]
-        for rows, D in _curves(x, liquid, grain, mine):
+        handles, rank = [], {}
+        for rows, D, label in _curves(x, liquid, grain, mine):
+            bed = grain[rows[0]]
+            ls = LINESTYLES[rank.setdefault(bed, 0) % len(LINESTYLES)]
+            rank[bed] += 1
             E = np.geomspace(x.E[rows].min(), x.E[rows].max(), n_energies)
-            config = ph.Impact(*(np.full(1, f[rows[0]]) for f in x))._replace(D=np.full(1, D))
-            band(ax, config, E, colour)
+            band(ax, _config(x, rows, D), E, colour, ls)
+            handles.append(_curve_handle(colour, style.markers[bed], ls, label))
         for bed in sorted(set(grain[mine])):
-            keep = (liquid[idx] == liq) & (grain[idx] == bed)
+            keep = np.isin(idx, mine) & (grain[idx] == bed)
             ax.scatter(
-                x.E[idx][keep], y[keep], s=10, color=colour, marker=style.markers[bed], zorder=3
+                x.E[idx][keep] * k,
+                y[keep] * MM,
+                s=20,
+                color=colour,
+                marker=style.markers[bed],
+                edgecolors="white",
+                linewidths=0.3,
+                zorder=3,
             )
-        ax.set(xscale="log", yscale="log", title=liq)
+        ax.set(xscale="log", yscale="log", title=name)
         ax.title.set_fontsize(9)
+        ax.legend(handles=handles, fontsize=6.5, frameon=False, loc="upper left")
         tidy_log(ax)
-    label_panels(axes, len(names), "impact energy E [J]")
+    label_panels(axes, len(groups), f"impact energy E [{e_unit}]")
     for ax in axes[:, 0]:
         ax.set_ylabel(ylabel)
-    fig.suptitle(title, **title_kw)
-    style.legend(axes[0, -1])
+    fig.suptitle(title, fontsize=10)
+    style.legend(fig, extra)
     return fig
 
 
-def crater_diameter(fit):
-    """D_c against E with the fitted law and its band for each drop size and bed, one panel
-    per liquid (the paper's Fig. 3A)."""
+def _band_handle(label):
+    from matplotlib.patches import Patch
 
-    def band(ax, config, E, colour):
+    return Patch(facecolor=BED_COLOUR, alpha=0.35, label=label)
+
+
+def crater_diameter(fit):
+    """D_c [mm] against E with the fitted law's median and 94% posterior band for each
+    liquid, bed and drop size, one panel per liquid (the paper's Fig. 3A)."""
+    x, *_ = impacts(fit)
+    k, _ = energy_unit(x.E)
+
+    def band(ax, config, E, colour, ls):
         mid, lo, hi = law_curve(fit, config, E)
-        ax.fill_between(E, lo, hi, color=colour, alpha=0.2, lw=0)
-        ax.plot(E, mid, color=colour, lw=0.8)
+        ax.fill_between(E * k, lo * MM, hi * MM, color=colour, alpha=0.3, lw=0)
+        ax.plot(E * k, mid * MM, color=colour, lw=1.2, ls=ls)
 
     return _per_liquid(
         fit,
         "Dc",
         60,
         band,
-        "crater diameter $D_c$ [m]",
-        f"{fit.spec.law}: crater diameter against energy (band: 94% posterior)",
+        "crater diameter $D_c$ [mm]",
+        f"{fit.spec.law}: crater diameter against impact energy",
+        extra=[_band_handle("94% posterior band of the law")],
     )
 
 
 def collapse(fit, ax=None):
-    """Every D_c divided by the law's dependence on E, D and the materials, against E.
-
-    The law's own collapse variable (the paper's Fig. 3B for S-H: D_c / ((ρg)^-β D^(1-4β)
-    E^β) at the posterior median β): what remains is the prefactor, drawn with its band,
-    so a law that describes the data puts every point on one flat line.
-    """
+    """D_c/D against Π = E/(ρ g D⁴) on log-log axes (the paper's Fig. 3B): a law of the
+    form D_c = C D Π^β (S-H) puts every impact on one line of slope β, drawn with its 94%
+    posterior band; any other law is drawn per liquid, bed and drop size, so what does
+    not collapse shows."""
     import matplotlib.pyplot as plt
 
-    law = ph.get_law(fit.spec.law)
     style = Style.of(fit)
     x, liquid, grain = impacts(fit)
     idx, Dc = observed(fit, "Dc")
-    draws = posterior_draws(fit, list(law.param_names))
-    median = {k: float(np.median(v)) for k, v in draws.items()}
-    pre = law.prefactor
-    unit = {**median, pre: 1.0} if pre else median
-    shape = np.exp(np.asarray(law.log_diameter(unit, x._replace(E=x.E))))[idx]
-    y = Dc / shape
+    pi = np.asarray(ph.pi_group(x.E, x.D, x.rho))
     fig, ax = figure_axes(ax, plt)
     for liq, bed in sorted(set(zip(liquid[idx], grain[idx]))):
         keep = (liquid[idx] == liq) & (grain[idx] == bed)
         ax.scatter(
-            x.E[idx][keep], y[keep], s=12, color=style.colours[liq], marker=style.markers[bed]
+            pi[idx][keep],
+            Dc[keep] / x.D[idx][keep],
+            s=20,
+            color=style.colours[liq],
+            marker=style.markers[bed],
+            edgecolors="white",
+            linewidths=0.3,
+            zorder=3,
         )
-    level = draws[pre] if pre else np.ones(1)
-    lo, mid, hi = np.quantile(level, (BAND[0], 0.5, BAND[1]))
-    ax.axhspan(lo, hi, color="0.5", alpha=0.25, lw=0)
-    ax.axhline(mid, color="0.2", lw=1)
-    what = f"D_c / (law with {pre} = 1)" if pre else "D_c / law"
+    grid = np.geomspace(pi[idx].min(), pi[idx].max(), 60)
+    curves = []
+    for rows, D, _ in _curves(x, liquid, grain, idx):
+        config = _config(x, rows, D)
+        E = grid * config.rho[0] * ph.G * D**4
+        curves.append((rows, [q / D for q in law_curve(fit, config, E)]))
+    one = all(np.allclose(c[1], curves[0][1], rtol=1e-6) for c in curves)
+    extra = []
+    if one:  # the law collapses: one line, its slope the law's exponent of Π
+        mid, lo, hi = curves[0][1]
+        slope = float(np.polyfit(np.log(grid), np.log(mid), 1)[0])
+        text = f"slope {slope:.3f}"
+        if "beta" in fit.datatree["posterior"]:
+            b = posterior_draws(fit, ["beta"], n=4000)["beta"]
+            b_lo, b_hi = np.quantile(b, BAND)
+            text = f"slope β = {slope:.3f} (94%: {b_lo:.3f} to {b_hi:.3f})"
+        ax.fill_between(grid, lo, hi, color=BED_COLOUR, alpha=0.35, lw=0)
+        (line,) = ax.plot(grid, mid, color="0.15", lw=1.3)
+        extra = [_curve_handle("0.15", "", "-", f"{fit.spec.law}: median, {text}")]
+        extra.append(_band_handle("94% posterior band"))
+    else:
+        for rows, (mid, lo, hi) in curves:
+            inside = (grid >= pi[rows].min()) & (grid <= pi[rows].max())
+            inside |= np.isclose(grid, pi[rows].min()) | np.isclose(grid, pi[rows].max())
+            colour = style.colours[liquid[rows[0]]]
+            ax.fill_between(grid[inside], lo[inside], hi[inside], color=colour, alpha=0.2, lw=0)
+            ax.plot(grid[inside], mid[inside], color=colour, lw=1)
+        extra = [
+            _curve_handle(BED_COLOUR, "", "-", f"{fit.spec.law}: each liquid, bed and size"),
+            _band_handle("94% posterior band"),
+        ]
     ax.set(
         xscale="log",
         yscale="log",
-        xlabel="impact energy E [J]",
-        ylabel=what,
-        title=f"{fit.spec.law}: collapse (the band is {pre or 'the law'}'s posterior)",
+        xlabel=r"$\Pi = E/(\rho g D^4)$",
+        ylabel="$D_c/D$",
+        title=f"{fit.spec.law}: the collapse $D_c/D$ against $\\Pi$"
+        + (" (one line: the law collapses)" if one else " (the law does not collapse)"),
     )
-    style.legend(ax)
+    ax.title.set_fontsize(10)
+    style.legend(ax, extra)
     tidy_log(ax)
     return fig
 
 
 def depth(fit, ax=None):
-    """d_c against D_c with the fitted aspect ratio α and its band (the paper's Fig. 4)."""
+    """d_c against D_c [mm] with the fitted aspect ratio α and its band (the paper's
+    Fig. 4)."""
     import matplotlib.pyplot as plt
 
     if "dc" not in fit.spec.blocks:
@@ -152,39 +247,47 @@ def depth(fit, ax=None):
     where = {int(i): k for k, i in enumerate(idx_D)}
     both = [k for k, i in enumerate(idx_d) if int(i) in where]
     depth_rows = np.asarray(both, dtype=int)
-    diam = Dc[[where[int(idx_d[k])] for k in both]]
+    diam = Dc[[where[int(idx_d[k])] for k in both]] * MM
     fig, ax = figure_axes(ax, plt)
     imp = idx_d[depth_rows]
     for liq, bed in sorted(set(zip(liquid[imp], grain[imp]))):
         keep = (liquid[imp] == liq) & (grain[imp] == bed)
         ax.scatter(
             diam[keep],
-            dc[depth_rows][keep],
-            s=12,
+            dc[depth_rows][keep] * MM,
+            s=20,
             color=style.colours[liq],
             marker=style.markers[bed],
+            edgecolors="white",
+            linewidths=0.3,
             zorder=3,
         )
     alpha = posterior_draws(fit, ["alpha"])["alpha"]
     lo, mid, hi = np.quantile(alpha, (BAND[0], 0.5, BAND[1]))
     D = np.geomspace(diam.min() / 1.2, diam.max() * 1.2, 50)
-    ax.fill_between(D, lo * D, hi * D, color="0.5", alpha=0.3, lw=0)
-    ax.plot(D, mid * D, color="0.2", lw=1, label=f"α = {mid:.3g} (94%: {lo:.3g} to {hi:.3g})")
+    ax.fill_between(D, lo * D, hi * D, color=BED_COLOUR, alpha=0.35, lw=0)
+    (line,) = ax.plot(D, mid * D, color="0.15", lw=1.2)
+    line.set_label(f"α = {mid:.3g} (94%: {lo:.3g} to {hi:.3g})")
     ax.set(
         xscale="log",
         yscale="log",
-        xlabel="crater diameter $D_c$ [m]",
-        ylabel="crater depth $d_c$ [m]",
-        title="depth against diameter",
+        xlabel="crater diameter $D_c$ [mm]",
+        ylabel="crater depth $d_c$ [mm]",
+        title="depth against diameter: $d_c = α D_c$",
     )
-    style.legend(ax)
+    ax.title.set_fontsize(10)
+    style.legend(ax, [line, _band_handle("94% posterior band of α")])
     tidy_log(ax)
     return fig
 
 
+MAX_LIQUIDS = 4  # liquids in one panel of the phase diagram; a bed with more gets one each
+
+
 def phase_diagram(fit):
-    """E* against drop size per liquid, one panel per bed, with its posterior band; the
-    campaign's morphology labels as points, filled below E* (ring, pellet) and hollow above
+    """E* against drop size D [mm] with its 94% posterior band, one panel per bed (per bed
+    and liquid where a bed has more than ``MAX_LIQUIDS`` liquids); the campaign's
+    morphology labels as points, filled below E* (ring, pellet) and hollow above
     (asymmetric, splash) (the paper's Fig. 6)."""
     import jax
 
@@ -193,60 +296,81 @@ def phase_diagram(fit):
     law = ph.get_law(fit.spec.law)
     style = Style.of(fit)
     x, liquid, grain = impacts(fit)
+    k, e_unit = energy_unit(x.E)
     names = [*law.param_names, "A", "phi_c"]
     draws = posterior_draws(fit, names, n=100)
-    beds = sorted(set(grain))
+    everything = np.arange(x.D.size)
+    groups = _split(x, grain, liquid, everything, MAX_LIQUIDS, lambda r: len(set(liquid[r])))
 
     def one(p, config):
         q = {k: p[k] for k in law.param_names}
         return ph.jamming_energy(law, q, config, p["A"], p["phi_c"]).E_star
 
     e_star_of = jax.jit(jax.vmap(one, in_axes=(0, None)))  # one program for every curve
-    fig, axes = panels(len(beds), 4, (3.4, 3.0))
-    for ax, bed in zip(axes.flat, beds):
-        for liq in sorted(set(liquid[grain == bed])):
-            rows = np.flatnonzero((liquid == liq) & (grain == bed))
+    labelled = "morphology" in fit.spec.blocks
+    idx, above = observed(fit, "morphology") if labelled else (np.zeros(0, int), None)
+    fig, axes = panels(len(groups), 4, (3.4, 3.0))
+    for ax, (title, mine) in zip(axes.flat, groups):
+        for liq in sorted(set(liquid[mine])):
+            rows = mine[liquid[mine] == liq]
             i = rows[0]
             D = np.geomspace(x.D[rows].min() / 1.3, x.D[rows].max() * 1.3, 25)
             config = ph.Impact(None, D, *(np.full(D.size, f[i]) for f in x[2:]))
-            E_star = np.asarray(e_star_of(draws, config))
+            E_star = np.asarray(e_star_of(draws, config)) * k
             lo, mid, hi = np.quantile(E_star, (BAND[0], 0.5, BAND[1]), axis=0)
             colour = style.colours[liq]
-            ax.fill_between(D * 1e3, lo, hi, color=colour, alpha=0.25, lw=0)
-            ax.plot(D * 1e3, mid, color=colour, lw=1)
-        if "morphology" in fit.spec.blocks:
-            idx, above = observed(fit, "morphology")
-            for liq in sorted(set(liquid[idx][grain[idx] == bed])):
-                for up in (False, True):
-                    keep = (grain[idx] == bed) & (liquid[idx] == liq) & ((above > 0.5) == up)
-                    colour = style.colours[liq]
-                    ax.scatter(
-                        x.D[idx][keep] * 1e3,
-                        x.E[idx][keep],
-                        s=14,
-                        marker=style.markers[bed],
-                        facecolors="none" if up else colour,
-                        edgecolors=colour,
-                        zorder=3,
-                    )
-        ax.set(xscale="log", yscale="log", title=bed)
+            ax.fill_between(D * MM, lo, hi, color=colour, alpha=0.25, lw=0)
+            ax.plot(D * MM, mid, color=colour, lw=1.2)
+            for up in (False, True) if labelled else ():
+                keep = np.isin(idx, rows) & ((above > 0.5) == up)
+                ax.scatter(
+                    x.D[idx][keep] * MM,
+                    x.E[idx][keep] * k,
+                    s=22,
+                    marker=style.markers[grain[i]],
+                    facecolors="none" if up else colour,
+                    edgecolors=colour,
+                    linewidths=0.9,
+                    zorder=3,
+                )
+        ax.set(xscale="log", yscale="log", title=title)
         ax.title.set_fontsize(9)
         tidy_log(ax)
-    label_panels(axes, len(beds), "drop diameter D [mm]")
+    label_panels(axes, len(groups), "drop diameter D [mm]")
     for ax in axes[:, 0]:
-        ax.set_ylabel("E* [J]")
-    fig.suptitle(
-        f"{fit.spec.law}: jamming transition energy E* (band: 94% posterior); impacts filled"
-        " below E* (ring, pellet), hollow above (asymmetric, splash)",
-        fontsize=9,
-    )
-    style.legend(axes[0, -1])
+        ax.set_ylabel(f"E [{e_unit}]")
+    from matplotlib.lines import Line2D
+
+    extra = [
+        _curve_handle(BED_COLOUR, "", "-", "E* (median)"),
+        _band_handle("94% posterior band of E*"),
+    ]
+    if labelled:
+        extra += [
+            Line2D(
+                [], [], ls="", marker="o", ms=6, color=BED_COLOUR, label="below E*: ring, pellet"
+            ),
+            Line2D(
+                [],
+                [],
+                ls="",
+                marker="o",
+                ms=6,
+                mfc="none",
+                mec=BED_COLOUR,
+                label="above E*: asymmetric, splash",
+            ),
+        ]
+    fig.suptitle(f"{fit.spec.law}: the jamming transition energy E* against drop size", fontsize=10)
+    style.legend(fig, extra)
     return fig
 
 
 def residue(fit):
-    """Residue diameter D_g against E below E*, with the marble model's band for each drop
-    size and bed and the median E* marked, one panel per liquid (the paper's Fig. 5)."""
+    """Residue diameter D_g [mm] against E with the marble model's median and 94% band for
+    each liquid, bed and drop size, one panel per liquid (the paper's Fig. 5); where the fit
+    learned E*, each curve is solid up to its median E* (marked |) and dotted above it,
+    where the residue is no longer a marble."""
     import jax
 
     if "Dg" not in fit.spec.blocks:
@@ -258,6 +382,8 @@ def residue(fit):
     names = list(dict.fromkeys([*law.param_names, "C1", "C2", *jam]))
     draws = posterior_draws(fit, names, n=100)
     width = fit.spec.width
+    x, *_ = impacts(fit)
+    k, _ = energy_unit(x.E)
 
     def one(p, config, E):
         x = config._replace(E=E)
@@ -281,21 +407,27 @@ def residue(fit):
     # one compiled program for every configuration (the same shapes), not an eager E* solve
     curves_of = jax.jit(jax.vmap(one, in_axes=(0, None, None)))
 
-    def band(ax, config, E, colour):
+    def band(ax, config, E, colour, ls):
         curves, e_star = (np.asarray(a) for a in curves_of(draws, config, E))
-        lo, mid, hi = np.quantile(curves, (BAND[0], 0.5, BAND[1]), axis=0)
-        ax.fill_between(E, lo, hi, color=colour, alpha=0.2, lw=0)
-        ax.plot(E, mid, color=colour, lw=0.8)
-        if with_estar:
-            ax.axvline(float(np.median(e_star)), color=colour, lw=0.6, ls=":")
+        lo, mid, hi = np.quantile(curves, (BAND[0], 0.5, BAND[1]), axis=0) * MM
+        below = E <= np.median(e_star) if with_estar else np.ones(E.size, bool)
+        ax.fill_between(E[below] * k, lo[below], hi[below], color=colour, alpha=0.3, lw=0)
+        ax.plot(E[below] * k, mid[below], color=colour, lw=1.2, ls=ls)
+        if with_estar and not below.all():
+            ax.plot(E[~below] * k, mid[~below], color=colour, lw=0.7, ls=":")
+        if with_estar and 0 < below.sum() < E.size:
+            j = int(below.sum()) - 1
+            ax.plot([E[j] * k], [mid[j]], "|", color=colour, ms=9, mew=1.5)
 
+    extra = [_band_handle("94% posterior band of the law")]
+    if with_estar:
+        extra.append(_curve_handle(BED_COLOUR, "|", ":", "above the median E* (|)"))
     return _per_liquid(
         fit,
         "Dg",
         40,
         band,
-        "residue diameter $D_g$ [m]",
-        f"{fit.spec.law}: residue below E* (band: 94% posterior"
-        + ("; dotted: median E*)" if with_estar else ")"),
-        fontsize=9,
+        "residue diameter $D_g$ [mm]",
+        f"{fit.spec.law}: residue diameter against impact energy",
+        extra=extra,
     )
