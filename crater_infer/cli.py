@@ -725,7 +725,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--demo", action="store_true", help="run on the bundled zhao2015-design")
     _sampling_options(p)
     p.add_argument("--out", default="report.html", help="the HTML file (default report.html)")
-    p.add_argument("--figures", metavar="DIR", help="also write every figure as a PNG into DIR")
+    p.add_argument(
+        "--figures", metavar="DIR", help="also write every figure into DIR as PNG (150 dpi) and SVG"
+    )
     p.add_argument("--force", action="store_true", help="replace an existing --out (and --figures)")
     p.set_defaults(run=_report_command)
 

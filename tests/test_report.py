@@ -19,6 +19,7 @@ class _Page(HTMLParser):
     def __init__(self):
         super().__init__()
         self.stack, self.sections, self.images, self.text, self.errors = [], [], [], [], []
+        self.alts, self.captions, self._in_caption = [], [], False
 
     def handle_starttag(self, tag, attrs):
         attrs = dict(attrs)
@@ -26,15 +27,23 @@ class _Page(HTMLParser):
             self.sections.append(attrs["id"])
         if tag == "img":
             self.images.append(attrs.get("src", ""))
+            self.alts.append(attrs.get("alt", ""))
+        if tag == "figcaption":
+            self._in_caption = True
+            self.captions.append("")
         if tag not in self.VOID:
             self.stack.append(tag)
 
     def handle_endtag(self, tag):
+        if tag == "figcaption":
+            self._in_caption = False
         if not self.stack or self.stack.pop() != tag:
             self.errors.append(tag)
 
     def handle_data(self, data):
         self.text.append(data)
+        if self._in_caption:
+            self.captions[-1] += data
 
 
 def _parse(path):
@@ -69,6 +78,66 @@ def test_report_is_valid_html_with_the_comparison_verdict_and_every_figure(full)
     assert len(page.images) >= 12
     for words in ("priors", "Provenance and run time", "crater_infer", "seed"):
         assert words in text
+
+
+@pytest.mark.slow
+def test_every_figure_has_its_number_caption_and_alt_text_and_the_paper_figure(full):
+    page = _parse(full[0])
+    assert len(page.captions) == len(page.images) == len(page.alts)
+    for n, (caption, alt) in enumerate(zip(page.captions, page.alts), start=1):
+        assert caption.startswith(f"Figure {n}") and "Look for:" in caption
+        assert alt.startswith(f"Figure {n}") and alt != "figure"
+    joined = " ".join(page.captions)
+    for paper in ("Fig. 3A", "Fig. 3B", "Fig. 4", "Fig. 5", "Fig. 6"):
+        assert f"the paper's {paper}" in joined
+
+
+@pytest.mark.slow
+def test_report_shows_each_impact_as_computed_the_provenance_and_honest_checks(full):
+    import re
+
+    path, fits = full
+    page = _parse(path)
+    text = " ".join(page.text)
+    html = path.read_text()
+    n = fits["sh"].attrs["campaign_n_impacts"]
+    assert "impacts" in page.sections and f"the {n} impacts" in text
+    table = html.split("id='impacts'")[1].split("</section>")[0]
+    head = re.findall(r"<th>(.*?)</th>", table)
+    assert head[:8] == ["row", "liquid", "bed", "D [mm]", "h [cm]", "U [m/s]", "E [µJ]", "E / mgh"]
+    assert head[8:] == ["We", "Re", "Π", "P(below E*)"]
+    rows = re.findall(r"<tr><td>(\d+)</td>", table)
+    assert len(rows) == n
+    # the first impact: U from E, We and Pi from U, as physics computes them
+    const = fits["sh"].datatree["constant_data"]
+    E, D, rho, sigma = (float(const[k].values[0]) for k in ("E", "D", "rho", "sigma"))
+    U = (2 * E / (rho * 3.141592653589793 / 6 * D**3)) ** 0.5
+    first = re.findall(r"<td>(.*?)</td>", table.split("<tbody>")[1].split("</tr>")[0])
+    assert float(first[5]) == pytest.approx(U, rel=2e-3)
+    assert float(first[8]) == pytest.approx(rho * U**2 * D / sigma, rel=2e-3)
+    assert 0 <= float(first[11]) <= 1
+    for key in ("written", "jax", "numpyro", "arviz", "python"):
+        assert key in text
+    assert "+-" not in text  # ± throughout
+    d = fits["sh"].diagnostics
+    if d.get("warnings"):
+        assert "all clear" not in text
+
+
+def test_campaign_toml_descriptive_fields_reach_the_report(tmp_path):
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=17)
+    folder = tmp_path / "c"
+    toml = (folder / "campaign.toml").read_text()
+    toml = "\n".join(
+        line for line in toml.splitlines() if not line.startswith(("who", "when", "notes"))
+    )
+    toml = 'who = "A. Lab"\nwhen = "2026-03"\nnotes = "dry sand, 21 °C"\n' + toml
+    (folder / "campaign.toml").write_text(toml)
+    f = fit(folder, "sh", method="laplace", draws=50)
+    page = _parse(write_report(fits=[f], out=tmp_path / "r.html", say=lambda line: None))
+    text = " ".join(page.text)
+    for value in ("A. Lab", "2026-03", "dry sand, 21 °C"):
+        assert value in text
 
 
 @pytest.mark.slow
@@ -110,6 +179,12 @@ def test_report_command_reuses_saved_fits_and_writes_each_figure_as_png(tmp_path
     assert "depth" in page.sections and not {"residue", "E*"} & set(page.sections)
     pngs = sorted(figures.glob("*.png"))
     assert {p.stem for p in pngs} >= {"comparison", "elpd-by-group", "crater-diameter", "depth"}
+    assert {p.stem for p in figures.glob("*.svg")} == {p.stem for p in pngs}  # and SVG
+    from PIL import Image
+
+    for p in pngs:  # 150 dpi, as a lab prints
+        with Image.open(p) as image:
+            assert image.info["dpi"][0] == pytest.approx(150, abs=0.5)
     embedded = {base64.b64decode(src.split(",", 1)[1]) for src in page.images}
     assert {p.read_bytes() for p in pngs} == embedded  # the same figures, one file each
     # the figures folder, like the report, is never replaced without --force

@@ -18,7 +18,7 @@ def _bayes_factor(lbf) -> str:
             f"log Bayes factor {lbf['log_bf']:.1f}, not reliable (the bridge-sampling "
             "estimates on disjoint chains disagree, or with the Laplace one)"
         )
-    return f"log Bayes factor {lbf['log_bf']:.1f} +- {lbf['err']:.2g}"
+    return f"log Bayes factor {lbf['log_bf']:.1f} ± {lbf['err']:.2g}"
 
 
 ADD_A_LAW = (
@@ -70,7 +70,7 @@ def _ranked(models, bf, observables):
         ]
         text = (
             f"these data cannot tell {', '.join([best['model'], *close])} apart: "
-            f"{best['model']} leads {runner['model']} by {diff:.1f} +- {dse:.1f} nats of "
+            f"{best['model']} leads {runner['model']} by {diff:.1f} ± {dse:.1f} nats of "
             f"elpd_loo, within the margin needed for a verdict"
         )
         if lbf is not None and math.isfinite(lbf["log_bf"]):
@@ -78,7 +78,7 @@ def _ranked(models, bf, observables):
         return text + "."
     text = (
         f"{best['model']} is the clear winner on {', '.join(observables)}: ahead of "
-        f"{runner['model']} by {diff:.1f} +- {dse:.1f} nats of elpd_loo "
+        f"{runner['model']} by {diff:.1f} ± {dse:.1f} nats of elpd_loo "
         f"({diff / dse if dse > 0 else float('inf'):.1f} se), stacking weight "
         f"{best['weight']:.2f}"
     )

@@ -136,11 +136,19 @@ def build_datatree(
     for k in ph.impact.FIELDS:  # what plotting needs, without reloading the campaign
         constant[k] = np.asarray(getattr(data.impacts, k))[: n["impact"]]
     constant["Pi"] = np.asarray(ph.pi_group(constant["E"], constant["D"], constant["rho"]))
+    for k in ("U", "h", "file_row"):  # how each impact was given (h: nan where E or U was)
+        if k in problem.ds:
+            constant[k] = np.asarray(problem.ds[k].values)[: n["impact"]]
     constant["impact_liquid"] = problem.ds.liquid.values.astype(str)
     constant["impact_grain"] = problem.ds.grain.values.astype(str)
     dims = {
         **_obs_dims(problem),
-        **{k: ["impact"] for k in (*ph.impact.FIELDS, "Pi", "impact_liquid", "impact_grain")},
+        **{
+            k: ["impact"]
+            for k in (*ph.impact.FIELDS, "Pi", "impact_liquid", "impact_grain")
+            + ("U", "h", "file_row")
+            if k in constant
+        },
         **{f"{b}_impact": [f"{b}_obs"] for b in blocks if b != "Estar"},
         "Estar_transition": ["Estar_obs"],
         "Estar_liquid": ["Estar_obs"],
@@ -174,6 +182,9 @@ def build_datatree(
             const[name].attrs["units"] = SI_UNITS[kind] or "1"
     const["E"].attrs["units"] = "J"
     const["Pi"].attrs.update(units="1", long_name="E / (rho g D^4)")
+    for k, unit in (("U", "m/s"), ("h", "m")):
+        if k in const:
+            const[k].attrs["units"] = unit
     for b in problem.spec.blocks:
         if b != "morphology":
             dt["observed_data"][b].attrs["units"] = "J" if b == "Estar" else "m"
@@ -189,6 +200,7 @@ def fit_attrs(problem, method, seed, chains, draws, warmup, mode, target_accept)
         "campaign_path": ds.attrs.get("path", ""),
         "campaign_laws_file": ds.attrs.get("laws_file", ""),
         "campaign_synthetic": int(ds.attrs.get("synthetic", 0)),
+        **{f"campaign_{k}": ds.attrs.get(k, "") for k in ("who", "when", "notes")},
         "campaign_n_impacts": int(ds.sizes["impact"]),
         "observations_fingerprint": observations_fingerprint(problem.real_obs),
         "model": problem.spec.law,

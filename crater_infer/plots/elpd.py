@@ -28,12 +28,15 @@ def comparison(result):
     dse = np.array([m.get("dse") or 0.0 for m in models])
     # what decides is the difference and its own error (the rows' se, 100 nats and more on
     # a large campaign, share most of their error); each row's elpd ± se is in its label
-    ax.errorbar(diff, y, xerr=dse, fmt="s", color="k", ms=5, capsize=3, label="difference ± its se")
+    ax.errorbar(diff, y, xerr=dse, fmt="s", color="k", ms=5, capsize=3)
     ax.axvline(0, color="0.3", lw=0.8, ls=":")
     labels = [f"{m['model']}\n(elpd {m['elpd_loo']:.1f} ± {m['se']:.1f})" for m in models]
-    ax.set(yticks=y, yticklabels=labels, xlabel=f"elpd_loo − elpd_loo({names[0]}) [nats]")
+    ax.set(
+        yticks=y,
+        yticklabels=labels,
+        xlabel=f"elpd_loo − elpd_loo({names[0]}) [nats]; bars: ± se of the difference",
+    )
     ax.margins(x=0.1)
-    ax.legend(fontsize=8, loc="lower left", frameon=False)
     weights = [m.get("weight") or 0.0 for m in models]
     wx.barh(y, weights, color="0.5")
     wx.set(xlim=(0, 1), xlabel="stacking weight")

@@ -267,7 +267,7 @@ def depth(fit, ax=None):
     D = np.geomspace(diam.min() / 1.2, diam.max() * 1.2, 50)
     ax.fill_between(D, lo * D, hi * D, color=BED_COLOUR, alpha=0.35, lw=0)
     (line,) = ax.plot(D, mid * D, color="0.15", lw=1.2)
-    line.set_label(f"α = {mid:.3g} (94%: {lo:.3g} to {hi:.3g})")
+    line.set_label(f"α = {mid:.3f} (94%: {lo:.3f} to {hi:.3f})")
     ax.set(
         xscale="log",
         yscale="log",

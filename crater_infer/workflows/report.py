@@ -7,11 +7,18 @@ diagnostics, the predictive checks, the comparison table and verdict, the warnin
 priors, the seed, the version and how long each part took.
 """
 
+import datetime
 import html
 import json
 import math
+import platform
+import subprocess
 import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
 from pathlib import Path
+
+import numpy as np
 
 from .. import physics as ph
 from .. import plots
@@ -33,6 +40,9 @@ def _g(value, digits=4):
             return "-"
         return "0" if value == 0 else f"{value:.{digits}g}"  # never "-0"
     return str(value)
+
+
+_SECTION_ORDER = ("comparison", "crater diameter", "depth", "residue", "E*", "prediction", "checks")
 
 
 def sections_for(blocks) -> list[str]:
@@ -62,10 +72,10 @@ def write_report(
 ) -> Path:
     """Write the report of ``models`` on ``campaign`` (or of saved ``fits``) to ``out``.
 
-    ``figures`` names a folder to write every figure into as a PNG as well (one file per
-    figure, named as in the report); ``sampling`` goes to :func:`crater_infer.fit`
-    (method, chains, draws, warmup, seed...); ``say`` receives a progress line for each
-    step. Returns the path written.
+    ``figures`` names a folder to write every figure into as well, as PNG (150 dpi) and
+    SVG (one pair of files per figure, named as in the report); ``sampling`` goes to
+    :func:`crater_infer.fit` (method, chains, draws, warmup, seed...); ``say`` receives a
+    progress line for each step. Returns the path written.
     """
     given = (fits.values() if isinstance(fits, dict) else fits) or []
     inputs = [campaign, *(getattr(f, "path", None) for f in given)]
@@ -90,15 +100,24 @@ def write_report(
     best = fits[result.best] if result.best in fits else next(iter(fits.values()))
     say(f"drawing the figures of {best.spec.law} ...")
     t = time.perf_counter()
-    drawn = _draw(result, best)
+    drawn = _draw(result, best, svg=figures is not None)
     times["figures"] = time.perf_counter() - t
+    order = [slug for name in _SECTION_ORDER for slug in drawn if SECTION[slug] == name]
+    number = {slug: i + 1 for i, slug in enumerate(order)}
     images = {
-        name: "".join(pages.img(png) for slug, png in drawn.items() if SECTION[slug] == name)
+        name: "".join(
+            pages.figure(
+                drawn[slug][0], BY_SLUG[slug].alt(number[slug]), BY_SLUG[slug].caption(number[slug])
+            )
+            for slug in order
+            if SECTION[slug] == name
+        )
         for name in set(SECTION.values())
     }
     misfit = any(m.get("misfits") for m in result.models[:1])
     top = f"<p class='verdict{' misfit' if misfit else ''}'>{html.escape(result.verdict)}</p>"
-    parts = [top, _header(best, fits), _comparison_section(result, images["comparison"])]
+    parts = [top, _header(best, fits), _impacts_section(best)]
+    parts.append(_comparison_section(result, images["comparison"]))
     for name in sections_for(best.spec.blocks):
         parts.append(f'<section id="{name}"><h2>{html.escape(name)}</h2>{images[name]}</section>')
     parts.append(
@@ -111,11 +130,12 @@ def write_report(
     if figures is not None:
 
         def write_figures(tmp):
-            for slug, png in drawn.items():
+            for slug, (png, svg) in drawn.items():
                 (Path(tmp) / f"{slug}.png").write_bytes(png)
+                (Path(tmp) / f"{slug}.svg").write_bytes(svg)
 
         write_result(figures, write_figures, force=force, directory=True, inputs=inputs)
-        say(f"wrote {len(drawn)} figures into {figures}")
+        say(f"wrote {len(drawn)} figures into {figures} (PNG at {pages.DPI} dpi and SVG)")
     write_result(
         out, lambda tmp: Path(tmp).write_text(page, encoding="utf-8"), force=force, inputs=inputs
     )
@@ -123,38 +143,195 @@ def write_report(
     return Path(out)
 
 
-# every figure of the report: its file name, the function drawing it, its section, and the
-# observables it needs one of (None: any fit)
+@dataclass(frozen=True)
+class Figure:
+    """One figure of the report: its file name, the function drawing it, its section, the
+    observables it needs one of (None: any fit; "continuous" or "sizes": the fit's), the
+    seed paper's figure it corresponds to, what it shows and what to look for."""
+
+    slug: str
+    draw: Callable = field(repr=False)
+    section: str
+    needs: tuple | str | None
+    paper: str
+    shows: str
+    look: str
+
+    def caption(self, number: int) -> str:
+        paper = f" (the paper's {self.paper})" if self.paper else ""
+        return f"Figure {number}{paper}. {self.shows} Look for: {self.look}"
+
+    def alt(self, number: int) -> str:
+        paper = f", the paper's {self.paper}" if self.paper else ""
+        return f"Figure {number}{paper}: {self.shows}"
+
+
 SIZES = "continuous"  # any block with a log-normal likelihood (the sizes, E*, a user's)
 FIGURES = (
-    ("comparison", lambda r, f: plots.comparison(r), "comparison", None),
-    ("elpd-by-group", lambda r, f: plots.elpd_by_group(r), "comparison", None),
-    ("crater-diameter", lambda r, f: plots.crater_diameter(f), "crater diameter", ("Dc",)),
-    ("collapse", lambda r, f: plots.collapse(f), "crater diameter", ("Dc",)),
-    ("depth", lambda r, f: plots.depth(f), "depth", ("dc",)),
-    ("residue", lambda r, f: plots.residue(f), "residue", ("Dg",)),
-    ("phase-diagram", lambda r, f: plots.phase_diagram(f), "E*", ("morphology", "Estar")),
-    ("posterior-predictive", lambda r, f: plots.predictive(f), "checks", SIZES),
-    (
+    Figure(
+        "comparison",
+        lambda r, f: plots.comparison(r),
+        "comparison",
+        None,
+        "",
+        "Each law's elpd_loo difference to the best law with the standard error of the "
+        "difference, and its stacking weight.",
+        "a difference several standard errors from zero decides; within about two the data "
+        "do not tell the laws apart.",
+    ),
+    Figure(
+        "elpd-by-group",
+        lambda r, f: plots.elpd_by_group(r),
+        "comparison",
+        None,
+        "",
+        "Each law's elpd difference to the best law per observation of each liquid and bed.",
+        "a law that wins on some liquids or beds and loses on others (a law right in one "
+        "regime only).",
+    ),
+    Figure(
+        "crater-diameter",
+        lambda r, f: plots.crater_diameter(f),
+        "crater diameter",
+        ("Dc",),
+        "Fig. 3A",
+        "Crater diameter against impact energy, one panel per liquid, with the fitted law's "
+        "median and 94% posterior band for each bed and drop size.",
+        "points scattered evenly about their curve at every energy, bed and drop size.",
+    ),
+    Figure(
+        "collapse",
+        lambda r, f: plots.collapse(f),
+        "crater diameter",
+        ("Dc",),
+        "Fig. 3B",
+        "D_c/D against Π = E/(ρgD⁴) on log-log axes; a Schmidt-Holsapple law is one line of "
+        "slope β.",
+        "every liquid and bed on the one line; a liquid or bed off it is a dependence the law "
+        "misses.",
+    ),
+    Figure(
+        "depth",
+        lambda r, f: plots.depth(f),
+        "depth",
+        ("dc",),
+        "Fig. 4",
+        "Crater depth against crater diameter with the fitted aspect ratio α and its band.",
+        "one ratio for every liquid and bed.",
+    ),
+    Figure(
+        "residue",
+        lambda r, f: plots.residue(f),
+        "residue",
+        ("Dg",),
+        "Fig. 5",
+        "Residue diameter against impact energy with the marble model's median and 94% band "
+        "for each bed and drop size; each curve ends at its median E* (|).",
+        "residues following their curve below E*; a residue far off its curve is a marble "
+        "the model does not describe.",
+    ),
+    Figure(
+        "phase-diagram",
+        lambda r, f: plots.phase_diagram(f),
+        "E*",
+        ("morphology", "Estar"),
+        "Fig. 6",
+        "The jamming transition energy E* against drop size with its 94% band, and each "
+        "labelled impact: filled below E* (ring, pellet), hollow above (asymmetric, splash).",
+        "filled points under their liquid's curve and hollow ones above it.",
+    ),
+    Figure(
+        "posterior-predictive",
+        lambda r, f: plots.predictive(f),
+        "checks",
+        SIZES,
+        "",
+        "The distribution of each measured size (natural logs of SI values) against "
+        "replicated campaigns drawn from the fit.",
+        "the campaign's curve (black) among the replicates.",
+    ),
+    Figure(
         "prior-predictive",
         lambda r, f: plots.predictive(f, "prior_predictive"),
         "checks",
         SIZES,
+        "",
+        "The same, drawn from the priors alone.",
+        "replicates that cover the campaign without being absurdly wide.",
     ),
-    ("morphology", lambda r, f: plots.morphology_check(f), "checks", ("morphology",)),
-    ("loo-pit", lambda r, f: plots.loo_pit(f), "checks", SIZES),
-    ("pareto-k", lambda r, f: plots.pareto_k(f), "checks", None),
-    ("residuals", lambda r, f: plots.residuals(f), "checks", "sizes"),
-    ("pair", lambda r, f: plots.pair(f), "checks", None),
-    ("sensitivity", lambda r, f: plots.sensitivity(f), "checks", None),
-    (
+    Figure(
+        "morphology",
+        lambda r, f: plots.morphology_check(f),
+        "checks",
+        ("morphology",),
+        "",
+        "The fraction of labelled impacts above E*, overall and per bed: the fit's 94% "
+        "predictive interval (grey) and the campaign's fraction (black).",
+        "each black point inside its grey bar.",
+    ),
+    Figure(
+        "loo-pit",
+        lambda r, f: plots.loo_pit(f),
+        "checks",
+        SIZES,
+        "",
+        "LOO-PIT Δ-ECDF of each measured size with ArviZ's POT-C uniformity test.",
+        "curves near zero and p above 0.01; an S shape is a predictive spread too wide or "
+        "too narrow.",
+    ),
+    Figure(
+        "pareto-k",
+        lambda r, f: plots.pareto_k(f),
+        "checks",
+        None,
+        "",
+        "PSIS-LOO's Pareto k of every observation, with the threshold above which the "
+        "comparison refits exactly.",
+        "few points above the line; many are observations the fit depends on strongly.",
+    ),
+    Figure(
+        "residuals",
+        lambda r, f: plots.residuals(f),
+        "checks",
+        "sizes",
+        "",
+        "Each measured size's residual (ln observed minus ln predicted) against every input.",
+        "no trend with any input; a trend is a dependence the law misses.",
+    ),
+    Figure(
+        "pair",
+        lambda r, f: plots.pair(f),
+        "checks",
+        None,
+        "",
+        "Posterior draws of each pair of constants.",
+        "ridges: constants the campaign determines only together.",
+    ),
+    Figure(
+        "sensitivity",
+        lambda r, f: plots.sensitivity(f),
+        "checks",
+        None,
+        "",
+        "Each constant's posterior as the prior (left) or the likelihood (right) is "
+        "power-scaled by 0.8 and 1.25.",
+        "curves that stay together; curves that part under the prior are constants the "
+        "prior sets, not the data.",
+    ),
+    Figure(
         "prediction",
         lambda r, f: plots.prediction(r.fits, weights=_weights(r)),
         "prediction",
         ("Dc",),
+        "",
+        "The crater diameter a new impact would leave at the campaign's most measured "
+        "liquid, bed and drop size: each law's 94% predictive band and the stacked one.",
+        "the campaign's points inside the band; the laws parting where the campaign has no "
+        "impacts.",
     ),
 )
-SECTION = {slug: section for slug, _, section, _ in FIGURES}
+SECTION = {f.slug: f.section for f in FIGURES}
+BY_SLUG = {f.slug: f for f in FIGURES}
 
 
 def _weights(result) -> dict:
@@ -162,11 +339,13 @@ def _weights(result) -> dict:
     return {m["model"]: m["weight"] for m in result.models if m.get("weight") is not None}
 
 
-def _draw(result, best) -> dict:
-    """PNG bytes of every figure the comparison and the best fit support, by file name."""
+def _draw(result, best, svg=False) -> dict:
+    """(PNG bytes, SVG bytes or None) of every figure the comparison and the best fit
+    support, by file name."""
     sections = {"comparison", "checks", *sections_for(best.spec.blocks)}
     out = {}
-    for slug, draw, section, needs in FIGURES:
+    for f in FIGURES:
+        needs = f.needs
         if isinstance(needs, str):  # the fit's continuous blocks (or sizes), if any
             pick = (
                 plots.common.continuous_blocks
@@ -176,13 +355,13 @@ def _draw(result, best) -> dict:
             needs = pick(best)
             if not needs:
                 continue
-        if section not in sections or (needs and not set(needs) & set(best.spec.blocks)):
+        if f.section not in sections or (needs and not set(needs) & set(best.spec.blocks)):
             continue
-        if slug == "elpd-by-group" and len(result.models) < 2:
+        if f.slug == "elpd-by-group" and len(result.models) < 2:
             continue
-        if slug == "sensitivity" and "log_prior" not in best.datatree.children:
+        if f.slug == "sensitivity" and "log_prior" not in best.datatree.children:
             continue  # a fit saved before the log prior was recorded
-        out[slug] = pages.png(draw(result, best))
+        out[f.slug] = pages.images(f.draw(result, best), svg=svg)
     return out
 
 
@@ -197,15 +376,93 @@ def _header(best, fits) -> str:
         else ""
     )
     rows = [
-        ("campaign", a.get("campaign_title") or a.get("campaign_path", "")),
         ("source", a.get("campaign_source", "")),
+        ("measured by", a.get("campaign_who", "")),
+        ("when", a.get("campaign_when", "")),
+        ("notes", a.get("campaign_notes", "")),
         ("impacts", a.get("campaign_n_impacts", "")),
         ("observables", ", ".join(best.spec.blocks)),
         ("liquids", ", ".join(liquids)),
         ("beds", ", ".join(beds)),
         ("models", ", ".join(fits)),
     ]
+    rows = [(k, v) for k, v in rows if v not in ("", None)]  # campaign.toml's, where given
     return f"<section id='campaign'><h2>Campaign</h2>{synthetic}{pages.table(None, rows)}</section>"
+
+
+def _below_estar(best):
+    """Each impact's posterior probability of lying below E* (None where the fit did not
+    learn E*: no morphology labels and no measured E*)."""
+    import jax
+
+    post = best.datatree["posterior"]
+    if not all(n in post for n in ("A", "phi_c")):
+        return None
+    law = ph.get_law(best.spec.law)
+    draws = plots.posterior_draws(best, [*law.param_names, "A", "phi_c"], n=100)
+    x, _, _ = plots.impacts(best)
+
+    def one(p):
+        q = {k: p[k] for k in law.param_names}
+        return ph.jamming_energy(law, q, x, p["A"], p["phi_c"]).E_star
+
+    e_star = np.asarray(jax.jit(jax.vmap(one))(draws))
+    return (x.E[None, :] < e_star).mean(0)
+
+
+def _impacts_section(best) -> str:
+    """Every impact as the package computed it from the campaign's table: the speed U and
+    energy E (from the release height with air drag), We, Re, Π and whether it lies below
+    E* (the fit's posterior probability)."""
+    const = best.datatree["constant_data"]
+    x, liquid, grain = plots.impacts(best)
+    U = np.sqrt(2 * x.E / (x.rho * np.pi / 6 * x.D**3))
+    h = np.asarray(const["h"].values) if "h" in const else np.full(x.E.size, np.nan)
+    row = np.asarray(const["file_row"].values) if "file_row" in const else np.arange(x.E.size)
+    free_fall = x.E / (x.rho * np.pi / 6 * x.D**3 * ph.G * h)  # E / mgh: below 1 with drag
+    below = _below_estar(best)
+    k, e_unit = plots.common.energy_unit(x.E)
+    rows = [
+        (
+            int(row[i]),
+            liquid[i],
+            grain[i],
+            f"{x.D[i] * 1e3:.3g}",
+            "-" if not np.isfinite(h[i]) else f"{h[i] * 100:.4g}",
+            f"{U[i]:.3g}",
+            f"{x.E[i] * k:.4g}",
+            "-" if not np.isfinite(free_fall[i]) else f"{free_fall[i]:.3f}",
+            f"{ph.weber(U[i], x.D[i], x.rho[i], x.sigma[i]):.3g}",
+            f"{ph.reynolds(U[i], x.D[i], x.rho[i], x.eta[i]):.3g}",
+            f"{ph.pi_group(x.E[i], x.D[i], x.rho[i]):.3g}",
+            "-" if below is None else f"{below[i]:.2f}",
+        )
+        for i in range(x.E.size)
+    ]
+    head = (
+        "row",
+        "liquid",
+        "bed",
+        "D [mm]",
+        "h [cm]",
+        "U [m/s]",
+        f"E [{e_unit}]",
+        "E / mgh",
+        "We",
+        "Re",
+        "Π",
+        "P(below E*)",
+    )
+    return (
+        "<section id='impacts'><h2>Impacts as computed</h2><p>The speed U and energy E of "
+        "each impact come from its release height with air drag (E / mgh below 1: a fit "
+        "with E = mgh gives the high drops more energy than they had, and a smaller β); "
+        "We = ρU²D/σ, Re = ρUD/η, Π = E/(ρgD⁴); P(below E*) is the fit's posterior "
+        "probability that the impact lies below the jamming energy (a ring or pellet). Rows "
+        "as the campaign's file numbers them.</p>"
+        f"<details><summary>the {x.E.size} impacts</summary>{pages.table(head, rows)}"
+        "</details></section>"
+    )
 
 
 def _comparison_section(result, images) -> str:
@@ -226,8 +483,14 @@ def _comparison_section(result, images) -> str:
     table = pages.table(
         ("model", "elpd_loo", "se", "diff", "dse", "weight", "log Z", "err", "fit sound"), rows
     )
+
+    def err(v):  # a Laplace evidence has no error estimate: said by its method, not "± -"
+        e = v.get("err")
+        return f" ± {_g(e, 2)}" if isinstance(e, float) and math.isfinite(e) else ""
+
     bf = "".join(
-        f"<li>{html.escape(k)}: log Bayes factor {_g(v.get('log_bf'))} ± {_g(v.get('err'), 2)}</li>"
+        f"<li>{html.escape(k)}: log Bayes factor {_g(v.get('log_bf'))}{err(v)}"
+        f"{' (' + html.escape(str(v['method'])) + ')' if v.get('method') else ''}</li>"
         for k, v in (result.bayes_factors or {}).items()
     )
     warns = "".join(f"<li>{html.escape(w)}</li>" for w in result.notes or [])
@@ -256,8 +519,14 @@ def _models_section(fits) -> str:
             for p, v in f.parameters.items()
         ]
         d = f.diagnostics
-        status = "all clear" if d["ok"] else "failed: " + "; ".join(d.get("failures", []))
-        warns = "".join(f"<li>{html.escape(w)}</li>" for w in d.get("warnings", []))
+        said = d.get("warnings", [])
+        if not d["ok"]:
+            status = "failed: " + "; ".join(d.get("failures", []))
+        elif said:  # never "all clear" above a warning
+            status = f"the sampler's checks passed; {len(said)} warning(s) below"
+        else:
+            status = "every check passed, no warnings"
+        warns = "".join(f"<li class='warn'>{html.escape(w)}</li>" for w in said)
         priors = pages.table(
             ("parameter", "prior"),
             [
@@ -291,15 +560,46 @@ def _models_section(fits) -> str:
     return "".join(out)
 
 
+def _commit(folder) -> str:
+    """The git commit (and whether the tree has changes) of the folder, if it is in one."""
+    try:
+        run = dict(cwd=folder, capture_output=True, text=True, timeout=5, check=True)
+        head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], **run).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain"], **run).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return head + (" (with uncommitted changes)" if dirty else "")
+
+
+def _versions() -> list:
+    from importlib.metadata import PackageNotFoundError, version
+
+    out = [("python", platform.python_version())]
+    for name in ("jax", "numpyro", "arviz", "arviz-stats", "xarray", "matplotlib"):
+        try:
+            out.append((name, version(name)))
+        except PackageNotFoundError:
+            pass
+    return out
+
+
 def _provenance(best, fits, times) -> str:
     rows = [(k, f"{v:.1f} s") for k, v in times.items()]
     a = best.attrs
+    source = a.get("campaign_path") or a.get("campaign_source") or ""
+    folder = Path(source) if source else None
+    folder = folder if folder is None or folder.is_dir() else folder.parent
     info = [
+        ("written", datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")),
         ("crater_infer", __version__),
+        ("crater_infer commit", _commit(Path(__file__).parent)),
+        ("campaign commit", _commit(folder) if folder is not None and folder.is_dir() else ""),
+        *_versions(),
         ("method", a.get("method")),
         ("seed", a.get("seed")),
         ("chains x draws (warmup)", f"{a.get('chains')} x {a.get('draws')} ({a.get('warmup')})"),
     ]
+    info = [(k, v) for k, v in info if v not in ("", None)]
     return (
         "<section id='provenance'><h2>Provenance and run time</h2>"
         + pages.table(None, info)
@@ -310,4 +610,4 @@ def _provenance(best, fits, times) -> str:
 
 def _page(best, body) -> str:
     title = best.attrs.get("campaign_title") or "campaign"
-    return pages.page(f"crater_infer report: {title}", body, f"Model-selection report: {title}")
+    return pages.page(f"crater_infer report: {title}", body, "Model-selection report", title)
