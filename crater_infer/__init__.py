@@ -8,10 +8,16 @@ stay quick.
 
 import importlib
 
-from ._config import disable_compilation_cache, enable_compilation_cache, enable_x64
+from ._config import (
+    disable_compilation_cache,
+    enable_compilation_cache,
+    enable_x64,
+    quiet_progress_import,
+)
 from ._version import __version__
 
 enable_x64()
+quiet_progress_import()
 
 from . import physics  # noqa: E402
 from .campaign import Grain, Liquid, get_grain, get_liquid, predict_impact  # noqa: E402

@@ -128,3 +128,15 @@ def _repair_damaged_entries() -> None:
 
     get._crater_infer = True
     cls.get = get
+
+
+def quiet_progress_import() -> None:
+    """Import ``tqdm.auto`` (NumPyro's progress bars, and ours) without its notice that a
+    notebook lacks ipywidgets: the package draws no bar unless asked, and then a text one
+    serves. Nothing else is silenced."""
+    import contextlib
+    import warnings
+
+    with warnings.catch_warnings(), contextlib.suppress(ImportError):
+        warnings.filterwarnings("ignore", message="IProgress not found")
+        import tqdm.auto  # noqa: F401

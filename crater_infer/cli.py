@@ -9,7 +9,7 @@ import sys
 from . import physics as ph
 from .errors import InputError, Interrupted
 from .io import jsonable
-from .sampling import CALIBRATION, DEFAULTS, METHOD, METHOD_NAMES
+from .sampling import CALIBRATION, DEFAULTS, METHOD, METHOD_NAMES, command_line
 
 FAILED_DIAGNOSTICS = 3  # exit status of a fit that ran but failed its diagnostics
 
@@ -671,7 +671,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--eiv",
         action="store_true",
-        help="errors in variables: true release heights latent (needs h_err)",
+        help="errors in variables: true release heights and drop sizes latent where the "
+        "campaign gives h_err or D_err",
     )
     p.add_argument(
         "--target-accept",
@@ -836,6 +837,11 @@ def main(argv=None) -> int:
     _plain_text_where_needed()
     enable_x64()
     enable_compilation_cache()
+    with command_line():  # messages name the flags, not the Python arguments
+        return _run(args)
+
+
+def _run(args) -> int:
     try:
         if getattr(args, "json", False):  # a campaign law's print must not break the JSON
             global _OUT

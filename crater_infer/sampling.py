@@ -1,6 +1,9 @@
 """How a fit draws: the options every method reads and their defaults, in one place for the
 library (:func:`crater_infer.fit`, :func:`crater_infer.compare`) and the command line."""
 
+import contextlib
+import contextvars
+import json
 from dataclasses import dataclass
 
 METHOD_NAMES = ("nuts", "svi", "laplace")  # the methods of inference.samplers.METHODS
@@ -47,3 +50,24 @@ def observables_option(observables=None, blocks=None):
             "former name of observables; give one"
         )
     return observables if observables is not None else blocks
+
+
+_FLAGS = contextvars.ContextVar("flags", default=False)
+
+
+def option(name: str, value) -> str:
+    """An option as the user gives it, in messages: ``target_accept=0.95`` from Python,
+    ``--target-accept 0.95`` inside :func:`command_line` (the ``crater-infer`` command)."""
+    if _FLAGS.get():
+        return f"--{name.replace('_', '-')} {value}"
+    return f"{name}={json.dumps(value) if isinstance(value, str) else value}"
+
+
+@contextlib.contextmanager
+def command_line():
+    """Messages inside this block name options as command-line flags."""
+    token = _FLAGS.set(True)
+    try:
+        yield
+    finally:
+        _FLAGS.reset(token)

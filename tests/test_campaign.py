@@ -295,3 +295,15 @@ def test_zhao2015_design_is_like_the_paper():
     assert 450 <= ds.sizes["impact"] <= 550
     assert ds.D.values.min() == pytest.approx(1.4e-3) and ds.D.values.max() == pytest.approx(4.6e-3)
     assert ds.E.values.min() < 1e-7 and ds.E.values.max() > 1e-3
+
+
+def test_a_whole_column_in_the_wrong_unit_is_one_problem_not_one_a_row(tmp_path):
+    rows = "".join(f"water,glass-90um,{2 + i / 10},1e-5\n" for i in range(40))
+    path = tmp_path / "c.csv"
+    path.write_text("liquid,grain,D,E [J]\n" + rows)
+    with pytest.raises(InputError) as err:
+        load_campaign(path)
+    text = str(err.value)
+    assert text.count("\n") == 0  # one line
+    assert "rows 2 to 41, column 'D': 40 values from 2 to 5.9 m" in text
+    assert "write its header as 'D [mm]'" in text

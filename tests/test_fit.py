@@ -315,3 +315,58 @@ def test_a_law_that_misfits_is_told_by_its_residual_trends():
     assert misfits("quarter") == []
     found = misfits("sh")
     assert found and "residuals of Dc trend with the viscosity" in found[0]
+
+
+def test_messages_name_python_arguments_from_python_and_flags_from_the_command_line():
+    from crater_infer.sampling import command_line, option
+
+    assert option("target_accept", 0.95) == "target_accept=0.95"
+    assert option("method", "nuts") == 'method="nuts"'
+    with command_line():
+        assert option("target_accept", 0.95) == "--target-accept 0.95"
+        assert option("method", "nuts") == "--method nuts"
+    assert option("chains", 4) == "chains=4"  # outside the block again
+
+
+def test_a_laplace_fit_says_how_to_confirm_it_in_the_users_own_words(tmp_path, capsys):
+    from crater_infer import cli
+
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=8)
+    f = fit(ds, "sh", method="laplace", draws=50)
+    assert any('method="nuts"' in w for w in f.diagnostics["warnings"])
+    assert not any("--method" in w for w in f.diagnostics["warnings"])
+    out = tmp_path / "f.nc"
+    status = cli.main(
+        [
+            "fit",
+            str(tmp_path / "c"),
+            "--model",
+            "sh",
+            "--method",
+            "laplace",
+            "--draws",
+            "50",
+            "--out",
+            str(out),
+        ]
+    )
+    said = capsys.readouterr()
+    text = said.out + said.err
+    assert status == 0 and "--method nuts" in text and 'method="nuts"' not in text
+
+
+@pytest.mark.slow
+def test_errors_in_variables_takes_drop_sizes_from_imaging_errors(tmp_path):
+    # drops measured to 10% (D_err): without eiv the size error leaks into the craters'
+    # scatter; with it each drop's true size is latent and the scatter is the true 5%
+    ds, _ = campaign(tmp_path, keep=("Dc",), noise={"D_rel": 0.1}, seed=5)
+    assert np.allclose(ds.D_err.values / ds.D.values, 0.1)
+    plain = fit(ds, "sh", method="laplace", draws=300)
+    assert plain.parameters["sigma_Dc"]["hdi_low"] > 0.06
+    result = fit(ds, "sh", eiv=True, chains=2, draws=500, warmup=300)
+    s = result.parameters["sigma_Dc"]
+    assert s["hdi_low"] <= 0.05 <= s["hdi_high"]
+    assert result.parameters["beta"]["hdi_low"] <= 0.17 <= result.parameters["beta"]["hdi_high"]
+    post = result.datatree.posterior
+    assert post["D_true"].sizes["eiv_size"] == ds.sizes["impact"]
+    assert result.diagnostics["divergences"] == 0

@@ -208,7 +208,7 @@ def _dataset(table, num, kin, liquid, grain) -> xr.Dataset:
     names, props, sources = liquid
     gnames, gprops, gsources = grain
     data = {"D": num["D"], "E": kin["E"], "U": kin["U"], "h": kin["h"], **props, **gprops}
-    for name in (*ph.sizes(), *(f"{n}_err" for n in ph.sizes()), "h_err"):
+    for name in (*ph.sizes(), *(f"{n}_err" for n in ph.sizes()), "h_err", "D_err"):
         if name in num:
             data[name] = num[name]
     coords = {"liquid": ("impact", names.astype(str)), "grain": ("impact", gnames.astype(str))}

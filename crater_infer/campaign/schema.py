@@ -25,6 +25,7 @@ IMPACT_COLUMNS = {
     **{o.name: o.quantity for o in _SIZES},
     **{f"{o.name}_err": o.quantity for o in _SIZES if o.err_plausible is not None},
     "h_err": "length",
+    "D_err": "length",  # the drop size's error (imaging): with eiv, a latent true D
     "rho": "density",
     "sigma": "surface tension",
     "eta": "viscosity",
@@ -64,6 +65,7 @@ PLAUSIBLE = {
     **{o.name: (*o.plausible, o.unit) for o in _SIZES},
     **{f"{o.name}_err": (*o.err_plausible, o.unit) for o in _SIZES if o.err_plausible},
     "h_err": (0, 100.0, "cm"),
+    "D_err": (0, 0.005, "mm"),
     "d_grain": (1e-7, 0.01, "um"),
     "rho": (300.0, 5000.0, "kg/m^3"),
     "rho_grain": (300.0, 20000.0, "kg/m^3"),
@@ -76,7 +78,7 @@ PLAUSIBLE = {
         for k, r in ((o.name, o.plausible), (f"{o.name}_err", o.err_plausible))
     },
 }
-ZERO_ALLOWED = {"h_err", *(f"{o.name}_err" for o in _MEASURED if o.err_plausible)}
+ZERO_ALLOWED = {"h_err", "D_err", *(f"{o.name}_err" for o in _MEASURED if o.err_plausible)}
 TRANSITION_D_TOLERANCE = 0.02  # relative: a transition's D matches impacts within 2%
 
 # what each column means, for messages that must tell D from d_grain, Dc from dc

@@ -23,6 +23,7 @@ DEFAULT_NOISE = {
     "resolution_plane": 20e-6,  # profilometer resolution in the plane [m] (Zhao et al. 2015)
     "resolution_depth": 0.4e-6,  # profilometer resolution in depth [m]
     "h_rel": 0.0,  # relative uncertainty of release heights (> 0 writes an h_err column)
+    "D_rel": 0.0,  # relative uncertainty of drop sizes (> 0 writes a D_err column)
 }
 # Marble bounce window (depths are visible only then), as fractions of E*: for a 3.1 mm
 # water drop on 90 um beads the paper sees bouncing from 1.9e-6 J, E* being about 5e-5 J.
@@ -220,9 +221,13 @@ def simulate(
     h_true = t.h.to_numpy()
     if nz["h_rel"] > 0:
         h_true = h_true * np.exp(rng.normal(0, nz["h_rel"], n))
-    U = np.asarray(ph.velocity_from_height(h_true, t.D.to_numpy(), t.rho.to_numpy()))
-    E = np.asarray(ph.impact_energy(U, t.D.to_numpy(), t.rho.to_numpy()))
-    x = ph.Impact(E=E, **{c: t[c].to_numpy() for c in ph.impact.FIELDS if c != "E"})
+    D_true = t.D.to_numpy()
+    if nz["D_rel"] > 0:  # drawn after the heights: a campaign without it is unchanged
+        D_true = D_true * np.exp(rng.normal(0, nz["D_rel"], n))
+    U = np.asarray(ph.velocity_from_height(h_true, D_true, t.rho.to_numpy()))
+    E = np.asarray(ph.impact_energy(U, D_true, t.rho.to_numpy()))
+    fields = {c: t[c].to_numpy() for c in ph.impact.FIELDS if c not in ("E", "D")}
+    x = ph.Impact(E=E, D=D_true, **fields)
     log = {k: np.asarray(v) for k, v in ph.log_observables(the_law, truth, x, width=width).items()}
     log_estar, ok = (np.asarray(a) for a in ph.log_transition_energy(the_law, truth, x))
     if not ok.all():
@@ -260,6 +265,8 @@ def simulate(
     )
     if nz["h_rel"] > 0:
         impacts["h_err"] = nz["h_rel"] * t.h.to_numpy()
+    if nz["D_rel"] > 0:  # the recorded D is the nominal one, as h is
+        impacts["D_err"] = nz["D_rel"] * t.D.to_numpy()
     for o in _users():  # after every shipped draw: the shipped columns stay as they were
         value = np.exp(log[o.name] + rng.normal(0, nz[o.scatter], n))
         impacts[o.name] = np.where(below, value, np.nan) if o.below_estar else value
@@ -289,7 +296,7 @@ def simulate(
     return impacts, transitions, record
 
 
-_MM_COLUMNS = ("D", "h", *ph.SIZES, *(f"{n}_err" for n in ph.SIZES), "h_err")
+_MM_COLUMNS = ("D", "h", *ph.SIZES, *(f"{n}_err" for n in ph.SIZES), "h_err", "D_err")
 
 
 def _csv(table: pd.DataFrame, mm_columns) -> str:

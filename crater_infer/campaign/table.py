@@ -39,6 +39,11 @@ class Problems:
             where += f", column {column!r}"
         self.items.append(f"{where}: {message}")
 
+    def add_rows(self, rows, column, message):
+        """One problem shared by many rows (a column in the wrong unit)."""
+        span = f"rows {rows[0]} to {rows[-1]}" if len(rows) > 2 else f"rows {rows[0]}, {rows[1]}"
+        self.items.append(f"{self.path}, {span}, column {column!r}: {message}")
+
     def raise_if_any(self):
         if self.items:
             n = len(self.items)
@@ -327,6 +332,7 @@ def numbers(table: Table, name: str, kind: str, problems: Problems) -> np.ndarra
     out = np.full(len(table.rows), np.nan)
     factor = table.units.get(name, 1.0)
     unit = PLAUSIBLE.get(name, (None, None, None))[2]
+    slips = []  # (row, cell, SI value, why implausible)
     for i, (row, cell) in enumerate(zip(table.rows, table.columns[name])):
         if cell is None:
             continue
@@ -357,16 +363,28 @@ def numbers(table: Table, name: str, kind: str, problems: Problems) -> np.ndarra
             continue
         reason = implausible(name, si)
         if reason:
-            problems.add(
-                row,
-                name,
-                f"{cell} means {si:g} {si_unit(name)}, {reason}, almost surely a unit "
-                f"slip; if the column is in {unit}, "
-                f"write its header as '{name} [{unit}]'",
-            )
+            slips.append((row, cell, si, reason))
             continue
         out[i] = si
+    fix = (
+        f"almost surely a unit slip; if the column is in {unit}, "
+        f"write its header as '{name} [{unit}]'"
+    )
+    if len(slips) > MANY_SLIPS:  # a column in the wrong unit: one problem, not one a row
+        rows = [r for r, *_ in slips]
+        si = [v for _, _, v, _ in slips]
+        problems.add_rows(
+            rows,
+            name,
+            f"{len(rows)} values from {min(si):g} to {max(si):g} {si_unit(name)}, "
+            f"{slips[0][3]}, {fix}",
+        )
+    for row, cell, si, reason in slips if len(slips) <= MANY_SLIPS else ():
+        problems.add(row, name, f"{cell} means {si:g} {si_unit(name)}, {reason}, {fix}")
     return out
+
+
+MANY_SLIPS = 3  # implausible values in one column said together beyond this many
 
 
 def require(table: Table, problems: Problems, names, hint: str) -> None:

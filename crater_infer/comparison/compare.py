@@ -23,7 +23,7 @@ from ..errors import InputError
 from ..inference import fit, laplace_log_evidence
 from ..inference.diagnostics import misfit_checks
 from ..io import jsonable, write_result
-from ..sampling import DEFAULTS, METHOD, observables_option
+from ..sampling import DEFAULTS, METHOD, observables_option, option
 from .evidence import log_evidence
 from .logo import group_labels, logo
 from .loo import NEGLIGIBLE, loo_with_refits
@@ -349,7 +349,7 @@ def compare(
     if failed:
         text += (
             f" Not judged: {', '.join(failed)}, whose fit failed its diagnostics; "
-            "refit (more warmup and draws, --target-accept 0.95) before ranking it."
+            f"refit (more warmup and draws, {option('target_accept', 0.95)}) before ranking it."
         )
     return Comparison(
         observables, ranked, bayes_factors, best, text, fits, time.perf_counter() - t0, notes

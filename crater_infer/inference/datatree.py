@@ -156,7 +156,9 @@ def build_datatree(
         "z_liquid": ["liquid"],
         "z_grain": ["grain"],
         "h_z": ["eiv_row"],
-        "E_true": ["eiv_row"],
+        "D_z": ["eiv_size"],
+        "D_true": ["eiv_size"],
+        "E_true": ["eiv_impact"],
     }
     coords = {"liquid": list(problem.labels["liquid"]), "grain": list(problem.labels["grain"])}
     groups = {

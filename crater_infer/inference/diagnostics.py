@@ -7,6 +7,7 @@ import numpy as np
 
 from .. import physics as ph
 from ..campaign.schema import MEANINGS
+from ..sampling import option
 
 HDI_PROB = 0.94
 R_HAT_MAX = 1.01  # above it a warning
@@ -42,6 +43,7 @@ def diagnose(dt, names, method, mode_converged, sensitive=True):
     (``sensitive``: with the power-scaling sensitivity to the prior and the likelihood)."""
     params = summarise(dt, [n for n in names if n in dt.posterior])
     warnings, failures = [], []
+    pooled = any(str(n).startswith("tau_") for n in dt.posterior.data_vars)
     divergences = 0
     r_hats = [p["r_hat"] for p in params.values() if math.isfinite(p["r_hat"])]
     ess = [p["ess_bulk"] for p in params.values() if math.isfinite(p["ess_bulk"])]
@@ -57,12 +59,13 @@ def diagnose(dt, names, method, mode_converged, sensitive=True):
             n_draws = dt.posterior.sizes["chain"] * dt.posterior.sizes["draw"]
             (failures if divergences > DIVERGENT_FAIL * n_draws else warnings).append(
                 f"{divergences} divergent transitions: raise target_accept "
-                "(--target-accept 0.95) or reparametrise (e.g. drop pooling)"
+                f"({option('target_accept', 0.95)})"
+                + (" or drop the partial pooling" if pooled else " or tighten the priors")
             )
         if dt.posterior.sizes["chain"] == 1:
             warnings.append(
                 "one chain: R-hat, whether chains agree, is undefined and was not checked; "
-                "run 2 or more chains (--chains 4)"
+                f"run 2 or more chains ({option('chains', 4)})"
             )
         if r_hats and max(r_hats) > R_HAT_MAX:
             worst = max(params, key=lambda n: params[n]["r_hat"])
@@ -86,7 +89,7 @@ def diagnose(dt, names, method, mode_converged, sensitive=True):
     else:
         warnings.append(
             f"{method} is an approximation: intervals are Gaussian in the "
-            "unconstrained space; confirm with --method nuts"
+            f"unconstrained space; confirm with {option('method', 'nuts')}"
         )
     found = sensitivity(dt) if sensitive else {}
     warnings += sensitivity_checks(found)

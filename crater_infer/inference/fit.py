@@ -98,8 +98,9 @@ def fit(
     measured. ``priors`` overrides the defaults (and those of ``campaign.toml``);
     ``observables`` fits only those (e.g. ``("Dc",)``; ``blocks``, the option's former
     name, is accepted too). ``likelihood`` is ``lognormal`` or ``student``; ``pool`` any
-    of ``liquid``, ``grain`` (partial pooling of the prefactor); ``eiv`` makes true release heights
-    latent where the campaign gives ``h_err``. NUTS draws at most ``draws`` per chain and
+    of ``liquid``, ``grain`` (partial pooling of the prefactor); ``eiv`` makes the true
+    release heights and drop sizes latent where the campaign gives ``h_err`` or ``D_err``
+    (the energy follows them). NUTS draws at most ``draws`` per chain and
     stops earlier once the Monte Carlo standard error of every posterior mean is below
     ``mcse`` times its sd (``mcse=None`` draws them all). ``widths`` pads observation
     blocks to at least so many rows (see :func:`crater_infer.models.data.build_data`), so

@@ -13,6 +13,7 @@ from ..campaign.load import known_parameters
 from ..errors import InputError
 from ..models import ModelData, ModelSpec, blocks_of, build_data, crater_model, resolve_priors
 from ..models.laws import check_law
+from ..sampling import option
 
 
 @dataclass
@@ -81,8 +82,8 @@ def build_problem(
         groups = sorted(set(ds[label].values.astype(str)))
         if len(groups) < 2:
             raise InputError(
-                f"--pool {label}: the campaign has one {label} ({groups[0]}); partial pooling "
-                f"needs at least two {label}s to pool over: leave out --pool {label}"
+                f"{option('pool', label)}: the campaign has one {label} ({groups[0]}); partial "
+                f"pooling needs at least two {label}s to pool over: leave out the pooling"
             )
     if law.origin != ph.laws.SHIPPED:
         # a user's law is checked on this campaign's impacts before any sampling

@@ -191,6 +191,8 @@ def _build_transforms(problem) -> Transforms:
         init[f"z_{group}"] = jnp.zeros(getattr(problem.data.groups, group).ids.shape[0])
     if problem.spec.eiv and problem.data.eiv.idx.shape[0]:
         init["h_z"] = jnp.zeros(problem.data.eiv.idx.shape[0])
+    if problem.spec.eiv and problem.data.eiv.D_idx.shape[0]:
+        init["D_z"] = jnp.zeros(problem.data.eiv.D_idx.shape[0])
     z = jax.jit(lambda v, d, o: unconstrain_fn(model, (d,), {"obs": o}, v))(
         init, problem.data, problem.obs
     )

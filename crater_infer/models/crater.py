@@ -99,6 +99,32 @@ def _positive(log_mu, scale, spec):
     return dist.LogNormal(log_mu, scale)
 
 
+def _true_inputs(lat, x):
+    """Errors in variables: the impacts ``x`` at their latent true release heights and drop
+    sizes (each a log-normal about the measured value with its error), the energy following
+    them (``E_true``; ``D_true``)."""
+    D, h_at = x.D, lat.h_at
+    if lat.D_idx.shape[0]:
+        with numpyro.plate("eiv_sizes", lat.D_idx.shape[0]):
+            z = numpyro.sample("D_z", dist.Normal(0.0, 1.0))
+        D_true = x.D[lat.D_idx] * jnp.exp(lat.D_rel * z)
+        D = D.at[lat.D_idx].set(D_true)
+        numpyro.deterministic("D_true", D_true)
+    if lat.idx.shape[0]:
+        with numpyro.plate("eiv_rows", lat.idx.shape[0]):
+            z = numpyro.sample("h_z", dist.Normal(0.0, 1.0))
+        h_at = h_at.at[lat.h_pos].set(lat.h * jnp.exp(lat.rel * z))
+    rows = lat.rows
+    D_r, rho_r, E_r = D[rows], x.rho[rows], x.E[rows]
+    E_true = jnp.where(
+        lat.from_h,
+        ph.energy_from_height(h_at, D_r, rho_r),
+        jnp.where(lat.from_U, E_r * (D_r / x.D[rows]) ** 3, E_r),  # U kept, the mass true
+    )
+    numpyro.deterministic("E_true", E_true)
+    return x._replace(D=D, E=x.E.at[rows].set(E_true))
+
+
 def crater_model(data: ModelData, obs=None, *, spec: ModelSpec, priors: dict):
     """NumPyro model of a campaign; ``obs=None`` draws predictive observations."""
     obs = obs or {}
@@ -109,15 +135,8 @@ def crater_model(data: ModelData, obs=None, *, spec: ModelSpec, priors: dict):
         p[name] = numpyro.sample(name, d) if d is not None else jnp.asarray(priors[name]["value"])
 
     x = data.impacts
-    if spec.eiv and data.eiv.idx.shape[0]:
-        with numpyro.plate("eiv_rows", data.eiv.idx.shape[0]):
-            z = numpyro.sample("h_z", dist.Normal(0.0, 1.0))
-        idx = data.eiv.idx
-        h_true = data.eiv.h * jnp.exp(data.eiv.rel * z)
-        D, rho = x.D[idx], x.rho[idx]
-        E_true = ph.energy_from_height(h_true, D, rho)
-        x = x._replace(E=x.E.at[idx].set(E_true))
-        numpyro.deterministic("E_true", E_true)
+    if spec.eiv and data.eiv.rows.shape[0]:
+        x = _true_inputs(data.eiv, x)
 
     p_imp, p_cfg = dict(p), dict(p)
     if spec.pool:

@@ -78,11 +78,22 @@ class Groups(NamedTuple):
 
 
 class LatentHeights(NamedTuple):
-    """Errors in variables: the impacts whose release heights are uncertain."""
+    """Errors in variables: the impacts whose release heights (``idx``, ``h``, ``rel``: the
+    relative error) or drop sizes (``D_idx``, ``D_rel``) are uncertain; ``rows``, every
+    impact with either, where the energy follows the true values: from the true height and
+    size where E came from h (``from_h``, with ``h_at`` the height there), as the true
+    size's mass where it came from U (``from_U``), unchanged where it was given."""
 
     idx: object
     h: object
     rel: object
+    D_idx: object
+    D_rel: object
+    rows: object
+    h_pos: object  # where each of ``idx`` sits in ``rows``
+    from_h: object
+    from_U: object
+    h_at: object
 
 
 class ModelData(NamedTuple):
@@ -204,16 +215,30 @@ def _transitions(ds, configs, pad):
 
 
 def _latent_heights(ds):
-    if "h_err" not in ds:
+    if "h_err" not in ds and "D_err" not in ds:
         raise InputError(
-            "errors in variables needs release-height errors: add an h_err "
-            "column (with h) to the campaign"
+            "errors in variables needs release-height or drop-size errors: add an h_err "
+            "column (with h) or a D_err column (each drop's size error) to the campaign"
         )
-    idx = np.flatnonzero(np.isfinite(ds.h_err.values) & (ds.energy_from.values == "h"))
+    n = ds.sizes["impact"]
+    h_err = ds.h_err.values if "h_err" in ds else np.full(n, np.nan)
+    D_err = ds.D_err.values if "D_err" in ds else np.full(n, np.nan)
+    source = ds.energy_from.values
+    idx = np.flatnonzero(np.isfinite(h_err) & (source == "h"))
+    D_idx = np.flatnonzero(np.isfinite(D_err) & (D_err > 0))
+    rows = np.union1d(idx, D_idx).astype(int)
+    h = ds.h.values
     return LatentHeights(
         jnp.asarray(idx),
-        jnp.asarray(ds.h.values[idx]),
-        jnp.asarray(ds.h_err.values[idx] / ds.h.values[idx]),
+        jnp.asarray(h[idx]),
+        jnp.asarray(h_err[idx] / h[idx]),
+        jnp.asarray(D_idx),
+        jnp.asarray(D_err[D_idx] / ds.D.values[D_idx]),
+        jnp.asarray(rows),
+        jnp.asarray(np.searchsorted(rows, idx)),
+        jnp.asarray(source[rows] == "h"),
+        jnp.asarray(source[rows] == "U"),
+        jnp.asarray(np.where(source[rows] == "h", h[rows], 1.0)),
     )
 
 

@@ -16,7 +16,7 @@ from .priors import DEFAULT_PRIORS, check_prior
 # parameters and observables, and the command line's options of ``predict``
 RESERVED = set(ph.impact.FIELDS) | {"U", "h", "marble_width", *ph.OBSERVABLES}
 RESERVED |= {n for n in DEFAULT_PRIORS if n not in ph.SHARED_CONSTANTS}
-RESERVED |= {"liquid", "grain", "model", "json", "width", "help", "h_z", "E_true"}
+RESERVED |= {"liquid", "grain", "model", "json", "width", "help", "h_z", "E_true", "D_z", "D_true"}
 
 # three impacts spanning a campaign: a 1.4 mm water drop at 1 uJ on 45 um beads, a 3.1 mm
 # one at 60 uJ on 90 um beads, a 4.6 mm glycerol drop at 2 mJ on 725 um beads

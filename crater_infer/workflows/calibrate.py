@@ -204,7 +204,7 @@ def _observed(design, impacts, transitions, blocks):
     calibration must cover every draw of the prior.
     """
     measured = [n for n, o in ph.OBSERVABLES.items() if o.table == "impacts"]
-    drop = (*measured, *(f"{n}_err" for n in ph.SIZES), "h_err")
+    drop = (*measured, *(f"{n}_err" for n in ph.SIZES), "h_err", "D_err")
     ds = design.drop_vars([v for v in drop if v in design])
     for b in ph.SIZES:
         if b in blocks:
