@@ -112,7 +112,12 @@ def _si(ax):
 
 
 def _bands(ax):
-    return [c for c in ax.collections if isinstance(c, PolyCollection)]
+    """The law's posterior bands (not the wider bands of new measurements)."""
+    return [c for c in ax.collections if isinstance(c, PolyCollection) and c.get_gid() != "scatter"]
+
+
+def _spreads(ax):
+    return [c for c in ax.collections if c.get_gid() == "scatter"]
 
 
 def _inside(band, xs, ys):
@@ -150,6 +155,15 @@ def test_crater_diameter_has_the_campaigns_points_and_each_curve_inside_its_band
         lo = np.interp(np.log(x), np.log(verts[:60, 0]), verts[:60, 1])
         assert np.all(y >= lo * (1 - 1e-9))
         assert _inside(band, x[1:-1], y[1:-1]).mean() > 0.9
+    # the wider band of new measurements: one per curve, holding about 94% of the points
+    spreads = [s for ax in axes for s in _spreads(ax)]
+    assert len(spreads) == len(bands)
+    held = []
+    for ax in axes:
+        pts = _points(ax)
+        paths = [s.get_paths()[0] for s in _spreads(ax)]
+        held += [any(p.contains_point(q) for p in paths) for q in pts]
+    assert 0.85 < np.mean(held) <= 1.0
     plt.close(fig)
 
 

@@ -150,11 +150,39 @@ def add_law(law: Law, replace: bool = False) -> Law:
     return law
 
 
+def densities(law: Law) -> str:
+    """Which density the law's D_c depends on at a given impact energy, read from the law
+    itself (its gradient in ρ and ρ_g at a water drop on glass beads): ``ρ (liquid)``,
+    ``ρ_g (bed)``, both or none."""
+    import jax
+
+    x = Impact.of(
+        E=1e-5,
+        D=3.1e-3,
+        rho=998.2,
+        sigma=0.0727,
+        eta=1.0e-3,
+        d_grain=9e-5,
+        rho_grain=2520.0,
+        phi=0.6,
+    )
+    p = {n: jnp.asarray(q.default, dtype=jnp.float64) for n, q in law.params.items()}
+
+    def log_dc(rho, rho_grain):
+        return jnp.sum(law.log_diameter(p, x._replace(rho=rho, rho_grain=rho_grain)))
+
+    g = jax.grad(log_dc, argnums=(0, 1))(x.rho, x.rho_grain)
+    elasticity = (float(jnp.sum(g[0] * x.rho)), float(jnp.sum(g[1] * x.rho_grain)))
+    # d ln D_c / d ln ρ: a density that cancels (sh-derived's ρ) leaves rounding alone
+    used = [n for n, e in zip(("ρ (liquid)", "ρ_g (bed)"), elasticity) if abs(e) > 1e-9]
+    return " and ".join(used) or "none"
+
+
 def law_table() -> str:
     """The shipped laws as a Markdown table (the README's, which a test keeps in step)."""
     rows = [
-        "| law | D_c | parameters: default; prior | pooled prefactor | reference |",
-        "|---|---|---|---|---|",
+        "| law | D_c | density | parameters: default; prior | pooled prefactor | reference |",
+        "|---|---|---|---|---|---|",
     ]
     for law in LAWS.values():
         if law.origin != SHIPPED:
@@ -164,7 +192,7 @@ def law_table() -> str:
             for n, p in law.params.items()
         )
         rows.append(
-            f"| `{law.name}` | {law.formula} | {params} | "
+            f"| `{law.name}` | {law.formula} | {densities(law)} | {params} | "
             f"{'`' + law.prefactor + '`' if law.prefactor else '-'} | {law.reference} |"
         )
     return "\n".join(rows)

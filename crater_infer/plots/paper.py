@@ -20,17 +20,37 @@ from .common import (
 from .grid import label_panels, panels
 
 
-def law_curve(fit, config: ph.Impact, E):
-    """(median, low, high) of D_c [m] over energies ``E`` [J] for one configuration."""
+def law_draws(fit, config: ph.Impact, E):
+    """ln D_c [ln m] of posterior draws (rows) over energies ``E`` [J] (columns) for one
+    configuration."""
     import jax
 
     law = ph.get_law(fit.spec.law)
     draws = posterior_draws(fit, list(law.param_names))
     x = config._replace(E=np.asarray(E, dtype=float))
+    return np.asarray(jax.vmap(law.log_diameter, in_axes=(0, None))(draws, x))
 
-    log_Dc = np.asarray(jax.vmap(law.log_diameter, in_axes=(0, None))(draws, x))
-    q = np.exp(np.quantile(log_Dc, (0.5, *BAND), axis=0))
+
+def law_curve(fit, config: ph.Impact, E):
+    """(median, low, high) of D_c [m] over energies ``E`` [J] for one configuration."""
+    q = np.exp(np.quantile(law_draws(fit, config, E), (0.5, *BAND), axis=0))
     return q[0], q[1], q[2]
+
+
+Z94 = 1.8807936081512509  # the standard normal's 97th percentile: a central 94% interval
+
+
+def scatter_band(fit, block, log_draws):
+    """(low, high) of a new measurement's 94% interval from the law's draws ``log_draws``
+    (ln values, draws by points) and the fitted scatter ``sigma_<block>`` (normal in logs);
+    None where the fit has no such scatter."""
+    name = f"sigma_{block}"
+    if name not in fit.datatree["posterior"]:
+        return None
+    sigma = posterior_draws(fit, [name])[name]
+    sd = np.sqrt(log_draws.var(0) + np.mean(sigma**2))
+    mean = log_draws.mean(0)
+    return np.exp(mean - Z94 * sd), np.exp(mean + Z94 * sd)
 
 
 MAX_SIZES = 4  # distinct drop sizes of a liquid on a bed drawn one curve each
@@ -136,10 +156,16 @@ def _per_liquid(fit, block, n_energies, band, ylabel, title, extra=()):
     return fig
 
 
-def _band_handle(label):
+def _band_handle(label, alpha=0.35):
     from matplotlib.patches import Patch
 
-    return Patch(facecolor=BED_COLOUR, alpha=0.35, label=label)
+    return Patch(facecolor=BED_COLOUR, alpha=alpha, label=label)
+
+
+BANDS = [  # what the two bands of a curve are
+    _band_handle("94% posterior band of the law"),
+    _band_handle("94% of new measurements (law and fitted scatter)", alpha=0.12),
+]
 
 
 def crater_diameter(fit):
@@ -149,9 +175,15 @@ def crater_diameter(fit):
     k, _ = energy_unit(x.E)
 
     def band(ax, config, E, colour, ls):
-        mid, lo, hi = law_curve(fit, config, E)
-        ax.fill_between(E * k, lo * MM, hi * MM, color=colour, alpha=0.3, lw=0)
-        ax.plot(E * k, mid * MM, color=colour, lw=1.2, ls=ls)
+        log_Dc = law_draws(fit, config, E)
+        mid, lo, hi = np.exp(np.quantile(log_Dc, (0.5, *BAND), axis=0)) * MM
+        spread = scatter_band(fit, "Dc", log_Dc)
+        if spread is not None:
+            ax.fill_between(
+                E * k, *(b * MM for b in spread), color=colour, alpha=0.12, lw=0, gid="scatter"
+            )
+        ax.fill_between(E * k, lo, hi, color=colour, alpha=0.35, lw=0, gid="law")
+        ax.plot(E * k, mid, color=colour, lw=1.2, ls=ls)
 
     return _per_liquid(
         fit,
@@ -160,7 +192,7 @@ def crater_diameter(fit):
         band,
         "crater diameter $D_c$ [mm]",
         f"{fit.spec.law}: crater diameter against impact energy",
-        extra=[_band_handle("94% posterior band of the law")],
+        extra=BANDS,
     )
 
 
@@ -193,27 +225,32 @@ def collapse(fit, ax=None):
     for rows, D, _ in _curves(x, liquid, grain, idx):
         config = _config(x, rows, D)
         E = grid * config.rho[0] * ph.G * D**4
-        curves.append((rows, [q / D for q in law_curve(fit, config, E)]))
+        log_y = law_draws(fit, config, E) - np.log(D)  # ln(D_c/D) of each draw
+        curves.append((rows, np.exp(np.quantile(log_y, (0.5, *BAND), axis=0)), log_y))
     one = all(np.allclose(c[1], curves[0][1], rtol=1e-6) for c in curves)
     extra = []
     if one:  # the law collapses: one line, its slope the law's exponent of Π
         mid, lo, hi = curves[0][1]
+        spread = scatter_band(fit, "Dc", curves[0][2])
+        if spread is not None:
+            ax.fill_between(grid, *spread, color=BED_COLOUR, alpha=0.12, lw=0, gid="scatter")
         slope = float(np.polyfit(np.log(grid), np.log(mid), 1)[0])
         text = f"slope {slope:.3f}"
         if "beta" in fit.datatree["posterior"]:
             b = posterior_draws(fit, ["beta"], n=4000)["beta"]
             b_lo, b_hi = np.quantile(b, BAND)
             text = f"slope β = {slope:.3f} (94%: {b_lo:.3f} to {b_hi:.3f})"
-        ax.fill_between(grid, lo, hi, color=BED_COLOUR, alpha=0.35, lw=0)
-        (line,) = ax.plot(grid, mid, color="0.15", lw=1.3)
-        extra = [_curve_handle("0.15", "", "-", f"{fit.spec.law}: median, {text}")]
-        extra.append(_band_handle("94% posterior band"))
+        ax.fill_between(grid, lo, hi, color=BED_COLOUR, alpha=0.35, lw=0, gid="law")
+        ax.plot(grid, mid, color="0.15", lw=1.3)
+        extra = [_curve_handle("0.15", "", "-", f"{fit.spec.law}: median, {text}"), *BANDS]
     else:
-        for rows, (mid, lo, hi) in curves:
+        for rows, (mid, lo, hi), _ in curves:
             inside = (grid >= pi[rows].min()) & (grid <= pi[rows].max())
             inside |= np.isclose(grid, pi[rows].min()) | np.isclose(grid, pi[rows].max())
             colour = style.colours[liquid[rows[0]]]
-            ax.fill_between(grid[inside], lo[inside], hi[inside], color=colour, alpha=0.2, lw=0)
+            ax.fill_between(
+                grid[inside], lo[inside], hi[inside], color=colour, alpha=0.25, lw=0, gid="law"
+            )
             ax.plot(grid[inside], mid[inside], color=colour, lw=1)
         extra = [
             _curve_handle(BED_COLOUR, "", "-", f"{fit.spec.law}: each liquid, bed and size"),
@@ -411,7 +448,13 @@ def residue(fit):
         curves, e_star = (np.asarray(a) for a in curves_of(draws, config, E))
         lo, mid, hi = np.quantile(curves, (BAND[0], 0.5, BAND[1]), axis=0) * MM
         below = E <= np.median(e_star) if with_estar else np.ones(E.size, bool)
-        ax.fill_between(E[below] * k, lo[below], hi[below], color=colour, alpha=0.3, lw=0)
+        spread = scatter_band(fit, "Dg", np.log(curves))
+        if spread is not None:
+            s_lo, s_hi = (b[below] * MM for b in spread)
+            ax.fill_between(E[below] * k, s_lo, s_hi, color=colour, alpha=0.12, lw=0, gid="scatter")
+        ax.fill_between(
+            E[below] * k, lo[below], hi[below], color=colour, alpha=0.35, lw=0, gid="law"
+        )
         ax.plot(E[below] * k, mid[below], color=colour, lw=1.2, ls=ls)
         if with_estar and not below.all():
             ax.plot(E[~below] * k, mid[~below], color=colour, lw=0.7, ls=":")
@@ -419,7 +462,7 @@ def residue(fit):
             j = int(below.sum()) - 1
             ax.plot([E[j] * k], [mid[j]], "|", color=colour, ms=9, mew=1.5)
 
-    extra = [_band_handle("94% posterior band of the law")]
+    extra = list(BANDS)
     if with_estar:
         extra.append(_curve_handle(BED_COLOUR, "|", ":", "above the median E* (|)"))
     return _per_liquid(

@@ -420,6 +420,9 @@ def _impacts_section(best) -> str:
     h = np.asarray(const["h"].values) if "h" in const else np.full(x.E.size, np.nan)
     row = np.asarray(const["file_row"].values) if "file_row" in const else np.arange(x.E.size)
     free_fall = x.E / (x.rho * np.pi / 6 * x.D**3 * ph.G * h)  # E / mgh: below 1 with drag
+    We = np.asarray(ph.weber(U, x.D, x.rho, x.sigma))
+    Re = np.asarray(ph.reynolds(U, x.D, x.rho, x.eta))
+    Pi = np.asarray(ph.pi_group(x.E, x.D, x.rho))
     below = _below_estar(best)
     k, e_unit = plots.common.energy_unit(x.E)
     rows = [
@@ -432,9 +435,9 @@ def _impacts_section(best) -> str:
             f"{U[i]:.3g}",
             f"{x.E[i] * k:.4g}",
             "-" if not np.isfinite(free_fall[i]) else f"{free_fall[i]:.3f}",
-            f"{ph.weber(U[i], x.D[i], x.rho[i], x.sigma[i]):.3g}",
-            f"{ph.reynolds(U[i], x.D[i], x.rho[i], x.eta[i]):.3g}",
-            f"{ph.pi_group(x.E[i], x.D[i], x.rho[i]):.3g}",
+            f"{We[i]:.3g}",
+            f"{Re[i]:.3g}",
+            f"{Pi[i]:.3g}",
             "-" if below is None else f"{below[i]:.2f}",
         )
         for i in range(x.E.size)
