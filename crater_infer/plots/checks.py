@@ -205,16 +205,24 @@ def pair(fit, var_names=None):
         extra = [n for n in ("A", "phi_c", "alpha", "C1", "C2") if n in posterior]
         var_names = [*ph.get_law(fit.spec.law).param_names, *extra][:6]
     with quiet_arviz():
-        pc = azp.plot_pair(fit.datatree, var_names=list(var_names), backend="matplotlib")
+        side = 1.7 * len(var_names) + 0.6  # panels that print at their size
+        pc = azp.plot_pair(
+            fit.datatree,
+            var_names=list(var_names),
+            backend="matplotlib",
+            figure_kwargs={"figsize": (side, side)},
+        )
     fig = pc.get_viz("figure")
     for ax in fig.axes:
         ax.xaxis.label.set_fontsize(11)
         ax.yaxis.label.set_fontsize(11)
         ax.tick_params(labelsize=8)
-    fig.suptitle(
+    top = max(ax.get_position().y1 for ax in fig.axes if ax.axison)
+    fig.suptitle(  # just above the first panel (ArviZ leaves room above the diagonal)
         f"{fit.spec.law}: posterior draws of each pair of constants (how they trade off)",
         fontsize=10,
-        y=1.02,
+        y=top + 0.03,
+        va="bottom",
     )
     return fig
 
