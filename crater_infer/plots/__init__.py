@@ -3,9 +3,10 @@
 Each function takes a fit (:func:`crater_infer.fit` or :func:`crater_infer.load_fit`) and
 returns a matplotlib figure. Points are the campaign's measurements, one colour per liquid
 and one marker per bed, the same in every figure of a campaign (:class:`Style`); lines are
-posterior medians and bands the 94% equal-tailed posterior intervals of the law (the
-constants' uncertainty, not the measurement scatter); axes are logarithmic where the paper's
-are. matplotlib is imported on first use.
+posterior medians, the darker bands the 94% equal-tailed posterior intervals of the law (the
+constants' uncertainty) and the lighter ones where 94% of new measurements fall (with the
+fitted scatter); lengths are in mm, energies in µJ, mJ or J by range; axes are logarithmic
+where the paper's are. matplotlib is imported on first use.
 """
 
 from .calibration import calibration
