@@ -63,6 +63,21 @@ class Style:
         out = [dot("o", c, n) for n, c in self.colours.items()] if liquids else []
         return out + [dot(m, BED_COLOUR, n) for n, m in self.markers.items()]
 
+    def scatter(self, ax, x, y, liquids, grains) -> None:
+        """The points (x, y), one collection per liquid and bed in its colour and marker."""
+        for liq, bed in sorted(set(zip(liquids, grains))):
+            keep = (liquids == liq) & (grains == bed)
+            ax.scatter(
+                x[keep],
+                y[keep],
+                s=20,
+                color=self.colours[liq],
+                marker=self.markers[bed],
+                edgecolors="white",
+                linewidths=0.3,
+                zorder=3,
+            )
+
     def legend(self, where, extra=(), liquids=True) -> None:
         """Legend beside an axes, or on the right of a figure of many panels: the liquids'
         colours, the beds' markers, then ``extra`` entries (what the lines and bands are)."""

@@ -132,18 +132,8 @@ def _per_liquid(fit, block, n_energies, band, ylabel, title, extra=()):
             E = np.geomspace(x.E[rows].min(), x.E[rows].max(), n_energies)
             band(ax, _config(x, rows, D), E, colour, ls)
             handles.append(_curve_handle(colour, style.markers[bed], ls, label))
-        for bed in sorted(set(grain[mine])):
-            keep = np.isin(idx, mine) & (grain[idx] == bed)
-            ax.scatter(
-                x.E[idx][keep] * k,
-                y[keep] * MM,
-                s=20,
-                color=colour,
-                marker=style.markers[bed],
-                edgecolors="white",
-                linewidths=0.3,
-                zorder=3,
-            )
+        keep = np.isin(idx, mine)
+        style.scatter(ax, x.E[idx][keep] * k, y[keep] * MM, liquid[idx][keep], grain[idx][keep])
         ax.set(xscale="log", yscale="log", title=name)
         ax.title.set_fontsize(9)
         ax.legend(handles=handles, fontsize=6.5, frameon=False, loc="upper left")
@@ -208,18 +198,7 @@ def collapse(fit, ax=None):
     idx, Dc = observed(fit, "Dc")
     pi = np.asarray(ph.pi_group(x.E, x.D, x.rho))
     fig, ax = figure_axes(ax, plt)
-    for liq, bed in sorted(set(zip(liquid[idx], grain[idx]))):
-        keep = (liquid[idx] == liq) & (grain[idx] == bed)
-        ax.scatter(
-            pi[idx][keep],
-            Dc[keep] / x.D[idx][keep],
-            s=20,
-            color=style.colours[liq],
-            marker=style.markers[bed],
-            edgecolors="white",
-            linewidths=0.3,
-            zorder=3,
-        )
+    style.scatter(ax, pi[idx], Dc / x.D[idx], liquid[idx], grain[idx])
     grid = np.geomspace(pi[idx].min(), pi[idx].max(), 60)
     curves = []
     for rows, D, _ in _curves(x, liquid, grain, idx):
@@ -287,18 +266,7 @@ def depth(fit, ax=None):
     diam = Dc[[where[int(idx_d[k])] for k in both]] * MM
     fig, ax = figure_axes(ax, plt)
     imp = idx_d[depth_rows]
-    for liq, bed in sorted(set(zip(liquid[imp], grain[imp]))):
-        keep = (liquid[imp] == liq) & (grain[imp] == bed)
-        ax.scatter(
-            diam[keep],
-            dc[depth_rows][keep] * MM,
-            s=20,
-            color=style.colours[liq],
-            marker=style.markers[bed],
-            edgecolors="white",
-            linewidths=0.3,
-            zorder=3,
-        )
+    style.scatter(ax, diam, dc[depth_rows] * MM, liquid[imp], grain[imp])
     alpha = posterior_draws(fit, ["alpha"])["alpha"]
     lo, mid, hi = np.quantile(alpha, (BAND[0], 0.5, BAND[1]))
     D = np.geomspace(diam.min() / 1.2, diam.max() * 1.2, 50)
