@@ -127,8 +127,8 @@ def posterior_draws(fit, names, n=CURVE_DRAWS):
 
 def tidy_log(ax):
     """Readable log axes: on an axis spanning under two decades the 2s and 5s are labelled
-    too (and the 3s under one decade), in plain numbers (0.002, 0.005, 0.01); wider ones keep
-    powers of ten only."""
+    too (and the 3s under one decade), in plain numbers (0.002, 0.005, 0.01); wider ones label
+    powers of ten only, with unlabelled minor ticks at the 2s and 5s."""
     from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
     plain = FuncFormatter(lambda v, _: f"{v:g}")
@@ -140,7 +140,8 @@ def tidy_log(ax):
             axis.set_minor_locator(LogLocator(subs=subs))
             axis.set_minor_formatter(plain)
             axis.set_major_formatter(plain)
-        else:
+        else:  # minor ticks at the 2s and 5s only: a figure of many panels draws fast
+            axis.set_minor_locator(LogLocator(subs=(2.0, 5.0)))
             axis.set_minor_formatter(NullFormatter())
 
 

@@ -19,11 +19,15 @@ def png(fig) -> bytes:
 def images(fig, svg=False) -> tuple:
     """(PNG bytes at ``DPI``, SVG bytes if ``svg`` else None) of the figure, then closed."""
     import matplotlib.pyplot as plt
+    from matplotlib.layout_engine import ConstrainedLayoutEngine
 
+    # a constrained layout already holds its titles and legends: cropping it to the drawn
+    # extent would draw it twice (ArviZ's figures, without one, are cropped)
+    laid_out = isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)
     out = []
     for form in ("png", "svg") if svg else ("png",):
         buf = io.BytesIO()
-        fig.savefig(buf, format=form, dpi=DPI, bbox_inches="tight")
+        fig.savefig(buf, format=form, dpi=DPI, bbox_inches=None if laid_out else "tight")
         out.append(buf.getvalue())
     plt.close(fig)
     return out[0], (out[1] if svg else None)
