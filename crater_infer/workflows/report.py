@@ -416,7 +416,7 @@ def _impacts_section(best) -> str:
     E* (the fit's posterior probability)."""
     const = best.datatree["constant_data"]
     x, liquid, grain = plots.impacts(best)
-    U = np.sqrt(2 * x.E / (x.rho * np.pi / 6 * x.D**3))
+    U = np.asarray(ph.velocity_from_energy(x.E, x.D, x.rho))
     h = np.asarray(const["h"].values) if "h" in const else np.full(x.E.size, np.nan)
     row = np.asarray(const["file_row"].values) if "file_row" in const else np.arange(x.E.size)
     free_fall = x.E / (x.rho * np.pi / 6 * x.D**3 * ph.G * h)  # E / mgh: below 1 with drag
