@@ -49,7 +49,18 @@ def _parse_params(text):
 def _validate(args) -> int:
     from .campaign import load_campaign, summary
 
-    _campaign_laws(args.path, "validate")
+    if args.no_code:
+        from .campaign import campaign_laws_file
+
+        file = campaign_laws_file(args.path)
+        if file is not None:
+            print(
+                f"crater-infer validate: not running the campaign's code ({file}, --no-code); "
+                "its laws and observables are not checked",
+                file=sys.stderr,
+            )
+    else:
+        _campaign_laws(args.path, "validate")
     print(summary(load_campaign(args.path)))
     return 0
 
@@ -114,7 +125,7 @@ def _fit(args) -> int:
     from .io import check_writable
 
     if args.out:
-        check_writable(args.out, args.force, inputs=_inputs(args))
+        check_writable(args.out, args.force, inputs=_inputs(args), kind="fit")
     _campaign_laws(args.campaign, "fit")
     result = fit(
         args.campaign,
@@ -309,7 +320,7 @@ def _design(args) -> int:
     models = _names(args.models) or ph.laws.PLANNED
     from .io import check_writable
 
-    check_writable(args.out, args.force, inputs=_inputs(args))
+    check_writable(args.out, args.force, inputs=_inputs(args), kind="table")
     _campaign_laws(args.campaign, "design")
     D_range = _range(args.D, "--D", "1.5mm:5mm") if args.D else design.D_RANGE  # before any fit
     h_range = _range(args.h, "--h", "1cm:3m") if args.h else design.H_RANGE
@@ -386,15 +397,19 @@ def _parse_weights(text):
     out = {}
     for item in filter(None, (s.strip() for s in text.split(","))):
         name, _, value = item.rpartition("=")
+        name = name.strip()
         try:
-            out[name.strip()] = float(value)
+            weight = float(value)
         except ValueError:
             name = ""
-        if not name.strip():
+        if not name:
             raise InputError(
                 f"--weights: cannot read {item!r}; write model=weight pairs, "
                 "e.g. sh=0.7,quarter=0.3"
             )
+        if name in out:
+            raise InputError(f"--weights names {name!r} twice; give each fit one weight")
+        out[name] = weight
     return out
 
 
@@ -421,7 +436,7 @@ def _predict_from_fits(args) -> int:
             "the fit's posterior: leave it out (or predict without --fit)"
         )
     if args.out:
-        check_writable(args.out, args.force, inputs=[*args.fit, args.impacts])
+        check_writable(args.out, args.force, inputs=[*args.fit, args.impacts], kind="table")
     loaded = [load_fit(path) for path in args.fit]
     for f in loaded:
         if f.spec.law not in ph.LAWS and f.attrs.get("campaign_laws_file"):
@@ -441,7 +456,13 @@ def _predict_from_fits(args) -> int:
         impacts = one_impact(liquid, grain, D, **energy)
     weights = _parse_weights(args.weights)
     result = predict(
-        fits, impacts, weights=weights, level=args.level, draws=args.draws, seed=args.seed
+        fits,
+        impacts,
+        weights=weights,
+        level=args.level,
+        draws=args.draws,
+        seed=args.seed,
+        progress=_every_tenth("predict", "impacts"),
     )
     units = campaign_units(loaded[0])
     if args.out:
@@ -464,6 +485,21 @@ def _predict_from_fits(args) -> int:
     if args.out:
         print(f"saved {args.out}")
     return 0
+
+
+def _every_tenth(command, what):
+    """A progress callback ``(done, total)`` saying each tenth of the work on standard error."""
+    said = [0]
+
+    def say(done, total):
+        tenth = 10 * done // total
+        if tenth > said[0] or done == total:
+            said[0] = tenth
+            print(
+                f"crater-infer {command}: {done:,} of {total:,} {what}", file=sys.stderr, flush=True
+            )
+
+    return say
 
 
 def _predict(args) -> int:
@@ -621,8 +657,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="NAME=W,...",
         help="each fit's weight, e.g. sh=0.7,quarter=0.3 (default: the stacking weights)",
     )
-    p.add_argument("--draws", type=int, default=4000, help="posterior draws used (4000)")
-    p.add_argument("--seed", type=int, default=0, help="random seed of the scatter draws")
+    p.add_argument(
+        "--draws", type=_whole(10, DRAWS_MAX), default=4000, help="posterior draws used (4000)"
+    )
+    p.add_argument(
+        "--seed", type=_whole(0, SEED_MAX), default=0, help="random seed of the scatter draws"
+    )
     p.add_argument("--liquid", help="registry liquid name, e.g. water")
     p.add_argument("--grain", help="registry grain name, e.g. glass-90um")
     p.add_argument("--D", help="drop diameter, e.g. 3.1mm (bare numbers are SI)")
@@ -649,6 +689,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("validate", help="check a campaign and summarise it")
     p.add_argument("path", help="a campaign CSV file or folder")
+    p.add_argument(
+        "--no-code",
+        action="store_true",
+        help="check the files without running the campaign's laws file ([laws] file)",
+    )
     p.set_defaults(run=_validate)
 
     p = sub.add_parser("simulate", help="write a synthetic campaign from a crater law")
@@ -841,7 +886,36 @@ def main(argv=None) -> int:
         return _run(args)
 
 
+INTERRUPTED, TERMINATED = 130, 143  # exit statuses after Ctrl-C (SIGINT) and SIGTERM
+_terminated = False
+
+
+def _on_sigterm(signum, frame):
+    """SIGTERM (a scheduler, ``timeout``, ``kill``) handled as Ctrl-C is: what finished is
+    kept and said; the exit status is 143."""
+    import signal
+
+    global _terminated
+    _terminated = True
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second one must not cut the saving
+    raise KeyboardInterrupt
+
+
 def _run(args) -> int:
+    import signal
+
+    global _terminated
+    _terminated, before = False, None
+    with contextlib.suppress(ValueError):  # not in the main thread: leave it as it is
+        before = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return _run_command(args)
+    finally:
+        if before is not None:
+            signal.signal(signal.SIGTERM, before)
+
+
+def _run_command(args) -> int:
     try:
         if getattr(args, "json", False):  # a campaign law's print must not break the JSON
             global _OUT
@@ -856,11 +930,16 @@ def _run(args) -> int:
         print(f"crater-infer {args.command}: error: {err}", file=sys.stderr)
         return 2
     except Interrupted as done:
-        print(f"crater-infer {args.command}: {done}", file=sys.stderr)
-        return 130
+        print(f"crater-infer {args.command}: {_stopped()}{done}", file=sys.stderr)
+        return TERMINATED if _terminated else INTERRUPTED
     except KeyboardInterrupt:
-        print(f"crater-infer {args.command}: interrupted; nothing was written", file=sys.stderr)
-        return 130
+        what = "terminated (SIGTERM)" if _terminated else "interrupted"
+        print(f"crater-infer {args.command}: {what}; nothing was written", file=sys.stderr)
+        return TERMINATED if _terminated else INTERRUPTED
+
+
+def _stopped() -> str:
+    return "terminated (SIGTERM): " if _terminated else ""
 
 
 if __name__ == "__main__":

@@ -10,3 +10,10 @@ class InputError(ValueError):
 
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C after part of a long run was saved; the message says where."""
+
+
+def excerpt(value, limit: int = 40) -> str:
+    """A cell or name as a message shows it: quoted, control characters escaped, and cut
+    to ``limit`` characters (a file's cell may be anything, of any length)."""
+    text = str(value)
+    return repr(text[:limit]) + ("..." if len(text) > limit else "")

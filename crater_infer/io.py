@@ -18,21 +18,33 @@ MANIFEST = ".crater-infer"  # in every results folder: what crater-infer wrote t
 GENERATOR = "crater_infer"  # named at the top of the text files it writes (report, plan)
 
 
-def check_writable(path, force: bool = False, directory: bool = False, inputs=()) -> Path:
+KINDS = {"fit": "a fit", "report": "a report", "table": "a table", "folder": "a results folder"}
+
+
+def check_writable(
+    path, force: bool = False, directory: bool = False, inputs=(), kind: str | None = None
+) -> Path:
     """``path`` as a Path, if a result can be written there (checked before any work).
 
     An :class:`InputError` if it exists and ``force`` is not set; if its folder is missing
     or cannot be written; or if its name is too long. ``force`` replaces only what
     crater-infer wrote (a fit file, a report, a plan, a results folder holding nothing
     else), never one of ``inputs`` (the paths the command reads) or a folder holding
-    one, the working directory, a folder where a file goes (or the reverse), or anything
-    that is not a regular file or folder.
+    one, the working directory, a folder where a file goes (or the reverse), anything
+    that is not a regular file or folder, or a result of another ``kind`` (a fit by a
+    table: see :data:`KINDS`).
     """
     path = Path(path)
     if os.path.lexists(path):
         if not force:
             raise InputError(f"{path} exists; choose another name or pass --force to replace it")
         _check_replaceable(path, directory, inputs)
+        found = written_kind(path)
+        if kind is not None and found != kind:
+            raise InputError(
+                f"{path} is {KINDS[found]} crater-infer wrote; --force replaces it only with "
+                f"another {KINDS[found].split()[-1]}, not {KINDS[kind]}: choose another name"
+            )
     if not path.parent.is_dir():
         raise InputError(f"{path.parent} does not exist; create the folder first")
     if not os.access(path.parent, os.W_OK | os.X_OK):
@@ -83,36 +95,39 @@ def _check_replaceable(path: Path, directory: bool, inputs) -> None:
 
 
 def written_here(path: Path) -> bool:
-    """Whether ``path`` is a result crater-infer wrote: a folder whose manifest lists every
-    file in it, a fit (NetCDF with crater-infer's provenance), or a report or plan whose
-    first line names crater_infer."""
+    """Whether ``path`` is a result crater-infer wrote (see :func:`written_kind`)."""
+    return written_kind(path) is not None
+
+
+def written_kind(path: Path) -> str | None:
+    """Which of crater-infer's results ``path`` is (a key of :data:`KINDS`), or None: a
+    folder whose manifest lists every file in it, a fit (NetCDF with crater-infer's
+    provenance), a report, or a table (a plan or predictions) whose first line names
+    crater_infer."""
     path = Path(path)
     if path.is_dir():
         try:
             listed = set(json.loads((path / MANIFEST).read_text())["files"])
         except (OSError, ValueError, KeyError, TypeError):
-            return False
-        present = {str(p.relative_to(path)) for p in path.rglob("*") if not p.is_dir()}
-        return present - {MANIFEST} <= listed
+            return None
+        return "folder" if _entries(path) - {MANIFEST} <= listed else None
     try:
         with open(path, "rb") as fh:
             head = fh.read(4096)
     except OSError:
-        return False
+        return None
     if head.startswith(b"\x89HDF\r\n\x1a\n"):
         try:
             import netCDF4
 
             with netCDF4.Dataset(path) as nc:
-                return "crater_infer_version" in nc.ncattrs()
+                return "fit" if "crater_infer_version" in nc.ncattrs() else None
         except (OSError, RuntimeError, ValueError):
-            return False
+            return None
     if head.startswith(b"<!DOCTYPE html>"):  # a report (its generator, or an older title)
-        return any(
-            mark in head
-            for mark in (f'name="generator" content="{GENERATOR}'.encode(), b"<title>crater_infer")
-        )
-    return GENERATOR.encode() in head.split(b"\n", 1)[0]  # a plan's first line
+        marks = (f'name="generator" content="{GENERATOR}'.encode(), b"<title>crater_infer")
+        return "report" if any(mark in head for mark in marks) else None
+    return "table" if GENERATOR.encode() in head.split(b"\n", 1)[0] else None
 
 
 _TAG = "crater-infer"  # temporary names: .NAME.crater-infer-PID.XXXX[.tmp], .old. for swaps
@@ -164,8 +179,19 @@ def clean_stale(path) -> None:
             p.unlink(missing_ok=True)
 
 
+def _entries(folder: Path) -> set:
+    """Every file and link under ``folder`` (relative names); links, to files or to
+    folders, are entries of their own and never followed."""
+    out = set()
+    for root, dirs, files in os.walk(folder, followlinks=False):
+        here = Path(root).relative_to(folder)
+        links = [d for d in dirs if os.path.islink(os.path.join(root, d))]
+        out |= {str(here / name) for name in (*files, *links)}
+    return out
+
+
 def _manifest(folder: Path) -> None:
-    files = sorted(str(p.relative_to(folder)) for p in folder.rglob("*") if not p.is_dir())
+    files = sorted(_entries(folder))
     (folder / MANIFEST).write_text(
         json.dumps({"written_by": GENERATOR, "files": files}, indent=1) + "\n"
     )
@@ -204,7 +230,7 @@ def _move_in(tmp: Path, path: Path, directory: bool) -> None:
 
 
 @contextmanager
-def atomic_path(path, force: bool = False, directory: bool = False, inputs=()):
+def atomic_path(path, force: bool = False, directory: bool = False, inputs=(), kind=None):
     """Yield a temporary path beside ``path``; on success move it into place.
 
     On any error the temporary file (or folder) is removed and ``path`` is untouched;
@@ -214,7 +240,7 @@ def atomic_path(path, force: bool = False, directory: bool = False, inputs=()):
     A folder gets a manifest of what was written, which is what lets ``force`` replace it.
     """
     clean_stale(path)
-    path = check_writable(path, force, directory, inputs)
+    path = check_writable(path, force, directory, inputs, kind)
     parent = path.parent
     prefix = f".{_short(path.name)}.{_TAG}-{os.getpid()}."
     umask = os.umask(0)
@@ -232,7 +258,7 @@ def atomic_path(path, force: bool = False, directory: bool = False, inputs=()):
         if directory:
             _manifest(tmp)
         if force and os.path.lexists(path):
-            check_writable(path, force, directory, inputs)  # still ours, still allowed
+            check_writable(path, force, directory, inputs, kind)  # still ours, still allowed
             if directory:
                 old = Path(tempfile.mkdtemp(prefix=f"{prefix}old.", dir=parent))
                 os.replace(path, old / path.name)
@@ -250,32 +276,54 @@ def atomic_path(path, force: bool = False, directory: bool = False, inputs=()):
         raise
 
 
-def write_result(path, write, *, force=False, directory=False, inputs=()) -> Path:
+def write_result(path, write, *, force=False, directory=False, inputs=(), kind=None) -> Path:
     """``write(tmp)`` a result to ``path`` atomically, and keep it where that fails.
 
-    A result that took minutes must survive a full disk: if writing it at ``path`` fails
+    A result that took minutes is never lost: if ``path`` exists (the command checked it
+    was free before the work, so another run took it meanwhile), the result is written
+    beside it under another name, which the error says; if writing it at ``path`` fails
     (no space, a quota, a file system error), it is written into the temporary folder
     instead (``$CRATER_INFER_RESCUE``, else the system's), and the :class:`InputError`
     says where. Refusals (an existing file, a name not allowed) are raised as they are.
     """
+    if not force and os.path.lexists(path):  # checked free before the work: taken meanwhile
+        kept = Path(path).with_name(f"{_short(Path(path).stem)}.{os.getpid()}{Path(path).suffix}")
+        if not os.path.lexists(kept):
+            with atomic_path(kept, directory=directory) as tmp:
+                write(tmp)
+            raise InputError(
+                f"{path} exists (another run wrote it while this one worked); this run's "
+                f"result is kept as {kept}"
+            )
     try:
-        with atomic_path(path, force=force, directory=directory, inputs=inputs) as tmp:
+        with atomic_path(path, force, directory, inputs, kind) as tmp:
             write(tmp)
         return Path(path)
     except OSError as err:
         reason = err.strerror or str(err)
+    except RuntimeError as err:  # the NetCDF/HDF5 library's own write error (a full disk)
+        if not _storage_error(err):
+            raise
+        reason = str(err)
     rescue = Path(os.environ.get("CRATER_INFER_RESCUE") or tempfile.gettempdir())
     kept = rescue / f"crater-infer-{os.getpid()}-{_short(Path(path).name)}"
     try:
         with atomic_path(kept, directory=directory) as tmp:
             write(tmp)
-    except (OSError, InputError) as err2:
+    except (OSError, InputError, RuntimeError) as err2:
+        if isinstance(err2, RuntimeError) and not _storage_error(err2):
+            raise
         raise InputError(
             f"{path} could not be written ({reason}), nor a copy in {rescue} "
             f"({getattr(err2, 'strerror', None) or err2}); nothing was saved: free some space "
             "and run again"
         ) from None
     raise InputError(f"{path} could not be written ({reason}); the result was saved as {kept}")
+
+
+def _storage_error(err: RuntimeError) -> bool:
+    """Whether a RuntimeError is the NetCDF or HDF5 library failing to write."""
+    return str(err).startswith(("NetCDF:", "HDF"))
 
 
 def jsonable(x):

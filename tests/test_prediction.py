@@ -143,7 +143,7 @@ def test_stacking_gives_the_winner_and_uses_weights_given(two_fits):
     sd = alone.summary["Dc_log_sd"].iloc[0]
     median = stacked.summary["Dc_median"].iloc[0]
     assert abs(math.log(median / alone.summary["Dc_median"].iloc[0])) < 0.1 * sd
-    by_hand = ci.predict(fits, new, weights={"quarter": 3.0})
+    by_hand = ci.predict(fits, new, weights={"sh": 0, "quarter": 3.0})
     assert by_hand.weights == {"sh": 0.0, "quarter": 1.0}
     assert set(by_hand.draws.model.values) == {"quarter"}
     quarter = fits["quarter"].predict(new).summary["Dc_median"].iloc[0]

@@ -4,6 +4,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import excerpt
 from .materials import GRAIN_PROPERTIES, LIQUID_PROPERTIES, grains, liquids, suggest
 from .schema import MATERIAL_COLUMNS
 from .table import Problems, numeric, read_table, require, texts
@@ -30,11 +31,11 @@ def read_materials_file(path: Path) -> tuple[dict, dict, list]:
         kind, name = table.columns["kind"][i], table.columns["name"][i]
         props = LIQUID_PROPERTIES if kind == "liquid" else GRAIN_PROPERTIES
         if kind not in ("liquid", "grain"):
-            problems.add(row, "kind", f"{kind!r} must be 'liquid' or 'grain'")
+            problems.add(row, "kind", f"{excerpt(kind)} must be 'liquid' or 'grain'")
             continue
         missing = [p for p in props if p not in values or not np.isfinite(values[p][i])]
         if missing:
-            problems.add(row, missing[0], f"the {kind} {name!r} needs {', '.join(missing)}")
+            problems.add(row, missing[0], f"the {kind} {excerpt(name)} needs {', '.join(missing)}")
             continue
         source = (table.columns.get("source") or [None] * len(table.rows))[i] or f"{path.name}"
         entry = {p: float(values[p][i]) for p in props} | {"source": source}
@@ -44,7 +45,7 @@ def read_materials_file(path: Path) -> tuple[dict, dict, list]:
                 problems.add(
                     row,
                     "name",
-                    f"the {kind} {name!r} is defined again with other values (first on row "
+                    f"the {kind} {excerpt(name)} is defined again with other values (first on row "
                     f"{first}); keep one row per {kind}, or give the variant another name",
                 )
             continue
@@ -53,7 +54,8 @@ def read_materials_file(path: Path) -> tuple[dict, dict, list]:
         if name in registry:
             changes = ", ".join(f"{p} {float(registry[name][p]):g} -> {entry[p]:g}" for p in props)
             warnings.append(
-                f"{path}, row {row}, column 'name': redefines the registry's {kind} {name!r} "
+                f"{path}, row {row}, column 'name': redefines the registry's {kind} "
+                f"{excerpt(name)} "
                 f"({changes}); the campaign's values are used"
             )
     problems.raise_if_any()
@@ -91,7 +93,7 @@ def resolve_materials(table, problems, overrides, extra, kind):
             problems.add(
                 row,
                 kind,
-                f"unknown {kind} {name!r}{suggest(name, registry)}; "
+                f"unknown {kind} {excerpt(name)}{suggest(name, registry)}; "
                 f"use a registry name, define it in materials.csv, or give its "
                 f"{', '.join(lacking)} columns",
             )

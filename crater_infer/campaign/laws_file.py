@@ -8,15 +8,14 @@ from pathlib import Path
 
 from .. import physics as ph
 from ..errors import InputError
-from .load import laws_file, locate, read_toml
+from .load import laws_file, locate, member, read_toml
 
 
 def campaign_laws_file(path) -> Path | None:
     """The laws file a campaign (a folder or CSV path) names, or None."""
     _, folder = locate(path)
-    if folder is None or not (folder / "campaign.toml").is_file():
-        return None
-    return laws_file(folder, read_toml(folder / "campaign.toml"))
+    toml = member(folder, "campaign.toml") if folder is not None else None
+    return None if toml is None else laws_file(folder, read_toml(toml))
 
 
 def load_laws(path) -> list[str]:
@@ -45,13 +44,18 @@ def load_laws(path) -> list[str]:
             "only registers laws: remove the call"
         ) from None
     except InputError as err:
-        raise InputError(f"{file}: {err}") from None
+        raise InputError(f"{file}{_line(err, file)}: {err}") from None
     except Exception as err:  # the user's code: report where it failed, in one line
-        frames = [f for f in traceback.extract_tb(err.__traceback__) if f.filename == str(file)]
-        line = f", line {frames[-1].lineno}" if frames else ""
         raise InputError(
-            f"{file}{line}: the campaign's laws file failed: {type(err).__name__}: {err}"
+            f"{file}{_line(err, file)}: the campaign's laws file failed: "
+            f"{type(err).__name__}: {err}"
         ) from None
     finally:
         sys.modules.pop(name, None)
     return [n for n, law in ph.LAWS.items() if before.get(n) is not law]
+
+
+def _line(err, file) -> str:
+    """ ", line N": the line of the campaign's file where ``err`` was raised, if known."""
+    frames = [f for f in traceback.extract_tb(err.__traceback__) if f.filename == str(file)]
+    return f", line {frames[-1].lineno}" if frames else ""

@@ -11,6 +11,8 @@ fix it. Nothing is written while reading.
 """
 
 import json
+import os
+import stat
 import tomllib
 from pathlib import Path
 
@@ -18,7 +20,7 @@ import numpy as np
 import xarray as xr
 
 from .. import physics as ph
-from ..errors import InputError
+from ..errors import InputError, excerpt
 from ..prior_spec import check_prior
 from .campaign_materials import read_materials_file, resolve_materials
 from .materials import suggest
@@ -74,7 +76,7 @@ def check_meta(path: Path, meta: dict) -> None:
     unknown = [k for k in meta if k not in META_KEYS]
     if unknown:
         raise InputError(
-            f"{path}: unknown key {unknown[0]!r}{suggest(unknown[0], META_KEYS)}; "
+            f"{path}: unknown key {excerpt(unknown[0])}{suggest(unknown[0], META_KEYS)}; "
             f"campaign.toml takes {', '.join(META_KEYS)} (free text goes in notes)"
         )
     priors = meta.get("priors", {})
@@ -87,7 +89,7 @@ def check_meta(path: Path, meta: dict) -> None:
     for name, spec in priors.items():
         if name not in known and not meta.get("laws"):
             raise InputError(
-                f"{path}: [priors] {name!r} is not a parameter of any law"
+                f"{path}: [priors] {excerpt(name)} is not a parameter of any law"
                 f"{suggest(name, sorted(known))}; parameters: {', '.join(sorted(known))}"
             )
         try:
@@ -100,7 +102,6 @@ def locate(path) -> tuple[Path, Path | None]:
     """(impacts.csv, the campaign folder or None) of a campaign path."""
     path = Path(path)
     if path.is_dir():
-        impacts_path = path / "impacts.csv"
         try:
             names = sorted(p.name for p in path.iterdir())
         except OSError as err:
@@ -108,15 +109,50 @@ def locate(path) -> tuple[Path, Path | None]:
                 f"{path}: the campaign folder cannot be read ({err.strerror}); "
                 "check its permissions"
             ) from None
-        if "impacts.csv" not in names:
+        impacts_path = member(path, "impacts.csv")
+        if impacts_path is None:
             raise InputError(
                 f"{path}: a campaign folder needs impacts.csv (found "
-                f"{', '.join(names) or 'nothing'})"
+                f"{', '.join(excerpt(n, 30) for n in names[:12]) or 'nothing'})"
             )
         return impacts_path, path
-    if path.is_file():
-        return path, None
+    if os.path.lexists(path):
+        return _regular(path, path), None
     raise InputError(f"{path}: no such file or folder; give a campaign CSV or folder")
+
+
+def member(folder: Path, name: str) -> Path | None:
+    """The campaign file ``folder/name`` if there is one (None if not).
+
+    A campaign's files are regular files inside its folder: a link leading out of it, a
+    device, a pipe or a socket is refused, naming it (a campaign may come from anyone,
+    and reading ``/dev/zero`` or a link to ``/etc/shadow`` must not happen).
+    """
+    path = folder / name
+    if not os.path.lexists(path):
+        return None
+    if path.is_symlink() and not path.resolve().is_relative_to(folder.resolve()):
+        raise InputError(
+            f"{path}: is a link to a file outside the campaign folder; copy the file into "
+            "the folder instead"
+        )
+    return _regular(path, path)
+
+
+def _regular(path: Path, name: Path) -> Path:
+    """``path`` if it is a regular file, else an :class:`InputError` naming ``name``."""
+    try:
+        mode = path.stat().st_mode
+    except OSError as err:
+        raise InputError(f"{name}: cannot be read ({err.strerror})") from None
+    if stat.S_ISDIR(mode):
+        raise InputError(f"{name}: is a folder where a file is expected")
+    if not stat.S_ISREG(mode):
+        raise InputError(
+            f"{name}: is not a regular file (a device, pipe or socket); a campaign's "
+            "files are CSV and TOML files"
+        )
+    return path
 
 
 def _read_impacts(impacts_path: Path) -> tuple[Table, list, Problems]:
@@ -172,7 +208,7 @@ def _check_rows(table: Table, num: dict, energy_cols: list, problems: Problems) 
                 problems.add(
                     row,
                     "morphology",
-                    f"{cell!r} is not a morphology; use one of "
+                    f"{excerpt(cell)} is not a morphology; use one of "
                     f"{', '.join(MORPHOLOGIES)}{suggest(cell, MORPHOLOGIES)}",
                 )
 
@@ -280,9 +316,15 @@ def laws_file(folder: Path | None, meta: dict) -> Path | None:
             "beside campaign.toml that calls crater_infer.register_law"
         )
     path = folder / name
-    if not path.is_file():
+    if Path(name).is_absolute() or not path.resolve().is_relative_to(folder.resolve()):
         raise InputError(
-            f"{folder / 'campaign.toml'}: [laws] file {name!r} does not exist in {folder}"
+            f"{folder / 'campaign.toml'}: [laws] file {excerpt(name)} lies outside the "
+            "campaign folder; a campaign runs only a laws file inside its own folder "
+            '(e.g. file = "laws.py")'
+        )
+    if member(folder, name) is None:
+        raise InputError(
+            f"{folder / 'campaign.toml'}: [laws] file {excerpt(name)} does not exist in {folder}"
         )
     return path
 
@@ -307,13 +349,11 @@ def load_campaign(path) -> xr.Dataset:
     impacts_path, folder = locate(path)
     meta, extra_liquids, extra_grains, material_warnings = {}, {}, {}, []
     if folder is not None:
-        if (folder / "campaign.toml").is_file():
-            meta = read_toml(folder / "campaign.toml")
-            check_meta(folder / "campaign.toml", meta)
-        if (folder / "materials.csv").is_file():
-            extra_liquids, extra_grains, material_warnings = read_materials_file(
-                folder / "materials.csv"
-            )
+        if toml := member(folder, "campaign.toml"):
+            meta = read_toml(toml)
+            check_meta(toml, meta)
+        if materials := member(folder, "materials.csv"):
+            extra_liquids, extra_grains, material_warnings = read_materials_file(materials)
     own_laws = laws_file(folder, meta)
 
     table, energy_cols, problems = _read_impacts(impacts_path)
@@ -326,8 +366,9 @@ def load_campaign(path) -> xr.Dataset:
     kin = _kinematics(num, energy_cols, liquid[1]["rho"], len(table.rows))
     ds = _dataset(table, num, kin, liquid, grain)
     warnings = material_warnings + _warnings(table, num)
-    if folder is not None and (folder / "transitions.csv").is_file():
-        ds, transition_warnings = attach_transitions(ds, folder / "transitions.csv")
+    transitions = member(folder, "transitions.csv") if folder is not None else None
+    if transitions is not None:
+        ds, transition_warnings = attach_transitions(ds, transitions)
         warnings += transition_warnings
     ds.attrs.update(
         {

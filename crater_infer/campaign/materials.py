@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 from .._paths import data_dir
-from ..errors import InputError
+from ..errors import InputError, excerpt
 
 LIQUID_PROPERTIES = ("rho", "sigma", "eta")
 GRAIN_PROPERTIES = ("d_grain", "rho_grain", "phi")
@@ -65,7 +65,7 @@ def get_liquid(name: str) -> Liquid:
     table = liquids()
     if name not in table:
         raise InputError(
-            f"unknown liquid {name!r}{suggest(name, table)}; known: {', '.join(table)}"
+            f"unknown liquid {excerpt(name)}{suggest(name, table)}; known: {', '.join(table)}"
         )
     row = table[name]
     return Liquid(
@@ -82,7 +82,9 @@ def get_grain(name: str) -> Grain:
     """The registry's grain called ``name``."""
     table = grains()
     if name not in table:
-        raise InputError(f"unknown grain {name!r}{suggest(name, table)}; known: {', '.join(table)}")
+        raise InputError(
+            f"unknown grain {excerpt(name)}{suggest(name, table)}; known: {', '.join(table)}"
+        )
     row = table[name]
     return Grain(
         name,

@@ -52,7 +52,7 @@ def check_plausible(name, value):
     reason = implausible(name, value)
     if reason:
         raise InputError(
-            f"--{name} {value:g} {si_unit(name)} is {reason}; almost surely a unit slip "
+            f"--{name} {value:.12g} {si_unit(name)} is {reason}; almost surely a unit slip "
             f"(bare numbers are SI): give the unit, e.g. --{name} {EXAMPLES[name]}"
         )
 
@@ -139,9 +139,9 @@ def predict_impact(
     E, U = impact_kinematics(D, liquid.rho, E=E, U=U, h=h)
     if implausible("U", U):  # an energy no drop of this size and liquid reaches
         raise InputError(
-            f"--E {E:g} J gives a {D * 1e3:g} mm {liquid.name} drop U = {U:.3g} m/s, implausible "
-            f"for a drop impact ({PLAUSIBLE['U'][0]:g} to {PLAUSIBLE['U'][1]:g} m/s); check the "
-            "energy's unit (e.g. 60uJ)"
+            f"--E {E:.12g} J gives a {D * 1e3:g} mm {liquid.name} drop U = {U:.3g} m/s, "
+            f"implausible for a drop impact ({PLAUSIBLE['U'][0]:g} to {PLAUSIBLE['U'][1]:g} "
+            "m/s); check the energy's unit (e.g. 60uJ)"
         )
     impact = ph.Impact.of(
         E=E,

@@ -61,7 +61,7 @@ PLAUSIBLE = {
     "D": (1e-5, 0.05, "mm"),
     "h": (1e-6, 1e4, "cm"),
     "U": (1e-3, 100.0, "m/s"),
-    "E": (1e-14, 1.0, "uJ"),
+    "E": (1e-14, 3.0, "uJ"),  # a 5 mm drop at 170 m/s, past any free fall: a unit slip
     **{o.name: (*o.plausible, o.unit) for o in _SIZES},
     **{f"{o.name}_err": (*o.err_plausible, o.unit) for o in _SIZES if o.err_plausible},
     "h_err": (0, 100.0, "cm"),

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..errors import InputError, excerpt
 from .materials import suggest
 from .schema import MEANINGS, PLAUSIBLE, SYNONYMS, ZERO_ALLOWED, implausible, si_unit
 from .units import unit_factor
@@ -36,13 +36,13 @@ class Problems:
         if row is not None:
             where += f", row {row}"
         if column is not None:
-            where += f", column {column!r}"
+            where += f", column {excerpt(column)}"
         self.items.append(f"{where}: {message}")
 
     def add_rows(self, rows, column, message):
         """One problem shared by many rows (a column in the wrong unit)."""
         span = f"rows {rows[0]} to {rows[-1]}" if len(rows) > 2 else f"rows {rows[0]}, {rows[1]}"
-        self.items.append(f"{self.path}, {span}, column {column!r}: {message}")
+        self.items.append(f"{self.path}, {span}, column {excerpt(column)}: {message}")
 
     def raise_if_any(self):
         if self.items:
@@ -129,13 +129,36 @@ def records(text: str, problems: Problems) -> list[Record]:
                 "later row would be read into it; close the quote or remove it",
             )
             return out
-        cells = next(csv.reader(io.StringIO("\n".join(chunk))), [])
+        try:
+            cells = next(csv.reader(io.StringIO("\n".join(chunk))), [])
+        except csv.Error:  # a cell longer than the csv module reads (131,072 characters)
+            problems.add(
+                first + 1,
+                None,
+                f"a cell is longer than {csv.field_size_limit():,} characters; a campaign's "
+                "cells hold numbers, names and short notes: shorten it (or keep long notes "
+                "in campaign.toml)",
+            )
+            return out
         out.append(Record(first + 1, i, cells))
     return out
 
 
+MAX_BYTES = 512 * 2**20  # a campaign file larger than this is refused before it is read
+
+
 def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
     try:
+        size = path.stat().st_size
+        if size > MAX_BYTES:
+            problems.add(
+                None,
+                None,
+                f"is {size / 2**20:,.0f} MiB; campaign files of up to {MAX_BYTES / 2**20:.0f} "
+                "MiB are read (a million impacts take about 60 MiB): split it, or check that "
+                "it is the campaign's table",
+            )
+            return None
         text = path.read_text(encoding="utf-8-sig")
     except UnicodeDecodeError:
         problems.add(None, None, "is not UTF-8 text; save it as CSV (UTF-8)")
@@ -263,12 +286,27 @@ def _separator(path, row, header, problems) -> bool:
     return False
 
 
+_NO_UNIT = ("-", "1", "–", "—", "none")  # how a units row marks a dimensionless column
+
+
+def _cut(cell: str, limit: int = 40) -> str:
+    """A numeric cell as a message shows it: a long one (``1e-000...0``) cut short."""
+    return cell if len(cell) <= limit else cell[:limit] + "..."
+
+
+def _what(known) -> str:
+    """What a row of a table with these columns holds."""
+    return "a material" if "kind" in known else "an impact" if "D" in known else "a record"
+
+
 def _units_row(record, names, known, problems) -> bool:
-    """Whether the first data row holds units (``mm``, ``[cm]``) instead of an impact."""
+    """Whether the first data row holds units (``mm``, ``[cm]``) instead of a record."""
     unit_like = []
     for name, cell in zip(names, record.cells):
         cell = cell.strip().strip("[]()")
         if name is None or known[name] is None or not cell:
+            continue
+        if known[name] == "dimensionless" and cell.lower() in _NO_UNIT:
             continue
         if not _UNIT_LIKE.match(cell):  # a number, or text that is no unit: an impact
             return False
@@ -282,7 +320,7 @@ def _units_row(record, names, known, problems) -> bool:
     problems.add(
         record.row,
         None,
-        "holds units, not an impact; put each unit in its column's header "
+        f"holds units, not {_what(known)}; put each unit in its column's header "
         f"({', '.join(unit_like[:3])}{', ...' if len(unit_like) > 3 else ''}) and delete the row",
     )
     return True
@@ -341,25 +379,27 @@ def numbers(table: Table, name: str, kind: str, problems: Problems) -> np.ndarra
         except ValueError:
             if _DECIMAL_COMMA.match(cell):
                 fixed = cell.replace(",", ".")
-                problems.add(row, name, f"{cell!r} has a decimal comma; write {fixed}")
+                problems.add(row, name, f"{excerpt(cell)} has a decimal comma; write {fixed}")
             else:
-                problems.add(row, name, f"{cell!r} is text in a numeric column; write a number")
+                problems.add(
+                    row, name, f"{excerpt(cell)} is text in a numeric column; write a number"
+                )
             continue
         if not math.isfinite(value):
             problems.add(
                 row,
                 name,
-                f"{cell} is not a finite number; write a measured value or leave the cell empty",
+                f"{_cut(cell)} is not a finite number; write a measured value or leave the cell empty",
             )
             continue
         if value < 0 or (value == 0 and name not in ZERO_ALLOWED):
             problems.add(
-                row, name, f"{cell} must be positive; a {name} of zero or less is not physical"
+                row, name, f"{_cut(cell)} must be positive; a {name} of zero or less is not physical"
             )
             continue
         si = value * factor
         if name == "phi" and not si < 1:
-            problems.add(row, name, f"{cell} is not a packing fraction; it must lie in (0, 1)")
+            problems.add(row, name, f"{_cut(cell)} is not a packing fraction; it must lie in (0, 1)")
             continue
         reason = implausible(name, si)
         if reason:
@@ -380,7 +420,7 @@ def numbers(table: Table, name: str, kind: str, problems: Problems) -> np.ndarra
             f"{slips[0][3]}, {fix}",
         )
     for row, cell, si, reason in slips if len(slips) <= MANY_SLIPS else ():
-        problems.add(row, name, f"{cell} means {si:g} {si_unit(name)}, {reason}, {fix}")
+        problems.add(row, name, f"{_cut(cell)} means {si:g} {si_unit(name)}, {reason}, {fix}")
     return out
 
 

@@ -5,7 +5,7 @@ from functools import lru_cache
 
 import pint
 
-from ..errors import InputError
+from ..errors import InputError, excerpt
 
 DIMENSIONS = {
     "length": "[length]",
@@ -61,7 +61,7 @@ def _quantity(unit: str, what: str):
     try:
         return registry().Quantity(1.0, unit.replace("µ", "u"))
     except Exception as err:  # noqa: BLE001  (pint's parser raises many kinds, tokenize's too)
-        raise InputError(f"{what}: {unit!r} is not a unit pint knows ({err})") from None
+        raise InputError(f"{what}: {excerpt(unit)} is not a unit pint knows ({err})") from None
 
 
 def unit_factor(unit: str, kind: str, what: str) -> float:
@@ -89,7 +89,7 @@ def parse_quantity(text: str, kind: str, what: str) -> float:
     m = _NUMBER.match(s)
     if not m:
         raise InputError(
-            f"{what}: cannot read {text!r}; write a number and a unit, e.g. 3.1mm or 6e-5J"
+            f"{what}: cannot read {excerpt(text)}; write a number and a unit, e.g. 3.1mm or 6e-5J"
         )
     value, unit = float(m.group(1)), m.group(2)
     if not unit:

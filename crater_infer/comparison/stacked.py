@@ -4,6 +4,7 @@ import math
 
 import jax
 import numpy as np
+import pandas as pd
 
 from .. import physics as ph
 from ..errors import InputError
@@ -32,17 +33,32 @@ def stacking_weights(fits: dict) -> dict:
     return model_weights(loos)["stacking"]
 
 
-def _check_weights(weights, names) -> dict:
+def _check_weights(weights, names) -> tuple[dict, list]:
+    """The weights, one for every fit, summing to 1; and a note where they were scaled."""
     unknown = sorted(set(weights) - set(names))
     if unknown:
         raise InputError(
             f"weights name {unknown[0]!r}, which is none of the fits ({', '.join(names)})"
         )
-    w = {n: float(weights.get(n, 0.0)) for n in names}
-    if any(not (math.isfinite(v) and v >= 0) for v in w.values()) or sum(w.values()) <= 0:
+    missing = [n for n in names if n not in weights]
+    if missing:
+        raise InputError(
+            f"weights give none for {', '.join(missing)}; name every fit once "
+            f"(e.g. {','.join(f'{n}={1 / len(names):.2g}' for n in names)}; 0 leaves one out)"
+        )
+    w = {n: weights[n] for n in names}
+    bad = [n for n, v in w.items() if not _number(v) or not (math.isfinite(v) and v >= 0)]
+    if bad or sum(w.values()) <= 0:
         raise InputError(f"weights must be non-negative numbers, not all zero (got {weights})")
     total = sum(w.values())
-    return {n: v / total for n, v in w.items()}
+    notes = []
+    if abs(total - 1) > 1e-6:
+        notes.append(f"the weights given summed to {total:.4g}; each was divided by that sum")
+    return {n: float(v) / total for n, v in w.items()}, notes
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
 
 
 def _shares(weights: dict, n: int) -> dict:
@@ -54,7 +70,9 @@ def _shares(weights: dict, n: int) -> dict:
     return share
 
 
-def predict(fits, impacts, weights=None, level=0.94, *, draws=DRAWS, seed=0) -> Prediction:
+def predict(
+    fits, impacts, weights=None, level=0.94, *, draws=DRAWS, seed=0, progress=None
+) -> Prediction:
     """The posterior predictive at new ``impacts``, stacked over several fits of one campaign.
 
     ``fits``: fits (:class:`crater_infer.FitResult`, or paths of saved fits) as a list
@@ -63,6 +81,11 @@ def predict(fits, impacts, weights=None, level=0.94, *, draws=DRAWS, seed=0) -> 
     the fits' PSIS-LOO comparison. The mixture holds ``draws`` samples, each law's share
     in proportion to its weight; ``p_above_Estar`` is the weighted mean of the laws'.
     Fits of different campaigns (or of different observables) are refused.
+
+    A plan longer than ``CHUNK_VALUES / draws`` impacts is predicted a chunk at a time,
+    so that memory stays bounded whatever its length; its summary is whole but its draws
+    are not kept (``Prediction.draws`` is None). ``progress(done, total)`` is called after
+    each chunk.
     """
     from ..inference import load_fit
 
@@ -81,9 +104,44 @@ def predict(fits, impacts, weights=None, level=0.94, *, draws=DRAWS, seed=0) -> 
         raise InputError(f"these fits cannot be stacked: {err}") from None
     if weights is None:
         weights = stacking_weights(fits) if len(fits) > 1 else {n: 1.0 for n in fits}
-    weights = _check_weights(weights, list(fits))
+    weights, weight_notes = _check_weights(weights, list(fits))
     ds = new_impacts(impacts)
+    notes = weight_notes + prediction_notes(next(iter(fits.values())), ds)
     key = jax.random.PRNGKey(seed)
+    n_impacts = ds.sizes["impact"]
+    chunk = max(1, CHUNK_VALUES // draws)
+    if n_impacts <= chunk:
+        samples, models, sizes, jammed, p_above = _mixture(fits, weights, ds, draws, key)
+        summary = summarise_draws(ds, samples, sizes, level, jammed, p_above)
+        draw_ds = draws_dataset(ds, samples, models)
+        return Prediction(draw_ds, summary, level, weights, sizes, notes)
+    # a long plan, a chunk of impacts at a time: memory bounded, its draws not kept
+    say = progress or (lambda done, total: None)
+    summaries = []
+    for i, start in enumerate(range(0, n_impacts, chunk)):
+        part = ds.isel(impact=slice(start, start + chunk))
+        real = part.sizes["impact"]
+        if real < chunk:  # the last chunk padded to the others' shape: no new compile
+            part = part.isel(impact=np.minimum(np.arange(chunk), real - 1))
+        samples, models, sizes, jammed, p_above = _mixture(
+            fits, weights, part, draws, jax.random.fold_in(key, i)
+        )
+        summaries.append(summarise_draws(part, samples, sizes, level, jammed, p_above)[:real])
+        say(min(start + chunk, n_impacts), n_impacts)
+    summary = pd.concat(summaries, ignore_index=True)
+    notes.append(
+        f"{n_impacts:,} impacts predicted {chunk:,} at a time (memory bounded, about "
+        f"{CHUNK_VALUES * 8 * 12 / 2**30:.1f} GiB); the draws of each impact are not kept"
+    )
+    return Prediction(None, summary, level, weights, sizes, notes)
+
+
+CHUNK_VALUES = 4_000_000  # draws x impacts a prediction holds at once (a few arrays of each)
+
+
+def _mixture(fits, weights, ds, draws, key):
+    """The stacked samples of each size at the impacts of ``ds``: (samples, the law of
+    each sample, the sizes, whether E* is modelled, P(above E*) per impact)."""
     parts, models, p_above, jammed = [], [], 0.0, True
     for name, n in _shares(weights, draws).items():
         key, k = jax.random.split(key)
@@ -105,6 +163,4 @@ def predict(fits, impacts, weights=None, level=0.94, *, draws=DRAWS, seed=0) -> 
     sizes = tuple(n for n in ph.sizes() if n in samples)
     if not jammed:
         samples.pop("Estar", None)
-    summary = summarise_draws(ds, samples, sizes, level, jammed, p_above)
-    notes = prediction_notes(next(iter(fits.values())), ds)
-    return Prediction(draws_dataset(ds, samples, models), summary, level, weights, sizes, notes)
+    return samples, models, sizes, jammed, p_above

@@ -17,7 +17,7 @@ import numpy as np
 
 from .. import physics as ph
 from ..errors import InputError
-from ..sampling import DEFAULTS, METHOD, Sampling, observables_option
+from ..sampling import DEFAULTS, METHOD, Sampling, observables_option, option
 from .datatree import build_datatree, fit_attrs, predictive_draws
 from .diagnostics import add_log_prior, diagnose, misfit_checks, model_checks, summarise
 from .mode import posterior_mode
@@ -65,6 +65,25 @@ def add_group_constants(dt, problem) -> list[str]:
     added = {f"{pre}_{g}": post[pre] * np.exp(post[f"tau_{g}"] * post[f"z_{g}"]) for g in spec.pool}
     dt["posterior"] = post.assign(added)
     return list(added)
+
+
+MEMORY_BUDGET = 4 * 2**30  # bytes a fit's draws may take (of this machine's kind: 24 GiB)
+
+
+def check_budget(problem, chains: int, draws: int) -> None:
+    """Refuse a budget whose draws would not fit in memory, before any work: every draw
+    keeps the constants, and per observation a predictive draw and its log likelihood
+    (and the prior predictive's, whose 500 draws are counted as more of the same)."""
+    rows = sum(int(np.size(v)) for v in problem.obs.values())
+    per_draw = 8 * (len(problem.spec.parameter_names()) + 3 * rows)
+    most = MEMORY_BUDGET // per_draw
+    if chains * draws > most:
+        raise InputError(
+            f"{option('chains', chains)} and {option('draws', draws)} make {chains * draws:,} "
+            f"draws, about {chains * draws * per_draw / 2**30:.0f} GiB with this campaign's "
+            f"{rows:,} observations; at most {most:,} draws in all fit in the "
+            f"{MEMORY_BUDGET / 2**30:.0f} GiB a fit may use: give fewer chains or draws"
+        )
 
 
 def fit(
@@ -128,6 +147,7 @@ def fit(
             blocks=observables_option(observables, blocks),
             widths=widths,
         )
+        check_budget(problem, chains, draws)
         t_setup = time.perf_counter()
         info = model_transforms(problem)
         programs_before = set(map(id, info.programs()))

@@ -77,6 +77,12 @@ def build_problem(
         if missing:
             raise InputError(f"the campaign does not measure {', '.join(missing)}")
         found = tuple(b for b in found if b in blocks)
+    from ..models.observables import check_shadowing
+
+    for b in found:  # a law registered after an observable may shadow its parameters
+        o = ph.OBSERVABLES.get(b)
+        if o is not None and o.origin != ph.laws.SHIPPED:
+            check_shadowing(b, [p for p in o.params if p != o.scatter], [law])
     spec = ModelSpec(law=model, blocks=found, likelihood=likelihood, pool=tuple(pool), eiv=eiv)
     for label in spec.pool:
         groups = sorted(set(ds[label].values.astype(str)))

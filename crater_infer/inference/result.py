@@ -13,6 +13,7 @@ from ..io import write_result
 from ..models import ModelSpec
 from .datatree import observations_fingerprint
 from .diagnostics import diagnose
+from .fit_file import check_attrs, check_draws
 from .mode import Mode, posterior_mode
 from .problem import Problem, build_problem
 from .samplers import nuts_sampler
@@ -142,7 +143,7 @@ class FitResult:
         """Write the DataTree to NetCDF atomically; never replace a file without ``force``
         (nor, with it, anything crater-infer did not write); kept elsewhere if the write
         fails (:func:`crater_infer.io.write_result`)."""
-        return write_result(path, self.datatree.to_netcdf, force=force, inputs=inputs)
+        return write_result(path, self.datatree.to_netcdf, force=force, inputs=inputs, kind="fit")
 
     def table(self) -> str:
         """A readable summary table."""
@@ -191,12 +192,13 @@ def load_fit(path) -> FitResult:
     a = dt.attrs
     if "observations_fingerprint" not in a or "model" not in a:
         raise InputError(f"{path}: not a fit saved by crater-infer fit --out (no provenance)")
+    priors = check_attrs(a, path)
+    check_draws(dt, priors, path)
     blocks = tuple(b for b in a["observables"].split(",") if b)
     pool = tuple(p for p in a.get("pool", "").split(",") if p)
     spec = ModelSpec.unchecked(
         a["model"], blocks, a.get("likelihood", "lognormal"), pool, bool(a.get("eiv", 0))
     )
-    priors = json.loads(a["priors"])
     parameters, diagnostics = diagnose(
         dt, list(priors), a["method"], bool(a.get("mode_converged", 1))
     )

@@ -64,6 +64,23 @@ def check_observable(o: ph.Observable, impacts: ph.Impact = CHECK_IMPACTS) -> No
             )
 
 
+def check_shadowing(name: str, params, laws=None) -> None:
+    """Refuse an observable's own parameter that has the name of a law's parameter or of a
+    shared constant: it would replace the law's in the fit (a C of the observable's prior
+    fitting the crater diameter). ``log_value`` already reads the law's parameters in
+    ``p``: an observable that uses the law's C leaves it out of its ``params``."""
+    laws = ph.LAWS.values() if laws is None else laws
+    for law in laws:
+        for p in params:
+            if p in law.params or p in ph.SHARED_CONSTANTS:
+                owner = f"of the law {law.name!r}" if p in law.params else "shared by the laws"
+                raise InputError(
+                    f"observable {name!r}: its parameter {p!r} is also a parameter {owner}; "
+                    f"log_value reads the law's p[{p!r}] already: leave {p!r} out of params "
+                    "to use the law's, or rename it to give the observable its own"
+                )
+
+
 def register_observable(
     name: str,
     log_value,
@@ -114,14 +131,18 @@ def register_observable(
         raise InputError(
             f"observable {name!r}: log_value must be a function log_value(p, impact, log_Dc)"
         )
+    ph.laws.note_registered("observable", name)
     records = check_params(f"observable {name!r}", params, repr(name))
-    taken = {p for n, o in ph.OBSERVABLES.items() if n != name for p in o.params}
-    clash = sorted(set(records) & (taken | RESERVED))
+    taken = {p: o for n, o in ph.OBSERVABLES.items() if n != name for p in o.params}
+    clash = sorted(set(records) & (set(taken) | RESERVED))
     if clash:
+        o = taken.get(clash[0])
+        mine = o is not None and o.origin != ph.laws.SHIPPED
+        owner = f"the observable {o.name!r}" if mine else "the package"
         raise InputError(
-            f"observable {name!r}: parameter name {clash[0]!r} is taken by the package or "
-            "another observable; rename it"
+            f"observable {name!r}: parameter name {clash[0]!r} is taken by {owner}; rename it"
         )
+    check_shadowing(name, records)
     if plausible is None:
         plausible = (0.0, math.inf)
     lo, hi = (float(v) for v in plausible)

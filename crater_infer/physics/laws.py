@@ -97,16 +97,32 @@ def get_law(name: str) -> Law:
 
 
 _ORIGIN = contextvars.ContextVar("law_origin", default="python")
+_NAMED = contextvars.ContextVar("names_registered", default=None)  # in this file's run
 
 
 @contextlib.contextmanager
 def registering_from(origin: str):
     """Laws registered inside this block record ``origin`` (a campaign's laws file)."""
-    token = _ORIGIN.set(origin)
+    token, named = _ORIGIN.set(origin), _NAMED.set(set())
     try:
         yield
     finally:
         _ORIGIN.reset(token)
+        _NAMED.reset(named)
+
+
+def note_registered(kind: str, name: str) -> None:
+    """Refuse a law or observable that one run of a campaign's laws file registers twice
+    (the second would silently replace the first)."""
+    named = _NAMED.get()
+    if named is None:
+        return
+    if (kind, name) in named:
+        raise InputError(
+            f"the {kind} {name!r} is registered twice in this file; give each {kind} one "
+            "register call (or another name)"
+        )
+    named.add((kind, name))
 
 
 def current_origin() -> str:
@@ -134,6 +150,7 @@ def add_law(law: Law, replace: bool = False) -> Law:
     A name that exists is refused unless ``replace`` or the law comes again from the same
     campaign file (a campaign loaded twice in one session).
     """
+    note_registered("law", law.name)
     old = LAWS.get(law.name)
     if old is not None and old.origin == SHIPPED and law.origin not in (SHIPPED, "python"):
         raise InputError(

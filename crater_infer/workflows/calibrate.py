@@ -29,12 +29,13 @@ from .. import plots
 from .._version import __version__
 from ..errors import InputError
 from ..io import jsonable, write_result
-from ..sampling import CALIBRATION, METHOD, METHOD_NAMES, observables_option
+from ..sampling import CALIBRATION, METHOD, METHOD_NAMES, observables_option, option
 from .batch import run_batch
 
 LEVELS = (0.5, 0.8, 0.9, 0.95)  # central posterior intervals checked for coverage
 RANK_DRAWS = 99  # posterior draws a truth is ranked among (ranks 0 to 99)
 FAMILY_LEVEL = 0.95  # a calibrated model passes every parameter's test with this probability
+MAX_N = 100_000  # simulations one calibration may hold
 MIN_N = 10  # fewer simulations detect nothing: noise 1.5x fails sigma_Dc only from n = 10
 SECONDS_PER_FIT = 1.2  # measured: NUTS on quarter-demo's 192 impacts (benchmarks.calibration)
 COMPILE_SECONDS = 30.0  # measured: the first fit of a worker, compiling
@@ -330,6 +331,7 @@ def calibrate(
 
     from .._paths import data_dir
     from ..campaign import load_campaign
+    from ..inference.fit import check_budget
     from ..inference.problem import build_problem
 
     blocks = observables_option(observables, blocks)
@@ -338,6 +340,13 @@ def calibrate(
             f"--n {n!r}: SBC with fewer than {MIN_N} simulations cannot detect a miscalibration "
             f"(the simulator's noise 1.5 times the likelihood's fails only from n = {MIN_N}); "
             f"use --n {MIN_N} or more (200 for a verdict)"
+        )
+    if n > MAX_N:
+        raise InputError(
+            f"{option('n', n)}: at most {MAX_N:,} simulations (each one's truths, ranks and "
+            f"coverage are kept in memory, and {MAX_N:,} take about "
+            f"{_duration(expected_seconds(MAX_N, 192, 2, 'nuts'))} on 2 cores); run "
+            "several calibrations with other --seed values instead"
         )
     for name, v in (("prior scale", prior_scale), ("noise scale", noise_scale)):
         if not (math.isfinite(v) and v > 0):
@@ -352,6 +361,7 @@ def calibrate(
     where = design if design is not None else data_dir() / DESIGN
     ds = design if isinstance(design, xr.Dataset) else load_campaign(where)
     problem = build_problem(ds, model, blocks=blocks)
+    check_budget(problem, chains, draws)  # before hundreds of fits refuse it one by one
     from .batch import check_cluster, default_workers
 
     check_cluster(workers, scheduler)

@@ -397,14 +397,14 @@ def write_plan(p: Plan, path, h_unit="cm", force=False, inputs=()):
 
     from ..io import GENERATOR, atomic_path, check_writable
 
-    check_writable(path, force, inputs=inputs)
+    check_writable(path, force, inputs=inputs, kind="table")
     table = plan_table(p, h_unit)
     head = (
         f"# {GENERATOR} design plan: goal {p.goal}"
         + (f" {p.param}" if p.param else "")
         + f", models {', '.join(p.models)}; measure Dc (and what else you can) and append\n"
     )
-    with atomic_path(path, force=force, inputs=inputs) as tmp:
+    with atomic_path(path, force=force, inputs=inputs, kind="table") as tmp:
         Path(tmp).write_text(head + table.to_csv(index=False), encoding="utf-8")
     return Path(path)
 

@@ -98,16 +98,43 @@ def write_table(prediction, plan: Path, ds, out, units, *, force=False, inputs=(
             f"{plan}: the plan already has a column {clash[0]!r}; give the plan without "
             "earlier predictions"
         )
+    from .._version import __version__
+    from ..io import GENERATOR
+
     text = io.StringIO()
+    text.write(
+        f"# {GENERATOR} {__version__}: the plan {plan.name} with the predictions of "
+        f"{', '.join(prediction.weights)}; a cell beginning with = + - @, a tab or a carriage "
+        "return that is not a number is written after a ' so that a spreadsheet shows it as "
+        "text, not as a formula\n"
+    )
     w = csv.writer(text, lineterminator="\n")
-    w.writerow(header + added)
+    w.writerow([as_text(c) for c in header + added])
     for i, cells in enumerate(rows):
-        w.writerow(cells + ["" if not np.isfinite(c[i]) else f"{c[i]:.6g}" for c in columns])
+        w.writerow(
+            [as_text(c) for c in cells]
+            + ["" if not np.isfinite(c[i]) else f"{c[i]:.6g}" for c in columns]
+        )
 
     def write(tmp):
         Path(tmp).write_text(text.getvalue(), encoding="utf-8")
 
-    return write_result(out, write, force=force, inputs=inputs)
+    return write_result(out, write, force=force, inputs=inputs, kind="table")
+
+
+_FORMULA = ("=", "+", "-", "@", "\t", "\r")
+
+
+def as_text(cell: str) -> str:
+    """A cell a spreadsheet would run as a formula (``=cmd|' /C calc'!A0``, ``@SUM(1)``)
+    written after a ``'`` so that it shows as text (OWASP's rule); numbers stay as they are."""
+    if not cell.startswith(_FORMULA):
+        return cell
+    try:
+        float(cell)
+        return cell
+    except ValueError:
+        return "'" + cell
 
 
 def lines(prediction, units) -> list[str]:

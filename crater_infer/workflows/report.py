@@ -11,8 +11,9 @@ import datetime
 import html
 import json
 import math
+import os
 import platform
-import subprocess
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -24,6 +25,7 @@ from .. import physics as ph
 from .. import plots
 from .._version import __version__
 from ..comparison import compare
+from ..errors import InputError
 from ..inference import fit as fit_model
 from ..inference.diagnostics import SENSITIVITY
 from ..io import check_writable, write_result
@@ -79,7 +81,7 @@ def write_report(
     """
     given = (fits.values() if isinstance(fits, dict) else fits) or []
     inputs = [campaign, *(getattr(f, "path", None) for f in given)]
-    check_writable(out, force, inputs=inputs)
+    check_writable(out, force, inputs=inputs, kind="report")
     if figures is not None:
         check_writable(figures, force, directory=True, inputs=inputs)
     times = {}
@@ -119,9 +121,11 @@ def write_report(
     parts = [top, _header(best, fits), _impacts_section(best)]
     parts.append(_comparison_section(result, images["comparison"]))
     for name in sections_for(best.spec.blocks):
-        parts.append(f'<section id="{name}"><h2>{html.escape(name)}</h2>{images[name]}</section>')
+        slug = html.escape(name)
+        parts.append(f'<section id="{slug}"><h2>{slug}</h2>{images[name]}</section>')
     parts.append(
-        f"<section id='checks'><h2>Checks of {best.spec.law}</h2>{images['checks']}</section>"
+        f"<section id='checks'><h2>Checks of {html.escape(best.spec.law)}</h2>"
+        f"{images['checks']}</section>"
     )
     parts.append(_models_section(fits))
     times["total"] = time.perf_counter() - t0
@@ -134,12 +138,28 @@ def write_report(
                 (Path(tmp) / f"{slug}.png").write_bytes(png)
                 (Path(tmp) / f"{slug}.svg").write_bytes(svg)
 
-        write_result(figures, write_figures, force=force, directory=True, inputs=inputs)
-        say(f"wrote {len(drawn)} figures into {figures} (PNG at {pages.DPI} dpi and SVG)")
-    write_result(
-        out, lambda tmp: Path(tmp).write_text(page, encoding="utf-8"), force=force, inputs=inputs
-    )
-    say(f"wrote {out} ({times['total']:.0f} s)")
+    # the report and its figures are each kept whatever befalls the other (another run
+    # writing the same name meanwhile keeps this run's result under another name)
+    said = []
+    try:
+        write_result(
+            out,
+            lambda tmp: Path(tmp).write_text(page, encoding="utf-8"),
+            force=force,
+            inputs=inputs,
+            kind="report",
+        )
+        say(f"wrote {out} ({times['total']:.0f} s)")
+    except InputError as err:
+        said.append(str(err))
+    if figures is not None:
+        try:
+            write_result(figures, write_figures, force=force, directory=True, inputs=inputs)
+            say(f"wrote {len(drawn)} figures into {figures} (PNG at {pages.DPI} dpi and SVG)")
+        except InputError as err:
+            said.append(str(err) + ("" if len(said) else f" (the report was written to {out})"))
+    if said:
+        raise InputError("; ".join(said))
     return Path(out)
 
 
@@ -546,10 +566,11 @@ def _models_section(fits) -> str:
             ],
         )
         out.append(
-            f"<h3>{html.escape(name)} ({f.method})</h3>"
+            f"<h3>{html.escape(name)} ({html.escape(str(f.method))})</h3>"
             + pages.table(("parameter", "mean", "sd", "hdi 3%", "hdi 97%", "r_hat", "ess"), rows)
-            + f"<p>diagnostics: {html.escape(status)}; divergences {d.get('divergences', 0)},"
-            f" max r_hat {_g(d.get('max_r_hat'))}</p>"
+            + f"<p>diagnostics: {html.escape(status)}; divergences "
+            f"{html.escape(str(d.get('divergences', 0)))},"
+            f" max r_hat {html.escape(_g(d.get('max_r_hat')))}</p>"
             + (f"<ul>{warns}</ul>" if warns else "")
             + f"<details><summary>priors</summary>{priors}</details>"
             + (
@@ -563,15 +584,61 @@ def _models_section(fits) -> str:
     return "".join(out)
 
 
-def _commit(folder) -> str:
-    """The git commit (and whether the tree has changes) of the folder, if it is in one."""
-    try:
-        run = dict(cwd=folder, capture_output=True, text=True, timeout=5, check=True)
-        head = subprocess.run(["git", "rev-parse", "--short=12", "HEAD"], **run).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain"], **run).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
+def git_commit(folder) -> str:
+    """The git commit checked out in the folder (or a folder above it), if any.
+
+    Read from the repository's files (``HEAD``, its ref, ``packed-refs``): running git
+    there would run what the repository's configuration names (``core.fsmonitor``, a
+    filter), and a campaign folder may come from anyone. Uncommitted changes are not
+    looked for, for the same reason.
+    """
+    folder = Path(folder).resolve()
+    for root in (folder, *folder.parents):
+        dot = root / ".git"
+        if os.path.lexists(dot):
+            break
+    else:
         return ""
-    return head + (" (with uncommitted changes)" if dirty else "")
+    try:
+        gitdir = dot
+        if dot.is_file():  # a worktree or submodule: "gitdir: <path>"
+            line = _small(dot)
+            if not line.startswith("gitdir:"):
+                return ""
+            gitdir = (root / line[len("gitdir:") :].strip()).resolve()
+        common = gitdir
+        if (gitdir / "commondir").is_file():
+            common = (gitdir / _small(gitdir / "commondir")).resolve()
+        head = _small(gitdir / "HEAD")
+        if head.startswith("ref:"):
+            ref = head[4:].strip()
+            if not re.fullmatch(r"refs/[\w./-]+", ref) or ".." in ref:
+                return ""
+            sha = ""
+            for where in (gitdir, common):
+                if (where / ref).is_file():
+                    sha = _small(where / ref)
+                    break
+            else:
+                packed = common / "packed-refs"
+                if packed.is_file():
+                    for row in _small(packed, 1 << 20).splitlines():
+                        parts = row.split()
+                        if len(parts) == 2 and parts[1] == ref:
+                            sha = parts[0]
+        else:
+            sha = head
+    except (OSError, UnicodeDecodeError):
+        return ""
+    return sha[:12] if re.fullmatch(r"[0-9a-f]{40}([0-9a-f]{24})?", sha) else ""
+
+
+def _small(path: Path, limit: int = 4096) -> str:
+    """The first ``limit`` bytes of a regular file as text, stripped."""
+    if not path.is_file():
+        raise OSError(f"{path} is not a file")
+    with open(path, "rb") as fh:
+        return fh.read(limit).decode().strip()
 
 
 def _versions() -> list:
@@ -595,8 +662,8 @@ def _provenance(best, fits, times) -> str:
     info = [
         ("written", datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")),
         ("crater_infer", __version__),
-        ("crater_infer commit", _commit(Path(__file__).parent)),
-        ("campaign commit", _commit(folder) if folder is not None and folder.is_dir() else ""),
+        ("crater_infer commit", git_commit(Path(__file__).parent)),
+        ("campaign commit", git_commit(folder) if folder is not None and folder.is_dir() else ""),
         *_versions(),
         ("method", a.get("method")),
         ("seed", a.get("seed")),

@@ -1,0 +1,112 @@
+"""A fit file checked on load: it may come from anyone, and every later step trusts it.
+
+Its attributes must parse (priors as JSON, whole numbers where they are counts), name
+methods, observables and pooling the package knows, and its posterior draws must be
+finite and inside the supports of their priors. Anything else is refused in one line
+naming the file and what is wrong.
+"""
+
+import json
+import math
+import re
+
+import numpy as np
+
+from .. import physics as ph
+from ..errors import InputError, excerpt
+from ..prior_spec import check_prior
+from ..sampling import METHOD_NAMES
+
+LIKELIHOODS = ("lognormal", "student")
+POOLS = ("liquid", "grain")
+_NAME = re.compile(r"^[\w.+-]{1,80}$")  # a law's name as register_law allows it
+
+
+def _whole(a, key, path, low=0) -> int:
+    value = a.get(key)
+    try:
+        n = int(value)
+        ok = n >= low and float(value) == n
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
+        raise InputError(f"{path}: attribute {key!r} is {excerpt(value)}, not a whole number")
+    return n
+
+
+def check_attrs(a, path) -> dict:
+    """The fit's priors, after its attributes are checked."""
+    for key in ("model", "method", "observables", "priors", "seed"):
+        if not isinstance(a.get(key), (str, int, np.integer)):
+            raise InputError(f"{path}: attribute {key!r} is missing; not a fit crater-infer wrote")
+    if not _NAME.match(str(a["model"])):
+        raise InputError(f"{path}: attribute 'model' is {excerpt(a['model'])}, not a law's name")
+    if a["method"] not in METHOD_NAMES:
+        raise InputError(
+            f"{path}: attribute 'method' is {excerpt(a['method'])}; a fit is made by one of "
+            f"{', '.join(METHOD_NAMES)}"
+        )
+    blocks = [b for b in str(a["observables"]).split(",") if b]
+    unknown = [b for b in blocks if b not in ph.OBSERVABLES]
+    if unknown or not blocks:
+        what = f"names {excerpt(unknown[0])}" if unknown else "is empty"
+        raise InputError(
+            f"{path}: attribute 'observables' {what}, not an observable "
+            f"({', '.join(ph.OBSERVABLES)}; a user's own must be registered first)"
+        )
+    if a.get("likelihood", "lognormal") not in LIKELIHOODS:
+        raise InputError(f"{path}: attribute 'likelihood' is {excerpt(a['likelihood'])}")
+    pool = [p for p in str(a.get("pool", "")).split(",") if p]
+    if any(p not in POOLS for p in pool):
+        raise InputError(f"{path}: attribute 'pool' is {excerpt(a['pool'])}")
+    _whole(a, "seed", path)
+    for key in ("chains", "draws", "warmup"):
+        if key in a:
+            _whole(a, key, path, low=0)
+    try:
+        priors = json.loads(a["priors"])
+    except (TypeError, ValueError, RecursionError):
+        raise InputError(
+            f"{path}: attribute 'priors' is not JSON ({excerpt(a['priors'])})"
+        ) from None
+    if not isinstance(priors, dict):
+        raise InputError(f"{path}: attribute 'priors' is not a table of priors")
+    for name, spec in priors.items():
+        try:
+            check_prior(name, spec)
+        except InputError as err:
+            raise InputError(f"{path}: attribute 'priors': {err}") from None
+    return priors
+
+
+def support(name: str, spec: dict) -> tuple[float, float]:
+    """The interval a parameter's draws lie in, from its prior."""
+    kind = spec["dist"]
+    if kind in ("uniform", "truncnormal"):
+        return spec["low"], spec["high"]
+    if kind in ("lognormal", "halfnormal") or name.startswith(("sigma_", "tau_")):
+        return 0.0, math.inf
+    return -math.inf, math.inf
+
+
+def check_draws(dt, priors: dict, path) -> None:
+    """Every posterior draw finite, and each parameter's inside its prior's support."""
+    if "posterior" not in dt.children:
+        raise InputError(f"{path}: has no posterior group; not a fit crater-infer wrote")
+    post = dt["posterior"]
+    for name, var in post.data_vars.items():
+        values = np.asarray(var.values)
+        if not np.issubdtype(values.dtype, np.number):
+            raise InputError(f"{path}: posterior {excerpt(name)} is not numeric")
+        if values.size == 0 or not np.all(np.isfinite(values)):
+            raise InputError(
+                f"{path}: posterior {excerpt(name)} holds NaN or infinite draws; the file is "
+                "damaged or was edited: fit again"
+            )
+        if name in priors:
+            lo, hi = support(name, priors[name])
+            if np.any(values < lo) or np.any(values > hi) or (lo == 0 and np.any(values == 0)):
+                raise InputError(
+                    f"{path}: posterior {excerpt(name)} has draws outside its prior's support "
+                    f"({lo:g} to {hi:g}): the file is damaged or was edited: fit again"
+                )

@@ -1,0 +1,125 @@
+"""Resources a command may take are bounded: long plans are predicted in chunks, budgets
+are capped before any work, long cells and huge files are refused naming them, and
+stacking weights name every fit once."""
+
+import numpy as np
+import pytest
+
+import crater_infer as ci
+from crater_infer.cli import main
+
+
+def _run(capsys, argv):
+    status = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def _one_line(err, *words):
+    assert "Traceback" not in err, err
+    assert len(err.strip().splitlines()) == 1, err
+    for w in words:
+        assert w in err, err
+
+
+def _plan(path, n):
+    rows = "".join(f"water,glass-90um,{2.0 + (i % 7) * 0.3:.1f},{5 + i % 50}\n" for i in range(n))
+    path.write_text("liquid,grain,D [mm],h [cm]\n" + rows)
+    return path
+
+
+def test_a_long_plan_is_predicted_in_chunks_with_the_same_curves(dc_fit, tmp_path, monkeypatch):
+    import crater_infer.comparison.stacked as stacked
+
+    _, result, _ = dc_fit
+    plan = ci.load_campaign(_plan(tmp_path / "plan.csv", 35))
+    whole = ci.predict([result], plan, draws=200)
+    monkeypatch.setattr(stacked, "CHUNK_VALUES", 200 * 10)  # 10 impacts a chunk
+    said = []
+    chunked = ci.predict([result], plan, draws=200, progress=lambda d, t: said.append((d, t)))
+    assert chunked.draws is None and len(chunked.summary) == 35
+    assert said == [(10, 35), (20, 35), (30, 35), (35, 35)]
+    assert any("10 at a time" in n for n in chunked.notes)
+    # the noiseless curve uses the same posterior draws: equal, chunk or not
+    for stat in ("curve_median", "curve_low", "curve_high"):
+        np.testing.assert_allclose(chunked.summary[f"Dc_{stat}"], whole.summary[f"Dc_{stat}"])
+    # a new measurement's interval, within Monte Carlo error of 200 draws
+    np.testing.assert_allclose(chunked.summary["Dc_median"], whole.summary["Dc_median"], rtol=0.02)
+
+
+def test_budgets_past_memory_are_refused_before_any_work(dc_fit, capsys):
+    folder, _, _ = dc_fit
+    argv = ["fit", folder, "--chains", "1000", "--draws", "100000", "--method", "laplace"]
+    status, _, err = _run(capsys, argv)
+    assert status == 2
+    _one_line(err, "--chains 1000", "--draws 100000", "at most", "GiB")
+    status, _, err = _run(capsys, ["calibrate", "--n", "100000000000", "--out", "x"])
+    assert status == 2
+    _one_line(err, "--n 100000000000", "at most 100,000 simulations")
+
+
+def test_a_cell_longer_than_csv_reads_is_refused_naming_its_row(tmp_path, capsys):
+    path = tmp_path / "lab.csv"
+    long = "x" * 200_000
+    path.write_text(
+        "liquid,grain,D [mm],h [cm],Dc [mm],notes\n"
+        "water,glass-90um,3.1,5,7.1,ok\n"
+        f"water,glass-90um,3.1,10,7.5,{long}\n"
+    )
+    status, _, err = _run(capsys, ["validate", path])
+    assert status == 2
+    _one_line(err, "row 3", "longer than")
+    assert len(err) < 400
+
+
+def test_a_file_past_the_size_limit_is_refused_unread(tmp_path, capsys, monkeypatch):
+    import crater_infer.campaign.table as table
+
+    path = _plan(tmp_path / "lab.csv", 200)
+    monkeypatch.setattr(table, "MAX_BYTES", 1000)
+    status, _, err = _run(capsys, ["validate", path])
+    assert status == 2
+    _one_line(err, "lab.csv", "MiB", "split it")
+
+
+def test_weights_name_every_fit_once(dc_fit, capsys):
+    _, result, path = dc_fit
+    impact = ["--liquid", "water", "--grain", "glass-90um", "--D", "3.1mm", "--h", "20cm"]
+    status, _, err = _run(capsys, ["predict", "--fit", path, "--weights", "sh=0.5,sh=0.5", *impact])
+    assert status == 2
+    _one_line(err, "names 'sh' twice")
+    fits = {"a": result, "b": result}
+    from crater_infer.workflows.predict_table import one_impact
+
+    one = one_impact(ci.get_liquid("water"), ci.get_grain("glass-90um"), 3.1e-3, h=0.2)
+    with pytest.raises(ci.InputError, match="give none for b"):
+        ci.predict(fits, one, weights={"a": 0.7})
+    scaled = ci.predict(fits, one, weights={"a": 1, "b": 3}, draws=100)
+    assert scaled.weights == {"a": 0.25, "b": 0.75}
+    assert any("summed to 4" in n for n in scaled.notes)
+    with pytest.raises(ci.InputError, match="non-negative"):
+        ci.predict(fits, one, weights={"a": True, "b": 1})
+
+
+def test_a_value_out_of_range_is_shown_as_given(capsys):
+    argv = ["predict", "--liquid", "water", "--grain", "glass-90um", "--D", "3mm"]
+    status, _, err = _run(capsys, [*argv, "--E", "3.0000001J"])
+    assert status == 2
+    _one_line(err, "--E 3.0000001 J is implausible")
+    status, _, err = _run(capsys, [*argv, "--E", "1.0000001J"])  # the speed is what is wrong
+    assert status == 2
+    _one_line(err, "--E 1.0000001 J gives a 3 mm water drop U = 376 m/s")
+
+
+def test_a_units_row_in_materials_is_named_as_one(tmp_path, capsys):
+    folder = tmp_path / "c"
+    folder.mkdir()
+    (folder / "impacts.csv").write_text(
+        "liquid,grain,D [mm],h [cm],Dc [mm]\nwater,sandy,3.1,20,9.0\nwater,sandy,3.1,40,10\n"
+    )
+    (folder / "materials.csv").write_text(
+        "kind,name,d_grain,rho_grain,phi\n,,um,kg/m^3,-\ngrain,sandy,300,2600,0.6\n"
+    )
+    status, _, err = _run(capsys, ["validate", folder])
+    assert status == 2
+    _one_line(err, "materials.csv, row 2", "holds units, not a material", "d_grain [um]")

@@ -1,0 +1,191 @@
+"""A campaign or a fit file from someone else: nothing it holds runs, is followed out of
+its folder, reaches HTML unescaped or a spreadsheet as a formula."""
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import netCDF4
+import pytest
+
+from crater_infer.cli import main
+from crater_infer.workflows.report import git_commit, write_report
+
+from .helpers import DATA
+
+
+def _run(capsys, argv):
+    status = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def _one_line(err, *words):
+    assert "Traceback" not in err, err
+    lines = [s for s in err.strip().splitlines() if "the campaign's code" not in s]
+    assert len(lines) == 1, err
+    for w in words:
+        assert w in err, err
+
+
+def _git(folder, *args):
+    env = {
+        **os.environ,
+        "GIT_AUTHOR_NAME": "a",
+        "GIT_AUTHOR_EMAIL": "a@b",
+        "GIT_COMMITTER_NAME": "a",
+    }
+    env["GIT_COMMITTER_EMAIL"] = "a@b"
+    return subprocess.run(
+        ["git", "-C", str(folder), *args], check=True, capture_output=True, text=True, env=env
+    ).stdout.strip()
+
+
+@pytest.mark.skipif(shutil.which("git") is None, reason="needs git to make a repository")
+def test_the_campaign_commit_is_read_without_running_the_repositorys_configuration(tmp_path):
+    folder = tmp_path / "lab"
+    shutil.copytree(DATA / "quarter-demo", folder)
+    _git(folder, "init", "-q")
+    _git(folder, "add", ".")
+    _git(folder, "commit", "-qm", "x")
+    head = _git(folder, "rev-parse", "HEAD")
+    ran = tmp_path / "ran"
+    with open(folder / ".git" / "config", "a") as fh:  # what a hostile campaign would hold
+        fh.write(f"[core]\n\tfsmonitor = touch {ran}\n\thooksPath = {tmp_path}\n")
+    assert git_commit(folder) == head[:12]
+    assert git_commit(folder / "impacts.csv") == head[:12]  # a file's folder, above it
+    _git(folder, "-c", "core.fsmonitor=", "pack-refs", "--all")  # the ref in packed-refs only
+    assert git_commit(folder) == head[:12]
+    _git(folder, "-c", "core.fsmonitor=", "checkout", "-q", "--detach")
+    assert git_commit(folder) == head[:12]
+    assert not ran.exists()
+    (folder / ".git" / "HEAD").write_text("ref: ../../../etc/passwd\n")
+    assert git_commit(folder) == ""
+    assert git_commit(tmp_path) == ""  # no repository
+
+
+@pytest.mark.parametrize("where", ["outside", "absolute", "link"])
+def test_a_laws_file_outside_the_campaign_is_refused_and_never_run(tmp_path, capsys, where):
+    folder = tmp_path / "c"
+    shutil.copytree(DATA / "quarter-demo", folder)
+    ran = tmp_path / "ran"
+    evil = tmp_path / "evil.py"
+    evil.write_text(f"open({str(ran)!r}, 'w').close()\n")
+    name = {"outside": "../evil.py", "absolute": str(evil), "link": "laws.py"}[where]
+    if where == "link":
+        (folder / "laws.py").symlink_to(evil)
+    with open(folder / "campaign.toml", "a") as fh:
+        fh.write(f"\n[laws]\nfile = {name!r}\n")
+    status, _, err = _run(capsys, ["validate", folder])
+    assert status == 2
+    _one_line(err, "outside the campaign folder")
+    assert not ran.exists()
+
+
+def test_validate_no_code_checks_a_campaign_without_running_it(tmp_path, capsys):
+    folder = tmp_path / "c"
+    shutil.copytree(DATA / "quarter-demo", folder)
+    ran = tmp_path / "ran"
+    (folder / "laws.py").write_text(f"open({str(ran)!r}, 'w').close()\n")
+    with open(folder / "campaign.toml", "a") as fh:
+        fh.write('\n[laws]\nfile = "laws.py"\n')
+    status, out, err = _run(capsys, ["validate", "--no-code", folder])
+    assert status == 0 and "impacts" in out
+    assert "not running the campaign's code" in err
+    assert not ran.exists()
+    status, _, err = _run(capsys, ["validate", folder])  # without it: said first, then run
+    assert status == 0 and ran.exists()
+    assert err.splitlines()[0].startswith("crater-infer validate: running the campaign's code")
+
+
+def _special(kind, path, secret):
+    if kind == "link":
+        path.symlink_to(secret)
+    elif kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "device":
+        path.symlink_to("/dev/zero")
+
+
+@pytest.mark.parametrize("name", ["materials.csv", "transitions.csv", "impacts.csv"])
+@pytest.mark.parametrize("kind", ["link", "fifo", "device"])
+def test_campaign_files_are_regular_files_inside_the_folder(tmp_path, capsys, name, kind):
+    folder = tmp_path / "c"
+    shutil.copytree(DATA / "quarter-demo", folder)
+    secret = tmp_path / "shadow"
+    secret.write_text("root:x:0:0:root:/root:/bin/bash\nsecret,line\n")
+    (folder / name).unlink(missing_ok=True)
+    _special(kind, folder / name, secret)
+    status, out, err = _run(capsys, ["validate", folder])
+    assert status == 2, (out, err)
+    _one_line(err, name)
+    assert "root:x" not in err and "secret" not in err
+
+
+def test_messages_echo_a_short_excerpt_of_a_cell(tmp_path, capsys):
+    path = tmp_path / "lab.csv"
+    long = "x" * 5000 + "\x1b[31m"
+    path.write_text(f"liquid,grain,D [mm],h [cm],Dc [mm]\n{long},glass-90um,3.1,5,7\n")
+    status, _, err = _run(capsys, ["validate", path])
+    assert status == 2
+    _one_line(err, "row 2", "unknown liquid")
+    assert len(err) < 600 and "\x1b" not in err
+
+
+FIELDS = ("campaign_title", "campaign_who", "campaign_when", "campaign_notes")
+
+
+def test_markup_in_a_fit_file_reaches_the_report_escaped(dc_fit, tmp_path):
+    _, _, path = dc_fit
+    tampered = tmp_path / "markup.nc"
+    shutil.copy(path, tampered)
+    with netCDF4.Dataset(tampered, "a") as nc:
+        for name in FIELDS:
+            nc.setncattr(name, f"<script>{name}</script><img src=x onerror=alert(1)>")
+    from crater_infer.inference import load_fit
+
+    out = write_report(None, (), fits=[load_fit(tampered)], out=tmp_path / "r.html")
+    page = Path(out).read_text()
+    assert "<script" not in page and "<img src=x" not in page
+    for name in FIELDS:
+        assert f"&lt;script&gt;{name}" in page, name
+
+
+def test_markup_as_a_fits_method_or_model_is_refused_on_load(dc_fit, tmp_path, capsys):
+    _, _, path = dc_fit
+    for attr in ("method", "model"):
+        tampered = tmp_path / f"{attr}.nc"
+        shutil.copy(path, tampered)
+        with netCDF4.Dataset(tampered, "a") as nc:
+            nc.setncattr(attr, "<script>alert(1)</script>")
+        status, _, err = _run(capsys, ["report", "--fits", tampered, "--out", tmp_path / "r.html"])
+        assert status == 2
+        _one_line(err, str(tampered), f"attribute '{attr}'")
+        assert not (tmp_path / "r.html").exists()
+
+
+def test_formulas_in_a_plan_are_written_as_text(dc_fit, tmp_path, capsys):
+    _, _, path = dc_fit
+    plan = tmp_path / "plan.csv"
+    plan.write_text(
+        "liquid,grain,D [mm],h [cm],notes\n"
+        "water,glass-90um,3.1,20,=cmd|' /C calc'!A0\n"
+        "water,glass-90um,3.1,30,@SUM(1)\n"
+        "water,glass-90um,3.1,40,-1.5\n"
+        'water,glass-90um,3.1,50,"+1+2"\n'
+    )
+    out = tmp_path / "pred.csv"
+    status, _, err = _run(capsys, ["predict", "--fit", path, "--impacts", plan, "--out", out])
+    assert status == 0, err
+    lines = out.read_text().splitlines()
+    assert lines[0].startswith("# crater_infer") and "formula" in lines[0]
+    assert "'=cmd|' /C calc'!A0" in lines[2] and ",'@SUM(1)," in lines[3]
+    assert ",-1.5," in lines[4]  # a number stays a number
+    assert ",'+1+2," in lines[5]
+    status, _, err = _run(capsys, ["predict", "--fit", path, "--impacts", plan, "--out", out])
+    assert status == 2  # exists
+    status, _, err = _run(
+        capsys, ["predict", "--fit", path, "--impacts", plan, "--out", out, "--force"]
+    )
+    assert status == 0, err  # the package's own predictions table is replaced
