@@ -4,15 +4,14 @@ import json
 import math
 
 import arviz as az
-import jax
 import numpy as np
-from numpyro.infer.util import log_likelihood
 
 from .. import physics as ph
 from .._version import __version__
 from ..campaign.schema import IMPACT_COLUMNS
 from ..campaign.units import SI_UNITS
-from .transforms import ROWS, over_rows
+from .pointwise import prior_samples
+from .transforms import ROWS
 
 
 def _obs_dims(problem):
@@ -37,58 +36,49 @@ def padded_width(problem) -> int:
     return sum(np.shape(problem.obs[b])[0] for b in problem.spec.blocks)
 
 
-def chunk_sizes(problem, prior_draws) -> tuple[int, int]:
-    """Draws per call of the posterior and prior passes (the same for any budget)."""
-    per_call = max(1, CHUNK_VALUES // max(padded_width(problem), 1))
-    return min(ROWS, per_call), min(prior_draws, per_call)
+def chunk_size(problem) -> int:
+    """Draws per call of the forward program (the same for any budget)."""
+    return min(ROWS, max(1, CHUNK_VALUES // max(padded_width(problem), 1)))
 
 
-def predictive_draws(info, problem, prior_draws):
-    """Compiled passes for the log likelihood and predictive draws, a chunk of draws a call.
+def predictive_draws(info, problem, prior_draws=None):
+    """The forward program of the problem's shapes (compiled ahead; ``prior_draws`` is
+    not needed: the prior's draws are run in the posterior's chunks)."""
+    return info.forward_program(problem.data, chunk_size(problem))
 
-    Each draw has its own random key, so the draws do not depend on the chunking.
-    """
-    from numpyro import handlers
 
-    blocks, model = problem.spec.blocks, info.model
-    data, obs = problem.data, problem.obs
-    chunk, prior_chunk = chunk_sizes(problem, prior_draws)
+def _rng(key):
+    """A NumPy generator seeded by a JAX key (its two words)."""
+    return np.random.default_rng(np.asarray(key, dtype=np.uint32).ravel().tolist())
 
-    def one(key, sample, data):
-        seeded = handlers.seed(handlers.substitute(model, data=sample), key)
-        trace = handlers.trace(seeded).get_trace(data)
-        return {b: trace[b]["value"] for b in blocks}
 
-    def one_prior(key, data):
-        trace = handlers.trace(handlers.seed(model, key)).get_trace(data)
-        kinds = ("sample", "deterministic")
-        return {k: site["value"] for k, site in trace.items() if site["type"] in kinds}
-
-    def draw_keys(key, idx):  # draw i's key, whatever the chunk it falls in
-        return jax.vmap(lambda i: jax.random.fold_in(key, i))(idx)
-
-    def posterior_pass(key, idx, s, data, obs):
-        keys = draw_keys(key, idx)
-        ll = log_likelihood(model, s, data, obs=obs)
-        ppc = jax.vmap(one, in_axes=(0, 0, None))(keys, s, data)
-        return {**{("ll", b): ll[b] for b in blocks}, **{("ppc", b): ppc[b] for b in blocks}}
-
-    def prior_pass(key, idx, data):
-        return jax.vmap(one_prior, in_axes=(0, None))(draw_keys(key, idx), data)
-
-    samples = {
-        k: jax.ShapeDtypeStruct((chunk, *v.shape[1:]), v.dtype)
-        for k, v in info.postprocess_program(data, obs).out_shapes().items()
+def _latent_prior(info, n, rng) -> dict:
+    """Draws of the standard normal latent sites (pooled offsets, errors in variables)."""
+    return {
+        k: rng.standard_normal((n, *np.shape(v)))
+        for k, v in info.z.items()
+        if k.startswith(("z_", "h_z", "D_z"))
     }
-    key = jax.ShapeDtypeStruct((2,), np.uint32)  # a PRNG key
 
-    def idx(n):
-        return jax.ShapeDtypeStruct((n,), np.int64)
 
-    name = f"predictive-{'-'.join(blocks)}"
-    post = info.program(f"{name}-posterior", posterior_pass, (key, idx(chunk), samples, data, obs))
-    prior = info.program(f"{name}-prior", prior_pass, (key, idx(prior_chunk), data))
-    return post, prior, chunk, prior_chunk
+def predictive(info, problem, samples, rng, rows) -> tuple[dict, dict, dict]:
+    """(pointwise log likelihood, new observations, deterministic sites) of every block
+    at constrained ``samples`` (flat over draws), each block without its padding."""
+    from .pointwise import new_observations
+    from .transforms import block_log_likelihood
+
+    spec, n = problem.spec, problem.counts
+    f = info.forecast(samples, problem.data, rows)
+    ll, new = {}, {}
+    for b in spec.blocks:
+        ll[b] = block_log_likelihood(b, f, problem.obs[b], spec)[..., : n[b]]
+        if b == "morphology":
+            new[b] = new_observations(b, rng, logits=f["logits", b][..., : n[b]])
+        else:
+            loc, scale = f["loc", b][..., : n[b]], f["scale", b][..., : n[b]]
+            new[b] = new_observations(b, rng, loc, scale, spec=spec)
+    det = {k[1]: v for k, v in f.items() if k[0] == "det"}
+    return ll, new, det
 
 
 def build_datatree(
@@ -104,26 +94,19 @@ def build_datatree(
     thin = pointwise_thinning(chains, draws, padded_width(problem))
     kept = len(range(0, draws, thin))
     flat = {k: v[:, ::thin].reshape((chains * kept,) + v.shape[2:]) for k, v in posterior.items()}
-    posterior_pass, prior_pass, chunk, prior_chunk = predictive_draws(info, problem, prior_draws)
-
-    def unpadded(name, v):  # a block's values without its padding rows
-        block = name[-1] if isinstance(name, tuple) else name
-        return v[..., : n[block]] if block in blocks else v
-
-    both = over_rows(
-        posterior_pass,
-        chains * kept,
-        chunk,
-        lambda idx: (k_ppc, idx, {k: v[idx] for k, v in flat.items()}, problem.data, problem.obs),
-        unpadded,
+    rows = chunk_size(problem)
+    ll, ppc, _ = predictive(info, problem, flat, _rng(k_ppc), rows)
+    ll = {b: v.reshape(chains, kept, -1) for b, v in ll.items()}
+    ppc = {b: v.reshape(chains, kept, -1) for b, v in ppc.items()}
+    # the prior's draws: the parameters from their priors (in NumPy), then the same program
+    rng = _rng(k_prior)
+    drawn = prior_samples(
+        [k for k in problem.spec.parameter_names() if k in info.z], problem.priors, prior_draws, rng
     )
-    prior = over_rows(
-        prior_pass, prior_draws, prior_chunk, lambda idx: (k_prior, idx, problem.data), unpadded
-    )
-    ll = {b: both["ll", b].reshape(chains, kept, -1) for b in blocks}
-    ppc = {b: both["ppc", b].reshape(chains, kept, -1) for b in blocks}
-    prior_params = {k: v[None] for k, v in prior.items() if k not in blocks and k in posterior}
-    prior_pred = {k: prior[k][None] for k in blocks}
+    drawn |= _latent_prior(info, prior_draws, rng)
+    _, prior_new, prior_det = predictive(info, problem, drawn, rng, rows)
+    prior_params = {k: v[None] for k, v in {**drawn, **prior_det}.items() if k in posterior}
+    prior_pred = {k: v[None] for k, v in prior_new.items()}
     data = problem.data
     constant = {}
     for b in ph.measured_columns():

@@ -56,6 +56,8 @@ class Transforms:
     unravel: callable
     store_key: str | None = None  # names the structure across processes (None: this one only)
     compiled: dict = field(default_factory=dict)  # samplers and predictive draws by budget
+    spec: object = None  # the model's ModelSpec and priors, for the forward program
+    priors: dict | None = None
 
     def program(self, name, fn, example, before_export=None) -> Program:
         """``fn`` compiled ahead for arguments shaped like ``example`` (made once);
@@ -130,20 +132,59 @@ class Transforms:
             )
         )
 
-    def log_likelihood(self, samples, data, obs):
-        """Pointwise log likelihood of every observation at flat samples, ``ROWS`` a call."""
-        from numpyro.infer.util import log_likelihood
+    def forward_program(self, data, rows) -> Program:
+        """The model's forecast at ``rows`` draws a call: each block's location and scale
+        (or logits), the jamming check and the deterministic sites, from the sampled
+        sites' constrained values (the one program predictive draws, the pointwise log
+        likelihood, refits and the figures share)."""
+        example = {
+            k: jax.ShapeDtypeStruct((rows, *np.shape(v)), jnp.float64) for k, v in self.z.items()
+        }
+        return self.program(f"forward-{rows}", self._forward_rows, (example, data))
 
-        samples = {k: np.asarray(v) for k, v in samples.items()}
+    def _forward_rows(self, samples, data):
+        from ..models.forward import forward
+
+        names = self.spec.parameter_names()
+        fixed = {n: jnp.asarray(self.priors[n]["value"]) for n in names if n not in samples}
+
+        def one(s):
+            p = {n: s[n] if n in s else fixed[n] for n in names}
+            f = forward(p, s, data, self.spec)
+            out = {("loc", b): v for b, v in f.loc.items()}
+            out |= {("scale", b): jnp.broadcast_to(v, f.loc[b].shape) for b, v in f.scale.items()}
+            out |= {("det", k): v for k, v in f.deterministic.items()}
+            if f.logits is not None:
+                out["logits", "morphology"] = f.logits
+            out["jam", "ok"] = f.jam_ok
+            return out
+
+        return jax.vmap(one)(samples)
+
+    def forecast(self, samples, data, rows=ROWS) -> dict:
+        """:meth:`forward_program` over every draw of ``samples`` (constrained values of the
+        sampled sites, flat over draws), ``rows`` a call (the last call padded)."""
+        samples = {k: np.asarray(samples[k]) for k in self.z}
         n = next(iter(samples.values())).shape[0]
-        rows = {k: jax.ShapeDtypeStruct((ROWS, *v.shape[1:]), v.dtype) for k, v in samples.items()}
-        model = self.model
-        program = self.program(
-            "loglik", lambda s, d, o: log_likelihood(model, s, d, obs=o), (rows, data, obs)
-        )
+        program = self.forward_program(data, rows)
         return over_rows(
-            program, n, ROWS, lambda idx: ({k: v[idx] for k, v in samples.items()}, data, obs)
+            program, n, rows, lambda idx: ({k: v[idx] for k, v in samples.items()}, data)
         )
+
+    def log_likelihood(self, samples, data, obs):
+        """Pointwise log likelihood of every observation at constrained samples (flat)."""
+
+        f = self.forecast(samples, data)
+        return {b: block_log_likelihood(b, f, obs[b], self.spec) for b in self.spec.blocks}
+
+
+def block_log_likelihood(block, forecast: dict, y, spec):
+    """A block's pointwise log likelihood (draws, observations) from a forecast."""
+    from .pointwise import log_likelihood
+
+    if block == "morphology":
+        return log_likelihood(block, y, logits=forecast["logits", block])
+    return log_likelihood(block, y, forecast["loc", block], forecast["scale", block], spec=spec)
 
 
 _CACHE: "OrderedDict[tuple, Transforms]" = OrderedDict()
@@ -183,16 +224,16 @@ def _build_transforms(problem) -> Transforms:
 
     model = problem.model
     init = {
-        n: jnp.asarray(prior_centre(problem.priors[n]), dtype=jnp.float64)
+        n: np.asarray(prior_centre(problem.priors[n]), dtype=np.float64)
         for n in problem.spec.parameter_names()
         if problem.priors[n]["dist"] != "fixed"
     }
     for group in problem.spec.pool:
-        init[f"z_{group}"] = jnp.zeros(getattr(problem.data.groups, group).ids.shape[0])
+        init[f"z_{group}"] = np.zeros(getattr(problem.data.groups, group).ids.shape[0])
     if problem.spec.eiv and problem.data.eiv.idx.shape[0]:
-        init["h_z"] = jnp.zeros(problem.data.eiv.idx.shape[0])
+        init["h_z"] = np.zeros(problem.data.eiv.idx.shape[0])
     if problem.spec.eiv and problem.data.eiv.D_idx.shape[0]:
-        init["D_z"] = jnp.zeros(problem.data.eiv.D_idx.shape[0])
+        init["D_z"] = np.zeros(problem.data.eiv.D_idx.shape[0])
     z = jax.jit(lambda v, d, o: unconstrain_fn(model, (d,), {"obs": o}, v))(
         init, problem.data, problem.obs
     )
@@ -202,4 +243,13 @@ def _build_transforms(problem) -> Transforms:
     )
     shipped = ph.get_law(problem.spec.law).origin == ph.laws.SHIPPED
     store_key = "|".join(map(str, structure_key(problem))) if shipped else None
-    return Transforms(model, potential, post, z, ravel_pytree(z)[1], store_key)
+    return Transforms(
+        model,
+        potential,
+        post,
+        z,
+        ravel_pytree(z)[1],
+        store_key,
+        spec=problem.spec,
+        priors=problem.priors,
+    )

@@ -12,12 +12,12 @@ from dataclasses import dataclass
 import jax.numpy as jnp
 import numpyro
 import numpyro.distributions as dist
-from jax.scipy.special import log_ndtr
 
 from .. import physics as ph
 from ..campaign import observables
 from ..errors import InputError
 from .data import ModelData
+from .forward import forward
 from .priors import distribution
 
 BLOCKS = ph.observables.SHIPPED  # one observation block per observable, in this order
@@ -99,85 +99,39 @@ def _positive(log_mu, scale, spec):
     return dist.LogNormal(log_mu, scale)
 
 
-def _true_inputs(lat, x):
-    """Errors in variables: the impacts ``x`` at their latent true release heights and drop
-    sizes (each a log-normal about the measured value with its error), the energy following
-    them (``E_true``; ``D_true``)."""
-    D, h_at = x.D, lat.h_at
-    if lat.D_idx.shape[0]:
-        with numpyro.plate("eiv_sizes", lat.D_idx.shape[0]):
-            z = numpyro.sample("D_z", dist.Normal(0.0, 1.0))
-        D_true = x.D[lat.D_idx] * jnp.exp(lat.D_rel * z)
-        D = D.at[lat.D_idx].set(D_true)
-        numpyro.deterministic("D_true", D_true)
-    if lat.idx.shape[0]:
-        with numpyro.plate("eiv_rows", lat.idx.shape[0]):
-            z = numpyro.sample("h_z", dist.Normal(0.0, 1.0))
-        h_at = h_at.at[lat.h_pos].set(lat.h * jnp.exp(lat.rel * z))
-    rows = lat.rows
-    D_r, rho_r, E_r = D[rows], x.rho[rows], x.E[rows]
-    E_true = jnp.where(
-        lat.from_h,
-        ph.energy_from_height(h_at, D_r, rho_r),
-        jnp.where(lat.from_U, E_r * (D_r / x.D[rows]) ** 3, E_r),  # U kept, the mass true
-    )
-    numpyro.deterministic("E_true", E_true)
-    return x._replace(D=D, E=x.E.at[rows].set(E_true))
-
-
 def crater_model(data: ModelData, obs=None, *, spec: ModelSpec, priors: dict):
     """NumPyro model of a campaign; ``obs=None`` draws predictive observations."""
     obs = obs or {}
-    law = ph.get_law(spec.law)
     p = {}
     for name in spec.parameter_names():
         d = distribution(priors[name])
         p[name] = numpyro.sample(name, d) if d is not None else jnp.asarray(priors[name]["value"])
 
-    x = data.impacts
+    latent = {}  # errors in variables' true sizes and heights, the pooled offsets
     if spec.eiv and data.eiv.rows.shape[0]:
-        x = _true_inputs(data.eiv, x)
+        lat = data.eiv
+        if lat.D_idx.shape[0]:
+            with numpyro.plate("eiv_sizes", lat.D_idx.shape[0]):
+                latent["D_z"] = numpyro.sample("D_z", dist.Normal(0.0, 1.0))
+        if lat.idx.shape[0]:
+            with numpyro.plate("eiv_rows", lat.idx.shape[0]):
+                latent["h_z"] = numpyro.sample("h_z", dist.Normal(0.0, 1.0))
+    for name in spec.pool:
+        with numpyro.plate(f"{name}s", getattr(data.groups, name).ids.shape[0]):
+            latent[f"z_{name}"] = numpyro.sample(f"z_{name}", dist.Normal(0.0, 1.0))
 
-    p_imp, p_cfg = dict(p), dict(p)
-    if spec.pool:
-        pre = law.prefactor
-        log_imp = jnp.zeros(data.groups.liquid.idx.shape[0])
-        log_cfg = jnp.zeros(data.configs.D.shape[0]) if data.configs is not None else None
-        for name in spec.pool:
-            group = getattr(data.groups, name)
-            with numpyro.plate(f"{name}s", group.ids.shape[0]):
-                z = numpyro.sample(f"z_{name}", dist.Normal(0.0, 1.0))
-            offset = p[f"tau_{name}"] * z
-            log_imp = log_imp + offset[group.idx]
-            if log_cfg is not None:
-                log_cfg = log_cfg + offset[group.cfg_idx]
-        p_imp[pre] = p[pre] * jnp.exp(log_imp)
-        if log_cfg is not None:
-            p_cfg[pre] = p[pre] * jnp.exp(log_cfg)
-
-    shape_blocks = [b for b in ph.sizes() if b in spec.blocks]
-    if shape_blocks:
-        index = {b: data.block(b).idx for b in shape_blocks}
-        log_mu = ph.log_observables(law, p_imp, x, need=shape_blocks, width=spec.width, index=index)
-        for b in shape_blocks:
-            part = data.block(b)
-            scale = jnp.sqrt(p[f"sigma_{b}"] ** 2 + part.err_rel**2)
-            _observe(b, _positive(log_mu[b], scale, spec), part.mask, obs.get(b))
-
+    f = forward(p, latent, data, spec)
+    for name, value in f.deterministic.items():
+        numpyro.deterministic(name, value)
+    for b in (b for b in ph.sizes() if b in spec.blocks):
+        part = data.block(b)
+        _observe(b, _positive(f.loc[b], f.scale[b], spec), part.mask, obs.get(b))
     if data.configs is not None:
-        log_estar, ok = ph.log_transition_energy(law, p_cfg, data.configs)
-        numpyro.factor("jamming_root", jnp.where(jnp.all(ok), 0.0, -jnp.inf))
-        log_estar = jnp.where(ok, log_estar, 0.0)
+        numpyro.factor("jamming_root", jnp.where(f.jam_ok, 0.0, -jnp.inf))
         if "morphology" in spec.blocks:
             m = data.morphology
-            z = (jnp.log(x.E[m.idx]) - log_estar[m.cfg]) / p["sigma_Estar"]
-            _observe(
-                "morphology",
-                dist.Bernoulli(logits=log_ndtr(z) - log_ndtr(-z)),
-                m.mask,
-                obs.get("morphology"),
-            )
+            _observe("morphology", dist.Bernoulli(logits=f.logits), m.mask, obs.get("morphology"))
         if "Estar" in spec.blocks:
             t = data.Estar
-            scale = jnp.sqrt(p["sigma_Estar"] ** 2 + t.err_rel**2)
-            _observe("Estar", _positive(log_estar[t.cfg], scale, spec), t.mask, obs.get("Estar"))
+            d = _positive(f.loc["Estar"], f.scale["Estar"], spec)
+            _observe("Estar", d, t.mask, obs.get("Estar"))
