@@ -19,12 +19,16 @@ from ._version import __version__
 enable_x64()
 quiet_progress_import()
 
-from . import physics  # noqa: E402
-from .campaign import Grain, Liquid, get_grain, get_liquid, predict_impact  # noqa: E402
 from .errors import InputError  # noqa: E402
-from .physics import LAWS, Impact  # noqa: E402
 
 _LAZY = {
+    "LAWS": "crater_infer.physics",
+    "Impact": "crater_infer.physics",
+    "Grain": "crater_infer.campaign",
+    "Liquid": "crater_infer.campaign",
+    "get_grain": "crater_infer.campaign",
+    "get_liquid": "crater_infer.campaign",
+    "predict_impact": "crater_infer.campaign",
     "load_campaign": "crater_infer.campaign.load",
     "load_laws": "crater_infer.campaign.laws_file",
     "simulate": "crater_infer.campaign.simulate",
@@ -47,13 +51,15 @@ _LAZY = {
 
 
 def __getattr__(name):
+    if name == "physics":
+        return importlib.import_module("crater_infer.physics")
     if name in _LAZY:
         return getattr(importlib.import_module(_LAZY[name]), name)
     raise AttributeError(f"module 'crater_infer' has no attribute {name!r}")
 
 
 def __dir__():
-    return sorted(list(globals()) + list(_LAZY))
+    return sorted(list(globals()) + list(_LAZY) + ["physics"])
 
 
 __all__ = [

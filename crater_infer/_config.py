@@ -5,14 +5,18 @@ import sys
 import tempfile
 from pathlib import Path
 
-import jax
-
+MIN_COMPILE_SECONDS = 0.1  # a program is kept on disk if it took this long to compile
 OFF = ("off", "false", "no", "0", "none", "")  # CRATER_INFER_JAX_CACHE values that disable it
 
 
 def enable_x64() -> None:
-    """Switch JAX to float64 (crater_infer computes in double precision)."""
-    jax.config.update("jax_enable_x64", True)
+    """Switch JAX to float64 (crater_infer computes in double precision): at once where
+    JAX is imported already, else when it is (so that ``import crater_infer`` and the
+    command line's ``--help`` need not import it)."""
+    if "jax" in sys.modules:
+        sys.modules["jax"].config.update("jax_enable_x64", True)
+    else:
+        os.environ["JAX_ENABLE_X64"] = "1"
 
 
 def cache_folder(path=None) -> Path | None:
@@ -42,6 +46,8 @@ _chosen = []  # [folder or None] once the cache was enabled or disabled in this 
 def disable_compilation_cache() -> None:
     """Compile afresh in this process (and write nothing to disk); the Python API's default
     is the cache, as the command line's."""
+    import jax
+
     _chosen[:] = [None]
     jax.config.update("jax_compilation_cache_dir", None)
 
@@ -64,6 +70,8 @@ def enable_compilation_cache(path=None, quiet=False) -> Path | None:
     leaves the cache off, said in one line on standard error. A damaged entry is removed
     and compiled again, not warned about on every run. Returns the folder in use, or None.
     """
+    import jax
+
     try:
         folder = cache_folder(path)
     except RuntimeError:  # Path.home() with no home to find
@@ -83,9 +91,9 @@ def enable_compilation_cache(path=None, quiet=False) -> Path | None:
         return None
     _repair_damaged_entries()
     jax.config.update("jax_compilation_cache_dir", str(folder))
-    # every program, however small: the command line's eager steps (kinematics, the
-    # Laplace algebra) cost about 20 ms each to compile and a millisecond to load
-    jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
+    # the programs worth keeping: a fit's few large ones (seconds each to compile); the
+    # small helpers (keys, Gaussian draws) compile in milliseconds and are not kept
+    jax.config.update("jax_persistent_cache_min_compile_time_secs", MIN_COMPILE_SECONDS)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     _chosen[:] = [folder]
     return folder

@@ -6,16 +6,26 @@ import contextlib
 import json
 import sys
 
-from . import physics as ph
 from .errors import InputError, Interrupted
 from .io import jsonable
-from .sampling import CALIBRATION, DEFAULTS, METHOD, METHOD_NAMES, command_line
+from .sampling import (
+    CALIBRATION,
+    COMPARED,
+    DEFAULTS,
+    METHOD,
+    METHOD_NAMES,
+    PLANNED,
+    REPORTED,
+    command_line,
+)
 
 FAILED_DIAGNOSTICS = 3  # exit status of a fit that ran but failed its diagnostics
 
 
 def constants() -> tuple[str, ...]:
     """Every constant ``predict`` takes: each registered law's, then the shared ones."""
+    from . import physics as ph
+
     names = [n for law in ph.LAWS.values() for n in law.params]
     return tuple(dict.fromkeys([*names, *ph.SHARED_CONSTANTS]))
 
@@ -156,6 +166,8 @@ def _compare(args) -> int:
     models, criteria = _names(args.models), _names(args.criteria)
     fits = None
     if args.fits:
+        from . import physics as ph
+
         fits = [load_fit(path) for path in args.fits]
         for f in fits:
             if f.spec.law not in ph.LAWS and f.attrs.get("campaign_laws_file"):
@@ -317,7 +329,7 @@ def _design(args) -> int:
         raise InputError(f"--goal {' '.join(args.goal)}: use discriminate, or constrain PARAM")
     if goal == "constrain" and param is None:
         raise InputError("--goal constrain needs the constant, e.g. --goal constrain beta")
-    models = _names(args.models) or ph.laws.PLANNED
+    models = _names(args.models) or PLANNED
     from .io import check_writable
 
     check_writable(args.out, args.force, inputs=_inputs(args), kind="table")
@@ -437,6 +449,8 @@ def _predict_from_fits(args) -> int:
         )
     if args.out:
         check_writable(args.out, args.force, inputs=[*args.fit, args.impacts], kind="table")
+    from . import physics as ph
+
     loaded = [load_fit(path) for path in args.fit]
     for f in loaded:
         if f.spec.law not in ph.LAWS and f.attrs.get("campaign_laws_file"):
@@ -623,8 +637,9 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``crater-infer``."""
+def build_parser(laws: bool = True) -> argparse.ArgumentParser:
+    """The argument parser of ``crater-infer``; ``laws`` False leaves out ``predict``'s
+    options of each law's constants (which need the law registry, and so JAX)."""
     parser = _Parser(
         prog="crater-infer",
         description="Bayesian inference and model comparison for drop-impact craters in sand.",
@@ -671,7 +686,7 @@ def build_parser() -> argparse.ArgumentParser:
     how.add_argument("--U", help="impact velocity, e.g. 2.5m/s")
     how.add_argument("--h", help="release height (converted with air drag), e.g. 0.5m")
     p.add_argument("--model", default="sh", help="crater-diameter law (default sh)")
-    for name in constants():
+    for name in constants() if laws else ():
         p.add_argument(
             f"--{name.replace('_', '-')}",
             dest=name,
@@ -744,7 +759,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="FIT.nc",
         help="compare these saved fits (crater-infer fit --out) instead of fitting",
     )
-    p.add_argument("--models", default=",".join(ph.laws.COMPARED))
+    p.add_argument("--models", default=",".join(COMPARED))
     p.add_argument("--criteria", default="loo,evidence", help="any of loo, logo, evidence")
     p.add_argument(
         "--group",
@@ -766,7 +781,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("report", help="write a model-selection report (one HTML file)")
     p.add_argument("campaign", nargs="?", help="a campaign CSV file or folder")
-    p.add_argument("--models", default=",".join(ph.laws.REPORTED))
+    p.add_argument("--models", default=",".join(REPORTED))
     p.add_argument("--fits", nargs="+", metavar="FIT.nc", help="report on these saved fits")
     p.add_argument("--demo", action="store_true", help="run on the bundled zhao2015-design")
     _sampling_options(p)
@@ -828,7 +843,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="GOAL",
         help="discriminate (the models), or constrain PARAM (e.g. constrain phi_c)",
     )
-    planned = ",".join(ph.laws.PLANNED)
+    planned = ",".join(PLANNED)
     p.add_argument("--models", default=planned, help=f"models to tell apart (default {planned})")
     p.add_argument("--budget", type=_whole(1), default=20, help="impacts to plan (default 20)")
     p.add_argument("--liquids", help="liquids the lab has (default: the campaign's)")
@@ -873,8 +888,10 @@ def _plain_text_where_needed() -> None:
 
 def main(argv=None) -> int:
     """Entry point: returns the exit status (2 on bad input, with a one-line message)."""
+    words = sys.argv[1:] if argv is None else list(argv)
+    command = next((w for w in words if not str(w).startswith("-")), None)
     try:
-        args = build_parser().parse_args(argv)
+        args = build_parser(laws=command == "predict").parse_args(argv)
     except SystemExit as done:  # --help, or a bad option (already said in one line)
         return done.code
     from ._config import enable_compilation_cache, enable_x64

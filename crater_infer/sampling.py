@@ -34,6 +34,10 @@ class Sampling:
 DEFAULTS = Sampling()
 
 
+COMPARED = ("sh", "sh-derived", "quarter", "spreading", "power-e")  # compare's default laws
+REPORTED = ("sh", "quarter", "spreading")  # the report's: the three the paper weighs
+PLANNED = ("sh", "quarter")  # what design tells apart by default
+
 CALIBRATION = Sampling(chains=2, draws=500)
 """How :func:`crater_infer.calibrate` fits each simulation by default (a smaller budget:
 hundreds of fits)."""

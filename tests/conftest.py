@@ -1,6 +1,28 @@
-import pytest  # noqa: E402
+import os
+import shutil
+import tempfile
+
+import pytest
 
 import crater_infer  # noqa: F401  (switches JAX to float64 before any test builds arrays)
+
+_CACHE = []
+
+
+def pytest_configure(config):
+    """The compiled-program cache of a test session: a temporary folder of its own (never
+    the user's), shared by the session's processes (the command-line tests' too)."""
+    if "CRATER_INFER_TEST_CACHE" in os.environ:  # a folder kept between sessions, if asked
+        folder = os.environ["CRATER_INFER_TEST_CACHE"]
+    else:
+        folder = tempfile.mkdtemp(prefix="crater-infer-test-cache-")
+        _CACHE.append(folder)
+    os.environ["CRATER_INFER_JAX_CACHE"] = folder
+
+
+def pytest_unconfigure(config):
+    for folder in _CACHE:
+        shutil.rmtree(folder, ignore_errors=True)
 
 
 @pytest.fixture(scope="session")

@@ -239,6 +239,8 @@ def test_a_full_disk_at_save_time_keeps_the_result_elsewhere(tmp_path, monkeypat
 SMALL_JIT = (
     "import jax, jax.numpy as jnp, crater_infer as ci, crater_infer._config as c;"
     "c.enable_x64(); print(c.enable_compilation_cache());"
+    # a program this small is not kept by default (under MIN_COMPILE_SECONDS): keep it here
+    "jax.config.update('jax_persistent_cache_min_compile_time_secs', 0);"
     "print(float(jax.jit(lambda x: jnp.sin(x) * 2)(1.0)))"
 )
 

@@ -179,7 +179,8 @@ def test_the_command_line_predicts_one_impact_and_a_plan(two_fits, capsys):
     )  # fmt: skip
     assert status == 0, err
     assert out.count("measured columns") == 1
-    with out_csv.open() as f:
+    with out_csv.open() as f:  # its first line names crater_infer, as a plan's does
+        assert f.readline().startswith("# crater_infer")
         rows = list(csv.DictReader(f))
     assert [r["note"] for r in rows] == ["first", "second"]
     assert rows[0]["h [cm]"] == "50" and rows[0]["Dc [mm]"] == "11.0"

@@ -389,17 +389,22 @@ def numbers(table: Table, name: str, kind: str, problems: Problems) -> np.ndarra
             problems.add(
                 row,
                 name,
-                f"{_cut(cell)} is not a finite number; write a measured value or leave the cell empty",
+                f"{_cut(cell)} is not a finite number; write a measured value or leave the "
+                "cell empty",
             )
             continue
         if value < 0 or (value == 0 and name not in ZERO_ALLOWED):
             problems.add(
-                row, name, f"{_cut(cell)} must be positive; a {name} of zero or less is not physical"
+                row,
+                name,
+                f"{_cut(cell)} must be positive; a {name} of zero or less is not physical",
             )
             continue
         si = value * factor
         if name == "phi" and not si < 1:
-            problems.add(row, name, f"{_cut(cell)} is not a packing fraction; it must lie in (0, 1)")
+            problems.add(
+                row, name, f"{_cut(cell)} is not a packing fraction; it must lie in (0, 1)"
+            )
             continue
         reason = implausible(name, si)
         if reason:

@@ -1,11 +1,30 @@
 """Units: quantities with units in command-line values and CSV headers, parsed by pint."""
 
 import re
+import sys
 from functools import lru_cache
 
-import pint
-
 from ..errors import InputError, excerpt
+
+
+def _import_pint():
+    """pint, imported with Dask hidden: pint imports Dask (0.4 s) only to wrap Dask arrays
+    in quantities, which the package never does; a process that uses Dask imports it
+    itself, before or after (a ``None`` in ``sys.modules`` reads as "not installed")."""
+    if "pint" in sys.modules or "dask" in sys.modules:
+        import pint
+
+        return pint
+    sys.modules["dask"] = None
+    try:
+        import pint
+    finally:
+        del sys.modules["dask"]
+    return pint
+
+
+pint = _import_pint()
+
 
 DIMENSIONS = {
     "length": "[length]",

@@ -217,14 +217,13 @@ with the prior (or the likelihood): the threshold of ``arviz_stats.psense_summar
 
 def log_prior(dt, priors: dict) -> dict:
     """Each sampled constant's log prior density at each posterior draw (chain, draw)."""
-    from ..models.priors import distribution
+    from .pointwise import log_prior_density
 
     out = {}
     for name, spec in priors.items():
-        d = distribution(spec)
-        if d is None or name not in dt.posterior or dt.posterior[name].ndim != 2:
+        if spec["dist"] == "fixed" or name not in dt.posterior or dt.posterior[name].ndim != 2:
             continue
-        out[name] = np.asarray(d.log_prob(np.asarray(dt.posterior[name].values)))
+        out[name] = log_prior_density(spec, dt.posterior[name].values)
     return out
 
 

@@ -23,7 +23,7 @@ from .diagnostics import add_log_prior, diagnose, misfit_checks, model_checks, s
 from .mode import posterior_mode
 from .problem import build_problem
 from .result import FitResult
-from .samplers import METHODS
+from .samplers import METHODS, seed_keys
 from .transforms import model_transforms
 
 MCSE = DEFAULTS.mcse  # the defaults of every option are crater_infer.sampling's
@@ -167,8 +167,7 @@ def fit(
         predictive_draws(info, problem, prior_draws)
         mode = posterior_mode(problem, info)
         t_mode = time.perf_counter()
-        key = jax.random.PRNGKey(seed)
-        k_init, k_run, k_ppc, k_prior = jax.random.split(key, 4)
+        k_init, k_run, k_ppc, k_prior = seed_keys(seed, 4)
         drawn = how.draw(problem, info, mode, sampler, (k_init, k_run, k_ppc), sampling)
         sample_stats, extra, posterior = drawn.stats, drawn.extra, drawn.posterior
         if posterior is None:

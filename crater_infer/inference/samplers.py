@@ -13,9 +13,21 @@ from numpyro.infer.autoguide import AutoMultivariateNormal
 from ..sampling import Sampling
 
 
+@functools.partial(jax.jit, static_argnums=3)
 def gaussian_draws(mean, cov, key, shape):
-    """Draws of N(mean, cov) (flat, unconstrained), of leading ``shape``."""
+    """Draws of N(mean, cov) (flat, unconstrained), of leading ``shape`` (one small
+    compiled program, not an eager operation each)."""
     return mean + jax.random.normal(key, (*shape, mean.shape[0])) @ jnp.linalg.cholesky(cov).T
+
+
+split_keys = jax.jit(jax.random.split, static_argnums=1)  # compiled once, not eagerly
+
+
+@functools.partial(jax.jit, static_argnums=1)
+def seed_keys(seed, n):
+    """``n`` PRNG keys split from ``seed``'s (``jax.random.split(PRNGKey(seed), n)``),
+    compiled once."""
+    return jax.random.split(jax.random.PRNGKey(seed), n)
 
 
 def laplace_draws(mode, key, shape):
@@ -145,9 +157,9 @@ class NutsRunner:
         nearly: the step size the fit found serves them.
         """
         init, steps = self.programs(data, obs)
-        keys = jax.random.split(key, self.num_chains)
+        keys = split_keys(key, self.num_chains)
         state = init(keys, u0, inverse_mass, data, obs)
-        out = tuple(jnp.zeros(b.shape, b.dtype) for b in _buffers(state, self.draws))
+        out = tuple(np.zeros(b.shape, b.dtype) for b in _buffers(state, self.draws))
         if step_size is None:
             unrecorded = [
                 min(self.CHUNK, self.warmup - k) for k in range(0, self.warmup, self.CHUNK)

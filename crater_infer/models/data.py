@@ -7,7 +7,6 @@ subset (through the ``mask`` fields), of the same shapes.
 
 from typing import NamedTuple
 
-import jax.numpy as jnp
 import numpy as np
 
 from .. import physics as ph
@@ -125,7 +124,7 @@ class ModelData(NamedTuple):
         for block, keep in masks.items():
             part = self.block(block)
             keep = _pad(np.asarray(keep, dtype=bool), part.mask.shape[0], False)
-            part = part._replace(mask=jnp.asarray(keep))
+            part = part._replace(mask=np.asarray(keep))
             if block in self._fields:
                 out = out._replace(**{block: part})
             else:
@@ -140,7 +139,7 @@ def _rel(err, value):
 
 
 def _f64(a):
-    return jnp.asarray(a, dtype=jnp.float64)
+    return np.asarray(a, dtype=np.float64)
 
 
 def _measured(ds, name, pad):
@@ -154,11 +153,11 @@ def _measured(ds, name, pad):
     err = ds[f"{name}_err"].values[idx] if f"{name}_err" in ds else np.full(idx.size, np.nan)
     n = pad(idx.size)
     part = Measured(
-        jnp.asarray(_pad(idx, n, 0)),
-        jnp.asarray(_pad(_rel(err, value[idx]), n, 0.0)),
-        jnp.asarray(_pad(np.ones(idx.size, bool), n, False)),
+        np.asarray(_pad(idx, n, 0)),
+        np.asarray(_pad(_rel(err, value[idx]), n, 0.0)),
+        np.asarray(_pad(np.ones(idx.size, bool), n, False)),
     )
-    return part, jnp.asarray(_pad(value[idx], n))
+    return part, np.asarray(_pad(value[idx], n))
 
 
 class _Configurations:
@@ -188,12 +187,12 @@ def _labels(ds, configs, pad):
     cfg = [configs.of(ds.liquid.values[i], ds.grain.values[i], ds.D.values[i]) for i in idx]
     n = pad(idx.size)
     part = Labels(
-        jnp.asarray(_pad(idx, n, 0)),
-        jnp.asarray(_pad(np.asarray(cfg, dtype=int), n, 0)),
-        jnp.asarray(_pad(np.ones(idx.size, dtype=bool), n, False)),
+        np.asarray(_pad(idx, n, 0)),
+        np.asarray(_pad(np.asarray(cfg, dtype=int), n, 0)),
+        np.asarray(_pad(np.ones(idx.size, dtype=bool), n, False)),
     )
     above = ~np.isin(label[idx], BELOW_ESTAR)
-    return part, jnp.asarray(_pad(above.astype(np.int32), n, 0), dtype=jnp.int32)
+    return part, np.asarray(_pad(above.astype(np.int32), n, 0), dtype=np.int32)
 
 
 def _transitions(ds, configs, pad):
@@ -207,11 +206,11 @@ def _transitions(ds, configs, pad):
     err = ds.Estar_err.values if "Estar_err" in ds else np.full(len(cfg), np.nan)
     n = pad(len(cfg))
     part = Transitions(
-        jnp.asarray(_pad(np.asarray(cfg, dtype=int), n, 0)),
-        jnp.asarray(_pad(_rel(err, ds.Estar.values), n, 0.0)),
-        jnp.asarray(_pad(np.ones(len(cfg), dtype=bool), n, False)),
+        np.asarray(_pad(np.asarray(cfg, dtype=int), n, 0)),
+        np.asarray(_pad(_rel(err, ds.Estar.values), n, 0.0)),
+        np.asarray(_pad(np.ones(len(cfg), dtype=bool), n, False)),
     )
-    return part, jnp.asarray(_pad(ds.Estar.values, n))
+    return part, np.asarray(_pad(ds.Estar.values, n))
 
 
 def _latent_heights(ds):
@@ -229,16 +228,16 @@ def _latent_heights(ds):
     rows = np.union1d(idx, D_idx).astype(int)
     h = ds.h.values
     return LatentHeights(
-        jnp.asarray(idx),
-        jnp.asarray(h[idx]),
-        jnp.asarray(h_err[idx] / h[idx]),
-        jnp.asarray(D_idx),
-        jnp.asarray(D_err[D_idx] / ds.D.values[D_idx]),
-        jnp.asarray(rows),
-        jnp.asarray(np.searchsorted(rows, idx)),
-        jnp.asarray(source[rows] == "h"),
-        jnp.asarray(source[rows] == "U"),
-        jnp.asarray(np.where(source[rows] == "h", h[rows], 1.0)),
+        np.asarray(idx),
+        np.asarray(h[idx]),
+        np.asarray(h_err[idx] / h[idx]),
+        np.asarray(D_idx),
+        np.asarray(D_err[D_idx] / ds.D.values[D_idx]),
+        np.asarray(rows),
+        np.asarray(np.searchsorted(rows, idx)),
+        np.asarray(source[rows] == "h"),
+        np.asarray(source[rows] == "U"),
+        np.asarray(np.where(source[rows] == "h", h[rows], 1.0)),
     )
 
 
@@ -283,11 +282,11 @@ def build_data(ds, blocks, eiv=False, pad=True, widths=None):
         fields["configs"] = ph.Impact(
             None, *(_f64(ds[k].values[rows]) for k in ph.impact.FIELDS[1:])
         )
-        cfg_liquid, cfg_grain = jnp.asarray(liquid_idx[rows]), jnp.asarray(grain_idx[rows])
+        cfg_liquid, cfg_grain = np.asarray(liquid_idx[rows]), np.asarray(grain_idx[rows])
     n = size(n_impacts)
     groups = Groups(
-        Group(jnp.asarray(_pad(liquid_idx, n, 0)), jnp.arange(len(liquids)), cfg_liquid),
-        Group(jnp.asarray(_pad(grain_idx, n, 0)), jnp.arange(len(grains)), cfg_grain),
+        Group(np.asarray(_pad(liquid_idx, n, 0)), np.arange(len(liquids)), cfg_liquid),
+        Group(np.asarray(_pad(grain_idx, n, 0)), np.arange(len(grains)), cfg_grain),
     )
     if eiv:
         fields["eiv"] = _latent_heights(ds)

@@ -2,6 +2,13 @@
 
 import jax
 import jax.numpy as jnp
+import numpy as np
+
+
+def namespace(*xs):
+    """NumPy for NumPy arrays and numbers, ``jax.numpy`` where any input is a JAX array or
+    a tracer: the loader and the tables compute without compiling, the model as before."""
+    return jnp if any(isinstance(x, jax.Array) for x in xs) else np
 
 
 def f64(*xs):
@@ -16,5 +23,6 @@ def f64(*xs):
             "crater_infer computes in float64 but JAX's float64 mode is off; "
             "call crater_infer.enable_x64() (or import crater_infer before using jax)"
         )
-    out = tuple(jnp.asarray(x, dtype=jnp.float64) for x in xs)
+    xp = namespace(*xs)
+    out = tuple(xp.asarray(x, dtype=xp.float64) for x in xs)
     return out[0] if len(out) == 1 else out

@@ -5,11 +5,10 @@ All functions take SI arrays and broadcast.
 
 from functools import lru_cache
 
-import jax.numpy as jnp
 import numpy as np
 
 from .._paths import data_dir
-from ._arrays import f64
+from ._arrays import f64, namespace
 
 G = 9.81  # gravitational acceleration [m/s^2]
 RHO_WATER = 998.2  # [kg/m^3], the liquid of the terminal-velocity table
@@ -38,7 +37,8 @@ def _terminal_velocity_table():
 def drop_mass(D, rho):
     r"""Mass of a spherical drop [kg]: :math:`m = \rho \pi D^3 / 6`."""
     D, rho = f64(D, rho)
-    return rho * jnp.pi * D**3 / 6
+    xp = namespace(D)
+    return rho * xp.pi * D**3 / 6
 
 
 def impact_energy(U, D, rho):
@@ -50,7 +50,8 @@ def impact_energy(U, D, rho):
 def velocity_from_energy(E, D, rho):
     r"""Impact velocity [m/s] of a drop of energy E [J]: :math:`U = \sqrt{2E/m}`."""
     E, D, rho = f64(E, D, rho)
-    return jnp.sqrt(2 * E / drop_mass(D, rho))
+    xp = namespace(E)
+    return xp.sqrt(2 * E / drop_mass(D, rho))
 
 
 def terminal_velocity(D, rho=RHO_WATER):
@@ -63,9 +64,10 @@ def terminal_velocity(D, rho=RHO_WATER):
     tension too).
     """
     D, rho = f64(D, rho)
+    xp = namespace(D)
     log_d_table, log_ut_table = _terminal_velocity_table()
-    log_ut = jnp.interp(jnp.log(D), log_d_table, log_ut_table)
-    return jnp.exp(log_ut) * jnp.sqrt(rho / RHO_WATER)
+    log_ut = xp.interp(xp.log(D), log_d_table, log_ut_table)
+    return xp.exp(log_ut) * xp.sqrt(rho / RHO_WATER)
 
 
 def velocity_from_height(h, D, rho=RHO_WATER, g=G):
@@ -76,8 +78,9 @@ def velocity_from_height(h, D, rho=RHO_WATER, g=G):
     which tends to :math:`\sqrt{2 g h}` for small h and to :math:`U_t` for large h.
     """
     h, D, rho = f64(h, D, rho)
+    xp = namespace(h)
     ut = terminal_velocity(D, rho)
-    return ut * jnp.sqrt(-jnp.expm1(-2 * g * h / ut**2))
+    return ut * xp.sqrt(-xp.expm1(-2 * g * h / ut**2))
 
 
 def energy_from_height(h, D, rho=RHO_WATER, g=G):
@@ -89,8 +92,9 @@ def energy_from_height(h, D, rho=RHO_WATER, g=G):
     so its gradient is finite at h = 0 (where it is m g).
     """
     h, D, rho = f64(h, D, rho)
+    xp = namespace(h)
     ut = terminal_velocity(D, rho)
-    return 0.5 * drop_mass(D, rho) * ut**2 * -jnp.expm1(-2 * g * h / ut**2)
+    return 0.5 * drop_mass(D, rho) * ut**2 * -xp.expm1(-2 * g * h / ut**2)
 
 
 def height_from_velocity(U, D, rho=RHO_WATER, g=G):
@@ -99,11 +103,12 @@ def height_from_velocity(U, D, rho=RHO_WATER, g=G):
     Its gradient is finite below U_t and zero at and above it (where the height is inf).
     """
     U, D, rho = f64(U, D, rho)
+    xp = namespace(U)
     ut = terminal_velocity(D, rho)
     x = (U / ut) ** 2
     reached = x >= 1
-    safe = jnp.where(reached, 0.5, jnp.maximum(x, 0.0))  # double where: no inf * 0 in grad
-    return jnp.where(reached, jnp.inf, -(ut**2) / (2 * g) * jnp.log1p(-safe))
+    safe = xp.where(reached, 0.5, xp.maximum(x, 0.0))  # double where: no inf * 0 in grad
+    return xp.where(reached, xp.inf, -(ut**2) / (2 * g) * xp.log1p(-safe))
 
 
 def weber(U, D, rho, sigma):
@@ -127,9 +132,11 @@ def inverse_froude(U, D, g=G):
 def log_pi_group(E, D, rho, g=G):
     r"""log of the gravity-scaled energy :math:`\Pi = E / (\rho g D^4)`."""
     E, D, rho = f64(E, D, rho)
-    return jnp.log(E) - jnp.log(rho * g) - 4 * jnp.log(D)
+    xp = namespace(E)
+    return xp.log(E) - xp.log(rho * g) - 4 * xp.log(D)
 
 
 def pi_group(E, D, rho, g=G):
     r""":math:`\Pi = E / (\rho g D^4)`."""
-    return jnp.exp(log_pi_group(E, D, rho, g))
+    log_pi = log_pi_group(E, D, rho, g)
+    return namespace(log_pi).exp(log_pi)

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import jax.numpy as jnp
 
 from ..errors import InputError
+from ..sampling import COMPARED, PLANNED, REPORTED  # noqa: F401  (the laws each command weighs)
 from . import diameter as _d
 from .impact import Impact
 
@@ -66,9 +67,6 @@ class Law:
 
 
 LAWS: dict[str, Law] = {}
-COMPARED = ("sh", "sh-derived", "quarter", "spreading", "power-e")  # compare's default laws
-REPORTED = ("sh", "quarter", "spreading")  # the report's: the three the paper weighs
-PLANNED = ("sh", "quarter")  # what design tells apart by default
 """Every registered law by name: the shipped ones, then any registered by the user."""
 
 PAPER_CONSTANTS = {
