@@ -8,6 +8,7 @@ import pandas as pd
 
 from .. import physics as ph
 from ..errors import InputError
+from ..inference.keys import prng_key, split
 from ..inference.prediction import (
     DRAWS,
     Prediction,
@@ -107,7 +108,7 @@ def predict(
     weights, weight_notes = _check_weights(weights, list(fits))
     ds = new_impacts(impacts)
     notes = weight_notes + prediction_notes(next(iter(fits.values())), ds)
-    key = jax.random.PRNGKey(seed)
+    key = prng_key(seed)
     n_impacts = ds.sizes["impact"]
     chunk = max(1, CHUNK_VALUES // draws)
     if n_impacts <= chunk:
@@ -144,7 +145,7 @@ def _mixture(fits, weights, ds, draws, key):
     each sample, the sizes, whether E* is modelled, P(above E*) per impact)."""
     parts, models, p_above, jammed = [], [], 0.0, True
     for name, n in _shares(weights, draws).items():
-        key, k = jax.random.split(key)
+        key, k = split(key, 2)
         if n == 0:
             continue
         # every fit's samples at one shape (one compiled pass per law), then its share

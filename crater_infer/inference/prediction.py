@@ -19,6 +19,7 @@ from jax.scipy.special import ndtr
 
 from .. import physics as ph
 from ..errors import InputError
+from .keys import prng_key, split
 
 SHAPES = ph.SIZES  # the shipped positive sizes a fit predicts (ph.sizes(): every one)
 DRAWS = 4000  # posterior draws a prediction uses at most (evenly spaced over the chains)
@@ -161,7 +162,7 @@ def _pooled(fit, p, pick, ds, key):
         z = np.asarray(post[f"z_{kind}"].values, dtype=float)
         z = z.reshape(-1, z.shape[-1])[pick]
         known = [str(v) for v in post[kind].values]
-        key, k = jax.random.split(key)
+        key, k = split(key, 2)
         fresh = np.asarray(jax.random.normal(k, (pick.size, ds.sizes["impact"])))
         names = ds[kind].values.astype(str)
         zi = np.stack(
@@ -249,7 +250,7 @@ def predict_fit(fit, impacts, level=0.94, *, draws=DRAWS, seed=0) -> Prediction:
     """
     level = check_level(level)
     ds = new_impacts(impacts)
-    samples = sample_sizes(fit, ds, draws, jax.random.PRNGKey(seed))
+    samples = sample_sizes(fit, ds, draws, prng_key(seed))
     sizes = tuple(n for n in ph.sizes() if n in samples)
     jammed = "Estar" in samples
     p_above = samples.pop("p_above") if jammed else None
@@ -276,7 +277,7 @@ def sample_sizes(fit, ds, draws, key) -> dict:
     n = (pick.size, ds.sizes["impact"])
     out = {}
     for name in sizes:
-        key, k = jax.random.split(key)
+        key, k = split(key, 2)
         curve = np.broadcast_to(logs[name], n)
         sigma = p.get(f"sigma_{name}")
         noise = 0.0 if sigma is None else sigma[:, None] * np.asarray(_noise(k, n, spec))

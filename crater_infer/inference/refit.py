@@ -1,8 +1,8 @@
 """Refits with observations held out, reusing the fit's compiled model and sampler."""
 
-import jax
 import jax.numpy as jnp
 
+from .keys import prng_key, split
 from .result import FitResult
 from .samplers import METHODS
 
@@ -32,7 +32,7 @@ def refit(result: FitResult, masks: dict, seed: int = 0, chains=None, draws=None
     """
     result.ensure_problem()
     data = result.problem.data.with_masks(masks)
-    keys = jax.random.split(jax.random.PRNGKey(seed))
+    keys = split(prng_key(seed), 2)
     return METHODS[result.method].refit(result, data, keys, chains or 2, draws or 1000)
 
 

@@ -11,6 +11,7 @@ from numpyro.infer import SVI, Trace_ELBO, init_to_value
 from numpyro.infer.autoguide import AutoMultivariateNormal
 
 from ..sampling import Sampling
+from .keys import prng_key, split
 
 
 @functools.partial(jax.jit, static_argnums=3)
@@ -20,14 +21,10 @@ def gaussian_draws(mean, cov, key, shape):
     return mean + jax.random.normal(key, (*shape, mean.shape[0])) @ jnp.linalg.cholesky(cov).T
 
 
-split_keys = jax.jit(jax.random.split, static_argnums=1)  # compiled once, not eagerly
-
-
-@functools.partial(jax.jit, static_argnums=1)
 def seed_keys(seed, n):
-    """``n`` PRNG keys split from ``seed``'s (``jax.random.split(PRNGKey(seed), n)``),
-    compiled once."""
-    return jax.random.split(jax.random.PRNGKey(seed), n)
+    """``n`` PRNG keys split from ``seed``'s: ``jax.random.split(PRNGKey(seed), n)``,
+    computed in NumPy (nothing to compile)."""
+    return split(prng_key(seed), n)
 
 
 def laplace_draws(mode, key, shape):
@@ -95,7 +92,27 @@ class NutsRunner:
 
             return jax.lax.fori_loop(start, start + n, step, (state, out))
 
-        self._init_fn = jax.vmap(init, in_axes=(0, 0, None, None, None))
+        if self.SEQUENTIAL:  # chains one after another here too: a program half the size
+
+            def init_chains(keys, u0, inverse_mass, data, obs):
+                return jax.lax.map(lambda c: init(*c, inverse_mass, data, obs), (keys, u0))
+
+        else:
+
+            def init_chains(keys, u0, inverse_mass, data, obs):
+                return jax.vmap(init, in_axes=(0, 0, None, None, None))(
+                    keys, u0, inverse_mass, data, obs
+                )
+
+        def init_from_laplace(k_init, keys, mean, cov, data, obs):
+            # each chain starts at a draw of the Laplace approximation, drawn here: the same
+            # draws as laplace_draws, without a program of their own to compile
+            u0 = mean + jax.random.normal(k_init, (keys.shape[0], mean.shape[0])) @ (
+                jnp.linalg.cholesky(cov).T
+            )
+            return init_chains(keys, u0, cov, data, obs)
+
+        self._init_fn = init_from_laplace
         if self.SEQUENTIAL:  # chains one after another inside the program
 
             def chains(state, out, start, n, data, obs):
@@ -109,8 +126,9 @@ class NutsRunner:
         """The compiled initialisation and steps for data of these shapes (made once)."""
         c, d = self.num_chains, self.info.unravel_size
         keys = jax.ShapeDtypeStruct((c, 2), np.uint32)  # a PRNG key per chain
-        u0, mass = (jax.ShapeDtypeStruct(shape, np.float64) for shape in ((c, d), (d, d)))
-        example = (keys, u0, mass, data, obs)
+        key = jax.ShapeDtypeStruct((2,), np.uint32)
+        mean, cov = (jax.ShapeDtypeStruct(shape, np.float64) for shape in ((d,), (d, d)))
+        example = (key, keys, mean, cov, data, obs)
         init = self.info.program(f"{self.name}-init", self._init_fn, example)
 
         def settings_ready():
@@ -134,8 +152,9 @@ class NutsRunner:
     def run(
         self,
         key,
-        u0,
-        inverse_mass,
+        k_init,
+        mean,
+        cov,
         data,
         obs,
         progress=False,
@@ -157,8 +176,8 @@ class NutsRunner:
         nearly: the step size the fit found serves them.
         """
         init, steps = self.programs(data, obs)
-        keys = split_keys(key, self.num_chains)
-        state = init(keys, u0, inverse_mass, data, obs)
+        keys = split(np.asarray(key), self.num_chains)
+        state = init(k_init, keys, mean, cov, data, obs)
         out = tuple(np.zeros(b.shape, b.dtype) for b in _buffers(state, self.draws))
         if step_size is None:
             unrecorded = [
@@ -278,8 +297,9 @@ def run_nuts(
     step_size=None,
 ):
     """Run NUTS with chains started from the Laplace approximation: (posterior, stats)."""
-    start = laplace_draws(mode, k_init, (runner.num_chains,))
-    flat, stats = runner.run(k_run, start, mode.cov, data, obs, progress, mcse, limit, step_size)
+    flat, stats = runner.run(
+        k_run, k_init, mode.flat, mode.cov, data, obs, progress, mcse, limit, step_size
+    )
     posterior = info.constrain(flat, data, obs)
     return posterior, stats
 
