@@ -96,3 +96,31 @@ def test_the_numpy_prior_densities_equal_numpyros():
         x = np.asarray(d.sample(__import__("jax").random.PRNGKey(0), (50,)))
         ours, theirs = log_prior_density(spec, x), np.asarray(d.log_prob(x))
         np.testing.assert_allclose(ours, theirs, rtol=1e-12)
+
+
+@pytest.mark.parametrize("case", ["every block", "pooled", "eiv"])
+def test_the_numpy_log_posterior_is_numpyros_potential(tmp_path, case):
+    import jax
+
+    from crater_infer.inference.pointwise import unconstrain
+
+    options = dict(CASES[case])
+    noise = options.pop("noise", None)
+    ds, _ = campaign(tmp_path, noise=noise, seed=3)
+    problem = build_problem(ds, "sh", **options)
+    info = model_transforms(problem)
+    rng = np.random.default_rng(2)
+    u = {
+        k: np.asarray(v)[None] + 0.05 * rng.standard_normal((5, *np.shape(v)))
+        for k, v in info.z.items()
+    }
+    flat = np.stack([np.concatenate([np.ravel(u[k][i]) for k in sorted(u)]) for i in range(5)])
+    ours = info.log_posterior(flat, problem.data, problem.obs)
+    theirs = np.asarray(
+        jax.vmap(lambda v: -info.flat_potential(v, problem.data, problem.obs))(flat)
+    )
+    np.testing.assert_allclose(ours, theirs, rtol=1e-10)
+    # the inverse of the constraining, in NumPy
+    values = info.constrain(flat, problem.data, problem.obs)
+    back = unconstrain({k: values[k] for k in info.z}, problem.priors, info.z)
+    np.testing.assert_allclose(back, flat, rtol=1e-9, atol=1e-9)

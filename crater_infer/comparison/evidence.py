@@ -13,12 +13,15 @@ import math
 from dataclasses import dataclass
 
 import arviz as az
-import jax
-import jax.numpy as jnp
 import numpy as np
-from jax.scipy.special import logsumexp
 
 from ..inference import FitResult, laplace_log_evidence, unconstrained_draws
+
+
+def logsumexp(x):
+    x = np.asarray(x)
+    top = np.max(x)
+    return top + np.log(np.sum(np.exp(x - top))) if np.isfinite(top) else top
 
 
 @dataclass(frozen=True)
@@ -32,11 +35,11 @@ class Evidence:
 
 
 def _mvn_logpdf(x, mean, chol):
-    z = jax.scipy.linalg.solve_triangular(chol, (x - mean).T, lower=True)
+    z = np.linalg.solve(chol, (x - mean).T)  # chol is lower triangular
     d = mean.shape[0]
     return (
-        -0.5 * jnp.sum(z**2, axis=0)
-        - jnp.sum(jnp.log(jnp.diag(chol)))
+        -0.5 * np.sum(z**2, axis=0)
+        - np.sum(np.log(np.diag(chol)))
         - 0.5 * d * math.log(2 * math.pi)
     )
 
@@ -52,13 +55,13 @@ def bridge_sampling(log_post, draws, *, seed=0, tol=1e-12, max_iter=1000) -> Evi
     half = n // 2
     fit_part = draws[:, :half].reshape(-1, d)
     est_part = draws[:, half:]
-    mean = jnp.asarray(fit_part.mean(axis=0))
-    cov = jnp.asarray(np.cov(fit_part, rowvar=False).reshape(d, d))
-    chol = jnp.linalg.cholesky(cov + 1e-12 * jnp.eye(d) * jnp.trace(cov) / d)
-    post = jnp.asarray(est_part.reshape(-1, d))
+    mean = fit_part.mean(axis=0)
+    cov = np.cov(fit_part, rowvar=False).reshape(d, d)
+    chol = np.linalg.cholesky(cov + 1e-12 * np.eye(d) * np.trace(cov) / d)
+    post = est_part.reshape(-1, d)
     n1 = post.shape[0]
     n2 = n1
-    prop = mean + jax.random.normal(jax.random.PRNGKey(seed), (n2, d)) @ chol.T
+    prop = mean + np.random.default_rng(seed).standard_normal((n2, d)) @ chol.T
     l1 = np.asarray(log_post(post) - _mvn_logpdf(post, mean, chol))
     l2 = np.asarray(log_post(prop) - _mvn_logpdf(prop, mean, chol))
     l2 = np.where(np.isfinite(l2), l2, -np.inf)
@@ -88,8 +91,8 @@ def log_evidence(result: FitResult, seed=0):
     result.ensure_problem()
     problem, info = result.problem, result.transforms
 
-    def log_post(u):
-        return -info.batched_potential(u, problem.data, problem.obs)
+    def log_post(u):  # the forward program's (no program of its own to compile)
+        return info.log_posterior(u, problem.data, problem.obs)
 
     draws = np.asarray(unconstrained_draws(result))
     chains = draws.shape[0]

@@ -165,6 +165,7 @@ def fit(
         )
         sampler = how.prepare(info, problem, sampling)
         predictive_draws(info, problem, prior_draws)
+        info.postprocess_program(problem.data, problem.obs)  # constraining, compiled ahead too
         mode = posterior_mode(problem, info)
         t_mode = time.perf_counter()
         k_init, k_run, k_ppc, k_prior = seed_keys(seed, 4)

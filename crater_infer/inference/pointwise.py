@@ -106,3 +106,60 @@ def log_prior_density(spec: dict, x):
 
 def _ndtr(z: float) -> float:
     return 0.5 * math.erfc(-z / math.sqrt(2.0))
+
+
+def _softplus(x):
+    return np.logaddexp(0.0, x)
+
+
+def sites(z: dict) -> dict:
+    """Each sampled site's slice and shape in the flat unconstrained vector (the sites in
+    sorted order, as ``jax.flatten_util.ravel_pytree`` lays a dict out)."""
+    out, start = {}, 0
+    for name in sorted(z):
+        shape = np.shape(z[name])
+        size = int(np.prod(shape, dtype=int))
+        out[name] = (slice(start, start + size), shape)
+        start += size
+    return out
+
+
+def _interval(spec):
+    if spec["dist"] in ("uniform", "truncnormal"):
+        return spec["low"], spec["high"]
+    return None
+
+
+def unconstrain(values: dict, priors: dict, z: dict) -> np.ndarray:
+    """Flat unconstrained vectors (draws, d) of constrained draws (each site's NumPyro
+    bijection inverted: log for a positive prior, the logit of an interval's fraction)."""
+    layout = sites(z)
+    n = np.shape(next(iter(values.values())))[0]
+    flat = np.empty((n, sum(s.stop - s.start for s, _ in layout.values())))
+    for name, (where, _) in layout.items():
+        x = np.asarray(values[name], dtype=float).reshape(n, -1)
+        spec = priors.get(name, {"dist": "normal"})
+        bounds = _interval(spec)
+        if bounds is not None:
+            f = (x - bounds[0]) / (bounds[1] - bounds[0])
+            flat[:, where] = np.log(f) - np.log1p(-f)
+        elif spec["dist"] in ("lognormal", "halfnormal"):
+            flat[:, where] = np.log(x)
+        else:
+            flat[:, where] = x
+    return flat
+
+
+def log_jacobian(flat, priors: dict, z: dict) -> np.ndarray:
+    """log |d constrained / d unconstrained| of flat vectors (draws, d), summed per draw."""
+    flat = np.atleast_2d(flat)
+    out = np.zeros(flat.shape[0])
+    for name, (where, _) in sites(z).items():
+        u = flat[:, where]
+        spec = priors.get(name, {"dist": "normal"})
+        bounds = _interval(spec)
+        if bounds is not None:
+            out += np.sum(math.log(bounds[1] - bounds[0]) - _softplus(-u) - _softplus(u), axis=1)
+        elif spec["dist"] in ("lognormal", "halfnormal"):
+            out += np.sum(u, axis=1)
+    return out

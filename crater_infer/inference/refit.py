@@ -1,8 +1,9 @@
 """Refits with observations held out, reusing the fit's compiled model and sampler."""
 
-import jax.numpy as jnp
+import numpy as np
 
 from .keys import prng_key, split
+from .pointwise import unconstrain
 from .result import FitResult
 from .samplers import METHODS
 
@@ -14,10 +15,10 @@ def unconstrained_draws(result: FitResult):
     post = result.datatree.posterior
     chains, draws = post.sizes["chain"], post.sizes["draw"]
     latent = {
-        k: jnp.asarray(post[k].values).reshape((chains * draws,) + post[k].shape[2:])
+        k: np.asarray(post[k].values).reshape((chains * draws,) + post[k].shape[2:])
         for k in info.z
     }
-    flat = info.batched_unconstrain(latent, problem.data, problem.obs)
+    flat = unconstrain(latent, problem.priors, info.z)  # in NumPy: nothing to compile
     return flat.reshape(chains, draws, -1)
 
 

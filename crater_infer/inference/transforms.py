@@ -171,6 +171,31 @@ class Transforms:
             program, n, rows, lambda idx: ({k: v[idx] for k, v in samples.items()}, data)
         )
 
+    def log_posterior(self, flat, data, obs) -> np.ndarray:
+        """The log unnormalised posterior density of flat unconstrained vectors (n, d),
+        Jacobians included (minus NumPyro's potential energy): from the constraining and
+        forward programs and NumPy, with no program of its own."""
+        from .pointwise import LOG_2PI, log_jacobian, log_prior_density
+
+        flat = np.atleast_2d(np.asarray(flat, dtype=float))
+        n = flat.shape[0]
+        values = self.constrain(flat, data, obs)
+        sampled = {k: np.asarray(values[k]) for k in self.z}
+        f = self.forecast(sampled, data)
+        total = log_jacobian(flat, self.priors, self.z)
+        for k, v in sampled.items():
+            v = v.reshape(n, -1)
+            if k in self.priors:
+                total = total + log_prior_density(self.priors[k], v).sum(axis=1)
+            else:  # a standard normal latent site (pooled offsets, errors in variables)
+                total = total + (-0.5 * v * v - 0.5 * LOG_2PI).sum(axis=1)
+        for b in self.spec.blocks:
+            ll = block_log_likelihood(b, f, obs[b], self.spec)
+            mask = np.asarray(data.block(b).mask, dtype=bool)
+            total = total + np.where(mask, ll, 0.0).sum(axis=1)
+        with np.errstate(invalid="ignore"):
+            return np.where(np.asarray(f["jam", "ok"], dtype=bool), total, -np.inf)
+
     def log_likelihood(self, samples, data, obs):
         """Pointwise log likelihood of every observation at constrained samples (flat)."""
 
