@@ -41,7 +41,8 @@ def new_observations(block: str, rng, loc=None, scale=None, logits=None, spec=No
         noise = rng.standard_t(spec.nu, loc.shape)
     else:
         noise = rng.standard_normal(loc.shape)
-    return np.exp(loc + np.asarray(scale) * noise)
+    with np.errstate(over="ignore"):  # a draw from a wide prior may pass float64's range
+        return np.exp(loc + np.asarray(scale) * noise)
 
 
 def prior_samples(names, priors: dict, n: int, rng) -> dict:
@@ -51,7 +52,8 @@ def prior_samples(names, priors: dict, n: int, rng) -> dict:
         spec = priors[name]
         kind = spec["dist"]
         if kind == "lognormal":
-            out[name] = np.exp(rng.normal(spec["loc"], spec["scale"], n))
+            with np.errstate(over="ignore"):
+                out[name] = np.exp(rng.normal(spec["loc"], spec["scale"], n))
         elif kind == "normal":
             out[name] = rng.normal(spec["loc"], spec["scale"], n)
         elif kind == "uniform":
