@@ -26,15 +26,16 @@ START, END = (
     "<!-- /first-contact -->",
 )
 
-TARGETS = {  # the first-contact targets (seconds)
-    "report --demo, empty HOME": 60,
-    "report --demo, second time": 20,
-    "fit zhao2015-design --model sh, empty HOME": 15,
-    "fit zhao2015-design --model sh, second process": 3,
-    "fit D_c only, 225 impacts, empty HOME": 5,
-    "compare quarter-demo sh,quarter,spreading, empty HOME": 60,
-    "calibrate --model sh --n 200, empty HOME": 120,
+TARGETS = {
+    k: v
+    for k, v in json.loads((HERE / "first_contact_targets.json").read_text()).items()
+    if not k.startswith("_")
 }
+README_START, README_END = (
+    "<!-- first-contact table: written by benchmarks/first_contact.py -->",
+    "<!-- /first-contact table -->",
+)
+UNITS = {"compiled programs a cold fit leaves in the cache": ""}  # every other row: seconds
 
 
 def _timed(cmd, cwd, home):
@@ -48,19 +49,35 @@ def _timed(cmd, cwd, home):
     return wall, run.stdout
 
 
-def main(out=HERE / "results" / "first_contact.json", keep=None):
+def _entries(home) -> int:
+    """The compiled programs kept in a HOME's cache (XLA executables, not their exports)."""
+    folder = Path(home) / ".cache" / "crater_infer" / "jax"
+    return len(list(folder.glob("*-cache"))) if folder.is_dir() else 0
+
+
+def main(out=HERE / "results" / "first_contact.json", keep=None, suite=False):
     from benchmarks.overhead import _commit, _dc_only
 
     results = {"commit": _commit(), "cores": os.cpu_count(), "rows": {}}
+    rows = results["rows"]
+
+    def record(name, value):
+        rows[name] = value
+        print(name, round(value, 2), flush=True)
+
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         clone = tmp / "clone"
         subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)
         home0 = tmp / "home-setup"
         home0.mkdir()
-        results["setup_s"], _ = _timed(["bash", ".ci/setup"], clone, home0)
-        print("setup", round(results["setup_s"], 1), flush=True)
+        record("bash .ci/setup", _timed(["bash", ".ci/setup"], clone, home0)[0])
         ci = str(clone / ".venv" / "bin" / "crater-infer")
+        home = tmp / "home-quick"
+        home.mkdir()
+        record("crater-infer --help", _timed([ci, "--help"], clone, home)[0])
+        lab = "data/examples/my-campaign.csv"
+        record(f"validate {lab}", _timed([ci, "validate", lab], clone, home)[0])
         dc = _dc_only(tmp / "dc225")
         cases = [
             ("report --demo", [ci, "report", "--demo", "--out", str(tmp / "r.html"), "--force"]),
@@ -79,99 +96,128 @@ def main(out=HERE / "results" / "first_contact.json", keep=None):
             ),
         ]
         for name, cmd in cases:
-            home = tmp / f"home-{len(results['rows'])}"
+            home = tmp / f"home-{len(rows)}"
             home.mkdir()
-            first, _ = _timed(cmd, clone, home)
-            results["rows"][f"{name}, empty HOME"] = first
-            print(name, "empty HOME", round(first, 1), flush=True)
+            record(f"{name}, empty HOME", _timed(cmd, clone, home)[0])
+            if name.startswith("fit zhao"):
+                record("compiled programs a cold fit leaves in the cache", _entries(home))
             if name.startswith(("report", "fit zhao")):
-                second, _ = _timed(cmd, clone, home)
                 label = "second time" if name.startswith("report") else "second process"
-                results["rows"][f"{name}, {label}"] = second
-                print(name, label, round(second, 1), flush=True)
+                record(f"{name}, {label}", _timed(cmd, clone, home)[0])
+        if suite:  # the README's test command, as .ci/run runs it
+            subprocess.run(["bash", ".ci/setup", "test"], cwd=clone, check=True)
+            home = tmp / "home-suite"
+            home.mkdir()
+            record(
+                "the whole test suite (.ci/run's pytest)",
+                _timed([str(clone / ".venv/bin/python"), "-m", "pytest", "-q"], clone, home)[0],
+            )
         if keep is not None:  # the report, to look at
             Path(keep).mkdir(parents=True, exist_ok=True)
             shutil.copy(tmp / "r.html", Path(keep) / "report-demo.html")
+    previous = json.loads(Path(out).read_text()) if Path(out).exists() else {}
+    kept = previous.get("rows", {})
+    suite_row = "the whole test suite (.ci/run's pytest)"
+    if suite_row not in rows and suite_row in kept:  # measured by an earlier run: said so
+        rows[suite_row] = kept[suite_row]
+        results["suite_commit"] = previous.get("suite_commit", previous.get("commit"))
+    elif suite_row in rows:
+        results["suite_commit"] = results["commit"]
     Path(out).write_text(json.dumps(results, indent=2))
     write_section(results)
     return results
 
 
-WHY = """Why the targets are not met, what was tried, and what would meet them. Machines
-differ from day to day: the install took 60 s on this run's and 42 s on the one of the
-earlier records (129, 43, 32.5, 7.8, 12.2, 117 and 204 s down the table, at 1700644); besides
-the machine, every fit now also computes its prior sensitivity and the report draws the
-prediction and sensitivity sections (in the report's own step times, warm: 5 s a fit,
-11.5 s the comparison, 27 s of 54 s the figures). The figures below were measured at
-357da31 on a machine slower than this run's (a cold fit 54 s there, 42 s here):
+WHY = """What was built, what remains and what would move it (measured on zhao2015-design,
+sh, every observable; an idle 2-core machine; CPU-seconds of XLA compiling per program,
+cold, in one process):
 
-- A cold fit waits for XLA. On `zhao2015-design` (sh, every observable) the fit's programs
-  took about 90 CPU-seconds of XLA compiling on that machine (46 on the earlier one), the two
-  cores busy throughout, so compiling the three laws of `report --demo` side by side would
-  not pay here.
-- Kept: NUTS chains run one after another inside the steps program (`jax.lax.map`) instead
-  of vectorised: the same draws, a steps program 17% smaller (25% for D_c alone), warm
-  sampling 1.2 to 1.8 times faster (a vectorised tree-building loop runs every chain until
-  the slowest one's tree is built); the cold fit is a little quicker (54.0 s against 54.7 s,
-  14.7 s against 18.1 s for D_c alone).
-- Kept: the mode finder evaluates the Hessian at one place in its loop (a rejected step is
-  damped from the Hessian at hand) instead of three: 16 CPU-seconds to compile instead of 22,
-  the same mode to the last digit.
-- Tried: the E* solve as a fixed number of steps (10 Illinois steps and 2 Newton steps,
-  no while loop): no smaller (the gradient's compile 6.4 CPU-s against 6.1). The E* solve is
-  half of the gradient's compile time: with E* replaced by a constant (the bound of what any
-  solver could give) the gradient compiles in 3.2 CPU-s instead of 6.1 and the Hessian in 7.9
-  instead of 10.5; the rest is the model itself (five observables, their masks and padding).
-- The NUTS kernel is not the cost: NumPyro's `hmc()`, NUTS from NumPyro's pure pieces and
-  BlackJAX's NUTS compile within 10% of each other (the kernels section); `hmc()`, with its
-  chains in sequence, samples fastest and is kept.
-- XLA's cheap optimisation (`xla_backend_optimization_level=0`,
-  `xla_llvm_disable_expensive_passes`) for the programs that run once (the mode finder and
-  the predictive passes) cut XLA's compile time by 4% and left the cold fit's wall time as
-  it was: dropped.
-- A second process spends about 2.6 s (on the earlier machine) importing JAX, NumPyro,
-  ArviZ and xarray, about 2.5 s deserializing its six executables from JAX's cache, and the
-  rest sampling.
-- What would meet them: compiled programs shipped for the bundled designs (a newcomer's
-  first commands run on them), or a potential written for this model (the E* solve in
-  closed form where the law allows it, e.g. beta = 1/4, and one flat vector of parameters
-  instead of NumPyro's traced model), which would halve the gradient's compile; neither is
-  done here."""
+- One forward program over draws (`models/forward.py`: the likelihood's location and scale
+  of every block, the jamming check, the deterministic sites), from which the pointwise log
+  likelihood, the posterior and prior predictive draws, the refits' log likelihood and
+  bridge sampling's log posterior are computed in NumPy (each equal to NumPyro's to 1e-10 or
+  better, tested): 2.3-2.9 CPU-s, against 16.5 for the two predictive programs it replaced
+  (and the log-likelihood and batched-potential programs of LOO refits and evidence).
+- NUTS's initialisation with its chains in sequence (as the steps): 5.2-6.4 CPU-s against
+  10.0; the chains' Laplace starting points drawn inside it; the PRNG keys in NumPy (bit for
+  bit JAX's): a cold fit compiles nothing in its main thread (0.1 s, was 3 s) and 14
+  small programs instead of 80.
+- What a cold fit is now: the mode finder (value, gradient and Hessian) 7.5-10.5 CPU-s,
+  NUTS initialisation 5.2-6.4, steps 7.2-9.4, forward 2.3-2.9, constraining 0.2; their
+  tracing and export 5.8 s in the main thread. On 2 cores the NUTS programs (initialisation
+  then steps, 13 CPU-s) are the long pole: the steps are ready about 17.7 s after the fit
+  starts, the mode at 13.6 s; in-process the whole cold fit takes 19.8 s (was 22.9 s at the
+  start of this work, 34 s from outside at the issue's measure).
+- What would move it: NUTS initialised from the mode program's own value and gradient (the
+  chains starting at the mode: no gradient in the initialisation program, 5-6 CPU-s less on
+  the long pole; the draws change within Monte Carlo error, so the reference fits must be
+  made again); a flat potential written for the model (one vector, no NumPyro tracing: the
+  issue measured its gradient at 4.1-5.4 CPU-s and a whole BlackJAX run at 10.5-11.7); the
+  figures' curve functions (`inference/prediction.py`, the paper figures' law curves) through
+  a program per law at fixed shapes instead of eager JAX; the report's figures (about 39 s of
+  a cold report on a loaded machine: matplotlib's tick objects 16 s, ArviZ's distribution
+  plots 7 s, prediction curves 6 s) drawn side by side or with fewer artists; `validate`
+  without JAX (a physics package whose kinematics and records import no JAX) and without
+  xarray (the checks on the parsed table, the Dataset only for a fit); a second process under
+  3 s needs ArviZ and NumPyro imported only where used (their imports alone are about 2 s)."""
 
 
-def write_section(results, path=HERE / "RESULTS.md"):
+def table(results) -> list[str]:
+    """The first-contact table: every row with its target and whether it is met."""
+    out = ["| what | measured | target | met |", "|---|---|---|---|"]
+    for name, value in results["rows"].items():
+        unit = UNITS.get(name, " s")
+        target = TARGETS.get(name)
+        shown = f"{value:.0f}" if unit == "" else f"{value:.1f}{unit}"
+        if name.startswith("the whole test suite") and results.get("suite_commit"):
+            shown += f" (at {results['suite_commit']})"
+        met = "-" if target is None else "yes" if value <= target else "no"
+        goal = "-" if target is None else f"{target:g}{unit}"
+        label = (
+            name
+            if name.startswith(("bash", "crater-infer", "compiled", "the "))
+            else (f"`crater-infer {name}`")
+        )
+        out.append(f"| {label} | {shown} | {goal} | {met} |")
+    return out
+
+
+def write_section(results, path=HERE / "RESULTS.md", readme=ROOT / "README.md"):
     from benchmarks.sections import put_section
 
-    rows = [
-        f"| `crater-infer {name.rsplit(', ', 1)[0]}`, {name.rsplit(', ', 1)[1]} | "
-        f"{wall:.1f} s | {TARGETS.get(name, '-')} s | "
-        f"{'yes' if name in TARGETS and wall <= TARGETS[name] else 'no'} |"
-        for name, wall in results["rows"].items()
-    ]
+    intro = (
+        f"`python -m benchmarks.first_contact`, commit {results['commit']}, "
+        f"{results['cores']} cores: a fresh clone set up with `bash .ci/setup`, then each "
+        "command with a HOME of its own that starts empty (no compiled programs, exports, "
+        "matplotlib or pint caches), and again with it kept."
+    )
     section = "\n".join(
         [
             START,
             "## First contact: a fresh clone, an empty HOME",
             "",
-            f"`python -m benchmarks.first_contact`, commit {results['commit']}, "
-            f"{results['cores']} cores: `bash .ci/setup` {results['setup_s']:.0f} s, then each "
-            "command with a HOME of its own that starts empty (no compiled programs, exports, "
-            "matplotlib or pint caches), and again with it kept.",
+            intro,
             "",
-            "| what | wall time | target | met |",
-            "|---|---|---|---|",
-            *rows,
+            *table(results),
             "",
             WHY,
             END,
         ]
     )
     put_section(path, START, END, section)
+    if readme.exists() and README_START in readme.read_text():
+        put_section(
+            readme,
+            README_START,
+            README_END,
+            "\n".join([README_START, intro, "", *table(results), README_END]),
+        )
 
 
 if __name__ == "__main__":
     cli = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     cli.add_argument("out", nargs="?", default=HERE / "results" / "first_contact.json")
     cli.add_argument("--keep", help="a folder to keep the report in")
+    cli.add_argument("--suite", action="store_true", help="also time the whole test suite")
     args = cli.parse_args()
-    main(args.out, keep=args.keep)
+    main(args.out, keep=args.keep, suite=args.suite)
