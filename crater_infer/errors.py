@@ -8,6 +8,15 @@ class InputError(ValueError):
     """
 
 
+class ResultKept(InputError):
+    """A finished result could not go where it was asked to (a full disk, a name another
+    run took meanwhile) and was kept elsewhere: ``kept`` is where."""
+
+    def __init__(self, message, kept):
+        super().__init__(message)
+        self.kept = kept
+
+
 class Interrupted(KeyboardInterrupt):
     """Ctrl-C after part of a long run was saved; the message says where."""
 

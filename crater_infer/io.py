@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import InputError
+from .errors import InputError, ResultKept
 
 MANIFEST = ".crater-infer"  # in every results folder: what crater-infer wrote there
 GENERATOR = "crater_infer"  # named at the top of the text files it writes (report, plan)
@@ -223,9 +223,10 @@ def _move_in(tmp: Path, path: Path, directory: bool) -> None:
             raise
     kept = path.with_name(f"{_short(path.stem)}.{os.getpid()}{path.suffix}")
     os.rename(tmp, kept)
-    raise InputError(
+    raise ResultKept(
         f"{path} appeared while this run worked (another run wrote it); this run's result "
-        f"is kept as {kept}"
+        f"is kept as {kept}",
+        kept,
     )
 
 
@@ -276,6 +277,12 @@ def atomic_path(path, force: bool = False, directory: bool = False, inputs=(), k
         raise
 
 
+def rescue_folder() -> Path:
+    """Where a result is kept when it cannot be written where asked: ``$CRATER_INFER_RESCUE``,
+    else the system's temporary folder."""
+    return Path(os.environ.get("CRATER_INFER_RESCUE") or tempfile.gettempdir())
+
+
 def write_result(path, write, *, force=False, directory=False, inputs=(), kind=None) -> Path:
     """``write(tmp)`` a result to ``path`` atomically, and keep it where that fails.
 
@@ -291,9 +298,10 @@ def write_result(path, write, *, force=False, directory=False, inputs=(), kind=N
         if not os.path.lexists(kept):
             with atomic_path(kept, directory=directory) as tmp:
                 write(tmp)
-            raise InputError(
+            raise ResultKept(
                 f"{path} exists (another run wrote it while this one worked); this run's "
-                f"result is kept as {kept}"
+                f"result is kept as {kept}",
+                kept,
             )
     try:
         with atomic_path(path, force, directory, inputs, kind) as tmp:
@@ -305,7 +313,7 @@ def write_result(path, write, *, force=False, directory=False, inputs=(), kind=N
         if not _storage_error(err):
             raise
         reason = str(err)
-    rescue = Path(os.environ.get("CRATER_INFER_RESCUE") or tempfile.gettempdir())
+    rescue = rescue_folder()
     kept = rescue / f"crater-infer-{os.getpid()}-{_short(Path(path).name)}"
     try:
         with atomic_path(kept, directory=directory) as tmp:
@@ -318,7 +326,9 @@ def write_result(path, write, *, force=False, directory=False, inputs=(), kind=N
             f"({getattr(err2, 'strerror', None) or err2}); nothing was saved: free some space "
             "and run again"
         ) from None
-    raise InputError(f"{path} could not be written ({reason}); the result was saved as {kept}")
+    raise ResultKept(
+        f"{path} could not be written ({reason}); the result was saved as {kept}", kept
+    )
 
 
 def _storage_error(err: RuntimeError) -> bool:

@@ -189,3 +189,31 @@ def test_sigterm_during_a_fit_says_one_line(dc_fit, tmp_path):
     assert proc.returncode == 143
     assert "terminated (SIGTERM); nothing was written" in said and "Traceback" not in said
     assert not (tmp_path / "f.nc").exists()
+
+
+def test_a_full_disk_during_fit_many_keeps_every_fit_elsewhere(tmp_path, monkeypatch):
+    import xarray as xr
+
+    full = tmp_path / "full"
+    full.mkdir()
+    rescue = tmp_path / "rescue"
+    rescue.mkdir()
+    monkeypatch.setenv("CRATER_INFER_RESCUE", str(rescue))
+    names = []
+    for i in range(2):
+        campaign(tmp_path, keep=("Dc",), seed=i, name=f"c{i}")
+        names.append(tmp_path / f"c{i}")
+    real = xr.DataTree.to_netcdf
+
+    def to_netcdf(self, path, *a, **k):
+        if full in Path(path).parents:
+            raise RuntimeError("NetCDF: HDF error")
+        return real(self, path, *a, **k)
+
+    monkeypatch.setattr(xr.DataTree, "to_netcdf", to_netcdf)
+    with pytest.raises(ci.InputError, match="could not be written") as err:
+        ci.fit_many(names, "sh", out=full / "out", method="laplace", draws=100)
+    kept = err.value.kept
+    assert sorted(p.name for p in kept.iterdir()) == ["c0.nc", "c1.nc", "summary.json"]
+    assert ci.load_fit(kept / "c0.nc").spec.law == "sh"
+    assert list(full.iterdir()) == []

@@ -15,8 +15,7 @@ def unconstrained_draws(result: FitResult):
     post = result.datatree.posterior
     chains, draws = post.sizes["chain"], post.sizes["draw"]
     latent = {
-        k: np.asarray(post[k].values).reshape((chains * draws,) + post[k].shape[2:])
-        for k in info.z
+        k: np.asarray(post[k].values).reshape((chains * draws,) + post[k].shape[2:]) for k in info.z
     }
     flat = unconstrain(latent, problem.priors, info.z)  # in NumPy: nothing to compile
     return flat.reshape(chains, draws, -1)

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import physics as ph
-from ..errors import InputError, Interrupted
+from ..errors import InputError, Interrupted, ResultKept
 from ..io import atomic_path, check_writable, jsonable
 
 
@@ -196,8 +196,12 @@ def _fit_task(task) -> dict:
         load_laws(campaign)
     t = time.perf_counter()
     f = fit(campaign, model, **kwargs)
+    kept = None
     if path is not None:
-        f.save(path)
+        try:
+            f.save(path)
+        except ResultKept as err:  # a full disk: the fit is kept elsewhere, and said
+            kept = str(err.kept)
     d = f.diagnostics
     return {
         "campaign": str(campaign),
@@ -209,6 +213,7 @@ def _fit_task(task) -> dict:
         "warnings": d.get("warnings", []),
         "seconds": time.perf_counter() - t,
         "file": None if path is None else Path(path).name,
+        **({"kept_as": kept} if kept else {}),
     }
 
 
@@ -295,12 +300,36 @@ def fit_many(
             for c, n in zip(campaigns, names):  # a fit interrupted while it was written
                 if not any(r["campaign"] == c for r in done):
                     (Path(tmp) / f"{n}.nc").unlink(missing_ok=True)
+            if any("kept_as" in r for r in done):  # the disk filled: keep it all elsewhere
+                _keep_elsewhere(Path(tmp), out, done, summary)
             (Path(tmp) / "summary.json").write_text(json.dumps(jsonable(summary), indent=2))
     if batch.interrupted:
         raise Interrupted(
             f"interrupted; the {len(done)} finished fits of {len(campaigns)} were saved in {out}"
         )
     return summary
+
+
+def _keep_elsewhere(tmp: Path, out, done, summary) -> None:
+    """Move what a batch wrote into the rescue folder, with its summary, and say where."""
+    import os
+    import shutil
+
+    from ..io import rescue_folder
+
+    kept = rescue_folder() / f"crater-infer-{os.getpid()}-{Path(out).name}"
+    kept.mkdir(parents=True, exist_ok=True)
+    for r in done:
+        if "kept_as" in r:
+            shutil.move(r.pop("kept_as"), kept / r["file"])
+        elif r["file"] and (tmp / r["file"]).exists():
+            shutil.move(tmp / r["file"], kept / r["file"])
+    (kept / "summary.json").write_text(json.dumps(jsonable(summary), indent=2))
+    raise ResultKept(
+        f"{out} could not be written (no space left?); the {len(done)} fits and their "
+        f"summary were saved in {kept}",
+        kept,
+    )
 
 
 def _estimate(p) -> str:
