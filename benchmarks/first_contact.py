@@ -173,11 +173,11 @@ def table(results) -> list[str]:
             shown += f" (at {results['suite_commit']})"
         met = "-" if target is None else "yes" if value <= target else "no"
         goal = "-" if target is None else f"{target:g}{unit}"
-        label = (
-            name
-            if name.startswith(("bash", "crater-infer", "compiled", "the "))
-            else (f"`crater-infer {name}`")
-        )
+        command, _, condition = name.rpartition(", ") if ", " in name else (name, "", "")
+        if name.startswith(("bash", "crater-infer", "compiled", "the ")):
+            label = name
+        else:
+            label = f"`crater-infer {command}`" + (f", {condition}" if condition else "")
         out.append(f"| {label} | {shown} | {goal} | {met} |")
     return out
 
