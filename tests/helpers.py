@@ -69,3 +69,22 @@ def one_line_design(liquids=("water",), grains=("glass-90um",), D=(3.1e-3,), n=3
 
 def sh_log_pi(ds):
     return np.asarray(ph.log_pi_group(ds.E.values, ds.D.values, ds.rho.values))
+
+
+def run_cli(capsys, argv):
+    """(exit status, standard output, standard error) of ``crater-infer argv``."""
+    from crater_infer.cli import main
+
+    status = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return status, out, err
+
+
+def one_line(err, *words):
+    """One error line holding every word, no traceback (a line saying the campaign's code
+    runs, or does not, may precede it)."""
+    assert "Traceback" not in err, err
+    lines = [s for s in err.strip().splitlines() if "the campaign's code" not in s]
+    assert len(lines) == 1, err
+    for w in words:
+        assert w in err, err

@@ -21,20 +21,27 @@ CASES = {
 }
 
 
-@pytest.mark.parametrize("case", CASES, ids=list(CASES))
-def test_the_numpy_likelihood_equals_numpyros(tmp_path, case):
+def _near_the_centre(tmp_path, case, n, seed):
+    """A test case's problem and ``n`` flat draws near its priors' centre (each site
+    jittered)."""
     options = dict(CASES[case])
     noise = options.pop("noise", None)
     ds, _ = campaign(tmp_path, noise=noise, seed=3)
     problem = build_problem(ds, "sh", **options)
     info = model_transforms(problem)
-    rng = np.random.default_rng(0)
-    n = 7  # draws near the prior's centre, each site jittered
+    rng = np.random.default_rng(seed)
     u = {
         k: np.asarray(v)[None] + 0.05 * rng.standard_normal((n, *np.shape(v)))
         for k, v in info.z.items()
     }
     flat = np.stack([np.concatenate([np.ravel(u[k][i]) for k in sorted(u)]) for i in range(n)])
+    return problem, info, flat
+
+
+@pytest.mark.parametrize("case", CASES, ids=list(CASES))
+def test_the_numpy_likelihood_equals_numpyros(tmp_path, case):
+    n = 7
+    problem, info, flat = _near_the_centre(tmp_path, case, n, seed=0)
     samples = info.constrain(flat, problem.data, problem.obs)
     sampled = {k: samples[k] for k in info.z}
     ours, new, det = predictive(info, problem, sampled, _rng(np.array([0, 1])), rows=4)
@@ -104,17 +111,7 @@ def test_the_numpy_log_posterior_is_numpyros_potential(tmp_path, case):
 
     from crater_infer.inference.pointwise import unconstrain
 
-    options = dict(CASES[case])
-    noise = options.pop("noise", None)
-    ds, _ = campaign(tmp_path, noise=noise, seed=3)
-    problem = build_problem(ds, "sh", **options)
-    info = model_transforms(problem)
-    rng = np.random.default_rng(2)
-    u = {
-        k: np.asarray(v)[None] + 0.05 * rng.standard_normal((5, *np.shape(v)))
-        for k, v in info.z.items()
-    }
-    flat = np.stack([np.concatenate([np.ravel(u[k][i]) for k in sorted(u)]) for i in range(5)])
+    problem, info, flat = _near_the_centre(tmp_path, case, 5, seed=2)
     ours = info.log_posterior(flat, problem.data, problem.obs)
     theirs = np.asarray(
         jax.vmap(lambda v: -info.flat_potential(v, problem.data, problem.obs))(flat)

@@ -14,15 +14,10 @@ import pytest
 
 import crater_infer as ci
 from crater_infer import io
-from crater_infer.cli import main
 
-from .helpers import campaign
+from .helpers import campaign, run_cli
 
-
-def _run(capsys, argv):
-    status = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return status, out, err
+_run = run_cli
 
 
 def test_force_replaces_a_file_only_with_one_of_its_kind(dc_fit, tmp_path, capsys):

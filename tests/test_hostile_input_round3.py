@@ -15,9 +15,8 @@ import pytest
 
 import crater_infer as ci
 from crater_infer import io
-from crater_infer.cli import main
 
-from .helpers import DATA, campaign
+from .helpers import DATA, campaign, one_line, run_cli
 
 WATER = ["--liquid", "water", "--grain", "glass-90um"]
 HEAD = "liquid,grain,D [mm],h [cm],Dc [mm],notes\n"
@@ -27,19 +26,7 @@ ROWS = [
 ]
 
 
-def _run(capsys, argv):
-    status = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return status, out, err
-
-
-def _one_line(err, *words):
-    """One error line (a line saying the campaign's code runs may precede it)."""
-    assert "Traceback" not in err, err
-    lines = [s for s in err.strip().splitlines() if "running the campaign's code" not in s]
-    assert len(lines) == 1, err
-    for w in words:
-        assert w in err, err
+_run, _one_line = run_cli, one_line
 
 
 def _files(root):

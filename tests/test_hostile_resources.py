@@ -6,20 +6,10 @@ import numpy as np
 import pytest
 
 import crater_infer as ci
-from crater_infer.cli import main
 
+from .helpers import one_line, run_cli
 
-def _run(capsys, argv):
-    status = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return status, out, err
-
-
-def _one_line(err, *words):
-    assert "Traceback" not in err, err
-    assert len(err.strip().splitlines()) == 1, err
-    for w in words:
-        assert w in err, err
+_run, _one_line = run_cli, one_line
 
 
 def _plan(path, n):

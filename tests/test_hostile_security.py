@@ -9,24 +9,11 @@ from pathlib import Path
 import netCDF4
 import pytest
 
-from crater_infer.cli import main
 from crater_infer.workflows.report import git_commit, write_report
 
-from .helpers import DATA
+from .helpers import DATA, one_line, run_cli
 
-
-def _run(capsys, argv):
-    status = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return status, out, err
-
-
-def _one_line(err, *words):
-    assert "Traceback" not in err, err
-    lines = [s for s in err.strip().splitlines() if "the campaign's code" not in s]
-    assert len(lines) == 1, err
-    for w in words:
-        assert w in err, err
+_run, _one_line = run_cli, one_line
 
 
 def _git(folder, *args):
