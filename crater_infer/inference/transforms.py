@@ -109,28 +109,10 @@ class Transforms:
 
         return potential
 
-    @functools.cached_property
-    def batched_potential(self):
-        """The potential at a batch of flat vectors, ``(u[n, d], data, obs) -> [n]``."""
-        return jax.jit(jax.vmap(self.flat_potential, in_axes=(0, None, None)))
-
     def _batched_postprocess(self, flat, data, obs):
         """Constrained values (and deterministic sites) of a batch of flat vectors."""
         one = lambda v: self.postprocess_fn(self.unravel(v), data, obs)  # noqa: E731
         return jax.vmap(one)(flat)
-
-    @functools.cached_property
-    def batched_unconstrain(self):
-        """Flat unconstrained vectors of a batch of constrained samples."""
-        from numpyro.infer.util import unconstrain_fn
-
-        model = self.model
-        return jax.jit(
-            jax.vmap(
-                lambda v, d, o: ravel_pytree(unconstrain_fn(model, (d,), {"obs": o}, v))[0],
-                in_axes=(0, None, None),
-            )
-        )
 
     def forward_program(self, data, rows) -> Program:
         """The model's forecast at ``rows`` draws a call: each block's location and scale
