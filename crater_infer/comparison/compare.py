@@ -13,7 +13,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import arviz as az
+import arviz_stats
 import numpy as np
 import xarray as xr
 
@@ -398,7 +398,7 @@ def model_weights(loos: dict) -> dict:
             # the optimiser of the weights warns where one model takes all the weight
             # (a weight at its bound of 0 or 1); the weights are still right
             warnings.simplefilter("always", RuntimeWarning)
-            table = az.compare(data, method=method)
+            table = arviz_stats.compare(data, method=method)
         if any(issubclass(w.category, RuntimeWarning) for w in caught):
             out.setdefault("notes", []).append(
                 f"{method} weights: the optimiser met weights at their bounds (0 or 1), "

@@ -12,7 +12,7 @@ approximation (accuracy per second).
 import math
 from dataclasses import dataclass
 
-import arviz as az
+import arviz_stats
 import numpy as np
 
 from ..inference import FitResult, laplace_log_evidence, unconstrained_draws
@@ -80,7 +80,7 @@ def bridge_sampling(log_post, draws, *, seed=0, tol=1e-12, max_iter=1000) -> Evi
     r = math.exp(log_r)
     f1 = np.exp(l2 - lstar - np.logaddexp(l2 - lstar, log_r))
     f2 = r / (np.exp(l1 - lstar) + r)
-    ess = float(az.ess(f2.reshape(chains, -1)))
+    ess = float(arviz_stats.ess(f2.reshape(chains, -1)))
     tau = max(n1 / max(ess, 1.0), 1.0)
     re2 = np.var(f1) / np.mean(f1) ** 2 / n2 + tau * np.var(f2) / np.mean(f2) ** 2 / n1
     return Evidence(log_r + lstar, float(math.sqrt(re2)), "bridge", it)

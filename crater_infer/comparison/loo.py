@@ -5,7 +5,8 @@ import math
 import warnings
 from dataclasses import dataclass, field
 
-import arviz as az
+import arviz_base
+import arviz_stats
 import numpy as np
 
 from ..errors import InputError
@@ -73,13 +74,13 @@ def psis_loo(joint: np.ndarray):
     if certain.any():
         ramp = np.linspace(-1, 1, flat.shape[0]).reshape(joint.shape[:2])
         work[..., certain] = ramp[..., None]
-    dt = az.from_dict(
+    dt = arviz_base.from_dict(
         {"posterior": {"_": np.zeros(joint.shape[:2])}, "log_likelihood": {"y": work}}
     )
     with warnings.catch_warnings():
         # high Pareto k is reported and handled by exact refits (loo_with_refits)
         warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto")
-        loo = az.loo(dt, var_name="y", pointwise=True)
+        loo = arviz_stats.loo(dt, var_name="y", pointwise=True)
     elpd_i = np.asarray(loo.elpd_i.values, dtype=float).copy()
     k = np.asarray(loo.pareto_k.values, dtype=float).copy()
     elpd_i[certain] = np.logaddexp.reduce(flat[:, certain], axis=0) - math.log(flat.shape[0])

@@ -3,7 +3,7 @@
 import json
 import math
 
-import arviz as az
+import arviz_base
 import numpy as np
 
 from .. import physics as ph
@@ -155,7 +155,7 @@ def build_datatree(
     }
     if sample_stats:
         groups["sample_stats"] = sample_stats
-    dt = az.from_dict(groups, dims=dims, coords=coords)
+    dt = arviz_base.from_dict(groups, dims=dims, coords=coords)
     dt.attrs["pointwise_thinning"] = thin
     if thin > 1:  # the pointwise groups' draws are the posterior's draws 0, k, 2k, ...
         for g in ("log_likelihood", "posterior_predictive"):

@@ -2,7 +2,7 @@
 
 import math
 
-import arviz as az
+import arviz_stats
 import numpy as np
 
 from .. import physics as ph
@@ -20,7 +20,9 @@ BFMI_MIN = 0.3
 
 def summarise(dt, names) -> dict:
     """Mean, sd, 94% HDI, R-hat, ESS and MCSE of each variable (each element of a vector)."""
-    summary = az.summary(dt, var_names=names, ci_prob=HDI_PROB, ci_kind="hdi", round_to="none")
+    summary = arviz_stats.summary(
+        dt, var_names=names, ci_prob=HDI_PROB, ci_kind="hdi", round_to="none"
+    )
     low_col = next(c for c in summary.columns if c.endswith("_lb"))
     high_col = next(c for c in summary.columns if c.endswith("_ub"))
     return {
@@ -80,7 +82,7 @@ def diagnose(dt, names, method, mode_converged, sensitive=True):
                 f"bulk ESS of {worst} is {params[worst]['ess_bulk']:.0f} < "
                 f"{ESS_MIN}: run more draws"
             )
-        bfmi = np.asarray(az.bfmi(dt)["energy"].values).ravel()
+        bfmi = np.asarray(arviz_stats.bfmi(dt)["energy"].values).ravel()
         if bfmi.size and np.nanmin(bfmi) < BFMI_MIN:
             warnings.append(
                 f"E-BFMI {np.nanmin(bfmi):.2f} < {BFMI_MIN}: the sampler explores "

@@ -151,8 +151,6 @@ def fit(
         t_setup = time.perf_counter()
         info = model_transforms(problem)
         programs_before = set(map(id, info.programs()))
-        # every program of the fit, compiling side by side while the mode is found
-        info.mode_program(problem.data, problem.obs)
         how = METHODS[method]
         sampling = Sampling(
             chains=chains,
@@ -163,9 +161,11 @@ def fit(
             svi_steps=svi_steps,
             progress=progress,
         )
+        # every program of the fit, compiling side by side while the mode is found: the
+        # sampler's first (the longest to compile), then the gradient the mode needs
         sampler = how.prepare(info, problem, sampling)
+        info.gradient_program(problem.data, problem.obs)
         predictive_draws(info, problem, prior_draws)
-        info.postprocess_program(problem.data, problem.obs)  # constraining, compiled ahead too
         mode = posterior_mode(problem, info)
         t_mode = time.perf_counter()
         k_init, k_run, k_ppc, k_prior = seed_keys(seed, 4)

@@ -152,6 +152,27 @@ def unconstrain(values: dict, priors: dict, z: dict) -> np.ndarray:
     return flat
 
 
+def constrain(flat, priors: dict, z: dict) -> dict:
+    """Constrained values of flat unconstrained vectors (draws, d), each site of its own
+    shape: the inverse of :func:`unconstrain` (NumPyro's bijections: exp for a positive
+    prior, the logistic function onto an interval)."""
+    flat = np.atleast_2d(np.asarray(flat, dtype=float))
+    out = {}
+    for name, (where, shape) in sites(z).items():
+        u = flat[:, where]
+        spec = priors.get(name, {"dist": "normal"})
+        bounds = _interval(spec)
+        with np.errstate(over="ignore"):
+            if bounds is not None:
+                x = bounds[0] + (bounds[1] - bounds[0]) * np.exp(-_softplus(-u))
+            elif spec["dist"] in ("lognormal", "halfnormal"):
+                x = np.exp(u)
+            else:
+                x = u
+        out[name] = x.reshape((flat.shape[0], *shape))
+    return out
+
+
 def log_jacobian(flat, priors: dict, z: dict) -> np.ndarray:
     """log |d constrained / d unconstrained| of flat vectors (draws, d), summed per draw."""
     flat = np.atleast_2d(flat)

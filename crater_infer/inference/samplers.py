@@ -49,6 +49,7 @@ class NutsRunner:
 
     def __init__(self, info, chains, draws, warmup, target_accept):
         from numpyro.infer.hmc import hmc
+        from numpyro.infer.util import ParamInfo
 
         self.info = info
         self.num_chains, self.draws, self.warmup = chains, draws, warmup
@@ -61,9 +62,11 @@ class NutsRunner:
             algo="NUTS",
         )
 
-        def init(key, u0, inverse_mass, data, obs):
+        def init(key, u0, pe, grad, inverse_mass, data, obs):
+            # the potential and its gradient at the start come from the gradient program:
+            # this program holds no gradient of its own, and compiles in a moment
             return init_kernel(
-                u0,
+                ParamInfo(u0, pe, grad),
                 warmup,
                 inverse_mass_matrix=inverse_mass,
                 dense_mass=True,
@@ -92,27 +95,13 @@ class NutsRunner:
 
             return jax.lax.fori_loop(start, start + n, step, (state, out))
 
-        if self.SEQUENTIAL:  # chains one after another here too: a program half the size
+        def init_chains(keys, u0, pe, grad, inverse_mass, data, obs):
+            one = lambda c: init(*c, inverse_mass, data, obs)  # noqa: E731
+            if self.SEQUENTIAL:  # chains one after another here too
+                return jax.lax.map(one, (keys, u0, pe, grad))
+            return jax.vmap(one)((keys, u0, pe, grad))
 
-            def init_chains(keys, u0, inverse_mass, data, obs):
-                return jax.lax.map(lambda c: init(*c, inverse_mass, data, obs), (keys, u0))
-
-        else:
-
-            def init_chains(keys, u0, inverse_mass, data, obs):
-                return jax.vmap(init, in_axes=(0, 0, None, None, None))(
-                    keys, u0, inverse_mass, data, obs
-                )
-
-        def init_from_laplace(k_init, keys, mean, cov, data, obs):
-            # each chain starts at a draw of the Laplace approximation, drawn here: the same
-            # draws as laplace_draws, without a program of their own to compile
-            u0 = mean + jax.random.normal(k_init, (keys.shape[0], mean.shape[0])) @ (
-                jnp.linalg.cholesky(cov).T
-            )
-            return init_chains(keys, u0, cov, data, obs)
-
-        self._init_fn = init_from_laplace
+        self._init_fn = init_chains
         if self.SEQUENTIAL:  # chains one after another inside the program
 
             def chains(state, out, start, n, data, obs):
@@ -126,9 +115,9 @@ class NutsRunner:
         """The compiled initialisation and steps for data of these shapes (made once)."""
         c, d = self.num_chains, self.info.unravel_size
         keys = jax.ShapeDtypeStruct((c, 2), np.uint32)  # a PRNG key per chain
-        key = jax.ShapeDtypeStruct((2,), np.uint32)
-        mean, cov = (jax.ShapeDtypeStruct(shape, np.float64) for shape in ((d,), (d, d)))
-        example = (key, keys, mean, cov, data, obs)
+        u0 = grad = jax.ShapeDtypeStruct((c, d), np.float64)
+        pe, cov = jax.ShapeDtypeStruct((c,), np.float64), jax.ShapeDtypeStruct((d, d), np.float64)
+        example = (keys, u0, pe, grad, cov, data, obs)
         init = self.info.program(f"{self.name}-init", self._init_fn, example)
 
         def settings_ready():
@@ -177,7 +166,10 @@ class NutsRunner:
         """
         init, steps = self.programs(data, obs)
         keys = split(np.asarray(key), self.num_chains)
-        state = init(k_init, keys, mean, cov, data, obs)
+        # each chain starts at a draw of the Laplace approximation
+        u0 = np.asarray(gaussian_draws(mean, cov, k_init, (self.num_chains,)))
+        pe, grad = self.info.value_and_grad(u0, data, obs)
+        state = init(keys, u0, pe, grad, cov, data, obs)
         out = tuple(np.zeros(b.shape, b.dtype) for b in _buffers(state, self.draws))
         if step_size is None:
             unrecorded = [
@@ -365,11 +357,11 @@ class Method:
     def refit(self, result, data, keys, chains, draws) -> dict:
         """Flat posterior draws of ``result``'s model on ``data`` (observations held out
         by its masks): by default the Laplace approximation at the new mode."""
+        from .mode import posterior_mode
+
         problem, info = result.problem, result.transforms
-        x, _, _, _, _, cov, _ = info.mode_program(data, problem.obs)(
-            result.mode.flat, (data, problem.obs)
-        )
-        flat = gaussian_draws(x, cov, keys[1], (chains * draws,))
+        mode = posterior_mode(problem, info, x0=result.mode.flat, data=data)
+        flat = gaussian_draws(mode.flat, mode.cov, keys[1], (chains * draws,))
         return info.constrain(flat, data, problem.obs)
 
 

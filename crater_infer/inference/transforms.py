@@ -13,9 +13,9 @@ from jax.flatten_util import ravel_pytree
 from .. import physics as ph
 from ..models import prior_centre
 from .ahead import Program, signature
-from .mode import find_mode
 
 ROWS = 1000  # draws per call of the batched functions: one compiled size for any budget
+GRADIENT_ROWS = 64  # points per call of the gradient program, at most
 
 
 def over_rows(fn, n, chunk, args_of, trim=None) -> dict:
@@ -77,28 +77,49 @@ class Transforms:
         """The length of the flat unconstrained vector."""
         return int(ravel_pytree(self.z)[0].shape[0])
 
-    def mode_program(self, data, obs) -> Program:
-        """The mode finder, ``(x0, (data, obs))`` -> :func:`find_mode`'s results."""
-        x0 = jax.ShapeDtypeStruct((self.unravel_size,), jnp.float64)
-        fn = functools.partial(find_mode, self.flat_potential)
-        return self.program("mode", fn, (x0, (data, obs)))
+    @functools.cached_property
+    def gradient_rows(self) -> int:
+        """Points per call of the gradient program: a central-difference Hessian's
+        2 d + 1 (at most ``GRADIENT_ROWS``, more taking several calls)."""
+        return min(2 * self.unravel_size + 1, GRADIENT_ROWS)
 
-    def postprocess_program(self, data, obs) -> Program:
-        """Constrained values of ``ROWS`` flat vectors."""
-        rows = jax.ShapeDtypeStruct((ROWS, self.unravel_size), jnp.float64)
-        return self.program("constrain", self._batched_postprocess, (rows, data, obs))
+    def gradient_program(self, data, obs) -> Program:
+        """The potential's value and gradient at ``gradient_rows`` flat vectors,
+        ``(points, data, obs)`` -> (values, gradients): the one program holding the
+        gradient outside NUTS (the mode, its Hessian, NUTS's starting points)."""
+        rows = jax.ShapeDtypeStruct((self.gradient_rows, self.unravel_size), jnp.float64)
+        return self.program("gradient", self._batched_value_and_grad, (rows, data, obs))
+
+    def _batched_value_and_grad(self, points, data, obs):
+        one = jax.value_and_grad(self.flat_potential)
+        return jax.vmap(one, in_axes=(0, None, None))(points, data, obs)
+
+    def value_and_grad(self, points, data, obs):
+        """The potential's values (n,) and gradients (n, d) at flat vectors (n, d), as
+        NumPy arrays, ``gradient_rows`` a call (the last call padded)."""
+        points = np.atleast_2d(np.asarray(points, dtype=np.float64))
+        program = self.gradient_program(data, obs)
+        out = over_rows(
+            lambda X: dict(enumerate(program(X, data, obs))),
+            points.shape[0],
+            self.gradient_rows,
+            lambda idx: (points[idx],),
+        )
+        return out[0], out[1]
 
     def constrain(self, flat_draws, data, obs):
-        """Constrained samples (dict of arrays, leading sample dims kept) from flat draws.
+        """Constrained samples (dict of arrays, leading sample dims kept) from flat draws,
+        in NumPy, with the deterministic sites (errors in variables' true energies and
+        sizes) from the forward program where the model has any."""
+        from .pointwise import constrain
 
-        Computed ``ROWS`` draws a call (the last call padded), so any number of draws
-        reuses one compiled function.
-        """
+        flat_draws = np.asarray(flat_draws, dtype=np.float64)
         lead = flat_draws.shape[:-1]
-        flat = np.reshape(np.asarray(flat_draws), (-1, flat_draws.shape[-1]))
-        program = self.postprocess_program(data, obs)
-        out = over_rows(program, flat.shape[0], ROWS, lambda idx: (flat[idx], data, obs))
-        return {k: v.reshape(lead + v.shape[1:]) for k, v in out.items()}
+        values = constrain(flat_draws.reshape(-1, flat_draws.shape[-1]), self.priors, self.z)
+        if self.spec.eiv:
+            f = self.forecast(values, data)
+            values |= {k: v for (kind, k), v in f.items() if kind == "det"}
+        return {k: v.reshape(lead + v.shape[1:]) for k, v in values.items()}
 
     @functools.cached_property
     def flat_potential(self):
@@ -108,11 +129,6 @@ class Transforms:
             return self.potential_fn(self.unravel(v), data, obs)
 
         return potential
-
-    def _batched_postprocess(self, flat, data, obs):
-        """Constrained values (and deterministic sites) of a batch of flat vectors."""
-        one = lambda v: self.postprocess_fn(self.unravel(v), data, obs)  # noqa: E731
-        return jax.vmap(one)(flat)
 
     def forward_program(self, data, rows) -> Program:
         """The model's forecast at ``rows`` draws a call: each block's location and scale

@@ -94,14 +94,14 @@ CONTINUOUS = ph.continuous()  # the shipped blocks checked as distributions (in 
 
 def _log_predictive(fit, group):
     """A DataTree of ln(predictive draws) and ln(observations) of the continuous blocks."""
-    import arviz as az
+    import arviz_base
 
     dt = fit.datatree
     blocks = continuous_blocks(fit)
     pred = {b: np.log(np.asarray(dt[group][b].values, dtype=float)) for b in blocks}
     obs = {b: np.log(np.asarray(dt["observed_data"][b].values, dtype=float)) for b in blocks}
     dims = {b: [f"{b}_obs"] for b in blocks}
-    return az.from_dict({group: pred, "observed_data": obs}, dims=dims), blocks
+    return arviz_base.from_dict({group: pred, "observed_data": obs}, dims=dims), blocks
 
 
 def predictive(fit, group="posterior_predictive", num_samples=50):
