@@ -77,12 +77,14 @@ def test_batch_fits_are_the_one_by_one_fits(tmp_path):
         "c2.nc",
         "summary.json",
     ]
-    # padded wider (as a batch pads each campaign to its largest), the posterior is the same
+    # padded wider (as a batch pads each campaign to its largest), the posterior is the same:
+    # to rounding, which the mode's central differences of values (sums of other lengths)
+    # lift to about 1e-9 sd
     wide = fit(paths[0], "sh", widths={"impact": 300, "Dc": 300}, **kw)
     alone = fit(paths[0], "sh", **kw)
     assert wide.problem.obs["Dc"].shape[0] > alone.problem.obs["Dc"].shape[0]
     for name, p in alone.parameters.items():
-        assert abs(wide.parameters[name]["mean"] - p["mean"]) < 1e-9 * p["sd"], name
+        assert abs(wide.parameters[name]["mean"] - p["mean"]) < 1e-7 * p["sd"], name
 
 
 def test_fit_many_refuses_a_bad_campaign_before_fitting_any(tmp_path, capsys):

@@ -3,7 +3,6 @@
 import json
 import math
 
-import arviz_base
 import numpy as np
 
 from .. import physics as ph
@@ -38,7 +37,13 @@ def padded_width(problem) -> int:
 
 def chunk_size(problem) -> int:
     """Draws per call of the forward program (the same for any budget)."""
-    return min(ROWS, max(1, CHUNK_VALUES // max(padded_width(problem), 1)))
+    return forward_rows(problem.obs, problem.spec.blocks)
+
+
+def forward_rows(obs, blocks) -> int:
+    """Draws per call of the forward program for observations ``obs`` of ``blocks``."""
+    width = sum(np.shape(obs[b])[0] for b in blocks)
+    return min(ROWS, max(1, CHUNK_VALUES // max(width, 1)))
 
 
 def predictive_draws(info, problem, prior_draws=None):
@@ -155,6 +160,8 @@ def build_datatree(
     }
     if sample_stats:
         groups["sample_stats"] = sample_stats
+    import arviz_base  # imported while the fit's programs compile (fit.py)
+
     dt = arviz_base.from_dict(groups, dims=dims, coords=coords)
     dt.attrs["pointwise_thinning"] = thin
     if thin > 1:  # the pointwise groups' draws are the posterior's draws 0, k, 2k, ...

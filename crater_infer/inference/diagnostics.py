@@ -2,7 +2,6 @@
 
 import math
 
-import arviz_stats
 import numpy as np
 
 from .. import physics as ph
@@ -20,6 +19,8 @@ BFMI_MIN = 0.3
 
 def summarise(dt, names) -> dict:
     """Mean, sd, 94% HDI, R-hat, ESS and MCSE of each variable (each element of a vector)."""
+    import arviz_stats  # imported while the fit's programs compile (fit.py)
+
     summary = arviz_stats.summary(
         dt, var_names=names, ci_prob=HDI_PROB, ci_kind="hdi", round_to="none"
     )
@@ -82,6 +83,8 @@ def diagnose(dt, names, method, mode_converged, sensitive=True):
                 f"bulk ESS of {worst} is {params[worst]['ess_bulk']:.0f} < "
                 f"{ESS_MIN}: run more draws"
             )
+        import arviz_stats
+
         bfmi = np.asarray(arviz_stats.bfmi(dt)["energy"].values).ravel()
         if bfmi.size and np.nanmin(bfmi) < BFMI_MIN:
             warnings.append(

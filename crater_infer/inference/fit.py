@@ -8,6 +8,7 @@ no extra leapfrog steps and chains start inside the typical set even for large c
 """
 
 import contextlib
+import importlib
 import json
 import math
 import time
@@ -20,7 +21,7 @@ from ..errors import InputError
 from ..sampling import DEFAULTS, METHOD, Sampling, observables_option, option
 from .datatree import build_datatree, fit_attrs, predictive_draws
 from .diagnostics import add_log_prior, diagnose, misfit_checks, model_checks, summarise
-from .mode import posterior_mode
+from .mode import Derivatives, posterior_mode
 from .problem import build_problem
 from .result import FitResult
 from .samplers import METHODS, seed_keys
@@ -162,10 +163,13 @@ def fit(
             progress=progress,
         )
         # every program of the fit, compiling side by side while the mode is found: the
-        # sampler's first (the longest to compile), then the gradient the mode needs
+        # sampler's first (the longest to compile), then the forward program the mode needs
+        # (its values give the Hessian; the gradient program where they would not)
         sampler = how.prepare(info, problem, sampling)
-        info.gradient_program(problem.data, problem.obs)
         predictive_draws(info, problem, prior_draws)
+        if not Derivatives(info, problem.data, problem.obs).by_values:
+            info.gradient_program(problem.data, problem.obs)
+        importlib.import_module("arviz_stats")  # what the results need, imported meanwhile
         mode = posterior_mode(problem, info)
         t_mode = time.perf_counter()
         k_init, k_run, k_ppc, k_prior = seed_keys(seed, 4)

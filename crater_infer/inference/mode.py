@@ -39,18 +39,62 @@ class Found:
     positive: bool
 
 
-STEP = 1e-4  # central-difference step, in units of each coordinate's conditional sd
+STEP = 1e-4  # central-difference step of gradients, in each coordinate's conditional sd
+VALUE_STEP = 3e-3  # of values for the Hessian: less, and their rounding (1e-12 of a sum of
+# thousands of terms) shows; more, and their fourth derivative (steps of 1e-3 to 1e-2
+# measured against the compiled Hessian: covariances to 1e-7 at 3e-3)
+GRADIENT_STEP = 1e-3  # of values for the gradient (the mode to 1e-7 sd of the exact one)
 
 
-def second_order(value_and_grad, x, h):
-    """(value, gradient, Hessian) at ``x`` from one batched call: the gradient at ``x`` and
-    at ``x +- h_i e_i``, the Hessian their central differences (symmetrised)."""
-    d = x.shape[0]
-    shifts = np.diag(h)
-    points = np.concatenate([x[None], x + shifts, x - shifts])
-    values, grads = value_and_grad(points)
-    H = (grads[1 : d + 1] - grads[d + 1 :]) / (2 * h[:, None])
-    return float(values[0]), grads[0], 0.5 * (H + H.T)
+def by_gradients(value_and_grad):
+    """(value, gradient, Hessian) at ``x`` from one batched call of ``value_and_grad``:
+    the gradient at ``x`` and at ``x +- h_i e_i``, the Hessian their central differences."""
+
+    def second_order(x, h):
+        d = x.shape[0]
+        shifts = np.diag(h)
+        values, grads = value_and_grad(np.concatenate([x[None], x + shifts, x - shifts]))
+        H = (grads[1 : d + 1] - grads[d + 1 :]) / (2 * h[:, None])
+        return float(values[0]), grads[0], 0.5 * (H + H.T)
+
+    return second_order
+
+
+def value_points(x, h):
+    """The 1 + 2 d + 2 d^2 points of a central-difference gradient and Hessian from values:
+    ``x``, ``x +- g_i e_i`` for the gradient (``g = h GRADIENT_STEP / VALUE_STEP``), then
+    ``x +- h_i e_i`` and ``x +- h_i e_i +- h_j e_j`` for each pair i < j."""
+    shifts, small = np.diag(h), np.diag(h * (GRADIENT_STEP / VALUE_STEP))
+    i, j = np.triu_indices(x.shape[0], 1)
+    pairs = [x + si * shifts[i] + sj * shifts[j] for si in (1, -1) for sj in (1, -1)]
+    return np.concatenate([x[None], x + small, x - small, x + shifts, x - shifts, *pairs])
+
+
+def from_values(f, h):
+    """(gradient, Hessian) from the values ``f`` at :func:`value_points`."""
+    d = h.shape[0]
+    g = h * (GRADIENT_STEP / VALUE_STEP)
+    f0, gp, gm, fp, fm = f[0], *(f[1 + n * d : 1 + (n + 1) * d] for n in range(4))
+    i, j = np.triu_indices(d, 1)
+    k, base = i.size, 1 + 4 * d
+    pp, pm, mp, mm = (f[base + n * k : base + (n + 1) * k] for n in range(4))
+    H = np.diag((fp - 2 * f0 + fm) / h**2)
+    H[i, j] = H[j, i] = (pp - pm - mp + mm) / (4 * h[i] * h[j])
+    return (gp - gm) / (2 * g), H
+
+
+def by_values(potential):
+    """(value, gradient, Hessian) at ``x`` from one batched call of ``potential`` at
+    :func:`value_points`, with steps of ``VALUE_STEP`` (not ``h``, which is set for
+    gradients) conditional sds."""
+
+    def second_order(x, h):
+        h = h * (VALUE_STEP / STEP)
+        f = potential(value_points(x, h))
+        g, H = from_values(f, h)
+        return float(f[0]), g, H
+
+    return second_order
 
 
 def _steps(H, x):
@@ -60,12 +104,13 @@ def _steps(H, x):
     relative = 1e-5 * (1.0 + np.abs(x))
     with np.errstate(divide="ignore"):
         h = np.where(curv > 0, STEP / np.sqrt(curv), relative)
-    return np.clip(h, 1e-9, 1e-2)
+    return np.clip(h, 1e-9, 1e-4)
 
 
-def find_mode(value_and_grad, x0, max_iter=200, tol=1e-9) -> Found:
-    """Minimise a potential by damped saddle-free Newton; ``value_and_grad(points)`` gives
-    its values and gradients at the rows of ``points`` (n, d).
+def find_mode(second_order, x0, max_iter=200, tol=1e-9) -> Found:
+    """Minimise a potential by damped saddle-free Newton; ``second_order(x, h)`` gives its
+    value, gradient and Hessian at ``x`` (:func:`by_values`, :func:`by_gradients`; ``h``
+    the difference steps).
 
     Each step solves with the Hessian's eigenvalues replaced by their absolute values
     plus a damping ``lam`` (Levenberg-Marquardt), so it is affine invariant where the
@@ -86,7 +131,8 @@ def find_mode(value_and_grad, x0, max_iter=200, tol=1e-9) -> Found:
                 converged = True
                 break
         trial = x + step
-        v, gt, Ht = second_order(value_and_grad, trial, _steps(H, trial))
+        with np.errstate(invalid="ignore"):
+            v, gt, Ht = second_order(trial, _steps(H, trial))
         if np.isfinite(v) and v <= value + 1e-12 and np.all(np.isfinite(Ht)):
             x, value, g, H = trial, v, gt, Ht
             lam = max(lam / 10, 1e-12)
@@ -119,23 +165,56 @@ def laplace_cov(H):
     return (V / w) @ V.T, positive
 
 
+class Derivatives:
+    """The potential's derivatives as the mode finder and NUTS's starting points take them:
+    from the forward program's values where a Hessian's 1 + 2 d + 2 d^2 points fill at most one
+    call of ``ROWS`` (so a fit compiles no gradient outside NUTS), else from the gradient
+    program."""
+
+    def __init__(self, info, data, obs):
+        from .datatree import forward_rows
+        from .transforms import ROWS
+
+        self.info, self.data, self.obs = info, data, obs
+        self.rows = forward_rows(obs, info.spec.blocks)
+        d = info.unravel_size
+        self.by_values = 1 + 2 * d + 2 * d * d <= ROWS  # (a wide campaign's: a few calls)
+
+    def potential(self, X):
+        return -self.info.log_posterior(X, self.data, self.obs, self.rows)
+
+    def second_order(self, x, h):
+        """(value, gradient, Hessian) at ``x``, ``h`` the gradients' difference steps."""
+        if self.by_values:
+            return by_values(self.potential)(x, h)
+        vg = lambda X: self.info.value_and_grad(X, self.data, self.obs)  # noqa: E731
+        return by_gradients(vg)(x, h)
+
+    def first_order(self, X, cov):
+        """Values (n,) and gradients (n, d) at the rows of ``X``; ``cov`` the Laplace
+        covariance, whose conditional sds scale the difference steps."""
+        X = np.atleast_2d(X)
+        if not self.by_values:
+            return self.info.value_and_grad(X, self.data, self.obs)
+        d = X.shape[1]
+        h = GRADIENT_STEP / np.sqrt(np.abs(np.diag(np.linalg.inv(cov))))
+        shifts = np.diag(h)
+        points = np.concatenate([np.concatenate([x[None], x + shifts, x - shifts]) for x in X])
+        f = self.potential(points).reshape(X.shape[0], 2 * d + 1)
+        return f[:, 0], (f[:, 1 : d + 1] - f[:, d + 1 :]) / (2 * h)
+
+
 def posterior_mode(problem, info, x0=None, data=None) -> Mode:
     """The posterior mode of a problem (or of ``data`` in its place: observations held out)
     and its Laplace covariance (unconstrained space), from ``x0`` or the priors' centre."""
     from jax.flatten_util import ravel_pytree
 
     flat0, unravel = ravel_pytree(info.z)
-    data = problem.data if data is None else data
     start = np.asarray(flat0 if x0 is None else x0, dtype=np.float64)
-    found = find_mode(lambda X: info.value_and_grad(X, data, problem.obs), start)
-    return Mode(
-        found.x,
-        found.cov,
-        found.value,
-        found.iterations,
-        found.converged and found.positive,
-        unravel,
-    )
+    derivatives = Derivatives(info, problem.data if data is None else data, problem.obs)
+    found = find_mode(derivatives.second_order, start)
+    converged = found.converged and found.positive
+    return Mode(found.x, found.cov, found.value, found.iterations, converged, unravel)
 
 
 def laplace_log_evidence(mode: Mode) -> float:

@@ -12,13 +12,15 @@ from numpyro.infer.autoguide import AutoMultivariateNormal
 
 from ..sampling import Sampling
 from .keys import prng_key, split
+from .mode import Derivatives
 
 
-@functools.partial(jax.jit, static_argnums=3)
 def gaussian_draws(mean, cov, key, shape):
-    """Draws of N(mean, cov) (flat, unconstrained), of leading ``shape`` (one small
-    compiled program, not an eager operation each)."""
-    return mean + jax.random.normal(key, (*shape, mean.shape[0])) @ jnp.linalg.cholesky(cov).T
+    """Draws of N(mean, cov) (flat, unconstrained), of leading ``shape``, in NumPy (a
+    generator seeded by the PRNG key's words): nothing to compile."""
+    mean, cov = np.asarray(mean, dtype=np.float64), np.asarray(cov, dtype=np.float64)
+    rng = np.random.default_rng(np.asarray(key, dtype=np.uint32))
+    return mean + rng.standard_normal((*shape, mean.shape[0])) @ np.linalg.cholesky(cov).T
 
 
 def seed_keys(seed, n):
@@ -167,8 +169,8 @@ class NutsRunner:
         init, steps = self.programs(data, obs)
         keys = split(np.asarray(key), self.num_chains)
         # each chain starts at a draw of the Laplace approximation
-        u0 = np.asarray(gaussian_draws(mean, cov, k_init, (self.num_chains,)))
-        pe, grad = self.info.value_and_grad(u0, data, obs)
+        u0 = gaussian_draws(mean, cov, k_init, (self.num_chains,))
+        pe, grad = Derivatives(self.info, data, obs).first_order(u0, cov)
         state = init(keys, u0, pe, grad, cov, data, obs)
         out = tuple(np.zeros(b.shape, b.dtype) for b in _buffers(state, self.draws))
         if step_size is None:

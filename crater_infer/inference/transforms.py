@@ -169,17 +169,16 @@ class Transforms:
             program, n, rows, lambda idx: ({k: v[idx] for k, v in samples.items()}, data)
         )
 
-    def log_posterior(self, flat, data, obs) -> np.ndarray:
+    def log_posterior(self, flat, data, obs, rows=ROWS) -> np.ndarray:
         """The log unnormalised posterior density of flat unconstrained vectors (n, d),
         Jacobians included (minus NumPyro's potential energy): from the constraining and
         forward programs and NumPy, with no program of its own."""
-        from .pointwise import LOG_2PI, log_jacobian, log_prior_density
+        from .pointwise import LOG_2PI, constrain, log_jacobian, log_prior_density
 
         flat = np.atleast_2d(np.asarray(flat, dtype=float))
         n = flat.shape[0]
-        values = self.constrain(flat, data, obs)
-        sampled = {k: np.asarray(values[k]) for k in self.z}
-        f = self.forecast(sampled, data)
+        sampled = constrain(flat, self.priors, self.z)
+        f = self.forecast(sampled, data, rows)
         total = log_jacobian(flat, self.priors, self.z)
         for k, v in sampled.items():
             v = v.reshape(n, -1)
