@@ -10,15 +10,14 @@ scatter; the curve's holds the first alone. Both are given, labelled.
 import math
 from dataclasses import dataclass, field
 
-import jax
-import jax.numpy as jnp
 import numpy as np
 import pandas as pd
 import xarray as xr
-from jax.scipy.special import ndtr
+from scipy.special import ndtr
 
 from .. import physics as ph
 from ..errors import InputError
+from .curves import law_curves
 from .keys import prng_key, split
 
 SHAPES = ph.SIZES  # the shipped positive sizes a fit predicts (ph.sizes(): every one)
@@ -163,7 +162,7 @@ def _pooled(fit, p, pick, ds, key):
         z = z.reshape(-1, z.shape[-1])[pick]
         known = [str(v) for v in post[kind].values]
         key, k = split(key, 2)
-        fresh = np.asarray(jax.random.normal(k, (pick.size, ds.sizes["impact"])))
+        fresh = _rng(k).standard_normal((pick.size, ds.sizes["impact"]))
         names = ds[kind].values.astype(str)
         zi = np.stack(
             [z[:, known.index(n)] if n in known else fresh[:, i] for i, n in enumerate(names)],
@@ -175,28 +174,15 @@ def _pooled(fit, p, pick, ds, key):
     return p, key
 
 
-_CURVES = {}
-
-
-def _curves(law, sizes, jammed, width):
-    """One compiled pass per law and outputs: the log curves of ``sizes`` and log E*."""
-    key = (law.name, sizes, jammed, width)
-    if _CURVES.get(key, (None,))[0] is not law:
-
-        def curves(p, x):
-            out = ph.log_observables(law, p, x, need=sizes, width=width)
-            if jammed:
-                out["Estar"], out["Estar_ok"] = ph.log_transition_energy(law, p, x)
-            return out
-
-        _CURVES[key] = (law, jax.jit(curves))
-    return _CURVES[key][1]
+def _rng(key):
+    """NumPy's generator seeded by a PRNG key's words (new draws, nothing to compile)."""
+    return np.random.default_rng(np.asarray(key, dtype=np.uint32))
 
 
 def _noise(key, shape, spec):
     if spec.likelihood == "student":
-        return jax.random.t(key, spec.nu, shape)
-    return jax.random.normal(key, shape)
+        return _rng(key).standard_t(spec.nu, shape)
+    return _rng(key).standard_normal(shape)
 
 
 def summarise_draws(ds, draws, sizes, level, jammed, p_above) -> pd.DataFrame:
@@ -271,16 +257,14 @@ def sample_sizes(fit, ds, draws, key) -> dict:
         p, key = _pooled(fit, p, pick, ds, key)
     sizes = tuple(n for n in ph.sizes() if n in spec.blocks) or ("Dc",)
     jammed = "A" in p and "phi_c" in p
-    shaped = {k: v if np.ndim(v) == 2 else np.asarray(v)[:, None] for k, v in p.items()}
-    x = _impact(ds)
-    logs = {k: np.asarray(v) for k, v in _curves(law, sizes, jammed, spec.width)(shaped, x).items()}
+    logs = law_curves(law, p, _impact(ds), sizes, jammed, spec.width)
     n = (pick.size, ds.sizes["impact"])
     out = {}
     for name in sizes:
         key, k = split(key, 2)
         curve = np.broadcast_to(logs[name], n)
         sigma = p.get(f"sigma_{name}")
-        noise = 0.0 if sigma is None else sigma[:, None] * np.asarray(_noise(k, n, spec))
+        noise = 0.0 if sigma is None else sigma[:, None] * _noise(k, n, spec)
         out[name], out[f"{name}_curve"] = np.exp(curve + noise), np.exp(curve)
     if jammed:
         log_estar = np.where(logs["Estar_ok"], logs["Estar"], np.nan)
@@ -289,7 +273,7 @@ def sample_sizes(fit, ds, draws, key) -> dict:
         sigma = p.get("sigma_Estar", np.zeros(pick.size))[:, None]
         with np.errstate(divide="ignore", invalid="ignore"):
             z = (log_e - log_estar) / sigma
-        out["p_above"] = np.where(np.isfinite(log_estar), np.asarray(ndtr(jnp.asarray(z))), 1.0)
+        out["p_above"] = np.where(np.isfinite(log_estar), ndtr(z), 1.0)
         marble = log_e < log_estar
         for name in (n for n in sizes if ph.OBSERVABLES[n].below_estar):
             # the residue is a marble's: none above E*

@@ -23,12 +23,12 @@ from .grid import label_panels, panels
 def law_draws(fit, config: ph.Impact, E):
     """ln D_c [ln m] of posterior draws (rows) over energies ``E`` [J] (columns) for one
     configuration."""
-    import jax
+    from ..inference.curves import law_curves
 
     law = ph.get_law(fit.spec.law)
     draws = posterior_draws(fit, list(law.param_names))
     x = config._replace(E=np.asarray(E, dtype=float))
-    return np.asarray(jax.vmap(law.log_diameter, in_axes=(0, None))(draws, x))
+    return law_curves(law, draws, x, ("Dc",))["Dc"]
 
 
 def law_curve(fit, config: ph.Impact, E):
@@ -294,7 +294,7 @@ def phase_diagram(fit):
     and liquid where a bed has more than ``MAX_LIQUIDS`` liquids); the campaign's
     morphology labels as points, filled below E* (ring, pellet) and hollow above
     (asymmetric, splash) (the paper's Fig. 6)."""
-    import jax
+    from ..inference.curves import law_curves
 
     if "morphology" not in fit.spec.blocks and "Estar" not in fit.spec.blocks:
         raise ValueError("this fit has no morphology labels or measured E* (no E* to draw)")
@@ -307,11 +307,10 @@ def phase_diagram(fit):
     everything = np.arange(x.D.size)
     groups = _split(x, grain, liquid, everything, MAX_LIQUIDS, lambda r: len(set(liquid[r])))
 
-    def one(p, config):
-        q = {k: p[k] for k in law.param_names}
-        return ph.jamming_energy(law, q, config, p["A"], p["phi_c"]).E_star
+    def e_star_of(draws, config):  # the law's curves program (one for every figure)
+        log_e = law_curves(law, draws, config, jammed=True)
+        return np.where(log_e["Estar_ok"], np.exp(log_e["Estar"]), np.inf)
 
-    e_star_of = jax.jit(jax.vmap(one, in_axes=(0, None)))  # one program for every curve
     labelled = "morphology" in fit.spec.blocks
     idx, above = observed(fit, "morphology") if labelled else (np.zeros(0, int), None)
     fig, axes = panels(len(groups), 4, (3.4, 3.0))
@@ -376,7 +375,7 @@ def residue(fit):
     each liquid, bed and drop size, one panel per liquid (the paper's Fig. 5); where the fit
     learned E*, each curve is solid up to its median E* (marked |) and dotted above it,
     where the residue is no longer a marble."""
-    import jax
+    from ..inference.curves import law_curves
 
     if "Dg" not in fit.spec.blocks:
         raise ValueError("this fit has no residue diameters (no Dg observation block)")
@@ -390,27 +389,10 @@ def residue(fit):
     x, *_ = impacts(fit)
     k, _ = energy_unit(x.E)
 
-    def one(p, config, E):
-        x = config._replace(E=E)
-        log_dg = ph.residue.log_residue_diameter_from_log(
-            x.D,
-            law.log_diameter(p, x),
-            x.d_grain,
-            x.rho,
-            x.rho_grain,
-            x.sigma,
-            p["C1"],
-            p["C2"],
-            width,
-        )
-        if not with_estar:
-            return jax.numpy.exp(log_dg), jax.numpy.nan
-        q = {k: p[k] for k in law.param_names}
-        e_star = ph.jamming_energy(law, q, config, p["A"], p["phi_c"]).E_star[0]
-        return jax.numpy.exp(log_dg), e_star
-
-    # one compiled program for every configuration (the same shapes), not an eager E* solve
-    curves_of = jax.jit(jax.vmap(one, in_axes=(0, None, None)))
+    def curves_of(draws, config, E):  # the law's curves program (one for every figure)
+        out = law_curves(law, draws, config._replace(E=E), ("Dg",), with_estar, width)
+        e_star = np.exp(out["Estar"][:, 0]) if with_estar else np.nan
+        return np.exp(out["Dg"]), e_star
 
     def band(ax, config, E, colour, ls):
         curves, e_star = (np.asarray(a) for a in curves_of(draws, config, E))

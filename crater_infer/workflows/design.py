@@ -120,7 +120,7 @@ def _impact(table) -> ph.Impact:
 
 def _predictions(fit, x: ph.Impact, n=DRAWS):
     """(ln D_c means (draws, candidates), sigma_Dc (draws,), all posterior draws) of a fit."""
-    import jax
+    from ..inference.curves import law_curves
 
     law = ph.get_law(fit.spec.law)
     post = fit.datatree["posterior"]
@@ -138,7 +138,7 @@ def _predictions(fit, x: ph.Impact, n=DRAWS):
     if missing:
         raise InputError(f"the fit of {fit.spec.law} has no posterior draws of {missing[0]}")
     p = {k: draws[k] for k in law.param_names}
-    mu = np.asarray(jax.jit(jax.vmap(law.log_diameter, in_axes=(0, None)))(p, x))
+    mu = law_curves(law, p, x, ("Dc",))["Dc"]
     return mu, draws["sigma_Dc"], draws
 
 

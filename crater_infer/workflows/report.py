@@ -413,7 +413,7 @@ def _header(best, fits) -> str:
 def _below_estar(best):
     """Each impact's posterior probability of lying below E* (None where the fit did not
     learn E*: no morphology labels and no measured E*)."""
-    import jax
+    from ..inference.curves import law_curves
 
     post = best.datatree["posterior"]
     if not all(n in post for n in ("A", "phi_c")):
@@ -421,12 +421,8 @@ def _below_estar(best):
     law = ph.get_law(best.spec.law)
     draws = plots.posterior_draws(best, [*law.param_names, "A", "phi_c"], n=100)
     x, _, _ = plots.impacts(best)
-
-    def one(p):
-        q = {k: p[k] for k in law.param_names}
-        return ph.jamming_energy(law, q, x, p["A"], p["phi_c"]).E_star
-
-    e_star = np.asarray(jax.jit(jax.vmap(one))(draws))
+    log_e = law_curves(law, draws, x, jammed=True)
+    e_star = np.where(log_e["Estar_ok"], np.exp(log_e["Estar"]), np.inf)
     return (x.E[None, :] < e_star).mean(0)
 
 
