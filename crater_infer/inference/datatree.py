@@ -35,21 +35,25 @@ def padded_width(problem) -> int:
     return sum(np.shape(problem.obs[b])[0] for b in problem.spec.blocks)
 
 
-def chunk_size(problem) -> int:
+def chunk_size(problem, info) -> int:
     """Draws per call of the forward program (the same for any budget)."""
-    return forward_rows(problem.obs, problem.spec.blocks)
+    return info.rows(problem.data)
 
 
-def forward_rows(obs, blocks) -> int:
-    """Draws per call of the forward program for observations ``obs`` of ``blocks``."""
-    width = sum(np.shape(obs[b])[0] for b in blocks)
-    return min(ROWS, max(1, CHUNK_VALUES // max(width, 1)))
+def forward_rows(width, d) -> int:
+    """Draws per call of the forward program for ``width`` observations (padding included)
+    and ``d`` unconstrained parameters: a mode's 1 + 2 d + 2 d^2 points (rounded up to 64),
+    so each Newton step computes no padding, or ``ROWS`` where they are more; at most
+    ``CHUNK_VALUES`` pointwise values."""
+    points = 1 + 2 * d + 2 * d * d
+    rows = -(-points // 64) * 64 if points <= ROWS else ROWS
+    return min(rows, max(1, CHUNK_VALUES // max(width, 1)))
 
 
 def predictive_draws(info, problem, prior_draws=None):
     """The forward program of the problem's shapes (compiled ahead; ``prior_draws`` is
     not needed: the prior's draws are run in the posterior's chunks)."""
-    return info.forward_program(problem.data, chunk_size(problem))
+    return info.forward_program(problem.data, chunk_size(problem, info))
 
 
 def _rng(key):
@@ -99,7 +103,7 @@ def build_datatree(
     thin = pointwise_thinning(chains, draws, padded_width(problem))
     kept = len(range(0, draws, thin))
     flat = {k: v[:, ::thin].reshape((chains * kept,) + v.shape[2:]) for k, v in posterior.items()}
-    rows = chunk_size(problem)
+    rows = chunk_size(problem, info)
     ll, ppc, _ = predictive(info, problem, flat, _rng(k_ppc), rows)
     ll = {b: v.reshape(chains, kept, -1) for b, v in ll.items()}
     ppc = {b: v.reshape(chains, kept, -1) for b, v in ppc.items()}

@@ -172,16 +172,14 @@ class Derivatives:
     program."""
 
     def __init__(self, info, data, obs):
-        from .datatree import forward_rows
         from .transforms import ROWS
 
         self.info, self.data, self.obs = info, data, obs
-        self.rows = forward_rows(obs, info.spec.blocks)
         d = info.unravel_size
         self.by_values = 1 + 2 * d + 2 * d * d <= ROWS  # (a wide campaign's: a few calls)
 
     def potential(self, X):
-        return -self.info.log_posterior(X, self.data, self.obs, self.rows)
+        return -self.info.log_posterior(X, self.data, self.obs)
 
     def second_order(self, x, h):
         """(value, gradient, Hessian) at ``x``, ``h`` the gradients' difference steps."""

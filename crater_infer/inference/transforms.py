@@ -159,17 +159,26 @@ class Transforms:
 
         return jax.vmap(one)(samples)
 
-    def forecast(self, samples, data, rows=ROWS) -> dict:
+    def rows(self, data) -> int:
+        """Draws per call of the forward program for data of these shapes
+        (:func:`~crater_infer.inference.datatree.forward_rows`)."""
+        from .datatree import forward_rows
+
+        width = sum(np.shape(data.block(b).mask)[0] for b in self.spec.blocks)
+        return forward_rows(width, self.unravel_size)
+
+    def forecast(self, samples, data, rows=None) -> dict:
         """:meth:`forward_program` over every draw of ``samples`` (constrained values of the
         sampled sites, flat over draws), ``rows`` a call (the last call padded)."""
         samples = {k: np.asarray(samples[k]) for k in self.z}
         n = next(iter(samples.values())).shape[0]
+        rows = self.rows(data) if rows is None else rows
         program = self.forward_program(data, rows)
         return over_rows(
             program, n, rows, lambda idx: ({k: v[idx] for k, v in samples.items()}, data)
         )
 
-    def log_posterior(self, flat, data, obs, rows=ROWS) -> np.ndarray:
+    def log_posterior(self, flat, data, obs, rows=None) -> np.ndarray:
         """The log unnormalised posterior density of flat unconstrained vectors (n, d),
         Jacobians included (minus NumPyro's potential energy): from the constraining and
         forward programs and NumPy, with no program of its own."""
