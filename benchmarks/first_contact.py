@@ -129,37 +129,38 @@ def main(out=HERE / "results" / "first_contact.json", keep=None, suite=False):
 
 
 WHY = """What was built, what remains and what would move it (measured on zhao2015-design,
-sh, every observable; an idle 2-core machine; CPU-seconds of XLA compiling per program,
-cold, in one process):
+sh, every observable; an idle 2-core machine; cold, in one process):
 
-- One forward program over draws (`models/forward.py`: the likelihood's location and scale
-  of every block, the jamming check, the deterministic sites), from which the pointwise log
-  likelihood, the posterior and prior predictive draws, the refits' log likelihood and
-  bridge sampling's log posterior are computed in NumPy (each equal to NumPyro's to 1e-10 or
-  better, tested): 2.3-2.9 CPU-s, against 16.5 for the two predictive programs it replaced
-  (and the log-likelihood and batched-potential programs of LOO refits and evidence).
-- NUTS's initialisation with its chains in sequence (as the steps): 5.2-6.4 CPU-s against
-  10.0; the chains' Laplace starting points drawn inside it; the PRNG keys in NumPy (bit for
-  bit JAX's): a cold fit compiles nothing in its main thread (0.1 s, was 3 s) and 14
-  small programs instead of 80.
-- What a cold fit is now: the mode finder (value, gradient and Hessian) 7.5-10.5 CPU-s,
-  NUTS initialisation 5.2-6.4, steps 7.2-9.4, forward 2.3-2.9, constraining 0.2; their
-  tracing and export 5.8 s in the main thread. On 2 cores the NUTS programs (initialisation
-  then steps, 13 CPU-s) are the long pole: the steps are ready about 17.7 s after the fit
-  starts, the mode at 13.6 s; in-process the whole cold fit takes 19.8 s (was 22.9 s at the
-  start of this work, 34 s from outside at the issue's measure).
-- What would move it: NUTS initialised from the mode program's own value and gradient (the
-  chains starting at the mode: no gradient in the initialisation program, 5-6 CPU-s less on
-  the long pole; the draws change within Monte Carlo error, so the reference fits must be
-  made again); a flat potential written for the model (one vector, no NumPyro tracing: the
-  issue measured its gradient at 4.1-5.4 CPU-s and a whole BlackJAX run at 10.5-11.7); the
-  figures' curve functions (`inference/prediction.py`, the paper figures' law curves) through
-  a program per law at fixed shapes instead of eager JAX; the report's figures (about 39 s of
-  a cold report on a loaded machine: matplotlib's tick objects 16 s, ArviZ's distribution
-  plots 7 s, prediction curves 6 s) drawn side by side or with fewer artists; `validate`
-  without JAX (a physics package whose kinematics and records import no JAX) and without
-  xarray (the checks on the parsed table, the Dataset only for a fit); a second process under
-  3 s needs ArviZ and NumPyro imported only where used (their imports alone are about 2 s)."""
+- A cold fit compiles three programs: NUTS's steps (7.6 CPU-s, 6.2 s alone), its
+  initialisation (0.2 CPU-s: given the starting potential and gradient, it holds no
+  gradient) and the forward program (about 2 CPU-s, 1.4 s alone). The mode finder (value,
+  gradient and Hessian compiled in one loop: 7.5-10.5 CPU-s) is gone: Newton runs in NumPy
+  on central differences of the forward program's log posterior (1 + 2d + 2d^2 points a
+  step, one call; the mode within 1e-7 sd and the covariance within 1e-6 of the compiled
+  Hessian's); so are the constraining program (NumPy) and the Laplace and starting draws'
+  small programs (NumPy's generator). Past 21 parameters a gradient program (4.9 CPU-s)
+  gives the differences instead. A fit no longer imports matplotlib (ArviZ's parts
+  imported alone), and its statistics' imports run while the programs compile.
+- Where a cold fit's 13.7 s go (in-process 13.9 s): imports 2.4 s; tracing and exporting
+  NUTS's steps 1.5 s; their compile 7.1 s with the forward program compiling beside it
+  (both cores busy); sampling 1.4 s; the DataTree, diagnostics and NetCDF 1.5 s (Dask's
+  scheduler check inside xarray's writer imports `distributed`, 0.4 s).
+- A law's curves at posterior draws (predictions, the paper's figures, the report's E*
+  table, designs) are one program per law over (draw, impact) pairs in blocks of 8192,
+  kept across processes, instead of a jit per figure and shape: `report --demo` 106 s ->
+  73 s cold.
+- What remains: a warm `report --demo` (44.8 s) is the comparison's fits, PSIS-LOO refits
+  and bridge sampling (about 19.5 s) and the figures (about 25 s: matplotlib's text layout
+  and PNG writing of the many-panel figures 2-2.3 s each, LOO-PIT and Pareto-k 1.5-1.7 s,
+  the predictive checks 1 s each); meeting 20 s needs the figures drawn side by side (a
+  process pool) or with fewer artists, and the comparison's refits batched. A second
+  process (6.3 s) is imports (JAX, NumPyro, xarray, ArviZ's statistics: about 3 s),
+  deserialising and loading the programs, sampling 1.4 s and writing 1.5 s: 3 s needs
+  NumPyro out of the warm path (its state types in the stored trees) and the write without
+  Dask's check. `calibrate --n 200` (232.9 s, was 202 s) pays the mode by differences of
+  values in every one of its 200 fits (0.3-0.5 s against 0.1 s from a compiled gradient):
+  batches of fits would rather compile the gradient program once. The set-up (21.6 s) is
+  uv's install of the wheels from an empty cache."""
 
 
 def table(results) -> list[str]:
