@@ -43,7 +43,7 @@ def _run(folder, cache, wait=True):
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
-MODEL_PROGRAMS = ("_newton", "steps", "init", "posterior_pass", "prior_pass", "flat")
+MODEL_PROGRAMS = ("steps", "init", "forward", "flat")
 
 
 @pytest.mark.slow
@@ -52,7 +52,10 @@ def test_a_second_process_traces_no_model_program_and_draws_the_same(tmp_path):
     cache = tmp_path / "cache"
     first = _run(tmp_path / "c", cache)
     assert any(name.startswith(MODEL_PROGRAMS) for name in first["traced"])
-    assert len(list((cache / "crater_infer_exports").glob("*.bin"))) >= 5
+    # every program of the fit (NUTS's initialisation and steps, the forward program) stored
+    stored = {p.name for p in (cache / "crater_infer_exports").glob("*.bin")}
+    assert len(first["files"]) >= 3
+    assert {Path(f).name for f in first["files"].values()} <= stored
     second = _run(tmp_path / "c", cache)
     again = [n for n in second["traced"] if n.startswith(MODEL_PROGRAMS)]
     assert not again, f"traced again in the second process: {again}"

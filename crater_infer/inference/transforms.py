@@ -181,7 +181,13 @@ class Transforms:
     def log_posterior(self, flat, data, obs, rows=None) -> np.ndarray:
         """The log unnormalised posterior density of flat unconstrained vectors (n, d),
         Jacobians included (minus NumPyro's potential energy): from the constraining and
-        forward programs and NumPy, with no program of its own."""
+        forward programs and NumPy, with no program of its own. Far from the posterior (a
+        mode finder's trial step, a proposal's tail) the density may be -inf or NaN, said
+        by its value, not by a warning."""
+        with np.errstate(all="ignore"):
+            return self._log_posterior(flat, data, obs, rows)
+
+    def _log_posterior(self, flat, data, obs, rows):
         from .pointwise import LOG_2PI, constrain, log_jacobian, log_prior_density
 
         flat = np.atleast_2d(np.asarray(flat, dtype=float))
@@ -199,8 +205,7 @@ class Transforms:
             ll = block_log_likelihood(b, f, obs[b], self.spec)
             mask = np.asarray(data.block(b).mask, dtype=bool)
             total = total + np.where(mask, ll, 0.0).sum(axis=1)
-        with np.errstate(invalid="ignore"):
-            return np.where(np.asarray(f["jam", "ok"], dtype=bool), total, -np.inf)
+        return np.where(np.asarray(f["jam", "ok"], dtype=bool), total, -np.inf)
 
     def log_likelihood(self, samples, data, obs):
         """Pointwise log likelihood of every observation at constrained samples (flat)."""
