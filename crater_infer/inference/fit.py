@@ -87,15 +87,6 @@ def check_budget(problem, chains: int, draws: int) -> None:
         )
 
 
-def _import_meanwhile():
-    """Import, while the fit's programs compile, what its results need later: ArviZ's
-    statistics (SciPy among them) and Dask's scheduler, which xarray's NetCDF writer asks
-    for when a fit is saved (``distributed``: 0.4 s)."""
-    importlib.import_module("arviz_stats")
-    with contextlib.suppress(ImportError):
-        importlib.import_module("dask.distributed")
-
-
 def fit(
     campaign,
     model="sh",
@@ -178,7 +169,7 @@ def fit(
         predictive_draws(info, problem, prior_draws)
         if not Derivatives(info, problem.data, problem.obs).by_values:
             info.gradient_program(problem.data, problem.obs)
-        _import_meanwhile()
+        importlib.import_module("arviz_stats")  # what the results need, imported meanwhile
         mode = posterior_mode(problem, info)
         t_mode = time.perf_counter()
         k_init, k_run, k_ppc, k_prior = seed_keys(seed, 4)
