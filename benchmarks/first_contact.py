@@ -141,25 +141,25 @@ sh, every observable; an idle 2-core machine; cold, in one process):
   small programs (NumPy's generator). Past 21 parameters a gradient program (4.9 CPU-s)
   gives the differences instead. A fit no longer imports matplotlib (ArviZ's parts
   imported alone), and its statistics' imports run while the programs compile.
-- Where a cold fit's 13.7 s go (in-process 13.9 s): imports 2.4 s; tracing and exporting
+- Where a cold fit's 13.3 s go (in-process 13.9 s): imports 2.4 s; tracing and exporting
   NUTS's steps 1.5 s; their compile 7.1 s with the forward program compiling beside it
   (both cores busy); sampling 1.4 s; the DataTree, diagnostics and NetCDF 1.5 s (Dask's
   scheduler check inside xarray's writer imports `distributed`, 0.4 s).
 - A law's curves at posterior draws (predictions, the paper's figures, the report's E*
   table, designs) are one program per law over (draw, impact) pairs in blocks of 8192,
   kept across processes, instead of a jit per figure and shape: `report --demo` 106 s ->
-  73 s cold.
-- What remains: a warm `report --demo` (44.8 s) is the comparison's fits, PSIS-LOO refits
+  72 s cold.
+- What remains: a warm `report --demo` (44.5 s) is the comparison's fits, PSIS-LOO refits
   and bridge sampling (about 19.5 s) and the figures (about 25 s: matplotlib's text layout
   and PNG writing of the many-panel figures 2-2.3 s each, LOO-PIT and Pareto-k 1.5-1.7 s,
   the predictive checks 1 s each); meeting 20 s needs the figures drawn side by side (a
   process pool) or with fewer artists, and the comparison's refits batched. A second
-  process (6.3 s) is imports (JAX, NumPyro, xarray, ArviZ's statistics: about 3 s),
+  process (6.1 s) is imports (JAX, NumPyro, xarray, ArviZ's statistics: about 3 s),
   deserialising and loading the programs, sampling 1.4 s and writing 1.5 s: 3 s needs
   NumPyro out of the warm path (its state types in the stored trees) and the write without
-  Dask's check. `calibrate --n 200` (232.9 s, was 202 s) pays the mode by differences of
+  Dask's check. `calibrate --n 200` (228.9 s, was 202 s) pays the mode by differences of
   values in every one of its 200 fits (0.3-0.5 s against 0.1 s from a compiled gradient):
-  batches of fits would rather compile the gradient program once. The set-up (21.6 s) is
+  batches of fits would rather compile the gradient program once. The set-up (21.2 s) is
   uv's install of the wheels from an empty cache."""
 
 
