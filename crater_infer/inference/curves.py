@@ -70,3 +70,9 @@ def law_curves(law, params, x, need=(), jammed=False, width=ph.MARBLE_WIDTH) -> 
         lambda idx: ({k: v[idx] for k, v in flat.items()}, ph.Impact(*(f[idx] for f in fields))),
     )
     return {k: v.reshape(s, n) for k, v in out.items()}
+
+
+def transition_energy(law, params, x) -> np.ndarray:
+    """E* [J] at every (draw, impact) from :func:`law_curves` (``inf`` where none exists)."""
+    log_e = law_curves(law, params, x, jammed=True)
+    return np.where(log_e["Estar_ok"], np.exp(log_e["Estar"]), np.inf)

@@ -9,6 +9,7 @@ from .. import physics as ph
 from .._version import __version__
 from ..campaign.schema import IMPACT_COLUMNS
 from ..campaign.units import SI_UNITS
+from .keys import generator
 from .pointwise import prior_samples
 from .transforms import ROWS
 
@@ -56,11 +57,6 @@ def predictive_draws(info, problem, prior_draws=None):
     return info.forward_program(problem.data, chunk_size(problem, info))
 
 
-def _rng(key):
-    """A NumPy generator seeded by a JAX key (its two words)."""
-    return np.random.default_rng(np.asarray(key, dtype=np.uint32).ravel().tolist())
-
-
 def _latent_prior(info, n, rng) -> dict:
     """Draws of the standard normal latent sites (pooled offsets, errors in variables)."""
     return {
@@ -104,11 +100,11 @@ def build_datatree(
     kept = len(range(0, draws, thin))
     flat = {k: v[:, ::thin].reshape((chains * kept,) + v.shape[2:]) for k, v in posterior.items()}
     rows = chunk_size(problem, info)
-    ll, ppc, _ = predictive(info, problem, flat, _rng(k_ppc), rows)
+    ll, ppc, _ = predictive(info, problem, flat, generator(k_ppc), rows)
     ll = {b: v.reshape(chains, kept, -1) for b, v in ll.items()}
     ppc = {b: v.reshape(chains, kept, -1) for b, v in ppc.items()}
     # the prior's draws: the parameters from their priors (in NumPy), then the same program
-    rng = _rng(k_prior)
+    rng = generator(k_prior)
     drawn = prior_samples(
         [k for k in problem.spec.parameter_names() if k in info.z], problem.priors, prior_draws, rng
     )

@@ -27,6 +27,12 @@ def threefry2x32(k1, k2, x1, x2):
     return x[0], x[1]
 
 
+def generator(key) -> np.random.Generator:
+    """NumPy's generator seeded by a PRNG key's words: new draws from a key, nothing to
+    compile."""
+    return np.random.default_rng(np.asarray(key, dtype=np.uint32).ravel())
+
+
 def prng_key(seed: int) -> np.ndarray:
     """``jax.random.PRNGKey(seed)`` (a 64-bit seed as its two 32-bit words)."""
     seed = int(seed)

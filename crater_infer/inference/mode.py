@@ -1,11 +1,11 @@
 """The posterior mode by damped saddle-free Newton, its Laplace covariance and evidence.
 
-The Newton loop runs in NumPy on one compiled program, the potential's value and gradient
-at a batch of points (:meth:`Transforms.value_and_grad`): each Hessian is the central
-differences of the gradient along every coordinate, one call for all of them. A compiled
-Hessian (forward over reverse, inside the loop) costs about twice the gradient's compile
-time, and a fit compiles the gradient once for the mode, NUTS's starting points and
-refits.
+The Newton loop runs in NumPy. Its gradient and Hessian are central differences of the
+forward program's log posterior (:meth:`Transforms.log_posterior`) at 1 + 2d + 2d^2
+points, one call a step, so a fit compiles no program for its mode; past 21 parameters
+they are differences of a compiled gradient (:meth:`Transforms.value_and_grad`) instead.
+A compiled Hessian (forward over reverse, inside a loop) took longer to compile than a
+whole NUTS kernel.
 """
 
 import math
@@ -177,16 +177,14 @@ class Derivatives:
         self.info, self.data, self.obs = info, data, obs
         d = info.unravel_size
         self.by_values = 1 + 2 * d + 2 * d * d <= ROWS  # (a wide campaign's: a few calls)
+        # (value, gradient, Hessian) at x, given the gradients' difference steps h
+        if self.by_values:
+            self.second_order = by_values(self.potential)
+        else:
+            self.second_order = by_gradients(lambda X: info.value_and_grad(X, data, obs))
 
     def potential(self, X):
         return -self.info.log_posterior(X, self.data, self.obs)
-
-    def second_order(self, x, h):
-        """(value, gradient, Hessian) at ``x``, ``h`` the gradients' difference steps."""
-        if self.by_values:
-            return by_values(self.potential)(x, h)
-        vg = lambda X: self.info.value_and_grad(X, self.data, self.obs)  # noqa: E731
-        return by_gradients(vg)(x, h)
 
     def first_order(self, X, cov):
         """Values (n,) and gradients (n, d) at the rows of ``X``; ``cov`` the Laplace

@@ -18,7 +18,7 @@ from scipy.special import ndtr
 from .. import physics as ph
 from ..errors import InputError
 from .curves import law_curves
-from .keys import prng_key, split
+from .keys import generator, prng_key, split
 
 SHAPES = ph.SIZES  # the shipped positive sizes a fit predicts (ph.sizes(): every one)
 DRAWS = 4000  # posterior draws a prediction uses at most (evenly spaced over the chains)
@@ -162,7 +162,7 @@ def _pooled(fit, p, pick, ds, key):
         z = z.reshape(-1, z.shape[-1])[pick]
         known = [str(v) for v in post[kind].values]
         key, k = split(key, 2)
-        fresh = _rng(k).standard_normal((pick.size, ds.sizes["impact"]))
+        fresh = generator(k).standard_normal((pick.size, ds.sizes["impact"]))
         names = ds[kind].values.astype(str)
         zi = np.stack(
             [z[:, known.index(n)] if n in known else fresh[:, i] for i, n in enumerate(names)],
@@ -174,15 +174,10 @@ def _pooled(fit, p, pick, ds, key):
     return p, key
 
 
-def _rng(key):
-    """NumPy's generator seeded by a PRNG key's words (new draws, nothing to compile)."""
-    return np.random.default_rng(np.asarray(key, dtype=np.uint32))
-
-
 def _noise(key, shape, spec):
     if spec.likelihood == "student":
-        return _rng(key).standard_t(spec.nu, shape)
-    return _rng(key).standard_normal(shape)
+        return generator(key).standard_t(spec.nu, shape)
+    return generator(key).standard_normal(shape)
 
 
 def summarise_draws(ds, draws, sizes, level, jammed, p_above) -> pd.DataFrame:

@@ -11,7 +11,7 @@ from numpyro.infer import SVI, Trace_ELBO, init_to_value
 from numpyro.infer.autoguide import AutoMultivariateNormal
 
 from ..sampling import Sampling
-from .keys import prng_key, split
+from .keys import generator, prng_key, split
 from .mode import Derivatives
 
 
@@ -19,8 +19,8 @@ def gaussian_draws(mean, cov, key, shape):
     """Draws of N(mean, cov) (flat, unconstrained), of leading ``shape``, in NumPy (a
     generator seeded by the PRNG key's words): nothing to compile."""
     mean, cov = np.asarray(mean, dtype=np.float64), np.asarray(cov, dtype=np.float64)
-    rng = np.random.default_rng(np.asarray(key, dtype=np.uint32))
-    return mean + rng.standard_normal((*shape, mean.shape[0])) @ np.linalg.cholesky(cov).T
+    noise = generator(key).standard_normal((*shape, mean.shape[0]))
+    return mean + noise @ np.linalg.cholesky(cov).T
 
 
 def seed_keys(seed, n):
@@ -65,7 +65,7 @@ class NutsRunner:
         )
 
         def init(key, u0, pe, grad, inverse_mass, data, obs):
-            # the potential and its gradient at the start come from the gradient program:
+            # the potential and its gradient at the start are given (Derivatives.first_order):
             # this program holds no gradient of its own, and compiles in a moment
             return init_kernel(
                 ParamInfo(u0, pe, grad),

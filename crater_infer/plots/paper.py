@@ -294,7 +294,7 @@ def phase_diagram(fit):
     and liquid where a bed has more than ``MAX_LIQUIDS`` liquids); the campaign's
     morphology labels as points, filled below E* (ring, pellet) and hollow above
     (asymmetric, splash) (the paper's Fig. 6)."""
-    from ..inference.curves import law_curves
+    from ..inference.curves import transition_energy
 
     if "morphology" not in fit.spec.blocks and "Estar" not in fit.spec.blocks:
         raise ValueError("this fit has no morphology labels or measured E* (no E* to draw)")
@@ -307,10 +307,6 @@ def phase_diagram(fit):
     everything = np.arange(x.D.size)
     groups = _split(x, grain, liquid, everything, MAX_LIQUIDS, lambda r: len(set(liquid[r])))
 
-    def e_star_of(draws, config):  # the law's curves program (one for every figure)
-        log_e = law_curves(law, draws, config, jammed=True)
-        return np.where(log_e["Estar_ok"], np.exp(log_e["Estar"]), np.inf)
-
     labelled = "morphology" in fit.spec.blocks
     idx, above = observed(fit, "morphology") if labelled else (np.zeros(0, int), None)
     fig, axes = panels(len(groups), 4, (3.4, 3.0))
@@ -320,7 +316,7 @@ def phase_diagram(fit):
             i = rows[0]
             D = np.geomspace(x.D[rows].min() / 1.3, x.D[rows].max() * 1.3, 25)
             config = ph.Impact(None, D, *(np.full(D.size, f[i]) for f in x[2:]))
-            E_star = np.asarray(e_star_of(draws, config)) * k
+            E_star = np.asarray(transition_energy(law, draws, config)) * k
             lo, mid, hi = np.quantile(E_star, (BAND[0], 0.5, BAND[1]), axis=0)
             colour = style.colours[liq]
             ax.fill_between(D * MM, lo, hi, color=colour, alpha=0.25, lw=0)

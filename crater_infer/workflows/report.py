@@ -413,7 +413,7 @@ def _header(best, fits) -> str:
 def _below_estar(best):
     """Each impact's posterior probability of lying below E* (None where the fit did not
     learn E*: no morphology labels and no measured E*)."""
-    from ..inference.curves import law_curves
+    from ..inference.curves import transition_energy
 
     post = best.datatree["posterior"]
     if not all(n in post for n in ("A", "phi_c")):
@@ -421,9 +421,7 @@ def _below_estar(best):
     law = ph.get_law(best.spec.law)
     draws = plots.posterior_draws(best, [*law.param_names, "A", "phi_c"], n=100)
     x, _, _ = plots.impacts(best)
-    log_e = law_curves(law, draws, x, jammed=True)
-    e_star = np.where(log_e["Estar_ok"], np.exp(log_e["Estar"]), np.inf)
-    return (x.E[None, :] < e_star).mean(0)
+    return (x.E[None, :] < transition_energy(law, draws, x)).mean(0)
 
 
 def _impacts_section(best) -> str:
