@@ -7,7 +7,8 @@ import pytest
 from numpyro.infer.util import log_likelihood
 
 from crater_infer.inference import build_problem
-from crater_infer.inference.datatree import _rng, predictive
+from crater_infer.inference.datatree import predictive
+from crater_infer.inference.keys import generator
 from crater_infer.inference.pointwise import prior_samples
 from crater_infer.inference.transforms import model_transforms
 
@@ -44,7 +45,7 @@ def test_the_numpy_likelihood_equals_numpyros(tmp_path, case):
     problem, info, flat = _near_the_centre(tmp_path, case, n, seed=0)
     samples = info.constrain(flat, problem.data, problem.obs)
     sampled = {k: samples[k] for k in info.z}
-    ours, new, det = predictive(info, problem, sampled, _rng(np.array([0, 1])), rows=4)
+    ours, new, det = predictive(info, problem, sampled, generator(np.array([0, 1])), rows=4)
     theirs = log_likelihood(problem.model, sampled, problem.data, obs=problem.obs)
     for b in problem.spec.blocks:
         m = problem.counts[b]
@@ -64,7 +65,7 @@ def test_new_observations_follow_the_forecast(tmp_path):
     )
     samples = info.constrain(flat, problem.data, problem.obs)
     f = info.forecast({k: samples[k] for k in info.z}, problem.data)
-    _, new, _ = predictive(info, problem, {k: samples[k] for k in info.z}, _rng([5, 6]), 1000)
+    _, new, _ = predictive(info, problem, {k: samples[k] for k in info.z}, generator([5, 6]), 1000)
     m = problem.counts["Dc"]
     loc, scale = f["loc", "Dc"][0, :m], f["scale", "Dc"][0, :m]
     z = (np.log(new["Dc"]) - loc) / scale
