@@ -4,6 +4,7 @@ import math
 from dataclasses import dataclass
 from pathlib import Path
 
+import jax
 import numpy as np
 import pandas as pd
 import tomli_w
@@ -179,6 +180,25 @@ def truth_params(law: ph.Law, params=None) -> dict:
     return p
 
 
+_TRUTH = {}  # law name -> (law, its compiled _truth)
+
+
+def _truth(law, params, x, configs, width):
+    """The law's sizes and E* at every impact and E* at every configuration, noise-free:
+    compiled once per law and design shape (a calibration's hundreds of simulations share
+    it; evaluated op by op, the E* solves alone took 0.4 s a simulation)."""
+    hit = _TRUTH.get(law.name)
+    if hit is None or hit[0] is not law:  # (a user law registered again is traced anew)
+
+        def truth(params, x, configs, width):
+            log = ph.log_observables(law, params, x, width=width)
+            log_estar, ok = ph.log_transition_energy(law, params, x)
+            return log, log_estar, ok, ph.log_transition_energy(law, params, configs)[0]
+
+        hit = _TRUTH[law.name] = (law, jax.jit(truth, static_argnames="width"))
+    return hit[1](params, x, configs, width)
+
+
 def simulate(
     law: str = "sh",
     params=None,
@@ -228,8 +248,11 @@ def simulate(
     E = np.asarray(ph.impact_energy(U, D_true, t.rho.to_numpy()))
     fields = {c: t[c].to_numpy() for c in ph.impact.FIELDS if c not in ("E", "D")}
     x = ph.Impact(E=E, D=D_true, **fields)
-    log = {k: np.asarray(v) for k, v in ph.log_observables(the_law, truth, x, width=width).items()}
-    log_estar, ok = (np.asarray(a) for a in ph.log_transition_energy(the_law, truth, x))
+    configs = t.drop_duplicates(["liquid", "grain", "D"]).reset_index(drop=True)
+    xc = ph.Impact(E=None, **{c: configs[c].to_numpy() for c in ph.impact.FIELDS if c != "E"})
+    log, log_estar, ok, log_estar_c = jax.tree.map(
+        np.asarray, _truth(the_law, truth, x, xc, float(width))
+    )
     if not ok.all():
         raise InputError(
             "no physical jamming energy for some impacts at these parameters; check A and phi_c"
@@ -271,9 +294,6 @@ def simulate(
         value = np.exp(log[o.name] + rng.normal(0, nz[o.scatter], n))
         impacts[o.name] = np.where(below, value, np.nan) if o.below_estar else value
 
-    configs = t.drop_duplicates(["liquid", "grain", "D"]).reset_index(drop=True)
-    xc = ph.Impact(E=None, **{c: configs[c].to_numpy() for c in ph.impact.FIELDS if c != "E"})
-    log_estar_c, _ = (np.asarray(a) for a in ph.log_transition_energy(the_law, truth, xc))
     transitions = pd.DataFrame(
         {
             "liquid": configs.liquid,
