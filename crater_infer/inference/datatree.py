@@ -86,23 +86,13 @@ def predictive(info, problem, samples, rng, rows) -> tuple[dict, dict, dict]:
     return ll, new, det
 
 
-def build_datatree(
-    problem, info, posterior, sample_stats, k_ppc, k_prior, prior_draws, chains, draws
-):
-    """ArviZ DataTree with every group a model comparison or a check needs.
-
-    The pointwise groups keep every draw up to :data:`POINTWISE_VALUES` values and every
-    k-th draw beyond (``pointwise_thinning``, recorded in the attributes).
-    """
-    blocks = problem.spec.blocks
-    n = problem.counts  # without the padding
-    thin = pointwise_thinning(chains, draws, padded_width(problem))
+def _pointwise(problem, info, posterior, k_ppc, k_prior, prior_draws, thin) -> dict:
+    """The log likelihood, posterior predictive, prior and prior predictive groups."""
+    chains, draws = next(iter(posterior.values())).shape[:2]
     kept = len(range(0, draws, thin))
     flat = {k: v[:, ::thin].reshape((chains * kept,) + v.shape[2:]) for k, v in posterior.items()}
     rows = chunk_size(problem, info)
     ll, ppc, _ = predictive(info, problem, flat, generator(k_ppc), rows)
-    ll = {b: v.reshape(chains, kept, -1) for b, v in ll.items()}
-    ppc = {b: v.reshape(chains, kept, -1) for b, v in ppc.items()}
     # the prior's draws: the parameters from their priors (in NumPy), then the same program
     rng = generator(k_prior)
     drawn = prior_samples(
@@ -110,8 +100,39 @@ def build_datatree(
     )
     drawn |= _latent_prior(info, prior_draws, rng)
     _, prior_new, prior_det = predictive(info, problem, drawn, rng, rows)
-    prior_params = {k: v[None] for k, v in {**drawn, **prior_det}.items() if k in posterior}
-    prior_pred = {k: v[None] for k, v in prior_new.items()}
+    return {
+        "log_likelihood": {b: v.reshape(chains, kept, -1) for b, v in ll.items()},
+        "posterior_predictive": {b: v.reshape(chains, kept, -1) for b, v in ppc.items()},
+        "prior": {k: v[None] for k, v in {**drawn, **prior_det}.items() if k in posterior},
+        "prior_predictive": {k: v[None] for k, v in prior_new.items()},
+    }
+
+
+def build_datatree(
+    problem,
+    info,
+    posterior,
+    sample_stats,
+    k_ppc,
+    k_prior,
+    prior_draws,
+    chains,
+    draws,
+    pointwise=True,
+):
+    """ArviZ DataTree with every group a model comparison or a check needs (without
+    ``pointwise``: the draws, observations and constants alone, without the log
+    likelihood and the prior and posterior predictive groups).
+
+    The pointwise groups keep every draw up to :data:`POINTWISE_VALUES` values and every
+    k-th draw beyond (``pointwise_thinning``, recorded in the attributes).
+    """
+    blocks = problem.spec.blocks
+    n = problem.counts  # without the padding
+    thin = pointwise_thinning(chains, draws, padded_width(problem))
+    groups = {"posterior": posterior}
+    if pointwise:
+        groups |= _pointwise(problem, info, posterior, k_ppc, k_prior, prior_draws, thin)
     data = problem.data
     constant = {}
     for b in ph.measured_columns():
@@ -149,12 +170,7 @@ def build_datatree(
         "E_true": ["eiv_impact"],
     }
     coords = {"liquid": list(problem.labels["liquid"]), "grain": list(problem.labels["grain"])}
-    groups = {
-        "posterior": posterior,
-        "log_likelihood": ll,
-        "posterior_predictive": ppc,
-        "prior": prior_params,
-        "prior_predictive": prior_pred,
+    groups |= {
         "observed_data": {k: np.asarray(v) for k, v in problem.real_obs.items()},
         "constant_data": constant,
     }
@@ -164,7 +180,7 @@ def build_datatree(
 
     dt = arviz_base.from_dict(groups, dims=dims, coords=coords)
     dt.attrs["pointwise_thinning"] = thin
-    if thin > 1:  # the pointwise groups' draws are the posterior's draws 0, k, 2k, ...
+    if thin > 1 and pointwise:  # the pointwise groups' draws are the posterior's draws 0, k, 2k, ...
         for g in ("log_likelihood", "posterior_predictive"):
             dt[g] = dt[g].to_dataset().assign_coords(draw=np.arange(0, draws, thin))
     const = dt["constant_data"].to_dataset()

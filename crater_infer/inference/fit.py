@@ -109,6 +109,7 @@ def fit(
     widths=None,
     sensitivity=True,
     blocks=None,
+    pointwise=True,
 ) -> FitResult:
     """Fit a crater law to a campaign and return a :class:`FitResult`.
 
@@ -127,6 +128,8 @@ def fit(
     that a batch of campaigns whose counts differ shares one compilation.
     ``sensitivity`` checks how far the prior (and the likelihood) move each constant's
     posterior (power-scaling, ``diagnostics["sensitivity"]``; about 0.4 s).
+    ``pointwise=False`` keeps the draws alone: no log likelihood, no prior or posterior
+    predictive draws and no residual checks (what simulation-based calibration needs).
     """
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
@@ -180,7 +183,16 @@ def fit(
         t_sample = time.perf_counter()
         max_draws, draws = draws, next(iter(posterior.values())).shape[1]  # fewer if stopped early
         dt = build_datatree(
-            problem, info, posterior, sample_stats, k_ppc, k_prior, prior_draws, chains, draws
+            problem,
+            info,
+            posterior,
+            sample_stats,
+            k_ppc,
+            k_prior,
+            prior_draws,
+            chains,
+            draws,
+            pointwise,
         )
         group_constants = add_group_constants(dt, problem)
         add_log_prior(dt, problem.priors)
@@ -195,7 +207,8 @@ def fit(
         parameters.update(summarise(dt, group_constants))
     n_obs = sum(problem.counts[b] for b in problem.obs)
     diagnostics["warnings"] += model_checks(parameters, problem.priors, n_obs)
-    diagnostics["warnings"] += misfit_checks(dt, problem.spec.blocks)
+    if pointwise:
+        diagnostics["warnings"] += misfit_checks(dt, problem.spec.blocks)
     diagnostics["warnings"] += json.loads(problem.ds.attrs.get("warnings", "[]"))
     runtime = {
         # setup + mode + sampling + postprocess = total; compile is the CPU time XLA spent

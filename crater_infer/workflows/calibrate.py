@@ -260,6 +260,7 @@ def _one(setting: Setting, i: int, truth: dict) -> dict:
             blocks=setting.blocks,
             widths=setting.widths,
             sensitivity=False,  # the ranks are the check here
+            pointwise=False,  # nor predictive draws or residuals
         )
     except InputError as err:  # e.g. a draw whose campaign has no depth in the bounce window
         out["error"] = f"not fitted: {str(err).splitlines()[0]}"
