@@ -157,8 +157,17 @@ class Program:
         leaves, tree = jax.tree_util.tree_flatten(args)
         if tree != self.in_tree:
             raise TypeError(f"arguments of structure {tree}, compiled for {self.in_tree}")
-        leaves = [jnp.asarray(x, a.dtype) for x, a in zip(leaves, self.avals)]
-        out = self._future.result()(*leaves)
+        # a campaign's data are on the device already (build_problem): passed as they are;
+        # the rest (draws, points) copied over in one call, not one per array
+        given = [
+            x if isinstance(x, jax.Array) and x.dtype == a.dtype else None
+            for x, a in zip(leaves, self.avals)
+        ]
+        copy = [i for i, x in enumerate(given) if x is None]
+        moved = jax.device_put([np.asarray(leaves[i], self.avals[i].dtype) for i in copy])
+        for i, x in zip(copy, moved):
+            given[i] = x
+        out = self._future.result()(*given)
         return jax.tree_util.tree_unflatten(self.out_tree, out)
 
     def out_shapes(self):

@@ -4,6 +4,7 @@ import functools
 import json
 from dataclasses import dataclass
 
+import jax
 import numpy as np
 import xarray as xr
 
@@ -95,6 +96,7 @@ def build_problem(
         # a user's law is checked on this campaign's impacts before any sampling
         check_law(law, ph.Impact(*(ds[k].values for k in ph.impact.FIELDS)), "on the campaign")
     data, obs, labels, counts = build_data(ds, found, eiv=eiv, widths=widths)
+    data = jax.device_put(data)  # once: every program call takes the arrays as they are
     campaign_priors = json.loads(ds.attrs.get("priors", "{}") or "{}")
     check_prior_names(campaign_priors, ds.attrs.get("source", "the campaign"))
     campaign_priors = {k: v for k, v in campaign_priors.items() if k in spec.parameter_names()}
