@@ -110,6 +110,7 @@ def fit(
     sensitivity=True,
     blocks=None,
     pointwise=True,
+    compiled_gradient=False,
 ) -> FitResult:
     """Fit a crater law to a campaign and return a :class:`FitResult`.
 
@@ -130,6 +131,9 @@ def fit(
     posterior (power-scaling, ``diagnostics["sensitivity"]``; about 0.4 s).
     ``pointwise=False`` keeps the draws alone: no log likelihood, no prior or posterior
     predictive draws and no residual checks (what simulation-based calibration needs).
+    ``compiled_gradient`` finds the mode from the compiled gradient program even where the
+    forward program's values would do: it compiles once (about 5 CPU-s), then a mode takes
+    0.1 s against 0.4 s, which pays in a batch of fits that shares one compilation.
     """
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
@@ -170,10 +174,10 @@ def fit(
         # (its values give the Hessian; the gradient program where they would not)
         sampler = how.prepare(info, problem, sampling)
         predictive_draws(info, problem, prior_draws)
-        if not Derivatives(info, problem.data, problem.obs).by_values:
+        if not Derivatives(info, problem.data, problem.obs, compiled_gradient).by_values:
             info.gradient_program(problem.data, problem.obs)
         importlib.import_module("arviz_stats")  # what the results need, imported meanwhile
-        mode = posterior_mode(problem, info)
+        mode = posterior_mode(problem, info, gradients=compiled_gradient)
         t_mode = time.perf_counter()
         k_init, k_run, k_ppc, k_prior = seed_keys(seed, 4)
         drawn = how.draw(problem, info, mode, sampler, (k_init, k_run, k_ppc), sampling)

@@ -114,11 +114,16 @@ def _close_quietly(cluster) -> None:
         cluster.close(timeout=10)
 
 
-def run_batch(fn, tasks, *, workers=0, scheduler=None, progress=False, desc="fits") -> Batch:
+def run_batch(
+    fn, tasks, *, workers=0, scheduler=None, progress=False, desc="fits", here_first=False
+) -> Batch:
     """Run ``fn(task)`` for every task; see the module's description.
 
     ``workers`` 0 runs in this process; ``None`` one worker per core; ``scheduler`` the
     address of a running Dask scheduler (its workers need crater_infer installed).
+    ``here_first`` runs the first task in this process before the local workers start on
+    the rest: they share this machine's compiled-program cache, so its programs are
+    compiled once (with every core), not by each worker side by side.
     Interrupted (Ctrl-C), it returns what had finished (``interrupted`` set).
     """
     check_cluster(workers, scheduler)
@@ -136,27 +141,37 @@ def run_batch(fn, tasks, *, workers=0, scheduler=None, progress=False, desc="fit
         return Batch(out, [], 0, time.perf_counter() - t0)
     from distributed import as_completed
 
+    ahead = 1 if here_first and scheduler is None and len(tasks) > 1 else 0
     with contextlib.ExitStack() as stack:
+        bar = stack.enter_context(_bar(progress, len(tasks), desc))
         client = _client(stack, workers, scheduler)
         n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
+        first = []
+        try:
+            first = [fn(t) for t in tasks[:ahead]]
+        except KeyboardInterrupt:
+            return Batch([None] * len(tasks), [], n_workers, time.perf_counter() - t0, True)
+        bar.update(ahead)
         token = uuid.uuid4().hex[:8]
-        keys = [f"crater-infer-{desc}-{token}-{i}" for i in range(len(tasks))]
-        futures = [client.submit(fn, t, key=k, pure=False) for t, k in zip(tasks, keys)]
+        keys = [f"crater-infer-{desc}-{token}-{i}" for i in range(ahead, len(tasks))]
+        futures = [client.submit(fn, t, key=k, pure=False) for t, k in zip(tasks[ahead:], keys)]
         interrupted = False
-        with _bar(progress, len(tasks), desc) as bar:
-            try:
-                for _ in as_completed(futures):
-                    bar.update(1)
-            except KeyboardInterrupt:
-                interrupted = True
+        try:
+            for _ in as_completed(futures):
+                bar.update(1)
+        except KeyboardInterrupt:
+            interrupted = True
         if interrupted:
             results = [f.result() if f.status == "finished" else None for f in futures]
             client.cancel([f for f in futures if f.status != "finished"])
-            return Batch(results, [], n_workers, time.perf_counter() - t0, interrupted=True)
+            wall = time.perf_counter() - t0
+            return Batch(first + results, [], n_workers, wall, interrupted=True)
         results = client.gather(futures)  # raises the first task's error, if any
         reruns = client.run_on_scheduler(_suspicious, keys=keys)
-        retried = [{"task": i, "times": reruns[k]} for i, k in enumerate(keys) if reruns.get(k)]
-        return Batch(results, retried, n_workers, time.perf_counter() - t0)
+        retried = [
+            {"task": i + ahead, "times": reruns[k]} for i, k in enumerate(keys) if reruns.get(k)
+        ]
+        return Batch(first + results, retried, n_workers, time.perf_counter() - t0)
 
 
 def _suspicious(dask_scheduler, keys):

@@ -261,6 +261,7 @@ def _one(setting: Setting, i: int, truth: dict) -> dict:
             widths=setting.widths,
             sensitivity=False,  # the ranks are the check here
             pointwise=False,  # nor predictive draws or residuals
+            compiled_gradient=True,  # compiled once a worker, the modes of hundreds of fits
         )
     except InputError as err:  # e.g. a draw whose campaign has no depth in the bounce window
         out["error"] = f"not fitted: {str(err).splitlines()[0]}"
@@ -401,11 +402,20 @@ def calibrate(
     truths = _draw_truths(priors, n, seed)
     items = list(enumerate(truths))
     # in this process one simulation a task, so that Ctrl-C keeps every finished one
+    # (and the first alone, run here: its programs, compiled once, load in every worker)
     per_task = 1 if workers == 0 and scheduler is None else PER_TASK
-    tasks = [(setting, items[k : k + per_task]) for k in range(0, n, per_task)]
+    tasks = [(setting, items[:1])] + [
+        (setting, items[k : k + per_task]) for k in range(1, n, per_task)
+    ]
     t0 = time.perf_counter()
     batch = run_batch(
-        _run_task, tasks, workers=workers, scheduler=scheduler, progress=progress, desc="SBC"
+        _run_task,
+        tasks,
+        workers=workers,
+        scheduler=scheduler,
+        progress=progress,
+        desc="SBC",
+        here_first=True,
     )
     wall = time.perf_counter() - t0
     rows = [r for task in batch.results if task is not None for r in task]
