@@ -21,24 +21,28 @@ def summarise(dt, names) -> dict:
     """Mean, sd, 94% HDI, R-hat, ESS and MCSE of each variable (each element of a vector)."""
     import arviz_stats  # imported while the fit's programs compile (fit.py)
 
+    from arviz_base.labels import BaseLabeller
+
+    # as xarray (its table form costs a third of the summary), labelled as the table's rows
     summary = arviz_stats.summary(
-        dt, var_names=names, ci_prob=HDI_PROB, ci_kind="hdi", round_to="none"
+        dt, var_names=names, ci_prob=HDI_PROB, ci_kind="hdi", round_to="none", fmt="xarray"
     )
-    low_col = next(c for c in summary.columns if c.endswith("_lb"))
-    high_col = next(c for c in summary.columns if c.endswith("_ub"))
-    return {
-        str(name): {
-            "mean": float(row["mean"]),
-            "sd": float(row["sd"]),
-            "hdi_low": float(row[low_col]),
-            "hdi_high": float(row[high_col]),
-            "r_hat": float(row["r_hat"]),
-            "ess_bulk": float(row["ess_bulk"]),
-            "ess_tail": float(row["ess_tail"]),
-            "mcse_mean": float(row["mcse_mean"]),
-        }
-        for name, row in summary.iterrows()
-    }
+    stats = [str(c) for c in summary["summary"].values]
+    low = next(c for c in stats if c.endswith("_lb"))
+    high = next(c for c in stats if c.endswith("_ub"))
+    keys = {"mean": "mean", "sd": "sd", "hdi_low": low, "hdi_high": high}
+    keys |= {k: k for k in ("r_hat", "ess_bulk", "ess_tail", "mcse_mean")}
+    label = BaseLabeller().make_label_flat
+    out = {}
+    for var, da in summary.data_vars.items():
+        da = da.transpose("summary", ...)
+        values, dims = np.asarray(da.values, dtype=float), da.dims[1:]
+        column = {c: i for i, c in enumerate(stats)}
+        for index in np.ndindex(values.shape[1:]):
+            sel = {d: da[d].values[i] for d, i in zip(dims, index)}
+            name = label(var, sel, dict(zip(dims, index))) if dims else str(var)
+            out[name] = {k: float(values[(column[c], *index)]) for k, c in keys.items()}
+    return out
 
 
 def diagnose(dt, names, method, mode_converged, sensitive=True):
