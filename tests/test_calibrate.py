@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from crater_infer import cli, fit
+from crater_infer.errors import InputError
 from crater_infer.workflows.batch import _fit_task, fit_many, run_batch
 from crater_infer.workflows.calibrate import calibrate
 
@@ -127,3 +128,19 @@ def test_a_worker_killed_mid_batch_loses_nothing_and_the_retry_is_recorded(tmp_p
             [v["mean"] for v in got["parameters"].values()],
             [v["mean"] for v in want["parameters"].values()],
         )
+
+
+def test_a_fit_without_pointwise_groups_keeps_the_draws_and_refuses_a_comparison(tmp_path):
+    # what calibration's fits keep: the same draws, no log likelihood or predictive groups
+    ds, _ = campaign(tmp_path, keep=("Dc",))
+    kw = dict(method="laplace", draws=200, seed=1)
+    full, lean = fit(ds, "sh", **kw), fit(ds, "sh", pointwise=False, **kw)
+    assert "log_likelihood" in full.datatree.children
+    for group in ("log_likelihood", "posterior_predictive", "prior", "prior_predictive"):
+        assert group not in lean.datatree.children
+    for name in full.parameters:
+        assert lean.parameters[name]["mean"] == full.parameters[name]["mean"]
+    from crater_infer.comparison.loo import loo_with_refits
+
+    with pytest.raises(InputError, match="pointwise=False"):
+        loo_with_refits(lean)

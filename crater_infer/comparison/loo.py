@@ -121,6 +121,11 @@ def loo_with_refits(result: FitResult, max_refits=MAX_REFITS, seed=0) -> Loo:
     campaign cannot be found, the PSIS estimates are kept and ``refit_error`` says why.
     """
     blocks = result.spec.blocks
+    if "log_likelihood" not in result.datatree.children:
+        raise InputError(
+            "this fit keeps its draws alone (fit(..., pointwise=False)): it has no log "
+            "likelihood to score; fit again without pointwise=False to compare it"
+        )
     ll = {b: np.asarray(result.datatree.log_likelihood[b].values) for b in blocks}
     joint = joint_log_likelihood(ll, blocks)
     loo, elpd_i, k = psis_loo(joint)

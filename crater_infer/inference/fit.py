@@ -130,7 +130,8 @@ def fit(
     ``sensitivity`` checks how far the prior (and the likelihood) move each constant's
     posterior (power-scaling, ``diagnostics["sensitivity"]``; about 0.4 s).
     ``pointwise=False`` keeps the draws alone: no log likelihood, no prior or posterior
-    predictive draws and no residual checks (what simulation-based calibration needs).
+    predictive draws, no residual checks and no sensitivity check, which needs the log
+    likelihood (what simulation-based calibration needs).
     ``compiled_gradient`` finds the mode from the compiled gradient program even where the
     forward program's values would do: it compiles once (about 5 CPU-s), then a mode takes
     0.1 s against 0.4 s, which pays in a batch of fits that shares one compilation.
@@ -205,7 +206,7 @@ def fit(
     if how.mcmc:
         dt.attrs.update(max_draws=int(max_draws), mcse_target=float(mcse or 0.0))
     parameters, diagnostics = diagnose(
-        dt, problem.spec.parameter_names(), method, mode.converged, sensitivity
+        dt, problem.spec.parameter_names(), method, mode.converged, sensitivity and pointwise
     )
     if group_constants:  # the pooled prefactor of each liquid and bed, e.g. C_grain[glass-90um]
         parameters.update(summarise(dt, group_constants))
