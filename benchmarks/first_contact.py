@@ -157,10 +157,21 @@ sh, every observable; an idle 2-core machine; cold, in one process):
   process (6.1 s) is imports (JAX, NumPyro, xarray, ArviZ's statistics: about 3 s),
   deserialising and loading the programs, sampling 1.4 s and writing 1.5 s: 3 s needs
   NumPyro out of the warm path (its state types in the stored trees) and the write without
-  Dask's check. `calibrate --n 200` (228.9 s, was 202 s) pays the mode by differences of
-  values in every one of its 200 fits (0.3-0.5 s against 0.1 s from a compiled gradient):
-  batches of fits would rather compile the gradient program once. The set-up (21.2 s) is
-  uv's install of the wheels from an empty cache."""
+  Dask's check.
+- `calibrate --n 200`: each simulation's true sizes and E* come from one compiled program
+  (they were evaluated op by op, 0.4-2 s a simulation); its fits keep the draws alone (no
+  log likelihood, predictive draws or residual checks, which the ranks never read), find
+  their modes from the compiled gradient (0.1 s a mode against 0.4 s from values) and take
+  the campaign's data already on the device; the first simulation runs in the main
+  process, so the two workers load its programs instead of each compiling them. Measured
+  in-process at f6cdd54 (warm): 0.66-0.8 s a simulation, of which NUTS 0.4-0.5 s and
+  ArviZ's summary 0.1 s; in the two workers 0.9 s (median), the two processes sharing two
+  cores. What would move it: fewer draws per simulation (the ranks need 99), or the
+  workers' NUTS programs batched over simulations.
+- The set-up is uv's install and the bytecode of about 6,300 modules (compiling them takes
+  most of it: the install without bytecode took 4.1 s); the venv is made without pip
+  (ensurepip cost 5.5 s). Compiling at first import instead would cost every command 3-4 s
+  where PYTHONDONTWRITEBYTECODE is set (as on these machines)."""
 
 
 def table(results) -> list[str]:
