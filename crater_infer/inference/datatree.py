@@ -109,16 +109,7 @@ def _pointwise(problem, info, posterior, k_ppc, k_prior, prior_draws, thin) -> d
 
 
 def build_datatree(
-    problem,
-    info,
-    posterior,
-    sample_stats,
-    k_ppc,
-    k_prior,
-    prior_draws,
-    chains,
-    draws,
-    pointwise=True,
+    problem, info, posterior, sample_stats, k_ppc, k_prior, prior_draws, pointwise=True
 ):
     """ArviZ DataTree with every group a model comparison or a check needs (without
     ``pointwise``: the draws, observations and constants alone, without the log
@@ -129,6 +120,7 @@ def build_datatree(
     """
     blocks = problem.spec.blocks
     n = problem.counts  # without the padding
+    chains, draws = next(iter(posterior.values())).shape[:2]
     thin = pointwise_thinning(chains, draws, padded_width(problem))
     groups = {"posterior": posterior}
     if pointwise:
@@ -180,7 +172,7 @@ def build_datatree(
 
     dt = arviz_base.from_dict(groups, dims=dims, coords=coords)
     dt.attrs["pointwise_thinning"] = thin
-    if thin > 1 and pointwise:  # the pointwise groups' draws are the posterior's draws 0, k, 2k, ...
+    if thin > 1 and pointwise:  # the pointwise groups' draws: the posterior's 0, k, 2k, ...
         for g in ("log_likelihood", "posterior_predictive"):
             dt[g] = dt[g].to_dataset().assign_coords(draw=np.arange(0, draws, thin))
     const = dt["constant_data"].to_dataset()

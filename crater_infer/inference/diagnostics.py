@@ -20,7 +20,6 @@ BFMI_MIN = 0.3
 def summarise(dt, names) -> dict:
     """Mean, sd, 94% HDI, R-hat, ESS and MCSE of each variable (each element of a vector)."""
     import arviz_stats  # imported while the fit's programs compile (fit.py)
-
     from arviz_base.labels import BaseLabeller
 
     # as xarray (its table form costs a third of the summary), labelled as the table's rows
@@ -33,11 +32,11 @@ def summarise(dt, names) -> dict:
     keys = {"mean": "mean", "sd": "sd", "hdi_low": low, "hdi_high": high}
     keys |= {k: k for k in ("r_hat", "ess_bulk", "ess_tail", "mcse_mean")}
     label = BaseLabeller().make_label_flat
+    column = {c: i for i, c in enumerate(stats)}
     out = {}
     for var, da in summary.data_vars.items():
         da = da.transpose("summary", ...)
         values, dims = np.asarray(da.values, dtype=float), da.dims[1:]
-        column = {c: i for i, c in enumerate(stats)}
         for index in np.ndindex(values.shape[1:]):
             sel = {d: da[d].values[i] for d, i in zip(dims, index)}
             name = label(var, sel, dict(zip(dims, index))) if dims else str(var)

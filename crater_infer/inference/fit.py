@@ -188,16 +188,7 @@ def fit(
         t_sample = time.perf_counter()
         max_draws, draws = draws, next(iter(posterior.values())).shape[1]  # fewer if stopped early
         dt = build_datatree(
-            problem,
-            info,
-            posterior,
-            sample_stats,
-            k_ppc,
-            k_prior,
-            prior_draws,
-            chains,
-            draws,
-            pointwise,
+            problem, info, posterior, sample_stats, k_ppc, k_prior, prior_draws, pointwise
         )
         group_constants = add_group_constants(dt, problem)
         add_log_prior(dt, problem.priors)
