@@ -57,7 +57,7 @@ def _parse_params(text):
 
 
 def _validate(args) -> int:
-    from .campaign import load_campaign, summary
+    from .campaign import read_campaign, summary
 
     if args.no_code:
         from .campaign import campaign_laws_file
@@ -71,7 +71,7 @@ def _validate(args) -> int:
             )
     else:
         _campaign_laws(args.path, "validate")
-    print(summary(load_campaign(args.path)))
+    print(summary(read_campaign(args.path)))  # checked, not made a Dataset: no xarray
     return 0
 
 
@@ -709,7 +709,7 @@ def build_parser(laws: bool = True) -> argparse.ArgumentParser:
         action="store_true",
         help="check the files without running the campaign's laws file ([laws] file)",
     )
-    p.set_defaults(run=_validate)
+    p.set_defaults(run=_validate, jax=False)  # reads and checks files: no JAX to set up
 
     p = sub.add_parser("simulate", help="write a synthetic campaign from a crater law")
     p.add_argument("--model", default="sh", help="crater-diameter law (default sh)")
@@ -897,8 +897,9 @@ def main(argv=None) -> int:
     from ._config import enable_compilation_cache, enable_x64
 
     _plain_text_where_needed()
-    enable_x64()
-    enable_compilation_cache()
+    enable_x64()  # also for a campaign's laws file that imports JAX itself
+    if getattr(args, "jax", True):
+        enable_compilation_cache()
     with command_line():  # messages name the flags, not the Python arguments
         return _run(args)
 

@@ -2,6 +2,8 @@
 
 import ast
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -234,3 +236,32 @@ def test_one_word_for_the_observables_a_fit_uses(tmp_path):
     assert (args.chains, args.draws) == (CALIBRATION.chains, CALIBRATION.draws)
     defaults = {k: v.default for k, v in inspect.signature(calibrate).parameters.items()}
     assert (defaults["chains"], defaults["draws"]) == (args.chains, args.draws)
+
+
+HEAVY = ("jax", "numpyro", "arviz", "arviz_base", "arviz_stats", "xarray", "pandas")
+_IMPORTED = """
+import contextlib, io, sys
+from crater_infer.cli import main
+with contextlib.redirect_stdout(io.StringIO()):
+    main(sys.argv[1:])
+print(" ".join(sorted({m.split(".")[0] for m in sys.modules} & set(sys.argv[0].split(",")))))
+"""
+
+
+@pytest.mark.parametrize(
+    "argv", [["--help"], ["validate", str(DATA / "examples" / "my-campaign.csv")]]
+)
+def test_help_and_validate_import_no_jax_xarray_pandas_or_arviz(argv):
+    run = subprocess.run(
+        [sys.executable, "-c", _IMPORTED.replace("sys.argv[0]", repr(",".join(HEAVY))), *argv],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
+    assert run.stdout.split() == [], run.stdout
+
+
+def test_the_import_check_sees_an_import():
+    code = "import xarray\n" + _IMPORTED.replace("sys.argv[0]", repr(",".join(HEAVY)))
+    run = subprocess.run([sys.executable, "-c", code, "--help"], capture_output=True, text=True)
+    assert run.stdout.split() == ["pandas", "xarray"], run.stdout

@@ -1,14 +1,13 @@
 """Campaigns: reading a user's impacts safely, materials, units, transitions, simulation.
 
 Above the physics layer, below the models: nothing here imports NumPyro or ArviZ. The
-parts that need pandas and xarray load on first use, so ``crater-infer predict`` does
-without them.
+parts that need JAX, pandas and xarray load on first use, so ``crater-infer predict``
+does without pandas and xarray, and ``crater-infer validate`` without JAX.
 """
 
 import importlib
 
 from .materials import Grain, Liquid, get_grain, get_liquid
-from .predict import predict_impact
 from .schema import BELOW_ESTAR, MORPHOLOGIES
 
 _LAZY = {
@@ -16,7 +15,9 @@ _LAZY = {
     "load_laws": "laws_file",
     "load_campaign": "load",
     "observables": "load",
+    "predict_impact": "predict",
     "open_dataset": "load",
+    "read_campaign": "load",
     "save_dataset": "load",
     "summary": "load",
     "simulate": "simulate",
@@ -48,6 +49,7 @@ __all__ = [
     "observables",
     "open_dataset",
     "predict_impact",
+    "read_campaign",
     "save_dataset",
     "simulate",
     "simulate_campaign",

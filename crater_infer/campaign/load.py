@@ -14,10 +14,11 @@ import json
 import os
 import stat
 import tomllib
+from collections import Counter
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
 from .. import physics as ph
 from ..errors import InputError, excerpt
@@ -26,7 +27,7 @@ from .campaign_materials import read_materials_file, resolve_materials
 from .materials import suggest
 from .schema import IMPACT_COLUMNS, MORPHOLOGIES
 from .table import Problems, Table, numeric, read_table, repeated_rows, require, texts
-from .transitions import attach_transitions
+from .transitions import read_transitions
 from .units import SI_UNITS
 
 
@@ -239,30 +240,63 @@ def _kinematics(num: dict, energy_cols: list, rho: np.ndarray, n: int) -> dict:
     return {"E": E, "U": U, "h": h, "energy_from": energy_from}
 
 
-def _dataset(table, num, kin, liquid, grain) -> xr.Dataset:
-    """The impacts as a Dataset on one ``impact`` dimension, SI units in the attributes."""
+COORDS = ("liquid", "grain", "run", "session", "transition_liquid", "transition_grain")
+
+
+@dataclass(frozen=True)
+class Checked:
+    """A campaign read and checked, not yet a Dataset: its columns as NumPy arrays (SI) on
+    the ``impact`` and ``transition`` dimensions, and its attributes. What ``validate``
+    needs (it imports no xarray); :func:`load_campaign` makes the Dataset of it."""
+
+    impact: dict
+    transition: dict
+    attrs: dict
+
+
+def _impact_columns(table, num, kin, liquid, grain) -> dict:
+    """The impacts' columns, in the Dataset's order: coordinates, then variables."""
     names, props, sources = liquid
     gnames, gprops, gsources = grain
-    data = {"D": num["D"], "E": kin["E"], "U": kin["U"], "h": kin["h"], **props, **gprops}
-    for name in (*ph.sizes(), *(f"{n}_err" for n in ph.sizes()), "h_err", "D_err"):
-        if name in num:
-            data[name] = num[name]
-    coords = {"liquid": ("impact", names.astype(str)), "grain": ("impact", gnames.astype(str))}
+    out = {"liquid": names.astype(str), "grain": gnames.astype(str)}
     for label in ("run", "session"):
         if label in table.columns:
-            coords[label] = ("impact", texts(table, label).astype(str))
-    ds = xr.Dataset({k: ("impact", v) for k, v in data.items()}, coords=coords)
-    ds["energy_from"] = ("impact", kin["energy_from"].astype(str))
+            out[label] = texts(table, label).astype(str)
+    out |= {"D": num["D"], "E": kin["E"], "U": kin["U"], "h": kin["h"], **props, **gprops}
+    for name in (*ph.sizes(), *(f"{n}_err" for n in ph.sizes()), "h_err", "D_err"):
+        if name in num:
+            out[name] = num[name]
+    out["energy_from"] = kin["energy_from"].astype(str)
     if "morphology" in table.columns:
-        ds["morphology"] = ("impact", texts(table, "morphology").astype(str))
-    ds["liquid_source"] = ("impact", sources.astype(str))
-    ds["grain_source"] = ("impact", gsources.astype(str))
-    ds["file_row"] = ("impact", np.asarray(table.rows, dtype=np.int64))
+        out["morphology"] = texts(table, "morphology").astype(str)
+    out["liquid_source"] = sources.astype(str)
+    out["grain_source"] = gsources.astype(str)
+    out["file_row"] = np.asarray(table.rows, dtype=np.int64)
+    return out
+
+
+def _dataset(campaign: Checked):
+    """The impacts as a Dataset on one ``impact`` dimension, SI units in the attributes."""
+    import xarray as xr
+
+    dims = {
+        **dict.fromkeys(campaign.impact, "impact"),
+        **dict.fromkeys(campaign.transition, "transition"),
+    }
+    columns = campaign.impact | campaign.transition
+    ds = xr.Dataset(
+        {k: (dims[k], v) for k, v in columns.items() if k not in COORDS},
+        coords={k: (dims[k], v) for k, v in columns.items() if k in COORDS},
+    )
     for name, var in ds.data_vars.items():
         kind = IMPACT_COLUMNS.get(name)
         if kind is not None:
             var.attrs["units"] = SI_UNITS[kind] or "1"
     ds["E"].attrs["units"] = "J"
+    for name, unit in (("transition_D", "m"), ("Estar", "J"), ("Estar_err", "J")):
+        if name in ds:
+            ds[name].attrs["units"] = unit
+    ds.attrs.update(campaign.attrs)
     return ds
 
 
@@ -329,7 +363,7 @@ def laws_file(folder: Path | None, meta: dict) -> Path | None:
     return path
 
 
-def load_campaign(path) -> xr.Dataset:
+def load_campaign(path):
     """Read a campaign (a CSV file or a campaign folder) into an ``xarray.Dataset``.
 
     One ``impact`` dimension. Every row carries its liquid and grain names (coordinates),
@@ -343,6 +377,14 @@ def load_campaign(path) -> xr.Dataset:
 
     A campaign's own laws file (``[laws] file``) is named in the attributes, never run
     here: :func:`crater_infer.load_laws` runs it.
+
+    Raises :class:`crater_infer.InputError` listing every problem found.
+    """
+    return _dataset(read_campaign(path))
+
+
+def read_campaign(path) -> Checked:
+    """Read and check a campaign as :func:`load_campaign` does, without making it a Dataset.
 
     Raises :class:`crater_infer.InputError` listing every problem found.
     """
@@ -364,13 +406,18 @@ def load_campaign(path) -> xr.Dataset:
     problems.raise_if_any()
 
     kin = _kinematics(num, energy_cols, liquid[1]["rho"], len(table.rows))
-    ds = _dataset(table, num, kin, liquid, grain)
+    impact = _impact_columns(table, num, kin, liquid, grain)
     warnings = material_warnings + _warnings(table, num)
+    transition = {}
     transitions = member(folder, "transitions.csv") if folder is not None else None
     if transitions is not None:
-        ds, transition_warnings = attach_transitions(ds, transitions)
+        transition, transition_warnings = read_transitions(
+            transitions, impact["liquid"], impact["grain"], impact["D"]
+        )
         warnings += transition_warnings
-    ds.attrs.update(
+    return Checked(
+        impact,
+        transition,
         {
             "title": str(meta.get("title", impacts_path.stem)),
             "who": str(meta.get("who", "")),
@@ -384,54 +431,61 @@ def load_campaign(path) -> xr.Dataset:
             "laws_file": str(own_laws.resolve()) if own_laws else "",
             "ignored_columns": ", ".join(table.ignored),
             "warnings": json.dumps(warnings),
-        }
+        },
     )
-    return ds
 
 
-def observables(ds: xr.Dataset) -> list[str]:
-    """The observables a campaign measured: any of :data:`crater_infer.physics.OBSERVABLES`."""
-    found = [n for n in ph.sizes() if n in ds and np.isfinite(ds[n].values).any()]
-    if "morphology" in ds and (ds["morphology"].values != "").any():
+def _columns(campaign) -> tuple[dict, dict]:
+    """(columns by name, attributes) of a campaign Dataset or a :class:`Checked` one."""
+    if isinstance(campaign, Checked):
+        return campaign.impact | campaign.transition, campaign.attrs
+    return {k: v.values for k, v in campaign.variables.items()}, campaign.attrs
+
+
+def observables(campaign) -> list[str]:
+    """The observables a campaign (its Dataset, or :class:`Checked`) measured: any of
+    :data:`crater_infer.physics.OBSERVABLES`."""
+    columns, _ = _columns(campaign)
+    found = [n for n in ph.sizes() if n in columns and np.isfinite(columns[n]).any()]
+    if "morphology" in columns and (columns["morphology"] != "").any():
         found.append("morphology")
-    if "Estar" in ds and ds.sizes.get("transition", 0):
+    if len(columns.get("Estar", ())):
         found.append("Estar")
     return found
 
 
-def summary(ds: xr.Dataset) -> str:
-    """A short text summary: impacts per liquid and grain, observables, E range."""
-    import pandas as pd
-
+def summary(campaign) -> str:
+    """A short text summary of a campaign (its Dataset, or :class:`Checked`): impacts per
+    liquid and grain, observables, E range."""
+    columns, attrs = _columns(campaign)
+    D, E = columns["D"], columns["E"]
     lines = [
-        f"{ds.attrs.get('title', '')}: {ds.sizes['impact']} impacts"
-        + (" (synthetic)" if ds.attrs.get("synthetic") else "")
+        f"{attrs.get('title', '')}: {len(D)} impacts"
+        + (" (synthetic)" if attrs.get("synthetic") else "")
     ]
-    counts = pd.Series(1, index=pd.MultiIndex.from_arrays([ds.liquid.values, ds.grain.values]))
-    for (liquid, grain), count in counts.groupby(level=[0, 1]).sum().items():
-        lines.append(f"  {liquid} on {grain}: {count}")
+    counts = Counter(zip(columns["liquid"].tolist(), columns["grain"].tolist(), strict=True))
+    lines += [f"  {liquid} on {grain}: {n}" for (liquid, grain), n in sorted(counts.items())]
     obs = []
-    for name in observables(ds):
+    for name in observables(campaign):
         if name == "morphology":
-            count = int((ds.morphology.values != "").sum())
+            count = int((columns["morphology"] != "").sum())
         elif name == "Estar":
-            count = ds.sizes["transition"]
+            count = len(columns["Estar"])
         else:
-            count = int(np.isfinite(ds[name].values).sum())
+            count = int(np.isfinite(columns[name]).sum())
         obs.append(f"{name} ({count})")
     lines.append("observables: " + (", ".join(obs) or "none"))
-    E = ds.E.values
     lines.append(
-        f"E from {E.min():.3g} J to {E.max():.3g} J; D from {ds.D.values.min() * 1e3:.3g}"
-        f" to {ds.D.values.max() * 1e3:.3g} mm"
+        f"E from {E.min():.3g} J to {E.max():.3g} J; D from {D.min() * 1e3:.3g}"
+        f" to {D.max() * 1e3:.3g} mm"
     )
-    if ds.attrs.get("ignored_columns"):
-        lines.append(f"ignored columns: {ds.attrs['ignored_columns']}")
-    lines += [f"WARNING: {w}" for w in json.loads(ds.attrs.get("warnings", "[]"))]
+    if attrs.get("ignored_columns"):
+        lines.append(f"ignored columns: {attrs['ignored_columns']}")
+    lines += [f"WARNING: {w}" for w in json.loads(attrs.get("warnings", "[]"))]
     return "\n".join(lines)
 
 
-def save_dataset(ds: xr.Dataset, path) -> None:
+def save_dataset(ds, path) -> None:
     """Write a campaign Dataset to NetCDF (atomically: a temporary file, then a rename)."""
     from ..io import atomic_path
 
@@ -439,7 +493,9 @@ def save_dataset(ds: xr.Dataset, path) -> None:
         ds.to_netcdf(tmp)
 
 
-def open_dataset(path) -> xr.Dataset:
+def open_dataset(path):
     """Read a campaign Dataset written by :func:`save_dataset`."""
+    import xarray as xr
+
     with xr.open_dataset(path) as ds:
         return ds.load()

@@ -3,15 +3,16 @@
 from pathlib import Path
 
 import numpy as np
-import xarray as xr
 
 from .schema import TRANSITION_COLUMNS, TRANSITION_D_TOLERANCE
 from .table import Problems, numeric, read_table, repeated_rows, require, texts
 
 
-def attach_transitions(ds: xr.Dataset, path: Path) -> tuple[xr.Dataset, list]:
-    """The campaign with its measured transitions, and warnings about them (repeated rows,
-    or one liquid, bed and drop size given E* values far apart)."""
+def read_transitions(path: Path, imp_l, imp_g, imp_D) -> tuple[dict, list]:
+    """The measured transitions of a campaign whose impacts are of liquids ``imp_l`` on
+    grains ``imp_g`` with drops ``imp_D`` [m], as columns on the ``transition`` dimension
+    (SI), and warnings about them (repeated rows, or one liquid, bed and drop size given
+    E* values far apart)."""
     problems = Problems(path)
     table = read_table(path, TRANSITION_COLUMNS, problems)
     problems.raise_if_any()
@@ -24,7 +25,6 @@ def attach_transitions(ds: xr.Dataset, path: Path) -> tuple[xr.Dataset, list]:
     problems.raise_if_any()
     num = numeric(table, TRANSITION_COLUMNS, problems)
     liquids, grains = texts(table, "liquid"), texts(table, "grain")
-    imp_l, imp_g, imp_D = ds.liquid.values, ds.grain.values, ds.D.values
     for i, row in enumerate(table.rows):
         if not np.isfinite(num["D"][i]) or not np.isfinite(num["Estar"][i]):
             if table.columns["D"][i] is None or table.columns["Estar"][i] is None:
@@ -54,15 +54,15 @@ def attach_transitions(ds: xr.Dataset, path: Path) -> tuple[xr.Dataset, list]:
             )
     problems.raise_if_any()
     warnings = _disagreements(path, table, num, liquids, grains)
-    ds = ds.assign_coords(
-        transition_liquid=("transition", liquids.astype(str)),
-        transition_grain=("transition", grains.astype(str)),
-    )
-    ds["transition_D"] = ("transition", num["D"], {"units": "m"})
-    ds["Estar"] = ("transition", num["Estar"], {"units": "J"})
+    columns = {
+        "transition_liquid": liquids.astype(str),
+        "transition_grain": grains.astype(str),
+        "transition_D": num["D"],
+        "Estar": num["Estar"],
+    }
     if "Estar_err" in num:
-        ds["Estar_err"] = ("transition", num["Estar_err"], {"units": "J"})
-    return ds, warnings
+        columns["Estar_err"] = num["Estar_err"]
+    return columns, warnings
 
 
 SPREAD = 1.5  # E* of one liquid, bed and drop size further apart than this ratio: warned

@@ -15,13 +15,6 @@ from .diameter import (
     prefactor_sh_derived,
 )
 from .impact import Impact
-from .jamming import (
-    JammingSolution,
-    imbibed_volume,
-    jamming_energy,
-    jamming_ratio,
-    log_imbibed_volume,
-)
 from .kinematics import (
     G,
     drop_mass,
@@ -110,3 +103,19 @@ __all__ = [
     "velocity_from_height",
     "weber",
 ]
+
+_JAMMING = (
+    "JammingSolution",
+    "imbibed_volume",
+    "jamming_energy",
+    "jamming_ratio",
+    "log_imbibed_volume",
+)  # the E* solver: JAX's, imported when first asked for
+
+
+def __getattr__(name):
+    if name in _JAMMING:
+        from . import jamming
+
+        return getattr(jamming, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,8 +1,6 @@
 """Crater depth and the energy conversion coefficient."""
 
-import jax.numpy as jnp
-
-from ._arrays import f64
+from ._arrays import f64, jnp
 
 
 def crater_depth(Dc, alpha):

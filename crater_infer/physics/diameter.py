@@ -4,9 +4,7 @@ Power laws live in log space, so every law is finite and differentiable over the
 whole range from drop impacts (1e-7 J) to asteroid strikes (1e15 J).
 """
 
-import jax.numpy as jnp
-
-from ._arrays import f64
+from ._arrays import f64, jnp
 from .kinematics import G, log_pi_group, velocity_from_energy, weber
 
 A_LAAN = 1.24  # fitted constant of the Laan et al. (2014) spreading interpolation

@@ -2,9 +2,7 @@
 
 from typing import NamedTuple
 
-import jax.numpy as jnp
-
-from ._arrays import f64
+from ._arrays import f64, jnp
 
 
 class Impact(NamedTuple):

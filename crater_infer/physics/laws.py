@@ -20,11 +20,10 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
-import jax.numpy as jnp
-
 from ..errors import InputError
 from ..sampling import COMPARED, PLANNED, REPORTED  # noqa: F401  (the laws each command weighs)
 from . import diameter as _d
+from ._arrays import jnp
 from .impact import Impact
 
 SHIPPED = "crater_infer"  # the origin of the package's own laws

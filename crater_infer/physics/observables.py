@@ -13,10 +13,8 @@ fits it.
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-import jax.numpy as jnp
-
+from ._arrays import jnp
 from .impact import Impact
-from .jamming import jamming_energy
 from .laws import SHIPPED as PACKAGE
 from .laws import Law
 from .residue import MARBLE_WIDTH, log_residue_diameter_from_log
@@ -197,6 +195,8 @@ def log_observables(law: Law, params, x: Impact, need=None, width=MARBLE_WIDTH, 
 
 def log_transition_energy(law: Law, params, config: Impact):
     """(log E* [log J], ok) at configurations ``config`` (D and the material properties)."""
+    from .jamming import jamming_energy  # JAX's root finder, imported with the first solve
+
     sol = jamming_energy(
         law, {n: params[n] for n in law.params}, config, params["A"], params["phi_c"]
     )

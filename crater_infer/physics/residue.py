@@ -1,9 +1,6 @@
 """The granular residue left by a liquid marble (seed paper, Eq. 3)."""
 
-import jax
-import jax.numpy as jnp
-
-from ._arrays import f64
+from ._arrays import f64, jax, jnp
 from .kinematics import G
 
 MARBLE_WIDTH = 0.5  # default crossover width, in units of ln(D_m kappa)
