@@ -11,7 +11,7 @@ import numpy as np
 from jax.flatten_util import ravel_pytree
 
 from .. import physics as ph
-from ..models import prior_centre
+from ..models import distribution, prior_centre
 from .ahead import Program, signature
 
 ROWS = 1000  # draws per call of the batched functions: one compiled size for any budget
@@ -255,8 +255,17 @@ def model_transforms(problem) -> Transforms:
     return info
 
 
+def unconstrained(prior, value):
+    """``value`` of a site in unconstrained space: a parameter's by the bijection onto its
+    prior's support; a standard-normal latent's (``prior`` None) is its own."""
+    from numpyro.distributions.transforms import biject_to
+
+    value = jnp.asarray(value)
+    return value if prior is None else biject_to(distribution(prior).support).inv(value)
+
+
 def _build_transforms(problem) -> Transforms:
-    from numpyro.infer.util import constrain_fn, potential_energy, unconstrain_fn
+    from numpyro.infer.util import constrain_fn, potential_energy
 
     model = problem.model
     init = {
@@ -270,9 +279,11 @@ def _build_transforms(problem) -> Transforms:
         init["h_z"] = np.zeros(problem.data.eiv.idx.shape[0])
     if problem.spec.eiv and problem.data.eiv.D_idx.shape[0]:
         init["D_z"] = np.zeros(problem.data.eiv.D_idx.shape[0])
-    z = jax.jit(lambda v, d, o: unconstrain_fn(model, (d,), {"obs": o}, v))(
-        init, problem.data, problem.obs
-    )
+    # each site's unconstrained start, by the bijection NumPyro's unconstrain_fn would use
+    # (that of its support), without tracing the model and its likelihood to find them
+    # (compiled, as unconstrain_fn was: the same bits as XLA rounds them, 20 ms)
+    priors = {n: problem.priors.get(n) for n in init}
+    z = jax.jit(lambda v: {n: unconstrained(priors[n], x) for n, x in v.items()})(init)
     potential = jax.jit(lambda u, d, o: potential_energy(model, (d,), {"obs": o}, u))
     post = jax.jit(
         lambda u, d, o: constrain_fn(model, (d,), {"obs": o}, u, return_deterministic=True)
