@@ -168,10 +168,26 @@ sh, every observable; an idle 2-core machine; cold, in one process):
   ArviZ's summary 0.1 s; in the two workers 0.9 s (median), the two processes sharing two
   cores. What would move it: fewer draws per simulation (the ranks need 99), or the
   workers' NUTS programs batched over simulations.
-- The set-up is uv's install and the bytecode of about 6,300 modules (compiling them takes
-  most of it: the install without bytecode took 4.1 s); the venv is made without pip
-  (ensurepip cost 5.5 s). Compiling at first import instead would cost every command 3-4 s
-  where PYTHONDONTWRITEBYTECODE is set (as on these machines)."""
+- The set-up (measured at a819783 on a slow day of this machine, empty HOME): fetching uv
+  with the interpreter's pip 3.2 s, uv's install without bytecode 4.6 s, then the bytecode
+  of the 2,118 modules the commands import (`.ci/imported-modules.txt`, written by
+  `.ci/list-imports`) and of the package itself on both cores 8.9 s, where compiling all
+  6,300 installed modules made the set-up 35.1 s that day (17.9 s now). Compiling at first
+  import instead would cost every command 3-4 s where PYTHONDONTWRITEBYTECODE is set (as on
+  these machines); the ArviZ 1.x check reads its metadata (importing it took 3.4 s).
+- `validate` imports neither JAX, pandas nor xarray (measured at 479ed53: 2.2 s -> 0.85 s):
+  the physics layer imports JAX on first use, and a campaign is read and checked into
+  NumPy columns before it becomes a Dataset; what remains is Python, NumPy and pint
+  (0.35 s to import, 0.26 s to parse its definitions).
+- A second process of the zhao2015-design fit (measured at the final commit, warm, 8.3-9.3
+  s a process on that slow day): imports about 2.5 s (SciPy's statistics alone 2 s, pulled
+  in by NumPyro's diagnostics and ArviZ's LOO module), the fit 4.7-5.4 s (the campaign
+  read and its problem 0.7 s, the programs loaded 0.5 s, the mode 0.6-1.3 s, NUTS 1.7-2 s,
+  the DataTree and diagnostics 1 s), writing and printing the rest. The transforms of a
+  structure no longer trace the model and its E* solve to find each site's unconstrained
+  start (1.2 s -> 0.2 s): the bijection onto each prior's support gives it, to the bit.
+  3 s needs SciPy out of the imports (upstream: NumPyro's `diagnostics` and arviz-stats'
+  `loo` import `scipy.stats` and `scipy.fft` at module level) and NUTS in about 1 s."""
 
 
 def table(results) -> list[str]:
