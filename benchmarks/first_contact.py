@@ -179,7 +179,7 @@ sh, every observable; an idle 2-core machine; cold, in one process):
   the physics layer imports JAX on first use, and a campaign is read and checked into
   NumPy columns before it becomes a Dataset; what remains is Python, NumPy and pint
   (0.35 s to import, 0.26 s to parse its definitions).
-- A second process of the zhao2015-design fit (measured at the final commit, warm, 8.3-9.3
+- A second process of the zhao2015-design fit (measured at 6317538, warm, 8.2-9.3
   s a process on that slow day): imports about 2.5 s (SciPy's statistics alone 2 s, pulled
   in by NumPyro's diagnostics and ArviZ's LOO module), the fit 4.7-5.4 s (the campaign
   read and its problem 0.7 s, the programs loaded 0.5 s, the mode 0.6-1.3 s, NUTS 1.7-2 s,
