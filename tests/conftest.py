@@ -14,6 +14,8 @@ def pytest_configure(config):
     the user's), shared by the session's processes (the command-line tests' too)."""
     if "CRATER_INFER_TEST_CACHE" in os.environ:  # a folder kept between sessions, if asked
         folder = os.environ["CRATER_INFER_TEST_CACHE"]
+    elif "PYTEST_XDIST_WORKER" in os.environ:  # a worker process: its controller's folder
+        folder = os.environ["CRATER_INFER_JAX_CACHE"]
     else:
         folder = tempfile.mkdtemp(prefix="crater-infer-test-cache-")
         _CACHE.append(folder)

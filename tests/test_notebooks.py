@@ -77,13 +77,15 @@ def _run(path, monkeypatch, fast=True):
     return text
 
 
+DEFAULTS = [p for p in NOTEBOOKS if p.stem.startswith(("01", "04"))]
+# 01 and 04 run at the package's defaults, which checks all that a fast run would and more
+FAST = [p for p in NOTEBOOKS if p not in DEFAULTS]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+@pytest.mark.parametrize("path", FAST, ids=[p.stem for p in FAST])
 def test_notebook_runs(path, monkeypatch):
     _run(path, monkeypatch)
-
-
-DEFAULTS = [p for p in NOTEBOOKS if p.stem.startswith(("01", "04"))]
 
 
 @pytest.mark.slow
