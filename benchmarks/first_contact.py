@@ -35,6 +35,7 @@ README_START, README_END = (
     "<!-- first-contact table: written by benchmarks/first_contact.py -->",
     "<!-- /first-contact table -->",
 )
+SUITE = ("-q", "-n", "auto", "--dist", "worksteal")  # the README's test command, as .ci/run
 UNITS = {"compiled programs a cold fit leaves in the cache": ""}  # every other row: seconds
 
 
@@ -110,7 +111,7 @@ def main(out=HERE / "results" / "first_contact.json", keep=None, suite=False):
             home.mkdir()
             record(
                 "the whole test suite (.ci/run's pytest)",
-                _timed([str(clone / ".venv/bin/python"), "-m", "pytest", "-q"], clone, home)[0],
+                _timed([str(clone / ".venv/bin/python"), "-m", "pytest", *SUITE], clone, home)[0],
             )
         if keep is not None:  # the report, to look at
             Path(keep).mkdir(parents=True, exist_ok=True)
