@@ -159,6 +159,12 @@ sh, every observable; an idle 2-core machine; cold, in one process):
   deserialising and loading the programs, sampling 1.4 s and writing 1.5 s: 3 s needs
   NumPyro out of the warm path (its state types in the stored trees) and the write without
   Dask's check.
+- The test suite runs on every core (pytest-xdist, idle workers stealing tests, the session's
+  compiled-program cache shared): measured on 2 cores at 0acb254's tests, 8 min 48 s against
+  11 min 58 s serially the same hour (by file, `--dist loadfile`, 12 min 3 s: one file ran
+  alone at the end). Its 20 longest tests are 400 of the serial 720 s (the benchmark's
+  smoke run 41 s, the store's states 39 s, errors in variables 35 s, interval coverage
+  31 s, the notebooks 98 s); the other 480 tests take about 120 s.
 - `calibrate --n 200`: each simulation's true sizes and E* come from one compiled program
   (they were evaluated op by op, 0.4-2 s a simulation); its fits keep the draws alone (no
   log likelihood, predictive draws or residual checks, which the ranks never read), find
