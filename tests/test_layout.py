@@ -239,12 +239,12 @@ def test_one_word_for_the_observables_a_fit_uses(tmp_path):
 
 
 HEAVY = ("jax", "numpyro", "arviz", "arviz_base", "arviz_stats", "xarray", "pandas")
-_IMPORTED = """
+_IMPORTED = f"""
 import contextlib, io, sys
 from crater_infer.cli import main
 with contextlib.redirect_stdout(io.StringIO()):
     main(sys.argv[1:])
-print(" ".join(sorted({m.split(".")[0] for m in sys.modules} & set(sys.argv[0].split(",")))))
+print(" ".join(sorted({{m.split(".")[0] for m in sys.modules}} & {set(HEAVY)!r})))
 """
 
 
@@ -253,7 +253,7 @@ print(" ".join(sorted({m.split(".")[0] for m in sys.modules} & set(sys.argv[0].s
 )
 def test_help_and_validate_import_no_jax_xarray_pandas_or_arviz(argv):
     run = subprocess.run(
-        [sys.executable, "-c", _IMPORTED.replace("sys.argv[0]", repr(",".join(HEAVY))), *argv],
+        [sys.executable, "-c", _IMPORTED, *argv],
         capture_output=True,
         text=True,
         check=True,
@@ -262,6 +262,6 @@ def test_help_and_validate_import_no_jax_xarray_pandas_or_arviz(argv):
 
 
 def test_the_import_check_sees_an_import():
-    code = "import xarray\n" + _IMPORTED.replace("sys.argv[0]", repr(",".join(HEAVY)))
+    code = "import xarray\n" + _IMPORTED
     run = subprocess.run([sys.executable, "-c", code, "--help"], capture_output=True, text=True)
     assert run.stdout.split() == ["pandas", "xarray"], run.stdout

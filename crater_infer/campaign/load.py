@@ -445,7 +445,10 @@ def _columns(campaign) -> tuple[dict, dict]:
 def observables(campaign) -> list[str]:
     """The observables a campaign (its Dataset, or :class:`Checked`) measured: any of
     :data:`crater_infer.physics.OBSERVABLES`."""
-    columns, _ = _columns(campaign)
+    return _measured(_columns(campaign)[0])
+
+
+def _measured(columns) -> list[str]:
     found = [n for n in ph.sizes() if n in columns and np.isfinite(columns[n]).any()]
     if "morphology" in columns and (columns["morphology"] != "").any():
         found.append("morphology")
@@ -466,7 +469,7 @@ def summary(campaign) -> str:
     counts = Counter(zip(columns["liquid"].tolist(), columns["grain"].tolist(), strict=True))
     lines += [f"  {liquid} on {grain}: {n}" for (liquid, grain), n in sorted(counts.items())]
     obs = []
-    for name in observables(campaign):
+    for name in _measured(columns):
         if name == "morphology":
             count = int((columns["morphology"] != "").sum())
         elif name == "Estar":
