@@ -23,6 +23,7 @@ Writes ``benchmarks/RESULTS.md``, ``benchmarks/results/error_vs_runtime.json`` a
 """
 
 import argparse
+import contextlib
 import datetime
 import json
 import os
@@ -404,9 +405,24 @@ print(json.dumps({"n": int(ds.sizes["impact"]), "wall_s": wall, "runtime_s": f.r
 # ----- the driver ---------------------------------------------------------------------
 
 
+CACHE = None  # --cache: the spawned processes' compiled-program cache (default: empty ones)
+
+
+@contextlib.contextmanager
+def _cache_folder():
+    """The compiled-program cache of one spawned process: an empty folder of its own (what a
+    newcomer meets), or the one ``--cache`` named (a smoke run checks the driver, not
+    cold timings)."""
+    if CACHE is not None:
+        yield str(CACHE)
+        return
+    with tempfile.TemporaryDirectory() as cache:
+        yield cache
+
+
 def _spawn(worker, *args, env=None):
     """Run ``work_<worker>(*args)`` in a fresh process with empty caches; its JSON result."""
-    with tempfile.TemporaryDirectory() as cache:
+    with _cache_folder() as cache:
         env = {
             **os.environ,
             "CRATER_INFER_JAX_CACHE": cache,
@@ -522,7 +538,7 @@ def full(quick):
 def sizes(quick):
     out = []
     for n in [100] if quick else [100, 1000, 10000, 100000]:
-        with tempfile.TemporaryDirectory() as cache:
+        with _cache_folder() as cache:
             env = {**os.environ, "CRATER_INFER_JAX_CACHE": cache}
             p = subprocess.run(
                 [sys.executable, "-c", SIZE_FIT, str(n)],
@@ -628,13 +644,21 @@ def main(argv=None):
     )
     parser.add_argument("--only", default="conjugate,peers,full,sizes,overhead,stability")
     parser.add_argument("--render", type=Path, help="only rewrite RESULTS.md from this JSON")
+    parser.add_argument(
+        "--cache",
+        type=Path,
+        help="one compiled-program cache for every spawned process (a smoke run; the timings "
+        "are then not a newcomer's: by default each process starts with an empty one)",
+    )
     args = parser.parse_args(argv)
+    global CACHE
+    CACHE = args.cache
     if args.render:
         result = json.loads(args.render.read_text())
     else:
         sections = args.only.split(",")
         t0 = time.perf_counter()
-        result = {"machine": machine(), "quick": args.quick}
+        result = {"machine": machine(), "quick": args.quick, "shared_cache": CACHE is not None}
         for name in ("conjugate", "peers", "full", "sizes", "overhead", "stability"):
             if name in sections:
                 result[name] = globals()[name](args.quick)

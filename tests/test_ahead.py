@@ -113,23 +113,19 @@ def test_user_laws_are_not_kept_across_processes(tmp_path):
 def test_any_state_of_the_store_gives_the_draws_of_an_empty_one(tmp_path):
     campaign(tmp_path, keep=("Dc", "dc"), seed=2)
     folder = tmp_path / "c"
-    empty = _run(folder, tmp_path / "empty")
     draws = lambda r: (r["beta"], r["ppc"])  # noqa: E731
     cache = tmp_path / "cache"
-    # two processes on an empty store at once
-    both = [_run(folder, cache, wait=False) for _ in range(2)]
-    for p in both:
+    # two processes on an empty store at once: both succeed, with the same draws
+    both = []
+    for p in [_run(folder, cache, wait=False) for _ in range(2)]:
         out, err = p.communicate(timeout=600)
         assert p.returncode == 0, err
-        assert draws(json.loads(out.strip().splitlines()[-1])) == draws(empty)
+        both.append(json.loads(out.strip().splitlines()[-1]))
+    empty = both[0]
+    assert draws(both[1]) == draws(empty)
     # the steps program's export gone, the initialisation's kept (a kernel whose steps
     # needed its initialisation to have run in the same process crashed here)
-    files = empty["files"]
-    steps = [
-        Path(f.replace(str(tmp_path / "empty"), str(cache)))
-        for n, f in files.items()
-        if n.endswith("-steps")
-    ]
+    steps = [Path(f) for n, f in empty["files"].items() if n.endswith("-steps")]
     assert steps and all(p.exists() for p in steps)
     for p in steps:
         p.unlink()

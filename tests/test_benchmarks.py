@@ -1,6 +1,7 @@
 """The benchmark command runs end to end on a tiny budget (its full run is not a test)."""
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -14,6 +15,9 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_error_vs_runtime_smoke_run_writes_results_and_a_figure(tmp_path):
     cmd = [sys.executable, "-m", "benchmarks.error_vs_runtime", "--quick", "--out", str(tmp_path)]
     cmd += ["--only", "conjugate,peers,sizes,stability"]
+    # the spawned processes share the session's compiled programs: the driver is tested here,
+    # not a newcomer's cold timings
+    cmd += ["--cache", os.environ["CRATER_INFER_JAX_CACHE"]]
     subprocess.run(cmd, cwd=ROOT, check=True, capture_output=True, text=True)
     md = (tmp_path / "RESULTS.md").read_text()
     for heading in ("## Targets", "## Conjugate problems", "## Cost against campaign size"):

@@ -106,7 +106,8 @@ def test_intervals_cover_the_truth_at_the_expected_rate(tmp_path):
             ds, truth = campaign(
                 tmp_path, law=law, seed=100 + seed, keep=("Dc", "morphology"), name=f"{law}{seed}"
             )
-            result = fit(ds, law, chains=2, draws=500, warmup=300, seed=seed)
+            # the draws alone: no predictive draws or pointwise checks, which this test reads not
+            result = fit(ds, law, chains=2, draws=500, warmup=300, seed=seed, pointwise=False)
             values = {**truth["params"], **{k: truth["noise"][k] for k in truth["noise"]}}
             for name, p in result.parameters.items():
                 inside += p["hdi_low"] <= values[name] <= p["hdi_high"]
@@ -366,7 +367,7 @@ def test_errors_in_variables_takes_drop_sizes_from_imaging_errors(tmp_path):
     assert np.allclose(ds.D_err.values / ds.D.values, 0.05)
     plain = fit(ds, "sh", method="laplace", draws=300)
     assert plain.parameters["sigma_Dc"]["hdi_low"] > 0.05
-    result = fit(ds, "sh", eiv=True, chains=2, draws=500, warmup=300)
+    result = fit(ds, "sh", eiv=True, chains=2, draws=500, warmup=300, pointwise=False)
     s = result.parameters["sigma_Dc"]
     assert s["hdi_low"] <= 0.05 <= s["hdi_high"]
     assert result.parameters["beta"]["hdi_low"] <= 0.17 <= result.parameters["beta"]["hdi_high"]

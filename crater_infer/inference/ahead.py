@@ -34,6 +34,10 @@ FORMAT = 2  # of the files in the store
 
 MAGIC = b"crater-infer export 2\n"  # then the SHA-256 of the rest, then the rest
 TRUSTED = ("crater_infer.", "numpyro.")  # whose NamedTuples a stored tree may name
+# LLVM's optimisation level 1 in place of XLA's default 2: measured on zhao2015-design's
+# NUTS steps program, 10-15% less compiling, the same draws and the same warm sampling
+# speed (level 0 compiles in 40% less but samples 7 times slower); benchmarks.compile_options
+COMPILER_OPTIONS = {"xla_backend_optimization_level": 1}
 
 
 @functools.cache
@@ -101,7 +105,7 @@ class Program:
     def _compile(self):
         t = time.thread_time()
         try:
-            return self._lowered.compile()
+            return self._lowered.compile(compiler_options=COMPILER_OPTIONS)
         finally:
             self.compile_s = time.thread_time() - t
 
