@@ -25,7 +25,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 LEVELS = (2, 1, 0)
-REPEATS = 2
+REPEATS = 3
 CAMPAIGN = ROOT / "data" / "zhao2015-design"
 
 CHILD = r"""
@@ -110,6 +110,25 @@ def write_section(results, path=HERE / "RESULTS.md"):
                 f"{median('xla_compile_s'):.1f} s | {median('steps_compile_cpu_s'):.1f} s | "
                 f"{warm:.2f} ms | {', '.join(betas)} |"
             )
+
+    def ratio(label, level, key):
+        runs = results["cases"][label]
+        if key == "sampling_ms_per_iteration":
+            pick = lambda lv: statistics.median(  # noqa: E731
+                x for r in runs[lv] for x in r[key]
+            )
+        else:
+            pick = lambda lv: statistics.median(r[key] for r in runs[lv])  # noqa: E731
+        return pick(level) / pick("2")
+
+    found = [
+        f"{label}: level 1 compiles {100 * (1 - ratio(label, '1', 'xla_compile_s')):.0f}% "
+        f"less than level 2, its warm sampling taking "
+        f"{ratio(label, '1', 'sampling_ms_per_iteration'):.2f} times as long; level 0 compiles "
+        f"{100 * (1 - ratio(label, '0', 'xla_compile_s')):.0f}% less and samples "
+        f"{ratio(label, '0', 'sampling_ms_per_iteration'):.1f} times slower"
+        for label in results["cases"]
+    ]
     section = "\n".join(
         [
             START,
@@ -125,6 +144,8 @@ def write_section(results, path=HERE / "RESULTS.md"):
             "(its thread) | warm sampling per iteration | posterior mean of beta |",
             "|---|---|---|---|---|---|---|",
             *rows,
+            "",
+            "Medians against level 2: " + "; ".join(found) + ".",
             END,
         ]
     )

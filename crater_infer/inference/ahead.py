@@ -34,9 +34,9 @@ FORMAT = 2  # of the files in the store
 
 MAGIC = b"crater-infer export 2\n"  # then the SHA-256 of the rest, then the rest
 TRUSTED = ("crater_infer.", "numpyro.")  # whose NamedTuples a stored tree may name
-# LLVM's optimisation level 1 in place of XLA's default 2: measured on zhao2015-design's
-# NUTS steps program, 10-15% less compiling, the same draws and the same warm sampling
-# speed (level 0 compiles in 40% less but samples 7 times slower); benchmarks.compile_options
+# LLVM's optimisation level 1 in place of XLA's default 2: a cold fit of zhao2015-design
+# compiles 5-10% less, to the same draws at the same warm speed (level 0 compiles a third
+# less but samples 6 times slower); benchmarks.compile_options
 COMPILER_OPTIONS = {"xla_backend_optimization_level": 1}
 
 
