@@ -307,3 +307,16 @@ def test_a_whole_column_in_the_wrong_unit_is_one_problem_not_one_a_row(tmp_path)
     assert text.count("\n") == 0  # one line
     assert "rows 2 to 41, column 'D': 40 values from 2 to 5.9 m" in text
     assert "write its header as 'D [mm]'" in text
+
+
+def test_the_unit_memo_is_pints_answer_and_other_units_are_pints_to_read():
+    from crater_infer.campaign import units
+    from crater_infer.campaign.unit_table import FACTORS
+
+    assert len(FACTORS) > 30
+    for (unit, kind), factor in FACTORS.items():
+        assert factor == units.pint_factor(unit, kind, "unit"), (unit, kind)
+    assert ("furlong", "length") not in FACTORS
+    assert units.unit_factor("furlong", "length", "unit") == pytest.approx(201.168)
+    with pytest.raises(InputError, match="not a unit of length"):
+        units.unit_factor("mPa s", "length", "unit")

@@ -238,7 +238,7 @@ def test_one_word_for_the_observables_a_fit_uses(tmp_path):
     assert (defaults["chains"], defaults["draws"]) == (args.chains, args.draws)
 
 
-HEAVY = ("jax", "numpyro", "arviz", "arviz_base", "arviz_stats", "xarray", "pandas")
+HEAVY = ("jax", "numpyro", "arviz", "arviz_base", "arviz_stats", "xarray", "pandas", "pint")
 _IMPORTED = f"""
 import contextlib, io, sys
 from crater_infer.cli import main
@@ -251,7 +251,7 @@ print(" ".join(sorted({{m.split(".")[0] for m in sys.modules}} & {set(HEAVY)!r})
 @pytest.mark.parametrize(
     "argv", [["--help"], ["validate", str(DATA / "examples" / "my-campaign.csv")]]
 )
-def test_help_and_validate_import_no_jax_xarray_pandas_or_arviz(argv):
+def test_help_and_validate_import_no_jax_xarray_pandas_arviz_or_pint(argv):
     run = subprocess.run(
         [sys.executable, "-c", _IMPORTED, *argv],
         capture_output=True,

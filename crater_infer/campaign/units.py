@@ -7,10 +7,12 @@ from functools import lru_cache
 from ..errors import InputError, excerpt
 
 
-def _import_pint():
-    """pint, imported with Dask hidden: pint imports Dask (0.4 s) only to wrap Dask arrays
-    in quantities, which the package never does; a process that uses Dask imports it
-    itself, before or after (a ``None`` in ``sys.modules`` reads as "not installed")."""
+@lru_cache(maxsize=1)
+def _pint():
+    """pint, imported on first use with Dask hidden: pint imports Dask (0.4 s) only to
+    wrap Dask arrays in quantities, which the package never does; a process that uses Dask
+    imports it itself, before or after (a ``None`` in ``sys.modules`` reads as "not
+    installed")."""
     if "pint" in sys.modules or "dask" in sys.modules:
         import pint
 
@@ -21,9 +23,6 @@ def _import_pint():
     finally:
         del sys.modules["dask"]
     return pint
-
-
-pint = _import_pint()
 
 
 DIMENSIONS = {
@@ -57,14 +56,14 @@ def add_kind(kind: str, unit: str) -> str:
 
 
 @lru_cache(maxsize=1)
-def registry() -> pint.UnitRegistry:
+def registry():
     """The package's pint registry (``um`` and ``µm`` both mean micrometre).
 
     pint's disk cache of parsed definitions is left off: it unpickles its files, and a
     damaged one broke every later run. Parsing the definitions takes about 0.15 s, once
     per process, and only where a unit is read.
     """
-    return pint.UnitRegistry(cache_folder=None)
+    return _pint().UnitRegistry(cache_folder=None)
 
 
 def _check_dimension(q, kind: str, what: str):
@@ -84,7 +83,20 @@ def _quantity(unit: str, what: str):
 
 
 def unit_factor(unit: str, kind: str, what: str) -> float:
-    """The factor that converts a value in ``unit`` to SI for a quantity of ``kind``."""
+    """The factor that converts a value in ``unit`` to SI for a quantity of ``kind``.
+
+    The units campaigns commonly use (``mm``, ``mPa s``, ...) come from a memo of pint's
+    answers (``unit_table.py``), which spares a process pint's import and registry (about
+    0.5 s); any other unit is pint's to read.
+    """
+    from .unit_table import FACTORS
+
+    factor = FACTORS.get((unit, kind))
+    return factor if factor is not None else pint_factor(unit, kind, what)
+
+
+def pint_factor(unit: str, kind: str, what: str) -> float:
+    """pint's factor that converts a value in ``unit`` to SI for a quantity of ``kind``."""
     q = _quantity(unit, what)
     _check_dimension(q, kind, what)
     return _clean(float(q.to(SI_UNITS[kind] or registry().dimensionless).magnitude))
