@@ -11,6 +11,7 @@ running: the scheduler runs it again elsewhere, and the result says which tasks 
 """
 
 import contextlib
+import importlib
 import json
 import logging
 import os
@@ -114,8 +115,22 @@ def _close_quietly(cluster) -> None:
         cluster.close(timeout=10)
 
 
+def _import(names) -> None:
+    """Import these modules (a worker's first task, while this process runs its own)."""
+    for name in names:
+        importlib.import_module(name)
+
+
 def run_batch(
-    fn, tasks, *, workers=0, scheduler=None, progress=False, desc="fits", here_first=False
+    fn,
+    tasks,
+    *,
+    workers=0,
+    scheduler=None,
+    progress=False,
+    desc="fits",
+    here_first=False,
+    imports=(),
 ) -> Batch:
     """Run ``fn(task)`` for every task; see the module's description.
 
@@ -123,7 +138,8 @@ def run_batch(
     address of a running Dask scheduler (its workers need crater_infer installed).
     ``here_first`` runs the first task in this process before the local workers start on
     the rest: they share this machine's compiled-program cache, so its programs are
-    compiled once (with every core), not by each worker side by side.
+    compiled once (with every core), not by each worker side by side; meanwhile each local
+    worker imports ``fn``'s module and ``imports`` (what the tasks import as they run).
     Interrupted (Ctrl-C), it returns what had finished (``interrupted`` set).
     """
     check_cluster(workers, scheduler)
@@ -146,7 +162,12 @@ def run_batch(
         bar = stack.enter_context(_bar(progress, len(tasks), desc))
         client = _client(stack, workers, scheduler)
         n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
-        first = []
+        first, warming = [], []  # (futures kept: a forgotten one is cancelled)
+        if ahead:  # the workers import while the first task runs here
+            names = (fn.__module__, *imports)
+            for w in client.scheduler_info(n_workers=-1)["workers"]:
+                only = {"workers": [w], "allow_other_workers": False}
+                warming.append(client.submit(_import, names, pure=False, **only))
         try:
             first = [fn(t) for t in tasks[:ahead]]
         except KeyboardInterrupt:

@@ -416,6 +416,7 @@ def calibrate(
         progress=progress,
         desc="SBC",
         here_first=True,
+        imports=("crater_infer.inference", "crater_infer.campaign.simulate", "arviz_stats"),
     )
     wall = time.perf_counter() - t0
     rows = [r for task in batch.results if task is not None for r in task]
