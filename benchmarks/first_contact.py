@@ -129,72 +129,69 @@ def main(out=HERE / "results" / "first_contact.json", keep=None, suite=False):
     return results
 
 
-WHY = """What was built, what remains and what would move it (measured on zhao2015-design,
-sh, every observable; an idle 2-core machine; cold, in one process):
+WHY = """What was built, what remains and what would move it (zhao2015-design, sh, every
+observable, 2 cores; this machine's speed moves by a factor of about 1.4 within hours,
+so each figure names where it was measured):
 
-- A cold fit compiles three programs: NUTS's steps (7.6 CPU-s, 6.2 s alone), its
-  initialisation (0.2 CPU-s: given the starting potential and gradient, it holds no
-  gradient) and the forward program (about 2 CPU-s, 1.4 s alone). The mode finder (value,
-  gradient and Hessian compiled in one loop: 7.5-10.5 CPU-s) is gone: Newton runs in NumPy
-  on central differences of the forward program's log posterior (1 + 2d + 2d^2 points a
-  step, one call; the mode within 1e-7 sd and the covariance within 1e-6 of the compiled
-  Hessian's); so are the constraining program (NumPy) and the Laplace and starting draws'
-  small programs (NumPy's generator). Past 21 parameters a gradient program (4.9 CPU-s)
-  gives the differences instead. A fit no longer imports matplotlib (ArviZ's parts
-  imported alone), and its statistics' imports run while the programs compile.
-- Where a cold fit's 13.3 s go (in-process 13.9 s): imports 2.4 s; tracing and exporting
-  NUTS's steps 1.5 s; their compile 7.1 s with the forward program compiling beside it
-  (both cores busy); sampling 1.4 s; the DataTree, diagnostics and NetCDF 1.5 s (Dask's
-  scheduler check inside xarray's writer imports `distributed`, 0.4 s).
-- A law's curves at posterior draws (predictions, the paper's figures, the report's E*
-  table, designs) are one program per law over (draw, impact) pairs in blocks of 8192,
-  kept across processes, instead of a jit per figure and shape: `report --demo` 106 s ->
-  72 s cold.
-- What remains: a warm `report --demo` (44.5 s) is the comparison's fits, PSIS-LOO refits
-  and bridge sampling (about 19.5 s) and the figures (about 25 s: matplotlib's text layout
-  and PNG writing of the many-panel figures 2-2.3 s each, LOO-PIT and Pareto-k 1.5-1.7 s,
-  the predictive checks 1 s each); meeting 20 s needs the figures drawn side by side (a
-  process pool) or with fewer artists, and the comparison's refits batched. A second
-  process (6.1 s) is imports (JAX, NumPyro, xarray, ArviZ's statistics: about 3 s),
-  deserialising and loading the programs, sampling 1.4 s and writing 1.5 s: 3 s needs
-  NumPyro out of the warm path (its state types in the stored trees) and the write without
-  Dask's check.
-- The test suite runs on every core (pytest-xdist, idle workers stealing tests, the session's
-  compiled-program cache shared): measured on 2 cores at 0acb254's tests, 8 min 48 s against
-  11 min 58 s serially the same hour (by file, `--dist loadfile`, 12 min 3 s: one file ran
-  alone at the end). Its 20 longest tests are 400 of the serial 720 s (the benchmark's
-  smoke run 41 s, the store's states 39 s, errors in variables 35 s, interval coverage
-  31 s, the notebooks 98 s); the other 480 tests take about 120 s.
-- `calibrate --n 200`: each simulation's true sizes and E* come from one compiled program
-  (they were evaluated op by op, 0.4-2 s a simulation); its fits keep the draws alone (no
-  log likelihood, predictive draws or residual checks, which the ranks never read), find
-  their modes from the compiled gradient (0.1 s a mode against 0.4 s from values) and take
-  the campaign's data already on the device; the first simulation runs in the main
-  process, so the two workers load its programs instead of each compiling them. Measured
-  in-process at f6cdd54 (warm): 0.66-0.8 s a simulation, of which NUTS 0.4-0.5 s and
-  ArviZ's summary 0.1 s; in the two workers 0.9 s (median), the two processes sharing two
-  cores. What would move it: fewer draws per simulation (the ranks need 99), or the
-  workers' NUTS programs batched over simulations.
-- The set-up (measured at a819783 on a slow day of this machine, empty HOME): fetching uv
-  with the interpreter's pip 3.2 s, uv's install without bytecode 4.6 s, then the bytecode
-  of the 2,118 modules the commands import (`.ci/imported-modules.txt`, written by
-  `.ci/list-imports`) and of the package itself on both cores 8.9 s, where compiling all
-  6,300 installed modules made the set-up 35.1 s that day (17.9 s now). Compiling at first
-  import instead would cost every command 3-4 s where PYTHONDONTWRITEBYTECODE is set (as on
-  these machines); the ArviZ 1.x check reads its metadata (importing it took 3.4 s).
-- `validate` imports neither JAX, pandas nor xarray (measured at 479ed53: 2.2 s -> 0.85 s):
-  the physics layer imports JAX on first use, and a campaign is read and checked into
-  NumPy columns before it becomes a Dataset; what remains is Python, NumPy and pint
-  (0.35 s to import, 0.26 s to parse its definitions).
-- A second process of the zhao2015-design fit (measured at 6317538, warm, 8.2-9.3
-  s a process on that slow day): imports about 2.5 s (SciPy's statistics alone 2 s, pulled
-  in by NumPyro's diagnostics and ArviZ's LOO module), the fit 4.7-5.4 s (the campaign
-  read and its problem 0.7 s, the programs loaded 0.5 s, the mode 0.6-1.3 s, NUTS 1.7-2 s,
-  the DataTree and diagnostics 1 s), writing and printing the rest. The transforms of a
-  structure no longer trace the model and its E* solve to find each site's unconstrained
-  start (1.2 s -> 0.2 s): the bijection onto each prior's support gives it, to the bit.
-  3 s needs SciPy out of the imports (upstream: NumPyro's `diagnostics` and arviz-stats'
-  `loo` import `scipy.stats` and `scipy.fft` at module level) and NUTS in about 1 s."""
+- A cold fit compiles three programs, each measured compiling alone at 7771c4b (LLVM's
+  optimisation level 1, the package's: `benchmarks.compile_options`, 5-10% less
+  compiling than level 2 at the same draws and warm speed; level 0 compiles a third less
+  but samples 6 times slower): NUTS's steps 6.6-6.9 s (8.7-8.9 CPU-s), the forward
+  program 1.6-1.7 s (2.7-3.0 CPU-s), NUTS's initialisation 0.7 s (1.1 CPU-s: given the
+  starting potential and gradient, it holds no gradient). There is no mode program:
+  Newton runs in NumPy on central differences of the forward program's log posterior;
+  constraining, Laplace and starting draws are NumPy; bridge sampling and PSIS-LOO's
+  refits use the same forward and steps programs. NUTS kernels measured on the same
+  potential (`benchmarks.kernels`: NumPyro's pure pieces, BlackJAX) compile within 10% of
+  the package's.
+- Where a cold fit goes (13.3-21 s by the hour): imports about 2.5 s; tracing and
+  exporting NUTS's steps about 1.5 s; their compile (above, the critical path, the forward
+  program compiling beside it); sampling 1.5-2 s; the DataTree, diagnostics and NetCDF
+  about 1.5 s. 15 s in every hour needs a smaller steps program: its potential (the E*
+  solve inside every leapfrog step) is most of it.
+- One steps program over the compared laws (`benchmarks.law_switch`, the law an index,
+  `lax.switch`) compiles in 0.71 times the three per-law programs' time but samples
+  1.17-1.32 times slower a draw: the package keeps one program per law.
+- A warm `report --demo` (53 s at db947be, a slow hour): its three fits 12.5 s (NUTS
+  sampling 2.2-2.6 ms an iteration of the four chains, 1,200 iterations at most, the E*
+  solve in every leapfrog step), the comparison 6.9 s (PSIS-LOO refits, bridge sampling),
+  the 16 figures 30 s (matplotlib: drawing 12.5 s and writing the PNGs 17.4 s; the three
+  15-panel figures 3.1-3.8 s each to write, their constrained layout and log-axis ticks
+  most of it), imports and the page the rest. The fits and the comparison alone take
+  19.4 s of the 20 s target: meeting it needs fewer draws or faster NUTS steps, and the
+  figures off the critical path.
+- The posterior summary is ArviZ's array statistics on one stacked (element, chain, draw)
+  array (the same numbers to the bit): 40 ms against 120-250 ms a fit through xarray.
+- The test suite runs on every core (pytest-xdist, idle workers stealing tests, the
+  session's compiled-program cache shared with the processes the tests start: the
+  benchmark's smoke run's too, `--cache`); the store-states test takes its two racing
+  processes as the reference (one cold process fewer).
+- `calibrate --n 200`: each simulation's true sizes and E* from one compiled program; its
+  fits keep the draws alone, find their modes from the compiled gradient and take the
+  campaign's data already on the device; the first simulation runs in the main process
+  (its programs compiled once, with every core) while each worker imports what the
+  simulations need (`calibrate --n 20`: about 1 s less). Measured in-process at db947be:
+  0.62-0.65 s a simulation (NUTS 0.40 s, the mode 0.08 s, set-up, DataTree and
+  diagnostics 0.1 s), the same in two processes side by side; in the two Dask workers
+  0.55-0.94 s by the hour (Dask's worker profiler, GIL monitor and malloc trimming turned
+  off measured no difference). What would move it: fewer draws a simulation (the ranks
+  need 99), which changes what the calibration tests.
+- The set-up: fetching uv with the interpreter's pip, uv's install without bytecode, then
+  the bytecode of the 2,118 modules the commands import (`.ci/imported-modules.txt`,
+  written by `.ci/list-imports`) and of the package itself, on both cores.
+- `validate` imports neither JAX, pandas, xarray nor pint: the physics layer imports JAX
+  on first use, a campaign is read and checked into NumPy columns before it becomes a
+  Dataset, and the units campaigns commonly use come from a memo of pint's answers
+  (`campaign/unit_table.py`, every entry held to pint's by a test; any other unit is
+  pint's to read): pint's import and registry (about 0.5 s) are spared every command that
+  reads such a campaign.
+- A second process of the zhao2015-design fit (5.0-5.3 s in-process at 7771c4b): the
+  campaign and its problem 0.35 s, the mode 1.5 s (most of it waiting for the stored
+  programs to load: JAX's cache gives the steps program in 0.35-0.42 s), NUTS 1.5 s, the
+  DataTree 0.35 s, diagnostics and checks 1.4 s (power-scaling sensitivity 0.34 s);
+  besides, imports about 2.5 s (SciPy's statistics 2 s, imported at module level by
+  NumPyro's `diagnostics` and arviz-stats' `loo`). Imports and NUTS alone exceed the 3 s
+  target: it needs SciPy out of those imports (upstream) and NUTS in about 1 s."""
 
 
 def table(results) -> list[str]:
