@@ -16,11 +16,11 @@ within the hour weighs on every level alike.
 """
 
 import json
-import os
 import statistics
-import subprocess
 import sys
 from pathlib import Path
+
+from benchmarks.processes import run_child
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -64,16 +64,7 @@ print(json.dumps({
 
 
 def run_one(level, blocks=""):
-    env = {**os.environ, "CRATER_INFER_JAX_CACHE": "off"}
-    out = subprocess.run(
-        [sys.executable, "-c", CHILD, str(level), str(CAMPAIGN), blocks],
-        capture_output=True,
-        text=True,
-        env=env,
-        cwd=ROOT,
-        check=True,
-    )
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return run_child(CHILD, level, CAMPAIGN, blocks)
 
 
 def main(out=HERE / "results" / "compile_options.json"):

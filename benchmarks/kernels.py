@@ -23,10 +23,10 @@ The other two take every setting as an argument or state.
 """
 
 import json
-import os
-import subprocess
 import sys
 from pathlib import Path
+
+from benchmarks.processes import run_child
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -82,16 +82,7 @@ print(json.dumps({
 
 
 def run_one(kernel, campaign, blocks=""):
-    env = {**os.environ, "CRATER_INFER_JAX_CACHE": "off"}
-    out = subprocess.run(
-        [sys.executable, "-c", CHILD, kernel, str(campaign), blocks],
-        capture_output=True,
-        text=True,
-        env=env,
-        cwd=ROOT,
-        check=True,
-    )
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return run_child(CHILD, kernel, campaign, blocks)
 
 
 def main(out=HERE / "results" / "kernels.json"):

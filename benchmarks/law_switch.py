@@ -17,10 +17,10 @@ built on each potential; for each arm, in a fresh process with the caches off:
 """
 
 import json
-import os
-import subprocess
 import sys
 from pathlib import Path
+
+from benchmarks.processes import run_child
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -119,17 +119,7 @@ print(json.dumps(out))
 
 
 def run_one(arm):
-    env = {**os.environ, "CRATER_INFER_JAX_CACHE": "off"}
-    out = subprocess.run(
-        [sys.executable, "-c", CHILD, arm, str(CAMPAIGN), ",".join(LAWS)],
-        capture_output=True,
-        text=True,
-        env=env,
-        cwd=ROOT,
-    )
-    if out.returncode:
-        raise RuntimeError(out.stderr[-3000:])
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return run_child(CHILD, arm, CAMPAIGN, ",".join(LAWS))
 
 
 REPEATS = 2
