@@ -40,3 +40,9 @@ def dc_fit(tmp_path_factory):
     result = fit(tmp / "c", "sh", method="laplace", draws=1000)
     result.save(tmp / "sh.nc")
     return tmp / "c", result, tmp / "sh.nc"
+
+
+def pytest_collection_modifyitems(config, items):
+    """The slow tests first (stable: each group keeps its order), so that the workers of a
+    pytest-xdist session end on short tests and finish together, not one long test last."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
