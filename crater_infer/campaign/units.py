@@ -5,6 +5,7 @@ import sys
 from functools import lru_cache
 
 from ..errors import InputError, excerpt
+from .unit_table import FACTORS
 
 
 @lru_cache(maxsize=1)
@@ -89,8 +90,6 @@ def unit_factor(unit: str, kind: str, what: str) -> float:
     answers (``unit_table.py``), which spares a process pint's import and registry (about
     0.5 s); any other unit is pint's to read.
     """
-    from .unit_table import FACTORS
-
     factor = FACTORS.get((unit, kind))
     return factor if factor is not None else pint_factor(unit, kind, what)
 

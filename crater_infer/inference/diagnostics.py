@@ -22,7 +22,7 @@ def summarise(dt, names) -> dict:
 
     ArviZ's statistics (those of ``arviz_stats.summary``, the same numbers), computed on one
     (element, chain, draw) array of every element in place of variable by variable through
-    xarray: 20 ms against 100-250 ms a fit.
+    xarray: 40 ms against 100-250 ms a fit.
     """
     from arviz_base import rcParams
     from arviz_base.labels import BaseLabeller

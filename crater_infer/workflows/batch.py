@@ -161,11 +161,12 @@ def run_batch(
     with contextlib.ExitStack() as stack:
         bar = stack.enter_context(_bar(progress, len(tasks), desc))
         client = _client(stack, workers, scheduler)
-        n_workers = len(client.scheduler_info(n_workers=-1)["workers"])
+        addresses = list(client.scheduler_info(n_workers=-1)["workers"])
+        n_workers = len(addresses)
         first, warming = [], []  # (futures kept: a forgotten one is cancelled)
         if ahead:  # the workers import while the first task runs here
             names = (fn.__module__, *imports)
-            for w in client.scheduler_info(n_workers=-1)["workers"]:
+            for w in addresses:
                 only = {"workers": [w], "allow_other_workers": False}
                 warming.append(client.submit(_import, names, pure=False, **only))
         try:
