@@ -1,6 +1,8 @@
 """Campaigns: reading users' tables, refusing bad ones clearly, NetCDF round trip."""
 
+import json
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -280,11 +282,16 @@ def test_cli_validate_bad_input_exits_2_without_traceback(tmp_path, capsys):
     assert sorted(p.name for p in tmp_path.iterdir()) == before
 
 
-@pytest.mark.parametrize("name", ["zhao2015-design", "quarter-demo", "spreading-demo"])
+SHIPPED = ["zhao2015-design", "quarter-demo", "spreading-demo", "examples/lab-campaign"]
+
+
+@pytest.mark.parametrize("name", SHIPPED)
 def test_shipped_campaigns_validate_and_say_synthetic(name, capsys):
     assert main(["validate", str(DATA / name)]) == 0
-    out = capsys.readouterr().out
+    captured = capsys.readouterr()
+    out = captured.out
     assert "(synthetic)" in out and "observables: Dc" in out
+    assert "typo" not in captured.out + captured.err  # no clean value is called an outlier
     ds = load_campaign(DATA / name)
     assert "SYNTHETIC" in ds.attrs["notes"]
 
@@ -320,3 +327,55 @@ def test_the_unit_memo_is_pints_answer_and_other_units_are_pints_to_read():
     assert units.unit_factor("furlong", "length", "unit") == pytest.approx(201.168)
     with pytest.raises(InputError, match="not a unit of length"):
         units.unit_factor("mPa s", "length", "unit")
+
+
+def slipped(tmp_path, row, column, cell, table="impacts.csv"):
+    """The lab campaign with one cell (file row ``row``) replaced by ``cell``."""
+    folder = tmp_path / "slip"
+    shutil.copytree(DATA / "examples" / "lab-campaign", folder)
+    path = folder / table
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    cells = lines[row - 1].split(",")
+    cells[header.index(column)] = cell
+    lines[row - 1] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    return folder
+
+
+def test_a_slipped_decimal_point_is_named_by_row_against_the_campaign_itself(tmp_path, capsys):
+    folder = slipped(tmp_path, 7, "Dc [mm]", "112.0")  # 11.20 (the true crater is 8.9 mm)
+    assert main(["validate", str(folder)]) == 0  # a warning, not an error: it may be real
+    err = "".join(capsys.readouterr())
+    assert f"{folder / 'impacts.csv'}, row 7, column 'Dc': 112.0 mm gives D_c/D = 36" in err
+    assert "a typo, such as a slipped decimal point?" in err and err.count("typo") == 1
+
+
+def test_a_slipped_depth_is_named_and_not_blamed_on_its_neighbours(tmp_path, capsys):
+    folder = slipped(tmp_path, 2, "dc [mm]", "0.1026")  # 1.026
+    main(["validate", str(folder)])
+    err = "".join(capsys.readouterr())
+    assert "row 2, column 'dc': 0.1026 mm gives d_c/D" in err and err.count("typo") == 1
+
+
+def test_a_value_past_the_range_with_its_unit_stated_is_called_a_typo_not_a_unit_slip(tmp_path):
+    folder = slipped(tmp_path, 9, "Dc [mm]", "896")  # 8.96
+    with pytest.raises(InputError) as err:
+        load_campaign(folder)
+    text = str(err.value)
+    assert "row 9, column 'Dc': 896 means 0.896 m" in text and "slipped decimal point" in text
+    assert "header" not in text  # the header already says mm
+
+
+def test_a_measured_transition_far_from_the_others_is_named(tmp_path):
+    folder = tmp_path / "zhao"
+    shutil.copytree(DATA / "zhao2015-design", folder)
+    path = folder / "transitions.csv"
+    lines = path.read_text().splitlines()
+    cells = lines[4].split(",")
+    cells[3] = str(float(cells[3]) * 10)
+    lines[4] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    warnings = json.loads(load_campaign(folder).attrs["warnings"])
+    named = [w for w in warnings if "column 'Estar'" in w]
+    assert len(named) == 1 and named[0].startswith(f"{path}, row 5, column 'Estar'")

@@ -374,3 +374,20 @@ def test_errors_in_variables_takes_drop_sizes_from_imaging_errors(tmp_path):
     post = result.datatree.posterior
     assert post["D_true"].sizes["eiv_size"] == ds.sizes["impact"]
     assert result.diagnostics["divergences"] == 0
+
+
+def test_one_slipped_decimal_point_is_named_by_row_and_the_student_fit_sees_past_it(tmp_path):
+    from tests.test_campaign import slipped
+
+    folder = slipped(tmp_path, 7, "Dc [mm]", "112.0")  # 11.20 for the 8.9 mm crater
+    plain = fit(folder, "sh", method="laplace", observables=("Dc",), draws=500)
+    named = [w for w in plain.diagnostics["warnings"] if w.startswith("misfit:")]
+    assert len(named) == 1 and f"{folder / 'impacts.csv'}, row 7: Dc 112 mm" in named[0]
+    assert "--likelihood student" in named[0]
+    assert plain.parameters["sigma_Dc"]["mean"] > 0.15  # the slip inflates the scatter
+    robust = fit(
+        folder, "sh", method="laplace", observables=("Dc",), likelihood="student", draws=500
+    )
+    beta = robust.parameters["beta"]
+    assert beta["hdi_low"] <= 0.165 <= beta["hdi_high"]  # the campaign's truth
+    assert robust.parameters["sigma_Dc"]["mean"] < 0.08

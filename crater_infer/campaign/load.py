@@ -25,6 +25,7 @@ from ..errors import InputError, excerpt
 from ..prior_spec import check_prior
 from .campaign_materials import read_materials_file, resolve_materials
 from .materials import suggest
+from .outliers import outliers
 from .schema import IMPACT_COLUMNS, MORPHOLOGIES
 from .table import Problems, Table, numeric, read_table, repeated_rows, require, texts
 from .transitions import read_transitions
@@ -407,13 +408,11 @@ def read_campaign(path) -> Checked:
 
     kin = _kinematics(num, energy_cols, liquid[1]["rho"], len(table.rows))
     impact = _impact_columns(table, num, kin, liquid, grain)
-    warnings = material_warnings + _warnings(table, num)
+    warnings = material_warnings + _warnings(table, num) + outliers(table, impact)
     transition = {}
     transitions = member(folder, "transitions.csv") if folder is not None else None
     if transitions is not None:
-        transition, transition_warnings = read_transitions(
-            transitions, impact["liquid"], impact["grain"], impact["D"]
-        )
+        transition, transition_warnings = read_transitions(transitions, impact)
         warnings += transition_warnings
     return Checked(
         impact,

@@ -61,6 +61,7 @@ class Table:
     rows: list  # file row number (1-based) of each record
     ignored: list
     header_row: int = 1
+    stated: dict = field(default_factory=dict)  # name -> the unit its header states
 
 
 def _lines(text: str) -> list[str]:
@@ -176,7 +177,7 @@ def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
         return None
     while len(header) > 1 and not header[-1].strip():  # a trailing comma on every line
         header = header[:-1]
-    names, units, seen, ignored = [], {}, {}, []
+    names, units, seen, ignored, stated = [], {}, {}, [], {}
     for j, cell in enumerate(header):
         m = _HEADER.match(cell)
         if not m:
@@ -213,6 +214,7 @@ def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
             else:
                 try:
                     units[name] = _unit(unit, kind)
+                    stated[name] = unit.strip()
                 except InputError as err:
                     problems.add(header_row, cell, f"{err}; the column holds a {kind}")
         elif kind is not None:
@@ -258,7 +260,7 @@ def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
             if name is not None:
                 cell = cell.strip()
                 columns[name].append(cell if cell else None)
-    return Table(path, columns, units, rows, ignored, header_row)
+    return Table(path, columns, units, rows, ignored, header_row, stated)
 
 
 def _swallowed_rows(record, n_fields) -> int:
@@ -411,10 +413,20 @@ def numbers(table: Table, name: str, kind: str, problems: Problems) -> np.ndarra
             slips.append((row, cell, si, reason))
             continue
         out[i] = si
-    fix = (
-        f"almost surely a unit slip; if the column is in {unit}, "
-        f"write its header as '{name} [{unit}]'"
-    )
+    if name in table.stated:  # the header names its unit: the cell, not the header, slipped
+        fine = out[np.isfinite(out)] / factor
+        others = (
+            f" (the column's other values run from {fine.min():.4g} to {fine.max():.4g} "
+            f"{table.stated[name]})"
+            if fine.size
+            else ""
+        )
+        fix = f"a typo, such as a slipped decimal point?{others}; correct the cell"
+    else:
+        fix = (
+            f"almost surely a unit slip; if the column is in {unit}, "
+            f"write its header as '{name} [{unit}]'"
+        )
     if len(slips) > MANY_SLIPS:  # a column in the wrong unit: one problem, not one a row
         rows = [r for r, *_ in slips]
         si = [v for _, _, v, _ in slips]

@@ -4,15 +4,17 @@ from pathlib import Path
 
 import numpy as np
 
+from .outliers import PROPERTIES, transition_outliers
 from .schema import TRANSITION_COLUMNS, TRANSITION_D_TOLERANCE
 from .table import Problems, numeric, read_table, repeated_rows, require, texts
 
 
-def read_transitions(path: Path, imp_l, imp_g, imp_D) -> tuple[dict, list]:
-    """The measured transitions of a campaign whose impacts are of liquids ``imp_l`` on
-    grains ``imp_g`` with drops ``imp_D`` [m], as columns on the ``transition`` dimension
-    (SI), and warnings about them (repeated rows, or one liquid, bed and drop size given
-    E* values far apart)."""
+def read_transitions(path: Path, impact: dict) -> tuple[dict, list]:
+    """The measured transitions of a campaign whose impacts' columns are ``impact``
+    (``liquid``, ``grain``, ``D`` [m] and the properties), as columns on the
+    ``transition`` dimension (SI), and warnings about them (repeated rows, one liquid,
+    bed and drop size given E* values far apart, or an E* far from the others')."""
+    imp_l, imp_g, imp_D = impact["liquid"], impact["grain"], impact["D"]
     problems = Problems(path)
     table = read_table(path, TRANSITION_COLUMNS, problems)
     problems.raise_if_any()
@@ -54,6 +56,9 @@ def read_transitions(path: Path, imp_l, imp_g, imp_D) -> tuple[dict, list]:
             )
     problems.raise_if_any()
     warnings = _disagreements(path, table, num, liquids, grains)
+    first = [int(np.flatnonzero((imp_l == lq) & (imp_g == g))[0]) for lq, g in zip(liquids, grains)]
+    props = {p: np.asarray(impact[p])[first] for p in PROPERTIES if p in impact}
+    warnings += transition_outliers(table, {**props, "D": num["D"], "Estar": num["Estar"]})
     columns = {
         "transition_liquid": liquids.astype(str),
         "transition_grain": grains.astype(str),

@@ -1,6 +1,7 @@
 """Diagnostics after every fit: the posterior summary, R-hat, ESS, divergences, E-BFMI."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 
@@ -194,37 +195,108 @@ def _ranks(x):
     return ranks
 
 
+WILD_P = 1e-3  # a residual this unlikely among all of an observable's values is named
+
+
+def _residuals(dt, b):
+    """(log values, predictive draws' logs, standardised residuals) of observable ``b``, or
+    None where they cannot be formed (too few values, degenerate draws)."""
+    y = np.log(np.asarray(dt.observed_data[b].values, dtype=float))
+    pp = np.log(np.asarray(dt.posterior_predictive[b].values, dtype=float)).reshape(-1, y.size)
+    sd = pp.std(axis=0)
+    if y.size < 10 or not np.all(np.isfinite(pp)) or np.any(sd == 0):
+        return None
+    return y, pp, (y - pp.mean(axis=0)) / sd
+
+
+def _wild(res) -> np.ndarray:
+    """Indices of the residuals beyond the Bonferroni bound: under a law that fits, one
+    of the ``res.size`` values lies this far with probability ``WILD_P``."""
+    bound = -_normal_quantile(WILD_P / (2 * res.size))
+    return np.flatnonzero(np.abs(res) > bound)
+
+
+def _normal_quantile(p: float) -> float:
+    from statistics import NormalDist
+
+    return NormalDist().inv_cdf(p)
+
+
+def _spearman_p(x, res) -> tuple[float, float]:
+    rho = float(np.corrcoef(_ranks(x), _ranks(res))[0, 1])
+    return rho, math.erfc(abs(rho) * math.sqrt((res.size - 1) / 2))
+
+
 def misfit_checks(dt, blocks) -> list[str]:
-    """Warnings where a diameter's (or depth's, residue's) residuals trend with an input.
+    """Warnings naming the values a law cannot explain, and where a diameter's (or
+    depth's, residue's) residuals trend with an input.
 
     The standardised residual of each observation against its posterior predictive (in
-    logs) should not depend on E, D, viscosity, surface tension, grain size or density
+    logs) is named, with its file row, when it lies beyond the Bonferroni bound of
+    ``WILD_P`` (4.4 sd among 100 values): a typo, or an impact unlike the others. The
+    residuals should not depend on E, D, viscosity, surface tension, grain size or density
     if the law captures how the observable does; a Spearman rank correlation whose
-    two-sided p-value is below ``TREND_P`` is reported. (On the shipped campaigns, the
-    true law shows no trend with p below 0.07; a wrong one, trends with p below 1e-10.)
+    two-sided p-value is below ``TREND_P`` is reported, and said to come from the named
+    values when without them there is none. (On the shipped campaigns, the true law shows
+    no trend with p below 0.07; a wrong one, trends with p below 1e-10.)
     """
     out = []
+    source = _impacts_file(dt.attrs.get("campaign_source", ""))
     for b in (b for b in ph.sizes() if b in blocks):
-        y = np.log(np.asarray(dt.observed_data[b].values, dtype=float))
-        pp = np.log(np.asarray(dt.posterior_predictive[b].values, dtype=float)).reshape(-1, y.size)
-        sd = pp.std(axis=0)
-        if y.size < 10 or not np.all(np.isfinite(pp)) or np.any(sd == 0):
+        found = _residuals(dt, b)
+        if found is None:
             continue
-        res = (y - pp.mean(axis=0)) / sd
+        y, pp, res = found
         rows = np.asarray(dt.constant_data[f"{b}_impact"].values)
+        wild = _wild(res)
+        file_rows = (
+            dt.constant_data["file_row"].values[rows]
+            if "file_row" in dt.constant_data
+            else rows + 2
+        )
+        lo, hi = np.quantile(pp[:, wild], [0.03, 0.97], axis=0) if wild.size else ((), ())
+        named = []
+        for k, i in enumerate(wild):
+            named.append(f"row {int(file_rows[i])}")
+            out.append(
+                f"misfit: {source}, row {int(file_rows[i])}: {b} {_mm(np.exp(y[i]))} where "
+                f"the {dt.attrs.get('model', 'fitted')} law expects {_mm(np.exp(pp[:, i].mean()))} "
+                f"(94%: {_mm(np.exp(lo[k]))} to {_mm(np.exp(hi[k]))}), {abs(res[i]):.1f} sd "
+                "away: a typo, or an impact unlike the others? Correct the cell, or fit with "
+                "--likelihood student: its heavy tails let a few wild values pull the "
+                "constants little (the scatter of the rest stays theirs)"
+            )
+        calm = np.setdiff1d(np.arange(y.size), wild)
         for name in INPUTS:
             x = np.log(np.asarray(dt.constant_data[name].values, dtype=float)[rows])
             if np.ptp(x) == 0:
                 continue
-            rho = float(np.corrcoef(_ranks(x), _ranks(res))[0, 1])
-            p = math.erfc(abs(rho) * math.sqrt((y.size - 1) / 2))
-            if p < TREND_P:
+            rho, p = _spearman_p(x, res)
+            if p >= TREND_P:
+                continue
+            if wild.size and calm.size >= 10 and _spearman_p(x[calm], res[calm])[1] >= TREND_P:
                 out.append(
                     f"misfit: the residuals of {b} trend with {MEANINGS[name]} (Spearman "
-                    f"{rho:+.2f}, p = {p:.1g}): the law misses how {b} depends on {name}; "
-                    "compare it with its rivals (crater-infer compare)"
+                    f"{rho:+.2f}, p = {p:.1g}) only through {', '.join(named)} (above): "
+                    "without them there is no trend; look at those rows before the law"
                 )
+                continue
+            out.append(
+                f"misfit: the residuals of {b} trend with {MEANINGS[name]} (Spearman "
+                f"{rho:+.2f}, p = {p:.1g}): the law misses how {b} depends on {name}; "
+                "compare it with its rivals (crater-infer compare)"
+            )
     return out
+
+
+def _impacts_file(source: str) -> str:
+    """The impacts table of a campaign given as ``source`` (its CSV, or its folder)."""
+    path = Path(source)
+    return str(path / "impacts.csv") if source and path.is_dir() else source or "the campaign"
+
+
+def _mm(metres: float) -> str:
+    return f"{metres * 1e3:.3g} mm"
 
 
 SENSITIVITY = 0.05
