@@ -358,3 +358,31 @@ def test_a_comparison_row_is_a_record_that_reads_as_its_json_object():
     assert json.loads(json.dumps(jsonable(row)))["log_evidence_err"] is None  # strict JSON
     with pytest.raises(KeyError, match="no 'elpd_typo'"):
         row.set({"elpd_typo": 1.0})
+
+
+def test_the_verdict_names_per_observable_where_every_law_misfits_or_conflicts():
+    from crater_infer.comparison.verdict import verdict
+
+    conflict = (
+        "prior sensitivity of sigma_Estar: its posterior moves with its prior and with the "
+        "data (the prior and the data may disagree, or the data pin it down only in part)"
+    )
+    slip = (
+        "misfit: lab/impacts.csv, row 7: Dc 112 mm where the {} law expects 8.85 mm (94%: "
+        "5.53 mm to 14.2 mm), 10.0 sd away: a typo, or an impact unlike the others?"
+    )
+    rows = [
+        {"model": "a", "elpd_diff": 0.0, "dse": 0.0, "weight": 1.0, "misfits": [slip.format("a")],
+         "prior_checks": [conflict, "prior sensitivity of alpha: " + conflict[28:]]},
+        {"model": "b", "elpd_diff": -50.0, "dse": 5.0, "weight": 0.0,
+         "misfits": [slip.format("b")], "prior_checks": [conflict]},
+    ]  # fmt: skip
+    text = verdict(rows, {}, ["Dc", "dc", "morphology", "Estar"], "lab")
+    assert (
+        "morphology, Estar: under every law the prior and the data disagree on sigma_Estar" in text
+    )
+    assert "alpha" not in text  # one law's conflict is that law's, not the observable's
+    assert "Dc: every law leaves row 7 unexplained (a typo?" in text
+    assert text.endswith("crater-infer compare lab --observables Dc,dc.")
+    rows = [dict(rows[0], misfits=[]), dict(rows[1], misfits=[], prior_checks=[])]
+    assert "Where the laws" not in verdict(rows, {}, ["Dc", "Estar"])  # b has no conflict

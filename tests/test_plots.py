@@ -266,8 +266,10 @@ def test_phase_diagram_draws_each_label_and_the_median_e_star_inside_its_band(re
     idx = dt["constant_data"]["morphology_impact"].values
     above = dt["observed_data"]["morphology"].values > 0.5
     points = [c for ax in axes for c in ax.collections if isinstance(c, PathCollection)]
-    drawn = [c for c in points if len(c.get_offsets())]
+    stars = [c for c in points if c.get_gid() == "measured"]  # transitions.csv's E*
+    drawn = [c for c in points if len(c.get_offsets()) and c not in stars]
     assert sum(len(c.get_offsets()) for c in drawn) == idx.size
+    assert sum(len(c.get_offsets()) for c in stars) == dt["observed_data"].sizes["Estar_obs"]
     hollow = sum(len(c.get_offsets()) for c in drawn if len(c.get_facecolors()) == 0)
     assert hollow == int(above.sum())  # above E*: hollow markers
     for ax in axes:

@@ -15,7 +15,7 @@ from crater_infer.campaign.simulate import simulate, write_campaign
 from crater_infer.cli import main
 from crater_infer.workflows.predict_table import one_impact
 
-from .helpers import campaign, sh_log_pi
+from .helpers import DATA, campaign, sh_log_pi
 from .test_compare import PRIORS
 from .test_fit import CONJUGATE_PRIORS, conjugate_posterior
 
@@ -240,3 +240,50 @@ def test_a_handful_of_labels_leaves_a_and_phi_c_to_their_priors_and_says_so(tmp_
     # the sensitivity is the fit's: in --json, and again from the saved file
     result.save(tmp_path / "few.nc")
     assert ci.load_fit(tmp_path / "few.nc").diagnostics["sensitivity"] == found
+
+
+@pytest.fixture(scope="module")
+def lab_fit():
+    """The lab campaign (its measured E* misfit: sigma_Estar is large), every observable."""
+    return fit(DATA / "examples" / "lab-campaign", "sh", method="laplace", draws=2000)
+
+
+def test_e_star_is_told_as_the_law_and_as_a_new_measurement(lab_fit, tmp_path, capsys):
+    new = one_impact(ci.get_liquid("ethanol"), ci.get_grain("glass-215um"), 4.09e-3, h=0.4)
+    got = lab_fit.predict(new, draws=4000)
+    row = got.summary.iloc[0]
+    log_curve = np.log(got.draws["Estar_curve"].values[:, 0])
+    sigma = lab_fit.datatree["posterior"]["sigma_Estar"].values.ravel()
+    # a new measurement: the law's spread and the scatter sigma_Estar, in quadrature
+    expected = math.sqrt(log_curve.var() + np.mean(sigma**2))
+    assert row["Estar_log_sd"] == pytest.approx(expected, rel=0.05)
+    assert row["Estar_low"] < row["Estar_curve_low"] < row["Estar_curve_high"] < row["Estar_high"]
+    assert row["Estar_median"] == pytest.approx(row["Estar_curve_median"], rel=0.05)
+    # the campaign's own measured E* at this liquid, bed and size lies in the new
+    # measurement's interval, not necessarily in the law's
+    assert row["Estar_low"] < 6.23e-5 < row["Estar_high"]
+    entry = got.to_dict()["impacts"][0]["Estar"]
+    assert entry["unit"] == "J" and {"median", "low", "high", "curve_low", "curve_high"} <= set(
+        entry
+    )
+    assert "new measurement" in got.draws["Estar"].attrs["meaning"]
+    assert "noiseless" in got.draws["Estar_curve"].attrs["meaning"]
+    path = tmp_path / "sh.nc"
+    lab_fit.save(path)
+    argv = ["predict", "--fit", str(path), "--liquid", "ethanol", "--grain", "glass-215um",
+            "--D", "4.09mm", "--h", "40cm"]  # fmt: skip
+    status, out, _ = run(capsys, *argv)
+    assert status == 0
+    line = next(ln for ln in out.splitlines() if ln.strip().startswith("E*"))
+    assert "(a new measurement); the law alone" in line
+
+
+def test_p_below_e_star_in_the_report_is_the_predictions_own(lab_fit):
+    from crater_infer.inference.prediction import predict_fit
+    from crater_infer.workflows.report import _below_estar
+
+    ds = ci.load_campaign(DATA / "examples" / "lab-campaign")
+    below = _below_estar(lab_fit)
+    above = predict_fit(lab_fit, ds, draws=2000).summary["p_above_Estar"].to_numpy()
+    assert np.max(np.abs(below - (1 - above))) < 0.1  # Monte Carlo: 100 draws against 2000
+    assert ((below > 0.05) & (below < 0.95)).any()  # sigma_Estar blurs the near ones

@@ -164,4 +164,5 @@ def _mixture(fits, weights, ds, draws, key):
     sizes = tuple(n for n in ph.sizes() if n in samples)
     if not jammed:
         samples.pop("Estar", None)
+        samples.pop("Estar_curve", None)
     return samples, models, sizes, jammed, p_above

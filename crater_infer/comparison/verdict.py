@@ -1,6 +1,7 @@
 """The verdict in words: a clear winner, or data that cannot tell the laws apart."""
 
 import math
+import re
 
 DECISIVE_ELPD = 4.0  # an elpd difference below 4 nats is small whatever its se
 DECISIVE_SE = 2.0  # and a clear one exceeds its standard error twice
@@ -27,20 +28,138 @@ ADD_A_LAW = (
 
 
 def how_it_misfits(warning: str) -> str:
-    """``the residuals of Dc trend with the viscosity (Spearman -0.86, p = 1e-27)`` from a
-    fit's misfit warning."""
-    return warning.removeprefix("misfit: ").split("): ", 1)[0] + ")"
+    """``the residuals of Dc trend with the viscosity (Spearman -0.86, p = 1e-27)``, or
+    ``impacts.csv, row 7: Dc 112 mm where the sh law expects 8.85 mm (...), 10.0 sd away``,
+    from a fit's misfit warning."""
+    text = warning.removeprefix("misfit: ")
+    if " sd away" in text:  # one value the law cannot explain
+        return text.split(": a typo", 1)[0]
+    return text.split("): ", 1)[0] + ")"
 
 
-def verdict(models, bf, observables):
+E_STAR_PART = ("morphology", "Estar")
+OWNERS = {  # the observables that inform a constant beyond the law's own (shared by all)
+    "alpha": ("dc",),
+    "C1": ("Dg",),
+    "C2": ("Dg",),
+    "A": E_STAR_PART,
+    "phi_c": E_STAR_PART,
+}
+CONFLICT = re.compile(
+    r"^(?:prior-data conflict for (\w+)|the posterior of (\w+) piles against"
+    r"|prior sensitivity of (\w+): its posterior moves with its prior and with the data)"
+)
+
+
+def misfit_observable(warning: str) -> str | None:
+    """The observable a fit's misfit warning is about."""
+    found = re.search(r"residuals of (\w+) trend|, row \d+: (\w+) ", warning)
+    return next((g for g in found.groups() if g), None) if found else None
+
+
+def conflict_observables(warning: str) -> tuple[str, str | None]:
+    """(constant, its observables) of a prior-check warning saying the prior and the data
+    disagree (a conflict, a posterior piled against a bound, sensitivity to both)."""
+    found = CONFLICT.match(warning)
+    if not found:
+        return "", None
+    name = next(g for g in found.groups() if g)
+    if name.startswith("sigma_"):
+        block = name.removeprefix("sigma_")
+        return name, E_STAR_PART if block == "Estar" else (block,)
+    return name, OWNERS.get(name)
+
+
+def troubles(models, observables) -> tuple[dict, list]:
+    """Per observable, what is wrong with it under the laws compared: (observable -> the
+    words, the observables free of trouble). An observable misfits where every law's
+    residuals trend; a conflict is a constant of that observable whose prior and data
+    disagree in every law's fit; rows every law leaves unexplained are named (a typo,
+    most likely: the observable stays among those that fit)."""
+    said = {}
+    for b in observables:
+        trends = [
+            [w for w in m["misfits"] if misfit_observable(w) == b and " sd away" not in w]
+            for m in models
+        ]
+        misfit = all(trends)
+        rows = set.intersection(
+            *(
+                {
+                    int(r)
+                    for r in re.findall(r", row (\d+): " + b + " ", " ".join(m.get("misfits", [])))
+                }
+                for m in models
+            )
+        )
+        found = [
+            {
+                n
+                for w in m.get("prior_checks", [])
+                for n, owners in [conflict_observables(w)]
+                if owners and b in owners
+            }
+            for m in models
+        ]
+        conflicts = sorted(set.intersection(*found))
+        words = (["every law misfits it"] if misfit else []) + (
+            [f"under every law the prior and the data disagree on {', '.join(conflicts)}"]
+            if conflicts
+            else []
+        )
+        if words:
+            said[b] = " and ".join(words)
+        if rows:  # a typo rather than the law: the observable stays among those compared
+            named = ", ".join(map(str, sorted(rows)))
+            said[b] = (said[b] + "; " if b in said else "") + (
+                f"every law leaves row{'s' if len(rows) > 1 else ''} {named} unexplained "
+                "(a typo? see the fits' warnings; --likelihood student)"
+            )
+    sound = [
+        b
+        for b in observables
+        if not any(
+            w.startswith(("every law misfits", "under every law"))
+            for w in said.get(b, "").split(" and ")
+        )
+    ]
+    return said, sound
+
+
+def _troubles_sentence(models, observables, campaign) -> str:
+    said, sound = troubles(models, observables)
+    if not said:
+        return ""
+    alike = {}  # observables with the same trouble said together
+    for b, words in said.items():
+        alike.setdefault(words, []).append(b)
+    text = " Where the laws do not hold: " + "; ".join(
+        f"{', '.join(bs)}: {words}" for words, bs in alike.items()
+    )
+    if sound:
+        where = f" {campaign}" if campaign else " CAMPAIGN"
+        text += (
+            f". Compare on the observables that fit too: crater-infer compare{where} "
+            f"--observables {','.join(sound)}"
+        )
+    return text + "."
+
+
+def verdict(models, bf, observables, campaign=""):
     """The verdict in words on ``models`` (ranked rows of sound fits).
 
     Where the best law misfits (its residuals trend with an input), the verdict says it is
     the best of those compared, that it misfits and how, never that it is a clear winner;
-    where every law misfits, it says so first.
+    where every law misfits, it says so first. It then names, per observable, where every
+    law misfits or the prior and the data disagree, and gives the comparison on the
+    observables free of both (``campaign``: the campaign's path, for that command).
     """
     if not models:
         return "no fit passed its diagnostics; there is nothing to judge."
+    return _verdict(models, bf, observables) + _troubles_sentence(models, observables, campaign)
+
+
+def _verdict(models, bf, observables):
     best = models[0]
     if best.get("misfits"):
         text = (

@@ -134,6 +134,7 @@ def build_datatree(
         constant["Estar_transition"] = np.arange(n["Estar"])
         constant["Estar_liquid"] = problem.ds.transition_liquid.values.astype(str)[: n["Estar"]]
         constant["Estar_grain"] = problem.ds.transition_grain.values.astype(str)[: n["Estar"]]
+        constant["Estar_D"] = np.asarray(problem.ds.transition_D.values)[: n["Estar"]]
     for k in ph.impact.FIELDS:  # what plotting needs, without reloading the campaign
         constant[k] = np.asarray(getattr(data.impacts, k))[: n["impact"]]
     constant["Pi"] = np.asarray(ph.pi_group(constant["E"], constant["D"], constant["rho"]))

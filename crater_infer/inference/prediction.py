@@ -32,10 +32,11 @@ class Prediction:
     """Predictions at new impacts: draws, their summary and what they came from.
 
     ``draws``: an xarray Dataset on (``sample``, ``impact``) in SI units: each size's new
-    measurement (``Dc``, ...) and noiseless curve (``Dc_curve``, ...), ``Estar`` (the
-    noiseless transition energy) where the fit models it, and the law each sample came
-    from (``model``). ``summary``: one row per impact, ``<name>_<stat>`` for each size
-    (:data:`STATS`, SI units) and ``p_above_Estar``. ``weights``: each law's share of the
+    measurement (``Dc``, ...) and noiseless curve (``Dc_curve``, ...), where the fit
+    models it ``Estar`` (a new measurement of the transition energy, with the scatter
+    ``sigma_Estar``) and ``Estar_curve`` (the law's), and the law each sample came from
+    (``model``). ``summary``: one row per impact, ``<name>_<stat>`` for each size and for
+    ``Estar`` (:data:`STATS`, SI units) and ``p_above_Estar``. ``weights``: each law's share of the
     samples (1 for a single fit).
     """
 
@@ -61,10 +62,7 @@ class Prediction:
             if "p_above_Estar" in r:
                 row["p_above_Estar"] = _plain(r["p_above_Estar"])
             if "Estar_median" in r:
-                row["Estar"] = {
-                    "unit": "J",
-                    **{s: _plain(r[f"Estar_{s}"]) for s in ("median", "low", "high")},
-                }
+                row["Estar"] = {"unit": "J", **{s: _plain(r[f"Estar_{s}"]) for s in STATS}}
             rows.append(row)
         return {
             "level": self.level,
@@ -188,7 +186,7 @@ def summarise_draws(ds, draws, sizes, level, jammed, p_above) -> pd.DataFrame:
         **{k: np.asarray(ds[k].values, dtype=float) for k in ("D", "E", "U", "h")},
     }
     with np.errstate(all="ignore"), _quiet():
-        for name in sizes:
+        for name in (*sizes, "Estar") if jammed else sizes:
             y, c = draws[name], draws[f"{name}_curve"]
             low, med, high = np.nanquantile(y, q, axis=0)
             clow, cmed, chigh = np.nanquantile(c, q, axis=0)
@@ -204,8 +202,6 @@ def summarise_draws(ds, draws, sizes, level, jammed, p_above) -> pd.DataFrame:
                 f"{name}_curve_high": chigh,
             }
         if jammed:
-            low, med, high = np.nanquantile(draws["Estar"], q, axis=0)
-            table |= {"Estar_median": med, "Estar_low": low, "Estar_high": high}
             table["p_above_Estar"] = p_above
     return pd.DataFrame(table)
 
@@ -243,8 +239,8 @@ def predict_fit(fit, impacts, level=0.94, *, draws=DRAWS, seed=0) -> Prediction:
 
 
 def sample_sizes(fit, ds, draws, key) -> dict:
-    """Draws (samples, impacts) of each size's measurement and curve, E* and the
-    probability of being above it, in SI units."""
+    """Draws (samples, impacts) of each size's measurement and curve, of E*'s, and the
+    probability of being above E*, in SI units."""
     spec = fit.spec
     law = ph.get_law(spec.law)
     p, pick = posterior_constants(fit, draws)
@@ -263,9 +259,12 @@ def sample_sizes(fit, ds, draws, key) -> dict:
         out[name], out[f"{name}_curve"] = np.exp(curve + noise), np.exp(curve)
     if jammed:
         log_estar = np.where(logs["Estar_ok"], logs["Estar"], np.nan)
-        out["Estar"] = np.exp(log_estar)
         log_e = np.log(np.asarray(ds.E.values, dtype=float))[None, :]
         sigma = p.get("sigma_Estar", np.zeros(pick.size))[:, None]
+        key, k = split(key, 2)
+        # a new measurement of E* (as transitions.csv holds them) scatters about the law's
+        out["Estar"] = np.exp(log_estar + sigma * _noise(k, n, spec))
+        out["Estar_curve"] = np.exp(log_estar)
         with np.errstate(divide="ignore", invalid="ignore"):
             z = (log_e - log_estar) / sigma
         out["p_above"] = np.where(np.isfinite(log_estar), ndtr(z), 1.0)
@@ -291,10 +290,12 @@ def draws_dataset(ds, samples, model) -> xr.Dataset:
     for k in out.data_vars:
         o = ph.OBSERVABLES.get(k.removesuffix("_curve"))
         si = o.si_unit if o is not None else None
-        out[k].attrs["units"] = si or ("J" if k == "E" else "m/s" if k == "U" else "m")
+        out[k].attrs["units"] = si or (
+            "J" if k in ("E", "Estar", "Estar_curve") else "m/s" if k == "U" else "m"
+        )
         if k.endswith("_curve"):
             out[k].attrs["meaning"] = "the law's noiseless value (the constants' uncertainty)"
-        elif k in ph.sizes():
+        elif k in ph.sizes() or k == "Estar":
             out[k].attrs["meaning"] = "a new measurement (the constants' uncertainty and scatter)"
     return out
 

@@ -293,7 +293,8 @@ def phase_diagram(fit):
     """E* against drop size D [mm] with its 94% posterior band, one panel per bed (per bed
     and liquid where a bed has more than ``MAX_LIQUIDS`` liquids); the campaign's
     morphology labels as points, filled below E* (ring, pellet) and hollow above
-    (asymmetric, splash) (the paper's Fig. 6)."""
+    (asymmetric, splash), and its measured E* (transitions.csv) as stars, beside the band
+    where a new measurement of E* falls (the paper's Fig. 6)."""
     from ..inference.curves import transition_energy
 
     if "morphology" not in fit.spec.blocks and "Estar" not in fit.spec.blocks:
@@ -309,6 +310,18 @@ def phase_diagram(fit):
 
     labelled = "morphology" in fit.spec.blocks
     idx, above = observed(fit, "morphology") if labelled else (np.zeros(0, int), None)
+    const = fit.datatree["constant_data"]
+    has_measured = "Estar" in fit.spec.blocks and "Estar_D" in const
+
+    def measured(liq, grains):  # the campaign's measured E* (transitions.csv) of a panel
+        if not has_measured:
+            return []
+        E_t = np.asarray(fit.datatree["observed_data"]["Estar"].values, dtype=float)
+        keep = (const["Estar_liquid"].values == liq) & np.isin(
+            const["Estar_grain"].values, list(grains)
+        )
+        return zip(np.asarray(const["Estar_D"].values)[keep], E_t[keep])
+
     fig, axes = panels(len(groups), 4, (3.4, 3.0))
     for ax, (title, mine) in zip(axes.flat, groups):
         for liq in sorted(set(liquid[mine])):
@@ -319,8 +332,23 @@ def phase_diagram(fit):
             E_star = np.asarray(transition_energy(law, draws, config)) * k
             lo, mid, hi = np.quantile(E_star, (BAND[0], 0.5, BAND[1]), axis=0)
             colour = style.colours[liq]
-            ax.fill_between(D * MM, lo, hi, color=colour, alpha=0.25, lw=0)
+            spread = scatter_band(fit, "Estar", np.log(E_star))
+            if spread is not None:  # where a new measurement of E* falls (sigma_Estar)
+                ax.fill_between(D * MM, *spread, color=colour, alpha=0.10, lw=0, gid="scatter")
+            ax.fill_between(D * MM, lo, hi, color=colour, alpha=0.30, lw=0, gid="law")
             ax.plot(D * MM, mid, color=colour, lw=1.2)
+            for D_t, E_t in measured(liq, set(grain[mine])):
+                ax.scatter(
+                    D_t * MM,
+                    E_t * k,
+                    s=70,
+                    marker="*",
+                    color=colour,
+                    edgecolors="black",
+                    linewidths=0.6,
+                    gid="measured",
+                    zorder=4,
+                )
             for up in (False, True) if labelled else ():
                 keep = np.isin(idx, rows) & ((above > 0.5) == up)
                 ax.scatter(
@@ -338,13 +366,29 @@ def phase_diagram(fit):
         tidy_log(ax)
     label_panels(axes, len(groups), "drop diameter D [mm]")
     for ax in axes[:, 0]:
-        ax.set_ylabel(f"E [{e_unit}]")
+        ax.set_ylabel(f"E* and impact energy E [{e_unit}]")
     from matplotlib.lines import Line2D
 
     extra = [
         _curve_handle(BED_COLOUR, "", "-", "E* (median)"),
-        _band_handle("94% posterior band of E*"),
+        _band_handle("94% band of the law's E*", alpha=0.30),
     ]
+    if scatter_band(fit, "Estar", np.zeros((2, 1))) is not None:
+        extra.append(_band_handle("94% band of a new measurement of E*", alpha=0.10))
+    if has_measured:
+        extra.append(
+            Line2D(
+                [],
+                [],
+                ls="",
+                marker="*",
+                ms=10,
+                color=BED_COLOUR,
+                mec="black",
+                mew=0.6,
+                label="measured E* (transitions.csv)",
+            )
+        )
     if labelled:
         extra += [
             Line2D(

@@ -4,6 +4,7 @@ The new impacts are one impact given on the command line or a plan in the campai
 format (``--impacts``, e.g. what ``crater-infer design`` wrote). The table written by
 ``--out`` keeps every column of the plan and adds, for each size the fits model,
 ``<name>_median``, ``<name>_low``, ``<name>_high`` in the campaign's units, and
+``Estar_median``, ``Estar_low``, ``Estar_high`` (a new measurement of E*) and
 ``p_above_Estar`` where the fits model E*.
 """
 
@@ -90,6 +91,9 @@ def write_table(prediction, plan: Path, ds, out, units, *, force=False, inputs=(
             added.append(f"{name}_{stat} [{units[name]}]")
             columns.append(np.asarray(s[f"{name}_{stat}"], dtype=float) / f)
     if "p_above_Estar" in s:
+        for stat in ("median", "low", "high"):  # a new measurement of E*, as for the sizes
+            added.append(f"Estar_{stat} [J]")
+            columns.append(np.asarray(s[f"Estar_{stat}"], dtype=float))
         added.append("p_above_Estar")
         columns.append(np.asarray(s["p_above_Estar"], dtype=float))
     clash = [c for c in added if c in header]
@@ -156,7 +160,7 @@ def lines(prediction, units) -> list[str]:
         for name in p.sizes:
             f = unit_factor(units[name], _kind(name), name)
             if not np.isfinite(r[f"{name}_median"]):
-                out.append(f"  {name:<6} n/a (above E* in every draw: no marble)")
+                out.append(f"  {name:<6} n/a (above the law's E* in every draw: no marble)")
                 continue
             out.append(
                 f"  {name:<6} {r[f'{name}_median'] / f:.4g} {units[name]}, {pct} interval "
@@ -166,8 +170,13 @@ def lines(prediction, units) -> list[str]:
             )
         if "p_above_Estar" in r:
             out.append(
-                f"  E*     {r['Estar_median']:.4g} J ({pct}: {r['Estar_low']:.4g} to "
-                f"{r['Estar_high']:.4g}); P(above E*) = {r['p_above_Estar']:.3f}"
+                f"  E*     {r['Estar_median']:.4g} J, {pct} interval {r['Estar_low']:.4g} to "
+                f"{r['Estar_high']:.4g} (a new measurement); the law alone "
+                f"{r['Estar_curve_low']:.4g} to {r['Estar_curve_high']:.4g}"
+            )
+            out.append(
+                f"  P(above E*) = {r['p_above_Estar']:.3f} (this impact's own E* scatters "
+                "as a new measurement does)"
             )
     out += [f"note: {n}" for n in p.notes]
     return out

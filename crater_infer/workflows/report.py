@@ -411,17 +411,25 @@ def _header(best, fits) -> str:
 
 
 def _below_estar(best):
-    """Each impact's posterior probability of lying below E* (None where the fit did not
-    learn E*: no morphology labels and no measured E*)."""
+    """Each impact's posterior probability of lying below its own E* (None where the fit
+    did not learn E*: no morphology labels and no measured E*): the law's E* with the
+    scatter ``sigma_Estar`` of one impact's about it, as the likelihood of the labels has."""
+    from scipy.special import ndtr
+
     from ..inference.curves import transition_energy
 
     post = best.datatree["posterior"]
     if not all(n in post for n in ("A", "phi_c")):
         return None
     law = ph.get_law(best.spec.law)
-    draws = plots.posterior_draws(best, [*law.param_names, "A", "phi_c"], n=100)
+    scatter = ["sigma_Estar"] if "sigma_Estar" in post else []
+    draws = plots.posterior_draws(best, [*law.param_names, "A", "phi_c", *scatter], n=100)
     x, _, _ = plots.impacts(best)
-    return (x.E[None, :] < transition_energy(law, draws, x)).mean(0)
+    log_ratio = np.log(transition_energy(law, draws, x)) - np.log(x.E)[None, :]
+    if not scatter:
+        return (log_ratio > 0).mean(0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return ndtr(log_ratio / np.asarray(draws["sigma_Estar"])[:, None]).mean(0)
 
 
 def _impacts_section(best) -> str:
@@ -475,7 +483,8 @@ def _impacts_section(best) -> str:
         "each impact come from its release height with air drag (E / mgh below 1: a fit "
         "with E = mgh gives the high drops more energy than they had, and a smaller β); "
         "We = ρU²D/σ, Re = ρUD/η, Π = E/(ρgD⁴); P(below E*) is the fit's posterior "
-        "probability that the impact lies below the jamming energy (a ring or pellet). Rows "
+        "probability that the impact lies below its own jamming energy (a ring or pellet), "
+        "which scatters about the law's by σ_E*. Rows "
         "as the campaign's file numbers them.</p>"
         f"<details><summary>the {x.E.size} impacts</summary>{pages.table(head, rows)}"
         "</details></section>"
