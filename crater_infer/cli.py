@@ -136,9 +136,10 @@ def _fit(args) -> int:
 
     if args.out:
         check_writable(args.out, args.force, inputs=_inputs(args), kind="fit")
-    _campaign_laws(args.campaign, "fit")
+    for path in args.campaign:
+        _campaign_laws(path, "fit")
     result = fit(
-        args.campaign,
+        args.campaign if len(args.campaign) > 1 else args.campaign[0],
         args.model,
         **_sampling(args),
         likelihood=args.likelihood,
@@ -723,11 +724,21 @@ def build_parser(laws: bool = True) -> argparse.ArgumentParser:
     p.set_defaults(run=_simulate)
 
     p = sub.add_parser("fit", help="fit a crater law to a campaign")
-    p.add_argument("campaign", help="a campaign CSV file or folder")
+    p.add_argument(
+        "campaign",
+        nargs="+",
+        help="a campaign CSV file or folder; several are fitted together, each impact "
+        "labelled with its campaign (--pool campaign gives each its own level)",
+    )
     p.add_argument("--model", default="sh", help="crater-diameter law (default sh)")
     _sampling_options(p)
     p.add_argument("--likelihood", default="lognormal", choices=("lognormal", "student"))
-    p.add_argument("--pool", help="partial pooling of the prefactor: liquid, grain or liquid,grain")
+    p.add_argument(
+        "--pool",
+        help="partial pooling of the prefactor by a column of the campaign: liquid, grain, "
+        "session, a label of its own (operator, bed_batch, ...), several joined by commas; "
+        "campaign, with several campaigns",
+    )
     p.add_argument(
         "--eiv",
         action="store_true",

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import xarray as xr
 
-from crater_infer import fit, load_fit
+from crater_infer import InputError, fit, load_fit
 from crater_infer import physics as ph
 from crater_infer.cli import main
 from crater_infer.io import atomic_path
@@ -391,3 +391,50 @@ def test_one_slipped_decimal_point_is_named_by_row_and_the_student_fit_sees_past
     beta = robust.parameters["beta"]
     assert beta["hdi_low"] <= 0.165 <= beta["hdi_high"]  # the campaign's truth
     assert robust.parameters["sigma_Dc"]["mean"] < 0.08
+
+
+def _sessions(tmp_path, levels, name="sessions", seed=30):
+    """A campaign of sessions whose crater prefactors differ by the factors ``levels``."""
+    import pandas as pd
+
+    from crater_infer.campaign.simulate import simulate, write_campaign
+
+    parts = []
+    for k, (session, level) in enumerate(levels.items()):
+        impacts, _, _ = simulate("sh", {"C": 1.74 * level}, design="small", seed=seed + k)
+        parts.append(impacts[["liquid", "grain", "D", "h", "Dc", "Dc_err"]].assign(session=session))
+    write_campaign(tmp_path / name, pd.concat(parts, ignore_index=True), None, {"title": name})
+    return tmp_path / name
+
+
+def test_partial_pooling_by_a_lab_column_recovers_the_sessions_levels(tmp_path):
+    folder = _sessions(tmp_path, {"s1": 1.12, "s2": 1.0, "s3": 0.9})
+    text = (folder / "impacts.csv").read_text().replace("session", "operator")
+    (folder / "impacts.csv").write_text(text)  # a label of the lab's own, not one we know
+    result = fit(folder, "sh", method="laplace", pool=("operator",), draws=2000)
+    post = result.datatree["posterior"]
+    assert list(post["C_operator"].coords["operator"].values) == ["s1", "s2", "s3"]
+    assert "C_operator[s1]" in result.parameters and "tau_operator" in result.parameters
+    log_ratio = np.log(
+        post["C_operator"].sel(operator="s1") / post["C_operator"].sel(operator="s3")
+    )
+    low, high = np.quantile(log_ratio.values, [0.03, 0.97])
+    assert low < math.log(1.12 / 0.9) < high and low > 0  # the known difference, told apart
+
+
+def test_two_campaigns_fitted_together_each_with_its_own_level(tmp_path, capsys):
+    from crater_infer.cli import main
+
+    a = _sessions(tmp_path, {"s1": 1.0}, name="labA", seed=40)
+    b = _sessions(tmp_path, {"s1": 1.15}, name="labB", seed=41)
+    out = tmp_path / "both.nc"
+    argv = ["fit", str(a), str(b), "--pool", "campaign", "--method", "laplace", "--out",
+            str(out), "--json"]  # fmt: skip
+    assert main(argv) == 0
+    found = json.loads(capsys.readouterr().out)["parameters"]
+    ratio = found["C_campaign[labB]"]["mean"] / found["C_campaign[labA]"]["mean"]
+    assert ratio == pytest.approx(1.15, rel=0.05)
+    again = load_fit(out).ensure_problem()  # the file names both campaigns
+    assert sorted(set(again.problem.ds.campaign.values)) == ["labA", "labB"]
+    with pytest.raises(InputError, match="no column 'bed_batch'"):
+        fit(a, "sh", method="laplace", pool=("bed_batch",))

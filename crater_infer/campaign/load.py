@@ -64,8 +64,14 @@ SHARED_PARAMETERS = (
 
 
 def known_parameters() -> set[str]:
-    """Every parameter a prior may name: each registered law's and the shared ones."""
+    """Every parameter a prior may name: each registered law's and the shared ones (and
+    ``tau_<label>``, the pooling of any label)."""
     return {n for law in ph.LAWS.values() for n in law.params} | set(SHARED_PARAMETERS)
+
+
+def is_parameter(name: str) -> bool:
+    """Whether a prior may name ``name``."""
+    return name in known_parameters() or (name.startswith("tau_") and len(name) > 4)
 
 
 def check_meta(path: Path, meta: dict) -> None:
@@ -89,7 +95,7 @@ def check_meta(path: Path, meta: dict) -> None:
         )
     known = known_parameters()
     for name, spec in priors.items():
-        if name not in known and not meta.get("laws"):
+        if not is_parameter(name) and not meta.get("laws"):
             raise InputError(
                 f"{path}: [priors] {excerpt(name)} is not a parameter of any law"
                 f"{suggest(name, sorted(known))}; parameters: {', '.join(sorted(known))}"
@@ -253,6 +259,7 @@ class Checked:
     impact: dict
     transition: dict
     attrs: dict
+    labels: tuple = ()  # the lab's own text columns (session, operator, ...): coordinates
 
 
 def _impact_columns(table, num, kin, liquid, grain) -> dict:
@@ -273,7 +280,13 @@ def _impact_columns(table, num, kin, liquid, grain) -> dict:
     out["liquid_source"] = sources.astype(str)
     out["grain_source"] = gsources.astype(str)
     out["file_row"] = np.asarray(table.rows, dtype=np.int64)
+    for name, cells in table.extra.items():  # the lab's own labels (session, operator, ...)
+        if name not in out and name not in RESERVED_LABELS:
+            out[name] = np.asarray(cells, dtype=str)
     return out
+
+
+RESERVED_LABELS = ("campaign", "impact", "transition")  # what a lab's column cannot be named
 
 
 def _dataset(campaign: Checked):
@@ -285,9 +298,10 @@ def _dataset(campaign: Checked):
         **dict.fromkeys(campaign.transition, "transition"),
     }
     columns = campaign.impact | campaign.transition
+    coords = (*COORDS, *campaign.labels)
     ds = xr.Dataset(
-        {k: (dims[k], v) for k, v in columns.items() if k not in COORDS},
-        coords={k: (dims[k], v) for k, v in columns.items() if k in COORDS},
+        {k: (dims[k], v) for k, v in columns.items() if k not in coords},
+        coords={k: (dims[k], v) for k, v in columns.items() if k in coords},
     )
     for name, var in ds.data_vars.items():
         kind = IMPACT_COLUMNS.get(name)
@@ -414,6 +428,7 @@ def read_campaign(path) -> Checked:
     if transitions is not None:
         transition, transition_warnings = read_transitions(transitions, impact)
         warnings += transition_warnings
+    own = tuple(n for n in table.extra if n in impact)
     return Checked(
         impact,
         transition,
@@ -429,8 +444,10 @@ def read_campaign(path) -> Checked:
             "path": str(Path(path).resolve()),
             "laws_file": str(own_laws.resolve()) if own_laws else "",
             "ignored_columns": ", ".join(table.ignored),
+            "labels": ", ".join(own),
             "warnings": json.dumps(warnings),
         },
+        own,
     )
 
 
@@ -481,8 +498,12 @@ def summary(campaign) -> str:
         f"E from {E.min():.3g} J to {E.max():.3g} J; D from {D.min() * 1e3:.3g}"
         f" to {D.max() * 1e3:.3g} mm"
     )
-    if attrs.get("ignored_columns"):
-        lines.append(f"ignored columns: {attrs['ignored_columns']}")
+    kept = [n for n in attrs.get("labels", "").split(", ") if n]
+    if kept:
+        lines.append(f"other columns, kept as labels (--pool can group by them): {', '.join(kept)}")
+    dropped = [n for n in attrs.get("ignored_columns", "").split(", ") if n and n not in kept]
+    if dropped:
+        lines.append(f"ignored columns: {', '.join(dropped)}")
     lines += [f"WARNING: {w}" for w in json.loads(attrs.get("warnings", "[]"))]
     return "\n".join(lines)
 
@@ -501,3 +522,119 @@ def open_dataset(path):
 
     with xr.open_dataset(path) as ds:
         return ds.load()
+
+
+def load_campaigns(paths):
+    """Several campaigns (CSV files or folders) as one Dataset, each impact and measured
+    transition labelled with its campaign (the ``campaign`` coordinate: the file's or
+    folder's name), so that ``pool=("campaign",)`` gives each its own level: two labs'
+    data inform one law. One path (or a Dataset) is :func:`load_campaign`'s.
+
+    A column or label one campaign lacks is empty (NaN, "") in its rows. The campaigns
+    must state the same priors and laws file, if any.
+    """
+    import xarray as xr
+
+    if isinstance(paths, (str, Path, xr.Dataset)):
+        paths = [paths]
+    paths = list(paths)
+    if len(paths) == 1:
+        return paths[0] if isinstance(paths[0], xr.Dataset) else load_campaign(paths[0])
+    parts = [load_campaign(p) for p in paths]
+    names = _campaign_names(paths)
+    for key in ("priors", "laws_file"):
+        said = {p.attrs.get(key, "") for p in parts}
+        if len(said) > 1:
+            what = "priors in campaign.toml" if key == "priors" else "laws files ([laws] file)"
+            raise InputError(
+                f"{', '.join(map(str, paths))}: these campaigns state different {what}; "
+                "fitted together they need one model: give them the same"
+            )
+    impacts = [_part(ds, "impact", name) for ds, name in zip(parts, names)]
+    transitions = [_part(ds, "transition", name) for ds, name in zip(parts, names)]
+    ds = xr.merge(
+        [_concat(impacts, "impact"), _concat([t for t in transitions if t.sizes], "transition")]
+    )
+    first = parts[0].attrs
+    ds.attrs = {
+        **first,
+        "title": " + ".join(p.attrs.get("title", "") for p in parts),
+        "who": "; ".join(
+            dict.fromkeys(p.attrs.get("who", "") for p in parts if p.attrs.get("who"))
+        ),
+        "when": "; ".join(
+            dict.fromkeys(p.attrs.get("when", "") for p in parts if p.attrs.get("when"))
+        ),
+        "notes": " | ".join(f"{n}: {p.attrs.get('notes', '')}" for n, p in zip(names, parts)),
+        "synthetic": int(all(p.attrs.get("synthetic", 0) for p in parts)),
+        "truth": json.dumps(
+            {n: json.loads(p.attrs.get("truth", "{}") or "{}") for n, p in zip(names, parts)}
+        ),
+        "source": " + ".join(str(p) for p in paths),
+        "path": os.pathsep.join(p.attrs.get("path", "") for p in parts),
+        "campaigns": json.dumps(dict(zip(names, (p.attrs.get("source", "") for p in parts)))),
+        "ignored_columns": ", ".join(
+            dict.fromkeys(
+                c for p in parts for c in p.attrs.get("ignored_columns", "").split(", ") if c
+            )
+        ),
+        "labels": ", ".join(
+            dict.fromkeys(c for p in parts for c in p.attrs.get("labels", "").split(", ") if c)
+        ),
+        "warnings": json.dumps(
+            [w for p in parts for w in json.loads(p.attrs.get("warnings", "[]"))]
+        ),
+    }
+    return ds
+
+
+def _campaign_names(paths) -> list[str]:
+    """Each campaign's name: its folder's (or file's stem), made unique."""
+    names = []
+    for p in paths:
+        path = Path(p)
+        base = path.stem if path.is_file() else path.name
+        name, k = base, 2
+        while name in names:
+            name, k = f"{base}-{k}", k + 1
+        names.append(name)
+    return names
+
+
+def _part(ds, dim, name):
+    """The variables of ``ds`` on ``dim``, labelled with the campaign's name."""
+    keep = [k for k, v in ds.variables.items() if v.dims == (dim,)]
+    part = ds[keep] if keep else ds[[]]
+    if dim in ds.dims:
+        label = "campaign" if dim == "impact" else "transition_campaign"
+        part = part.assign_coords({label: (dim, [name] * ds.sizes[dim])})
+    part.attrs = {}
+    return part
+
+
+def _concat(parts, dim):
+    """Concatenate along ``dim``, a variable a part lacks filled (NaN, or "" for text)."""
+    import xarray as xr
+
+    if not parts:
+        return xr.Dataset()
+    names = list(dict.fromkeys(k for p in parts for k in p.variables))
+    filled = []
+    for p in parts:
+        n = p.sizes[dim]
+        for k in names:
+            if k in p.variables:
+                continue
+            like = next(q[k] for q in parts if k in q.variables)
+            empty = np.full(
+                n,
+                "" if like.dtype.kind in "US" else np.nan,
+                dtype=like.dtype if like.dtype.kind in "US" else float,
+            )
+            if k in like.coords or k in next(q for q in parts if k in q.variables).coords:
+                p = p.assign_coords({k: (dim, empty)})
+            else:
+                p = p.assign({k: (dim, empty)})
+                p[k].attrs = dict(like.attrs)
+        filled.append(p)
+    return xr.concat(filled, dim=dim, data_vars="all", coords="all", join="outer")

@@ -62,6 +62,7 @@ class Table:
     ignored: list
     header_row: int = 1
     stated: dict = field(default_factory=dict)  # name -> the unit its header states
+    extra: dict = field(default_factory=dict)  # an ignored column's name -> its cells
 
 
 def _lines(text: str) -> list[str]:
@@ -177,7 +178,7 @@ def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
         return None
     while len(header) > 1 and not header[-1].strip():  # a trailing comma on every line
         header = header[:-1]
-    names, units, seen, ignored, stated = [], {}, {}, [], {}
+    names, units, seen, ignored, stated, extra_at = [], {}, {}, [], {}, {}
     for j, cell in enumerate(header):
         m = _HEADER.match(cell)
         if not m:
@@ -197,6 +198,8 @@ def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
         if name is None:
             ignored.append(m.group(1))
             names.append(None)
+            if m.group(1).strip() not in extra_at.values():  # a repeated one: the first
+                extra_at[j] = m.group(1).strip()
             continue
         if name in seen:
             problems.add(
@@ -226,6 +229,7 @@ def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
     elif _units_row(data[0], names, known, problems):
         return None
     columns = {n: [] for n in names if n is not None}
+    extra = {n: [] for n in extra_at.values()}
     rows = []
     for record in data:
         cells = record.cells
@@ -260,7 +264,9 @@ def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
             if name is not None:
                 cell = cell.strip()
                 columns[name].append(cell if cell else None)
-    return Table(path, columns, units, rows, ignored, header_row, stated)
+        for j, name in extra_at.items():
+            extra[name].append(cells[j].strip())
+    return Table(path, columns, units, rows, ignored, header_row, stated, extra)
 
 
 def _swallowed_rows(record, n_fields) -> int:

@@ -143,11 +143,13 @@ def build_datatree(
             constant[k] = np.asarray(problem.ds[k].values)[: n["impact"]]
     constant["impact_liquid"] = problem.ds.liquid.values.astype(str)
     constant["impact_grain"] = problem.ds.grain.values.astype(str)
+    if "campaign" in problem.ds.coords:  # several campaigns fitted together
+        constant["impact_campaign"] = problem.ds.campaign.values.astype(str)
     dims = {
         **_obs_dims(problem),
         **{
             k: ["impact"]
-            for k in (*ph.impact.FIELDS, "Pi", "impact_liquid", "impact_grain")
+            for k in (*ph.impact.FIELDS, "Pi", "impact_liquid", "impact_grain", "impact_campaign")
             + ("U", "h", "file_row")
             if k in constant
         },
@@ -155,14 +157,14 @@ def build_datatree(
         "Estar_transition": ["Estar_obs"],
         "Estar_liquid": ["Estar_obs"],
         "Estar_grain": ["Estar_obs"],
-        "z_liquid": ["liquid"],
-        "z_grain": ["grain"],
+        "Estar_D": ["Estar_obs"],
+        **{f"z_{g}": [g] for g in ("liquid", "grain", *problem.spec.pool)},
         "h_z": ["eiv_row"],
         "D_z": ["eiv_size"],
         "D_true": ["eiv_size"],
         "E_true": ["eiv_impact"],
     }
-    coords = {"liquid": list(problem.labels["liquid"]), "grain": list(problem.labels["grain"])}
+    coords = {k: list(v) for k, v in problem.labels.items()}
     groups |= {
         "observed_data": {k: np.asarray(v) for k, v in problem.real_obs.items()},
         "constant_data": constant,
@@ -198,6 +200,7 @@ def fit_attrs(problem, method, seed, chains, draws, warmup, mode, target_accept)
     return {
         "campaign_title": ds.attrs.get("title", ""),
         "campaign_source": ds.attrs.get("source", ""),
+        "campaign_campaigns": ds.attrs.get("campaigns", ""),
         "campaign_path": ds.attrs.get("path", ""),
         "campaign_laws_file": ds.attrs.get("laws_file", ""),
         "campaign_synthetic": int(ds.attrs.get("synthetic", 0)),

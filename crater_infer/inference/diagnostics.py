@@ -1,5 +1,6 @@
 """Diagnostics after every fit: the posterior summary, R-hat, ESS, divergences, E-BFMI."""
 
+import json
 import math
 from pathlib import Path
 
@@ -242,6 +243,8 @@ def misfit_checks(dt, blocks) -> list[str]:
     """
     out = []
     source = _impacts_file(dt.attrs.get("campaign_source", ""))
+    const = dt.constant_data
+    campaigns = json.loads(dt.attrs.get("campaign_campaigns", "") or "{}")
     for b in (b for b in ph.sizes() if b in blocks):
         found = _residuals(dt, b)
         if found is None:
@@ -258,8 +261,13 @@ def misfit_checks(dt, blocks) -> list[str]:
         named = []
         for k, i in enumerate(wild):
             named.append(f"row {int(file_rows[i])}")
+            where = source
+            if "impact_campaign" in const:  # several campaigns: the row's own
+                where = _impacts_file(
+                    campaigns.get(str(const["impact_campaign"].values[rows[i]]), "")
+                )
             out.append(
-                f"misfit: {source}, row {int(file_rows[i])}: {b} {_mm(np.exp(y[i]))} where "
+                f"misfit: {where}, row {int(file_rows[i])}: {b} {_mm(np.exp(y[i]))} where "
                 f"the {dt.attrs.get('model', 'fitted')} law expects {_mm(np.exp(pp[:, i].mean()))} "
                 f"(94%: {_mm(np.exp(lo[k]))} to {_mm(np.exp(hi[k]))}), {abs(res[i]):.1f} sd "
                 "away: a typo, or an impact unlike the others? Correct the cell, or fit with "

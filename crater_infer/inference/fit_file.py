@@ -18,7 +18,6 @@ from ..prior_spec import check_prior
 from ..sampling import METHOD_NAMES
 
 LIKELIHOODS = ("lognormal", "student")
-POOLS = ("liquid", "grain")
 _NAME = re.compile(r"^[\w.+-]{1,80}$")  # a law's name as register_law allows it
 
 
@@ -57,7 +56,7 @@ def check_attrs(a, path) -> dict:
     if a.get("likelihood", "lognormal") not in LIKELIHOODS:
         raise InputError(f"{path}: attribute 'likelihood' is {excerpt(a['likelihood'])}")
     pool = [p for p in str(a.get("pool", "")).split(",") if p]
-    if any(p not in POOLS for p in pool):
+    if any(not p.strip() or p.strip() != p for p in pool):
         raise InputError(f"{path}: attribute 'pool' is {excerpt(a['pool'])}")
     _whole(a, "seed", path)
     for key in ("chains", "draws", "warmup"):

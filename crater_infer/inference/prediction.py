@@ -161,7 +161,8 @@ def _pooled(fit, p, pick, ds, key):
         known = [str(v) for v in post[kind].values]
         key, k = split(key, 2)
         fresh = generator(k).standard_normal((pick.size, ds.sizes["impact"]))
-        names = ds[kind].values.astype(str)
+        # a new impact without this label (e.g. given on the command line): a new group
+        names = ds[kind].values.astype(str) if kind in ds.coords else [None] * ds.sizes["impact"]
         zi = np.stack(
             [z[:, known.index(n)] if n in known else fresh[:, i] for i, n in enumerate(names)],
             axis=1,
@@ -308,6 +309,12 @@ def prediction_notes(fit, ds) -> list:
             f"the impacts' measured columns ({', '.join(measured) or 'transitions'}) are "
             "ignored: a prediction uses their conditions only"
         )
+    for kind in fit.spec.pool:
+        if kind not in ds.coords:
+            notes.append(
+                f"the new impacts name no {kind}: the prefactor of each is a new {kind}'s, "
+                f"drawn from the fitted spread of {kind}s (tau_{kind})"
+            )
     if "Dg" in fit.spec.blocks and "A" not in fit.spec.parameter_names():
         notes.append(
             "the fit does not model E*: D_g is predicted at every impact, as if each were below E*"

@@ -9,8 +9,7 @@ import numpy as np
 import xarray as xr
 
 from .. import physics as ph
-from ..campaign import load_campaign
-from ..campaign.load import known_parameters
+from ..campaign.load import is_parameter, known_parameters, load_campaigns
 from ..errors import InputError
 from ..models import ModelData, ModelSpec, blocks_of, build_data, crater_model, resolve_priors
 from ..models.laws import check_law
@@ -49,7 +48,7 @@ def _law_of(ds, model):
 def check_prior_names(priors: dict, where: str) -> None:
     """Refuse a campaign's prior that names no parameter of any registered law."""
     known = known_parameters()
-    unknown = sorted(set(priors) - known)
+    unknown = sorted(n for n in priors if not is_parameter(n))
     if unknown:
         raise InputError(
             f"{where}: campaign.toml [priors] {unknown[0]!r} is not a parameter of any "
@@ -70,7 +69,7 @@ def build_problem(
 ) -> Problem:
     """Assemble the model of a campaign (a path or a loaded Dataset); ``widths`` as in
     :func:`crater_infer.models.data.build_data`."""
-    ds = campaign if isinstance(campaign, xr.Dataset) else load_campaign(campaign)
+    ds = load_campaigns(campaign)  # a Dataset, a path, or several paths
     law = _law_of(ds, model)
     found = blocks_of(ds)
     if blocks is not None:
@@ -86,6 +85,12 @@ def build_problem(
             check_shadowing(b, [p for p in o.params if p != o.scatter], [law])
     spec = ModelSpec(law=model, blocks=found, likelihood=likelihood, pool=tuple(pool), eiv=eiv)
     for label in spec.pool:
+        if label not in ds.coords or ds[label].dims != ("impact",):
+            have = [k for k, v in ds.coords.items() if v.dims == ("impact",)]
+            raise InputError(
+                f"{option('pool', label)}: the campaign has no column {label!r} to pool over; "
+                f"its labels: {', '.join(have)}"
+            )
         groups = sorted(set(ds[label].values.astype(str)))
         if len(groups) < 2:
             raise InputError(
@@ -95,7 +100,7 @@ def build_problem(
     if law.origin != ph.laws.SHIPPED:
         # a user's law is checked on this campaign's impacts before any sampling
         check_law(law, ph.Impact(*(ds[k].values for k in ph.impact.FIELDS)), "on the campaign")
-    data, obs, labels, counts = build_data(ds, found, eiv=eiv, widths=widths)
+    data, obs, labels, counts = build_data(ds, found, eiv=eiv, widths=widths, pool=spec.pool)
     data = jax.device_put(data)  # once: every program call takes the arrays as they are
     campaign_priors = json.loads(ds.attrs.get("priors", "{}") or "{}")
     check_prior_names(campaign_priors, ds.attrs.get("source", "the campaign"))

@@ -2,6 +2,7 @@
 
 import json
 import math
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -55,13 +56,14 @@ class FitResult:
         a = self.attrs
         where = f"{self.path}: " if self.path else ""
         campaign = a.get("campaign_path") or a.get("campaign_source")
-        if not campaign or not Path(campaign).exists():
+        paths = campaign.split(os.pathsep) if campaign else []
+        if not paths or not all(Path(p).exists() for p in paths):
             raise InputError(
                 f"{where}the campaign this fit was made from ({campaign or 'not recorded'}) "
                 "is not found; refits and evidence need it: refit with crater-infer fit"
             )
         problem = build_problem(
-            campaign,
+            paths,
             self.spec.law,
             priors=json.loads(a["priors"]),
             likelihood=self.spec.likelihood,

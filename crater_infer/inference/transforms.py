@@ -274,7 +274,7 @@ def _build_transforms(problem) -> Transforms:
         if problem.priors[n]["dist"] != "fixed"
     }
     for group in problem.spec.pool:
-        init[f"z_{group}"] = np.zeros(getattr(problem.data.groups, group).ids.shape[0])
+        init[f"z_{group}"] = np.zeros(problem.data.groups[group].ids.shape[0])
     if problem.spec.eiv and problem.data.eiv.idx.shape[0]:
         init["h_z"] = np.zeros(problem.data.eiv.idx.shape[0])
     if problem.spec.eiv and problem.data.eiv.D_idx.shape[0]:

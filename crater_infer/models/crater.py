@@ -22,7 +22,7 @@ from .priors import distribution
 
 BLOCKS = ph.observables.SHIPPED  # one observation block per observable, in this order
 LIKELIHOODS = ("lognormal", "student")
-POOLS = ("liquid", "grain")
+POOLS = ("liquid", "grain")  # always there; any label of a campaign's pools as well
 BLOCK_PARAMS = {name: ph.OBSERVABLES[name].params for name in BLOCKS}  # the shipped blocks'
 
 
@@ -44,9 +44,12 @@ class ModelSpec:
             raise InputError(
                 f"unknown likelihood {self.likelihood!r}; use one of {', '.join(LIKELIHOODS)}"
             )
-        bad = [p for p in self.pool if p not in POOLS]
+        bad = [p for p in self.pool if not (isinstance(p, str) and p.strip() == p and p)]
         if bad:
-            raise InputError(f"cannot pool over {bad[0]!r}; use liquid and/or grain")
+            raise InputError(
+                f"cannot pool over {bad[0]!r}; name a column of the campaign: liquid, grain, "
+                "session, or a label of its own"
+            )
         if self.pool and law.prefactor is None:
             pooled = [n for n, other in ph.LAWS.items() if other.prefactor]
             raise InputError(
@@ -117,7 +120,7 @@ def crater_model(data: ModelData, obs=None, *, spec: ModelSpec, priors: dict):
             with numpyro.plate("eiv_rows", lat.idx.shape[0]):
                 latent["h_z"] = numpyro.sample("h_z", dist.Normal(0.0, 1.0))
     for name in spec.pool:
-        with numpyro.plate(f"{name}s", getattr(data.groups, name).ids.shape[0]):
+        with numpyro.plate(f"{name}s", data.groups[name].ids.shape[0]):
             latent[f"z_{name}"] = numpyro.sample(f"z_{name}", dist.Normal(0.0, 1.0))
 
     f = forward(p, latent, data, spec)

@@ -64,16 +64,13 @@ class Transitions(NamedTuple):
 
 
 class Group(NamedTuple):
-    """Which liquid (or grain) each impact and each configuration has."""
+    """Which group (liquid, grain, or a label: session, campaign, ...) each impact and
+    each configuration has."""
 
     idx: object  # per impact
     ids: object  # 0 .. n_groups - 1 (its length is the number of groups)
-    cfg_idx: object  # per configuration (None without configurations)
-
-
-class Groups(NamedTuple):
-    liquid: Group
-    grain: Group
+    cfg_idx: object  # per configuration (None without configurations, or for a label
+    # that varies within one liquid, grain and drop size: E* takes its population mean)
 
 
 class LatentHeights(NamedTuple):
@@ -99,7 +96,7 @@ class ModelData(NamedTuple):
     """A campaign as the model sees it."""
 
     impacts: ph.Impact
-    groups: Groups
+    groups: dict  # name -> Group: liquid, grain and each pooled label
     Dc: Measured | None = None
     dc: Measured | None = None
     Dg: Measured | None = None
@@ -180,6 +177,15 @@ class _Configurations:
             first.setdefault(self.key(ds.liquid.values[i], ds.grain.values[i], ds.D.values[i]), i)
         return np.asarray([first[k] for k in self.keys])
 
+    def members(self) -> list[np.ndarray]:
+        """The impacts of each configuration."""
+        ds, of = self.ds, {}
+        for i in range(ds.sizes["impact"]):
+            of.setdefault(
+                self.key(ds.liquid.values[i], ds.grain.values[i], ds.D.values[i]), []
+            ).append(i)
+        return [np.asarray(of.get(k, []), dtype=int) for k in self.keys]
+
 
 def _labels(ds, configs, pad):
     label = ds.morphology.values.astype(str)
@@ -241,7 +247,7 @@ def _latent_heights(ds):
     )
 
 
-def build_data(ds, blocks, eiv=False, pad=True, widths=None):
+def build_data(ds, blocks, eiv=False, pad=True, widths=None, pool=()):
     """(data, obs, labels, counts): the model's :class:`ModelData`, observations (padded),
     material names, and the real number of rows of each block (and of ``impact``).
 
@@ -249,7 +255,8 @@ def build_data(ds, blocks, eiv=False, pad=True, widths=None):
     so campaigns of similar sizes share one compiled model (not with ``eiv``, whose latent
     heights are parameters). ``widths`` (block, ``impact`` or ``configs`` -> rows) pads
     those to at least that many rows: a batch of campaigns whose counts differ (simulations
-    of one design, a lab's sessions) then shares one set of shapes.
+    of one design, a lab's sessions) then shares one set of shapes. ``pool``: the labels
+    (beyond liquid and grain) whose groups the model needs.
     """
     base = bucket if pad and not eiv else (lambda n: n)
 
@@ -267,10 +274,10 @@ def build_data(ds, blocks, eiv=False, pad=True, widths=None):
     if more:
         fields["more"] = more
 
-    liquids, liquid_idx = np.unique(ds.liquid.values.astype(str), return_inverse=True)
-    grains, grain_idx = np.unique(ds.grain.values.astype(str), return_inverse=True)
-    labels = {"liquid": tuple(liquids), "grain": tuple(grains)}
-    cfg_liquid = cfg_grain = None
+    names = list(dict.fromkeys(("liquid", "grain", *pool)))
+    found = {k: np.unique(ds[k].values.astype(str), return_inverse=True) for k in names}
+    labels = {k: tuple(found[k][0]) for k in names}
+    cfg_idx = dict.fromkeys(names)
     if "morphology" in blocks or "Estar" in blocks:
         # E* is solved once per configuration (liquid, grain, D), not per impact
         configs = _Configurations(ds)
@@ -282,12 +289,15 @@ def build_data(ds, blocks, eiv=False, pad=True, widths=None):
         fields["configs"] = ph.Impact(
             None, *(_f64(ds[k].values[rows]) for k in ph.impact.FIELDS[1:])
         )
-        cfg_liquid, cfg_grain = np.asarray(liquid_idx[rows]), np.asarray(grain_idx[rows])
+        for k in names:  # a configuration's group, where all its impacts share one
+            idx = found[k][1]
+            if all(len(set(idx[r])) == 1 for r in configs.members()):
+                cfg_idx[k] = np.asarray(idx[rows])
     n = size(n_impacts)
-    groups = Groups(
-        Group(np.asarray(_pad(liquid_idx, n, 0)), np.arange(len(liquids)), cfg_liquid),
-        Group(np.asarray(_pad(grain_idx, n, 0)), np.arange(len(grains)), cfg_grain),
-    )
+    groups = {
+        k: Group(np.asarray(_pad(found[k][1], n, 0)), np.arange(len(labels[k])), cfg_idx[k])
+        for k in names
+    }
     if eiv:
         fields["eiv"] = _latent_heights(ds)
     counts = {"impact": n_impacts}

@@ -60,13 +60,13 @@ def forward(p: dict, latent: dict, data, spec) -> Forecast:
     p_imp, p_cfg = dict(p), dict(p)
     if spec.pool:
         pre = law.prefactor
-        log_imp = jnp.zeros(data.groups.liquid.idx.shape[0])
+        log_imp = jnp.zeros(data.groups["liquid"].idx.shape[0])
         log_cfg = jnp.zeros(data.configs.D.shape[0]) if data.configs is not None else None
         for name in spec.pool:
-            group = getattr(data.groups, name)
+            group = data.groups[name]
             offset = p[f"tau_{name}"] * latent[f"z_{name}"]
             log_imp = log_imp + offset[group.idx]
-            if log_cfg is not None:
+            if log_cfg is not None and group.cfg_idx is not None:
                 log_cfg = log_cfg + offset[group.cfg_idx]
         p_imp[pre] = p[pre] * jnp.exp(log_imp)
         if log_cfg is not None:

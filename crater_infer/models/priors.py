@@ -90,6 +90,12 @@ def default_prior(law: Law, name: str) -> dict:
         return dict(law.params[name].prior)
     if name in DEFAULT_PRIORS:
         return dict(DEFAULT_PRIORS[name])
+    if name.startswith("tau_"):  # the pooling of a label of the campaign's own
+        return {
+            "dist": "halfnormal",
+            "scale": 0.1,
+            "reason": f"prefactors of different {name[4:]} groups differ by about 10%",
+        }
     for o in ph.OBSERVABLES.values():  # a user's observable's own parameters
         if name in o.priors:
             return dict(o.priors[name])
