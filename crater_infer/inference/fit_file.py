@@ -19,6 +19,7 @@ from ..sampling import METHOD_NAMES
 
 LIKELIHOODS = ("lognormal", "student")
 _NAME = re.compile(r"^[\w.+-]{1,80}$")  # a law's name as register_law allows it
+_LABEL = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,79}$")  # a pooled column, as a header names it
 
 
 def _whole(a, key, path, low=0) -> int:
@@ -56,7 +57,7 @@ def check_attrs(a, path) -> dict:
     if a.get("likelihood", "lognormal") not in LIKELIHOODS:
         raise InputError(f"{path}: attribute 'likelihood' is {excerpt(a['likelihood'])}")
     pool = [p for p in str(a.get("pool", "")).split(",") if p]
-    if any(not p.strip() or p.strip() != p for p in pool):
+    if any(not _LABEL.match(p) for p in pool):
         raise InputError(f"{path}: attribute 'pool' is {excerpt(a['pool'])}")
     _whole(a, "seed", path)
     for key in ("chains", "draws", "warmup"):
