@@ -362,6 +362,7 @@ def test_a_comparison_row_is_a_record_that_reads_as_its_json_object():
 
 def test_the_verdict_names_per_observable_where_every_law_misfits_or_conflicts():
     from crater_infer.comparison.verdict import verdict
+    from crater_infer.sampling import command_line
 
     conflict = (
         "prior sensitivity of sigma_Estar: its posterior moves with its prior and with the "
@@ -377,12 +378,14 @@ def test_the_verdict_names_per_observable_where_every_law_misfits_or_conflicts()
         {"model": "b", "elpd_diff": -50.0, "dse": 5.0, "weight": 0.0,
          "misfits": [slip.format("b")], "prior_checks": [conflict]},
     ]  # fmt: skip
-    text = verdict(rows, {}, ["Dc", "dc", "morphology", "Estar"], "lab")
+    text = verdict(rows, {}, ["Dc", "dc", "morphology", "Estar"])
     assert (
         "morphology, Estar: under every law the prior and the data disagree on sigma_Estar" in text
     )
     assert "alpha" not in text  # one law's conflict is that law's, not the observable's
     assert "Dc: every law leaves row 7 unexplained (a typo?" in text
-    assert text.endswith("crater-infer compare lab --observables Dc,dc.")
+    assert text.endswith('(observables="Dc,dc").')
+    with command_line():
+        assert verdict(rows, {}, ["Dc", "dc", "Estar"]).endswith("(--observables Dc,dc).")
     rows = [dict(rows[0], misfits=[]), dict(rows[1], misfits=[], prior_checks=[])]
     assert "Where the laws" not in verdict(rows, {}, ["Dc", "Estar"])  # b has no conflict

@@ -383,7 +383,7 @@ def test_one_slipped_decimal_point_is_named_by_row_and_the_student_fit_sees_past
     plain = fit(folder, "sh", method="laplace", observables=("Dc",), draws=500)
     named = [w for w in plain.diagnostics["warnings"] if w.startswith("misfit:")]
     assert len(named) == 1 and f"{folder / 'impacts.csv'}, row 7: Dc 112 mm" in named[0]
-    assert "--likelihood student" in named[0]
+    assert 'likelihood="student"' in named[0]  # from Python; --likelihood from the command line
     assert plain.parameters["sigma_Dc"]["mean"] > 0.15  # the slip inflates the scatter
     robust = fit(
         folder, "sh", method="laplace", observables=("Dc",), likelihood="student", draws=500

@@ -14,10 +14,11 @@ NOTEBOOKS = sorted(FOLDER.glob("*.ipynb"))
 EXPECT = {
     "01-fit-a-new-campaign": (
         r"rows? \d+( to \d+)?, column 'D'",  # the validation errors name rows and column
-        r"'watr'",
-        r"'height",
-        r"ethanol on glass-427um, D 2.5 mm: D_c [\d.]+ mm \(94%: [\d.]+ to [\d.]+; the law",
-        r"(\d) of 7 constants' 94% HDIs hold the simulated truth",
+        r"unknown liquid '\w+' \(did you mean",
+        r"column 'height': unknown column",
+        r"row \d+, column 'Dc': [\d.]+ mm gives D_c/D = [\d.]+, [\d.]+ times .* a typo",
+        r"[\w-]+ on [\w-]+, D [\d.]+ mm: D_c [\d.]+ mm \(94%: [\d.]+ to [\d.]+; the law",
+        r"hold the simulated truth|records no truth",
     ),
     "02-predictive-checks": (
         r"\d+% of Dc inside their 94% predictive interval",
@@ -48,14 +49,19 @@ def _no_library_code(nb):
             assert "matplotlib" not in cell.source, "figures come from crater_infer.plots"
 
 
-def _run(path, monkeypatch, fast=True):
-    """Execute the notebook as a user would (in its folder); its outputs' text."""
+def _run(path, monkeypatch, fast=True, campaign=None):
+    """Execute the notebook as a user would (in its folder), on its own campaign or on
+    ``campaign`` (given as a user does, by CRATER_INFER_CAMPAIGN); its outputs' text."""
     nb = nbformat.read(path, as_version=4)
     assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), (
         "commit notebooks without outputs"
     )
     _no_library_code(nb)
     monkeypatch.setenv("CRATER_INFER_NOTEBOOK_FAST", "1" if fast else "0")
+    if campaign is None:
+        monkeypatch.delenv("CRATER_INFER_CAMPAIGN", raising=False)
+    else:
+        monkeypatch.setenv("CRATER_INFER_CAMPAIGN", str(campaign))
     client = NotebookClient(
         nb, timeout=1800, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}
     )
@@ -71,9 +77,6 @@ def _run(path, monkeypatch, fast=True):
     figure_cells = [c for c in nb.cells if c.cell_type == "code" and "plots." in c.source]
     for cell in figure_cells:  # every figure call shows its figure inline
         assert any("image/png" in o.get("data", {}) for o in cell.outputs), cell.source
-    if path.stem == "01-fit-a-new-campaign":
-        held = int(re.search(EXPECT[path.stem][-1], text).group(1))
-        assert held >= 5  # a 94% HDI misses the truth now and then, not often
     return text
 
 
@@ -94,3 +97,16 @@ def test_notebook_runs_with_the_packages_defaults(path, monkeypatch):
     # as a user runs it (NUTS, the default budgets); the README says how long each takes
     text = _run(path, monkeypatch, fast=False)
     assert "fit by nuts" in text and "fit by laplace" not in text
+
+
+@pytest.mark.slow
+def test_notebook_01_runs_on_another_campaign_and_checks_its_recorded_truth(monkeypatch):
+    # a folder with transitions.csv, each drop its own D, heights in cm, a session column
+    campaign = FOLDER.parent / "data" / "examples" / "lab-campaign"
+    text = _run(FOLDER / "01-fit-a-new-campaign.ipynb", monkeypatch, campaign=campaign)
+    held = re.search(r"(\d) of (\d) constants' 94% HDIs hold the simulated truth", text)
+    assert held and int(held.group(2)) == 7  # its campaign.toml's truth, every constant
+    # its three measured E* follow another criterion (3 E*): A misses, the others hold
+    assert int(held.group(1)) >= 5
+    assert "E* " in text and "(94% of a new measurement:" in text
+    assert "my-campaign" not in text  # nothing of the default campaign

@@ -23,6 +23,7 @@ import numpy as np
 from .. import physics as ph
 from ..errors import InputError, excerpt
 from ..prior_spec import check_prior
+from ..sampling import option
 from .campaign_materials import read_materials_file, resolve_materials
 from .materials import suggest
 from .outliers import outliers
@@ -500,7 +501,10 @@ def summary(campaign) -> str:
     )
     kept = [n for n in attrs.get("labels", "").split(", ") if n]
     if kept:
-        lines.append(f"other columns, kept as labels (--pool can group by them): {', '.join(kept)}")
+        lines.append(
+            f"other columns, kept as labels ({option('pool', kept[0])} groups by one): "
+            + ", ".join(kept)
+        )
     dropped = [n for n in attrs.get("ignored_columns", "").split(", ") if n and n not in kept]
     if dropped:
         lines.append(f"ignored columns: {', '.join(dropped)}")

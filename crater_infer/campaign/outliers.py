@@ -12,6 +12,8 @@ inputs, bar the energy), when eight or more are measured.
 
 import numpy as np
 
+from ..sampling import option
+
 OUTLIER_Z = 6.0  # robust standard deviations (1.4826 MAD) beyond which a value is named
 OUTLIER_FACTOR = 1.5  # ... and at least this ratio from what its neighbours suggest
 MIN_ROWS = 12  # fewer measured values than this: no neighbours to judge by
@@ -76,7 +78,7 @@ def outliers(table, columns: dict) -> list[str]:
                 f"{max(ratio / typical, typical / ratio):.1f} times from the {typical:.3g} "
                 f"of the campaign's impacts like it (a {name} near {near:.3g} {unit}): a "
                 "typo, such as a slipped decimal point? Correct the cell, or fit with "
-                "--likelihood student, which a few wild values cannot drag"
+                f"{option('likelihood', 'student')}, which a few wild values cannot drag"
             )
     return out
 

@@ -344,8 +344,7 @@ def compare(
                 else "bridge",
             }
     ranked = [rows[n] for n in order]
-    source = next(iter(fits.values())).datatree.attrs.get("campaign_source", "")
-    text = verdict([r for r in ranked if r.fit_ok], bayes_factors, observables, source)
+    text = verdict([r for r in ranked if r.fit_ok], bayes_factors, observables)
     failed = [r.model for r in ranked if not r.fit_ok]
     if failed:
         text += (

@@ -3,6 +3,8 @@
 import math
 import re
 
+from ..sampling import option
+
 DECISIVE_ELPD = 4.0  # an elpd difference below 4 nats is small whatever its se
 DECISIVE_SE = 2.0  # and a clear one exceeds its standard error twice
 
@@ -113,7 +115,7 @@ def troubles(models, observables) -> tuple[dict, list]:
             named = ", ".join(map(str, sorted(rows)))
             said[b] = (said[b] + "; " if b in said else "") + (
                 f"every law leaves row{'s' if len(rows) > 1 else ''} {named} unexplained "
-                "(a typo? see the fits' warnings; --likelihood student)"
+                f"(a typo? see the fits' warnings; {option('likelihood', 'student')})"
             )
     sound = [
         b
@@ -126,7 +128,7 @@ def troubles(models, observables) -> tuple[dict, list]:
     return said, sound
 
 
-def _troubles_sentence(models, observables, campaign) -> str:
+def _troubles_sentence(models, observables) -> str:
     said, sound = troubles(models, observables)
     if not said:
         return ""
@@ -137,26 +139,24 @@ def _troubles_sentence(models, observables, campaign) -> str:
         f"{', '.join(bs)}: {words}" for words, bs in alike.items()
     )
     if sound:
-        where = f" {campaign}" if campaign else " CAMPAIGN"
         text += (
-            f". Compare on the observables that fit too: crater-infer compare{where} "
-            f"--observables {','.join(sound)}"
+            f". Compare on the observables that fit too ({option('observables', ','.join(sound))})"
         )
     return text + "."
 
 
-def verdict(models, bf, observables, campaign=""):
+def verdict(models, bf, observables):
     """The verdict in words on ``models`` (ranked rows of sound fits).
 
     Where the best law misfits (its residuals trend with an input), the verdict says it is
     the best of those compared, that it misfits and how, never that it is a clear winner;
     where every law misfits, it says so first. It then names, per observable, where every
     law misfits or the prior and the data disagree, and gives the comparison on the
-    observables free of both (``campaign``: the campaign's path, for that command).
+    observables free of both.
     """
     if not models:
         return "no fit passed its diagnostics; there is nothing to judge."
-    return _verdict(models, bf, observables) + _troubles_sentence(models, observables, campaign)
+    return _verdict(models, bf, observables) + _troubles_sentence(models, observables)
 
 
 def _verdict(models, bf, observables):

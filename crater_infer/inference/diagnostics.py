@@ -271,8 +271,8 @@ def misfit_checks(dt, blocks) -> list[str]:
                 f"the {dt.attrs.get('model', 'fitted')} law expects {_mm(np.exp(pp[:, i].mean()))} "
                 f"(94%: {_mm(np.exp(lo[k]))} to {_mm(np.exp(hi[k]))}), {abs(res[i]):.1f} sd "
                 "away: a typo, or an impact unlike the others? Correct the cell, or fit with "
-                "--likelihood student: its heavy tails let a few wild values pull the "
-                "constants little (the scatter of the rest stays theirs)"
+                f"{option('likelihood', 'student')}: its heavy tails let a few wild values "
+                "pull the constants little (the scatter of the rest stays theirs)"
             )
         calm = np.setdiff1d(np.arange(y.size), wild)
         for name in INPUTS:
