@@ -700,7 +700,12 @@ def build_parser(laws: bool = True) -> argparse.ArgumentParser:
         default=0.5,
         help="width of the marble crossover in ln(D_m kappa) (default 0.5)",
     )
-    p.add_argument("--json", action="store_true", help="print one JSON object (SI values)")
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON object: with --fit each size in its campaign's unit (named "
+        "beside it, e.g. mm) and E* in J; at given constants, SI values",
+    )
     p.set_defaults(run=_predict)
 
     p = sub.add_parser("validate", help="check a campaign and summarise it")

@@ -67,6 +67,11 @@ def option(name: str, value) -> str:
     return f"{name}={json.dumps(value) if isinstance(value, str) else value}"
 
 
+def flag(name: str) -> str:
+    """A switch as the user gives it: ``eiv=True`` from Python, ``--eiv`` on the command line."""
+    return f"--{name.replace('_', '-')}" if _FLAGS.get() else f"{name}=True"
+
+
 @contextlib.contextmanager
 def command_line():
     """Messages inside this block name options as command-line flags."""

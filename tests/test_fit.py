@@ -385,6 +385,8 @@ def test_one_slipped_decimal_point_is_named_by_row_and_the_student_fit_sees_past
     assert len(named) == 1 and f"{folder / 'impacts.csv'}, row 7: Dc 112 mm" in named[0]
     assert 'likelihood="student"' in named[0]  # from Python; --likelihood from the command line
     assert plain.parameters["sigma_Dc"]["mean"] > 0.15  # the slip inflates the scatter
+    said = " ".join(plain.diagnostics["warnings"])
+    assert "gives D_err on 104 rows and h_err on 104 rows, unused" in said and "eiv=True" in said
     robust = fit(
         folder, "sh", method="laplace", observables=("Dc",), likelihood="student", draws=500
     )

@@ -191,6 +191,14 @@ def test_the_command_line_predicts_one_impact_and_a_plan(two_fits, capsys):
     status, out, err = run(capsys, "predict", *fits, "--impacts", str(plan), "--out", str(out_csv))
     assert status == 2 and "--force" in err and len(err.strip().splitlines()) == 1
     assert out_csv.read_bytes() == before
+    # with --force, the package's own predictions file is replaced by the new predictions
+    argv = ["predict", *fits, "--impacts", str(plan), "--out", str(out_csv), "--force"]
+    status, out, err = run(capsys, *argv, "--level", "0.5")
+    assert status == 0, err
+    with out_csv.open() as f:
+        f.readline()
+        again = list(csv.DictReader(f))
+    assert float(again[0]["Dc_high [mm]"]) < float(rows[0]["Dc_high [mm]"])  # 50% inside 90%
 
 
 def test_bad_predictions_are_refused_in_one_line(two_fits, tmp_path, capsys):

@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import physics as ph
 from ..errors import InputError
-from ..sampling import DEFAULTS, METHOD, Sampling, observables_option, option
+from ..sampling import DEFAULTS, METHOD, Sampling, flag, observables_option, option
 from .datatree import build_datatree, fit_attrs, predictive_draws
 from .diagnostics import add_log_prior, diagnose, misfit_checks, model_checks, summarise
 from .mode import Derivatives, posterior_mode
@@ -50,6 +50,27 @@ def compile_time():
         yield total
     finally:
         jax.monitoring.unregister_event_duration_listener(listen)
+
+
+def unused_errors(problem) -> list[str]:
+    """A warning where the campaign gives drop-size or height errors the fit does not use
+    (without errors in variables, D and h are taken as exact)."""
+    if problem.spec.eiv:
+        return []
+    given = {
+        k: int(np.isfinite(problem.ds[k].values).sum())
+        for k in ("D_err", "h_err")
+        if k in problem.ds
+    }
+    given = {k: n for k, n in given.items() if n}
+    if not given:
+        return []
+    what = " and ".join(f"{k} on {n} rows" for k, n in given.items())
+    return [
+        f"the campaign gives {what}, unused: without errors in variables the drop sizes and "
+        f"heights are taken as exact; fit with {flag('eiv')} to carry their uncertainty into "
+        "the constants"
+    ]
 
 
 def add_group_constants(dt, problem) -> list[str]:
@@ -206,6 +227,7 @@ def fit(
     if pointwise:
         diagnostics["warnings"] += misfit_checks(dt, problem.spec.blocks)
     diagnostics["warnings"] += json.loads(problem.ds.attrs.get("warnings", "[]"))
+    diagnostics["warnings"] += unused_errors(problem)
     runtime = {
         # setup + mode + sampling + postprocess = total; compile is the CPU time XLA spent
         # compiling, summed over the threads that compile side by side (so it can exceed
