@@ -56,6 +56,17 @@ def _parse_params(text):
     return out
 
 
+def _init(args) -> int:
+    from .campaign.template import write_template
+
+    folder = write_template(args.folder)
+    print(
+        f"wrote {folder}: impacts.csv (its headers and units), campaign.toml, materials.csv "
+        f"and README.md (the columns); fill in impacts.csv, then crater-infer validate {folder}"
+    )
+    return 0
+
+
 def _validate(args) -> int:
     from .campaign import read_campaign, summary
 
@@ -212,6 +223,7 @@ def _report_command(args) -> int:
         fits=fits,
         out=args.out,
         figures=args.figures,
+        tables=args.tables,
         force=args.force,
         say=lambda line: print(f"crater-infer report: {line}", file=sys.stderr, flush=True),
         **_sampling(args),
@@ -717,6 +729,10 @@ def build_parser(laws: bool = True) -> argparse.ArgumentParser:
     )
     p.set_defaults(run=_validate, jax=False)  # reads and checks files: no JAX to set up
 
+    p = sub.add_parser("init", help="write a campaign folder to fill in")
+    p.add_argument("folder", help="the new campaign folder (never an existing one)")
+    p.set_defaults(run=_init, jax=False)
+
     p = sub.add_parser("simulate", help="write a synthetic campaign from a crater law")
     p.add_argument("--model", default="sh", help="crater-diameter law (default sh)")
     p.add_argument("--law", dest="old_law", help=argparse.SUPPRESS)  # the flag's old name
@@ -805,7 +821,15 @@ def build_parser(laws: bool = True) -> argparse.ArgumentParser:
     p.add_argument(
         "--figures", metavar="DIR", help="also write every figure into DIR as PNG (150 dpi) and SVG"
     )
-    p.add_argument("--force", action="store_true", help="replace an existing --out (and --figures)")
+    p.add_argument(
+        "--tables",
+        metavar="DIR",
+        help="also write the constants (median, 94%% interval, the paper's value) and the "
+        "comparison into DIR as CSV and LaTeX",
+    )
+    p.add_argument(
+        "--force", action="store_true", help="replace an existing --out (and --figures, --tables)"
+    )
     p.set_defaults(run=_report_command)
 
     p = sub.add_parser("calibrate", help="simulation-based calibration of a model")

@@ -379,3 +379,23 @@ def test_a_measured_transition_far_from_the_others_is_named(tmp_path):
     warnings = json.loads(load_campaign(folder).attrs["warnings"])
     named = [w for w in warnings if "column 'Estar'" in w]
     assert len(named) == 1 and named[0].startswith(f"{path}, row 5, column 'Estar'")
+
+
+def test_init_writes_a_campaign_to_fill_that_validate_accepts_once_filled(tmp_path, capsys):
+    folder = tmp_path / "my-lab"
+    assert main(["init", str(folder)]) == 0
+    assert sorted(p.name for p in folder.iterdir()) == [
+        "README.md", "campaign.toml", "impacts.csv", "materials.csv"
+    ]  # fmt: skip
+    assert "| `Dc [mm]` | the crater diameter" in (folder / "README.md").read_text()
+    capsys.readouterr()
+    assert main(["validate", str(folder)]) == 2  # no impacts yet: said so
+    assert "has a header but no data rows" in capsys.readouterr().err
+    table = folder / "impacts.csv"
+    table.write_text(table.read_text().replace("# an example row (delete it, or the #): ", ""))
+    assert main(["validate", str(folder)]) == 0
+    out = capsys.readouterr().out
+    assert "1 impacts" in out and "observables: Dc (1), dc (1), morphology (1)" in out
+    before = table.read_text()
+    assert main(["init", str(folder)]) == 2  # never over a folder, filled or not
+    assert "never replaces one" in capsys.readouterr().err and table.read_text() == before

@@ -255,7 +255,7 @@ def test_case_folded_headers_and_excel_rows(tmp_path, capsys):
     )
     status, out, err = _run(capsys, ["validate", path])
     assert status == 0, err
-    assert "2 impacts" in out and "kept as labels (--pool notes groups by one): notes" in out
+    assert "2 impacts" in out and "kept as labels to pool by (--pool notes): notes" in out
     from crater_infer import load_campaign
 
     ds = load_campaign(path)

@@ -3,6 +3,7 @@
 import base64
 from html.parser import HTMLParser
 
+import numpy as np
 import pytest
 
 from crater_infer import cli, fit
@@ -193,3 +194,30 @@ def test_report_command_reuses_saved_fits_and_writes_each_figure_as_png(tmp_path
     )
     assert status == 2 and "exists" in capsys.readouterr().err
     assert not (tmp_path / "s.html").exists()
+
+
+def test_tables_for_the_paper_as_csv_and_latex(full, tmp_path):
+    import csv
+
+    from crater_infer.comparison import compare
+    from crater_infer.workflows.tables import digits, write_tables
+
+    _, fits = full
+    result = compare(fits, criteria=("loo",))
+    folder = write_tables(tmp_path / "tables", fits, result)
+    rows = list(csv.DictReader((folder / "constants.csv").read_text().splitlines()))
+    sh_beta = next(r for r in rows if r["model"] == "sh" and r["parameter"] == "beta")
+    draws = fits["sh"].datatree["posterior"]["beta"].values.ravel()
+    assert float(sh_beta["median"]) == pytest.approx(np.median(draws), rel=1e-5)
+    assert float(sh_beta["low"]) == pytest.approx(np.quantile(draws, 0.03), rel=1e-5)
+    assert sh_beta["paper"] == "0.17"  # the seed paper's
+    quarter = [r for r in rows if r["model"] == "quarter"]
+    assert all(r["paper"] == "" for r in quarter if r["parameter"] == "C")  # another C
+    ranked = list(csv.DictReader((folder / "comparison.csv").read_text().splitlines()))
+    assert [r["model"] for r in ranked] == [m["model"] for m in result.models]
+    tex = (folder / "constants.tex").read_text()
+    assert tex.startswith(r"\begin{tabular}") and r"$\beta$" in tex and "\\bottomrule" in tex
+    d = digits(float(sh_beta["low"]), float(sh_beta["high"]))
+    assert f"{float(sh_beta['median']):.{d}f} & [{float(sh_beta['low']):.{d}f}," in tex
+    assert digits(1.601, 1.674) == 3 and digits(0.162, 0.173) == 4 and digits(900.0, 940.0) == 0
+    assert r"\pm" in (folder / "comparison.tex").read_text()

@@ -502,7 +502,7 @@ def summary(campaign) -> str:
     kept = [n for n in attrs.get("labels", "").split(", ") if n]
     if kept:
         lines.append(
-            f"other columns, kept as labels ({option('pool', kept[0])} groups by one): "
+            f"other columns, kept as labels to pool by ({option('pool', kept[0])}): "
             + ", ".join(kept)
         )
     dropped = [n for n in attrs.get("ignored_columns", "").split(", ") if n and n not in kept]

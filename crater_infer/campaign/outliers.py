@@ -66,6 +66,8 @@ def outliers(table, columns: dict) -> list[str]:
             continue
         y = np.log(columns[name] / columns["D"])
         keep = np.flatnonzero(np.isfinite(y))
+        if keep.size < MIN_ROWS:
+            continue
         X = _design({k: v[keep] for k, v in columns.items() if k in inputs}, True)
         for i, expected in _flagged(X, y[keep]):
             j = keep[i]
@@ -89,6 +91,8 @@ def transition_outliers(table, columns: dict) -> list[str]:
     each transition's liquid and bed, in SI."""
     y = np.log(columns["Estar"])
     keep = np.flatnonzero(np.isfinite(y))
+    if keep.size < MIN_TRANSITIONS:
+        return []
     X = _design({k: v[keep] for k, v in columns.items() if k in (*PROPERTIES, "D")}, False)
     out = []
     for i, expected in _flagged(X, y[keep], MIN_TRANSITIONS):

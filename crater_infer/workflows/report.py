@@ -68,6 +68,7 @@ def write_report(
     fits=None,
     out="report.html",
     figures=None,
+    tables=None,
     force=False,
     say=print,
     **sampling,
@@ -75,15 +76,18 @@ def write_report(
     """Write the report of ``models`` on ``campaign`` (or of saved ``fits``) to ``out``.
 
     ``figures`` names a folder to write every figure into as well, as PNG (150 dpi) and
-    SVG (one pair of files per figure, named as in the report); ``sampling`` goes to
+    SVG (one pair of files per figure, named as in the report); ``tables`` a folder for
+    the constants' table and the comparison as CSV and LaTeX
+    (:mod:`crater_infer.workflows.tables`); ``sampling`` goes to
     :func:`crater_infer.fit` (method, chains, draws, warmup, seed...); ``say`` receives a
     progress line for each step. Returns the path written.
     """
     given = (fits.values() if isinstance(fits, dict) else fits) or []
     inputs = [campaign, *(getattr(f, "path", None) for f in given)]
     check_writable(out, force, inputs=inputs, kind="report")
-    if figures is not None:
-        check_writable(figures, force, directory=True, inputs=inputs)
+    for folder in (figures, tables):
+        if folder is not None:
+            check_writable(folder, force, directory=True, inputs=inputs)
     times = {}
     t0 = time.perf_counter()
     if fits is None:
@@ -158,6 +162,14 @@ def write_report(
             say(f"wrote {len(drawn)} figures into {figures} (PNG at {pages.DPI} dpi and SVG)")
         except InputError as err:
             said.append(str(err) + ("" if len(said) else f" (the report was written to {out})"))
+    if tables is not None:
+        from .tables import write_tables
+
+        try:
+            write_tables(tables, fits, result, force=force, inputs=inputs)
+            say(f"wrote the constants and the comparison into {tables} (CSV and LaTeX)")
+        except InputError as err:
+            said.append(str(err))
     if said:
         raise InputError("; ".join(said))
     return Path(out)

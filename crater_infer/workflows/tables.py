@@ -1,0 +1,159 @@
+"""Tables for a paper: the fitted constants and the comparison, as CSV and LaTeX.
+
+``constants.csv`` holds, per law and constant, the posterior median and the central 94%
+interval, with the seed paper's value where it gives one (its shared constants for every
+law, C and beta for sh alone: another law's C is another constant). ``comparison.csv``
+holds the comparison's ranking (elpd_loo, its difference and standard error, the
+stacking weight, the log evidence). Each has a LaTeX twin (``booktabs``), its numbers
+rounded to the precision their uncertainty carries.
+"""
+
+import io
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+
+from .. import physics as ph
+
+LEVEL = 0.94
+CONSTANT_COLUMNS = ("model", "parameter", "median", "low", "high", "paper")
+COMPARISON_COLUMNS = (
+    "model",
+    "elpd_loo",
+    "se",
+    "elpd_diff",
+    "dse",
+    "weight",
+    "log_evidence",
+    "log_evidence_err",
+)
+
+
+def paper_value(law: str, name: str) -> float | None:
+    """The seed paper's value of ``name`` in a fit of ``law``, where it gives one."""
+    if name in ph.SHARED_CONSTANTS or (law == "sh" and name in ph.PAPER_CONSTANTS):
+        return ph.PAPER_CONSTANTS[name]
+    return None
+
+
+def constants(fits: dict) -> list[dict]:
+    """One row per law and constant: the posterior median and central 94% interval."""
+    rows = []
+    q = ((1 - LEVEL) / 2, 0.5, (1 + LEVEL) / 2)
+    for law, f in fits.items():
+        post = f.datatree["posterior"]
+        for name in f.spec.parameter_names():
+            if name not in post:
+                continue  # fixed by its prior
+            low, median, high = np.quantile(np.asarray(post[name].values).ravel(), q)
+            rows.append(
+                {
+                    "model": law,
+                    "parameter": name,
+                    "median": float(median),
+                    "low": float(low),
+                    "high": float(high),
+                    "paper": paper_value(law, name),
+                }
+            )
+    return rows
+
+
+def comparison(result) -> list[dict]:
+    """The comparison's ranking, one row per law."""
+    return [{k: m.get(k) for k in COMPARISON_COLUMNS} for m in result.models]
+
+
+def digits(low: float, high: float) -> int:
+    """Decimals that show an interval's half-width to two significant figures."""
+    half = abs(high - low) / 2
+    if not (math.isfinite(half) and half > 0):
+        return 4
+    return max(0, 1 - math.floor(math.log10(half)))
+
+
+def _csv(rows, columns) -> str:
+    out = io.StringIO()
+    out.write(",".join(columns) + "\n")
+    for r in rows:
+        out.write(",".join("" if r[c] is None else f"{r[c]:.6g}" if isinstance(r[c], float)
+                           else str(r[c]) for c in columns) + "\n")  # fmt: skip
+    return out.getvalue()
+
+
+def _tex(text: str) -> str:
+    return text.replace("\\", r"\textbackslash{}").replace("_", r"\_").replace("%", r"\%")
+
+
+GREEK = ("alpha", "beta", "gamma", "phi", "sigma", "tau", "kappa", "nu")
+
+
+def _symbol(name: str) -> str:
+    """A constant's name in LaTeX: beta as $\\beta$, sigma_Dc as $\\sigma_{\\mathrm{Dc}}$."""
+    head, _, tail = name.partition("_")
+    if not tail and (numbered := re.fullmatch(r"([A-Za-z]+)(\d+)", name)):  # C1 as $C_1$
+        return f"${numbered[1]}_{numbered[2]}$"
+    head = f"\\{head}" if head in GREEK else head
+    return f"${head}_{{\\mathrm{{{_tex(tail)}}}}}$" if tail else f"${head}$"
+
+
+def constants_tex(rows) -> str:
+    lines = [
+        r"\begin{tabular}{llrrr}",
+        r"\toprule",
+        r"law & constant & median & 94\% interval & paper \\",
+        r"\midrule",
+    ]
+    for r in rows:
+        d = digits(r["low"], r["high"])
+        paper = "" if r["paper"] is None else f"{r['paper']:g}"
+        lines.append(
+            f"{_tex(r['model'])} & {_symbol(r['parameter'])} & {r['median']:.{d}f} & "
+            f"[{r['low']:.{d}f}, {r['high']:.{d}f}] & {paper} \\\\"
+        )
+    lines += [r"\bottomrule", r"\end{tabular}", ""]
+    return "\n".join(lines)
+
+
+def comparison_tex(rows) -> str:
+    lines = [
+        r"\begin{tabular}{lrrrr}",
+        r"\toprule",
+        r"law & $\mathrm{elpd_{loo}}$ & $\Delta\,\mathrm{elpd}$ & weight & $\ln Z$ \\",
+        r"\midrule",
+    ]
+
+    def pm(value, err, d=1):
+        if value is None or not math.isfinite(value):
+            return "--"
+        return f"{round(value, d) + 0.0:.{d}f}" + ("" if err is None or not math.isfinite(err) else
+                                   f" $\\pm$ {err:.{d}f}")  # fmt: skip
+
+    for r in rows:
+        weight = "--" if r["weight"] is None else f"{r['weight']:.2f}"
+        lines.append(
+            f"{_tex(r['model'])} & {pm(r['elpd_loo'], r['se'])} & {pm(r['elpd_diff'], r['dse'])} "
+            f"& {weight} & {pm(r['log_evidence'], r['log_evidence_err'])} \\\\"
+        )
+    lines += [r"\bottomrule", r"\end{tabular}", ""]
+    return "\n".join(lines)
+
+
+def write_tables(folder, fits: dict, result, *, force=False, inputs=()) -> Path:
+    """Write constants.csv, constants.tex, comparison.csv and comparison.tex into
+    ``folder``, atomically (a folder crater-infer wrote is replaced only with ``force``)."""
+    from ..io import write_result
+
+    found = constants(fits)
+    ranked = comparison(result)
+
+    def write(tmp):
+        tmp = Path(tmp)
+        (tmp / "constants.csv").write_text(_csv(found, CONSTANT_COLUMNS), encoding="utf-8")
+        (tmp / "constants.tex").write_text(constants_tex(found), encoding="utf-8")
+        (tmp / "comparison.csv").write_text(_csv(ranked, COMPARISON_COLUMNS), encoding="utf-8")
+        (tmp / "comparison.tex").write_text(comparison_tex(ranked), encoding="utf-8")
+
+    return write_result(folder, write, force=force, directory=True, inputs=inputs)
