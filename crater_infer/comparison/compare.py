@@ -141,6 +141,16 @@ class Comparison:
                 f"{g('pareto_k_max', '.2f'):>7}{g('elpd_logo', '.1f'):>10}"
                 f"{g('log_evidence', '.1f'):>11}{g('log_evidence_err', '.2f'):>6}"
             )
+        missing = [
+            name
+            for name, key in (("logo", "elpd_logo"), ("log Z", "log_evidence"))
+            if all(m.get(key) is None for m in self.models)
+        ]
+        if missing:  # a criterion not asked for: its column says "-", and why
+            lines.append(
+                f"({' and '.join(missing)}: not computed; ask for them with "
+                f"{option('criteria', 'loo,logo,evidence')})"
+            )
         lines += self.notes
         lines.append(self.verdict)
         if self.verdict.startswith("every law compared misfits"):  # said first, too

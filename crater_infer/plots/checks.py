@@ -64,6 +64,10 @@ def residuals(fit):
     return fig
 
 
+LABEL_GAP = 0.15  # ticked values closer than this fraction of the span: the second unlabelled
+# (a panel is about 2 inches wide: "1.19" beside "1" or "72.7" beside "68.5" overprinted)
+
+
 def _input_axis(ax, values, scale):
     """An input's axis: log only where the values span a factor 3 or more; a tick at each
     value where there are few (the beds' grain sizes, the liquids' viscosities), plain
@@ -78,7 +82,7 @@ def _input_axis(ax, values, scale):
         span = np.log(distinct.max() / distinct.min()) if log else np.ptp(distinct)
         for v in distinct[1:]:  # skip a value too close to the last ticked one to read
             gap = np.log(v / ticks[-1]) if log else v - ticks[-1]
-            if gap > 0.07 * span:
+            if gap > LABEL_GAP * span:
                 ticks.append(v)
         ax.xaxis.set_major_locator(FixedLocator(ticks))
         ax.xaxis.set_minor_locator(NullLocator())
@@ -106,9 +110,10 @@ def _log_predictive(fit, group):
 
 def predictive(fit, group="posterior_predictive", num_samples=50):
     """Predictive check of each measured size (ln D_c, ln d_c, ln D_g, ln E*, natural logs
-    of SI values): the distribution of the observations (black) against ``num_samples``
-    predictive replicates (ArviZ's ``plot_ppc_dist``); ``group="prior_predictive"`` for the
-    prior predictive check."""
+    of the values in m, E* in J): the cumulative distribution of the observations (black)
+    against ``num_samples`` predictive replicates (blue; ArviZ's ``plot_ppc_dist``), as an
+    ECDF for every observable alike (a density of three measured E* would be invented);
+    ``group="prior_predictive"`` for the prior predictive check, the campaign drawn too."""
     import arviz_plots as azp
 
     dt, blocks = _log_predictive(fit, group)
@@ -116,12 +121,23 @@ def predictive(fit, group="posterior_predictive", num_samples=50):
         raise ValueError("this fit measured no sizes (only morphology labels)")
     with quiet_arviz():
         pc = azp.plot_ppc_dist(
-            dt, var_names=blocks, group=group, num_samples=num_samples, backend="matplotlib"
+            dt,
+            var_names=blocks,
+            group=group,
+            kind="ecdf",
+            num_samples=num_samples,
+            backend="matplotlib",
+            visuals={"observed_dist": {"color": "black"}, "remove_axis": False},
         )
     fig = pc.get_viz("figure")
-    units = "ln of metres" + (", E* of joules" if "Estar" in blocks else "")
+    for ax in fig.axes:
+        ax.spines["left"].set_visible(True)
+        ax.tick_params(axis="y", left=True, labelleft=True)
+        ax.set_ylim(0, 1.02)
+        ax.set_xlabel(f"ln({ax.get_title()} / {'J' if ax.get_title() == 'Estar' else 'm'})")
+    fig.axes[0].set_ylabel("cumulative fraction")
     fig.suptitle(
-        f"{fit.spec.law}: {group.replace('_', ' ')} check ({units}); black: the campaign, "
+        f"{fit.spec.law}: {group.replace('_', ' ')} check; black: the campaign, "
         f"blue: {num_samples} replicates",
         fontsize=9,
         y=1.04,  # above the panels' titles (ArviZ's figure has no constrained layout)
@@ -213,11 +229,21 @@ def pair(fit, var_names=None):
             figure_kwargs={"figsize": (side, side)},
         )
     fig = pc.get_viz("figure")
-    for ax in fig.axes:
+    shown = [ax for ax in fig.axes if ax.axison]
+    columns = sorted({round(ax.get_position().x0, 3) for ax in shown})
+    rows = sorted({round(ax.get_position().y0, 3) for ax in shown}, reverse=True)
+    for ax in shown:
         ax.xaxis.label.set_fontsize(11)
         ax.yaxis.label.set_fontsize(11)
         ax.tick_params(labelsize=8)
-    top = max(ax.get_position().y1 for ax in fig.axes if ax.axison)
+        col = columns.index(round(ax.get_position().x0, 3))
+        row = rows.index(round(ax.get_position().y0, 3))
+        if col == row:  # a marginal: its density's scale says nothing; no y axis
+            ax.set_yticks([])
+            ax.set_ylabel("")
+        elif col > 0:  # the row's constant is read off the first column
+            ax.tick_params(axis="y", labelleft=False)
+    top = max(ax.get_position().y1 for ax in shown)
     fig.suptitle(  # just above the first panel (ArviZ leaves room above the diagonal)
         f"{fit.spec.law}: posterior draws of each pair of constants (how they trade off)",
         fontsize=10,

@@ -30,11 +30,32 @@ def _materials(fit, liquid, grain):
 
 
 def _usual_conditions(fit):
-    """The campaign's most measured (liquid, bed, drop size) and its energy range."""
+    """The campaign's most measured (liquid, bed, drop size) and its energy range; where
+    each drop has its own size (no size repeats), the most measured liquid and bed at the
+    median of their drops' sizes."""
     x, liquid, grain = impacts(fit)
     keys = list(zip(liquid, grain, np.round(x.D, 6)))
-    liq, bed, D = max(set(keys), key=keys.count)
+    liq, bed, D = max(sorted(set(keys)), key=keys.count)
+    if keys.count((liq, bed, D)) == 1:
+        pairs = list(zip(liquid, grain))
+        liq, bed = max(sorted(set(pairs)), key=pairs.count)
+        D = np.median(x.D[(liquid == liq) & (grain == bed)])
     return liq, bed, float(D), (float(x.E.min()), float(x.E.max()))
+
+
+NEAR_D = 0.05  # measured drops within 5% of the drawn size are shown where sizes do not repeat
+
+
+def _smooth(values, half=2):
+    """A running mean over ``2 half + 1`` neighbouring energies (fewer at the ends), in
+    logs: Monte Carlo quantiles of a band, freed of their jitter (the band itself is smooth
+    in E, nearly a straight line over 5 of 60 points)."""
+    logs = np.log(np.asarray(values, dtype=float))
+    out = np.empty_like(logs)
+    for i in range(logs.size):
+        part = logs[max(0, i - half) : i + half + 1]
+        out[i] = np.mean(part[np.isfinite(part)]) if np.isfinite(part).any() else np.nan
+    return np.exp(out)
 
 
 def prediction(fits, liquid=None, grain=None, D=None, E=None, *, level=0.94, weights=None):
@@ -69,25 +90,36 @@ def prediction(fits, liquid=None, grain=None, D=None, E=None, *, level=0.94, wei
     for i, (name, f) in enumerate(fits.items()):
         s = f.predict(grid, level=level, draws=DRAWS).summary  # the stacked pass's shape
         c = cycle[i % len(cycle)]
-        ax.fill_between(Ek, s["Dc_low"] * MM, s["Dc_high"] * MM, color=c, alpha=0.25, lw=0)
-        ax.plot(Ek, s["Dc_median"] * MM, color=c, lw=1.2, label=f"{name}: median, {pct} predictive")
+        low, high = _smooth(s["Dc_low"]) * MM, _smooth(s["Dc_high"]) * MM
+        ax.fill_between(Ek, low, high, color=c, alpha=0.25, lw=0)
+        ax.plot(
+            Ek, _smooth(s["Dc_median"]) * MM, color=c, lw=1.6, zorder=2,
+            label=f"{name}: median, {pct} predictive",
+        )  # fmt: skip
     title = f"prediction: {liquid} drop, D = {D * 1e3:.3g} mm, on {grain}"
     if len(fits) > 1:
         stacked = predict(fits, grid, weights=weights, level=level, draws=DRAWS)
         s = stacked.summary
         w = ", ".join(f"{n} {v:.2f}" for n, v in stacked.weights.items())
-        ax.plot(Ek, s["Dc_low"] * MM, color="k", lw=1, ls="--", label=f"stacked ({w})")
-        ax.plot(Ek, s["Dc_high"] * MM, color="k", lw=1, ls="--")
-        ax.plot(Ek, s["Dc_median"] * MM, color="k", lw=1.2)
+        # dashed and on top: a law with all the weight shows through its stacked twin
+        ax.plot(Ek, _smooth(s["Dc_low"]) * MM, color="k", lw=0.9, ls=":", zorder=3)
+        ax.plot(Ek, _smooth(s["Dc_high"]) * MM, color="k", lw=0.9, ls=":", zorder=3)
+        ax.plot(
+            Ek, _smooth(s["Dc_median"]) * MM, color="k", lw=1.0, ls="--", zorder=3,
+            label=f"stacked ({w}): median (dashed), {pct} (dotted)",
+        )  # fmt: skip
     x, liquids, grains = impacts(first)
     if "Dc" in first.spec.blocks:
         idx, y = observed(first, "Dc")
         here = (liquids[idx] == liquid) & (grains[idx] == grain)
-        here &= np.isclose(x.D[idx], D, rtol=0.01)
-        if here.any():
+        exact = np.isclose(x.D[idx], D, rtol=0.01)
+        near = exact if (here & exact).sum() >= 2 else np.isclose(x.D[idx], D, rtol=NEAR_D)
+        if (here & near).any():
+            what = "measured" if near is exact else f"measured, D within {NEAR_D:.0%}"
             ax.scatter(
-                x.E[idx][here] * k, y[here] * MM, s=16, color="k", zorder=3, label="measured"
-            )
+                x.E[idx][here & near] * k, y[here & near] * MM, s=16, color="k", zorder=4,
+                label=what,
+            )  # fmt: skip
     ax.set(
         xscale="log",
         yscale="log",

@@ -55,7 +55,7 @@ def scatter_band(fit, block, log_draws):
 
 MAX_SIZES = 4  # distinct drop sizes of a liquid on a bed drawn one curve each
 MAX_CURVES = 6  # curves in one panel; a liquid with more gets a panel per bed
-LINESTYLES = ("-", "--", "-.", (0, (6, 2, 1, 2, 1, 2)))  # a bed's curves, by drop size
+LINESTYLES = ("-", "--", "-.", (0, (6, 2, 1, 2, 1, 2)))  # a panel's curves, in turn
 # (dotted is kept for a residue curve above its E*)
 
 
@@ -124,12 +124,12 @@ def _per_liquid(fit, block, n_energies, band, ylabel, title, extra=()):
     for ax, (name, mine) in zip(axes.flat, groups):
         liq = liquid[mine[0]]
         colour = style.colours[liq]
-        handles, rank = [], {}
-        for rows, D, label in _curves(x, liquid, grain, mine):
+        handles = []
+        # every curve of a panel over the panel's energies, each in its own line style
+        E = np.geomspace(x.E[mine].min(), x.E[mine].max(), n_energies)
+        for j, (rows, D, label) in enumerate(_curves(x, liquid, grain, mine)):
             bed = grain[rows[0]]
-            ls = LINESTYLES[rank.setdefault(bed, 0) % len(LINESTYLES)]
-            rank[bed] += 1
-            E = np.geomspace(x.E[rows].min(), x.E[rows].max(), n_energies)
+            ls = LINESTYLES[j % len(LINESTYLES)]
             band(ax, _config(x, rows, D), E, colour, ls)
             handles.append(_curve_handle(colour, style.markers[bed], ls, label))
         keep = np.isin(idx, mine)

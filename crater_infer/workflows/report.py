@@ -9,7 +9,6 @@ priors, the seed, the version and how long each part took.
 
 import datetime
 import html
-import json
 import math
 import os
 import platform
@@ -32,6 +31,36 @@ from ..io import check_writable, write_result
 from . import pages
 
 DEFAULT_MODELS = ph.laws.REPORTED
+
+
+def _f(value, decimals):
+    """A number to fixed ``decimals`` ("-" where there is none), never "-0.0"."""
+    if not isinstance(value, (int, float)) or not math.isfinite(value):
+        return "-"
+    return f"{round(value, decimals) + 0.0:.{decimals}f}"
+
+
+def _decimals(sd) -> int:
+    """Decimals that show a posterior sd to two significant figures (and its mean and
+    interval to the same place)."""
+    if not isinstance(sd, (int, float)) or not math.isfinite(sd) or sd <= 0:
+        return 4
+    return max(0, 1 - math.floor(math.log10(sd)))
+
+
+def _prior_text(prior: dict) -> str:
+    """A prior as a reader writes it: lognormal(loc 0.5878, scale 0.5), uniform(0.1429, 0.25)."""
+    dist = prior.get("dist", "?")
+    if dist == "fixed":
+        return f"fixed at {prior['value']:.4g}"
+    if dist == "uniform":
+        return f"uniform({prior['low']:.4g}, {prior['high']:.4g})"
+    params = ", ".join(
+        f"{k} {v:.4g}" if isinstance(v, (int, float)) else f"{k} {v}"
+        for k, v in prior.items()
+        if k not in ("dist", "reason")
+    )
+    return f"{dist}({params})"
 
 
 def _g(value, digits=4):
@@ -464,7 +493,7 @@ def _impacts_section(best) -> str:
             int(row[i]),
             liquid[i],
             grain[i],
-            f"{x.D[i] * 1e3:.3g}",
+            f"{x.D[i] * 1e3:.2f}",
             "-" if not np.isfinite(h[i]) else f"{h[i] * 100:.4g}",
             f"{U[i]:.3g}",
             f"{x.E[i] * k:.4g}",
@@ -507,13 +536,13 @@ def _comparison_section(result, images) -> str:
     rows = [
         (
             m["model"],
-            _g(m.get("elpd_loo"), 6),
-            _g(m.get("se"), 3),
-            _g(m.get("elpd_diff"), 4),
-            _g(m.get("dse"), 3),
-            _g(m.get("weight"), 2),
-            _g(m.get("log_evidence"), 6),
-            _g(m.get("log_evidence_err"), 2),
+            _f(m.get("elpd_loo"), 1),
+            _f(m.get("se"), 1),
+            _f(m.get("elpd_diff"), 1),
+            _f(m.get("dse"), 1),
+            _f(m.get("weight"), 2),
+            _f(m.get("log_evidence"), 1),
+            _f(m.get("log_evidence_err"), 2),
             "yes" if m.get("fit_ok", True) else "no",
         )
         for m in result.models
@@ -547,12 +576,12 @@ def _models_section(fits) -> str:
         rows = [
             (
                 p,
-                _g(v["mean"]),
-                _g(v["sd"], 3),
-                _g(v.get("hdi_low")),
-                _g(v.get("hdi_high")),
-                _g(v.get("r_hat")),
-                _g(v.get("ess_bulk"), 4),
+                _f(v["mean"], _decimals(v["sd"])),
+                _g(v["sd"], 2),
+                _f(v.get("hdi_low"), _decimals(v["sd"])),
+                _f(v.get("hdi_high"), _decimals(v["sd"])),
+                _f(v.get("r_hat"), 3),
+                _f(v.get("ess_bulk"), 0),
             )
             for p, v in f.parameters.items()
         ]
@@ -566,11 +595,8 @@ def _models_section(fits) -> str:
             status = "every check passed, no warnings"
         warns = "".join(f"<li class='warn'>{html.escape(w)}</li>" for w in said)
         priors = pages.table(
-            ("parameter", "prior"),
-            [
-                (k, json.dumps({a: b for a, b in v.items() if a != "reason"}))
-                for k, v in f.priors.items()
-            ],
+            ("parameter", "prior", "why"),
+            [(k, _prior_text(v), v.get("reason", "")) for k, v in f.priors.items()],
         )
         found = d.get("sensitivity") or {}
         sens = pages.table(
@@ -585,7 +611,7 @@ def _models_section(fits) -> str:
             + pages.table(("parameter", "mean", "sd", "hdi 3%", "hdi 97%", "r_hat", "ess"), rows)
             + f"<p>diagnostics: {html.escape(status)}; divergences "
             f"{html.escape(str(d.get('divergences', 0)))},"
-            f" max r_hat {html.escape(_g(d.get('max_r_hat')))}</p>"
+            f" max r_hat {html.escape(_f(d.get('max_r_hat'), 3))}</p>"
             + (f"<ul>{warns}</ul>" if warns else "")
             + f"<details><summary>priors</summary>{priors}</details>"
             + (
