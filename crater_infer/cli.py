@@ -195,6 +195,7 @@ def _compare(args) -> int:
         **_sampling(args),
         observables=_names(args.observables) or None,
         progress=_progress(args),
+        likelihood=args.likelihood,
     )
     return _report(result, args, save_comparison)
 
@@ -793,6 +794,12 @@ def build_parser(laws: bool = True) -> argparse.ArgumentParser:
     )
     p.add_argument("--models", default=",".join(COMPARED))
     p.add_argument("--criteria", default="loo,evidence", help="any of loo, logo, evidence")
+    p.add_argument(
+        "--likelihood",
+        default="lognormal",
+        choices=("lognormal", "student"),
+        help="every model's (student: a few wild values pull the constants little)",
+    )
     p.add_argument(
         "--group",
         choices=("liquid", "grain", "run"),

@@ -383,7 +383,8 @@ def test_the_verdict_names_per_observable_where_every_law_misfits_or_conflicts()
         "morphology, Estar: under every law the prior and the data disagree on sigma_Estar" in text
     )
     assert "alpha" not in text  # one law's conflict is that law's, not the observable's
-    assert "Dc: every law leaves row 7 unexplained (a typo?" in text
+    assert text.startswith("every law leaves row 7 (Dc) unexplained (a typo?): correct it")
+    assert "a is the clear winner" in text  # the law's own verdict: a typo is not a misfit
     assert text.endswith('(observables="Dc,dc").')
     with command_line():
         assert verdict(rows, {}, ["Dc", "dc", "Estar"]).endswith("(--observables Dc,dc).")

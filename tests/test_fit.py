@@ -440,3 +440,20 @@ def test_two_campaigns_fitted_together_each_with_its_own_level(tmp_path, capsys)
     assert sorted(set(again.problem.ds.campaign.values)) == ["labA", "labB"]
     with pytest.raises(InputError, match="no column 'bed_batch'"):
         fit(a, "sh", method="laplace", pool=("bed_batch",))
+
+
+def test_a_comparison_says_a_slip_first_and_compares_past_it_with_student_fits(tmp_path):
+    from crater_infer import compare
+    from tests.test_campaign import slipped
+
+    folder = slipped(tmp_path, 7, "Dc [mm]", "112.0")
+    common = dict(method="laplace", observables=("Dc",), criteria=("loo",))
+    plain = compare(folder, ["sh", "quarter"], **common)
+    assert plain.verdict.startswith("every law leaves row 7 (Dc) unexplained (a typo?): correct")
+    assert 'likelihood="student"' in plain.verdict
+    robust = compare(folder, ["sh", "quarter"], likelihood="student", **common)
+    assert all(f.spec.likelihood == "student" for f in robust.fits.values())
+    assert "the Student-t likelihood of these fits lets it pull the constants little" in (
+        robust.verdict
+    )
+    assert "sh is the clear winner" in robust.verdict  # the lab campaign's truth

@@ -153,7 +153,7 @@ class Comparison:
             )
         lines += self.notes
         lines.append(self.verdict)
-        if self.verdict.startswith("every law compared misfits"):  # said first, too
+        if "every law compared misfits" in self.verdict:  # said first, too
             lines.insert(0, "WARNING: every law compared misfits these data (see the verdict)")
         return "\n".join(lines)
 
@@ -204,6 +204,7 @@ def compare(
     priors=None,
     progress=False,
     blocks=None,
+    likelihood="lognormal",
 ) -> Comparison:
     """Compare crater laws on a campaign, or compare fits already made.
 
@@ -214,7 +215,8 @@ def compare(
     exact refits of high Pareto-k observations), stacking and pseudo-BMA weights,
     optionally leave-one-``group``-out elpd (``logo``) and bridge-sampling evidence with
     Bayes factors against the best model (``evidence``). ``observables`` compares on those
-    only (e.g. ``("Dc",)``; ``blocks``, the option's former name, is accepted too).
+    only (e.g. ``("Dc",)``; ``blocks``, the option's former name, is accepted too);
+    ``likelihood`` (``lognormal`` or ``student``) is every fitted model's.
     """
     t0 = time.perf_counter()
     observables_given = observables_option(observables, blocks)
@@ -250,6 +252,7 @@ def compare(
                 observables=observables_given,
                 priors=(priors or {}).get(m),
                 progress=progress,
+                likelihood=likelihood,
             )
             for m in models
         }

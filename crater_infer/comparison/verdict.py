@@ -36,7 +36,8 @@ def how_it_misfits(warning: str) -> str:
     text = warning.removeprefix("misfit: ")
     if " sd away" in text:  # one value the law cannot explain
         return text.split(": a typo", 1)[0]
-    return text.split("): ", 1)[0] + ")"
+    found = re.match(r".*?p = [^)]*\)", text)
+    return found.group(0) if found else text
 
 
 E_STAR_PART = ("morphology", "Estar")
@@ -75,25 +76,12 @@ def conflict_observables(warning: str) -> tuple[str, str | None]:
 def troubles(models, observables) -> tuple[dict, list]:
     """Per observable, what is wrong with it under the laws compared: (observable -> the
     words, the observables free of trouble). An observable misfits where every law's
-    residuals trend; a conflict is a constant of that observable whose prior and data
-    disagree in every law's fit; rows every law leaves unexplained are named (a typo,
-    most likely: the observable stays among those that fit)."""
+    residuals trend (not only through values it cannot explain); a conflict is a constant
+    of that observable whose prior and data disagree in every law's fit. (The rows every
+    law leaves unexplained, a typo most likely, are said before the verdict.)"""
     said = {}
     for b in observables:
-        trends = [
-            [w for w in m["misfits"] if misfit_observable(w) == b and " sd away" not in w]
-            for m in models
-        ]
-        misfit = all(trends)
-        rows = set.intersection(
-            *(
-                {
-                    int(r)
-                    for r in re.findall(r", row (\d+): " + b + " ", " ".join(m.get("misfits", [])))
-                }
-                for m in models
-            )
-        )
+        misfit = all(any(misfit_observable(w) == b for w in law_misfits(m)) for m in models)
         found = [
             {
                 n
@@ -111,21 +99,7 @@ def troubles(models, observables) -> tuple[dict, list]:
         )
         if words:
             said[b] = " and ".join(words)
-        if rows:  # a typo rather than the law: the observable stays among those compared
-            named = ", ".join(map(str, sorted(rows)))
-            said[b] = (said[b] + "; " if b in said else "") + (
-                f"every law leaves row{'s' if len(rows) > 1 else ''} {named} unexplained "
-                f"(a typo? see the fits' warnings; {option('likelihood', 'student')})"
-            )
-    sound = [
-        b
-        for b in observables
-        if not any(
-            w.startswith(("every law misfits", "under every law"))
-            for w in said.get(b, "").split(" and ")
-        )
-    ]
-    return said, sound
+    return said, [b for b in observables if b not in said]
 
 
 def _troubles_sentence(models, observables) -> str:
@@ -156,19 +130,55 @@ def verdict(models, bf, observables):
     """
     if not models:
         return "no fit passed its diagnostics; there is nothing to judge."
-    return _verdict(models, bf, observables) + _troubles_sentence(models, observables)
+    text = _verdict(models, bf, observables) + _troubles_sentence(models, observables)
+    wild = _unexplained_everywhere(models)
+    robust = all(STUDENT in w for m in models for w in m.get("misfits", []) if " sd away" in w)
+    if wild and robust:
+        text = (
+            f"every law leaves {wild} unexplained (a typo?); the Student-t likelihood of "
+            f"these fits lets it pull the constants little: correct it all the same. {text}"
+        )
+    elif wild:  # a typo reads as a misfit of every law: said first
+        text = (
+            f"every law leaves {wild} unexplained (a typo?): correct it, or compare with "
+            f"{option('likelihood', 'student')}, before reading the rest: {text}"
+        )
+    return text
+
+
+STUDENT = "the Student-t likelihood"  # how a robust fit's warning of a wild value says so
+
+
+def law_misfits(model) -> list:
+    """The misfit warnings that speak of the law: its residuals' trends, not the values it
+    cannot explain (a typo, most often) nor the trends those can make."""
+    return [
+        w
+        for w in model.get("misfits", [])
+        if " sd away" not in w and "can drag the constants" not in w
+    ]
+
+
+def _unexplained_everywhere(models) -> str:
+    """The rows every law leaves unexplained, as "row 19 (Dc)", or ""."""
+    found = [
+        set(re.findall(r", row (\d+): (\w+) ", " ".join(m.get("misfits", [])))) for m in models
+    ]
+    common = sorted(set.intersection(*found), key=lambda r: int(r[0])) if found else []
+    return ", ".join(f"row {r} ({b})" for r, b in common)
 
 
 def _verdict(models, bf, observables):
     best = models[0]
-    if best.get("misfits"):
+    if law_misfits(best):
+        misfits = law_misfits(best)
         text = (
             f"{best['model']} is the best of the laws compared on {', '.join(observables)}, "
-            f"but it misfits: {how_it_misfits(best['misfits'][0])}"
+            f"but it misfits: {how_it_misfits(misfits[0])}"
         )
-        more = len(best["misfits"]) - 1
+        more = len(misfits) - 1
         text += f" (and {more} more trend{'s' if more > 1 else ''})" if more > 0 else ""
-        if all(m.get("misfits") for m in models):
+        if all(law_misfits(m) for m in models):
             text = f"every law compared misfits these data; {text}"
         return f"{text}. Its lead says which law is least wrong, not that it is right: {ADD_A_LAW}."
     return _ranked(models, bf, observables)

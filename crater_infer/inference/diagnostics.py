@@ -259,6 +259,15 @@ def misfit_checks(dt, blocks) -> list[str]:
         )
         lo, hi = np.quantile(pp[:, wild], [0.03, 0.97], axis=0) if wild.size else ((), ())
         named = []
+        robust = dt.attrs.get("likelihood") == "student"
+        advice = (
+            "the Student-t likelihood of this fit lets it pull the constants little: correct "
+            "the cell all the same"
+            if robust
+            else f"Correct the cell, or fit with {option('likelihood', 'student')}: its heavy "
+            "tails let a few wild values pull the constants little (the scatter of the rest "
+            "stays theirs)"
+        )
         for k, i in enumerate(wild):
             named.append(f"row {int(file_rows[i])}")
             where = source
@@ -270,9 +279,7 @@ def misfit_checks(dt, blocks) -> list[str]:
                 f"misfit: {where}, row {int(file_rows[i])}: {b} {_mm(np.exp(y[i]))} where "
                 f"the {dt.attrs.get('model', 'fitted')} law expects {_mm(np.exp(pp[:, i].mean()))} "
                 f"(94%: {_mm(np.exp(lo[k]))} to {_mm(np.exp(hi[k]))}), {abs(res[i]):.1f} sd "
-                "away: a typo, or an impact unlike the others? Correct the cell, or fit with "
-                f"{option('likelihood', 'student')}: its heavy tails let a few wild values "
-                "pull the constants little (the scatter of the rest stays theirs)"
+                f"away: a typo, or an impact unlike the others? {advice}"
             )
         calm = np.setdiff1d(np.arange(y.size), wild)
         for name in INPUTS:
@@ -287,6 +294,16 @@ def misfit_checks(dt, blocks) -> list[str]:
                     f"misfit: the residuals of {b} trend with {MEANINGS[name]} (Spearman "
                     f"{rho:+.2f}, p = {p:.1g}) only through {', '.join(named)} (above): "
                     "without them there is no trend; look at those rows before the law"
+                )
+                continue
+            if wild.size and not robust:  # wild values drag the constants: the others trend
+                out.append(
+                    f"misfit: the residuals of {b} trend with {MEANINGS[name]} (Spearman "
+                    f"{rho:+.2f}, p = {p:.1g}), and {', '.join(named)} (above), which the law "
+                    "cannot explain, can drag the constants enough to make the others trend: "
+                    f"correct {'it' if wild.size == 1 else 'them'} or fit with "
+                    f"{option('likelihood', 'student')} first, then compare the law with its "
+                    "rivals"
                 )
                 continue
             out.append(
