@@ -387,6 +387,9 @@ def test_one_slipped_decimal_point_is_named_by_row_and_the_student_fit_sees_past
     assert plain.parameters["sigma_Dc"]["mean"] > 0.15  # the slip inflates the scatter
     said = " ".join(plain.diagnostics["warnings"])
     assert "gives D_err on 104 rows and h_err on 104 rows, unused" in said and "eiv=True" in said
+    changes = next(w for w in plain.diagnostics["warnings"] if "changes here" in w)
+    assert changes.startswith('what likelihood="student" changes here (a Laplace fit of it): C ')
+    assert "beta " in changes and "sigma_Dc " in changes
     robust = fit(
         folder, "sh", method="laplace", observables=("Dc",), likelihood="student", draws=500
     )

@@ -196,13 +196,14 @@ def test_report_command_reuses_saved_fits_and_writes_each_figure_as_png(tmp_path
     assert not (tmp_path / "s.html").exists()
 
 
-def test_tables_for_the_paper_as_csv_and_latex(full, tmp_path):
+def test_tables_for_the_paper_as_csv_and_latex(tmp_path):
     import csv
 
     from crater_infer.comparison import compare
     from crater_infer.workflows.tables import digits, write_tables
 
-    _, fits = full
+    ds, _ = campaign(tmp_path, keep=("Dc",), seed=14)
+    fits = {m: fit(ds, m, method="laplace", draws=400) for m in ("sh", "quarter")}
     result = compare(fits, criteria=("loo",))
     folder = write_tables(tmp_path / "tables", fits, result)
     rows = list(csv.DictReader((folder / "constants.csv").read_text().splitlines()))

@@ -52,6 +52,37 @@ def compile_time():
         jax.monitoring.unregister_event_duration_listener(listen)
 
 
+def what_student_changes(problem, parameters, misfits, seed, priors, pool, eiv) -> str:
+    """What the Student-t likelihood would make of the constants where a fit names values
+    its law cannot explain: a Laplace fit of it (seconds), the law's constants and the
+    scatter of each observable with such a value, before and after."""
+    robust = fit(
+        problem.ds,
+        problem.spec.law,
+        method="laplace",
+        likelihood="student",
+        priors=priors,
+        pool=pool,
+        eiv=eiv,
+        observables=problem.spec.blocks,
+        draws=500,
+        seed=seed,
+        sensitivity=False,
+        pointwise=False,
+    ).parameters
+    wild = {b for b in problem.spec.blocks for w in misfits if f": {b} " in w and " sd away" in w}
+    names = [*ph.get_law(problem.spec.law).param_names, *(f"sigma_{b}" for b in sorted(wild))]
+    moved = ", ".join(
+        f"{n} {parameters[n]['mean']:.4g} -> {robust[n]['mean']:.4g}"
+        for n in names
+        if n in parameters and n in robust
+    )
+    return (
+        f"what {option('likelihood', 'student')} changes here (a Laplace fit of it): {moved}; "
+        "refit with it to keep it, or correct the rows named above"
+    )
+
+
 def unused_errors(problem) -> list[str]:
     """A warning where the campaign gives drop-size or height errors the fit does not use
     (without errors in variables, D and h are taken as exact)."""
@@ -225,7 +256,12 @@ def fit(
     n_obs = sum(problem.counts[b] for b in problem.obs)
     diagnostics["warnings"] += model_checks(parameters, problem.priors, n_obs)
     if pointwise:
-        diagnostics["warnings"] += misfit_checks(dt, problem.spec.blocks)
+        misfits = misfit_checks(dt, problem.spec.blocks)
+        diagnostics["warnings"] += misfits
+        if likelihood == "lognormal" and any(" sd away" in w for w in misfits):
+            diagnostics["warnings"].append(
+                what_student_changes(problem, parameters, misfits, seed, priors, pool, eiv)
+            )
     diagnostics["warnings"] += json.loads(problem.ds.attrs.get("warnings", "[]"))
     diagnostics["warnings"] += unused_errors(problem)
     runtime = {
