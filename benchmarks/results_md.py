@@ -67,7 +67,7 @@ def conjugate_rows(result):
     return rows
 
 
-def targets(result):
+def targets(result):  # noqa: PLR0915 (a listed exception)
     """(what, now, target, met) for each target of the speed work."""
     out = []
     oh = result.get("overhead") or {}

@@ -651,7 +651,7 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def build_parser(laws: bool = True) -> argparse.ArgumentParser:
+def build_parser(laws: bool = True) -> argparse.ArgumentParser:  # noqa: PLR0915 (a listed exception)
     """The argument parser of ``crater-infer``; ``laws`` False leaves out ``predict``'s
     options of each law's constants (which need the law registry, and so JAX)."""
     parser = _Parser(

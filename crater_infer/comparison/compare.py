@@ -187,7 +187,7 @@ def named_fits(fits) -> dict:
     return dict(zip(names, fits))
 
 
-def compare(
+def compare(  # noqa: C901, PLR0915 (a listed exception)
     campaign=None,
     models=DEFAULT_MODELS,
     *,
@@ -348,9 +348,10 @@ def compare(
     if "evidence" in criteria:
         for name in order[1:]:
             a, b = rows[best], rows[name]
+            z_a, z_b = float(a.log_evidence or math.nan), float(b.log_evidence or math.nan)
             bayes_factors[f"{best}/{name}"] = {
-                "log_bf": a.log_evidence - b.log_evidence,
-                "err": math.hypot(a.log_evidence_err, b.log_evidence_err),
+                "log_bf": z_a - z_b,
+                "err": math.hypot(a.log_evidence_err or math.nan, b.log_evidence_err or math.nan),
                 "reliable": bool(a.evidence_reliable and b.evidence_reliable),
                 "method": "laplace"
                 if "laplace" in (a.evidence_method, b.evidence_method)
@@ -401,7 +402,7 @@ def _differences(d: np.ndarray, labels: np.ndarray) -> dict:
 def model_weights(loos: dict) -> dict:
     """Stacking and pseudo-BMA weights (ArviZ) from each model's :class:`~.loo.Loo` (its
     refit-corrected pointwise elpd)."""
-    out = {}
+    out: dict = {}
     for method, key in (("stacking", "stacking"), ("BB-pseudo-BMA", "pseudo_bma")):
         data = {name: res.elpd_data() for name, res in loos.items()}
         if len(data) == 1:

@@ -106,7 +106,7 @@ def log_evidence(result: FitResult, seed=0):
     estimate = 0.5 * (a.log_evidence + b.log_evidence)
     stated = 0.5 * math.sqrt(a.err**2 + b.err**2)
     spread = abs(a.log_evidence - b.log_evidence)
-    laplace = laplace_log_evidence(result.mode)
+    laplace = laplace_log_evidence(result.built()[2])
     reliable = spread <= 3 * math.sqrt(a.err**2 + b.err**2) + 0.02 and abs(laplace - estimate) < 2
     err = max(stated, spread / 2)
     return {

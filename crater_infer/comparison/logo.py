@@ -11,15 +11,16 @@ from .loo import heldout
 
 def group_labels(result: FitResult, group: str):
     """The group label of every observation of every block."""
-    ds = result.ensure_problem().problem.ds
+    problem = result.built()[0]
+    ds = problem.ds
     if group not in ds.coords and group not in ds:
         raise InputError(f"the campaign has no {group!r} labels to leave out by")
     labels = ds[group].values.astype(str)
-    data = result.problem.data
+    data = problem.data
     out = {}
     for b in result.spec.blocks:
         if b != "Estar":
-            out[b] = labels[np.asarray(data.block(b).idx)[: result.problem.counts[b]]]
+            out[b] = labels[np.asarray(data.block(b).idx)[: problem.counts[b]]]
         else:
             if group == "run":
                 raise InputError("transitions carry no run label; leave out by liquid or grain")

@@ -4,6 +4,7 @@ import dataclasses
 import math
 import warnings
 from dataclasses import dataclass, field
+from typing import Any
 
 import arviz_base
 import arviz_stats
@@ -23,7 +24,7 @@ class Loo:
     ArviZ's result they came from, with what the refits did."""
 
     elpd_i: np.ndarray  # one value per observation, the blocks side by side
-    loo: object = field(repr=False)  # ArviZ's ELPDData (the PSIS values, before refits)
+    loo: Any = field(repr=False)  # ArviZ's ELPDData (the PSIS values, before refits)
     pareto_k_max: float = math.nan
     n_high_k: int = 0  # observations with k above good_k
     n_bounded: int = 0  # of those, the ones whose error is bounded without a refit

@@ -60,7 +60,7 @@ def misfit_observable(warning: str) -> str | None:
     return next((g for g in found.groups() if g), None) if found else None
 
 
-def conflict_observables(warning: str) -> tuple[str, str | None]:
+def conflict_observables(warning: str) -> tuple[str, tuple[str, ...] | None]:
     """(constant, its observables) of a prior-check warning saying the prior and the data
     disagree (a conflict, a posterior piled against a bound, sensitivity to both)."""
     found = CONFLICT.match(warning)
@@ -106,7 +106,7 @@ def _troubles_sentence(models, observables) -> str:
     said, sound = troubles(models, observables)
     if not said:
         return ""
-    alike = {}  # observables with the same trouble said together
+    alike: dict[str, list] = {}  # observables with the same trouble said together
     for b, words in said.items():
         alike.setdefault(words, []).append(b)
     text = " Where the laws do not hold: " + "; ".join(

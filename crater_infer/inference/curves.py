@@ -16,7 +16,7 @@ from .ahead import Program
 from .transforms import over_rows
 
 BLOCK = 8192  # (draw, impact) pairs per call
-_PROGRAMS = {}
+_PROGRAMS: dict = {}
 
 
 def _program(law, names, need, jammed, width) -> Program:

@@ -139,7 +139,7 @@ def check_budget(problem, chains: int, draws: int) -> None:
         )
 
 
-def fit(
+def fit(  # noqa: PLR0915 (a listed exception)
     campaign,
     model="sh",
     *,

@@ -9,6 +9,7 @@ whole NUTS kernel.
 """
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,7 +24,7 @@ class Mode:
     potential: float
     iterations: int
     converged: bool
-    unravel: callable = field(repr=False)
+    unravel: Callable = field(repr=False)
 
 
 @dataclass
@@ -74,7 +75,8 @@ def from_values(f, h):
     """(gradient, Hessian) from the values ``f`` at :func:`value_points`."""
     d = h.shape[0]
     g = h * (GRADIENT_STEP / VALUE_STEP)
-    f0, gp, gm, fp, fm = f[0], *(f[1 + n * d : 1 + (n + 1) * d] for n in range(4))
+    f0 = f[0]
+    gp, gm, fp, fm = (f[1 + n * d : 1 + (n + 1) * d] for n in range(4))
     i, j = np.triu_indices(d, 1)
     k, base = i.size, 1 + 4 * d
     pp, pm, mp, mm = (f[base + n * k : base + (n + 1) * k] for n in range(4))

@@ -40,7 +40,7 @@ class Prediction:
     samples (1 for a single fit).
     """
 
-    draws: xr.Dataset
+    draws: xr.Dataset | None  # None: a long plan predicted a chunk at a time, draws not kept
     summary: pd.DataFrame
     level: float
     weights: dict
@@ -233,7 +233,7 @@ def predict_fit(fit, impacts, level=0.94, *, draws=DRAWS, seed=0) -> Prediction:
     jammed = "Estar" in samples
     p_above = samples.pop("p_above") if jammed else None
     draw_ds = draws_dataset(ds, samples, np.full(samples[sizes[0]].shape[0], fit.spec.law))
-    p_above = p_above.mean(axis=0) if jammed else None
+    p_above = p_above.mean(axis=0) if p_above is not None else None
     summary = summarise_draws(ds, samples, sizes, level, jammed, p_above)
     notes = prediction_notes(fit, ds)
     return Prediction(draw_ds, summary, level, {fit.spec.law: 1.0}, sizes, notes)
@@ -288,7 +288,7 @@ def draws_dataset(ds, samples, model) -> xr.Dataset:
     )
     for k in ("D", "E", "U", "h"):
         out[k] = ("impact", np.asarray(ds[k].values, dtype=float))
-    for k in out.data_vars:
+    for k in map(str, out.data_vars):
         o = ph.OBSERVABLES.get(k.removesuffix("_curve"))
         si = o.si_unit if o is not None else None
         out[k].attrs["units"] = si or (

@@ -2,6 +2,7 @@
 
 import functools
 import json
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import jax
@@ -26,7 +27,7 @@ class Problem:
     data: ModelData
     obs: dict
     labels: dict
-    model: callable
+    model: Callable
     counts: dict  # the real rows of each block and of "impact" (the arrays are padded)
 
     @property

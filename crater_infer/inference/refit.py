@@ -10,8 +10,7 @@ from .samplers import METHODS
 
 def unconstrained_draws(result: FitResult):
     """The posterior draws as flat unconstrained vectors, shape (chains, draws, d)."""
-    result.ensure_problem()
-    problem, info = result.problem, result.transforms
+    problem, info, _ = result.built()
     post = result.datatree.posterior
     chains, draws = post.sizes["chain"], post.sizes["draw"]
     latent = {
@@ -30,16 +29,14 @@ def refit(result: FitResult, masks: dict, seed: int = 0, chains=None, draws=None
     adapted step sizes after a short burn-in (no warmup); Laplace and SVI
     fits refit by the Laplace approximation at the new mode.
     """
-    result.ensure_problem()
-    data = result.problem.data.with_masks(masks)
+    data = result.built()[0].data.with_masks(masks)
     keys = split(prng_key(seed), 2)
     return METHODS[result.method].refit(result, data, keys, chains or 2, draws or 1000)
 
 
 def pointwise_log_likelihood(result: FitResult, samples: dict) -> dict:
     """log p(y_i | theta_s) of every observation at the draws ``samples`` (flat), per block."""
-    result.ensure_problem()
-    problem = result.problem
-    ll = result.transforms.log_likelihood(samples, problem.data, problem.obs)
+    problem, info, _ = result.built()
+    ll = info.log_likelihood(samples, problem.data, problem.obs)
     n = problem.counts
     return {k: v[..., : n[k]] for k, v in ll.items() if k in problem.spec.blocks}

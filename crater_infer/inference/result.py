@@ -45,6 +45,14 @@ class FitResult:
         """The fit's provenance: campaign, model, priors, seed, method, version."""
         return self.datatree.attrs
 
+    def built(self) -> "tuple[Problem, Transforms, Mode]":
+        """The model of the fit (its problem, transforms and mode), rebuilt where the fit
+        was loaded from a file (:meth:`ensure_problem`)."""
+        self.ensure_problem()
+        if self.problem is None or self.transforms is None or self.mode is None:
+            raise InputError("the fit's model could not be rebuilt")  # ensure_problem's job
+        return self.problem, self.transforms, self.mode
+
     def ensure_problem(self) -> "FitResult":
         """Rebuild the model of a loaded fit from its campaign (for refits and evidence).
 

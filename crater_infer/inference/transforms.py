@@ -3,7 +3,9 @@
 import functools
 import json
 from collections import OrderedDict
+from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -49,14 +51,14 @@ class Transforms:
     data, only the model and its compiled functions.
     """
 
-    model: callable
-    potential_fn: callable
-    postprocess_fn: callable
+    model: Callable
+    potential_fn: Callable
+    postprocess_fn: Callable
     z: dict  # initial unconstrained values (from the priors alone)
-    unravel: callable
+    unravel: Callable
     store_key: str | None = None  # names the structure across processes (None: this one only)
     compiled: dict = field(default_factory=dict)  # samplers and predictive draws by budget
-    spec: object = None  # the model's ModelSpec and priors, for the forward program
+    spec: Any = None  # the model's ModelSpec and priors, for the forward program
     priors: dict | None = None
 
     def program(self, name, fn, example, before_export=None) -> Program:

@@ -94,7 +94,9 @@ def get_law(name: str) -> Law:
 
 
 _ORIGIN = contextvars.ContextVar("law_origin", default="python")
-_NAMED = contextvars.ContextVar("names_registered", default=None)  # in this file's run
+_NAMED: contextvars.ContextVar[set | None] = contextvars.ContextVar(
+    "names_registered", default=None
+)  # the names registered in this file's run
 
 
 @contextlib.contextmanager

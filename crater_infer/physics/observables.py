@@ -13,7 +13,7 @@ fits it.
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
-from ._arrays import jnp
+from ._arrays import jnp, namespace
 from .impact import Impact
 from .laws import SHIPPED as PACKAGE
 from .laws import Law
@@ -186,10 +186,14 @@ def log_observables(law: Law, params, x: Impact, need=None, width=MARBLE_WIDTH, 
     for name in (n for n in sizes() if need is None or n in need):
         if name in index:
             rows = index[name]
-            at, log_at = Impact(*(None if v is None else v[rows] for v in x)), log_Dc[rows]
+            at = Impact(*(None if v is None else namespace(v).asarray(v)[rows] for v in x))
+            log_at = log_Dc[rows]
         else:
             at, log_at = x, log_Dc
-        out[name] = OBSERVABLES[name].log_value(p, at, log_at)
+        log_value = OBSERVABLES[name].log_value
+        if log_value is None:  # a record without its function (never registered so)
+            raise ValueError(f"observable {name!r} has no log_value")
+        out[name] = log_value(p, at, log_at)
     return out
 
 

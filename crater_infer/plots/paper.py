@@ -289,7 +289,7 @@ def depth(fit, ax=None):
 MAX_LIQUIDS = 4  # liquids in one panel of the phase diagram; a bed with more gets one each
 
 
-def phase_diagram(fit):
+def phase_diagram(fit):  # noqa: PLR0915 (a listed exception)
     """E* against drop size D [mm] with its 94% posterior band, one panel per bed (per bed
     and liquid where a bed has more than ``MAX_LIQUIDS`` liquids); the campaign's
     morphology labels as points, filled below E* (ring, pellet) and hollow above

@@ -90,7 +90,7 @@ def sections_for(blocks) -> list[str]:
     return out
 
 
-def write_report(
+def write_report(  # noqa: C901, PLR0915 (a listed exception)
     campaign=None,
     models=DEFAULT_MODELS,
     *,
