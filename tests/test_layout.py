@@ -265,3 +265,14 @@ def test_the_import_check_sees_an_import():
     code = "import xarray\n" + _IMPORTED
     run = subprocess.run([sys.executable, "-c", code, "--help"], capture_output=True, text=True)
     assert run.stdout.split() == ["pandas", "xarray"], run.stdout
+
+
+def test_the_command_lines_method_names_are_the_samplers():
+    # sampling.py names them without importing JAX (--help); a new sampler adds its record
+    # to METHODS and its name there
+    from crater_infer.inference.samplers import METHODS
+    from crater_infer.sampling import METHOD, METHOD_NAMES
+
+    assert METHOD_NAMES == tuple(METHODS) and METHOD in METHODS
+    assert [m.name for m in METHODS.values() if m.mcmc] == ["nuts"]
+    assert all(m.bridge_evidence <= m.mcmc for m in METHODS.values())  # bridges need chains

@@ -22,6 +22,7 @@ from ..campaign import load_campaign
 from ..errors import InputError
 from ..inference import fit, laplace_log_evidence
 from ..inference.diagnostics import misfit_checks
+from ..inference.samplers import METHODS
 from ..io import jsonable, write_result
 from ..sampling import DEFAULTS, METHOD, observables_option, option
 from .evidence import log_evidence
@@ -280,7 +281,7 @@ def compare(  # noqa: C901, PLR0915 (a listed exception)
             n_refit=res.n_refit,
             n_bounded=res.n_bounded,
             per_observable=res.per_observable,
-            fit_warnings=f.diagnostics["warnings"] if f.method == "nuts" else [],
+            fit_warnings=f.diagnostics["warnings"] if METHODS[f.method].mcmc else [],
             fit_ok=bool(f.diagnostics.get("ok", True)),
             misfits=misfit_checks(f.datatree, f.spec.blocks),
             prior_checks=[w for w in f.diagnostics["warnings"] if w.startswith(PRIOR_CHECKS)],
@@ -309,7 +310,7 @@ def compare(  # noqa: C901, PLR0915 (a listed exception)
             row.set(logo(f, group, seed))
             row.logo_group = group
         if "evidence" in criteria:
-            if f.method != "nuts":
+            if not METHODS[f.method].bridge_evidence:
                 # no bridge estimate without NUTS draws: the Laplace one, with no error
                 row.set(
                     {

@@ -19,6 +19,12 @@ ESS_FAIL = 100  # below it the fit fails its checks
 BFMI_MIN = 0.3
 
 
+def _method(name: str):
+    from .samplers import METHODS
+
+    return METHODS[name]
+
+
 def summarise(dt, names) -> dict:
     """Mean, sd, 94% HDI, R-hat, ESS and MCSE of each variable (each element of a vector).
 
@@ -69,7 +75,8 @@ def diagnose(dt, names, method, mode_converged, sensitive=True):
             "the posterior mode search did not converge; the Laplace metric may "
             "be poor: check the priors, or run more warmup"
         )
-    if method == "nuts":
+    mcmc = _method(method).mcmc
+    if mcmc:
         divergences = int(dt.sample_stats["diverging"].sum())
         if divergences:
             # a few divergences are a warning; more than 1% of the draws, a failed fit
@@ -122,7 +129,7 @@ def diagnose(dt, names, method, mode_converged, sensitive=True):
         "warnings": failures + warnings,
         "sensitivity": found,  # power-scaling sensitivity of each constant (see sensitivity)
     }
-    if method == "nuts":
+    if mcmc:
         diagnostics["bfmi_min"] = float(np.nanmin(bfmi))
         diagnostics["mean_leapfrog_steps"] = float(dt.sample_stats["n_steps"].mean())
     return params, diagnostics

@@ -17,7 +17,7 @@ from .diagnostics import diagnose
 from .fit_file import check_attrs, check_draws
 from .mode import Mode, posterior_mode
 from .problem import Problem, build_problem
-from .samplers import nuts_sampler
+from .samplers import METHODS, nuts_sampler
 from .transforms import Transforms, model_transforms
 
 
@@ -87,7 +87,7 @@ class FitResult:
         info = model_transforms(problem)
         mode = posterior_mode(problem, info)
         sampler = None
-        if self.method == "nuts":
+        if METHODS[self.method].reuses_sampler:
             sampler = nuts_sampler(
                 info,
                 int(a["chains"]),

@@ -347,7 +347,9 @@ class Method:
     are known: ``prepare`` (compile ahead, while the mode is found), then ``draw``."""
 
     name = ""
-    mcmc = False  # draws from Markov chains: sample_stats, R-hat, divergences, refits
+    mcmc = False  # draws from Markov chains: sample_stats, divergences, E-BFMI, its warnings
+    bridge_evidence = False  # its draws give bridge-sampling evidence (else the Laplace one)
+    reuses_sampler = False  # a loaded fit rebuilds its sampler for refits (prepare)
 
     def prepare(self, info, problem, sampling: Sampling):
         """Start compiling what ``draw`` will run; returns the sampler kept on the fit."""
@@ -370,7 +372,7 @@ class Method:
 class Nuts(Method):
     """NUTS in the Laplace metric, chains started from the Laplace approximation."""
 
-    name, mcmc = "nuts", True
+    name, mcmc, bridge_evidence, reuses_sampler = "nuts", True, True, True
 
     def prepare(self, info, problem, sampling):
         runner = nuts_sampler(

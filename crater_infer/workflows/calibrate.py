@@ -49,7 +49,10 @@ def band_level(n_parameters: int) -> float:
 
 def expected_seconds(n: int, impacts: int, workers: int, method: str) -> float:
     """A rough wall time of a calibration, from the measured cost of one fit."""
-    per_fit = SECONDS_PER_FIT * max(impacts, 50) / 192 * (0.3 if method != "nuts" else 1.0)
+    from ..inference.samplers import METHODS
+
+    mcmc = METHODS[method].mcmc
+    per_fit = SECONDS_PER_FIT * max(impacts, 50) / 192 * (1.0 if mcmc else 0.3)
     return COMPILE_SECONDS + n * per_fit / max(1, workers)
 
 
