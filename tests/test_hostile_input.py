@@ -159,16 +159,16 @@ def test_outputs_are_checked_before_any_work(tmp_path, capsys):
 
 
 def test_interrupt_prints_one_line_and_exits_130(tmp_path, capsys, monkeypatch):
-    import crater_infer.cli as cli
+    from crater_infer.cli.commands import validate
+    from crater_infer.cli.status import INTERRUPTED
 
     def interrupted(args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "_validate", interrupted)
+    monkeypatch.setattr(validate, "run", interrupted)
     status, _, err = _run(capsys, ["validate", DATA / "quarter-demo"])
-    assert (
-        status == 130 and err.strip() == "crater-infer validate: interrupted; nothing was written"
-    )
+    assert status == INTERRUPTED == 130
+    assert err.strip() == "crater-infer validate: interrupted; nothing was written"
 
 
 def test_one_chain_fits_and_says_r_hat_is_undefined(tmp_path, capsys):

@@ -1,0 +1,95 @@
+"""``crater-infer calibrate``."""
+
+import json
+import sys
+
+from ...errors import Interrupted
+from ...io import jsonable
+from ...sampling import CALIBRATION, METHOD, METHOD_NAMES
+from ..options import (
+    campaign_laws,
+    cluster_options,
+    draws_option,
+    force_option,
+    inputs,
+    json_option,
+    names,
+    positive,
+    progress,
+    seed_option,
+    whole,
+)
+from ..output import show
+from ..status import FAILED_CHECKS
+
+HELP = "simulation-based calibration of a model"
+
+
+def add_arguments(p) -> None:
+    """The options of ``crater-infer calibrate``."""
+    p.add_argument("--model", default="sh", help="the law to calibrate (default sh)")
+    p.add_argument("--n", type=whole(1), default=200, help="simulations (default 200)")
+    p.add_argument("--design", help="campaign whose impacts are simulated (default quarter-demo)")
+    p.add_argument(
+        "--observables",
+        "--blocks",  # the option's former name
+        dest="observables",
+        help="observables to simulate and fit, e.g. Dc,dc (default all)",
+    )
+    p.add_argument("--method", default=METHOD, choices=METHOD_NAMES)
+    p.add_argument("--chains", type=whole(1), default=CALIBRATION.chains)
+    draws_option(p, CALIBRATION.draws)
+    seed_option(p)
+    p.add_argument(
+        "--prior-scale",
+        type=positive,
+        default=1.0,
+        help="fit with priors this many times narrower than the simulated ones (a check)",
+    )
+    p.add_argument(
+        "--noise-scale",
+        type=positive,
+        default=1.0,
+        help="simulate noise this many times the likelihood's (a check that must fail)",
+    )
+    cluster_options(p, None)
+    p.add_argument("--out", required=True, help="results folder (sbc.nc, summary.json, PNGs)")
+    force_option(p, "replace an existing --out folder")
+    json_option(p, "print the summary as JSON")
+
+
+def run(args) -> int:
+    from ...io import check_writable
+    from ...workflows.calibrate import calibrate
+
+    check_writable(args.out, args.force, directory=True, inputs=inputs(args))  # before any work
+    if args.design:
+        campaign_laws(args.design, "calibrate")
+    result = calibrate(
+        args.model,
+        args.n,
+        design=args.design,
+        method=args.method,
+        observables=names(args.observables) or None,
+        seed=args.seed,
+        chains=args.chains,
+        draws=args.draws,
+        prior_scale=args.prior_scale,
+        noise_scale=args.noise_scale,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        progress=progress(args),
+        say=lambda line: print(f"crater-infer calibrate: {line}", file=sys.stderr, flush=True),
+    )
+    result.save(args.out, force=args.force, inputs=inputs(args))
+    if result.summary["interrupted"]:
+        raise Interrupted(
+            f"interrupted; the {result.summary['n_ok']} finished simulations were saved in "
+            f"{args.out} (summary.json marks them as interrupted)"
+        )
+    if args.json:
+        show(json.dumps(jsonable(result.summary), indent=2))
+    else:
+        print(result.table())
+        print(f"wrote {args.out}")
+    return 0 if result.passed else FAILED_CHECKS

@@ -1,0 +1,90 @@
+"""``crater-infer compare``."""
+
+from ...errors import InputError
+from ...sampling import COMPARED
+from ..options import (
+    campaign_laws,
+    force_option,
+    inputs,
+    json_option,
+    names,
+    progress,
+    progress_option,
+    sampling,
+    sampling_options,
+)
+from ..output import save_and_show
+
+HELP = "compare crater laws on a campaign, or saved fits"
+
+
+def add_arguments(p) -> None:
+    """The options of ``crater-infer compare``."""
+    p.add_argument("campaign", nargs="?", help="a campaign CSV file or folder")
+    p.add_argument(
+        "--fits",
+        nargs="+",
+        metavar="FIT.nc",
+        help="compare these saved fits (crater-infer fit --out) instead of fitting",
+    )
+    p.add_argument("--models", default=",".join(COMPARED))
+    p.add_argument("--criteria", default="loo,evidence", help="any of loo, logo, evidence")
+    p.add_argument(
+        "--likelihood",
+        default="lognormal",
+        choices=("lognormal", "student"),
+        help="every model's (student: a few wild values pull the constants little)",
+    )
+    p.add_argument(
+        "--group",
+        choices=("liquid", "grain", "run"),
+        help="leave-one-group-out by this label (implies logo; default liquid)",
+    )
+    sampling_options(p)
+    p.add_argument(
+        "--observables",
+        "--blocks",  # the option's former name
+        dest="observables",
+        help="compare on these observables only, e.g. Dc (default: all the campaign measured)",
+    )
+    p.add_argument("--out", help="folder for comparison.json and every fit's NetCDF")
+    force_option(p, "replace an existing --out folder")
+    json_option(p)
+    progress_option(p)
+
+
+def run(args) -> int:
+    from ...comparison import compare, save_comparison
+    from ...inference import load_fit
+    from ...io import check_writable
+
+    if (args.campaign is None) == (not args.fits):
+        raise InputError(
+            "give a campaign (crater-infer compare CAMPAIGN --models ...) or saved fits "
+            "(crater-infer compare --fits a.nc b.nc), not both"
+        )
+    if args.out:
+        check_writable(args.out, args.force, directory=True, inputs=inputs(args))
+    models, criteria = names(args.models), names(args.criteria)
+    fits = None
+    if args.fits:
+        from ... import physics as ph
+
+        fits = [load_fit(path) for path in args.fits]
+        for f in fits:
+            if f.spec.law not in ph.LAWS and f.attrs.get("campaign_laws_file"):
+                campaign_laws(f.attrs["campaign_laws_file"], "compare")
+    else:
+        campaign_laws(args.campaign, "compare")
+    result = compare(
+        args.campaign,
+        models,
+        fits=fits,
+        criteria=criteria,
+        group=args.group,
+        **sampling(args),
+        observables=names(args.observables) or None,
+        progress=progress(args),
+        likelihood=args.likelihood,
+    )
+    return save_and_show(result, args, save_comparison)

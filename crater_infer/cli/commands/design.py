@@ -1,0 +1,99 @@
+"""``crater-infer design``."""
+
+import sys
+
+from ...errors import InputError
+from ...sampling import PLANNED
+from ..options import (
+    campaign_laws,
+    force_option,
+    inputs,
+    length_range,
+    names,
+    seed_option,
+    whole,
+)
+
+HELP = "plan the impacts that would tell laws apart"
+
+
+def add_arguments(p) -> None:
+    """The options of ``crater-infer design``."""
+    p.add_argument("campaign", nargs="?", help="a campaign CSV file or folder")
+    p.add_argument(
+        "--goal",
+        nargs="+",
+        default=["discriminate"],
+        metavar="GOAL",
+        help="discriminate (the models), or constrain PARAM (e.g. constrain phi_c)",
+    )
+    planned = ",".join(PLANNED)
+    p.add_argument("--models", default=planned, help=f"models to tell apart (default {planned})")
+    p.add_argument("--budget", type=whole(1), default=20, help="impacts to plan (default 20)")
+    p.add_argument("--liquids", help="liquids the lab has (default: the campaign's)")
+    p.add_argument("--grains", help="beds the lab has (default: the campaign's)")
+    p.add_argument("--D", help="drop sizes, e.g. 1.5mm:5mm (the default)")
+    p.add_argument("--h", help="release heights, e.g. 1cm:3m (the default)")
+    seed_option(p)
+    p.add_argument("--demo", action="store_true", help="plan and check it on quarter-demo")
+    p.add_argument("--out", help="plan.csv (with --demo: a folder, default design-demo)")
+    force_option(p, "replace an existing --out")
+
+
+def run(args) -> int:
+    from ...workflows import design
+
+    if args.demo:
+        if args.campaign:
+            raise InputError("--demo runs on the bundled quarter-demo; give no campaign")
+        out = args.out or "design-demo"
+        plan, verdicts = design.demo(
+            out,
+            budget=args.budget,
+            force=args.force,
+            say=lambda line: print(f"crater-infer design: {line}", file=sys.stderr, flush=True),
+            seed=args.seed,
+        )
+        for name, r in verdicts.items():
+            print(f"{name}: {r.verdict}")
+        print(f"wrote {out}")
+        return 0
+    if not args.campaign or not args.out:
+        raise InputError("give a campaign and --out plan.csv (or --demo)")
+    from ...inference import fit
+
+    goal, *rest = args.goal
+    param = rest[0] if rest else None
+    if goal not in design.GOALS or len(rest) > 1:
+        raise InputError(f"--goal {' '.join(args.goal)}: use discriminate, or constrain PARAM")
+    if goal == "constrain" and param is None:
+        raise InputError("--goal constrain needs the constant, e.g. --goal constrain beta")
+    models = names(args.models) or PLANNED
+    from ...io import check_writable
+
+    check_writable(args.out, args.force, inputs=inputs(args), kind="table")
+    campaign_laws(args.campaign, "design")
+    D_range = (
+        length_range(args.D, "--D", "1.5mm:5mm") if args.D else design.D_RANGE
+    )  # before any fit
+    h_range = length_range(args.h, "--h", "1cm:3m") if args.h else design.H_RANGE
+    design.check_ranges(D_range, h_range)
+    fits = {m: fit(args.campaign, m, observables=("Dc",), seed=args.seed) for m in models}
+    plan = design.plan(
+        fits,
+        goal,
+        budget=args.budget,
+        param=param,
+        liquids=names(args.liquids) or None,
+        grains=names(args.grains) or None,
+        D_range=D_range,
+        h_range=h_range,
+        seed=args.seed,
+    )
+    h_unit = design.header_unit(args.campaign)
+    path = design.write_plan(plan, args.out, h_unit, force=args.force, inputs=inputs(args))
+    print(design.plan_table(plan, h_unit).to_string(index=False))
+    for note in plan.notes:
+        print(note)
+    print(f"wrote {path}")
+    return 0

@@ -1,0 +1,76 @@
+"""``crater-infer fit``."""
+
+from ...sampling import DEFAULTS
+from ..options import (
+    campaign_laws,
+    force_option,
+    inputs,
+    json_option,
+    names,
+    probability,
+    progress,
+    progress_option,
+    sampling,
+    sampling_options,
+)
+from ..output import save_and_show
+from ..status import FAILED_CHECKS
+
+HELP = "fit a crater law to a campaign"
+
+
+def add_arguments(p) -> None:
+    """The options of ``crater-infer fit``."""
+    p.add_argument(
+        "campaign",
+        nargs="+",
+        help="a campaign CSV file or folder; several are fitted together, each impact "
+        "labelled with its campaign (--pool campaign gives each its own level)",
+    )
+    p.add_argument("--model", default="sh", help="crater-diameter law (default sh)")
+    sampling_options(p)
+    p.add_argument("--likelihood", default="lognormal", choices=("lognormal", "student"))
+    p.add_argument(
+        "--pool",
+        help="partial pooling of the prefactor by a column of the campaign: liquid, grain, "
+        "session, a label of its own (operator, bed_batch, ...), several joined by commas; "
+        "campaign, with several campaigns",
+    )
+    p.add_argument(
+        "--eiv",
+        action="store_true",
+        help="errors in variables: true release heights and drop sizes latent where the "
+        "campaign gives h_err or D_err",
+    )
+    p.add_argument(
+        "--target-accept",
+        type=probability,
+        default=DEFAULTS.target_accept,
+        help="NUTS target acceptance",
+    )
+    p.add_argument("--out", help="write the ArviZ DataTree to this NetCDF file")
+    force_option(p, "replace an existing --out file")
+    json_option(p)
+    progress_option(p)
+
+
+def run(args) -> int:
+    from ...inference import FitResult, fit
+    from ...io import check_writable
+
+    if args.out:
+        check_writable(args.out, args.force, inputs=inputs(args), kind="fit")
+    for path in args.campaign:
+        campaign_laws(path, "fit")
+    result = fit(
+        args.campaign if len(args.campaign) > 1 else args.campaign[0],
+        args.model,
+        **sampling(args),
+        likelihood=args.likelihood,
+        pool=names(args.pool),
+        eiv=args.eiv,
+        progress=progress(args),
+        target_accept=args.target_accept,
+    )
+    status = save_and_show(result, args, FitResult.save)
+    return status if result.diagnostics["ok"] else FAILED_CHECKS

@@ -1,0 +1,124 @@
+"""``crater-infer``: the parser made from the registry of commands, and the run of one.
+
+A command is one module of :mod:`crater_infer.cli.commands` (``HELP``,
+``add_arguments(parser)``, ``run(args)``, and optionally ``NEEDS_JAX = False``) and one
+line of :data:`COMMANDS`. Modules are imported when the parser is built, and import
+nothing heavy at their top: each ``run`` imports what it needs.
+"""
+
+import argparse
+import contextlib
+import importlib
+import sys
+
+from ..errors import InputError, Interrupted
+from ..sampling import command_line
+from . import output
+from .status import BAD_INPUT, INTERRUPTED, TERMINATED
+
+COMMANDS = {  # name: module under crater_infer.cli.commands, in the order --help lists them
+    "predict": "predict",
+    "validate": "validate",
+    "init": "init",
+    "simulate": "simulate",
+    "fit": "fit",
+    "compare": "compare",
+    "report": "report",
+    "calibrate": "calibrate",
+    "fit-many": "fit_many",
+    "design": "design",
+}
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line error message (and exit status 2)."""
+
+    def error(self, message):
+        self.exit(BAD_INPUT, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def build_parser(laws: bool = True) -> argparse.ArgumentParser:
+    """The argument parser of ``crater-infer``; ``laws`` False leaves out ``predict``'s
+    options of each law's constants (which need the law registry, and so JAX)."""
+    parser = _Parser(
+        prog="crater-infer",
+        description="Bayesian inference and model comparison for drop-impact craters in sand.",
+    )
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+    for name, module in COMMANDS.items():
+        command = importlib.import_module(f"{__package__}.commands.{module}")
+        p = sub.add_parser(name, help=command.HELP)
+        if name == "predict":
+            command.add_arguments(p, laws=laws)
+        else:
+            command.add_arguments(p)
+        p.set_defaults(run=command.run, jax=getattr(command, "NEEDS_JAX", True))
+    return parser
+
+
+def main(argv=None) -> int:
+    """Entry point: returns the exit status (2 on bad input, with a one-line message)."""
+    words = sys.argv[1:] if argv is None else list(argv)
+    command = next((w for w in words if not str(w).startswith("-")), None)
+    try:
+        args = build_parser(laws=command == "predict").parse_args(argv)
+    except SystemExit as done:  # --help, or a bad option (already said in one line)
+        return done.code
+    from .._config import enable_compilation_cache, enable_x64
+
+    output.plain_text_where_needed()
+    enable_x64()  # also for a campaign's laws file that imports JAX itself
+    if args.jax:
+        enable_compilation_cache()
+    with command_line():  # messages name the flags, not the Python arguments
+        return _run(args)
+
+
+_terminated = False
+
+
+def _on_sigterm(signum, frame):
+    """SIGTERM (a scheduler, ``timeout``, ``kill``) handled as Ctrl-C is: what finished is
+    kept and said; the exit status is 143."""
+    import signal
+
+    global _terminated
+    _terminated = True
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second one must not cut the saving
+    raise KeyboardInterrupt
+
+
+def _run(args) -> int:
+    import signal
+
+    global _terminated
+    _terminated, before = False, None
+    with contextlib.suppress(ValueError):  # not in the main thread: leave it as it is
+        before = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return _run_command(args)
+    finally:
+        if before is not None:
+            signal.signal(signal.SIGTERM, before)
+
+
+def _run_command(args) -> int:
+    try:
+        if getattr(args, "json", False):  # a campaign law's print must not break the JSON
+            with output.json_held():
+                return args.run(args)
+        return args.run(args)
+    except InputError as err:
+        print(f"crater-infer {args.command}: error: {err}", file=sys.stderr)
+        return BAD_INPUT
+    except Interrupted as done:
+        print(f"crater-infer {args.command}: {_stopped()}{done}", file=sys.stderr)
+        return TERMINATED if _terminated else INTERRUPTED
+    except KeyboardInterrupt:
+        what = "terminated (SIGTERM)" if _terminated else "interrupted"
+        print(f"crater-infer {args.command}: {what}; nothing was written", file=sys.stderr)
+        return TERMINATED if _terminated else INTERRUPTED
+
+
+def _stopped() -> str:
+    return "terminated (SIGTERM): " if _terminated else ""

@@ -1,0 +1,198 @@
+"""The options and argument types the commands share, in one place: the checked
+whole-number, probability and fraction types (a seed is 32-bit everywhere, a draw count
+bounded), the sampling, output, progress and cluster option groups, and what a
+command reads of them."""
+
+import argparse
+import sys
+
+from ..errors import InputError
+from ..sampling import DEFAULTS, METHOD, METHOD_NAMES
+
+SEED_MAX = 2**32 - 1  # seeds are 32-bit (JAX's and NumPy's keys)
+DRAWS_MAX = 100_000  # a chain's draws are kept in memory, with their predictive draws
+
+
+def whole(low, high=None):
+    """An argparse type: a whole number of at least ``low`` (and at most ``high``)."""
+
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not a whole number") from None
+        if value < low:
+            raise argparse.ArgumentTypeError(f"{value} is below {low}")
+        if high is not None and value > high:
+            raise argparse.ArgumentTypeError(f"{value} is above the largest allowed, {high}")
+        return value
+
+    return parse
+
+
+def probability(text):
+    """An argparse type: a number strictly between 0 and 1."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0 < value < 1:
+        raise argparse.ArgumentTypeError(f"{value:g} is not between 0 and 1 (e.g. 0.9)")
+    return value
+
+
+def fraction(text):
+    """An argparse type: a number from 0 (inclusive) to 1."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0 <= value < 1:
+        raise argparse.ArgumentTypeError(f"{value:g} is not between 0 and 1 (e.g. 0.02)")
+    return value
+
+
+def positive(text):
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (v > 0 and v < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text} is not a positive number")
+    return v
+
+
+def length_range(text, what, example):
+    """``1.5mm:5mm`` -> (0.0015, 0.005) in metres; each end needs its unit."""
+    from ..campaign.units import parse_quantity
+
+    lo, sep, hi = (text or "").partition(":")
+    if not sep:
+        raise InputError(f"{what}: write a range low:high with units, e.g. {example}")
+    for end in (lo, hi):
+        try:
+            float(end)
+        except ValueError:
+            continue
+        raise InputError(f"{what} {text}: give each end its unit, e.g. {example}")
+    return parse_quantity(lo, "length", what), parse_quantity(hi, "length", what)
+
+
+def sampling_options(p) -> None:
+    """The options ``fit`` and ``compare`` share: method, budget, seed."""
+    d = DEFAULTS
+    p.add_argument("--method", default=METHOD, choices=METHOD_NAMES)
+    p.add_argument("--chains", type=whole(1), default=d.chains)
+    draws_option(p, d.draws)
+    p.add_argument(
+        "--warmup", type=whole(0), default=d.warmup, help=f"NUTS warmup (default {d.warmup})"
+    )
+    p.add_argument(
+        "--mcse",
+        type=fraction,
+        default=d.mcse,
+        help="NUTS stops once every posterior mean's Monte Carlo error is below this "
+        f"fraction of its sd (--draws is the most; 0 draws them all; default {d.mcse})",
+    )
+    seed_option(p)
+
+
+def sampling(args) -> dict:
+    """The keyword arguments of :func:`crater_infer.fit` from ``sampling_options``."""
+    return {
+        "method": args.method,
+        "chains": args.chains,
+        "draws": args.draws,
+        "warmup": args.warmup,
+        "mcse": args.mcse or None,
+        "seed": args.seed,
+    }
+
+
+def cluster_options(p, default_workers) -> None:
+    p.add_argument(
+        "--workers",
+        type=whole(0),
+        default=default_workers,
+        help="worker processes of an embedded Dask cluster (0: in this process; "
+        f"default {default_workers if default_workers is not None else 'one per core'})",
+    )
+    p.add_argument(
+        "--scheduler", metavar="ADDRESS", help="run on this Dask scheduler, e.g. tcp://host:8786"
+    )
+    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
+
+
+def names(text) -> tuple:
+    """``a,b, c`` -> ("a", "b", "c"); nothing for None."""
+    return tuple(s.strip() for s in (text or "").split(",") if s.strip())
+
+
+def progress(args) -> bool:
+    """A progress bar when asked, else when standard error is a terminal."""
+    return sys.stderr.isatty() if args.progress is None else args.progress
+
+
+def inputs(args) -> list:
+    """The paths a command reads: ``--force`` never replaces them or a folder holding them."""
+    out = []
+    for name in ("campaign", "path", "design", "campaigns", "fits"):
+        value = getattr(args, name, None)
+        out += value if isinstance(value, list) else [value] if value else []
+    return out
+
+
+def campaign_laws(path, command) -> None:
+    """Run a campaign's own laws file (``[laws] file``), saying so."""
+    from ..campaign import campaign_laws_file, load_laws
+
+    file = campaign_laws_file(path) if path else None
+    if file is not None:
+        print(f"crater-infer {command}: running the campaign's code: {file}", file=sys.stderr)
+        load_laws(file)
+
+
+def parse_params(text):
+    """``C=1.7,beta=0.16`` -> {"C": 1.7, "beta": 0.16}."""
+    out = {}
+    for item in filter(None, (s.strip() for s in (text or "").split(","))):
+        name, sep, value = item.partition("=")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise InputError(
+                f"--params: cannot read {item!r}; write name=value pairs, e.g. C=1.74,beta=0.17"
+            ) from None
+        if not sep:
+            raise InputError(f"--params: {item!r} needs a value, e.g. {item}=1.0")
+    return out
+
+
+def json_option(p, help="print one JSON object") -> None:
+    """``--json``: the result as one JSON object on standard output."""
+    p.add_argument("--json", action="store_true", help=help)
+
+
+def force_option(p, help="replace an existing --out") -> None:
+    """``--force``: replace what crater-infer wrote before (never an input, nor another's file)."""
+    p.add_argument("--force", action="store_true", help=help)
+
+
+def progress_option(p) -> None:
+    """``--progress`` / ``--no-progress``: a progress bar (default: when the terminal shows it)."""
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="progress bar (default: when the terminal shows it)",
+    )
+
+
+def seed_option(p, help=None) -> None:
+    """``--seed``: a 32-bit whole number (JAX's and NumPy's keys), 0 by default."""
+    p.add_argument("--seed", type=whole(0, SEED_MAX), default=0, help=help)
+
+
+def draws_option(p, default, help=None) -> None:
+    """``--draws``: at least 10, at most :data:`DRAWS_MAX`."""
+    p.add_argument("--draws", type=whole(10, DRAWS_MAX), default=default, help=help)
