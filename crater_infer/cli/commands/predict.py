@@ -10,6 +10,7 @@ from ..options import (
     draws_option,
     force_option,
     json_option,
+    probability,
     seed_option,
 )
 from ..output import show
@@ -34,7 +35,10 @@ def add_arguments(p, laws: bool = True) -> None:
     p.add_argument("--out", metavar="CSV", help="write the plan with the predictions (with --fit)")
     force_option(p, "replace an existing --out file")
     p.add_argument(
-        "--level", type=float, default=0.94, help="the predictive interval's probability (0.94)"
+        "--level",
+        type=probability,
+        default=0.94,
+        help="the predictive interval's probability (0.94)",
     )
     p.add_argument(
         "--weights",
