@@ -39,8 +39,8 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 sys.path.insert(0, str(ROOT))
-from tests.test_compare import PRIORS, SIGMA, regression  # noqa: E402  (the tests' problem)
-from tests.test_compare import exact as closed_forms  # noqa: E402
+from tests.closed_forms import PRIORS, SIGMA, regression  # noqa: E402  (the tests' problem)
+from tests.closed_forms import exact as closed_forms  # noqa: E402
 
 TARGET_ERROR = 0.05  # in exact posterior sd
 

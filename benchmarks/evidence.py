@@ -21,8 +21,8 @@ sys.path.insert(0, str(HERE.parent))
 
 from crater_infer.comparison import log_evidence  # noqa: E402
 from crater_infer.inference import fit, laplace_log_evidence  # noqa: E402
+from tests.closed_forms import PRIORS, exact  # noqa: E402
 from tests.helpers import campaign  # noqa: E402
-from tests.test_compare import PRIORS, exact  # noqa: E402
 
 
 def main(seeds=(1, 2, 3)):

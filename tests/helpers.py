@@ -1,9 +1,11 @@
 """Shared builders of small campaigns for the tests."""
 
+import shutil
 from pathlib import Path
 
 import numpy as np
 
+import crater_infer as ci
 from crater_infer import load_campaign
 from crater_infer import physics as ph
 from crater_infer.campaign.simulate import Block, Design, simulate, write_campaign
@@ -88,3 +90,51 @@ def one_line(err, *words):
     assert len(lines) == 1, err
     for w in words:
         assert w in err, err
+
+
+def slipped(tmp_path, row, column, cell, table="impacts.csv"):
+    """The lab campaign with one cell (file row ``row``) replaced by ``cell``."""
+    folder = tmp_path / "slip"
+    shutil.copytree(DATA / "examples" / "lab-campaign", folder)
+    path = folder / table
+    lines = path.read_text().splitlines()
+    header = lines[0].split(",")
+    cells = lines[row - 1].split(",")
+    cells[header.index(column)] = cell
+    lines[row - 1] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    return folder
+
+
+LAWS_PY = """
+import jax.numpy as jnp
+import crater_infer as ci
+
+
+def log_dc(p, x):
+    return jnp.log(p["C"]) + jnp.log(x.D) + p["beta"] * (
+        jnp.log(x.E) - jnp.log(x.rho * 9.81) - 4 * jnp.log(x.D)
+    ) - p["kv"] * jnp.log1p(x.eta / 1e-3)
+
+
+ci.register_law(
+    "campaign-viscous",
+    log_dc,
+    {
+        "C": {"prior": {"dist": "lognormal", "loc": 0.59, "scale": 0.5}, "default": 1.74},
+        "beta": {"prior": {"dist": "uniform", "low": 0.1429, "high": 0.25}, "default": 0.17},
+        "kv": {"prior": {"dist": "normal", "loc": 0.0, "scale": 0.2}, "default": 0.05},
+    },
+    prefactor="C",
+)
+"""
+
+
+def campaign_with_laws(tmp_path, text=LAWS_PY):
+    """A simulated campaign whose campaign.toml names its own laws file (``text``)."""
+    folder = tmp_path / "own-law"
+    ci.simulate_campaign(folder, "sh", design="small", seed=2)
+    (folder / "laws.py").write_text(text)
+    toml = (folder / "campaign.toml").read_text()
+    (folder / "campaign.toml").write_text('[laws]\nfile = "laws.py"\n\n' + toml)
+    return folder

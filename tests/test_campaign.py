@@ -14,6 +14,8 @@ from crater_infer import physics as ph
 from crater_infer.campaign import observables, open_dataset, save_dataset, summary
 from crater_infer.cli import main
 
+from .helpers import slipped
+
 DATA = Path(__file__).resolve().parents[1] / "data"
 GOOD = """liquid,grain,D [mm],E [uJ],Dc [mm],dc [mm],Dg [mm],morphology
 water,glass-90um,3.1,6.5,7.9,1.6,4.1,ring
@@ -327,20 +329,6 @@ def test_the_unit_memo_is_pints_answer_and_other_units_are_pints_to_read():
     assert units.unit_factor("furlong", "length", "unit") == pytest.approx(201.168)
     with pytest.raises(InputError, match="not a unit of length"):
         units.unit_factor("mPa s", "length", "unit")
-
-
-def slipped(tmp_path, row, column, cell, table="impacts.csv"):
-    """The lab campaign with one cell (file row ``row``) replaced by ``cell``."""
-    folder = tmp_path / "slip"
-    shutil.copytree(DATA / "examples" / "lab-campaign", folder)
-    path = folder / table
-    lines = path.read_text().splitlines()
-    header = lines[0].split(",")
-    cells = lines[row - 1].split(",")
-    cells[header.index(column)] = cell
-    lines[row - 1] = ",".join(cells)
-    path.write_text("\n".join(lines) + "\n")
-    return folder
 
 
 def test_a_slipped_decimal_point_is_named_by_row_against_the_campaign_itself(tmp_path, capsys):

@@ -8,8 +8,8 @@ from crater_infer import cli, fit, load_campaign
 from crater_infer import physics as ph
 from crater_infer.workflows.design import plan, write_plan
 
+from .closed_forms import PRIORS, SIGMA, regression
 from .helpers import campaign
-from .test_compare import PRIORS, SIGMA, regression
 
 
 @pytest.mark.slow

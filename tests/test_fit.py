@@ -12,27 +12,10 @@ from crater_infer import physics as ph
 from crater_infer.cli import main
 from crater_infer.io import atomic_path
 
-from .helpers import DATA, campaign, sh_log_pi
+from .closed_forms import CONJUGATE_PRIORS, conjugate_posterior
+from .helpers import DATA, campaign
 
 PAPER = {"C": 1.74, "beta": 0.17, "alpha": 0.20, "C1": 1.1, "C2": 1.55, "A": 1.19, "phi_c": 0.55}
-
-
-def conjugate_posterior(ds, prior_mean, prior_sd, sigma):
-    """Closed-form Gaussian posterior of (log C, beta) with known noise sd."""
-    x = sh_log_pi(ds)
-    y = np.log(ds.Dc.values / ds.D.values)
-    X = np.column_stack([np.ones_like(x), x])
-    P0 = np.diag(1 / np.asarray(prior_sd) ** 2)
-    S = np.linalg.inv(P0 + X.T @ X / sigma**2)
-    m = S @ (P0 @ np.asarray(prior_mean) + X.T @ y / sigma**2)
-    return m, np.sqrt(np.diag(S))
-
-
-CONJUGATE_PRIORS = {
-    "C": {"dist": "lognormal", "loc": math.log(1.8), "scale": 0.3},
-    "beta": {"dist": "normal", "loc": 0.2, "scale": 0.05},
-    "sigma_Dc": {"dist": "fixed", "value": 0.05},
-}
 
 
 @pytest.mark.slow
@@ -377,7 +360,7 @@ def test_errors_in_variables_takes_drop_sizes_from_imaging_errors(tmp_path):
 
 
 def test_one_slipped_decimal_point_is_named_by_row_and_the_student_fit_sees_past_it(tmp_path):
-    from tests.test_campaign import slipped
+    from .helpers import slipped
 
     folder = slipped(tmp_path, 7, "Dc [mm]", "112.0")  # 11.20 for the 8.9 mm crater
     plain = fit(folder, "sh", method="laplace", observables=("Dc",), draws=500)
@@ -447,7 +430,8 @@ def test_two_campaigns_fitted_together_each_with_its_own_level(tmp_path, capsys)
 
 def test_a_comparison_says_a_slip_first_and_compares_past_it_with_student_fits(tmp_path):
     from crater_infer import compare
-    from tests.test_campaign import slipped
+
+    from .helpers import slipped
 
     folder = slipped(tmp_path, 7, "Dc [mm]", "112.0")
     common = dict(method="laplace", observables=("Dc",), criteria=("loo",))

@@ -15,9 +15,8 @@ from crater_infer.campaign.simulate import simulate, write_campaign
 from crater_infer.cli import main
 from crater_infer.workflows.predict_table import one_impact
 
+from .closed_forms import CONJUGATE_PRIORS, PRIORS, conjugate_posterior
 from .helpers import DATA, campaign, sh_log_pi
-from .test_compare import PRIORS
-from .test_fit import CONJUGATE_PRIORS, conjugate_posterior
 
 LEVEL = 0.94
 Z = stats.norm.ppf((1 + LEVEL) / 2)

@@ -11,7 +11,7 @@ import crater_infer as ci
 from crater_infer import physics as ph
 from crater_infer.cli import build_parser, main
 
-from .helpers import DATA
+from .helpers import DATA, campaign_with_laws
 
 TOY = "sh-viscous"
 
@@ -120,41 +120,8 @@ def test_an_existing_name_is_refused_unless_replaced(toy):
     assert ci.LAWS[TOY] is again
 
 
-LAWS_PY = """
-import jax.numpy as jnp
-import crater_infer as ci
-
-
-def log_dc(p, x):
-    return jnp.log(p["C"]) + jnp.log(x.D) + p["beta"] * (
-        jnp.log(x.E) - jnp.log(x.rho * 9.81) - 4 * jnp.log(x.D)
-    ) - p["kv"] * jnp.log1p(x.eta / 1e-3)
-
-
-ci.register_law(
-    "campaign-viscous",
-    log_dc,
-    {
-        "C": {"prior": {"dist": "lognormal", "loc": 0.59, "scale": 0.5}, "default": 1.74},
-        "beta": {"prior": {"dist": "uniform", "low": 0.1429, "high": 0.25}, "default": 0.17},
-        "kv": {"prior": {"dist": "normal", "loc": 0.0, "scale": 0.2}, "default": 0.05},
-    },
-    prefactor="C",
-)
-"""
-
-
-def _campaign_with_laws(tmp_path, text=LAWS_PY):
-    folder = tmp_path / "own-law"
-    ci.simulate_campaign(folder, "sh", design="small", seed=2)
-    (folder / "laws.py").write_text(text)
-    toml = (folder / "campaign.toml").read_text()
-    (folder / "campaign.toml").write_text('[laws]\nfile = "laws.py"\n\n' + toml)
-    return folder
-
-
 def test_a_campaigns_own_law_fits_from_the_command_line(tmp_path, capsys):
-    folder = _campaign_with_laws(tmp_path)
+    folder = campaign_with_laws(tmp_path)
     try:
         argv = ["fit", str(folder), "--model", "campaign-viscous", "--method", "laplace"]
         status = main([*argv, "--draws", "200", "--json"])
@@ -170,7 +137,7 @@ def test_a_campaigns_own_law_fits_from_the_command_line(tmp_path, capsys):
 
 
 def test_a_campaign_law_is_named_in_python_until_loaded(tmp_path):
-    folder = _campaign_with_laws(tmp_path)
+    folder = campaign_with_laws(tmp_path)
     with pytest.raises(ci.InputError, match="load them first with crater_infer.load_laws"):
         ci.fit(folder, "campaign-viscous", method="laplace")
     try:
@@ -180,7 +147,7 @@ def test_a_campaign_law_is_named_in_python_until_loaded(tmp_path):
 
 
 def test_a_failing_laws_file_names_its_line(tmp_path, capsys):
-    folder = _campaign_with_laws(tmp_path, "x = 1\nraise RuntimeError('no such constant')\n")
+    folder = campaign_with_laws(tmp_path, "x = 1\nraise RuntimeError('no such constant')\n")
     status = main(["fit", str(folder), "--method", "laplace"])
     err = capsys.readouterr().err
     assert status == 2 and "laws.py, line 2" in err and "no such constant" in err
