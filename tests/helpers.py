@@ -35,20 +35,6 @@ def defaults(law) -> dict:
     return {n: p.default for n, p in law.params.items()}
 
 
-def count_compiles():
-    """(a one-element list counting XLA compilations from now on, the listener to remove)."""
-    import jax
-
-    count = [0]
-
-    def listen(event, seconds, **kwargs):
-        if event == "/jax/core/compile/backend_compile_duration":
-            count[0] += 1
-
-    jax.monitoring.register_event_duration_secs_listener(listen)
-    return count, listen
-
-
 def campaign(
     tmp_path, law="sh", design="small", seed=0, params=None, noise=None, keep=None, name="c"
 ):

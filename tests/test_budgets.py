@@ -1,14 +1,14 @@
 """Budgets from accuracy: NUTS stops at its Monte Carlo target; pointwise groups stay bounded."""
 
-import jax
 import numpy as np
 import pytest
 
 from crater_infer import fit
 from crater_infer.comparison import loo_with_refits
 from crater_infer.inference import build_problem, datatree
+from crater_infer.inference.compiles import compiles
 
-from .helpers import campaign, count_compiles
+from .helpers import campaign
 
 
 @pytest.mark.slow
@@ -39,13 +39,10 @@ def test_nuts_stops_once_the_monte_carlo_error_is_met_with_the_same_first_draws(
 def test_a_fit_stopped_at_another_draw_count_compiles_nothing_new(tmp_path):
     ds, _ = campaign(tmp_path, keep=("Dc",), seed=6)
     fit(ds, "sh", chains=4, draws=1000, warmup=200, seed=1, mcse=None)
-    count, listen = count_compiles()
-    try:
+    with compiles() as count:
         early = fit(ds, "sh", chains=4, draws=1000, warmup=200, seed=2, mcse=0.5)
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listen)
     assert early.datatree.posterior.sizes["draw"] < 1000
-    assert count[0] == 0, f"{count[0]} compilations"
+    assert count.count == 0, f"{count.count} compilations"
 
 
 def test_predictive_draws_do_not_depend_on_the_chunking(tmp_path, monkeypatch):

@@ -4,13 +4,13 @@ import json
 import subprocess
 import sys
 
-import jax
 import numpy as np
 import pytest
 
 from crater_infer import fit
+from crater_infer.inference.compiles import compiles
 
-from .helpers import campaign, count_compiles
+from .helpers import campaign
 
 
 @pytest.mark.slow
@@ -19,12 +19,9 @@ def test_a_second_same_shaped_campaign_compiles_nothing_and_matches_a_fresh_proc
     second, _ = campaign(tmp_path, keep=("Dc",), seed=2, name="second")
     kwargs = dict(chains=2, draws=300, warmup=200, seed=7)
     fit(first, "sh", **kwargs)
-    count, listen = count_compiles()
-    try:
+    with compiles() as count:
         result = fit(second, "sh", **kwargs)
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listen)
-    assert count[0] == 0, f"{count[0]} compilations in the second fit"
+    assert count.count == 0, f"{count.count} compilations in the second fit"
 
     # the same seed in a fresh process gives the same draws
     script = (
@@ -51,9 +48,6 @@ def test_campaigns_of_similar_sizes_share_the_compiled_model(tmp_path):
     second, _ = campaign(tmp_path, seed=4, name="b")
     assert int(np.isfinite(first.Dg).sum()) != int(np.isfinite(second.Dg).sum())
     fit(first, "quarter", method="laplace", draws=200)
-    count, listen = count_compiles()
-    try:
+    with compiles() as count:
         fit(second, "quarter", method="laplace", draws=200)
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listen)
-    assert count[0] == 0
+    assert count.count == 0

@@ -7,18 +7,17 @@ draws, never regularised toward the identity), so the exponent's tiny posterior 
 no extra leapfrog steps and chains start inside the typical set even for large campaigns.
 """
 
-import contextlib
 import importlib
 import json
 import math
 import time
 
-import jax
 import numpy as np
 
 from .. import physics as ph
 from ..errors import InputError
 from ..sampling import DEFAULTS, METHOD, Sampling, flag, observables_option, option
+from .compiles import compiles
 from .datatree import build_datatree, fit_attrs, predictive_draws
 from .diagnostics import add_log_prior, diagnose, misfit_checks, model_checks, summarise
 from .mode import Derivatives, posterior_mode
@@ -29,27 +28,6 @@ from .transforms import model_transforms
 
 MCSE = DEFAULTS.mcse  # the defaults of every option are crater_infer.sampling's
 WARMUP = DEFAULTS.warmup
-
-
-@contextlib.contextmanager
-def compile_time():
-    """Seconds XLA spent compiling inside the block (a one-element list, filled as it runs).
-
-    Only XLA's own compilation is counted: those events follow one another, where the
-    tracing events of nested functions nest and would count twice. The listener is
-    registered for the block only: importing the package registers none.
-    """
-    total = [0.0]
-
-    def listen(event, seconds, **kwargs):
-        if event == "/jax/core/compile/backend_compile_duration":
-            total[0] += seconds
-
-    jax.monitoring.register_event_duration_secs_listener(listen)
-    try:
-        yield total
-    finally:
-        jax.monitoring.unregister_event_duration_listener(listen)
 
 
 def what_student_changes(problem, parameters, misfits, seed, priors, pool, eiv) -> str:
@@ -196,7 +174,7 @@ def fit(  # noqa: PLR0915 (a listed exception)
     if mcse is not None and not (isinstance(mcse, (int, float)) and 0 <= mcse < 1):
         raise InputError(f"mcse must be a fraction between 0 and 1, or None (got {mcse!r})")
     sampler = None
-    with compile_time() as compiled:
+    with compiles() as compiled:
         t_start = time.perf_counter()
         problem = build_problem(
             campaign,
@@ -269,7 +247,7 @@ def fit(  # noqa: PLR0915 (a listed exception)
         # compiling, summed over the threads that compile side by side (so it can exceed
         # the wall time), tracing not included
         "total": t_end - t_start,
-        "compile": compiled[0],
+        "compile": compiled.seconds,
         "setup": t_setup - t_start,
         "mode": t_mode - t_setup,
         "sampling": t_sample - t_mode,  # warmup and draws, or the optimisation and draws
