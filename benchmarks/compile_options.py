@@ -37,7 +37,7 @@ def listen(event, seconds, **kw):
         compiles.append(seconds)
 jax.monitoring.register_event_duration_secs_listener(listen)
 import crater_infer as ci
-from crater_infer.inference import ahead
+from crater_infer.inference import program_store as ahead
 
 level, campaign, blocks = int(sys.argv[1]), sys.argv[2], sys.argv[3]
 ahead.COMPILER_OPTIONS = {"xla_backend_optimization_level": level}
@@ -129,7 +129,7 @@ def write_section(results, path=HERE / "RESULTS.md"):
             "zhao2015-design, sh, NUTS at the defaults, a fresh process per run with the "
             f"caches off, levels interleaved, medians of {REPEATS} runs (warm sampling: of "
             f"{3 * REPEATS} fits). The package compiles its programs at level 1 "
-            "(`crater_infer.inference.ahead.COMPILER_OPTIONS`).",
+            "(`crater_infer.inference.program_store.COMPILER_OPTIONS`).",
             "",
             "| campaign | LLVM level | cold fit | XLA compiling (summed) | NUTS steps compile "
             "(its thread) | warm sampling per iteration | posterior mean of beta |",

@@ -31,7 +31,8 @@ CHILD = r"""
 import json, sys, time
 import jax, jax.numpy as jnp, numpy as np
 import crater_infer as ci
-from crater_infer.inference import ahead, samplers
+from crater_infer.inference import program_store as ahead
+from crater_infer.inference import samplers
 from crater_infer.inference.fit import fit
 
 arm, campaign, laws = sys.argv[1], sys.argv[2], sys.argv[3].split(",")

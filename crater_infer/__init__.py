@@ -8,13 +8,13 @@ stay quick.
 
 import importlib
 
-from ._config import (
+from ._version import __version__
+from .base.config import (
     disable_compilation_cache,
     enable_compilation_cache,
     enable_x64,
     quiet_progress_import,
 )
-from ._version import __version__
 
 enable_x64()
 quiet_progress_import()

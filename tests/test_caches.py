@@ -11,7 +11,7 @@ import numpy as np
 # caches that cannot be written, or are damaged
 
 SMALL_JIT = (
-    "import jax, jax.numpy as jnp, crater_infer as ci, crater_infer._config as c;"
+    "import jax, jax.numpy as jnp, crater_infer as ci, crater_infer.base.config as c;"
     "c.enable_x64(); print(c.enable_compilation_cache());"
     # a program this small is not kept by default (under MIN_COMPILE_SECONDS): keep it here
     "jax.config.update('jax_persistent_cache_min_compile_time_secs', 0);"

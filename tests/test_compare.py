@@ -296,8 +296,8 @@ def test_a_verdict_never_crowns_a_law_that_misfits(tmp_path):
 
 
 def test_a_comparison_row_is_a_record_that_reads_as_its_json_object():
+    from crater_infer.base.atomic import jsonable
     from crater_infer.comparison import ModelRow
-    from crater_infer.io import jsonable
 
     row = ModelRow("sh", 10.0, 1.0, 0.4, 0, 0, 0, {}, [], True, [], [])
     assert row["elpd_loo"] == row.elpd_loo == 10.0 and row.get("log_evidence") is None
@@ -311,8 +311,8 @@ def test_a_comparison_row_is_a_record_that_reads_as_its_json_object():
 
 
 def test_the_verdict_names_per_observable_where_every_law_misfits_or_conflicts():
+    from crater_infer.base.options import command_line
     from crater_infer.comparison.verdict import verdict
-    from crater_infer.sampling import command_line
 
     conflict = (
         "prior sensitivity of sigma_Estar: its posterior moves with its prior and with the "

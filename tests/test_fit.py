@@ -9,8 +9,8 @@ import xarray as xr
 
 from crater_infer import InputError, fit, load_fit
 from crater_infer import physics as ph
+from crater_infer.base.atomic import atomic_path
 from crater_infer.cli import main
-from crater_infer.io import atomic_path
 
 from .closed_forms import CONJUGATE_PRIORS, conjugate_posterior
 from .helpers import DATA, campaign
@@ -302,7 +302,7 @@ def test_a_law_that_misfits_is_told_by_its_residual_trends():
 
 
 def test_messages_name_python_arguments_from_python_and_flags_from_the_command_line():
-    from crater_infer.sampling import command_line, option
+    from crater_infer.base.options import command_line, option
 
     assert option("target_accept", 0.95) == "target_accept=0.95"
     assert option("method", "nuts") == 'method="nuts"'

@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 import crater_infer as ci
-from crater_infer import io
+from crater_infer.base import atomic as io
 
 from .helpers import campaign, run_cli
 

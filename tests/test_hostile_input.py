@@ -191,7 +191,7 @@ def _dead_pid():
 
 
 def test_leftovers_of_a_killed_write_are_cleaned_and_moved_results_restored(tmp_path):
-    from crater_infer.io import atomic_path
+    from crater_infer.base.atomic import atomic_path
 
     pid = _dead_pid()
     target = tmp_path / "fit.nc"

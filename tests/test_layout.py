@@ -18,12 +18,8 @@ PACKAGE = Path(__file__).resolve().parents[1] / "crater_infer"
 # base modules (errors, io, configuration, paths, version, options) sit below them all
 LAYERS = {
     "errors": 0,
-    "io": 0,
-    "_config": 0,
-    "_paths": 0,
     "_version": 0,
-    "prior_spec": 0,
-    "sampling": 0,
+    "base": 0,
     "physics": 1,
     "campaign": 2,
     "models": 3,
@@ -189,10 +185,10 @@ def test_the_command_line_and_the_library_share_the_sampling_defaults():
     import inspect
 
     from crater_infer import cli
+    from crater_infer.base.options import DEFAULTS, METHOD, METHOD_NAMES
     from crater_infer.comparison import compare
     from crater_infer.inference import fit as fit_function
     from crater_infer.inference.samplers import METHODS
-    from crater_infer.sampling import DEFAULTS, METHOD, METHOD_NAMES
 
     assert set(METHOD_NAMES) == set(METHODS)
     args = cli.build_parser().parse_args(["fit", "somewhere"])
@@ -209,9 +205,9 @@ def test_one_word_for_the_observables_a_fit_uses(tmp_path):
     import inspect
 
     from crater_infer import InputError, cli
+    from crater_infer.base.options import CALIBRATION, observables_option
     from crater_infer.comparison import compare
     from crater_infer.inference import fit as fit_function
-    from crater_infer.sampling import CALIBRATION, observables_option
     from crater_infer.workflows.calibrate import calibrate
 
     for function in (fit_function, compare, calibrate):
@@ -270,8 +266,8 @@ def test_the_import_check_sees_an_import():
 def test_the_command_lines_method_names_are_the_samplers():
     # sampling.py names them without importing JAX (--help); a new sampler adds its record
     # to METHODS and its name there
+    from crater_infer.base.options import METHOD, METHOD_NAMES
     from crater_infer.inference.samplers import METHODS
-    from crater_infer.sampling import METHOD, METHOD_NAMES
 
     assert METHOD_NAMES == tuple(METHODS) and METHOD in METHODS
     assert [m.name for m in METHODS.values() if m.mcmc] == ["nuts"]

@@ -103,7 +103,7 @@ def test_kinematics_and_groups():
 
 
 def test_terminal_velocity_reproduces_gunn_kinzer_table():
-    from crater_infer._paths import data_dir
+    from crater_infer.base.paths import data_dir
 
     table = np.loadtxt(
         data_dir() / "gunn_kinzer_1949_terminal_velocity.csv",

@@ -21,9 +21,9 @@ from pathlib import Path
 import numpy as np
 
 from .. import physics as ph
+from ..base.options import option
+from ..base.prior_spec import check_prior
 from ..errors import InputError, excerpt
-from ..prior_spec import check_prior
-from ..sampling import option
 from .campaign_materials import read_materials_file, resolve_materials
 from .materials import suggest
 from .outliers import outliers
@@ -514,7 +514,7 @@ def summary(campaign) -> str:
 
 def save_dataset(ds, path) -> None:
     """Write a campaign Dataset to NetCDF (atomically: a temporary file, then a rename)."""
-    from ..io import atomic_path
+    from ..base.atomic import atomic_path
 
     with atomic_path(path) as tmp:
         ds.to_netcdf(tmp)

@@ -5,7 +5,7 @@ import difflib
 from dataclasses import dataclass
 from functools import lru_cache
 
-from .._paths import data_dir
+from ..base.paths import data_dir
 from ..errors import InputError, excerpt
 
 LIQUID_PROPERTIES = ("rho", "sigma", "eta")

@@ -12,7 +12,7 @@ inputs, bar the energy), when eight or more are measured.
 
 import numpy as np
 
-from ..sampling import option
+from ..base.options import option
 
 OUTLIER_Z = 6.0  # robust standard deviations (1.4826 MAD) beyond which a value is named
 OUTLIER_FACTOR = 1.5  # ... and at least this ratio from what its neighbours suggest

@@ -11,8 +11,8 @@ import tomli_w
 
 from .. import physics as ph
 from .._version import __version__
+from ..base.atomic import check_writable, write_result
 from ..errors import InputError
-from ..io import check_writable, write_result
 from .load import load_campaign
 from .materials import get_grain, get_liquid
 

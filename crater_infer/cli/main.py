@@ -11,8 +11,8 @@ import contextlib
 import importlib
 import sys
 
+from ..base.options import command_line
 from ..errors import InputError, Interrupted
-from ..sampling import command_line
 from . import output
 from .status import BAD_INPUT, INTERRUPTED, TERMINATED
 
@@ -64,7 +64,7 @@ def main(argv=None) -> int:
         args = build_parser(laws=command == "predict").parse_args(argv)
     except SystemExit as done:  # --help, or a bad option (already said in one line)
         return done.code
-    from .._config import enable_compilation_cache, enable_x64
+    from ..base.config import enable_compilation_cache, enable_x64
 
     output.plain_text_where_needed()
     enable_x64()  # also for a campaign's laws file that imports JAX itself

@@ -6,8 +6,8 @@ command reads of them."""
 import argparse
 import sys
 
+from ..base.options import DEFAULTS, METHOD, METHOD_NAMES
 from ..errors import InputError
-from ..sampling import DEFAULTS, METHOD, METHOD_NAMES
 
 SEED_MAX = 2**32 - 1  # seeds are 32-bit (JAX's and NumPy's keys)
 DRAWS_MAX = 100_000  # a chain's draws are kept in memory, with their predictive draws

@@ -7,7 +7,7 @@ import contextlib
 import json
 import sys
 
-from ..io import jsonable
+from ..base.atomic import jsonable
 from .options import inputs
 
 _OUT = None  # where the result goes when standard output is kept for JSON

@@ -18,13 +18,13 @@ import numpy as np
 import xarray as xr
 
 from .. import physics as ph
+from ..base.atomic import jsonable, write_result
+from ..base.options import DEFAULTS, METHOD, observables_option, option
 from ..campaign import load_campaign
 from ..errors import InputError
 from ..inference import fit, laplace_log_evidence
 from ..inference.diagnostics import misfit_checks
 from ..inference.samplers import METHODS
-from ..io import jsonable, write_result
-from ..sampling import DEFAULTS, METHOD, observables_option, option
 from .evidence import log_evidence
 from .logo import group_labels, logo
 from .loo import NEGLIGIBLE, loo_with_refits

@@ -3,7 +3,7 @@
 import math
 import re
 
-from ..sampling import option
+from ..base.options import option
 
 DECISIVE_ELPD = 4.0  # an elpd difference below 4 nats is small whatever its se
 DECISIVE_SE = 2.0  # and a clear one exceeds its standard error twice

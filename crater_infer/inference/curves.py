@@ -4,7 +4,7 @@ Predictions, the paper's figures and the report evaluate a law at posterior draw
 new configurations, each time a different number of draws and impacts. Flattened to
 (draw, impact) pairs and cut into blocks of ``BLOCK`` pairs (the last padded), every call
 has the same shapes: each law compiles its curves once, whatever the figure or plan, and
-a shipped law's program is kept across processes (:mod:`crater_infer.inference.ahead`).
+a shipped law's program is kept across processes (:mod:`crater_infer.inference.program_store`).
 """
 
 import jax
@@ -12,7 +12,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from .. import physics as ph
-from .ahead import Program
+from .program_store import Program
 from .transforms import over_rows
 
 BLOCK = 8192  # (draw, impact) pairs per call

@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import physics as ph
+from ..base.options import option
 from ..campaign.schema import MEANINGS
-from ..sampling import option
 
 HDI_PROB = 0.94
 R_HAT_MAX = 1.01  # above it a warning

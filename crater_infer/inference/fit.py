@@ -15,8 +15,8 @@ import time
 import numpy as np
 
 from .. import physics as ph
+from ..base.options import DEFAULTS, METHOD, Sampling, flag, observables_option, option
 from ..errors import InputError
-from ..sampling import DEFAULTS, METHOD, Sampling, flag, observables_option, option
 from .compiles import compiles
 from .datatree import build_datatree, fit_attrs, predictive_draws
 from .diagnostics import add_log_prior, diagnose, misfit_checks, model_checks, summarise
@@ -26,7 +26,7 @@ from .result import FitResult
 from .samplers import METHODS, seed_keys
 from .transforms import model_transforms
 
-MCSE = DEFAULTS.mcse  # the defaults of every option are crater_infer.sampling's
+MCSE = DEFAULTS.mcse  # the defaults of every option are crater_infer.base.options's
 WARMUP = DEFAULTS.warmup
 
 

@@ -13,9 +13,9 @@ import re
 import numpy as np
 
 from .. import physics as ph
+from ..base.options import METHOD_NAMES
+from ..base.prior_spec import check_prior
 from ..errors import InputError, excerpt
-from ..prior_spec import check_prior
-from ..sampling import METHOD_NAMES
 
 LIKELIHOODS = ("lognormal", "student")
 _NAME = re.compile(r"^[\w.+-]{1,80}$")  # a law's name as register_law allows it

@@ -10,11 +10,11 @@ import numpy as np
 import xarray as xr
 
 from .. import physics as ph
+from ..base.options import option
 from ..campaign.load import is_parameter, known_parameters, load_campaigns
 from ..errors import InputError
 from ..models import ModelData, ModelSpec, blocks_of, build_data, crater_model, resolve_priors
 from ..models.laws import check_law
-from ..sampling import option
 
 
 @dataclass

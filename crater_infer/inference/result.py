@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from ..base.atomic import write_result
 from ..errors import InputError
-from ..io import write_result
 from ..models import ModelSpec
 from .datatree import observations_fingerprint
 from .diagnostics import diagnose
@@ -152,7 +152,7 @@ class FitResult:
     def save(self, path, force=False, inputs=()) -> Path:
         """Write the DataTree to NetCDF atomically; never replace a file without ``force``
         (nor, with it, anything crater-infer did not write); kept elsewhere if the write
-        fails (:func:`crater_infer.io.write_result`)."""
+        fails (:func:`crater_infer.base.atomic.write_result`)."""
         return write_result(path, self.datatree.to_netcdf, force=force, inputs=inputs, kind="fit")
 
     def table(self) -> str:

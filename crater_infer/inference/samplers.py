@@ -10,7 +10,7 @@ import numpyro
 from numpyro.infer import SVI, Trace_ELBO, init_to_value
 from numpyro.infer.autoguide import AutoMultivariateNormal
 
-from ..sampling import Sampling
+from ..base.options import Sampling
 from .keys import generator, prng_key, split
 from .mode import Derivatives
 

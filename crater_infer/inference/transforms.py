@@ -14,7 +14,7 @@ from jax.flatten_util import ravel_pytree
 
 from .. import physics as ph
 from ..models import distribution, prior_centre
-from .ahead import Program, signature
+from .program_store import Program, signature
 
 ROWS = 1000  # draws per call of the batched functions: one compiled size for any budget
 GRADIENT_ROWS = 64  # points per call of the gradient program, at most
@@ -243,7 +243,7 @@ def model_transforms(problem) -> Transforms:
     for the process (the last ``CACHE_SIZE``), so a second campaign of the same
     structure reuses every compiled function: no tracing, no compilation.
     """
-    from .._config import default_compilation_cache
+    from ..base.config import default_compilation_cache
 
     default_compilation_cache()  # compiled programs kept on disk, as on the command line
     key = structure_key(problem)

@@ -16,9 +16,9 @@ Distributions: ``lognormal`` (``loc``, ``scale`` of the logarithm), ``normal`` (
 """
 
 from .. import physics as ph
+from ..base.prior_spec import check_prior
 from ..errors import InputError
 from ..physics.laws import ALPHA_PRIOR, Law
-from ..prior_spec import check_prior
 
 DEFAULT_PRIORS = {
     "alpha": ALPHA_PRIOR,

@@ -7,7 +7,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from .._paths import data_dir
+from ..base.paths import data_dir
 from ._arrays import f64, namespace
 
 G = 9.81  # gravitational acceleration [m/s^2]

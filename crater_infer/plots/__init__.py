@@ -21,7 +21,11 @@ from .checks import (
     residuals,
     sensitivity,
 )
-from .common import (
+from .elpd import comparison, elpd_by_group
+from .new_impacts import prediction
+from .paper import collapse, crater_diameter, depth, law_curve, phase_diagram, residue
+from .planning import design_scores
+from .style import (
     BAND,
     CURVE_DRAWS,
     MARKERS,
@@ -33,10 +37,6 @@ from .common import (
     quiet_arviz,
     tidy_log,
 )
-from .elpd import comparison, elpd_by_group
-from .new_impacts import prediction
-from .paper import collapse, crater_diameter, depth, law_curve, phase_diagram, residue
-from .planning import design_scores
 
 __all__ = [
     "BAND",

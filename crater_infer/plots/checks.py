@@ -6,7 +6,7 @@ import warnings
 import numpy as np
 
 from .. import physics as ph
-from .common import (
+from .style import (
     BAND,
     Style,
     continuous_blocks,

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .common import MM, energy_unit, impacts, observed, tidy_log
+from .style import MM, energy_unit, impacts, observed, tidy_log
 
 
 def _materials(fit, liquid, grain):

@@ -5,7 +5,8 @@ D_c/D against Π (Fig. 3B), the depth (Fig. 4), the residue (Fig. 5) and the pha
 import numpy as np
 
 from .. import physics as ph
-from .common import (
+from .grid import label_panels, panels
+from .style import (
     BAND,
     BED_COLOUR,
     MM,
@@ -17,7 +18,6 @@ from .common import (
     posterior_draws,
     tidy_log,
 )
-from .grid import label_panels, panels
 
 
 def law_draws(fit, config: ph.Impact, E):

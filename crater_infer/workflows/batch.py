@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from .. import physics as ph
+from ..base.atomic import atomic_path, check_writable, jsonable
 from ..errors import InputError, Interrupted, ResultKept
-from ..io import atomic_path, check_writable, jsonable
 
 
 @dataclass
@@ -222,7 +222,7 @@ class _NoBar:
 
 def _fit_task(task) -> dict:
     """A batch task: one campaign fitted (and its DataTree written) in a worker."""
-    from .._config import enable_compilation_cache
+    from ..base.config import enable_compilation_cache
     from ..inference import fit
 
     enable_compilation_cache(quiet=True)
@@ -352,7 +352,7 @@ def _keep_elsewhere(tmp: Path, out, done, summary) -> None:
     import os
     import shutil
 
-    from ..io import rescue_folder
+    from ..base.atomic import rescue_folder
 
     kept = rescue_folder() / f"crater-infer-{os.getpid()}-{Path(out).name}"
     kept.mkdir(parents=True, exist_ok=True)

@@ -27,9 +27,9 @@ import numpy as np
 from .. import physics as ph
 from .. import plots
 from .._version import __version__
+from ..base.atomic import jsonable, write_result
+from ..base.options import CALIBRATION, METHOD, METHOD_NAMES, observables_option, option
 from ..errors import InputError
-from ..io import jsonable, write_result
-from ..sampling import CALIBRATION, METHOD, METHOD_NAMES, observables_option, option
 from .batch import run_batch
 
 LEVELS = (0.5, 0.8, 0.9, 0.95)  # central posterior intervals checked for coverage
@@ -300,7 +300,7 @@ def _one(setting: Setting, i: int, truth: dict) -> dict:
 
 def _run_task(task) -> list[dict]:
     """A batch task: a few simulations in one worker (its compiled programs reused)."""
-    from .._config import enable_compilation_cache
+    from ..base.config import enable_compilation_cache
 
     enable_compilation_cache()
     setting, items = task
@@ -334,7 +334,7 @@ def calibrate(
     """
     import xarray as xr
 
-    from .._paths import data_dir
+    from ..base.paths import data_dir
     from ..campaign import load_campaign
     from ..inference.fit import check_budget
     from ..inference.problem import build_problem

@@ -395,7 +395,7 @@ def write_plan(p: Plan, path, h_unit="cm", force=False, inputs=()):
     """Write the plan as a campaign CSV (atomically; never over a file without ``force``)."""
     from pathlib import Path
 
-    from ..io import GENERATOR, atomic_path, check_writable
+    from ..base.atomic import GENERATOR, atomic_path, check_writable
 
     check_writable(path, force, inputs=inputs, kind="table")
     table = plan_table(p, h_unit)
@@ -443,14 +443,14 @@ def demo(out, *, budget=20, force=False, say=print, seed=0, **sampling):  # noqa
     import time
     from pathlib import Path
 
-    from .._paths import data_dir
+    from ..base.atomic import atomic_path, check_writable
+    from ..base.paths import data_dir
     from ..campaign import load_campaign
     from ..campaign.load import read_toml
     from ..campaign.simulate import simulate
     from ..comparison import compare
     from ..inference import fit
-    from ..io import atomic_path, check_writable
-    from . import pages
+    from . import html_pages as pages
 
     check_writable(out, force, directory=True)
     t0 = time.perf_counter()

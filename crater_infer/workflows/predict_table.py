@@ -79,8 +79,8 @@ def _raw(path: Path, ds) -> tuple[list, list]:
 
 def write_table(prediction, plan: Path, ds, out, units, *, force=False, inputs=()) -> Path:
     """The plan with the predictions appended, written atomically to ``out``."""
+    from ..base.atomic import write_result
     from ..campaign.units import unit_factor
-    from ..io import write_result
 
     header, rows = _raw(plan, ds)
     s = prediction.summary
@@ -103,7 +103,7 @@ def write_table(prediction, plan: Path, ds, out, units, *, force=False, inputs=(
             "earlier predictions"
         )
     from .._version import __version__
-    from ..io import GENERATOR
+    from ..base.atomic import GENERATOR
 
     text = io.StringIO()
     text.write(

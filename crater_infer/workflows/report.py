@@ -23,12 +23,12 @@ import numpy as np
 from .. import physics as ph
 from .. import plots
 from .._version import __version__
+from ..base.atomic import check_writable, write_result
 from ..comparison import compare
 from ..errors import InputError
 from ..inference import fit as fit_model
 from ..inference.diagnostics import SENSITIVITY
-from ..io import check_writable, write_result
-from . import pages
+from . import html_pages as pages
 
 DEFAULT_MODELS = ph.laws.REPORTED
 
@@ -409,9 +409,9 @@ def _draw(result, best, svg=False) -> dict:
         needs = f.needs
         if isinstance(needs, str):  # the fit's continuous blocks (or sizes), if any
             pick = (
-                plots.common.continuous_blocks
+                plots.style.continuous_blocks
                 if needs == "continuous"
-                else plots.common.size_blocks
+                else plots.style.size_blocks
             )
             needs = pick(best)
             if not needs:
@@ -487,7 +487,7 @@ def _impacts_section(best) -> str:
     Re = np.asarray(ph.reynolds(U, x.D, x.rho, x.eta))
     Pi = np.asarray(ph.pi_group(x.E, x.D, x.rho))
     below = _below_estar(best)
-    k, e_unit = plots.common.energy_unit(x.E)
+    k, e_unit = plots.style.energy_unit(x.E)
     rows = [
         (
             int(row[i]),

@@ -144,7 +144,7 @@ def comparison_tex(rows) -> str:
 def write_tables(folder, fits: dict, result, *, force=False, inputs=()) -> Path:
     """Write constants.csv, constants.tex, comparison.csv and comparison.tex into
     ``folder``, atomically (a folder crater-infer wrote is replaced only with ``force``)."""
-    from ..io import write_result
+    from ..base.atomic import write_result
 
     found = constants(fits)
     ranked = comparison(result)

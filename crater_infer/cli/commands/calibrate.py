@@ -3,9 +3,9 @@
 import json
 import sys
 
+from ...base.atomic import jsonable
+from ...base.options import CALIBRATION, METHOD, METHOD_NAMES
 from ...errors import Interrupted
-from ...io import jsonable
-from ...sampling import CALIBRATION, METHOD, METHOD_NAMES
 from ..options import (
     campaign_laws,
     cluster_options,
@@ -59,7 +59,7 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from ...io import check_writable
+    from ...base.atomic import check_writable
     from ...workflows.calibrate import calibrate
 
     check_writable(args.out, args.force, directory=True, inputs=inputs(args))  # before any work

@@ -1,7 +1,7 @@
 """``crater-infer compare``."""
 
+from ...base.options import COMPARED
 from ...errors import InputError
-from ...sampling import COMPARED
 from ..options import (
     campaign_laws,
     force_option,
@@ -54,9 +54,9 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    from ...base.atomic import check_writable
     from ...comparison import compare, save_comparison
     from ...inference import load_fit
-    from ...io import check_writable
 
     if (args.campaign is None) == (not args.fits):
         raise InputError(

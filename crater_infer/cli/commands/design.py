@@ -2,8 +2,8 @@
 
 import sys
 
+from ...base.options import PLANNED
 from ...errors import InputError
-from ...sampling import PLANNED
 from ..options import (
     campaign_laws,
     force_option,
@@ -69,7 +69,7 @@ def run(args) -> int:
     if goal == "constrain" and param is None:
         raise InputError("--goal constrain needs the constant, e.g. --goal constrain beta")
     models = names(args.models) or PLANNED
-    from ...io import check_writable
+    from ...base.atomic import check_writable
 
     check_writable(args.out, args.force, inputs=inputs(args), kind="table")
     campaign_laws(args.campaign, "design")

@@ -1,6 +1,6 @@
 """``crater-infer fit``."""
 
-from ...sampling import DEFAULTS
+from ...base.options import DEFAULTS
 from ..options import (
     campaign_laws,
     force_option,
@@ -55,8 +55,8 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    from ...base.atomic import check_writable
     from ...inference import FitResult, fit
-    from ...io import check_writable
 
     if args.out:
         check_writable(args.out, args.force, inputs=inputs(args), kind="fit")

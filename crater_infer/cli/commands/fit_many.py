@@ -2,7 +2,7 @@
 
 import json
 
-from ...io import jsonable
+from ...base.atomic import jsonable
 from ..options import (
     campaign_laws,
     cluster_options,

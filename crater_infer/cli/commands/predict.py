@@ -3,8 +3,8 @@
 import json
 import sys
 
+from ...base.atomic import jsonable
 from ...errors import InputError
-from ...io import jsonable
 from ..options import (
     campaign_laws,
     draws_option,
@@ -132,9 +132,9 @@ def _predict_from_fits(args) -> int:
     """``predict --fit``: the posterior predictive of fitted laws, stacked over several."""
     from pathlib import Path
 
+    from ...base.atomic import check_writable
     from ...comparison.stacked import predict
     from ...inference import load_fit
-    from ...io import check_writable
     from ...workflows.predict_table import campaign_units, lines, one_impact, write_table
 
     if args.out and not args.impacts:

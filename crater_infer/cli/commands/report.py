@@ -2,8 +2,8 @@
 
 import sys
 
+from ...base.options import REPORTED
 from ...errors import InputError
-from ...sampling import REPORTED
 from ..options import (
     campaign_laws,
     force_option,
@@ -40,7 +40,7 @@ def run(args) -> int:
     from ...workflows.report import write_report
 
     if args.demo:
-        from ..._paths import data_dir
+        from ...base.paths import data_dir
 
         if args.campaign or args.fits:
             raise InputError("--demo runs on the bundled zhao2015-design; give no campaign")

@@ -46,7 +46,7 @@ hundreds of fits)."""
 def observables_option(observables=None, blocks=None):
     """The observables a fit or comparison uses: ``observables``, or ``blocks`` (the
     option's former name); both given must agree."""
-    from .errors import InputError
+    from ..errors import InputError
 
     if observables is not None and blocks is not None and tuple(observables) != tuple(blocks):
         raise InputError(

@@ -6,7 +6,7 @@ import html
 import io
 
 from .._version import __version__
-from ..io import GENERATOR
+from ..base.atomic import GENERATOR
 
 DPI = 150  # figures as a lab would print them
 

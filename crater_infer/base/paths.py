@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-_HERE = Path(__file__).resolve().parent
+_PACKAGE = Path(__file__).resolve().parents[1]  # crater_infer/
 
 
 def data_dir() -> Path:
@@ -11,7 +11,7 @@ def data_dir() -> Path:
     A wheel carries it as ``crater_infer/_data``; a source checkout (editable install)
     uses the repository's top-level ``data/``.
     """
-    for candidate in (_HERE / "_data", _HERE.parent / "data"):
+    for candidate in (_PACKAGE / "_data", _PACKAGE.parent / "data"):
         if (candidate / "liquids.csv").is_file():
             return candidate
     raise FileNotFoundError("crater_infer's data folder is missing; reinstall the package")

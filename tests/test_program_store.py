@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from crater_infer.inference import ahead
+from crater_infer.inference import program_store as ahead
 
 from .helpers import campaign
 

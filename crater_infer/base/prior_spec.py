@@ -12,7 +12,7 @@ carry a ``reason``.
 
 import math
 
-from .errors import InputError
+from ..errors import InputError
 
 FORMS = {
     "lognormal": ("loc", "scale"),

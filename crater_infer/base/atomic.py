@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from contextlib import contextmanager
 from pathlib import Path
 
-from .errors import InputError, ResultKept
+from ..errors import InputError, ResultKept
 
 MANIFEST = ".crater-infer"  # in every results folder: what crater-infer wrote there
 GENERATOR = "crater_infer"  # named at the top of the text files it writes (report, plan)
