@@ -272,3 +272,7 @@ def test_the_command_lines_method_names_are_the_samplers():
     assert METHOD_NAMES == tuple(METHODS) and METHOD in METHODS
     assert [m.name for m in METHODS.values() if m.mcmc] == ["nuts"]
     assert all(m.bridge_evidence <= m.mcmc for m in METHODS.values())  # bridges need chains
+    from crater_infer.cli.options import LIKELIHOODS
+    from crater_infer.models.crater import LIKELIHOODS as MODELLED
+
+    assert LIKELIHOODS == MODELLED

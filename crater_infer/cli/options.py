@@ -30,12 +30,16 @@ def whole(low, high=None):
     return parse
 
 
-def probability(text):
-    """An argparse type: a number strictly between 0 and 1."""
+def _number(text) -> float:
     try:
-        value = float(text)
+        return float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+
+
+def probability(text):
+    """An argparse type: a number strictly between 0 and 1."""
+    value = _number(text)
     if not 0 < value < 1:
         raise argparse.ArgumentTypeError(f"{value:g} is not between 0 and 1 (e.g. 0.9)")
     return value
@@ -43,23 +47,18 @@ def probability(text):
 
 def fraction(text):
     """An argparse type: a number from 0 (inclusive) to 1."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    value = _number(text)
     if not 0 <= value < 1:
         raise argparse.ArgumentTypeError(f"{value:g} is not between 0 and 1 (e.g. 0.02)")
     return value
 
 
 def positive(text):
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (v > 0 and v < float("inf")):
+    """An argparse type: a positive finite number."""
+    value = _number(text)
+    if not (value > 0 and value < float("inf")):
         raise argparse.ArgumentTypeError(f"{text} is not a positive number")
-    return v
+    return value
 
 
 def length_range(text, what, example):
@@ -196,3 +195,12 @@ def seed_option(p, help=None) -> None:
 def draws_option(p, default, help=None) -> None:
     """``--draws``: at least 10, at most :data:`DRAWS_MAX`."""
     p.add_argument("--draws", type=whole(10, DRAWS_MAX), default=default, help=help)
+
+
+LIKELIHOODS = ("lognormal", "student")  # the models' own (crater_infer.models.LIKELIHOODS)
+
+
+def likelihood_option(p, help="the scatter's law (student: a few wild values pull the "
+                      "constants little)") -> None:  # fmt: skip
+    """``--likelihood``: lognormal (the default) or student."""
+    p.add_argument("--likelihood", default="lognormal", choices=LIKELIHOODS, help=help)

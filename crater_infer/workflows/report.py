@@ -409,9 +409,7 @@ def _draw(result, best, svg=False) -> dict:
         needs = f.needs
         if isinstance(needs, str):  # the fit's continuous blocks (or sizes), if any
             pick = (
-                plots.style.continuous_blocks
-                if needs == "continuous"
-                else plots.style.size_blocks
+                plots.style.continuous_blocks if needs == "continuous" else plots.style.size_blocks
             )
             needs = pick(best)
             if not needs:

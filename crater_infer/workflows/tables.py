@@ -99,46 +99,43 @@ def _symbol(name: str) -> str:
     return f"${head}_{{\\mathrm{{{_tex(tail)}}}}}$" if tail else f"${head}$"
 
 
+def _tabular(columns: str, head: str, rows: list) -> str:
+    """A booktabs tabular: its column spec, header line and body lines (each ending ``\\``)."""
+    lines = [rf"\begin{{tabular}}{{{columns}}}", r"\toprule", head + r" \\", r"\midrule"]
+    return "\n".join(
+        [*lines, *(row + r" \\" for row in rows), r"\bottomrule", r"\end{tabular}", ""]
+    )
+
+
 def constants_tex(rows) -> str:
-    lines = [
-        r"\begin{tabular}{llrrr}",
-        r"\toprule",
-        r"law & constant & median & 94\% interval & paper \\",
-        r"\midrule",
-    ]
+    body = []
     for r in rows:
         d = digits(r["low"], r["high"])
         paper = "" if r["paper"] is None else f"{r['paper']:g}"
-        lines.append(
+        body.append(
             f"{_tex(r['model'])} & {_symbol(r['parameter'])} & {r['median']:.{d}f} & "
-            f"[{r['low']:.{d}f}, {r['high']:.{d}f}] & {paper} \\\\"
+            f"[{r['low']:.{d}f}, {r['high']:.{d}f}] & {paper}"
         )
-    lines += [r"\bottomrule", r"\end{tabular}", ""]
-    return "\n".join(lines)
+    return _tabular("llrrr", r"law & constant & median & 94\% interval & paper", body)
+
+
+def _pm(value, err, d=1) -> str:
+    r"""``value $\pm$ err`` to ``d`` decimals ("--" where there is no value)."""
+    if value is None or not math.isfinite(value):
+        return "--"
+    shown = f"{round(value, d) + 0.0:.{d}f}"
+    return shown if err is None or not math.isfinite(err) else f"{shown} $\\pm$ {err:.{d}f}"
 
 
 def comparison_tex(rows) -> str:
-    lines = [
-        r"\begin{tabular}{lrrrr}",
-        r"\toprule",
-        r"law & $\mathrm{elpd_{loo}}$ & $\Delta\,\mathrm{elpd}$ & weight & $\ln Z$ \\",
-        r"\midrule",
+    body = [
+        f"{_tex(r['model'])} & {_pm(r['elpd_loo'], r['se'])} & {_pm(r['elpd_diff'], r['dse'])} "
+        f"& {'--' if r['weight'] is None else format(r['weight'], '.2f')} & "
+        f"{_pm(r['log_evidence'], r['log_evidence_err'])}"
+        for r in rows
     ]
-
-    def pm(value, err, d=1):
-        if value is None or not math.isfinite(value):
-            return "--"
-        return f"{round(value, d) + 0.0:.{d}f}" + ("" if err is None or not math.isfinite(err) else
-                                   f" $\\pm$ {err:.{d}f}")  # fmt: skip
-
-    for r in rows:
-        weight = "--" if r["weight"] is None else f"{r['weight']:.2f}"
-        lines.append(
-            f"{_tex(r['model'])} & {pm(r['elpd_loo'], r['se'])} & {pm(r['elpd_diff'], r['dse'])} "
-            f"& {weight} & {pm(r['log_evidence'], r['log_evidence_err'])} \\\\"
-        )
-    lines += [r"\bottomrule", r"\end{tabular}", ""]
-    return "\n".join(lines)
+    head = r"law & $\mathrm{elpd_{loo}}$ & $\Delta\,\mathrm{elpd}$ & weight & $\ln Z$"
+    return _tabular("lrrrr", head, body)
 
 
 def write_tables(folder, fits: dict, result, *, force=False, inputs=()) -> Path:

@@ -7,6 +7,7 @@ from ..options import (
     force_option,
     inputs,
     json_option,
+    likelihood_option,
     names,
     progress,
     progress_option,
@@ -29,12 +30,7 @@ def add_arguments(p) -> None:
     )
     p.add_argument("--models", default=",".join(COMPARED))
     p.add_argument("--criteria", default="loo,evidence", help="any of loo, logo, evidence")
-    p.add_argument(
-        "--likelihood",
-        default="lognormal",
-        choices=("lognormal", "student"),
-        help="every model's (student: a few wild values pull the constants little)",
-    )
+    likelihood_option(p, "every model's (student: a few wild values pull the constants little)")
     p.add_argument(
         "--group",
         choices=("liquid", "grain", "run"),

@@ -6,6 +6,7 @@ from ..options import (
     force_option,
     inputs,
     json_option,
+    likelihood_option,
     names,
     probability,
     progress,
@@ -29,7 +30,7 @@ def add_arguments(p) -> None:
     )
     p.add_argument("--model", default="sh", help="crater-diameter law (default sh)")
     sampling_options(p)
-    p.add_argument("--likelihood", default="lognormal", choices=("lognormal", "student"))
+    likelihood_option(p)
     p.add_argument(
         "--pool",
         help="partial pooling of the prefactor by a column of the campaign: liquid, grain, "
