@@ -19,6 +19,7 @@ import xarray as xr
 
 from .. import physics as ph
 from ..base.atomic import jsonable, write_result
+from ..base.numbers import number
 from ..base.options import DEFAULTS, METHOD, observables_option, option
 from ..campaign import load_campaign
 from ..errors import InputError
@@ -132,9 +133,7 @@ class Comparison:
         for m in self.models:
 
             def g(k, fmt):
-                v = m.get(k)
-                ok = isinstance(v, (int, float)) and math.isfinite(v)
-                return format(v + 0.0, fmt) if ok else "-"  # + 0.0: no "-0.0"
+                return number(m.get(k), fmt)
 
             lines.append(
                 f"{m['model']:<18}{g('elpd_loo', '.1f'):>10}{g('se', '.1f'):>8}"

@@ -1,7 +1,6 @@
 """The result of a fit: its DataTree, summary and diagnostics; saving and loading."""
 
 import json
-import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -10,6 +9,7 @@ import numpy as np
 import xarray as xr
 
 from ..base.atomic import write_result
+from ..base.numbers import number
 from ..errors import InputError
 from ..models import ModelSpec
 from .datatree import observations_fingerprint
@@ -180,7 +180,7 @@ class FitResult:
 
 
 def _num(x, fmt):
-    return "nan" if x is None or not math.isfinite(x) else format(x, fmt)
+    return number(x, fmt, missing="nan")
 
 
 def load_fit(path) -> FitResult:

@@ -24,6 +24,7 @@ from .. import physics as ph
 from .. import plots
 from .._version import __version__
 from ..base.atomic import check_writable, write_result
+from ..base.numbers import decimals_for, number
 from ..comparison import compare
 from ..errors import InputError
 from ..inference import fit as fit_model
@@ -34,18 +35,11 @@ DEFAULT_MODELS = ph.laws.REPORTED
 
 
 def _f(value, decimals):
-    """A number to fixed ``decimals`` ("-" where there is none), never "-0.0"."""
-    if not isinstance(value, (int, float)) or not math.isfinite(value):
-        return "-"
-    return f"{round(value, decimals) + 0.0:.{decimals}f}"
+    """A number to fixed ``decimals`` ("-" where there is none)."""
+    return number(value, f".{decimals}f")
 
 
-def _decimals(sd) -> int:
-    """Decimals that show a posterior sd to two significant figures (and its mean and
-    interval to the same place)."""
-    if not isinstance(sd, (int, float)) or not math.isfinite(sd) or sd <= 0:
-        return 4
-    return max(0, 1 - math.floor(math.log10(sd)))
+_decimals = decimals_for
 
 
 def _prior_text(prior: dict) -> str:
@@ -64,13 +58,8 @@ def _prior_text(prior: dict) -> str:
 
 
 def _g(value, digits=4):
-    if value is None:
-        return "-"
-    if isinstance(value, float):
-        if not math.isfinite(value):  # no estimate (a Laplace evidence has no error)
-            return "-"
-        return "0" if value == 0 else f"{value:.{digits}g}"  # never "-0"
-    return str(value)
+    """A number to ``digits`` significant figures ("-" where there is none); text as it is."""
+    return value if isinstance(value, str) else number(value, f".{digits}g")
 
 
 _SECTION_ORDER = ("comparison", "crater diameter", "depth", "residue", "E*", "prediction", "checks")

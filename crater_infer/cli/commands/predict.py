@@ -4,6 +4,7 @@ import json
 import sys
 
 from ...base.atomic import jsonable
+from ...base.numbers import number
 from ...errors import InputError
 from ..options import (
     campaign_laws,
@@ -76,11 +77,10 @@ def add_arguments(p, laws: bool = True) -> None:
 
 
 def _fmt(value, unit=""):
-    if value is None:
-        return "n/a"
     if isinstance(value, str):
         return value
-    return f"{value:.4g}{(' ' + unit) if unit else ''}"
+    shown = number(value, ".4g", missing="n/a")
+    return f"{shown} {unit}" if unit and value is not None else shown
 
 
 def _one_impact(args):
