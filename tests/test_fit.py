@@ -444,3 +444,21 @@ def test_a_comparison_says_a_slip_first_and_compares_past_it_with_student_fits(t
         robust.verdict
     )
     assert "sh is the clear winner" in robust.verdict  # the lab campaign's truth
+
+
+def test_the_mode_search_says_how_it_ended():
+    from crater_infer.inference import mode
+
+    def bowl(x, h):  # a quadratic: its minimum at 1 in every coordinate
+        return float(((x - 1) ** 2).sum()), 2 * (x - 1), 2 * np.eye(x.size)
+
+    def nowhere(x, h):  # no finite value anywhere
+        return np.inf, np.full(x.size, np.nan), np.full((x.size, x.size), np.nan)
+
+    def tilted(x, h):  # always lower further out: the iterations run out
+        return float(-x.sum()), -np.ones(x.size), 1e-3 * np.eye(x.size)
+
+    found = mode.find_mode(bowl, np.zeros(3))
+    assert found.outcome == mode.CONVERGED and np.allclose(found.x, 1)
+    assert mode.find_mode(nowhere, np.zeros(3)).outcome == mode.NOT_FINITE
+    assert mode.find_mode(tilted, np.zeros(2), max_iter=5).outcome == mode.OUT_OF_ITERATIONS

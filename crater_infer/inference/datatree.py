@@ -220,6 +220,7 @@ def fit_attrs(problem, method, seed, chains, draws, warmup, mode, target_accept)
         "warmup": int(warmup),
         "target_accept": float(target_accept),
         "mode_converged": int(mode.converged),
+        "mode_outcome": str(getattr(mode, "outcome", "converged")),
         "crater_infer_version": __version__,
     }
 

@@ -61,7 +61,7 @@ def summarise(dt, names) -> dict:
     return {name: {k: float(v[i]) for k, v in stats.items()} for i, name in enumerate(rows)}
 
 
-def diagnose(dt, names, method, mode_converged, sensitive=True):
+def diagnose(dt, names, method, mode_converged, sensitive=True, mode_outcome=""):
     """(parameters, diagnostics): the posterior summary and what the checks found
     (``sensitive``: with the power-scaling sensitivity to the prior and the likelihood)."""
     params = summarise(dt, [n for n in names if n in dt.posterior])
@@ -71,8 +71,9 @@ def diagnose(dt, names, method, mode_converged, sensitive=True):
     r_hats = [p["r_hat"] for p in params.values() if math.isfinite(p["r_hat"])]
     ess = [p["ess_bulk"] for p in params.values() if math.isfinite(p["ess_bulk"])]
     if not mode_converged:
+        why = f" ({mode_outcome})" if mode_outcome and mode_outcome != "converged" else ""
         failures.append(
-            "the posterior mode search did not converge; the Laplace metric may "
+            f"the posterior mode search did not converge{why}; the Laplace metric may "
             "be poor: check the priors, or run more warmup"
         )
     mcmc = _method(method).mcmc

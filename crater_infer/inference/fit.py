@@ -227,7 +227,12 @@ def fit(  # noqa: PLR0915 (a listed exception)
     if how.mcmc:
         dt.attrs.update(max_draws=int(max_draws), mcse_target=float(mcse or 0.0))
     parameters, diagnostics = diagnose(
-        dt, problem.spec.parameter_names(), method, mode.converged, sensitivity and pointwise
+        dt,
+        problem.spec.parameter_names(),
+        method,
+        mode.converged,
+        sensitivity and pointwise,
+        mode_outcome=mode.outcome,
     )
     if group_constants:  # the pooled prefactor of each liquid and bed, e.g. C_grain[glass-90um]
         parameters.update(summarise(dt, group_constants))

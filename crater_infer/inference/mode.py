@@ -14,10 +14,19 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+# How a mode search ends: converged, or one of the ways it fails
+CONVERGED = "converged"
+NOT_FINITE = "the potential or its gradient is not finite there"
+STALLED = "no step lowers the potential any more (the damping ran out)"
+OUT_OF_ITERATIONS = "its iterations ran out"
+NOT_POSITIVE = "the Hessian at the mode is not positive definite"
+
 
 @dataclass
 class Mode:
-    """The posterior mode in unconstrained space and its Laplace covariance."""
+    """The posterior mode in unconstrained space and its Laplace covariance; ``outcome``
+    says how the search ended (:data:`CONVERGED` or why not), ``converged`` whether it
+    found a mode with a positive definite Hessian."""
 
     flat: np.ndarray
     cov: np.ndarray
@@ -25,6 +34,7 @@ class Mode:
     iterations: int
     converged: bool
     unravel: Callable = field(repr=False)
+    outcome: str = CONVERGED
 
 
 @dataclass
@@ -38,6 +48,7 @@ class Found:
     converged: bool
     cov: np.ndarray
     positive: bool
+    outcome: str = CONVERGED
 
 
 STEP = 1e-4  # central-difference step of gradients, in each coordinate's conditional sd
@@ -122,15 +133,16 @@ def find_mode(second_order, x0, max_iter=200, tol=1e-9) -> Found:
     x = np.asarray(x0, dtype=np.float64)
     value, g, H = np.inf, np.zeros_like(x), None
     step, lam = np.zeros_like(x), 1e-5
-    converged, iterations = False, 0
+    converged, iterations, outcome = False, 0, OUT_OF_ITERATIONS
     # iteration 0 evaluates x0 itself: a zero step from an infinite value, always taken
     for iterations in range(max_iter + 1):
         if iterations > 0:
             decrement = -g @ step
             if not (np.isfinite(decrement) and np.isfinite(value)):
+                outcome = NOT_FINITE
                 break
             if decrement < tol:
-                converged = True
+                converged, outcome = True, CONVERGED
                 break
         trial = x + step
         with np.errstate(invalid="ignore"):
@@ -141,12 +153,15 @@ def find_mode(second_order, x0, max_iter=200, tol=1e-9) -> Found:
         else:
             lam *= 10
             if lam > 1e8 or H is None:
+                outcome = STALLED if H is not None else NOT_FINITE
                 break
         step = _newton(g, H, lam)
     if H is None:
         H = np.full((x.size, x.size), np.nan)
     cov, positive = laplace_cov(H)
-    return Found(x, H, value, max(iterations - 1, 0), converged, cov, positive)
+    if converged and not positive:
+        outcome = NOT_POSITIVE
+    return Found(x, H, value, max(iterations - 1, 0), converged, cov, positive, outcome)
 
 
 def _newton(g, H, lam):
@@ -216,7 +231,9 @@ def posterior_mode(problem, info, x0=None, data=None, gradients=False) -> Mode:
     derivatives = Derivatives(info, data, problem.obs, gradients)
     found = find_mode(derivatives.second_order, start)
     converged = found.converged and found.positive
-    return Mode(found.x, found.cov, found.value, found.iterations, converged, unravel)
+    return Mode(
+        found.x, found.cov, found.value, found.iterations, converged, unravel, found.outcome
+    )
 
 
 def laplace_log_evidence(mode: Mode) -> float:

@@ -210,7 +210,11 @@ def load_fit(path) -> FitResult:
         a["model"], blocks, a.get("likelihood", "lognormal"), pool, bool(a.get("eiv", 0))
     )
     parameters, diagnostics = diagnose(
-        dt, list(priors), a["method"], bool(a.get("mode_converged", 1))
+        dt,
+        list(priors),
+        a["method"],
+        bool(a.get("mode_converged", 1)),
+        mode_outcome=str(a.get("mode_outcome", "")),
     )
     return FitResult(
         datatree=dt,
