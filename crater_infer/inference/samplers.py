@@ -2,6 +2,7 @@
 
 import functools
 from dataclasses import dataclass, field
+from typing import Any, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -13,6 +14,24 @@ from numpyro.infer.autoguide import AutoMultivariateNormal
 from ..base.options import Sampling
 from .keys import generator, prng_key, split
 from .mode import Derivatives
+
+
+class NutsRecord(NamedTuple):
+    """What NUTS records of each draw (as BlackJAX's ``NUTSInfo``): the position, whether
+    the trajectory diverged, its leapfrog steps, the energy, the acceptance probability
+    and the potential; buffers (chains, draws, ...) of each, filled as the chains run."""
+
+    z: Any
+    diverging: Any
+    num_steps: Any
+    energy: Any
+    accept_prob: Any
+    potential_energy: Any
+
+    @classmethod
+    def of(cls, state) -> "NutsRecord":
+        """The recorded fields of a NUTS state (NumPyro's ``HMCState``)."""
+        return cls(*(getattr(state, name) for name in cls._fields))
 
 
 def gaussian_draws(mean, cov, key, shape):
@@ -84,15 +103,8 @@ class NutsRunner:
             def step(i, carry):
                 s, out = carry
                 s = sample_kernel(s, model_args=(data, obs))
-                fields = (
-                    s.z,
-                    s.diverging,
-                    s.num_steps,
-                    s.energy,
-                    s.accept_prob,
-                    s.potential_energy,
-                )
-                out = tuple(o.at[i].set(f, mode="drop") for o, f in zip(out, fields))
+                fields = NutsRecord.of(s)
+                out = NutsRecord(*(o.at[i].set(f, mode="drop") for o, f in zip(out, fields)))
                 return s, out
 
             return jax.lax.fori_loop(start, start + n, step, (state, out))
@@ -172,7 +184,7 @@ class NutsRunner:
         u0 = gaussian_draws(mean, cov, k_init, (self.num_chains,))
         pe, grad = Derivatives(self.info, data, obs).first_order(u0, cov)
         state = init(keys, u0, pe, grad, cov, data, obs)
-        out = tuple(np.zeros(b.shape, b.dtype) for b in _buffers(state, self.draws))
+        out = NutsRecord(*(np.zeros(b.shape, b.dtype) for b in _buffers(state, self.draws)))
         if step_size is None:
             unrecorded = [
                 min(self.CHUNK, self.warmup - k) for k in range(0, self.warmup, self.CHUNK)
@@ -195,7 +207,7 @@ class NutsRunner:
             if (
                 mcse
                 and start + n < self.draws
-                and _accurate(np.asarray(out[0])[:, : start + n], mcse)
+                and _accurate(np.asarray(out.z)[:, : start + n], mcse)
             ):
                 done = start + n
                 break
@@ -206,7 +218,9 @@ class NutsRunner:
 def recorded(out, done, step_size):
     """(flat draws, the sampler's statistics) of the first ``done`` draws of the buffers
     (position, divergence, leapfrog steps, energy, acceptance, potential per draw)."""
-    z, diverging, n_steps, energy, accept, potential = (np.asarray(o)[:, :done] for o in out)
+    r = NutsRecord(*(np.asarray(o)[:, :done] for o in out))
+    z, diverging, n_steps, energy = r.z, r.diverging, r.num_steps, r.energy
+    accept, potential = r.accept_prob, r.potential_energy
     stats = {
         "diverging": diverging,
         "n_steps": n_steps,
@@ -227,9 +241,12 @@ R_HAT = 1.01  # early stopping also waits for every R-hat to fall below this
 
 def _buffers(state, draws):
     """One buffer per recorded field: (chains, draws, ...) of the field's own dtype."""
-    fields = (state.z, state.diverging, state.num_steps, state.energy)
-    fields += (state.accept_prob, state.potential_energy)
-    return tuple(jax.ShapeDtypeStruct((f.shape[0], draws, *f.shape[1:]), f.dtype) for f in fields)
+    return NutsRecord(
+        *(
+            jax.ShapeDtypeStruct((f.shape[0], draws, *f.shape[1:]), f.dtype)
+            for f in NutsRecord.of(state)
+        )
+    )
 
 
 def _accurate(z, mcse) -> bool:
