@@ -340,3 +340,19 @@ def test_the_verdict_names_per_observable_where_every_law_misfits_or_conflicts()
         assert verdict(rows, {}, ["Dc", "dc", "Estar"]).endswith("(--observables Dc,dc).")
     rows = [dict(rows[0], misfits=[]), dict(rows[1], misfits=[], prior_checks=[])]
     assert "Where the laws" not in verdict(rows, {}, ["Dc", "Estar"])  # b has no conflict
+
+
+def test_a_bayes_factor_is_a_record_that_reads_as_its_json():
+    from crater_infer.comparison import BayesFactor, ModelRow
+
+    def row(name, z, err, method):
+        return ModelRow(
+            name, 0.0, 0.0, 0.0, 0, 0, 0, {}, [], True, [], [], log_evidence=z,
+            log_evidence_err=err, evidence_reliable=True, evidence_method=method,
+        )  # fmt: skip
+
+    factor = BayesFactor.of(row("sh", 0.0, 0.3, "bridge"), row("quarter", -5.0, 0.4, "bridge"))
+    assert factor.key == "sh/quarter" and factor.log_bf == 5.0  # an evidence of 0 is one
+    assert dict(factor) == {"log_bf": 5.0, "err": 0.5, "reliable": True, "method": "bridge"}
+    laplace = BayesFactor.of(row("sh", 1.0, math.nan, "laplace"), row("k", 0.0, 0.1, "bridge"))
+    assert laplace["method"] == "laplace" and math.isnan(laplace["err"])

@@ -3,6 +3,7 @@
 from .compare import (
     CRITERIA,
     DEFAULT_MODELS,
+    BayesFactor,
     Comparison,
     ComparisonError,
     ModelRow,
@@ -16,6 +17,7 @@ from .loo import Loo, loo_with_refits
 from .verdict import verdict
 
 __all__ = [
+    "BayesFactor",
     "CRITERIA",
     "DEFAULT_MODELS",
     "Comparison",

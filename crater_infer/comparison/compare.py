@@ -99,6 +99,53 @@ class ModelRow(Mapping):
             setattr(self, key, value)
 
 
+def _value(x) -> float:
+    return math.nan if x is None else float(x)
+
+
+@dataclass(frozen=True)
+class BayesFactor(Mapping):
+    """The Bayes factor of the best law against another, from their log evidences: it
+    reads as the mapping of ``compare --json``'s ``bayes_factors["best/other"]``
+    (``log_bf``, ``err``, ``reliable``, ``method``)."""
+
+    best: str
+    other: str
+    log_bf: float
+    err: float  # nan where an evidence has no error estimate (the Laplace one)
+    reliable: bool
+    method: str  # "bridge", or "laplace" where either evidence is the Laplace one
+
+    KEYS = ("log_bf", "err", "reliable", "method")
+
+    @classmethod
+    def of(cls, a: "ModelRow", b: "ModelRow") -> "BayesFactor":
+        laplace = "laplace" in (a.evidence_method, b.evidence_method)
+        return cls(
+            a.model,
+            b.model,
+            _value(a.log_evidence) - _value(b.log_evidence),
+            math.hypot(_value(a.log_evidence_err), _value(b.log_evidence_err)),
+            bool(a.evidence_reliable and b.evidence_reliable),
+            "laplace" if laplace else "bridge",
+        )
+
+    @property
+    def key(self) -> str:
+        return f"{self.best}/{self.other}"
+
+    def __getitem__(self, key):
+        if key not in self.KEYS:
+            raise KeyError(key)
+        return getattr(self, key)
+
+    def __iter__(self):
+        return iter(self.KEYS)
+
+    def __len__(self):
+        return len(self.KEYS)
+
+
 @dataclass
 class Comparison:
     """The result of :func:`compare`."""
@@ -117,7 +164,7 @@ class Comparison:
         return {
             "observables": self.observables,
             "models": [dict(m) for m in self.models],
-            "bayes_factors": self.bayes_factors,
+            "bayes_factors": {k: dict(v) for k, v in self.bayes_factors.items()},
             "best": self.best,
             "verdict": self.verdict,
             "notes": self.notes,
@@ -347,16 +394,8 @@ def compare(  # noqa: C901, PLR0915 (a listed exception)
     bayes_factors = {}
     if "evidence" in criteria:
         for name in order[1:]:
-            a, b = rows[best], rows[name]
-            z_a, z_b = float(a.log_evidence or math.nan), float(b.log_evidence or math.nan)
-            bayes_factors[f"{best}/{name}"] = {
-                "log_bf": z_a - z_b,
-                "err": math.hypot(a.log_evidence_err or math.nan, b.log_evidence_err or math.nan),
-                "reliable": bool(a.evidence_reliable and b.evidence_reliable),
-                "method": "laplace"
-                if "laplace" in (a.evidence_method, b.evidence_method)
-                else "bridge",
-            }
+            factor = BayesFactor.of(rows[best], rows[name])
+            bayes_factors[factor.key] = factor
     ranked = [rows[n] for n in order]
     text = verdict([r for r in ranked if r.fit_ok], bayes_factors, observables)
     failed = [r.model for r in ranked if not r.fit_ok]
