@@ -1,6 +1,7 @@
 """Model comparison: exact references, the true law first, undecidable data, refusals."""
 
 import json
+import math
 
 import numpy as np
 import pytest
