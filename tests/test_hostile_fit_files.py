@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import crater_infer as ci
+from crater_infer.base.paths import data_dir
 from crater_infer.cli import main
 
 PREDICT = ["--liquid", "water", "--grain", "glass-90um", "--D", "3.1mm", "--h", "20cm"]
@@ -105,7 +106,7 @@ def test_a_law_registered_after_an_observable_may_not_shadow_it(tmp_path):
 
 def test_a_laws_file_registering_one_name_twice_is_refused(tmp_path, capsys):
     folder = tmp_path / "c"
-    shutil.copytree(ci._paths.data_dir() / "quarter-demo", folder)
+    shutil.copytree(data_dir() / "quarter-demo", folder)
     (folder / "laws.py").write_text(
         "import jax.numpy as jnp, crater_infer as ci\n"
         "K = {'prior': {'dist': 'lognormal', 'loc': -2.0, 'scale': 0.5}, 'default': 0.13}\n"
