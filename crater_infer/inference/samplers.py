@@ -12,6 +12,7 @@ from numpyro.infer import SVI, Trace_ELBO, init_to_value
 from numpyro.infer.autoguide import AutoMultivariateNormal
 
 from ..base.options import Sampling
+from ..base.progress import progress_bar
 from .keys import generator, prng_key, split
 from .mode import Derivatives
 
@@ -193,7 +194,9 @@ class NutsRunner:
             adapt = state.adapt_state._replace(step_size=jnp.asarray(step_size, dtype=float))
             state = state._replace(i=jnp.full_like(state.i, self.warmup), adapt_state=adapt)
             unrecorded = [BURN_IN]
-        bar = _bar(progress, sum(unrecorded) + self.draws)
+        bar = progress_bar(
+            progress, sum(unrecorded) + self.draws, "NUTS (warmup, then draws)", leave=False
+        )
         for n in unrecorded:
             state, out = steps(state, out, self.draws, n, data, obs)  # not recorded
             bar.update(n)
@@ -268,22 +271,6 @@ def _accurate(z, mcse) -> bool:
         return True
     rhat = array_stats.rhat(z, chain_axis=0, draw_axis=1, method="rank")
     return bool(np.all(rhat < R_HAT))
-
-
-def _bar(progress, total):
-    if not progress:
-        return _NoBar()
-    from tqdm.auto import tqdm
-
-    return tqdm(total=total, desc="NUTS (warmup, then draws)", unit="it", leave=False)
-
-
-class _NoBar:
-    def update(self, n):
-        pass
-
-    def close(self):
-        pass
 
 
 def nuts_sampler(info, chains, draws, warmup, target_accept):

@@ -23,6 +23,7 @@ from pathlib import Path
 
 from .. import physics as ph
 from ..base.atomic import atomic_path, check_writable, jsonable
+from ..base.progress import progress_bar
 from ..errors import InputError, Interrupted, ResultKept
 
 
@@ -147,7 +148,7 @@ def run_batch(
     tasks = list(tasks)
     if scheduler is None and workers == 0:
         out = [None] * len(tasks)
-        with _bar(progress, len(tasks), desc) as bar:
+        with progress_bar(progress, len(tasks), desc, unit="fit") as bar:
             try:
                 for i, task in enumerate(tasks):
                     out[i] = fn(task)
@@ -159,7 +160,7 @@ def run_batch(
 
     ahead = 1 if here_first and scheduler is None and len(tasks) > 1 else 0
     with contextlib.ExitStack() as stack:
-        bar = stack.enter_context(_bar(progress, len(tasks), desc))
+        bar = stack.enter_context(progress_bar(progress, len(tasks), desc, unit="fit"))
         client = _client(stack, workers, scheduler)
         addresses = list(client.scheduler_info(n_workers=-1)["workers"])
         n_workers = len(addresses)
@@ -199,25 +200,6 @@ def run_batch(
 def _suspicious(dask_scheduler, keys):
     """How many times each task was rerun because its worker died (on the scheduler)."""
     return {k: dask_scheduler.tasks[k].suspicious for k in keys if k in dask_scheduler.tasks}
-
-
-@contextlib.contextmanager
-def _bar(progress, total, desc):
-    if not progress:
-        yield _NoBar()
-        return
-    from tqdm.auto import tqdm
-
-    bar = tqdm(total=total, desc=desc, unit="fit")
-    try:
-        yield bar
-    finally:
-        bar.close()
-
-
-class _NoBar:
-    def update(self, n):
-        pass
 
 
 def _fit_task(task) -> dict:
