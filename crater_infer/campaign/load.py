@@ -629,13 +629,14 @@ def _concat(parts, dim):
         for k in names:
             if k in p.variables:
                 continue
-            like = next(q[k] for q in parts if k in q.variables)
+            owner = next(q for q in parts if k in q.variables)
+            like = owner[k]
             empty = np.full(
                 n,
                 "" if like.dtype.kind in "US" else np.nan,
                 dtype=like.dtype if like.dtype.kind in "US" else float,
             )
-            if k in like.coords or k in next(q for q in parts if k in q.variables).coords:
+            if k in owner.coords:
                 p = p.assign_coords({k: (dim, empty)})
             else:
                 p = p.assign({k: (dim, empty)})

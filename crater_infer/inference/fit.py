@@ -30,7 +30,7 @@ MCSE = DEFAULTS.mcse  # the defaults of every option are crater_infer.base.optio
 WARMUP = DEFAULTS.warmup
 
 
-def what_student_changes(problem, parameters, misfits, seed, priors, pool, eiv) -> str:
+def what_student_changes(problem, parameters, misfits, seed) -> str:
     """What the Student-t likelihood would make of the constants where a fit names values
     its law cannot explain: a Laplace fit of it (seconds), the law's constants and the
     scatter of each observable with such a value, before and after."""
@@ -39,9 +39,9 @@ def what_student_changes(problem, parameters, misfits, seed, priors, pool, eiv) 
         problem.spec.law,
         method="laplace",
         likelihood="student",
-        priors=priors,
-        pool=pool,
-        eiv=eiv,
+        priors=problem.priors,  # the fit's own, resolved (campaign.toml's among them)
+        pool=problem.spec.pool,
+        eiv=problem.spec.eiv,
         observables=problem.spec.blocks,
         draws=500,
         seed=seed,
@@ -242,9 +242,7 @@ def fit(  # noqa: PLR0915 (a listed exception)
         misfits = misfit_checks(dt, problem.spec.blocks)
         diagnostics["warnings"] += misfits
         if likelihood == "lognormal" and any(" sd away" in w for w in misfits):
-            diagnostics["warnings"].append(
-                what_student_changes(problem, parameters, misfits, seed, priors, pool, eiv)
-            )
+            diagnostics["warnings"].append(what_student_changes(problem, parameters, misfits, seed))
     diagnostics["warnings"] += json.loads(problem.ds.attrs.get("warnings", "[]"))
     diagnostics["warnings"] += unused_errors(problem)
     runtime = {

@@ -179,11 +179,9 @@ class _Configurations:
 
     def members(self) -> list[np.ndarray]:
         """The impacts of each configuration."""
-        ds, of = self.ds, {}
-        for i in range(ds.sizes["impact"]):
-            of.setdefault(
-                self.key(ds.liquid.values[i], ds.grain.values[i], ds.D.values[i]), []
-            ).append(i)
+        of: dict = {}
+        for i, k in enumerate(zip(self.ds.liquid.values, self.ds.grain.values, self.ds.D.values)):
+            of.setdefault(self.key(*k), []).append(i)
         return [np.asarray(of.get(k, []), dtype=int) for k in self.keys]
 
 
@@ -289,9 +287,11 @@ def build_data(ds, blocks, eiv=False, pad=True, widths=None, pool=()):
         fields["configs"] = ph.Impact(
             None, *(_f64(ds[k].values[rows]) for k in ph.impact.FIELDS[1:])
         )
+        members = configs.members() if len(names) > 2 else []  # only a label needs them
         for k in names:  # a configuration's group, where all its impacts share one
             idx = found[k][1]
-            if all(len(set(idx[r])) == 1 for r in configs.members()):
+            # a configuration is one liquid on one bed: those two always hold
+            if k in ("liquid", "grain") or all(len(set(idx[r])) == 1 for r in members):
                 cfg_idx[k] = np.asarray(idx[rows])
     n = size(n_impacts)
     groups = {

@@ -39,9 +39,6 @@ def _f(value, decimals):
     return number(value, f".{decimals}f")
 
 
-_decimals = decimals_for
-
-
 def _prior_text(prior: dict) -> str:
     """A prior as a reader writes it: lognormal(loc 0.5878, scale 0.5), uniform(0.1429, 0.25)."""
     dist = prior.get("dist", "?")
@@ -563,10 +560,10 @@ def _models_section(fits) -> str:
         rows = [
             (
                 p,
-                _f(v["mean"], _decimals(v["sd"])),
+                _f(v["mean"], decimals_for(v["sd"])),
                 _g(v["sd"], 2),
-                _f(v.get("hdi_low"), _decimals(v["sd"])),
-                _f(v.get("hdi_high"), _decimals(v["sd"])),
+                _f(v.get("hdi_low"), decimals_for(v["sd"])),
+                _f(v.get("hdi_high"), decimals_for(v["sd"])),
                 _f(v.get("r_hat"), 3),
                 _f(v.get("ess_bulk"), 0),
             )
