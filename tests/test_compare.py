@@ -9,6 +9,7 @@ import pytest
 from crater_infer import fit
 from crater_infer.cli import main
 from crater_infer.comparison import ComparisonError, check_comparable, compare, logo
+from crater_infer.inference.findings import Finding, Kind
 
 from .closed_forms import PRIORS, exact
 from .helpers import campaign
@@ -289,7 +290,11 @@ def test_a_verdict_never_crowns_a_law_that_misfits(tmp_path):
         {"model": "b", "elpd_diff": -50.0, "dse": 5.0, "weight": 0.0, "misfits": []},
     ]
     assert "clear winner" in verdict(rows, {}, ["Dc"])
-    trend = "misfit: the residuals of Dc trend with the viscosity (Spearman -0.86, p = 1e-27): x"
+    trend = Finding(
+        Kind.TREND,
+        "misfit: the residuals of Dc trend with the viscosity (Spearman -0.86, p = 1e-27): x",
+        observable="Dc",
+    )
     for r in rows:
         r["misfits"] = [trend]
     text = verdict(rows, {}, ["Dc"])
@@ -315,19 +320,28 @@ def test_the_verdict_names_per_observable_where_every_law_misfits_or_conflicts()
     from crater_infer.base.options import command_line
     from crater_infer.comparison.verdict import verdict
 
-    conflict = (
-        "prior sensitivity of sigma_Estar: its posterior moves with its prior and with the "
-        "data (the prior and the data may disagree, or the data pin it down only in part)"
-    )
-    slip = (
-        "misfit: lab/impacts.csv, row 7: Dc 112 mm where the {} law expects 8.85 mm (94%: "
-        "5.53 mm to 14.2 mm), 10.0 sd away: a typo, or an impact unlike the others?"
-    )
+    def conflict(name):
+        return Finding(
+            Kind.SENSITIVE_TO_BOTH,
+            f"prior sensitivity of {name}: its posterior moves with its prior and with the "
+            "data (the prior and the data may disagree, or the data pin it down only in part)",
+            parameter=name,
+        )
+
+    def slip(law):
+        return Finding(
+            Kind.WILD_VALUE,
+            f"misfit: lab/impacts.csv, row 7: Dc 112 mm where the {law} law expects 8.85 mm "
+            "(94%: 5.53 mm to 14.2 mm), 10.0 sd away: a typo, or an impact unlike the others?",
+            observable="Dc",
+            row=7,
+        )
+
     rows = [
-        {"model": "a", "elpd_diff": 0.0, "dse": 0.0, "weight": 1.0, "misfits": [slip.format("a")],
-         "prior_checks": [conflict, "prior sensitivity of alpha: " + conflict[28:]]},
+        {"model": "a", "elpd_diff": 0.0, "dse": 0.0, "weight": 1.0, "misfits": [slip("a")],
+         "prior_checks": [conflict("sigma_Estar"), conflict("alpha")]},
         {"model": "b", "elpd_diff": -50.0, "dse": 5.0, "weight": 0.0,
-         "misfits": [slip.format("b")], "prior_checks": [conflict]},
+         "misfits": [slip("b")], "prior_checks": [conflict("sigma_Estar")]},
     ]  # fmt: skip
     text = verdict(rows, {}, ["Dc", "dc", "morphology", "Estar"])
     assert (

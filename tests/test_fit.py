@@ -11,6 +11,7 @@ from crater_infer import InputError, fit, load_fit
 from crater_infer import physics as ph
 from crater_infer.base.atomic import atomic_path
 from crater_infer.cli import main
+from crater_infer.inference.findings import Kind
 
 from .closed_forms import CONJUGATE_PRIORS, conjugate_posterior
 from .helpers import DATA, campaign
@@ -373,6 +374,12 @@ def test_one_slipped_decimal_point_is_named_by_row_and_the_student_fit_sees_past
     changes = next(w for w in plain.diagnostics["warnings"] if "changes here" in w)
     assert changes.startswith('what likelihood="student" changes here (a Laplace fit of it): C ')
     assert "beta " in changes and "sigma_Dc " in changes
+    # the same findings, read by kind: the row and observable of the value, the advice
+    d = plain.diagnostics
+    (wild,) = d.of(Kind.WILD_VALUE)
+    assert (wild.row, wild.observable, str(wild)) == (7, "Dc", named[0])
+    assert [str(f) for f in d.of(Kind.ROBUST_ALTERNATIVE)] == [changes]
+    assert len(d.of(Kind.UNUSED_ERRORS)) == 1 and d.ok
     robust = fit(
         folder, "sh", method="laplace", observables=("Dc",), likelihood="student", draws=500
     )

@@ -337,11 +337,14 @@ def _storage_error(err: RuntimeError) -> bool:
 
 
 def jsonable(x):
-    """NaN and inf as null, so the output is strict JSON."""
+    """NaN and inf as null, so the output is strict JSON; a record with a ``to_json()`` as
+    what that returns."""
     if isinstance(x, Mapping):  # a dict, or a record that reads as one (a comparison row)
         return {k: jsonable(v) for k, v in x.items()}
     if isinstance(x, (list, tuple)):
         return [jsonable(v) for v in x]
     if isinstance(x, float) and not math.isfinite(x):
         return None
+    if hasattr(x, "to_json"):  # a record that writes as a plain value (a fit's finding)
+        return jsonable(x.to_json())
     return x

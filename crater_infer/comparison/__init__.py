@@ -3,17 +3,19 @@
 from .compare import (
     CRITERIA,
     DEFAULT_MODELS,
-    BayesFactor,
-    Comparison,
     ComparisonError,
-    ModelRow,
+    bayes_factors,
     check_comparable,
     compare,
+    fit_models,
+    rank,
     save_comparison,
+    score,
 )
 from .evidence import Evidence, bridge_sampling, log_evidence
 from .logo import logo
 from .loo import Loo, loo_with_refits
+from .records import BayesFactor, Comparison, ModelRow
 from .verdict import verdict
 
 __all__ = [
@@ -25,12 +27,16 @@ __all__ = [
     "Evidence",
     "Loo",
     "ModelRow",
+    "bayes_factors",
     "bridge_sampling",
     "check_comparable",
     "compare",
+    "fit_models",
     "log_evidence",
     "logo",
     "loo_with_refits",
+    "rank",
     "save_comparison",
+    "score",
     "verdict",
 ]

@@ -9,8 +9,6 @@ import json
 import math
 import time
 import warnings
-from collections.abc import Mapping
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import arviz_stats
@@ -19,21 +17,19 @@ import xarray as xr
 
 from .. import physics as ph
 from ..base.atomic import jsonable, write_result
-from ..base.numbers import number
 from ..base.options import DEFAULTS, METHOD, observables_option, option
 from ..campaign import load_campaign
 from ..errors import InputError
 from ..inference import fit, laplace_log_evidence
 from ..inference.diagnostics import misfit_checks
+from ..inference.findings import PRIOR_CHECKS
 from ..inference.samplers import METHODS
 from .evidence import log_evidence
 from .logo import group_labels, logo
-from .loo import NEGLIGIBLE, loo_with_refits
-from .verdict import verdict
+from .loo import NEGLIGIBLE, Loo, loo_with_refits
+from .records import BayesFactor, Comparison, ModelRow
+from .verdict import law_misfits, verdict
 
-PRIOR_CHECKS = ("prior sensitivity of", "prior-data conflict for", "the posterior of")
-"""How the fit's warnings about its priors begin (power-scaling sensitivity, a posterior
-far from its prior, a posterior piled against a prior bound)."""
 DEFAULT_MODELS = ph.laws.COMPARED
 CRITERIA = ("loo", "logo", "evidence")
 GROUPS = ("liquid", "grain", "run")
@@ -41,168 +37,6 @@ GROUPS = ("liquid", "grain", "run")
 
 class ComparisonError(InputError):
     """Fits that cannot be compared (different observations, scales or campaigns)."""
-
-
-@dataclass
-class ModelRow(Mapping):
-    """One model's row of a comparison. It reads as a mapping too (``row["elpd_loo"]``,
-    ``row.get("log_evidence")``, ``dict(row)``: the object of ``compare --json``), holding
-    the keys of what was computed: the criteria not asked for are absent."""
-
-    model: str
-    elpd_loo: float  # PSIS-LOO, refit-corrected (nats)
-    se: float
-    pareto_k_max: float
-    n_high_k: int
-    n_refit: int
-    n_bounded: int
-    per_observable: dict  # block: {"elpd_loo", "se"}
-    fit_warnings: list
-    fit_ok: bool  # the fit passed its diagnostics
-    misfits: list  # where the law's residuals trend with an input
-    prior_checks: list  # where the prior, not the data, decides a constant
-    elpd_diff: float | None = None  # against the best model, with its standard error
-    dse: float | None = None
-    by_liquid: dict | None = None  # the differences per liquid and per bed
-    by_grain: dict | None = None
-    weight: float | None = None  # stacking
-    weight_pseudo_bma: float | None = None
-    elpd_logo: float | None = None  # leave one group out
-    logo_se: float | None = None
-    per_group: dict | None = None
-    logo_group: str | None = None
-    log_evidence: float | None = None  # bridge sampling (or Laplace)
-    log_evidence_err: float | None = None
-    log_evidence_laplace: float | None = None
-    evidence_reliable: bool | None = None
-    evidence_method: str | None = None
-
-    def _keys(self):
-        return [k for k in self.__dataclass_fields__ if getattr(self, k) is not None]
-
-    def __getitem__(self, key):
-        if key not in self.__dataclass_fields__ or getattr(self, key) is None:
-            raise KeyError(key)
-        return getattr(self, key)
-
-    def __iter__(self):
-        return iter(self._keys())
-
-    def __len__(self):
-        return len(self._keys())
-
-    def set(self, values: dict) -> None:
-        """Fill in what a criterion computed (its keys are fields)."""
-        for key, value in values.items():
-            if key not in self.__dataclass_fields__:
-                raise KeyError(f"a comparison row has no {key!r}")
-            setattr(self, key, value)
-
-
-def _value(x) -> float:
-    return math.nan if x is None else float(x)
-
-
-@dataclass(frozen=True)
-class BayesFactor(Mapping):
-    """The Bayes factor of the best law against another, from their log evidences: it
-    reads as the mapping of ``compare --json``'s ``bayes_factors["best/other"]``
-    (``log_bf``, ``err``, ``reliable``, ``method``)."""
-
-    best: str
-    other: str
-    log_bf: float
-    err: float  # nan where an evidence has no error estimate (the Laplace one)
-    reliable: bool
-    method: str  # "bridge", or "laplace" where either evidence is the Laplace one
-
-    KEYS = ("log_bf", "err", "reliable", "method")
-
-    @classmethod
-    def of(cls, a: "ModelRow", b: "ModelRow") -> "BayesFactor":
-        laplace = "laplace" in (a.evidence_method, b.evidence_method)
-        return cls(
-            a.model,
-            b.model,
-            _value(a.log_evidence) - _value(b.log_evidence),
-            math.hypot(_value(a.log_evidence_err), _value(b.log_evidence_err)),
-            bool(a.evidence_reliable and b.evidence_reliable),
-            "laplace" if laplace else "bridge",
-        )
-
-    @property
-    def key(self) -> str:
-        return f"{self.best}/{self.other}"
-
-    def __getitem__(self, key):
-        if key not in self.KEYS:
-            raise KeyError(key)
-        return getattr(self, key)
-
-    def __iter__(self):
-        return iter(self.KEYS)
-
-    def __len__(self):
-        return len(self.KEYS)
-
-
-@dataclass
-class Comparison:
-    """The result of :func:`compare`."""
-
-    observables: list
-    models: list  # one ModelRow per model, ranked
-    bayes_factors: dict
-    best: str
-    verdict: str
-    fits: dict = field(repr=False, default_factory=dict)
-    runtime_s: float = 0.0
-    notes: list = field(default_factory=list)
-
-    def to_dict(self) -> dict:
-        """The JSON object of ``crater-infer compare --json``."""
-        return {
-            "observables": self.observables,
-            "models": [dict(m) for m in self.models],
-            "bayes_factors": {k: dict(v) for k, v in self.bayes_factors.items()},
-            "best": self.best,
-            "verdict": self.verdict,
-            "notes": self.notes,
-            "runtime_s": self.runtime_s,
-        }
-
-    def table(self) -> str:
-        """A readable ranking."""
-        lines = [
-            f"{'model':<18}{'elpd_loo':>10}{'se':>8}{'diff':>9}{'dse':>8}{'weight':>8}"
-            f"{'k_max':>7}{'logo':>10}{'log Z':>11}{'err':>6}"
-        ]
-        for m in self.models:
-
-            def g(k, fmt):
-                return number(m.get(k), fmt)
-
-            lines.append(
-                f"{m['model']:<18}{g('elpd_loo', '.1f'):>10}{g('se', '.1f'):>8}"
-                f"{g('elpd_diff', '.1f'):>9}{g('dse', '.1f'):>8}{g('weight', '.2f'):>8}"
-                f"{g('pareto_k_max', '.2f'):>7}{g('elpd_logo', '.1f'):>10}"
-                f"{g('log_evidence', '.1f'):>11}{g('log_evidence_err', '.2f'):>6}"
-            )
-        missing = [
-            name
-            for name, key in (("logo", "elpd_logo"), ("log Z", "log_evidence"))
-            if all(m.get(key) is None for m in self.models)
-        ]
-        if missing:  # a criterion not asked for: its column says "-", and why
-            lines.append(
-                f"({' and '.join(missing)}: not computed; ask for them with "
-                f"{option('criteria', 'loo,logo,evidence')})"
-            )
-        lines += self.notes
-        lines.append(self.verdict)
-        if "every law compared misfits" in self.verdict:  # said first, too
-            lines.insert(0, "WARNING: every law compared misfits these data (see the verdict)")
-        return "\n".join(lines)
 
 
 def check_comparable(fits: dict) -> None:
@@ -234,7 +68,7 @@ def named_fits(fits) -> dict:
     return dict(zip(names, fits))
 
 
-def compare(  # noqa: C901, PLR0915 (a listed exception)
+def compare(
     campaign=None,
     models=DEFAULT_MODELS,
     *,
@@ -264,114 +98,172 @@ def compare(  # noqa: C901, PLR0915 (a listed exception)
     Bayes factors against the best model (``evidence``). ``observables`` compares on those
     only (e.g. ``("Dc",)``; ``blocks``, the option's former name, is accepted too);
     ``likelihood`` (``lognormal`` or ``student``) is every fitted model's.
+
+    In four steps: the fits (:func:`fit_models`), each scored (:func:`score`: its
+    :class:`ModelRow`), the rows ranked (:func:`rank`: differences, weights), and the Bayes
+    factors of the best against the others (:func:`bayes_factors`); then the verdict.
     """
     t0 = time.perf_counter()
-    observables_given = observables_option(observables, blocks)
+    criteria, group = _criteria(criteria, group)
+    if fits is None and isinstance(campaign, (list, tuple, dict)):
+        campaign, fits = None, campaign
+    if fits is not None:
+        fits = named_fits(fits)
+    else:
+        fits = fit_models(
+            campaign,
+            models,
+            method=method,
+            chains=chains,
+            draws=draws,
+            warmup=warmup,
+            mcse=mcse,
+            seed=seed,
+            observables=observables_option(observables, blocks),
+            priors=priors,
+            progress=progress,
+            likelihood=likelihood,
+        )
+    check_comparable(fits)
+    observables = list(next(iter(fits.values())).spec.blocks)
+    notes = _method_notes(fits)
+    rows, loos = {}, {}
+    for name, f in fits.items():
+        rows[name], loos[name], said = score(name, f, criteria, group, seed)
+        notes += said
+    ranked, weight_notes = rank(rows, loos, fits)
+    notes += weight_notes
+    factors = bayes_factors(ranked) if "evidence" in criteria else {}
+    sound = [r for r in ranked if r.fit_ok]
+    robust = all(f.spec.likelihood == "student" for f in fits.values())
+    text = verdict(sound, factors, observables, robust=robust)
+    failed = [r.model for r in ranked if not r.fit_ok]
+    if failed:
+        text += (
+            f" Not judged: {', '.join(failed)}, whose fit failed its diagnostics; "
+            f"refit (more warmup and draws, {option('target_accept', 0.95)}) before ranking it."
+        )
+    return Comparison(
+        observables,
+        ranked,
+        factors,
+        ranked[0].model,
+        text,
+        fits,
+        time.perf_counter() - t0,
+        notes,
+        every_law_misfits=bool(sound) and all(law_misfits(r) for r in sound),
+    )
+
+
+def _criteria(criteria, group) -> tuple[tuple, str | None]:
+    """The criteria and the group left out, checked (a group asks for ``logo``)."""
     bad = [c for c in criteria if c not in CRITERIA]
     if bad:
         raise InputError(f"unknown criterion {bad[0]!r}; use loo, logo, evidence")
+    criteria = tuple(criteria)
     if group is not None and "logo" not in criteria:
         criteria = (*criteria, "logo")
     if "logo" in criteria and group is None:
         group = "liquid"
     if group is not None and group not in GROUPS:
         raise InputError(f"cannot leave out by {group!r}; use liquid, grain or run")
-    if fits is None and isinstance(campaign, (list, tuple, dict)):
-        campaign, fits = None, campaign
-    if fits is not None:
-        fits = named_fits(fits)
-    else:
-        if campaign is None:
-            raise InputError("give a campaign to fit the models to, or the fits to compare")
-        if len(set(models)) != len(models) or not models:
-            raise InputError("name each model once, e.g. --models sh,quarter,spreading")
-        ds = campaign if isinstance(campaign, xr.Dataset) else load_campaign(campaign)
-        fits = {
-            m: fit(
-                ds,
-                m,
-                method=method,
-                chains=chains,
-                draws=draws,
-                warmup=warmup,
-                mcse=mcse,
-                seed=seed,
-                observables=observables_given,
-                priors=(priors or {}).get(m),
-                progress=progress,
-                likelihood=likelihood,
-            )
-            for m in models
-        }
-    check_comparable(fits)
-    first = next(iter(fits.values()))
-    observables = list(first.spec.blocks)
+    return criteria, group
 
-    rows, loos, notes = {}, {}, []
+
+def fit_models(campaign, models, *, priors=None, **options) -> dict:
+    """Fit every model in ``models`` to ``campaign`` (a path or a loaded Dataset) with the
+    same options (those of :func:`crater_infer.fit`); ``priors`` maps a model to its own."""
+    if campaign is None:
+        raise InputError("give a campaign to fit the models to, or the fits to compare")
+    if len(set(models)) != len(models) or not models:
+        raise InputError("name each model once, e.g. --models sh,quarter,spreading")
+    ds = campaign if isinstance(campaign, xr.Dataset) else load_campaign(campaign)
+    return {m: fit(ds, m, priors=(priors or {}).get(m), **options) for m in models}
+
+
+def _method_notes(fits: dict) -> list[str]:
     methods = {name: f.method for name, f in fits.items()}
-    if len(set(methods.values())) > 1:
-        notes.append(
-            "the fits were made by different methods ("
-            + ", ".join(f"{n}: {m}" for n, m in methods.items())
-            + "): their elpd differ by the approximations too; fit every model by one method"
-        )
-    for name, f in fits.items():
-        res = loo_with_refits(f, seed=seed)
-        loos[name] = res
-        row = ModelRow(
-            model=name,
-            elpd_loo=res.elpd_loo,
-            se=res.se,
-            pareto_k_max=res.pareto_k_max,
-            n_high_k=res.n_high_k,
-            n_refit=res.n_refit,
-            n_bounded=res.n_bounded,
-            per_observable=res.per_observable,
-            fit_warnings=f.diagnostics["warnings"] if METHODS[f.method].mcmc else [],
-            fit_ok=bool(f.diagnostics.get("ok", True)),
-            misfits=misfit_checks(f.datatree, f.spec.blocks),
-            prior_checks=[w for w in f.diagnostics["warnings"] if w.startswith(PRIOR_CHECKS)],
-        )
-        if not row.fit_ok:
-            notes.append(
-                f"{name}: FIT FAILED its diagnostics ({f.diagnostics['failures'][0]}); "
-                "ranked last and left out of the verdict"
-            )
-        if res.refit_error:
-            notes.append(f"{name}: no exact refits ({res.refit_error})")
-        if res.n_high_k:
-            rest = res.n_high_k - res.n_bounded - res.n_refit
-            notes.append(
-                f"{name}: {res.n_high_k} observation(s) with Pareto k > {res.good_k:.2f}; "
-                + (
-                    f"{res.n_bounded} need no refit (log likelihood within "
-                    f"{NEGLIGIBLE} nats over the draws, which bounds their error), "
-                    if res.n_bounded
-                    else ""
-                )
-                + f"{res.n_refit} handled by exact refits"
-                + (f", {rest} left as PSIS estimates (elpd_loo less reliable)" if rest else "")
-            )
-        if "logo" in criteria:
-            row.set(logo(f, group, seed))
-            row.logo_group = group
-        if "evidence" in criteria:
-            if not METHODS[f.method].bridge_evidence:
-                # no bridge estimate without NUTS draws: the Laplace one, with no error
-                row.set(
-                    {
-                        "log_evidence": laplace_log_evidence(f.ensure_problem().mode),
-                        "log_evidence_err": float("nan"),
-                        "evidence_reliable": False,
-                        "evidence_method": "laplace",
-                    }
-                )
-            else:
-                row.set({**log_evidence(f, seed), "evidence_method": "bridge"})
-        rows[name] = row
+    if len(set(methods.values())) <= 1:
+        return []
+    return [
+        "the fits were made by different methods ("
+        + ", ".join(f"{n}: {m}" for n, m in methods.items())
+        + "): their elpd differ by the approximations too; fit every model by one method"
+    ]
 
-    # elpd differences with their standard errors, from the pointwise values; a model
-    # whose fit failed is ranked after every sound one, so no verdict rests on it
+
+def score(name: str, f, criteria, group, seed) -> tuple[ModelRow, "Loo", list[str]]:
+    """One fit's row: PSIS-LOO with exact refits, its findings, and the criteria asked for
+    (leave-one-group-out, the evidence); with its LOO and the notes it gives."""
+    res = loo_with_refits(f, seed=seed)
+    d = f.diagnostics
+    row = ModelRow(
+        model=name,
+        elpd_loo=res.elpd_loo,
+        se=res.se,
+        pareto_k_max=res.pareto_k_max,
+        n_high_k=res.n_high_k,
+        n_refit=res.n_refit,
+        n_bounded=res.n_bounded,
+        per_observable=res.per_observable,
+        fit_warnings=d.findings if METHODS[f.method].mcmc else [],
+        fit_ok=d.ok,
+        misfits=misfit_checks(f.datatree, f.spec.blocks),
+        prior_checks=d.of(PRIOR_CHECKS),
+    )
+    if "logo" in criteria:
+        row.set(logo(f, group, seed))
+        row.logo_group = group
+    if "evidence" in criteria:
+        row.set(_evidence(f, seed))
+    return row, res, _loo_notes(name, f, res)
+
+
+def _evidence(f, seed) -> dict:
+    """The log evidence of a fit: by bridge sampling of its draws, or without MCMC draws the
+    Laplace one (with no error estimate)."""
+    if METHODS[f.method].bridge_evidence:
+        return {**log_evidence(f, seed), "evidence_method": "bridge"}
+    return {
+        "log_evidence": laplace_log_evidence(f.ensure_problem().mode),
+        "log_evidence_err": float("nan"),
+        "evidence_reliable": False,
+        "evidence_method": "laplace",
+    }
+
+
+def _loo_notes(name, f, res) -> list[str]:
+    """What a reader of the ranking should know of a fit's row: a failed fit, refits."""
+    notes = []
+    if not f.diagnostics.ok:
+        notes.append(
+            f"{name}: FIT FAILED its diagnostics ({f.diagnostics.failures[0]}); "
+            "ranked last and left out of the verdict"
+        )
+    if res.refit_error:
+        notes.append(f"{name}: no exact refits ({res.refit_error})")
+    if res.n_high_k:
+        rest = res.n_high_k - res.n_bounded - res.n_refit
+        notes.append(
+            f"{name}: {res.n_high_k} observation(s) with Pareto k > {res.good_k:.2f}; "
+            + (
+                f"{res.n_bounded} need no refit (log likelihood within "
+                f"{NEGLIGIBLE} nats over the draws, which bounds their error), "
+                if res.n_bounded
+                else ""
+            )
+            + f"{res.n_refit} handled by exact refits"
+            + (f", {rest} left as PSIS estimates (elpd_loo less reliable)" if rest else "")
+        )
+    return notes
+
+
+def rank(rows: dict, loos: dict, fits: dict) -> tuple[list[ModelRow], list[str]]:
+    """The rows ranked by elpd_loo, each with its difference from the best (and its
+    standard error, from the pointwise values; per liquid and per bed too) and its stacking
+    and pseudo-BMA weights; with the weights' notes. A model whose fit failed is ranked
+    after every sound one, so no verdict rests on it."""
     order = sorted(rows, key=lambda n: (not rows[n].fit_ok, -rows[n].elpd_loo))
     best = order[0]
     for name in order:
@@ -387,26 +279,16 @@ def compare(  # noqa: C901, PLR0915 (a listed exception)
             by_group = _differences(loos[name].elpd_i - loos[best].elpd_i, labels)
             setattr(rows[name], f"by_{key}", by_group)
     weights = model_weights({n: loos[n] for n in order})
-    notes += weights.get("notes", [])
     for name in order:
         rows[name].weight = weights["stacking"][name]
         rows[name].weight_pseudo_bma = weights["pseudo_bma"][name]
-    bayes_factors = {}
-    if "evidence" in criteria:
-        for name in order[1:]:
-            factor = BayesFactor.of(rows[best], rows[name])
-            bayes_factors[factor.key] = factor
-    ranked = [rows[n] for n in order]
-    text = verdict([r for r in ranked if r.fit_ok], bayes_factors, observables)
-    failed = [r.model for r in ranked if not r.fit_ok]
-    if failed:
-        text += (
-            f" Not judged: {', '.join(failed)}, whose fit failed its diagnostics; "
-            f"refit (more warmup and draws, {option('target_accept', 0.95)}) before ranking it."
-        )
-    return Comparison(
-        observables, ranked, bayes_factors, best, text, fits, time.perf_counter() - t0, notes
-    )
+    return [rows[n] for n in order], weights.get("notes", [])
+
+
+def bayes_factors(ranked: list[ModelRow]) -> dict[str, BayesFactor]:
+    """The Bayes factor of the best (first) model against each other one, by key ``a/b``."""
+    factors = (BayesFactor.of(ranked[0], row) for row in ranked[1:])
+    return {factor.key: factor for factor in factors}
 
 
 def observation_labels(result, group: str) -> np.ndarray:

@@ -4,6 +4,7 @@ import math
 import re
 
 from ..base.options import option
+from ..inference.findings import DISAGREEMENTS, Finding, Kind
 
 DECISIVE_ELPD = 4.0  # an elpd difference below 4 nats is small whatever its se
 DECISIVE_SE = 2.0  # and a clear one exceeds its standard error twice
@@ -29,12 +30,12 @@ ADD_A_LAW = (
 )
 
 
-def how_it_misfits(warning: str) -> str:
+def how_it_misfits(finding: Finding) -> str:
     """``the residuals of Dc trend with the viscosity (Spearman -0.86, p = 1e-27)``, or
-    ``impacts.csv, row 7: Dc 112 mm where the sh law expects 8.85 mm (...), 10.0 sd away``,
-    from a fit's misfit warning."""
-    text = warning.removeprefix("misfit: ")
-    if " sd away" in text:  # one value the law cannot explain
+    ``impacts.csv, row 7: Dc 112 mm where the sh law expects 8.85 mm (...), 10.0 sd away``:
+    a misfit's sentence up to its advice."""
+    text = finding.text.removeprefix("misfit: ")
+    if finding.kind is Kind.WILD_VALUE:
         return text.split(": a typo", 1)[0]
     found = re.match(r".*?p = [^)]*\)", text)
     return found.group(0) if found else text
@@ -48,25 +49,14 @@ OWNERS = {  # the observables that inform a constant beyond the law's own (share
     "A": E_STAR_PART,
     "phi_c": E_STAR_PART,
 }
-CONFLICT = re.compile(
-    r"^(?:prior-data conflict for (\w+)|the posterior of (\w+) piles against"
-    r"|prior sensitivity of (\w+): its posterior moves with its prior and with the data)"
-)
 
 
-def misfit_observable(warning: str) -> str | None:
-    """The observable a fit's misfit warning is about."""
-    found = re.search(r"residuals of (\w+) trend|, row \d+: (\w+) ", warning)
-    return next((g for g in found.groups() if g), None) if found else None
-
-
-def conflict_observables(warning: str) -> tuple[str, tuple[str, ...] | None]:
-    """(constant, its observables) of a prior-check warning saying the prior and the data
+def conflict_observables(finding: Finding) -> tuple[str, tuple[str, ...] | None]:
+    """(constant, its observables) of a prior check saying the prior and the data
     disagree (a conflict, a posterior piled against a bound, sensitivity to both)."""
-    found = CONFLICT.match(warning)
-    if not found:
+    name = finding.parameter
+    if finding.kind not in DISAGREEMENTS or not name:
         return "", None
-    name = next(g for g in found.groups() if g)
     if name.startswith("sigma_"):
         block = name.removeprefix("sigma_")
         return name, E_STAR_PART if block == "Estar" else (block,)
@@ -81,7 +71,7 @@ def troubles(models, observables) -> tuple[dict, list]:
     law leaves unexplained, a typo most likely, are said before the verdict.)"""
     said = {}
     for b in observables:
-        misfit = all(any(misfit_observable(w) == b for w in law_misfits(m)) for m in models)
+        misfit = all(any(f.observable == b for f in law_misfits(m)) for m in models)
         found = [
             {
                 n
@@ -119,20 +109,20 @@ def _troubles_sentence(models, observables) -> str:
     return text + "."
 
 
-def verdict(models, bf, observables):
+def verdict(models, bf, observables, robust=False):
     """The verdict in words on ``models`` (ranked rows of sound fits).
 
     Where the best law misfits (its residuals trend with an input), the verdict says it is
     the best of those compared, that it misfits and how, never that it is a clear winner;
     where every law misfits, it says so first. It then names, per observable, where every
     law misfits or the prior and the data disagree, and gives the comparison on the
-    observables free of both.
+    observables free of both. ``robust``: the fits are by the Student-t likelihood (the
+    rows every law leaves unexplained then pull the constants little).
     """
     if not models:
         return "no fit passed its diagnostics; there is nothing to judge."
     text = _verdict(models, bf, observables) + _troubles_sentence(models, observables)
     wild = _unexplained_everywhere(models)
-    robust = all(STUDENT in w for m in models for w in m.get("misfits", []) if " sd away" in w)
     if wild and robust:
         text = (
             f"every law leaves {wild} unexplained (a typo?); the Student-t likelihood of "
@@ -146,25 +136,19 @@ def verdict(models, bf, observables):
     return text
 
 
-STUDENT = "the Student-t likelihood"  # how a robust fit's warning of a wild value says so
-
-
-def law_misfits(model) -> list:
-    """The misfit warnings that speak of the law: its residuals' trends, not the values it
-    cannot explain (a typo, most often) nor the trends those can make."""
-    return [
-        w
-        for w in model.get("misfits", [])
-        if " sd away" not in w and "can drag the constants" not in w
-    ]
+def law_misfits(model) -> list[Finding]:
+    """The misfits that speak of the law: its residuals' trends, not the values it cannot
+    explain (a typo, most often) nor the trends those can make."""
+    return [f for f in model.get("misfits", []) if f.kind is Kind.TREND]
 
 
 def _unexplained_everywhere(models) -> str:
     """The rows every law leaves unexplained, as "row 19 (Dc)", or ""."""
     found = [
-        set(re.findall(r", row (\d+): (\w+) ", " ".join(m.get("misfits", [])))) for m in models
+        {(f.row, f.observable) for f in m.get("misfits", []) if f.kind is Kind.WILD_VALUE}
+        for m in models
     ]
-    common = sorted(set.intersection(*found), key=lambda r: int(r[0])) if found else []
+    common = sorted(set.intersection(*found), key=lambda r: r[0]) if found else []
     return ", ".join(f"row {r} ({b})" for r, b in common)
 
 

@@ -9,6 +9,7 @@ import numpy as np
 from .. import physics as ph
 from ..base.options import option
 from ..campaign.schema import MEANINGS
+from .findings import Diagnostics, Finding, Kind
 
 HDI_PROB = 0.94
 R_HAT_MAX = 1.01  # above it a warning
@@ -61,11 +62,14 @@ def summarise(dt, names) -> dict:
     return {name: {k: float(v[i]) for k, v in stats.items()} for i, name in enumerate(rows)}
 
 
-def diagnose(dt, names, method, mode_converged, sensitive=True, mode_outcome=""):
+def diagnose(  # noqa: C901 (a listed exception)
+    dt, names, method, mode_converged, sensitive=True, mode_outcome=""
+) -> tuple[dict, Diagnostics]:
     """(parameters, diagnostics): the posterior summary and what the checks found
     (``sensitive``: with the power-scaling sensitivity to the prior and the likelihood)."""
     params = summarise(dt, [n for n in names if n in dt.posterior])
-    warnings, failures = [], []
+    warnings: list[Finding] = []
+    failures: list[Finding] = []
     pooled = any(str(n).startswith("tau_") for n in dt.posterior.data_vars)
     divergences = 0
     r_hats = [p["r_hat"] for p in params.values() if math.isfinite(p["r_hat"])]
@@ -73,8 +77,11 @@ def diagnose(dt, names, method, mode_converged, sensitive=True, mode_outcome="")
     if not mode_converged:
         why = f" ({mode_outcome})" if mode_outcome and mode_outcome != "converged" else ""
         failures.append(
-            f"the posterior mode search did not converge{why}; the Laplace metric may "
-            "be poor: check the priors, or run more warmup"
+            Finding(
+                Kind.MODE,
+                f"the posterior mode search did not converge{why}; the Laplace metric may "
+                "be poor: check the priors, or run more warmup",
+            )
         )
     mcmc = _method(method).mcmc
     if mcmc:
@@ -83,56 +90,75 @@ def diagnose(dt, names, method, mode_converged, sensitive=True, mode_outcome="")
             # a few divergences are a warning; more than 1% of the draws, a failed fit
             n_draws = dt.posterior.sizes["chain"] * dt.posterior.sizes["draw"]
             (failures if divergences > DIVERGENT_FAIL * n_draws else warnings).append(
-                f"{divergences} divergent transitions: raise target_accept "
-                f"({option('target_accept', 0.95)})"
-                + (" or drop the partial pooling" if pooled else " or tighten the priors")
+                Finding(
+                    Kind.DIVERGENCES,
+                    f"{divergences} divergent transitions: raise target_accept "
+                    f"({option('target_accept', 0.95)})"
+                    + (" or drop the partial pooling" if pooled else " or tighten the priors"),
+                )
             )
         if dt.posterior.sizes["chain"] == 1:
             warnings.append(
-                "one chain: R-hat, whether chains agree, is undefined and was not checked; "
-                f"run 2 or more chains ({option('chains', 4)})"
+                Finding(
+                    Kind.ONE_CHAIN,
+                    "one chain: R-hat, whether chains agree, is undefined and was not "
+                    f"checked; run 2 or more chains ({option('chains', 4)})",
+                )
             )
         if r_hats and max(r_hats) > R_HAT_MAX:
             worst = max(params, key=lambda n: params[n]["r_hat"])
             (failures if max(r_hats) > R_HAT_FAIL else warnings).append(
-                f"r_hat of {worst} is {params[worst]['r_hat']:.3f} > {R_HAT_MAX}: "
-                "chains disagree; run more warmup and draws"
+                Finding(
+                    Kind.R_HAT,
+                    f"r_hat of {worst} is {params[worst]['r_hat']:.3f} > {R_HAT_MAX}: "
+                    "chains disagree; run more warmup and draws",
+                    parameter=worst,
+                )
             )
         if ess and min(ess) < ESS_MIN:
             worst = min(params, key=lambda n: params[n]["ess_bulk"])
             # below ESS_FAIL nothing is estimated; up to ESS_MIN the fit is usable but rough
             (failures if min(ess) < ESS_FAIL else warnings).append(
-                f"bulk ESS of {worst} is {params[worst]['ess_bulk']:.0f} < "
-                f"{ESS_MIN}: run more draws"
+                Finding(
+                    Kind.ESS,
+                    f"bulk ESS of {worst} is {params[worst]['ess_bulk']:.0f} < "
+                    f"{ESS_MIN}: run more draws",
+                    parameter=worst,
+                )
             )
         import arviz_stats
 
         bfmi = np.asarray(arviz_stats.bfmi(dt)["energy"].values).ravel()
         if bfmi.size and np.nanmin(bfmi) < BFMI_MIN:
             warnings.append(
-                f"E-BFMI {np.nanmin(bfmi):.2f} < {BFMI_MIN}: the sampler explores "
-                "the energy poorly; reparametrise or tighten priors"
+                Finding(
+                    Kind.BFMI,
+                    f"E-BFMI {np.nanmin(bfmi):.2f} < {BFMI_MIN}: the sampler explores "
+                    "the energy poorly; reparametrise or tighten priors",
+                )
             )
     else:
         warnings.append(
-            f"{method} is an approximation: intervals are Gaussian in the "
-            f"unconstrained space; confirm with {option('method', 'nuts')}"
+            Finding(
+                Kind.APPROXIMATION,
+                f"{method} is an approximation: intervals are Gaussian in the "
+                f"unconstrained space; confirm with {option('method', 'nuts')}",
+            )
         )
     found = sensitivity(dt) if sensitive else {}
     warnings += sensitivity_checks(found)
-    diagnostics = {
-        "ok": not failures,  # False: the fit failed a check (see warnings); fit exits 3
-        "failures": failures,
-        "divergences": divergences,
-        "max_r_hat": max(r_hats) if r_hats else float("nan"),
-        "min_ess_bulk": min(ess) if ess else float("nan"),
-        "max_mcse_over_sd": max(p["mcse_mean"] / p["sd"] for p in params.values() if p["sd"] > 0),
-        "warnings": failures + warnings,
-        "sensitivity": found,  # power-scaling sensitivity of each constant (see sensitivity)
-    }
+    diagnostics = Diagnostics(
+        failures=failures,  # any: the fit failed a check; fit exits 3
+        warnings=warnings,
+        divergences=divergences,
+        max_r_hat=max(r_hats) if r_hats else float("nan"),
+        min_ess_bulk=min(ess) if ess else float("nan"),
+        max_mcse_over_sd=max(p["mcse_mean"] / p["sd"] for p in params.values() if p["sd"] > 0),
+        sensitivity=found,  # power-scaling sensitivity of each constant (see sensitivity)
+    )
     if mcmc:
-        diagnostics["bfmi_min"] = float(np.nanmin(bfmi))
-        diagnostics["mean_leapfrog_steps"] = float(dt.sample_stats["n_steps"].mean())
+        diagnostics.bfmi_min = float(np.nanmin(bfmi))
+        diagnostics.mean_leapfrog_steps = float(dt.sample_stats["n_steps"].mean())
     return params, diagnostics
 
 
@@ -141,7 +167,7 @@ CONFLICT_Z = 3.0  # a posterior mean beyond 3 prior sds from the prior's centre 
 OBS_PER_PARAMETER = 3  # fewer observations than this per sampled parameter: unidentified
 
 
-def model_checks(parameters: dict, priors: dict, n_obs: int) -> list[str]:
+def model_checks(parameters: dict, priors: dict, n_obs: int) -> list[Finding]:
     """Warnings beyond the sampler: posteriors against a prior bound, prior-data conflict,
     more parameters than the observations can identify."""
     out = []
@@ -156,32 +182,47 @@ def model_checks(parameters: dict, priors: dict, n_obs: int) -> list[str]:
             ):
                 if abs(value - bound) < PILE_UP * span:
                     out.append(
-                        f"the posterior of {name} piles against its prior's {end} bound "
-                        f"{bound:g} (94% HDI {p['hdi_low']:.4g} to {p['hdi_high']:.4g}): the "
-                        "data pull beyond it; widen the prior if the physics allows, or "
-                        "check the model"
+                        Finding(
+                            Kind.PRIOR_BOUND,
+                            f"the posterior of {name} piles against its prior's {end} bound "
+                            f"{bound:g} (94% HDI {p['hdi_low']:.4g} to {p['hdi_high']:.4g}): "
+                            "the data pull beyond it; widen the prior if the physics allows, "
+                            "or check the model",
+                            parameter=name,
+                        )
                     )
         centre, scale = _prior_location(prior)
         if prior["dist"] == "lognormal" and p["mean"] > 0:
             z = abs(math.log(p["mean"]) - prior["loc"]) / prior["scale"]
             if z > CONFLICT_Z:
                 out.append(
-                    f"prior-data conflict for {name}: its posterior mean {p['mean']:.4g} lies "
-                    f"{z:.1f} prior sds (in log) from the prior's median "
-                    f"{math.exp(prior['loc']):.4g}; check the prior or the data"
+                    Finding(
+                        Kind.PRIOR_DATA_CONFLICT,
+                        f"prior-data conflict for {name}: its posterior mean {p['mean']:.4g} "
+                        f"lies {z:.1f} prior sds (in log) from the prior's median "
+                        f"{math.exp(prior['loc']):.4g}; check the prior or the data",
+                        parameter=name,
+                    )
                 )
         elif scale and abs(p["mean"] - centre) > CONFLICT_Z * scale:
             out.append(
-                f"prior-data conflict for {name}: its posterior mean {p['mean']:.4g} lies "
-                f"{abs(p['mean'] - centre) / scale:.1f} prior sds from the prior's centre "
-                f"{centre:.4g}; check the prior (its reason: {prior.get('reason', '')}) "
-                "or the data"
+                Finding(
+                    Kind.PRIOR_DATA_CONFLICT,
+                    f"prior-data conflict for {name}: its posterior mean {p['mean']:.4g} lies "
+                    f"{abs(p['mean'] - centre) / scale:.1f} prior sds from the prior's centre "
+                    f"{centre:.4g}; check the prior (its reason: {prior.get('reason', '')}) "
+                    "or the data",
+                    parameter=name,
+                )
             )
     if n_obs < OBS_PER_PARAMETER * len(sampled):
         out.append(
-            f"{len(sampled)} parameters from {n_obs} observations: the data cannot identify "
-            "them all and the posterior largely repeats the priors; measure more, fix some "
-            'constants (dist = "fixed"), or fit fewer observables'
+            Finding(
+                Kind.UNIDENTIFIED,
+                f"{len(sampled)} parameters from {n_obs} observations: the data cannot "
+                "identify them all and the posterior largely repeats the priors; measure "
+                'more, fix some constants (dist = "fixed"), or fit fewer observables',
+            )
         )
     return out
 
@@ -236,7 +277,7 @@ def _spearman_p(x, res) -> tuple[float, float]:
     return rho, math.erfc(abs(rho) * math.sqrt((res.size - 1) / 2))
 
 
-def misfit_checks(dt, blocks) -> list[str]:
+def misfit_checks(dt, blocks) -> list[Finding]:
     """Warnings naming the values a law cannot explain, and where a diameter's (or
     depth's, residue's) residuals trend with an input.
 
@@ -284,10 +325,16 @@ def misfit_checks(dt, blocks) -> list[str]:
                     campaigns.get(str(const["impact_campaign"].values[rows[i]]), "")
                 )
             out.append(
-                f"misfit: {where}, row {int(file_rows[i])}: {b} {_mm(np.exp(y[i]))} where "
-                f"the {dt.attrs.get('model', 'fitted')} law expects {_mm(np.exp(pp[:, i].mean()))} "
-                f"(94%: {_mm(np.exp(lo[k]))} to {_mm(np.exp(hi[k]))}), {abs(res[i]):.1f} sd "
-                f"away: a typo, or an impact unlike the others? {advice}"
+                Finding(
+                    Kind.WILD_VALUE,
+                    f"misfit: {where}, row {int(file_rows[i])}: {b} {_mm(np.exp(y[i]))} where "
+                    f"the {dt.attrs.get('model', 'fitted')} law expects "
+                    f"{_mm(np.exp(pp[:, i].mean()))} (94%: {_mm(np.exp(lo[k]))} to "
+                    f"{_mm(np.exp(hi[k]))}), {abs(res[i]):.1f} sd away: a typo, or an impact "
+                    f"unlike the others? {advice}",
+                    observable=b,
+                    row=int(file_rows[i]),
+                )
             )
         calm = np.setdiff1d(np.arange(y.size), wild)
         for name in INPUTS:
@@ -299,25 +346,37 @@ def misfit_checks(dt, blocks) -> list[str]:
                 continue
             if wild.size and calm.size >= 10 and _spearman_p(x[calm], res[calm])[1] >= TREND_P:
                 out.append(
-                    f"misfit: the residuals of {b} trend with {MEANINGS[name]} (Spearman "
-                    f"{rho:+.2f}, p = {p:.1g}) only through {', '.join(named)} (above): "
-                    "without them there is no trend; look at those rows before the law"
+                    Finding(
+                        Kind.TREND_THROUGH_WILD,
+                        f"misfit: the residuals of {b} trend with {MEANINGS[name]} (Spearman "
+                        f"{rho:+.2f}, p = {p:.1g}) only through {', '.join(named)} (above): "
+                        "without them there is no trend; look at those rows before the law",
+                        observable=b,
+                    )
                 )
                 continue
             if wild.size and not robust:  # wild values drag the constants: the others trend
                 out.append(
-                    f"misfit: the residuals of {b} trend with {MEANINGS[name]} (Spearman "
-                    f"{rho:+.2f}, p = {p:.1g}), and {', '.join(named)} (above), which the law "
-                    "cannot explain, can drag the constants enough to make the others trend: "
-                    f"correct {'it' if wild.size == 1 else 'them'} or fit with "
-                    f"{option('likelihood', 'student')} first, then compare the law with its "
-                    "rivals"
+                    Finding(
+                        Kind.TREND_DRAGGED,
+                        f"misfit: the residuals of {b} trend with {MEANINGS[name]} (Spearman "
+                        f"{rho:+.2f}, p = {p:.1g}), and {', '.join(named)} (above), which the "
+                        "law cannot explain, can drag the constants enough to make the others "
+                        f"trend: correct {'it' if wild.size == 1 else 'them'} or fit with "
+                        f"{option('likelihood', 'student')} first, then compare the law with "
+                        "its rivals",
+                        observable=b,
+                    )
                 )
                 continue
             out.append(
-                f"misfit: the residuals of {b} trend with {MEANINGS[name]} (Spearman "
-                f"{rho:+.2f}, p = {p:.1g}): the law misses how {b} depends on {name}; "
-                "compare it with its rivals (crater-infer compare)"
+                Finding(
+                    Kind.TREND,
+                    f"misfit: the residuals of {b} trend with {MEANINGS[name]} (Spearman "
+                    f"{rho:+.2f}, p = {p:.1g}): the law misses how {b} depends on {name}; "
+                    "compare it with its rivals (crater-infer compare)",
+                    observable=b,
+                )
             )
     return out
 
@@ -392,6 +451,11 @@ def sensitivity(dt) -> dict:
     return out
 
 
+_KINDS = {
+    "prior-data conflict": Kind.SENSITIVE_TO_BOTH,
+    "prior dominates": Kind.PRIOR_DOMINATES,
+    "weak data": Kind.WEAK_DATA,
+}
 _SAYS = {
     "prior-data conflict": "its posterior moves with its prior and with the data (the prior "
     "and the data may disagree, or the data pin it down only in part)",
@@ -400,15 +464,20 @@ _SAYS = {
 }
 
 
-def sensitivity_checks(found: dict) -> list[str]:
+def sensitivity_checks(found: dict) -> list[Finding]:
     """A warning naming each constant whose posterior the prior moves, or the data do not."""
     out = []
     for name, s in found.items():
         if s["diagnosis"] == "ok":
             continue
         out.append(
-            f"prior sensitivity of {name}: {_SAYS[s['diagnosis']]} (power-scaling sensitivity "
-            f"to the prior {s['prior']:.3f}, to the likelihood {s['likelihood']:.3f}; threshold "
-            f"{SENSITIVITY}): measure what informs it, or state its prior in campaign.toml"
+            Finding(
+                _KINDS[s["diagnosis"]],
+                f"prior sensitivity of {name}: {_SAYS[s['diagnosis']]} (power-scaling "
+                f"sensitivity to the prior {s['prior']:.3f}, to the likelihood "
+                f"{s['likelihood']:.3f}; threshold {SENSITIVITY}): measure what informs it, "
+                "or state its prior in campaign.toml",
+                parameter=name,
+            )
         )
     return out

@@ -20,6 +20,7 @@ from ..errors import InputError
 from .compiles import compiles
 from .datatree import build_datatree, fit_attrs, predictive_draws
 from .diagnostics import add_log_prior, diagnose, misfit_checks, model_checks, summarise
+from .findings import Finding, Kind
 from .mode import Derivatives, posterior_mode
 from .problem import build_problem
 from .result import FitResult
@@ -30,7 +31,7 @@ MCSE = DEFAULTS.mcse  # the defaults of every option are crater_infer.base.optio
 WARMUP = DEFAULTS.warmup
 
 
-def what_student_changes(problem, parameters, misfits, seed) -> str:
+def what_student_changes(problem, parameters, misfits, seed) -> Finding:
     """What the Student-t likelihood would make of the constants where a fit names values
     its law cannot explain: a Laplace fit of it (seconds), the law's constants and the
     scatter of each observable with such a value, before and after."""
@@ -48,20 +49,21 @@ def what_student_changes(problem, parameters, misfits, seed) -> str:
         sensitivity=False,
         pointwise=False,
     ).parameters
-    wild = {b for b in problem.spec.blocks for w in misfits if f": {b} " in w and " sd away" in w}
+    wild = {f.observable for f in misfits if f.kind is Kind.WILD_VALUE}
     names = [*ph.get_law(problem.spec.law).param_names, *(f"sigma_{b}" for b in sorted(wild))]
     moved = ", ".join(
         f"{n} {parameters[n]['mean']:.4g} -> {robust[n]['mean']:.4g}"
         for n in names
         if n in parameters and n in robust
     )
-    return (
+    return Finding(
+        Kind.ROBUST_ALTERNATIVE,
         f"what {option('likelihood', 'student')} changes here (a Laplace fit of it): {moved}; "
-        "refit with it to keep it, or correct the rows named above"
+        "refit with it to keep it, or correct the rows named above",
     )
 
 
-def unused_errors(problem) -> list[str]:
+def unused_errors(problem) -> list[Finding]:
     """A warning where the campaign gives drop-size or height errors the fit does not use
     (without errors in variables, D and h are taken as exact)."""
     if problem.spec.eiv:
@@ -76,9 +78,12 @@ def unused_errors(problem) -> list[str]:
         return []
     what = " and ".join(f"{k} on {n} rows" for k, n in given.items())
     return [
-        f"the campaign gives {what}, unused: without errors in variables the drop sizes and "
-        f"heights are taken as exact; fit with {flag('eiv')} to carry their uncertainty into "
-        "the constants"
+        Finding(
+            Kind.UNUSED_ERRORS,
+            f"the campaign gives {what}, unused: without errors in variables the drop sizes "
+            f"and heights are taken as exact; fit with {flag('eiv')} to carry their "
+            "uncertainty into the constants",
+        )
     ]
 
 
@@ -237,14 +242,15 @@ def fit(  # noqa: PLR0915 (a listed exception)
     if group_constants:  # the pooled prefactor of each liquid and bed, e.g. C_grain[glass-90um]
         parameters.update(summarise(dt, group_constants))
     n_obs = sum(problem.counts[b] for b in problem.obs)
-    diagnostics["warnings"] += model_checks(parameters, problem.priors, n_obs)
+    diagnostics.add(model_checks(parameters, problem.priors, n_obs))
     if pointwise:
         misfits = misfit_checks(dt, problem.spec.blocks)
-        diagnostics["warnings"] += misfits
-        if likelihood == "lognormal" and any(" sd away" in w for w in misfits):
-            diagnostics["warnings"].append(what_student_changes(problem, parameters, misfits, seed))
-    diagnostics["warnings"] += json.loads(problem.ds.attrs.get("warnings", "[]"))
-    diagnostics["warnings"] += unused_errors(problem)
+        diagnostics.add(misfits)
+        if likelihood == "lognormal" and any(f.kind is Kind.WILD_VALUE for f in misfits):
+            diagnostics.add([what_student_changes(problem, parameters, misfits, seed)])
+    said = json.loads(problem.ds.attrs.get("warnings", "[]"))  # when the campaign was read
+    diagnostics.add(Finding(Kind.CAMPAIGN, text) for text in said)
+    diagnostics.add(unused_errors(problem))
     runtime = {
         # setup + mode + sampling + postprocess = total; compile is the CPU time XLA spent
         # compiling, summed over the threads that compile side by side (so it can exceed

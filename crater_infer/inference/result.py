@@ -14,6 +14,7 @@ from ..errors import InputError
 from ..models import ModelSpec
 from .datatree import observations_fingerprint
 from .diagnostics import diagnose
+from .findings import Diagnostics
 from .fit_file import check_attrs, check_draws
 from .mode import Mode, posterior_mode
 from .problem import Problem, build_problem
@@ -30,7 +31,7 @@ class FitResult:
     method: str
     seed: int
     parameters: dict
-    diagnostics: dict
+    diagnostics: Diagnostics
     runtime: dict
     priors: dict
     extra: dict = field(default_factory=dict)
@@ -111,7 +112,7 @@ class FitResult:
                 if k in self.datatree.attrs
             },
             "parameters": self.parameters,
-            "diagnostics": self.diagnostics,
+            "diagnostics": self.diagnostics.to_dict(),
             "runtime_s": self.runtime,
             **self.extra,
         }
@@ -172,10 +173,10 @@ class FitResult:
             )
         d = self.diagnostics
         lines.append(
-            f"divergences {d['divergences']}, max r_hat {_num(d['max_r_hat'], '.3f')}, "
-            f"min ess_bulk {_num(d['min_ess_bulk'], '.0f')}"
+            f"divergences {d.divergences}, max r_hat {_num(d.max_r_hat, '.3f')}, "
+            f"min ess_bulk {_num(d.min_ess_bulk, '.0f')}"
         )
-        lines += [f"WARNING: {w}" for w in d["warnings"]] or ["diagnostics: all clear"]
+        lines += [f"WARNING: {w}" for w in d.findings] or ["diagnostics: all clear"]
         return "\n".join(lines)
 
 

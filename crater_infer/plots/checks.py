@@ -302,7 +302,7 @@ def sensitivity(fit, var_names=None):
     dt = fit.datatree
     if "log_prior" not in dt.children:
         raise ValueError("this fit has no log prior (fitted before version 0.2): refit it")
-    found = fit.diagnostics.get("sensitivity", {})
+    found = fit.diagnostics.sensitivity
     if var_names is None:
         flagged = [n for n, s in found.items() if s["diagnosis"] != "ok"]
         usual = [*ph.get_law(fit.spec.law).param_names, "A", "phi_c"]

@@ -279,7 +279,7 @@ def _one(setting: Setting, i: int, truth: dict) -> dict:
     pick = np.linspace(0, flat[names[0]].size - 1, RANK_DRAWS).astype(int)
     out.update(
         ok=True,
-        fit_ok=bool(f.diagnostics.get("ok", True)),
+        fit_ok=f.diagnostics.ok,
         rank=[int(np.sum(flat[k][pick] < truth[k])) for k in names],
         mean=[float(flat[k].mean()) for k in names],
         sd=[float(flat[k].std()) for k in names],

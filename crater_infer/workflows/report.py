@@ -29,6 +29,7 @@ from ..comparison import compare
 from ..errors import InputError
 from ..inference import fit as fit_model
 from ..inference.diagnostics import SENSITIVITY
+from ..inference.findings import texts
 from . import html_pages as pages
 
 DEFAULT_MODELS = ph.laws.REPORTED
@@ -570,9 +571,9 @@ def _models_section(fits) -> str:
             for p, v in f.parameters.items()
         ]
         d = f.diagnostics
-        said = d.get("warnings", [])
-        if not d["ok"]:
-            status = "failed: " + "; ".join(d.get("failures", []))
+        said = texts(d.findings)
+        if not d.ok:
+            status = "failed: " + "; ".join(texts(d.failures))
         elif said:  # never "all clear" above a warning
             status = f"the sampler's checks passed; {len(said)} warning(s) below"
         else:
@@ -582,7 +583,7 @@ def _models_section(fits) -> str:
             ("parameter", "prior", "why"),
             [(k, _prior_text(v), v.get("reason", "")) for k, v in f.priors.items()],
         )
-        found = d.get("sensitivity") or {}
+        found = d.sensitivity
         sens = pages.table(
             ("parameter", "to the prior", "to the likelihood", "diagnosis"),
             [

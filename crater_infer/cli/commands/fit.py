@@ -74,4 +74,4 @@ def run(args) -> int:
         target_accept=args.target_accept,
     )
     status = save_and_show(result, args, FitResult.save)
-    return status if result.diagnostics["ok"] else FAILED_CHECKS
+    return status if result.diagnostics.ok else FAILED_CHECKS

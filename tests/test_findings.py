@@ -1,0 +1,43 @@
+"""A fit's findings are records read by kind; they read as the JSON the commands write."""
+
+import json
+
+from crater_infer.base.atomic import jsonable
+from crater_infer.inference.findings import (
+    DISAGREEMENTS,
+    PRIOR_CHECKS,
+    Diagnostics,
+    Finding,
+    Kind,
+)
+
+
+def test_diagnostics_read_as_the_json_object_of_fit_with_its_keys_in_order():
+    slow = Finding(Kind.R_HAT, "r_hat of C is 1.100 > 1.01: ...", parameter="C")
+    few = Finding(Kind.ESS, "bulk ESS of beta is 300 < 400: run more draws", parameter="beta")
+    d = Diagnostics(failures=[slow], warnings=[few], divergences=2, max_r_hat=1.1)
+    assert not d.ok and d.findings == [slow, few]
+    assert list(d) == [
+        "ok",
+        "failures",
+        "divergences",
+        "max_r_hat",
+        "min_ess_bulk",
+        "max_mcse_over_sd",
+        "warnings",
+        "sensitivity",
+    ]  # bfmi_min and mean_leapfrog_steps only where MCMC gave them
+    assert d["warnings"] == [slow.text, few.text] and d["failures"] == [slow.text]
+    written = json.loads(json.dumps(jsonable(d)))
+    assert written["ok"] is False and written["min_ess_bulk"] is None  # strict JSON
+    d.mean_leapfrog_steps = 6.5
+    assert d["mean_leapfrog_steps"] == 6.5
+    d.failures.clear()
+    assert d.ok and d.of(Kind.ESS) == [few] and d.of({Kind.R_HAT, Kind.MODE}) == []
+
+
+def test_a_finding_writes_as_its_sentence_and_the_kinds_group_as_documented():
+    f = Finding(Kind.WILD_VALUE, "misfit: impacts.csv, row 7: Dc 112 mm", observable="Dc", row=7)
+    assert str(f) == f.text and jsonable([f]) == [f.text]
+    assert DISAGREEMENTS <= PRIOR_CHECKS and Kind.WEAK_DATA not in DISAGREEMENTS
+    assert len({k.value for k in Kind}) == len(Kind)  # no two kinds share a name
