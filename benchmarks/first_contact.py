@@ -214,21 +214,29 @@ def table(results) -> list[str]:
     return out
 
 
-def write_section(results, path=HERE / "RESULTS.md", readme=ROOT / "README.md"):
-    from benchmarks.sections import put_section
-
-    intro = (
+def intro(results) -> str:
+    return (
         f"`python -m benchmarks.first_contact`, commit {results['commit']}, "
         f"{results['cores']} cores: a fresh clone set up with `bash .ci/setup`, then each "
         "command with a HOME of its own that starts empty (no compiled programs, exports, "
         "matplotlib or pint caches), and again with it kept."
     )
+
+
+def readme_section(results) -> str:
+    """The README's first-contact table, from the results (between its markers)."""
+    return "\n".join([README_START, intro(results), "", *table(results), README_END])
+
+
+def write_section(results, path=HERE / "RESULTS.md", readme=ROOT / "README.md"):
+    from benchmarks.sections import put_section
+
     section = "\n".join(
         [
             START,
             "## First contact: a fresh clone, an empty HOME",
             "",
-            intro,
+            intro(results),
             "",
             *table(results),
             "",
@@ -238,12 +246,7 @@ def write_section(results, path=HERE / "RESULTS.md", readme=ROOT / "README.md"):
     )
     put_section(path, START, END, section)
     if readme.exists() and README_START in readme.read_text():
-        put_section(
-            readme,
-            README_START,
-            README_END,
-            "\n".join([README_START, intro, "", *table(results), README_END]),
-        )
+        put_section(readme, README_START, README_END, readme_section(results))
 
 
 if __name__ == "__main__":

@@ -41,7 +41,7 @@ _LAZY = {
     "load_fit": "crater_infer.inference.result",
     "FitResult": "crater_infer.inference.result",
     "compare": "crater_infer.comparison.compare",
-    "Comparison": "crater_infer.comparison.compare",
+    "Comparison": "crater_infer.comparison.records",
     "predict": "crater_infer.comparison.stacked",
     "Prediction": "crater_infer.inference.prediction",
     "write_report": "crater_infer.workflows.report",

@@ -276,3 +276,13 @@ def test_the_command_lines_method_names_are_the_samplers():
     from crater_infer.models.crater import LIKELIHOODS as MODELLED
 
     assert LIKELIHOODS == MODELLED
+
+
+def test_the_readmes_run_times_are_the_benchmarks_results():
+    import json
+
+    from benchmarks.first_contact import readme_section
+
+    results = json.loads((PACKAGE.parent / "benchmarks/results/first_contact.json").read_text())
+    readme = (PACKAGE.parent / "README.md").read_text()
+    assert readme_section(results) in readme, "regenerate with python -m benchmarks.first_contact"

@@ -99,7 +99,7 @@ def _block_slices(result: FitResult):
 
 
 def heldout(result, masks, seed):
-    """log p(y_i | y_-S) of the held-out observations (mask False), summed per block."""
+    """``log p(y_i | y_-S)`` of the held-out observations (mask False), summed per block."""
     samples = refit(result, masks, seed=seed)
     ll = pointwise_log_likelihood(result, samples)
     out = {}

@@ -413,7 +413,7 @@ def phase_diagram(fit):  # noqa: PLR0915 (a listed exception)
 def residue(fit):
     """Residue diameter D_g [mm] against E with the marble model's median and 94% band for
     each liquid, bed and drop size, one panel per liquid (the paper's Fig. 5); where the fit
-    learned E*, each curve is solid up to its median E* (marked |) and dotted above it,
+    learned E*, each curve is solid up to its median E* (marked ``|``) and dotted above it,
     where the residue is no longer a marble."""
     from ..inference.curves import law_curves
 
