@@ -21,11 +21,11 @@ cores); writes ``benchmarks/results/calibration.json`` and the section of ``RESU
 import json
 import os
 import re
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
+
+from benchmarks.harness import commit, timed
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -61,16 +61,8 @@ print(json.dumps(out))
 
 
 def _run(cmd, env):
-    t0 = time.perf_counter()
-    out = subprocess.run(cmd, capture_output=True, text=True, env=env, cwd=ROOT, check=False)
-    if out.returncode not in (0, 3):
-        raise RuntimeError(out.stderr[-3000:])
-    return time.perf_counter() - t0, out.stdout
-
-
-def _commit():
-    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True)
-    return out.stdout.decode().strip() or "unknown"
+    run = timed(cmd, env=env)
+    return run.wall_s, run.stdout
 
 
 def detection_only():
@@ -81,7 +73,7 @@ def detection_only():
         env = {**os.environ, "CRATER_INFER_JAX_CACHE": str(Path(tmp) / "cache")}
         wall, out = _run([sys.executable, "-c", DETECT], env)
     res["detection"], res["detection_wall_s"] = json.loads(out), wall
-    res["detection_commit"] = _commit()
+    res["detection_commit"] = commit()
     path.write_text(json.dumps(res, indent=2) + "\n")
     write_section(res)
 
@@ -89,7 +81,7 @@ def detection_only():
 def main():
     from crater_infer.campaign import simulate_campaign
 
-    res = {"benchmark": "calibration", "commit": _commit(), "machine": "2 cores, CPU, float64"}
+    res = {"benchmark": "calibration", "commit": commit(), "machine": "2 cores, CPU, float64"}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         paths = [

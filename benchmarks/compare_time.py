@@ -7,26 +7,13 @@ benchmarks/results/compare_time.json, each stamped with the commit it measured.
 """
 
 import json
-import subprocess
 import sys
-import time
 from pathlib import Path
+
+from benchmarks.harness import cli, commit, timed
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-
-
-def _commit():
-    try:
-        return subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"],
-            capture_output=True,
-            text=True,
-            cwd=ROOT,
-            check=True,
-        ).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
 
 
 def main(campaigns=("zhao2015-design", "quarter-demo", "spreading-demo")):
@@ -34,28 +21,13 @@ def main(campaigns=("zhao2015-design", "quarter-demo", "spreading-demo")):
     old = json.loads(path.read_text())["rows"] if path.exists() else []
     rows = [r for r in old if r["campaign"] not in campaigns]
     for name in campaigns:
-        t0 = time.perf_counter()
-        out = subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "crater_infer.cli",
-                "compare",
-                str(ROOT / "data" / name),
-                "--json",
-                "--no-progress",
-            ],
-            capture_output=True,
-            text=True,
-            check=True,
-        ).stdout
-        wall = time.perf_counter() - t0
-        got = json.loads(out)
+        run = timed(cli("compare", ROOT / "data" / name, "--json", "--no-progress"), accept=(0,))
+        got = run.json()
         rows.append(
             {
                 "campaign": name,
-                "commit": _commit(),
-                "wall_s": wall,
+                "commit": commit(),
+                "wall_s": run.wall_s,
                 "best": got["best"],
                 "verdict": got["verdict"],
                 "models": [
@@ -77,7 +49,7 @@ def main(campaigns=("zhao2015-design", "quarter-demo", "spreading-demo")):
                 ],
             }
         )
-        print(f"{name}: {wall:.0f} s, best {got['best']}")
+        print(f"{name}: {run.wall_s:.0f} s, best {got['best']}")
     path.write_text(
         json.dumps(
             {"benchmark": "compare_time", "machine": "2 cores, CPU, float64", "rows": rows},

@@ -68,7 +68,7 @@ def run_one(level, blocks=""):
 
 
 def main(out=HERE / "results" / "compile_options.json"):
-    from benchmarks.overhead import _commit
+    from benchmarks.harness import commit as _commit
 
     results = {"commit": _commit(), "cases": {}}
     for label, blocks in (("every observable", ""), ("D_c only", "Dc")):

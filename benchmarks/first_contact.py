@@ -16,8 +16,9 @@ import os
 import shutil
 import subprocess
 import tempfile
-import time
 from pathlib import Path
+
+from benchmarks.harness import commit, timed
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -40,14 +41,8 @@ UNITS = {"compiled programs a cold fit leaves in the cache": ""}  # every other 
 
 
 def _timed(cmd, cwd, home):
-    env = {k: v for k, v in os.environ.items() if not k.startswith(("CRATER_INFER", "XDG_"))}
-    env.update(HOME=str(home), MPLCONFIGDIR=str(home / ".config" / "matplotlib"))
-    t = time.perf_counter()
-    run = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True)
-    wall = time.perf_counter() - t
-    if run.returncode not in (0, 3):
-        raise RuntimeError(f"{cmd} failed ({run.returncode}): {run.stderr[-2000:]}")
-    return wall, run.stdout
+    run = timed(cmd, home=home, cwd=cwd)
+    return run.wall_s, run.stdout
 
 
 def _entries(home) -> int:
@@ -57,9 +52,9 @@ def _entries(home) -> int:
 
 
 def main(out=HERE / "results" / "first_contact.json", keep=None, suite=False):
-    from benchmarks.overhead import _commit, _dc_only
+    from benchmarks.overhead import _dc_only
 
-    results = {"commit": _commit(), "cores": os.cpu_count(), "rows": {}}
+    results = {"commit": commit(), "cores": os.cpu_count(), "rows": {}}
     rows = results["rows"]
 
     def record(name, value):

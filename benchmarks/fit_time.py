@@ -10,11 +10,9 @@ its posterior sd: what more time buys. Run:
 """
 
 import json
-import os
-import subprocess
-import sys
-import tempfile
 from pathlib import Path
+
+from benchmarks.harness import cli, fresh_cache, timed
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -28,28 +26,23 @@ CASES = [
 
 
 def run(method, chains, draws, warmup, cache):
-    cmd = [
-        sys.executable,
-        "-m",
-        "crater_infer.cli",
+    cmd = cli(
         "fit",
-        str(ROOT / "data" / "zhao2015-design"),
+        ROOT / "data" / "zhao2015-design",
         "--model",
         "sh",
         "--method",
         method,
         "--chains",
-        str(chains),
+        chains,
         "--draws",
-        str(draws),
+        draws,
         "--warmup",
-        str(warmup),
+        warmup,
         "--json",
         "--no-progress",
-    ]
-    env = {**os.environ, "CRATER_INFER_JAX_CACHE": cache}
-    out = subprocess.run(cmd, capture_output=True, text=True, env=env, check=True).stdout
-    got = json.loads(out)
+    )
+    got = timed(cmd, cache=cache, accept=(0,)).json()
     return {
         "method": method,
         "chains": chains,
@@ -66,7 +59,7 @@ def run(method, chains, draws, warmup, cache):
 def main():
     rows = []
     for method, chains, draws, warmup in CASES:
-        with tempfile.TemporaryDirectory() as cache:
+        with fresh_cache() as cache:
             cold = run(method, chains, draws, warmup, cache)
             warm = run(method, chains, draws, warmup, cache)
         rows.append({"cold": cold, "warm": warm})

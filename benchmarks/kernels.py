@@ -86,7 +86,7 @@ def run_one(kernel, campaign, blocks=""):
 
 
 def main(out=HERE / "results" / "kernels.json"):
-    from benchmarks.overhead import _commit
+    from benchmarks.harness import commit as _commit
 
     results = {"commit": _commit(), "campaigns": {}}
     cases = dict(CAMPAIGNS)

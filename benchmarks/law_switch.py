@@ -127,7 +127,7 @@ REPEATS = 2
 
 
 def main(out=HERE / "results" / "law_switch.json"):
-    from benchmarks.overhead import _commit
+    from benchmarks.harness import commit as _commit
 
     results = {"commit": _commit(), "laws": list(LAWS), "runs": []}
     for _ in range(REPEATS):

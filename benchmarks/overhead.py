@@ -17,12 +17,11 @@ Run from the repository root:
 """
 
 import json
-import os
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
+
+from benchmarks.harness import cli, commit, timed
 
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
@@ -48,35 +47,13 @@ print(json.dumps({"first_s": t1 - t0, "second_s": t2 - t1, "second_compiles": co
 """
 
 
-def _commit():
-    try:
-        return subprocess.run(
-            ["git", "rev-parse", "--short", "HEAD"], cwd=ROOT, capture_output=True, text=True
-        ).stdout.strip()
-    except OSError:
-        return "unknown"
-
-
-def _timed(cmd, env):
-    t0 = time.perf_counter()
-    out = subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
-    wall = time.perf_counter() - t0
-    if out.returncode not in (0, 3):
-        raise RuntimeError(out.stderr)
-    return wall, out.stdout
-
-
-def _cli(*args):
-    return [sys.executable, "-m", "crater_infer.cli", *map(str, args)]
-
-
 def _fit(campaign, cache, *extra):
-    env = {**os.environ, "CRATER_INFER_JAX_CACHE": cache}
-    cmd = _cli("fit", campaign, "--model", "sh", "--json", "--no-progress", *extra)
-    wall, out = _timed(cmd, env)
-    got = json.loads(out)
+    run = timed(
+        cli("fit", campaign, "--model", "sh", "--json", "--no-progress", *extra), cache=cache
+    )
+    got = run.json()
     return {
-        "wall_s": wall,
+        "wall_s": run.wall_s,
         "runtime_s": got["runtime_s"],
         "max_r_hat": got["diagnostics"]["max_r_hat"],
         "min_ess_bulk": got["diagnostics"]["min_ess_bulk"],
@@ -104,7 +81,7 @@ def _dc_only(folder: Path, n=225) -> Path:
 
 
 def main(path=None):
-    results = {"benchmark": "overhead", "commit": _commit(), "machine": "2 cores, CPU, float64"}
+    results = {"benchmark": "overhead", "commit": commit(), "machine": "2 cores, CPU, float64"}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         cache = str(tmp / "cache")
@@ -119,14 +96,9 @@ def main(path=None):
         )
 
         other = tmp / "other"
-        subprocess.run(
-            _cli("simulate", "--design", "zhao2015", "--seed", "11", "--out", other),
-            check=True,
-            capture_output=True,
-        )
-        env = {**os.environ, "CRATER_INFER_JAX_CACHE": "off"}
-        _, out = _timed([sys.executable, "-c", SECOND_FIT, str(CAMPAIGN), str(other)], env)
-        results["second_fit_same_process"] = json.loads(out.strip().splitlines()[-1])
+        timed(cli("simulate", "--design", "zhao2015", "--seed", "11", "--out", other))
+        second = timed([sys.executable, "-c", SECOND_FIT, CAMPAIGN, other], cache="off")
+        results["second_fit_same_process"] = second.json()
         print(
             "second fit in the same process:",
             round(results["second_fit_same_process"]["second_s"], 2),
@@ -139,7 +111,7 @@ def main(path=None):
         results["dc_only_225_cold"] = _fit(dc, str(tmp / "cache-dc"))
         print("Dc-only 225 impacts, cold:", round(results["dc_only_225_cold"]["wall_s"], 1), "s")
 
-        predict = _cli(
+        predict = cli(
             "predict",
             "--liquid",
             "water",
@@ -151,9 +123,8 @@ def main(path=None):
             "6e-5J",
             "--json",
         )
-        penv = {**os.environ, "CRATER_INFER_JAX_CACHE": str(tmp / "cache-p")}
-        results["predict_cold_s"] = _timed(predict, penv)[0]
-        results["predict_warm_s"] = _timed(predict, penv)[0]
+        results["predict_cold_s"] = timed(predict, cache=tmp / "cache-p").wall_s
+        results["predict_warm_s"] = timed(predict, cache=tmp / "cache-p").wall_s
         print(
             "predict --json: cold",
             round(results["predict_cold_s"], 2),
