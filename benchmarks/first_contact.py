@@ -124,69 +124,9 @@ def main(out=HERE / "results" / "first_contact.json", keep=None, suite=False):
     return results
 
 
-WHY = """What was built, what remains and what would move it (zhao2015-design, sh, every
-observable, 2 cores; this machine's speed moves by a factor of about 1.4 within hours,
-so each figure names where it was measured):
-
-- A cold fit compiles three programs, each measured compiling alone at 7771c4b (LLVM's
-  optimisation level 1, the package's: `benchmarks.compile_options`, 5-10% less
-  compiling than level 2 at the same draws and warm speed; level 0 compiles a third less
-  but samples 6 times slower): NUTS's steps 6.6-6.9 s (8.7-8.9 CPU-s), the forward
-  program 1.6-1.7 s (2.7-3.0 CPU-s), NUTS's initialisation 0.7 s (1.1 CPU-s: given the
-  starting potential and gradient, it holds no gradient). There is no mode program:
-  Newton runs in NumPy on central differences of the forward program's log posterior;
-  constraining, Laplace and starting draws are NumPy; bridge sampling and PSIS-LOO's
-  refits use the same forward and steps programs. NUTS kernels measured on the same
-  potential (`benchmarks.kernels`: NumPyro's pure pieces, BlackJAX) compile within 10% of
-  the package's.
-- Where a cold fit goes (13.3-21 s by the hour): imports about 2.5 s; tracing and
-  exporting NUTS's steps about 1.5 s; their compile (above, the critical path, the forward
-  program compiling beside it); sampling 1.5-2 s; the DataTree, diagnostics and NetCDF
-  about 1.5 s. 15 s in every hour needs a smaller steps program: its potential (the E*
-  solve inside every leapfrog step) is most of it.
-- One steps program over the compared laws (`benchmarks.law_switch`, the law an index,
-  `lax.switch`) compiles in 0.71 times the three per-law programs' time but samples
-  1.17-1.32 times slower a draw: the package keeps one program per law.
-- A warm `report --demo` (53 s at db947be, a slow hour): its three fits 12.5 s (NUTS
-  sampling 2.2-2.6 ms an iteration of the four chains, 1,200 iterations at most, the E*
-  solve in every leapfrog step), the comparison 6.9 s (PSIS-LOO refits, bridge sampling),
-  the 16 figures 30 s (matplotlib: drawing 12.5 s and writing the PNGs 17.4 s; the three
-  15-panel figures 3.1-3.8 s each to write, their constrained layout and log-axis ticks
-  most of it), imports and the page the rest. The fits and the comparison alone take
-  19.4 s of the 20 s target: meeting it needs fewer draws or faster NUTS steps, and the
-  figures off the critical path.
-- The posterior summary is ArviZ's array statistics on one stacked (element, chain, draw)
-  array (the same numbers to the bit): 40 ms against 120-250 ms a fit through xarray.
-- The test suite runs on every core (pytest-xdist, idle workers stealing tests, the
-  session's compiled-program cache shared with the processes the tests start: the
-  benchmark's smoke run's too, `--cache`); the store-states test takes its two racing
-  processes as the reference (one cold process fewer).
-- `calibrate --n 200`: each simulation's true sizes and E* from one compiled program; its
-  fits keep the draws alone, find their modes from the compiled gradient and take the
-  campaign's data already on the device; the first simulation runs in the main process
-  (its programs compiled once, with every core) while each worker imports what the
-  simulations need (`calibrate --n 20`: about 1 s less). Measured in-process at db947be:
-  0.62-0.65 s a simulation (NUTS 0.40 s, the mode 0.08 s, set-up, DataTree and
-  diagnostics 0.1 s), the same in two processes side by side; in the two Dask workers
-  0.55-0.94 s by the hour (Dask's worker profiler, GIL monitor and malloc trimming turned
-  off measured no difference). What would move it: fewer draws a simulation (the ranks
-  need 99), which changes what the calibration tests.
-- The set-up: fetching uv with the interpreter's pip, uv's install without bytecode, then
-  the bytecode of the 2,118 modules the commands import (`.ci/imported-modules.txt`,
-  written by `.ci/list-imports`) and of the package itself, on both cores.
-- `validate` imports neither JAX, pandas, xarray nor pint: the physics layer imports JAX
-  on first use, a campaign is read and checked into NumPy columns before it becomes a
-  Dataset, and the units campaigns commonly use come from a memo of pint's answers
-  (`campaign/unit_table.py`, every entry held to pint's by a test; any other unit is
-  pint's to read): pint's import and registry (about 0.5 s) are spared every command that
-  reads such a campaign.
-- A second process of the zhao2015-design fit (5.0-5.3 s in-process at 7771c4b): the
-  campaign and its problem 0.35 s, the mode 1.5 s (most of it waiting for the stored
-  programs to load: JAX's cache gives the steps program in 0.35-0.42 s), NUTS 1.5 s, the
-  DataTree 0.35 s, diagnostics and checks 1.4 s (power-scaling sensitivity 0.34 s);
-  besides, imports about 2.5 s (SciPy's statistics 2 s, imported at module level by
-  NumPyro's `diagnostics` and arviz-stats' `loo`). Imports and NUTS alone exceed the 3 s
-  target: it needs SciPy out of those imports (upstream) and NUTS in about 1 s."""
+WHY = (HERE / "notes" / "first_contact.md").read_text().rstrip()
+"""Where the time goes and what was tried, each figure dated by its commit (a note kept beside
+the results, written by whoever measured it, not generated)."""
 
 
 def table(results) -> list[str]:

@@ -2,6 +2,7 @@
 
 import json
 import math
+import tomllib
 from pathlib import Path
 
 TARGET_ERROR = 0.05
@@ -67,243 +68,140 @@ def conjugate_rows(result):
     return rows
 
 
-def targets(result):  # noqa: PLR0915 (a listed exception)
-    """(what, now, target, met) for each target of the speed work."""
-    out = []
-    oh = result.get("overhead") or {}
+TARGETS = tomllib.loads((Path(__file__).parent / "targets.toml").read_text())["target"]
+"""The targets, as data (``benchmarks/targets.toml``)."""
 
-    def add(what, value, target, limit, unit="s"):
-        met = None if value is None else value <= limit
-        out.append((what, _fmt(value, unit), target, met))
 
-    add(
-        "`fit data/zhao2015-design --model sh`, fresh process, empty caches",
-        oh.get("fit_cold", {}).get("wall_s"),
-        "≤ 15 s",
-        15,
-    )
-    add("the same, second process", oh.get("fit_warm", {}).get("wall_s"), "≤ 5 s", 5)
-    add(
-        "a second fit in one process, another campaign of the same design",
-        oh.get("second_fit_same_process", {}).get("second_s"),
-        "≤ 1 s",
-        1,
-    )
-    add(
-        "D_c-only fit of 225 impacts, cold",
-        oh.get("dc_only_225_cold", {}).get("wall_s"),
-        "≤ 5 s",
-        5,
-    )
-    add(
-        "`compare data/quarter-demo --models sh,quarter,spreading`, cold",
-        oh.get("compare_quarter_demo_cold_s"),
-        "≤ 60 s",
-        60,
-    )
-    add("`predict --json` (second call)", oh.get("predict_warm_s"), "≤ 1 s", 1)
+def _lookup(result, path):
+    """The value at a dotted ``path`` of the results, or None where it was not measured."""
+    value = result
+    for key in path.split("."):
+        value = value.get(key) if isinstance(value, dict) else None
+    return value
 
+
+def _against_peer(result, t):
+    """crater_infer's least warm time to the error target against a peer's (the peer's
+    quickest warm run where it never got within it): (shown, met)."""
     rows = [r for r in conjugate_rows(result) if r["law"] == "sh"]
     best = {}
     for r in rows:
-        t = time_to_target([r], warm=True)
-        if t is not None and (r["source"] not in best or t < best[r["source"]][0]):
-            best[r["source"]] = (t, r["method"])
-    ours = best.get("crater_infer")
+        got = time_to_target([r], warm=True)
+        if got is not None and (r["source"] not in best or got < best[r["source"]][0]):
+            best[r["source"]] = (got, r["method"])
+    ours, theirs, peer = best.get("crater_infer"), best.get(t["peer"]), t["peer"]
+    note = ""
+    if theirs is None:  # the peer never got within the target: its quickest warm run
+        runs = [r for r in rows if r["source"] == peer and r.get("warm") and "wall_s" in r]
+        if runs:
+            quick = min(runs, key=lambda r: r["wall_s"])
+            theirs = (quick["wall_s"], quick["method"])
+            note = (
+                f" ({peer} never got within {TARGET_ERROR} sd in this run: its errors"
+                f" were {min(_err(r) for r in runs):.2g} and above)"
+            )
+    if not (ours and theirs):
+        return "-", None
+    shown = (
+        f"{ours[0] / theirs[0]:.3g}× {peer} ({ours[1]}: {ours[0]:.3g} s; "
+        f"{theirs[1]}: {theirs[0]:.3g} s){note}"
+    )
     nuts = [r for r in rows if r["source"] == "crater_infer" and r["method"].startswith("nuts")]
     ours_nuts = time_to_target(nuts)
-    for peer, ratio in (("emcee", 3), ("pymc", 20)):
-        theirs = best.get(peer)
-        note = ""
-        if theirs is None:  # the peer never got within the target: its quickest warm run
-            runs = [r for r in rows if r["source"] == peer and r.get("warm") and "wall_s" in r]
-            if runs:
-                quick = min(runs, key=lambda r: r["wall_s"])
-                theirs = (quick["wall_s"], quick["method"])
-                note = (
-                    f" ({peer} never got within {TARGET_ERROR} sd in this run: its errors"
-                    f" were {min(_err(r) for r in runs):.2g} and above)"
-                )
-        if ours and theirs:
-            value = (
-                f"{ours[0] / theirs[0]:.3g}× {peer} ({ours[1]}: {ours[0]:.3g} s; "
-                f"{theirs[1]}: {theirs[0]:.3g} s){note}"
-            )
-            if ours_nuts is not None and ours_nuts != ours[0]:
-                value += f"; NUTS alone {ours_nuts / theirs[0]:.3g}×"
-            cold = [r for r in rows if r["source"] == "crater_infer" and not r.get("warm")]
-            cold_peer = [r for r in rows if r["source"] == peer and not r.get("warm")]
-            if cold and cold_peer:
-                ok = [r["wall_s"] for r in cold if _err(r) <= TARGET_ERROR]
-                if ok:
-                    value += (
-                        f"; cold {min(ok) / min(r['wall_s'] for r in cold_peer):.3g}×"
-                        " its quickest cold run"
-                    )
-            out.append(
-                (
-                    f"conjugate 300 impacts, warm time to means and sds within {TARGET_ERROR} sd",
-                    value,
-                    f"≤ 1/{ratio} of {peer}",
-                    ours[0] <= theirs[0] / ratio,
-                )
-            )
-        else:
-            out.append(
-                (
-                    f"conjugate: time to {TARGET_ERROR} sd against {peer}",
-                    "-",
-                    f"≤ 1/{ratio} of {peer}",
-                    None,
-                )
-            )
+    if ours_nuts is not None and ours_nuts != ours[0]:
+        shown += f"; NUTS alone {ours_nuts / theirs[0]:.3g}×"
+    cold = [r for r in rows if r["source"] == "crater_infer" and not r.get("warm")]
+    cold_peer = [r for r in rows if r["source"] == peer and not r.get("warm")]
+    ok = [r["wall_s"] for r in cold if _err(r) <= TARGET_ERROR]
+    if ok and cold_peer:
+        quickest = min(r["wall_s"] for r in cold_peer)
+        shown += f"; cold {min(ok) / quickest:.3g}× its quickest cold run"
+    return shown, ours[0] <= theirs[0] / t["ratio"]
 
-    ev = [
-        r
-        for r in _runs(
-            next(
-                (
-                    c["runs"]
-                    for c in result.get("conjugate") or []
-                    if c["law"] == "sh" and c["method"] == "laplace"
-                ),
-                [],
-            )
-        )
-        if r.get("warm")
-    ]
-    if ev:
-        r = ev[0]
-        total = r["wall_s"] + r.get("evidence_s", 0.0)
-        out.append(
-            (
-                "log evidence within 0.05 nat of exact, warm, fit included",
-                f"{total:.3g} s (Laplace; error {r['log_evidence_error']:.2g} nat)",
-                "≤ 2 s",
-                total <= 2 and r["log_evidence_error"] <= 0.05,
-            )
-        )
 
+def _evidence(result, t):
+    """The warm Laplace fit of the conjugate sh problem with its log evidence."""
+    cases = result.get("conjugate") or []
+    runs = next((c["runs"] for c in cases if c["law"] == "sh" and c["method"] == "laplace"), [])
+    warm = [r for r in _runs(runs) if r.get("warm")]
+    if not warm:
+        return None
+    r = warm[0]
+    total = r["wall_s"] + r.get("evidence_s", 0.0)
+    shown = f"{total:.3g} s (Laplace; error {r['log_evidence_error']:.2g} nat)"
+    return shown, total <= t["limit"] and r["log_evidence_error"] <= t["error"]
+
+
+def _largest_campaign(result, t):
+    """The fit of 100,000 impacts: R-hat, time, memory, and how the cost grows from 1,000."""
     sizes = [s for s in result.get("sizes") or [] if "error" not in s]
     big = next((s for s in sizes if s["n"] >= 100000), None)
-    if big:
-        steps = [
-            (b["wall_s"] / a["wall_s"], b["n"] / a["n"])
-            for a, b in zip(sizes, sizes[1:])
-            if a["n"] >= 1000
-        ]
-        growth = ", ".join(f"{t:.2g}× the time for {n:.0f}× the impacts" for t, n in steps)
-        value = (
-            f"R-hat {big['max_r_hat']:.4f}, {big['wall_s']:.0f} s, "
-            f"{big['peak_rss_gib']:.2f} GiB; from 1,000 up: {growth}"
-        )
-        met = big["max_r_hat"] < 1.01 and big["peak_rss_gib"] <= 4 and all(t <= n for t, n in steps)
-        out.append(
-            (
-                "100,000 impacts, default settings",
-                value,
-                "R-hat < 1.01, cost at most linear in N from 1,000, ≤ 4 GiB",
-                met,
-            )
-        )
+    if not big:
+        return None
+    pairs = [(a, b) for a, b in zip(sizes, sizes[1:]) if a["n"] >= 1000]
+    steps = [(b["wall_s"] / a["wall_s"], b["n"] / a["n"]) for a, b in pairs]
+    growth = ", ".join(f"{x:.2g}× the time for {n:.0f}× the impacts" for x, n in steps)
+    shown = (
+        f"R-hat {big['max_r_hat']:.4f}, {big['wall_s']:.0f} s, "
+        f"{big['peak_rss_gib']:.2f} GiB; from 1,000 up: {growth}"
+    )
+    met = big["max_r_hat"] < t["r_hat"] and big["peak_rss_gib"] <= t["gib"]
+    return shown, met and all(x <= n for x, n in steps)
 
+
+def _stability(result, t):
+    """NaN or inf, and the largest relative error against mpmath, over the grid."""
     st = result.get("stability") or {}
-    if st.get("laws"):
-        rel = [v[k] for v in st["laws"].values() for k in ("Dc", "dc", "Dg")]
-        rel += [v["Estar_rel"] for v in (st.get("estar") or {}).values()]
-        bad = sum(v["nonfinite"] for v in st["laws"].values())
-        bad += sum(v["nonfinite"] for v in (st.get("estar") or {}).values())
-        out.append(
-            (
-                "stability grid",
-                f"{bad} NaN/inf; largest relative error {max(rel):.2g}",
-                "no NaN/inf; ≤ 1e-10 vs mpmath",
-                bad == 0 and max(rel) <= 1e-10,
-            )
-        )
+    if not st.get("laws"):
+        return None
+    rel = [v[k] for v in st["laws"].values() for k in ("Dc", "dc", "Dg")]
+    rel += [v["Estar_rel"] for v in (st.get("estar") or {}).values()]
+    bad = sum(v["nonfinite"] for v in st["laws"].values())
+    bad += sum(v["nonfinite"] for v in (st.get("estar") or {}).values())
+    met = bad == 0 and max(rel) <= t["relative"]
+    return f"{bad} NaN/inf; largest relative error {max(rel):.2g}", met
+
+
+DERIVED = {
+    "against_peer": _against_peer,
+    "evidence": _evidence,
+    "largest_campaign": _largest_campaign,
+    "stability": _stability,
+}
+
+
+def measured(result):
+    """(target, shown, met) of each target measured (met None where it was not)."""
+    out = []
+    for t in TARGETS:
+        if "derived" in t:
+            got = DERIVED[t["derived"]](result, t)
+            if got is None:
+                continue
+            shown, met = got
+        else:
+            value = _lookup(result, t["value"])
+            unit = t.get("unit", "s")
+            shown, met = _fmt(value, unit), None if value is None else value <= t["limit"]
+        out.append((t, shown, met))
     return out
+
+
+def targets(result):
+    """(what, now, target, met) for each target (``benchmarks/targets.toml``)."""
+    return [
+        (t["what"], shown, t.get("target") or f"≤ {t['limit']:g} {t.get('unit', 's')}", met)
+        for t, shown, met in measured(result)
+    ]
 
 
 def why_not(result) -> list[str]:
     """For each target not met: where the time goes (from this run) and what would meet it."""
-    oh = result.get("overhead") or {}
-    out = []
-    cold, warm = oh.get("fit_cold"), oh.get("fit_warm")
-    if cold and cold["wall_s"] > 15:
-        r = cold["runtime_s"]
-        out.append(
-            f"- Cold fit ({cold['wall_s']:.1f} s): XLA compiling the fit's six programs (NUTS"
-            f" initialisation and steps, the mode finder with its Hessian, the constraining"
-            f" map, the posterior and prior predictive passes) took {r['compile']:.0f}"
-            f" CPU-seconds in two threads; the mode phase ({r['mode']:.1f} s) is mostly waiting"
-            " for the mode finder's compilation, sampling ({:.1f} s) for the NUTS kernel's."
-            " Compiling in parallel did not shorten it on 2 cores (XLA's CPU compiler already"
-            " uses both), nor did XLA's optimisation flags. Tracing is now paid once per"
-            " machine (the programs are exported). What would meet it: smaller programs (a"
-            " sampler kernel written for this model instead of NumPyro's generic NUTS, the E*"
-            " solve outside the leapfrog where the law allows), or compiled programs shipped"
-            " for the bundled designs.".format(r["sampling"])
-        )
-    if warm and warm["wall_s"] > 5:
-        r = warm["runtime_s"]
-        out.append(
-            f"- Second process ({warm['wall_s']:.1f} s): the fit itself takes"
-            f" {r['total']:.1f} s (mode {r['mode']:.1f} s, sampling {r['sampling']:.1f} s,"
-            f" postprocessing {r['postprocess']:.1f} s; loading the six exported programs and"
-            f" their compiled code is in these), the rest is starting Python and importing JAX,"
-            " NumPyro and ArviZ (about 2 s) and writing the result. What would meet it:"
-            " importing ArviZ only to write the DataTree, and fewer NUTS iterations"
-            " (see the next line)."
-        )
-    second = oh.get("second_fit_same_process")
-    if second and second["second_s"] > 1:
-        r = second["second_runtime_s"]
-        out.append(
-            f"- Second campaign in one process ({second['second_s']:.2f} s, no compilation): all"
-            f" of it computation, {r['sampling']:.2f} s of it NUTS (4 chains, 200 warmup and"
-            " 500 to 750 draws until the MCSE target and R-hat < 1.01 are met, about 7"
-            " leapfrog steps each, every step solving E* for every configuration). What would"
-            " meet it: a cheaper gradient (E* and its implicit derivative are most of it) or"
-            " a looser default accuracy."
-        )
-    dc = oh.get("dc_only_225_cold")
-    if dc and dc["wall_s"] > 5:
-        r = dc["runtime_s"]
-        out.append(
-            f"- D_c-only cold ({dc['wall_s']:.1f} s): {r['compile']:.0f} CPU-seconds of XLA"
-            " compilation, mostly NumPyro's NUTS kernel, which is large even for a"
-            " three-parameter model; the same fit warm takes under a second. What would meet"
-            " it: a smaller sampler program (as above)."
-        )
-    cmp = oh.get("compare_quarter_demo_cold_s")
-    if cmp and cmp > 60:
-        out.append(
-            f"- compare, cold ({cmp:.0f} s): three laws are three model structures, each"
-            " compiled cold (about 25 s each here), then 10 exact refits of high-Pareto-k"
-            " observations per law (4 x 250 draws each, no compilation). In a second process"
-            " the same comparison reuses the exported programs. What would meet it: the"
-            " smaller programs above; fewer refits where moment matching suffices."
-        )
-    pw = oh.get("predict_warm_s")
-    if pw and pw > 1:
-        out.append(
-            f"- predict ({pw:.2f} s): importing JAX is most of it (pandas, xarray, NumPyro and"
-            " ArviZ are no longer imported). What would meet it: evaluating the forward model"
-            " with NumPy for a single impact, without importing JAX."
-        )
-    for _what, value, _, met in targets(result):
-        if met is False and "emcee" in value:
-            out.append(
-                "- Against emcee: a warm 4 x 250 NUTS fit (85 ms here) includes the Laplace"
-                " start, the pointwise log likelihood and the predictive draws of the DataTree;"
-                " emcee's figure is its sampling alone. The ratio sits at the target."
-            )
-        if met is False and "pymc" in value:
-            out.append(
-                "- Against PyMC: its default run did not reach the error target at all in this"
-                " run; the ratio to its quickest warm run is given."
-            )
-    return out
+    return [
+        "- " + t["missed"].format(**result)
+        for t, _, met in measured(result)
+        if met is False and "missed" in t
+    ]
 
 
 def plot(result, path):

@@ -34,3 +34,20 @@ def test_error_vs_runtime_smoke_run_writes_results_and_a_figure(tmp_path):
     assert max(v["Dc"] for v in got["stability"]["laws"].values()) < 1e-12
     assert got["sizes"][0]["max_r_hat"] < 1.05
     assert (tmp_path / "error_vs_runtime.png").stat().st_size > 10_000
+
+
+def test_results_md_is_written_from_the_recorded_results_and_the_targets_data():
+    from benchmarks import results_md
+
+    for t in results_md.TARGETS:  # each target is data the writer can read
+        assert t["what"] and ("limit" in t or "target" in t), t
+        assert t.get("derived") in (None, *results_md.DERIVED), t
+        if "value" in t:
+            assert "." in t["value"] and "derived" not in t, t
+    result = json.loads((ROOT / "benchmarks/results/error_vs_runtime.json").read_text())
+    recorded = (ROOT / "benchmarks/RESULTS.md").read_text()
+    for what, now, target, met in results_md.targets(result):
+        shown = {True: "yes", False: "**no**", None: "not measured"}[met]
+        assert f"| {what} | {now} | {target} | {shown} |" in recorded, what
+    for note in results_md.why_not(result):
+        assert note in recorded
