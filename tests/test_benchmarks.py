@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 @pytest.mark.slow
 def test_error_vs_runtime_smoke_run_writes_results_and_a_figure(tmp_path):
     cmd = [sys.executable, "-m", "benchmarks.error_vs_runtime", "--quick", "--out", str(tmp_path)]
-    cmd += ["--only", "conjugate,peers,sizes,stability"]
+    cmd += ["--only", "conjugate,sizes,stability"]  # the peers need the bench extras
     # the spawned processes share the session's compiled programs: the driver is tested here,
     # not a newcomer's cold timings
     cmd += ["--cache", os.environ["CRATER_INFER_JAX_CACHE"]]

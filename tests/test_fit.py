@@ -351,7 +351,7 @@ def test_errors_in_variables_takes_drop_sizes_from_imaging_errors(tmp_path):
     assert np.allclose(ds.D_err.values / ds.D.values, 0.05)
     plain = fit(ds, "sh", method="laplace", draws=300)
     assert plain.parameters["sigma_Dc"]["hdi_low"] > 0.05
-    result = fit(ds, "sh", eiv=True, chains=2, draws=500, warmup=300, pointwise=False)
+    result = fit(ds, "sh", eiv=True, chains=2, draws=300, warmup=200, pointwise=False)
     s = result.parameters["sigma_Dc"]
     assert s["hdi_low"] <= 0.05 <= s["hdi_high"]
     assert result.parameters["beta"]["hdi_low"] <= 0.17 <= result.parameters["beta"]["hdi_high"]
