@@ -40,11 +40,6 @@ SUITE = ("-q", "-n", "auto", "--dist", "worksteal")  # the README's test command
 UNITS = {"compiled programs a cold fit leaves in the cache": ""}  # every other row: seconds
 
 
-def _timed(cmd, cwd, home):
-    run = timed(cmd, home=home, cwd=cwd)
-    return run.wall_s, run.stdout
-
-
 def _entries(home) -> int:
     """The compiled programs kept in a HOME's cache (XLA executables, not their exports)."""
     folder = Path(home) / ".cache" / "crater_infer" / "jax"
@@ -67,13 +62,13 @@ def main(out=HERE / "results" / "first_contact.json", keep=None, suite=False):
         subprocess.run(["git", "clone", "-q", str(ROOT), str(clone)], check=True)
         home0 = tmp / "home-setup"
         home0.mkdir()
-        record("bash .ci/setup", _timed(["bash", ".ci/setup"], clone, home0)[0])
+        record("bash .ci/setup", timed(["bash", ".ci/setup"], home=home0, cwd=clone).wall_s)
         ci = str(clone / ".venv" / "bin" / "crater-infer")
         home = tmp / "home-quick"
         home.mkdir()
-        record("crater-infer --help", _timed([ci, "--help"], clone, home)[0])
+        record("crater-infer --help", timed([ci, "--help"], home=home, cwd=clone).wall_s)
         lab = "data/examples/my-campaign.csv"
-        record(f"validate {lab}", _timed([ci, "validate", lab], clone, home)[0])
+        record(f"validate {lab}", timed([ci, "validate", lab], home=home, cwd=clone).wall_s)
         dc = _dc_only(tmp / "dc225")
         cases = [
             ("report --demo", [ci, "report", "--demo", "--out", str(tmp / "r.html"), "--force"]),
@@ -94,19 +89,20 @@ def main(out=HERE / "results" / "first_contact.json", keep=None, suite=False):
         for name, cmd in cases:
             home = tmp / f"home-{len(rows)}"
             home.mkdir()
-            record(f"{name}, empty HOME", _timed(cmd, clone, home)[0])
+            record(f"{name}, empty HOME", timed(cmd, home=home, cwd=clone).wall_s)
             if name.startswith("fit zhao"):
                 record("compiled programs a cold fit leaves in the cache", _entries(home))
             if name.startswith(("report", "fit zhao")):
                 label = "second time" if name.startswith("report") else "second process"
-                record(f"{name}, {label}", _timed(cmd, clone, home)[0])
+                record(f"{name}, {label}", timed(cmd, home=home, cwd=clone).wall_s)
         if suite:  # the README's test command, as .ci/run runs it
             subprocess.run(["bash", ".ci/setup", "test"], cwd=clone, check=True)
             home = tmp / "home-suite"
             home.mkdir()
+            pytest = [clone / ".venv/bin/python", "-m", "pytest", *SUITE]
             record(
                 "the whole test suite (.ci/run's pytest)",
-                _timed([str(clone / ".venv/bin/python"), "-m", "pytest", *SUITE], clone, home)[0],
+                timed(pytest, home=home, cwd=clone).wall_s,
             )
         if keep is not None:  # the report, to look at
             Path(keep).mkdir(parents=True, exist_ok=True)

@@ -4,10 +4,11 @@ Cold is what a newcomer meets: a HOME of its own that starts empty (no compiled 
 exports, no matplotlib or pint caches), or an empty compiled-program cache alone; warm is the
 same command again with that HOME (or cache) kept. Wall times include Python's imports.
 
-    with fresh_home() as home:
-        cold = timed(cli("fit", campaign, "--model", "sh", "--json"), home=home)
-        warm = timed(cli("fit", campaign, "--model", "sh", "--json"), home=home)
+    with fresh_cache() as cache:
+        cold = timed(cli("fit", campaign, "--model", "sh", "--json"), cache=cache)
+        warm = timed(cli("fit", campaign, "--model", "sh", "--json"), cache=cache)
     cold.wall_s, cold.json()["runtime_s"]
+    timed(cmd, home=home)  # with a HOME of its own (one that started empty: cold)
 """
 
 import contextlib
@@ -72,25 +73,10 @@ def timed(cmd, *, home=None, cache=None, cwd=ROOT, env=None, accept=ACCEPTED) ->
 
 
 @contextlib.contextmanager
-def fresh_home():
-    """An empty HOME, removed afterwards."""
-    with tempfile.TemporaryDirectory() as tmp:
-        home = Path(tmp) / "home"
-        home.mkdir()
-        yield home
-
-
-@contextlib.contextmanager
 def fresh_cache():
     """An empty compiled-program cache folder, removed afterwards."""
     with tempfile.TemporaryDirectory() as tmp:
         yield str(Path(tmp) / "cache")
-
-
-def cold_and_warm(cmd, **kwargs) -> tuple[Run, Run]:
-    """``cmd`` with an empty HOME, then again with it kept."""
-    with fresh_home() as home:
-        return timed(cmd, home=home, **kwargs), timed(cmd, home=home, **kwargs)
 
 
 def commit(where=ROOT) -> str:

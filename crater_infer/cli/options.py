@@ -119,7 +119,7 @@ def cluster_options(p, default_workers) -> None:
     p.add_argument(
         "--scheduler", metavar="ADDRESS", help="run on this Dask scheduler, e.g. tcp://host:8786"
     )
-    p.add_argument("--progress", action=argparse.BooleanOptionalAction, default=None)
+    progress_option(p)
 
 
 def names(text) -> tuple:
@@ -149,6 +149,24 @@ def campaign_laws(path, command) -> None:
     if file is not None:
         print(f"crater-infer {command}: running the campaign's code: {file}", file=sys.stderr)
         load_laws(file)
+
+
+def load_fits(paths, command) -> list:
+    """Saved fits (``fit --out``), each fit's campaign laws file run first where its law
+    is the campaign's own."""
+    from .. import physics as ph
+    from ..inference import load_fit
+
+    fits = [load_fit(path) for path in paths]
+    for f in fits:
+        if f.spec.law not in ph.LAWS and f.attrs.get("campaign_laws_file"):
+            campaign_laws(f.attrs["campaign_laws_file"], command)
+    return fits
+
+
+def observables_option(p, help) -> None:
+    """``--observables`` (or its former name ``--blocks``): e.g. ``Dc,dc``."""
+    p.add_argument("--observables", "--blocks", dest="observables", help=help)
 
 
 def parse_params(text):

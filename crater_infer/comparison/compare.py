@@ -28,7 +28,7 @@ from .evidence import log_evidence
 from .logo import group_labels, logo
 from .loo import NEGLIGIBLE, Loo, loo_with_refits
 from .records import BayesFactor, Comparison, ModelRow
-from .verdict import law_misfits, verdict
+from .verdict import verdict
 
 DEFAULT_MODELS = ph.laws.COMPARED
 CRITERIA = ("loo", "logo", "evidence")
@@ -152,7 +152,6 @@ def compare(
         fits,
         time.perf_counter() - t0,
         notes,
-        every_law_misfits=bool(sound) and all(law_misfits(r) for r in sound),
     )
 
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from ..base.numbers import number
 from ..base.options import option
 from ..inference.findings import Finding, texts
+from .verdict import law_misfits
 
 
 @dataclass
@@ -134,7 +135,12 @@ class Comparison:
     fits: dict = field(repr=False, default_factory=dict)
     runtime_s: float = 0.0
     notes: list = field(default_factory=list)
-    every_law_misfits: bool = False  # said first in the table, as in the verdict
+
+    @property
+    def every_law_misfits(self) -> bool:
+        """Whether every soundly fitted law misfits (said first, in the verdict and table)."""
+        sound = [m for m in self.models if m.fit_ok]
+        return bool(sound) and all(law_misfits(m) for m in sound)
 
     def to_dict(self) -> dict:
         """The JSON object of ``crater-infer compare --json``."""

@@ -26,22 +26,12 @@ class CommandHelp(SphinxDirective):
         codes = nodes.section(ids=["exit-statuses"])
         codes += nodes.title(text="Exit statuses")
         rows = nodes.bullet_list()
-        for key in ("OK", "BAD_INPUT", "FAILED_CHECKS", "INTERRUPTED", "TERMINATED"):
+        for code, meaning in status.MEANINGS.items():
             item = nodes.list_item()
-            item += nodes.paragraph(text=f"{getattr(status, key)}: {_said(status, key)}")
+            item += nodes.paragraph(text=f"{code}: {meaning}")
             rows += item
         codes += rows
         return [codes, *out]
-
-
-def _said(module, key) -> str:
-    """The comment beside a status in crater_infer/cli/status.py."""
-    import inspect
-
-    for line in inspect.getsource(module).splitlines():
-        if line.startswith(f"{key} ="):
-            return line.partition("#")[2].strip() or "success"
-    return ""
 
 
 def setup(app):

@@ -14,6 +14,7 @@ from ..options import (
     inputs,
     json_option,
     names,
+    observables_option,
     positive,
     progress,
     seed_option,
@@ -30,12 +31,7 @@ def add_arguments(p) -> None:
     p.add_argument("--model", default="sh", help="the law to calibrate (default sh)")
     p.add_argument("--n", type=whole(1), default=200, help="simulations (default 200)")
     p.add_argument("--design", help="campaign whose impacts are simulated (default quarter-demo)")
-    p.add_argument(
-        "--observables",
-        "--blocks",  # the option's former name
-        dest="observables",
-        help="observables to simulate and fit, e.g. Dc,dc (default all)",
-    )
+    observables_option(p, "observables to simulate and fit, e.g. Dc,dc (default all)")
     p.add_argument("--method", default=METHOD, choices=METHOD_NAMES)
     p.add_argument("--chains", type=whole(1), default=CALIBRATION.chains)
     draws_option(p, CALIBRATION.draws)

@@ -8,7 +8,9 @@ from ..options import (
     inputs,
     json_option,
     likelihood_option,
+    load_fits,
     names,
+    observables_option,
     progress,
     progress_option,
     sampling,
@@ -37,11 +39,8 @@ def add_arguments(p) -> None:
         help="leave-one-group-out by this label (implies logo; default liquid)",
     )
     sampling_options(p)
-    p.add_argument(
-        "--observables",
-        "--blocks",  # the option's former name
-        dest="observables",
-        help="compare on these observables only, e.g. Dc (default: all the campaign measured)",
+    observables_option(
+        p, "compare on these observables only, e.g. Dc (default: all the campaign measured)"
     )
     p.add_argument("--out", help="folder for comparison.json and every fit's NetCDF")
     force_option(p, "replace an existing --out folder")
@@ -52,7 +51,6 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     from ...base.atomic import check_writable
     from ...comparison import compare, save_comparison
-    from ...inference import load_fit
 
     if (args.campaign is None) == (not args.fits):
         raise InputError(
@@ -64,12 +62,7 @@ def run(args) -> int:
     models, criteria = names(args.models), names(args.criteria)
     fits = None
     if args.fits:
-        from ... import physics as ph
-
-        fits = [load_fit(path) for path in args.fits]
-        for f in fits:
-            if f.spec.law not in ph.LAWS and f.attrs.get("campaign_laws_file"):
-                campaign_laws(f.attrs["campaign_laws_file"], "compare")
+        fits = load_fits(args.fits, "compare")
     else:
         campaign_laws(args.campaign, "compare")
     result = compare(

@@ -11,6 +11,7 @@ from ..options import (
     draws_option,
     force_option,
     json_option,
+    load_fits,
     probability,
     seed_option,
 )
@@ -134,7 +135,6 @@ def _predict_from_fits(args) -> int:
 
     from ...base.atomic import check_writable
     from ...comparison.stacked import predict
-    from ...inference import load_fit
     from ...workflows.predict_table import campaign_units, lines, one_impact, write_table
 
     if args.out and not args.impacts:
@@ -152,12 +152,7 @@ def _predict_from_fits(args) -> int:
         )
     if args.out:
         check_writable(args.out, args.force, inputs=[*args.fit, args.impacts], kind="table")
-    from ... import physics as ph
-
-    loaded = [load_fit(path) for path in args.fit]
-    for f in loaded:
-        if f.spec.law not in ph.LAWS and f.attrs.get("campaign_laws_file"):
-            campaign_laws(f.attrs["campaign_laws_file"], "predict")
+    loaded = load_fits(args.fit, "predict")
     laws = [f.spec.law for f in loaded]  # by law; two fits of one law by file too
     fits = {
         law if laws.count(law) == 1 else f"{law} ({Path(path).name})": f
