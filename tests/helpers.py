@@ -124,3 +124,67 @@ def campaign_with_laws(tmp_path, text=LAWS_PY):
     toml = (folder / "campaign.toml").read_text()
     (folder / "campaign.toml").write_text('[laws]\nfile = "laws.py"\n\n' + toml)
     return folder
+
+
+OWN_MATERIALS = {  # a lab's own liquids and beds, none of them the registry's
+    "liquid": {
+        "silicone-oil-5cSt": {"rho": 913.0, "sigma": 0.0197, "eta": 4.6e-3, "source": "supplier"},
+        "tap-water": {"rho": 998.0, "sigma": 0.0720, "eta": 1.0e-3, "source": "lab handbook"},
+    },
+    "grain": {
+        "glass-100um": {"d_grain": 100e-6, "rho_grain": 2500.0, "phi": 0.60, "source": "sieved"},
+        "glass-250um": {"d_grain": 250e-6, "rho_grain": 2500.0, "phi": 0.60, "source": "sieved"},
+        "sand-300um": {"d_grain": 300e-6, "rho_grain": 2650.0, "phi": 0.58, "source": "quarry"},
+    },
+}
+
+
+def own_lab(tmp_path, *, seed=5, sessions=("s1", "s2", "s3"), drift=None, name="own-lab"):
+    """A campaign on the lab's own materials (materials.csv), as a lab keeps one: each drop
+    its own D (nominal 2.2, 3.0 and 3.8 mm, with D_err), heights in cm (with h_err), D_c
+    and D_g on every row, depths on a third, a session column; ``drift`` (session ->
+    factor) scales that session's measured D_c (a camera recalibrated). Simulated from sh
+    at C 1.70, beta 0.16; returns (folder, truth)."""
+    import pandas as pd
+
+    rng = np.random.Generator(np.random.PCG64(seed))
+    rows = []
+    for liquid in OWN_MATERIALS["liquid"]:
+        for grain in OWN_MATERIALS["grain"]:
+            for D in (2.2e-3, 3.0e-3, 3.8e-3):
+                for h in (0.03, 0.1, 0.3, 1.0):
+                    rows.append((liquid, grain, "", D * np.exp(rng.normal(0, 0.02)), h))
+    t = pd.DataFrame(rows, columns=["liquid", "grain", "run", "D", "h"])
+    t["D"] = np.round(t.D * 1e5) / 1e5
+    truth_params = {"C": 1.70, "beta": 0.16}
+    impacts, transitions, truth = simulate(
+        "sh", truth_params, design=t, seed=seed, noise={"h_rel": 0.01}, materials=OWN_MATERIALS
+    )
+    n = len(impacts)
+    session = np.array(sessions)[np.arange(n) % len(sessions)]
+    Dc = impacts.Dc.to_numpy() * 1e3
+    for s, factor in (drift or {}).items():
+        Dc = np.where(session == s, Dc * factor, Dc)
+    keep_dc = np.arange(n) % 3 == 0
+    out = pd.DataFrame(
+        {
+            "liquid": impacts.liquid,
+            "grain": impacts.grain,
+            "session": session,
+            "D [mm]": (impacts.D * 1e3).round(2),
+            "D_err [mm]": 0.03,
+            "h [cm]": (impacts.h * 1e2).round(1),
+            "h_err [cm]": (impacts.h_err * 1e2).round(2),
+            "Dc [mm]": Dc.round(3),
+            "dc [mm]": np.where(keep_dc, (impacts.dc * 1e3).round(3), np.nan),
+            "Dg [mm]": (impacts.Dg * 1e3).round(3),
+        }
+    )
+    folder = tmp_path / name
+    folder.mkdir()
+    out.to_csv(folder / "impacts.csv", index=False, float_format="%.10g", lineterminator="\n")
+    from crater_infer.campaign.simulate import materials_csv
+
+    (folder / "materials.csv").write_text(materials_csv(OWN_MATERIALS))
+    (folder / "campaign.toml").write_text(f'title = "{name}"\nsynthetic = true\n')
+    return folder, truth_params

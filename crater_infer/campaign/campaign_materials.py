@@ -5,7 +5,15 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import excerpt
-from .materials import GRAIN_PROPERTIES, LIQUID_PROPERTIES, grains, liquids, suggest
+from .materials import (
+    GRAIN_PROPERTIES,
+    LIQUID_PROPERTIES,
+    grains,
+    liquids,
+    merge_materials,
+    no_materials,
+    suggest,
+)
 from .schema import MATERIAL_COLUMNS
 from .table import Problems, numeric, read_table, require, texts
 
@@ -103,3 +111,37 @@ def resolve_materials(table, problems, overrides, extra, kind):
         overridden = [p for p in given if len(base)]
         sources[i] = src + (f" ({', '.join(overridden)} from the row)" if overridden else "")
     return names, values, sources
+
+
+def campaign_materials(folder_file: Path | None, given=()) -> tuple[dict, list]:
+    """The own materials a campaign reads (``materials.csv`` of its folder, if any, and
+    ``given``: ``(where, materials)`` pairs such as a fit's), merged, and the file's
+    warnings. A name the file and a given source define with other values is refused."""
+    parts, warnings = list(given), []
+    if folder_file is not None:
+        own_liquids, own_grains, warnings = read_materials_file(folder_file)
+        parts.append((str(folder_file), {"liquid": own_liquids, "grain": own_grains}))
+    return merge_materials(parts) if parts else no_materials(), warnings
+
+
+def used_materials(names, values, kind: str, defined: dict) -> dict:
+    """The liquids or grains the rows use, name -> properties and source: a campaign's own
+    definition, or the registry's row (a fit carries them, so that a prediction from it
+    knows every material its campaign knew). A name whose rows give it other values (the
+    property columns of the impacts) is left out: it has no one definition."""
+    props = LIQUID_PROPERTIES if kind == "liquid" else GRAIN_PROPERTIES
+    registry = liquids() if kind == "liquid" else grains()
+    out = {}
+    for name in dict.fromkeys(names):
+        rows = names == name
+        row_values = {p: np.unique(values[p][rows]) for p in props}
+        if any(v.size != 1 for v in row_values.values()):
+            continue
+        if name in defined:
+            source = defined[name]["source"]
+        elif name in registry:
+            source = registry[name]["source"]
+        else:
+            source = "impacts.csv columns"
+        out[str(name)] = {p: float(row_values[p][0]) for p in props} | {"source": str(source)}
+    return out

@@ -24,8 +24,8 @@ from .. import physics as ph
 from ..base.options import option
 from ..base.prior_spec import check_prior
 from ..errors import InputError, excerpt
-from .campaign_materials import read_materials_file, resolve_materials
-from .materials import suggest
+from .campaign_materials import campaign_materials, resolve_materials, used_materials
+from .materials import merge_materials, suggest
 from .outliers import outliers
 from .schema import IMPACT_COLUMNS, MORPHOLOGIES
 from .table import Problems, Table, numeric, read_table, repeated_rows, require, texts
@@ -379,7 +379,7 @@ def laws_file(folder: Path | None, meta: dict) -> Path | None:
     return path
 
 
-def load_campaign(path):
+def load_campaign(path, materials=()):
     """Read a campaign (a CSV file or a campaign folder) into an ``xarray.Dataset``.
 
     One ``impact`` dimension. Every row carries its liquid and grain names (coordinates),
@@ -394,32 +394,42 @@ def load_campaign(path):
     A campaign's own laws file (``[laws] file``) is named in the attributes, never run
     here: :func:`crater_infer.load_laws` runs it.
 
+    ``materials``: liquids and beds known beside the registry and the folder's own
+    ``materials.csv``, as ``(where, {"liquid": {...}, "grain": {...}})`` pairs (a fit's,
+    :func:`crater_infer.inference.fit_file.fit_materials`); a name defined twice with other
+    values is refused, naming both. The attribute ``materials`` (JSON) records every
+    liquid and bed the rows use, with its properties and source.
+
     Raises :class:`crater_infer.InputError` listing every problem found.
     """
-    return _dataset(read_campaign(path))
+    return _dataset(read_campaign(path, materials))
 
 
-def read_campaign(path) -> Checked:
+def read_campaign(path, materials=()) -> Checked:
     """Read and check a campaign as :func:`load_campaign` does, without making it a Dataset.
 
     Raises :class:`crater_infer.InputError` listing every problem found.
     """
     impacts_path, folder = locate(path)
-    meta, extra_liquids, extra_grains, material_warnings = {}, {}, {}, []
+    meta, own = {}, None
     if folder is not None:
         if toml := member(folder, "campaign.toml"):
             meta = read_toml(toml)
             check_meta(toml, meta)
-        if materials := member(folder, "materials.csv"):
-            extra_liquids, extra_grains, material_warnings = read_materials_file(materials)
+        own = member(folder, "materials.csv")
+    defined, material_warnings = campaign_materials(own, materials)
     own_laws = laws_file(folder, meta)
 
     table, energy_cols, problems = _read_impacts(impacts_path)
     num = numeric(table, IMPACT_COLUMNS, problems)
     _check_rows(table, num, energy_cols, problems)
-    liquid = resolve_materials(table, problems, num, extra_liquids, "liquid")
-    grain = resolve_materials(table, problems, num, extra_grains, "grain")
+    liquid = resolve_materials(table, problems, num, defined["liquid"], "liquid")
+    grain = resolve_materials(table, problems, num, defined["grain"], "grain")
     problems.raise_if_any()
+    used = {
+        "liquid": used_materials(liquid[0], liquid[1], "liquid", defined["liquid"]),
+        "grain": used_materials(grain[0], grain[1], "grain", defined["grain"]),
+    }
 
     kin = _kinematics(num, energy_cols, liquid[1]["rho"], len(table.rows))
     impact = _impact_columns(table, num, kin, liquid, grain)
@@ -429,7 +439,7 @@ def read_campaign(path) -> Checked:
     if transitions is not None:
         transition, transition_warnings = read_transitions(transitions, impact)
         warnings += transition_warnings
-    own = tuple(n for n in table.extra if n in impact)
+    labels = tuple(n for n in table.extra if n in impact)
     return Checked(
         impact,
         transition,
@@ -445,10 +455,11 @@ def read_campaign(path) -> Checked:
             "path": str(Path(path).resolve()),
             "laws_file": str(own_laws.resolve()) if own_laws else "",
             "ignored_columns": ", ".join(table.ignored),
-            "labels": ", ".join(own),
+            "labels": ", ".join(labels),
+            "materials": json.dumps(used),
             "warnings": json.dumps(warnings),
         },
-        own,
+        labels,
     )
 
 
@@ -584,6 +595,11 @@ def load_campaigns(paths):
         ),
         "labels": ", ".join(
             dict.fromkeys(c for p in parts for c in p.attrs.get("labels", "").split(", ") if c)
+        ),
+        "materials": json.dumps(
+            merge_materials(
+                [(str(path), json.loads(p.attrs.get("materials", "{}"))) for path, p in zip(paths, parts)]
+            )
         ),
         "warnings": json.dumps(
             [w for p in parts for w in json.loads(p.attrs.get("warnings", "[]"))]

@@ -207,6 +207,7 @@ def simulate(
     seed: int = 0,
     noise=None,
     width: float = ph.MARBLE_WIDTH,
+    materials=None,
 ) -> tuple[pd.DataFrame, pd.DataFrame, dict]:
     """Simulate a campaign: (impacts, transitions, truth).
 
@@ -220,6 +221,10 @@ def simulate(
     own jamming energy, log-normal about E* with scatter ``sigma_Estar``: below it the
     residue is measured and the morphology is ring or pellet, above it asymmetric or
     splash. Depths are measured only where the marble bounces (``BOUNCE_WINDOW``).
+
+    ``materials``: liquids and beds of the lab's own beside the registry's,
+    ``{"liquid": {name: {"rho", "sigma", "eta", "source"}}, "grain": {name: {"d_grain",
+    "rho_grain", "phi", "source"}}}``, as a campaign's ``materials.csv`` defines them.
     """
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed must be a whole number of at least 0 (got {seed!r})")
@@ -230,8 +235,9 @@ def simulate(
     rng = np.random.Generator(np.random.PCG64(seed))
 
     t = _design_table(design)
-    liquids = {n: get_liquid(n) for n in t.liquid.unique()}
-    grains = {n: get_grain(n) for n in t.grain.unique()}
+    own = materials or {}
+    liquids = {n: get_liquid(n, own.get("liquid")) for n in t.liquid.unique()}
+    grains = {n: get_grain(n, own.get("grain")) for n in t.grain.unique()}
     for prop in ("rho", "sigma", "eta"):
         t[prop] = [getattr(liquids[n], prop) for n in t.liquid]
     for prop in ("d_grain", "rho_grain", "phi"):
@@ -334,8 +340,11 @@ def _csv(table: pd.DataFrame, mm_columns) -> str:
     return out.to_csv(index=False, float_format="%.10g", lineterminator="\n")
 
 
-def write_campaign(folder, impacts, transitions=None, meta=None, force: bool = False) -> Path:
-    """Write a campaign folder (impacts.csv, transitions.csv, campaign.toml) atomically.
+def write_campaign(
+    folder, impacts, transitions=None, meta=None, force: bool = False, materials=None
+) -> Path:
+    """Write a campaign folder (impacts.csv, transitions.csv, campaign.toml, and
+    materials.csv of the lab's own ``materials`` as :func:`simulate` takes them) atomically.
 
     Refuses to replace an existing folder unless ``force``; an error midway leaves nothing.
     """
@@ -343,6 +352,8 @@ def write_campaign(folder, impacts, transitions=None, meta=None, force: bool = F
 
     def write(tmp):
         (tmp / "impacts.csv").write_text(_csv(impacts, _MM_COLUMNS), encoding="utf-8")
+        if materials:
+            (tmp / "materials.csv").write_text(materials_csv(materials), encoding="utf-8")
         if transitions is not None and len(transitions):
             (tmp / "transitions.csv").write_text(_csv(transitions, ("D",)), encoding="utf-8")
         (tmp / "campaign.toml").write_text(tomli_w.dumps(meta or {}), encoding="utf-8")
@@ -370,6 +381,34 @@ def _within_priors(law: ph.Law, params: dict) -> None:
                 f"--params {name}={value:g} lies outside {name}'s prior, uniform on "
                 f"[{prior['low']:g}, {prior['high']:g}]; choose a value inside it"
             )
+
+
+def materials_csv(materials) -> str:
+    """A ``materials.csv`` (SI units in the headers) of a lab's own liquids and beds."""
+    import csv
+    import io
+
+    text = io.StringIO()
+    w = csv.writer(text, lineterminator="\n")
+    w.writerow(
+        [
+            "kind",
+            "name",
+            "rho [kg/m^3]",
+            "sigma [N/m]",
+            "eta [Pa s]",
+            "d_grain [m]",
+            "rho_grain [kg/m^3]",
+            "phi",
+            "source",
+        ]
+    )
+    for kind, props in (("liquid", ("rho", "sigma", "eta")), ("grain", ("d_grain", "rho_grain", "phi"))):
+        for name, entry in materials.get(kind, {}).items():
+            cells = {p: f"{float(entry[p]):.6g}" for p in props}
+            row = [cells.get(p, "") for p in ("rho", "sigma", "eta", "d_grain", "rho_grain", "phi")]
+            w.writerow([kind, name, *row, entry.get("source", "")])
+    return text.getvalue()
 
 
 def simulate_campaign(

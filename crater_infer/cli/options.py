@@ -78,7 +78,7 @@ def length_range(text, what, example):
 
 
 def sampling_options(p) -> None:
-    """The options ``fit`` and ``compare`` share: method, budget, seed."""
+    """The options every command that fits shares: method, budget, target acceptance, seed."""
     d = DEFAULTS
     p.add_argument("--method", default=METHOD, choices=METHOD_NAMES)
     p.add_argument("--chains", type=whole(1), default=d.chains)
@@ -93,6 +93,12 @@ def sampling_options(p) -> None:
         help="NUTS stops once every posterior mean's Monte Carlo error is below this "
         f"fraction of its sd (--draws is the most; 0 draws them all; default {d.mcse})",
     )
+    p.add_argument(
+        "--target-accept",
+        type=probability,
+        default=d.target_accept,
+        help=f"NUTS target acceptance (default {d.target_accept})",
+    )
     seed_option(p)
 
 
@@ -104,6 +110,7 @@ def sampling(args) -> dict:
         "draws": args.draws,
         "warmup": args.warmup,
         "mcse": args.mcse or None,
+        "target_accept": args.target_accept,
         "seed": args.seed,
     }
 

@@ -86,6 +86,7 @@ def compare(
     progress=False,
     blocks=None,
     likelihood="lognormal",
+    target_accept=DEFAULTS.target_accept,
 ) -> Comparison:
     """Compare crater laws on a campaign, or compare fits already made.
 
@@ -97,7 +98,8 @@ def compare(
     optionally leave-one-``group``-out elpd (``logo``) and bridge-sampling evidence with
     Bayes factors against the best model (``evidence``). ``observables`` compares on those
     only (e.g. ``("Dc",)``; ``blocks``, the option's former name, is accepted too);
-    ``likelihood`` (``lognormal`` or ``student``) is every fitted model's.
+    ``likelihood`` (``lognormal`` or ``student``) and ``target_accept`` (NUTS) are every
+    fitted model's.
 
     In four steps: the fits (:func:`fit_models`), each scored (:func:`score`: its
     :class:`ModelRow`), the rows ranked (:func:`rank`: differences, weights), and the Bayes
@@ -123,6 +125,7 @@ def compare(
             priors=priors,
             progress=progress,
             likelihood=likelihood,
+            target_accept=target_accept,
         )
     check_comparable(fits)
     observables = list(next(iter(fits.values())).spec.blocks)

@@ -106,7 +106,7 @@ def predict(
     if weights is None:
         weights = stacking_weights(fits) if len(fits) > 1 else {n: 1.0 for n in fits}
     weights, weight_notes = _check_weights(weights, list(fits))
-    ds = new_impacts(impacts)
+    ds = new_impacts(impacts, list(fits.values()))
     notes = weight_notes + prediction_notes(next(iter(fits.values())), ds)
     key = prng_key(seed)
     n_impacts = ds.sizes["impact"]

@@ -203,6 +203,7 @@ def fit_attrs(problem, method, seed, chains, draws, warmup, mode, target_accept)
         "campaign_campaigns": ds.attrs.get("campaigns", ""),
         "campaign_path": ds.attrs.get("path", ""),
         "campaign_laws_file": ds.attrs.get("laws_file", ""),
+        "campaign_materials": ds.attrs.get("materials", ""),
         "campaign_synthetic": int(ds.attrs.get("synthetic", 0)),
         **{f"campaign_{k}": ds.attrs.get(k, "") for k in ("who", "when", "notes")},
         "campaign_n_impacts": int(ds.sizes["impact"]),

@@ -59,6 +59,7 @@ def check_attrs(a, path) -> dict:
     pool = [p for p in str(a.get("pool", "")).split(",") if p]
     if any(not _LABEL.match(p) for p in pool):
         raise InputError(f"{path}: attribute 'pool' is {excerpt(a['pool'])}")
+    check_materials(a, path)
     _whole(a, "seed", path)
     for key in ("chains", "draws", "warmup"):
         if key in a:
@@ -110,3 +111,55 @@ def check_draws(dt, priors: dict, path) -> None:
                     f"{path}: posterior {excerpt(name)} has draws outside its prior's support "
                     f"({lo:g} to {hi:g}): the file is damaged or was edited: fit again"
                 )
+
+
+_RANGES = {  # each property's bounds (exclusive) as a fit file may give it, in SI
+    "rho": (0.0, math.inf),
+    "sigma": (0.0, math.inf),
+    "eta": (0.0, math.inf),
+    "d_grain": (0.0, math.inf),
+    "rho_grain": (0.0, math.inf),
+    "phi": (0.0, 1.0),
+}
+
+
+def check_materials(a, path) -> dict:
+    """The liquids and beds a fit's campaign used (its attribute ``campaign_materials``),
+    checked: names as a campaign writes them, every property a finite number in its range.
+    A fit written before fits carried them has none: ``{"liquid": {}, "grain": {}}``."""
+    from ..campaign.materials import GRAIN_PROPERTIES, LIQUID_PROPERTIES
+
+    text = a.get("campaign_materials", "")
+    if not text:
+        return {"liquid": {}, "grain": {}}
+    try:
+        found = json.loads(text)
+    except (TypeError, ValueError, RecursionError):
+        found = None
+    ok = isinstance(found, dict) and set(found) == {"liquid", "grain"}
+    ok = ok and all(isinstance(v, dict) for v in found.values())
+    if not ok:
+        raise InputError(f"{path}: attribute 'campaign_materials' is not a table of materials")
+    for kind, props in (("liquid", LIQUID_PROPERTIES), ("grain", GRAIN_PROPERTIES)):
+        for name, entry in found[kind].items():
+            if not isinstance(entry, dict) or not isinstance(entry.get("source", ""), str):
+                raise InputError(f"{path}: the {kind} {excerpt(name)} is not a material's record")
+            for prop in props:
+                lo, hi = _RANGES[prop]
+                value = entry.get(prop)
+                if not (isinstance(value, (int, float)) and lo < value < hi):
+                    raise InputError(
+                        f"{path}: the {kind} {excerpt(name)} has {prop} {excerpt(value)}, not a "
+                        "finite number in its range: the file is damaged or was edited"
+                    )
+    return found
+
+
+def fit_materials(fits) -> list:
+    """``(where, materials)`` of each fit, as :func:`crater_infer.load_campaign` takes them:
+    the liquids and beds each fit's campaign knew (its own ``materials.csv`` among them)."""
+    out = []
+    for f in fits:
+        where = str(f.path) if f.path is not None else f"the fit of {f.spec.law}"
+        out.append((where, check_materials(f.attrs, where)))
+    return out

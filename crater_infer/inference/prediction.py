@@ -96,14 +96,17 @@ def check_level(level) -> float:
     return float(level)
 
 
-def new_impacts(impacts) -> xr.Dataset:
+def new_impacts(impacts, fits=()) -> xr.Dataset:
     """New impacts as a campaign Dataset: a Dataset as :func:`load_campaign` gives, or a
-    campaign CSV or folder (measured columns, if any, are ignored)."""
+    campaign CSV or folder (measured columns, if any, are ignored), whose liquids and beds
+    may be any that the ``fits``' campaigns defined, beside the registry and the plan's
+    own ``materials.csv``."""
     if isinstance(impacts, xr.Dataset):
         return impacts
     from ..campaign import load_campaign
+    from .fit_file import fit_materials
 
-    return load_campaign(impacts)
+    return load_campaign(impacts, fit_materials(fits))
 
 
 def impacts_at(liquid, grain, D, E) -> xr.Dataset:
@@ -227,7 +230,7 @@ def predict_fit(fit, impacts, level=0.94, *, draws=DRAWS, seed=0) -> Prediction:
     See :meth:`crater_infer.FitResult.predict`.
     """
     level = check_level(level)
-    ds = new_impacts(impacts)
+    ds = new_impacts(impacts, [fit])
     samples = sample_sizes(fit, ds, draws, prng_key(seed))
     sizes = tuple(n for n in ph.sizes() if n in samples)
     jammed = "Estar" in samples

@@ -69,13 +69,15 @@ class NutsRunner:
         True  # chains in sequence: a smaller program, 1.3-1.5x the warm speed (benchmarks.kernels)
     )
 
-    def __init__(self, info, chains, draws, warmup, target_accept):
+    def __init__(self, info, chains, draws, warmup, target_accept, adapt_metric=False):
         from numpyro.infer.hmc import hmc
         from numpyro.infer.util import ParamInfo
 
         self.info = info
         self.num_chains, self.draws, self.warmup = chains, draws, warmup
+        self.adapt_metric = adapt_metric
         self.name = f"nuts-{chains}-{draws}-{warmup}-{target_accept!r}"
+        self.name += "-adapted" if adapt_metric else ""
         self.name += "-sequential" if self.SEQUENTIAL else ""
         init_kernel, sample_kernel = hmc(
             potential_fn_gen=lambda data, obs: functools.partial(
@@ -92,7 +94,7 @@ class NutsRunner:
                 warmup,
                 inverse_mass_matrix=inverse_mass,
                 dense_mass=True,
-                adapt_mass_matrix=False,
+                adapt_mass_matrix=adapt_metric,
                 target_accept_prob=target_accept,
                 model_args=(data, obs),
                 rng_key=key,
@@ -235,6 +237,7 @@ def recorded(out, done, step_size):
     return z, stats
 
 
+ADAPT_METRIC = False  # experiment
 BURN_IN = 50  # iterations dropped before the draws of a run that starts adapted (refits)
 REFIT_DRAWS = 250
 """Draws per chain of a NUTS refit (4 x 250 by default): a held-out observation's log
@@ -273,11 +276,11 @@ def _accurate(z, mcse) -> bool:
     return bool(np.all(rhat < R_HAT))
 
 
-def nuts_sampler(info, chains, draws, warmup, target_accept):
+def nuts_sampler(info, chains, draws, warmup, target_accept, adapt_metric=False):
     """The compiled NUTS runner of a model and budget (made once, kept on ``info``)."""
-    key = ("nuts", chains, draws, warmup, float(target_accept))
+    key = ("nuts", chains, draws, warmup, float(target_accept), bool(adapt_metric))
     if key not in info.compiled:
-        info.compiled[key] = NutsRunner(info, chains, draws, warmup, target_accept)
+        info.compiled[key] = NutsRunner(info, chains, draws, warmup, target_accept, adapt_metric)
     return info.compiled[key]
 
 
@@ -380,7 +383,12 @@ class Nuts(Method):
 
     def prepare(self, info, problem, sampling):
         runner = nuts_sampler(
-            info, sampling.chains, sampling.draws, sampling.warmup, sampling.target_accept
+            info,
+            sampling.chains,
+            sampling.draws,
+            sampling.warmup,
+            sampling.target_accept,
+            ADAPT_METRIC,
         )
         runner.programs(problem.data, problem.obs)
         return runner

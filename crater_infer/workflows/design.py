@@ -34,7 +34,9 @@ import numpy as np
 
 from .. import physics as ph
 from .. import plots
+from ..campaign.materials import merge_materials
 from ..errors import InputError
+from ..inference.fit_file import fit_materials
 
 GOALS = ("discriminate", "constrain")
 DRAWS = 400  # posterior draws per model (half simulate outcomes, half score them)
@@ -80,18 +82,29 @@ def check_ranges(D_range, h_range) -> None:
         )
 
 
-def _candidates(liquids, grains, D_range, h_range, n_D=N_D, n_h=N_H):
-    import pandas as pd
-
+def lab_materials(known, liquids, grains) -> tuple[list, list]:
+    """The liquids and beds (records) a plan may use, each looked up among ``known`` (a
+    campaign's or fit's own, ``{"liquid": ..., "grain": ...}``) and the registry: an
+    unknown name is refused here, before any fitting."""
     from ..campaign import get_grain, get_liquid
+
+    return (
+        [get_liquid(n, known["liquid"]) for n in liquids],
+        [get_grain(n, known["grain"]) for n in grains],
+    )
+
+
+def _candidates(liquids, grains, D_range, h_range, n_D=N_D, n_h=N_H):
+    """Every impact of a grid over the liquids and beds (records), sizes and heights."""
+    import pandas as pd
 
     rows = []
     Ds = np.geomspace(*D_range, n_D)
     hs = np.geomspace(*h_range, n_h)
-    for ln in liquids:
-        liq = get_liquid(ln)
-        for gn in grains:
-            gr = get_grain(gn)
+    for liq in liquids:
+        ln = liq.name
+        for gr in grains:
+            gn = gr.name
             for D in Ds:
                 U = np.asarray(ph.velocity_from_height(hs, np.full(n_h, D), np.full(n_h, liq.rho)))
                 E = np.asarray(ph.impact_energy(U, np.full(n_h, D), np.full(n_h, liq.rho)))
@@ -270,7 +283,8 @@ def plan(  # noqa: PLR0915 (a listed exception)
     const = first.datatree["constant_data"]
     liquids = list(liquids or sorted(set(const["impact_liquid"].values.astype(str))))
     grains = list(grains or sorted(set(const["impact_grain"].values.astype(str))))
-    cand = _candidates(liquids, grains, D_range, h_range)
+    known = merge_materials(fit_materials(fits.values()))
+    cand = _candidates(*lab_materials(known, liquids, grains), D_range, h_range)
     x = _impact(cand)
     rng = np.random.default_rng(seed)
     notes = []

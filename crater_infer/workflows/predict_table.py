@@ -66,8 +66,10 @@ def campaign_units(fit) -> dict:
 
 def _raw(path: Path, ds) -> tuple[list, list]:
     """The plan's header and, for each impact of ``ds``, its cells as written."""
+    from ..campaign.load import locate
     from ..campaign.table import Problems, records
 
+    path = locate(path)[0]  # a plan folder's impacts.csv
     parsed = records(path.read_text(encoding="utf-8-sig"), Problems(path))
     header = list(parsed[0].cells)
     while len(header) > 1 and not header[-1].strip():

@@ -78,14 +78,15 @@ def run(args) -> int:
     )  # before any fit
     h_range = length_range(args.h, "--h", "1cm:3m") if args.h else design.H_RANGE
     design.check_ranges(D_range, h_range)
+    liquids, grains = _materials_of(args)  # every name known before any fit
     fits = {m: fit(args.campaign, m, observables=("Dc",), seed=args.seed) for m in models}
     plan = design.plan(
         fits,
         goal,
         budget=args.budget,
         param=param,
-        liquids=names(args.liquids) or None,
-        grains=names(args.grains) or None,
+        liquids=liquids,
+        grains=grains,
         D_range=D_range,
         h_range=h_range,
         seed=args.seed,
@@ -97,3 +98,19 @@ def run(args) -> int:
         print(note)
     print(f"wrote {path}")
     return 0
+
+
+def _materials_of(args) -> tuple[list, list]:
+    """The liquids and beds to plan with (default the campaign's), each checked against the
+    campaign's own materials and the registry before any fitting."""
+    import json
+
+    from ...campaign import read_campaign
+    from ...workflows.design import lab_materials
+
+    campaign = read_campaign(args.campaign)
+    known = json.loads(campaign.attrs["materials"])
+    liquids = names(args.liquids) or sorted(set(map(str, campaign.impact["liquid"])))
+    grains = names(args.grains) or sorted(set(map(str, campaign.impact["grain"])))
+    lab_materials(known, liquids, grains)
+    return liquids, grains

@@ -1,6 +1,5 @@
 """``crater-infer fit``."""
 
-from ...base.options import DEFAULTS
 from ..options import (
     campaign_laws,
     force_option,
@@ -8,7 +7,7 @@ from ..options import (
     json_option,
     likelihood_option,
     names,
-    probability,
+    observables_option,
     progress,
     progress_option,
     sampling,
@@ -43,11 +42,8 @@ def add_arguments(p) -> None:
         help="errors in variables: true release heights and drop sizes latent where the "
         "campaign gives h_err or D_err",
     )
-    p.add_argument(
-        "--target-accept",
-        type=probability,
-        default=DEFAULTS.target_accept,
-        help="NUTS target acceptance",
+    observables_option(
+        p, "fit these observables only, e.g. Dc (default: all the campaign measured)"
     )
     p.add_argument("--out", help="write the ArviZ DataTree to this NetCDF file")
     force_option(p, "replace an existing --out file")
@@ -71,7 +67,7 @@ def run(args) -> int:
         pool=names(args.pool),
         eiv=args.eiv,
         progress=progress(args),
-        target_accept=args.target_accept,
+        observables=names(args.observables) or None,
     )
     status = save_and_show(result, args, FitResult.save)
     return status if result.diagnostics.ok else FAILED_CHECKS

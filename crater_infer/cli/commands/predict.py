@@ -31,8 +31,10 @@ def add_arguments(p, laws: bool = True) -> None:
     )
     p.add_argument(
         "--impacts",
-        metavar="PLAN.csv",
-        help="new impacts in the campaign format (e.g. a plan from crater-infer design)",
+        metavar="PLAN",
+        help="new impacts in the campaign format, a CSV or a folder with its own "
+        "materials.csv (e.g. a plan from crater-infer design); its liquids and beds may be "
+        "any the fits' campaigns defined",
     )
     p.add_argument("--out", metavar="CSV", help="write the plan with the predictions (with --fit)")
     force_option(p, "replace an existing --out file")
@@ -49,8 +51,12 @@ def add_arguments(p, laws: bool = True) -> None:
     )
     draws_option(p, 4000, "posterior draws used (4000)")
     seed_option(p, "random seed of the scatter draws")
-    p.add_argument("--liquid", help="registry liquid name, e.g. water")
-    p.add_argument("--grain", help="registry grain name, e.g. glass-90um")
+    p.add_argument(
+        "--liquid", help="liquid name, e.g. water (the registry's or, with --fit, the fit's own)"
+    )
+    p.add_argument(
+        "--grain", help="grain name, e.g. glass-90um (the registry's or, with --fit, the fit's own)"
+    )
     p.add_argument("--D", help="drop diameter, e.g. 3.1mm (bare numbers are SI)")
     how = p.add_mutually_exclusive_group()
     how.add_argument("--E", help="impact energy, e.g. 6e-5J")
@@ -84,8 +90,9 @@ def _fmt(value, unit=""):
     return f"{shown} {unit}" if unit and value is not None else shown
 
 
-def _one_impact(args):
-    """The impact given by --liquid, --grain, --D and one of --E, --U, --h."""
+def _one_impact(args, materials=None):
+    """The impact given by --liquid, --grain, --D and one of --E, --U, --h; the liquid and
+    bed from ``materials`` (those the fits' campaigns defined), else the registry."""
     from ...campaign import get_grain, get_liquid
     from ...campaign.units import parse_quantity
 
@@ -103,7 +110,9 @@ def _one_impact(args):
         "h": parse_quantity(args.h, "length", "--h") if args.h is not None else None,
     }
     D = parse_quantity(args.D, "length", "--D")
-    return get_liquid(args.liquid), get_grain(args.grain), D, given
+    materials = materials or {"liquid": {}, "grain": {}}
+    liquid = get_liquid(args.liquid, materials["liquid"])
+    return liquid, get_grain(args.grain, materials["grain"]), D, given
 
 
 def _parse_weights(text):
@@ -134,7 +143,9 @@ def _predict_from_fits(args) -> int:
     from pathlib import Path
 
     from ...base.atomic import check_writable
+    from ...campaign.materials import merge_materials
     from ...comparison.stacked import predict
+    from ...inference.fit_file import fit_materials
     from ...workflows.predict_table import campaign_units, lines, one_impact, write_table
 
     if args.out and not args.impacts:
@@ -158,13 +169,14 @@ def _predict_from_fits(args) -> int:
         law if laws.count(law) == 1 else f"{law} ({Path(path).name})": f
         for law, path, f in zip(laws, args.fit, loaded)
     }
+    known = fit_materials(loaded)  # the liquids and beds of the fits' campaigns
     if args.impacts:
         from ...campaign import load_campaign
 
         campaign_laws(args.impacts, "predict")
-        impacts = load_campaign(args.impacts)
+        impacts = load_campaign(args.impacts, known)
     else:
-        liquid, grain, D, energy = _one_impact(args)
+        liquid, grain, D, energy = _one_impact(args, merge_materials(known))
         impacts = one_impact(liquid, grain, D, **energy)
     weights = _parse_weights(args.weights)
     result = predict(
