@@ -219,6 +219,9 @@ def test_a_failed_fit_is_marked_and_no_verdict_rests_on_it(tmp_path):
     result = compare(fits={"sh": sound, "quarter": failed}, criteria=("loo",))
     assert [m["model"] for m in result.models] == ["sh", "quarter"]  # the failed one last
     assert result.best == "sh" and result.models[1]["fit_ok"] is False
+    assert result.models[1]["weight"] == 0.0 and result.models[1]["weight_pseudo_bma"] == 0.0
+    assert result.models[0]["weight"] == pytest.approx(1.0)
+    assert any("no stacking or pseudo-BMA weight" in n for n in result.notes)
     assert "Not judged: quarter" in result.verdict and "clear winner" not in result.verdict
     assert any("quarter: FIT FAILED" in n for n in result.notes)
     assert "FIT FAILED" in result.table()

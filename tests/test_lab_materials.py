@@ -54,10 +54,12 @@ def test_predict_a_plan_folder_with_its_own_materials(lab_fit, tmp_path, capsys)
     plan = tmp_path / "plan"
     plan.mkdir()
     (plan / "impacts.csv").write_text(
-        "liquid,grain,D [mm],h [cm]\nsilicone-oil-5cSt,glass-100um,3,10\nlab-oil,sand-300um,2.5,50\n"
+        "liquid,grain,D [mm],h [cm]\n"
+        "silicone-oil-5cSt,glass-100um,3,10\nlab-oil,sand-300um,2.5,50\n"
     )
     (plan / "materials.csv").write_text(
-        "kind,name,rho [kg/m^3],sigma [N/m],eta [Pa s],source\nliquid,lab-oil,900,0.02,0.005,bottle\n"
+        "kind,name,rho [kg/m^3],sigma [N/m],eta [Pa s],source\n"
+        "liquid,lab-oil,900,0.02,0.005,bottle\n"
     )
     out = tmp_path / "pred.csv"
     status, _, err = run_cli(capsys, ["predict", "--fit", path, "--impacts", plan, "--out", out])
@@ -77,7 +79,8 @@ def test_a_material_defined_again_with_other_values_is_refused_naming_both(
     plan.mkdir()
     (plan / "impacts.csv").write_text("liquid,grain,D [mm],h [cm]\ntap-water,glass-100um,3,10\n")
     (plan / "materials.csv").write_text(
-        "kind,name,d_grain [m],rho_grain [kg/m^3],phi,source\ngrain,glass-100um,0.00012,2500,0.6,x\n"
+        "kind,name,d_grain [m],rho_grain [kg/m^3],phi,source\n"
+        "grain,glass-100um,0.00012,2500,0.6,x\n"
     )
     out = tmp_path / "pred.csv"
     status, _, err = run_cli(capsys, ["predict", "--fit", path, "--impacts", plan, "--out", out])

@@ -598,7 +598,10 @@ def load_campaigns(paths):
         ),
         "materials": json.dumps(
             merge_materials(
-                [(str(path), json.loads(p.attrs.get("materials", "{}"))) for path, p in zip(paths, parts)]
+                [
+                    (str(path), json.loads(p.attrs.get("materials", "{}")))
+                    for path, p in zip(paths, parts)
+                ]
             )
         ),
         "warnings": json.dumps(

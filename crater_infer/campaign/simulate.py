@@ -403,7 +403,8 @@ def materials_csv(materials) -> str:
             "source",
         ]
     )
-    for kind, props in (("liquid", ("rho", "sigma", "eta")), ("grain", ("d_grain", "rho_grain", "phi"))):
+    kinds = (("liquid", ("rho", "sigma", "eta")), ("grain", ("d_grain", "rho_grain", "phi")))
+    for kind, props in kinds:
         for name, entry in materials.get(kind, {}).items():
             cells = {p: f"{float(entry[p]):.6g}" for p in props}
             row = [cells.get(p, "") for p in ("rho", "sigma", "eta", "d_grain", "rho_grain", "phi")]

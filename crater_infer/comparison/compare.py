@@ -265,7 +265,8 @@ def rank(rows: dict, loos: dict, fits: dict) -> tuple[list[ModelRow], list[str]]
     """The rows ranked by elpd_loo, each with its difference from the best (and its
     standard error, from the pointwise values; per liquid and per bed too) and its stacking
     and pseudo-BMA weights; with the weights' notes. A model whose fit failed is ranked
-    after every sound one, so no verdict rests on it."""
+    after every sound one and given no weight, so neither a verdict nor a stacked
+    prediction rests on it."""
     order = sorted(rows, key=lambda n: (not rows[n].fit_ok, -rows[n].elpd_loo))
     best = order[0]
     for name in order:
@@ -280,11 +281,19 @@ def rank(rows: dict, loos: dict, fits: dict) -> tuple[list[ModelRow], list[str]]
         for name in order:
             by_group = _differences(loos[name].elpd_i - loos[best].elpd_i, labels)
             setattr(rows[name], f"by_{key}", by_group)
-    weights = model_weights({n: loos[n] for n in order})
+    sound = [n for n in order if rows[n].fit_ok] or order  # a failed fit is given no weight
+    weights = model_weights({n: loos[n] for n in sound})
+    notes = list(weights.get("notes", []))
+    if len(sound) < len(order):
+        left = [n for n in order if n not in sound]
+        notes.append(
+            f"{', '.join(left)}: no stacking or pseudo-BMA weight, the fit having failed its "
+            "diagnostics; the weights are those of the sound fits"
+        )
     for name in order:
-        rows[name].weight = weights["stacking"][name]
-        rows[name].weight_pseudo_bma = weights["pseudo_bma"][name]
-    return [rows[n] for n in order], weights.get("notes", [])
+        rows[name].weight = weights["stacking"].get(name, 0.0)
+        rows[name].weight_pseudo_bma = weights["pseudo_bma"].get(name, 0.0)
+    return [rows[n] for n in order], notes
 
 
 def bayes_factors(ranked: list[ModelRow]) -> dict[str, BayesFactor]:

@@ -13,6 +13,7 @@ from numpyro.infer.autoguide import AutoMultivariateNormal
 
 from ..base.options import Sampling
 from ..base.progress import progress_bar
+from .coordinates import Shear
 from .keys import generator, prng_key, split
 from .mode import Derivatives
 
@@ -56,7 +57,8 @@ def laplace_draws(mode, key, shape):
 
 class NutsRunner:
     """NUTS in the Laplace metric (dense, fixed: no mass-matrix adaptation, no
-    regularisation), compiled once per model structure and budget.
+    regularisation), compiled once per model structure and budget; a partially pooled
+    model is sampled in coordinates without its funnel (:mod:`.coordinates`).
 
     Initialisation, warmup and draws run as compiled programs with the chains vectorised,
     and the data are arguments, so every campaign (or held-out subset) of the same
@@ -69,20 +71,23 @@ class NutsRunner:
         True  # chains in sequence: a smaller program, 1.3-1.5x the warm speed (benchmarks.kernels)
     )
 
-    def __init__(self, info, chains, draws, warmup, target_accept, adapt_metric=False):
+    def __init__(self, info, chains, draws, warmup, target_accept):
         from numpyro.infer.hmc import hmc
         from numpyro.infer.util import ParamInfo
 
         self.info = info
         self.num_chains, self.draws, self.warmup = chains, draws, warmup
-        self.adapt_metric = adapt_metric
+        self.shear = Shear.of(info)  # pooled models: NUTS's own coordinates (coordinates.py)
         self.name = f"nuts-{chains}-{draws}-{warmup}-{target_accept!r}"
-        self.name += "-adapted" if adapt_metric else ""
+        self.name += "-sheared" if self.shear else ""
         self.name += "-sequential" if self.SEQUENTIAL else ""
+        shear = self.shear
+
+        def potential(v, data, obs):
+            return info.flat_potential(shear.to_model(v) if shear else v, data, obs)
+
         init_kernel, sample_kernel = hmc(
-            potential_fn_gen=lambda data, obs: functools.partial(
-                info.flat_potential, data=data, obs=obs
-            ),
+            potential_fn_gen=lambda data, obs: functools.partial(potential, data=data, obs=obs),
             algo="NUTS",
         )
 
@@ -94,7 +99,7 @@ class NutsRunner:
                 warmup,
                 inverse_mass_matrix=inverse_mass,
                 dense_mass=True,
-                adapt_mass_matrix=adapt_metric,
+                adapt_mass_matrix=False,
                 target_accept_prob=target_accept,
                 model_args=(data, obs),
                 rng_key=key,
@@ -186,7 +191,12 @@ class NutsRunner:
         # each chain starts at a draw of the Laplace approximation
         u0 = gaussian_draws(mean, cov, k_init, (self.num_chains,))
         pe, grad = Derivatives(self.info, data, obs).first_order(u0, cov)
-        state = init(keys, u0, pe, grad, cov, data, obs)
+        metric = cov
+        if self.shear:  # the start, its gradient and the metric in NUTS's coordinates
+            u0 = self.shear.to_sampler(u0)
+            grad = self.shear.gradient(u0, grad)
+            metric = self.shear.metric(mean, cov)
+        state = init(keys, u0, pe, grad, metric, data, obs)
         out = NutsRecord(*(np.zeros(b.shape, b.dtype) for b in _buffers(state, self.draws)))
         if step_size is None:
             unrecorded = [
@@ -217,7 +227,8 @@ class NutsRunner:
                 done = start + n
                 break
         bar.close()
-        return recorded(out, done, adapted)
+        z, stats = recorded(out, done, adapted)
+        return (self.shear.to_model(z) if self.shear else z), stats
 
 
 def recorded(out, done, step_size):
@@ -237,7 +248,6 @@ def recorded(out, done, step_size):
     return z, stats
 
 
-ADAPT_METRIC = False  # experiment
 BURN_IN = 50  # iterations dropped before the draws of a run that starts adapted (refits)
 REFIT_DRAWS = 250
 """Draws per chain of a NUTS refit (4 x 250 by default): a held-out observation's log
@@ -276,11 +286,11 @@ def _accurate(z, mcse) -> bool:
     return bool(np.all(rhat < R_HAT))
 
 
-def nuts_sampler(info, chains, draws, warmup, target_accept, adapt_metric=False):
+def nuts_sampler(info, chains, draws, warmup, target_accept):
     """The compiled NUTS runner of a model and budget (made once, kept on ``info``)."""
-    key = ("nuts", chains, draws, warmup, float(target_accept), bool(adapt_metric))
+    key = ("nuts", chains, draws, warmup, float(target_accept))
     if key not in info.compiled:
-        info.compiled[key] = NutsRunner(info, chains, draws, warmup, target_accept, adapt_metric)
+        info.compiled[key] = NutsRunner(info, chains, draws, warmup, target_accept)
     return info.compiled[key]
 
 
@@ -383,12 +393,7 @@ class Nuts(Method):
 
     def prepare(self, info, problem, sampling):
         runner = nuts_sampler(
-            info,
-            sampling.chains,
-            sampling.draws,
-            sampling.warmup,
-            sampling.target_accept,
-            ADAPT_METRIC,
+            info, sampling.chains, sampling.draws, sampling.warmup, sampling.target_accept
         )
         runner.programs(problem.data, problem.obs)
         return runner
