@@ -176,3 +176,16 @@ def test_formulas_in_a_plan_are_written_as_text(dc_fit, tmp_path, capsys):
         capsys, ["predict", "--fit", path, "--impacts", plan, "--out", out, "--force"]
     )
     assert status == 0, err  # the package's own predictions table is replaced
+
+
+def test_table_cells_escape_every_tex_special_and_csv_quotes_them():
+    from crater_infer.workflows.tables import _csv, _tex
+
+    tex = _tex("Zhao&Cheng#2 ^^5c {x} 100% $ ~ \\input")
+    for raw in ("&", "#", "%", "$"):
+        assert f"\\{raw}" in tex and tex.count(raw) == tex.count(f"\\{raw}")
+    assert "^" not in tex.replace("\\textasciicircum{}", "")
+    assert "\\input" not in tex and "\\textbackslash{}input" in tex
+    assert "~" not in tex and "\\{x\\}" in tex
+    text = _csv([{"model": 'a,"b', "elpd_diff": -0.0}], ("model", "elpd_diff"))
+    assert text.splitlines()[1] == '"a,""b",0'  # quoted, and never "-0"

@@ -74,17 +74,45 @@ def digits(low: float, high: float) -> int:
     return max(0, 1 - math.floor(math.log10(half)))
 
 
+def _cell(value) -> str:
+    """A CSV cell: a number to 6 figures (never "-0"), else the text as written."""
+    if value is None:
+        return ""
+    if isinstance(value, float):
+        return f"{value + 0.0:.6g}"  # + 0.0: -0.0 reads 0
+    return str(value)
+
+
 def _csv(rows, columns) -> str:
+    """The rows as CSV, every cell quoted where it needs to be (a law's name may hold a
+    comma or a quote)."""
+    import csv
+
     out = io.StringIO()
-    out.write(",".join(columns) + "\n")
+    w = csv.writer(out, lineterminator="\n")
+    w.writerow(columns)
     for r in rows:
-        out.write(",".join("" if r[c] is None else f"{r[c]:.6g}" if isinstance(r[c], float)
-                           else str(r[c]) for c in columns) + "\n")  # fmt: skip
+        w.writerow([_cell(r[c]) for c in columns])
     return out.getvalue()
 
 
+_TEX_SPECIALS = {
+    "\\": r"\textbackslash{}",
+    "&": r"\&",
+    "%": r"\%",
+    "$": r"\$",
+    "#": r"\#",
+    "_": r"\_",
+    "{": r"\{",
+    "}": r"\}",
+    "~": r"\textasciitilde{}",
+    "^": r"\textasciicircum{}",
+}
+
+
 def _tex(text: str) -> str:
-    return text.replace("\\", r"\textbackslash{}").replace("_", r"\_").replace("%", r"\%")
+    """``text`` as LaTeX prints it: every one of TeX's special characters escaped."""
+    return "".join(_TEX_SPECIALS.get(ch, ch) for ch in str(text))
 
 
 GREEK = ("alpha", "beta", "gamma", "phi", "sigma", "tau", "kappa", "nu")
