@@ -60,3 +60,68 @@ def test_a_pooled_fit_of_three_sessions_mixes_at_default_settings(sessions):
     assert d.max_r_hat < 1.05 and d.min_ess_bulk > 150
     C = result.datatree.posterior["C"].values
     assert np.quantile(C, 0.0001) < truth["C"] < np.quantile(C, 0.9999)
+
+
+def test_pool_entries_from_the_command_line():
+    from crater_infer.cli.options import pool_entries
+    from crater_infer.models.crater import split_pool
+
+    assert pool_entries("session,liquid") == ("session", "liquid")
+    assert pool_entries("session:Dc,Dg,liquid") == ("session:Dc,Dg", "liquid")
+    assert split_pool(("session:Dc,Dg", "liquid")) == (("liquid",), (("session", ("Dc", "Dg")),))
+
+
+def test_a_scale_of_an_observable_the_fit_does_not_measure_is_refused(sessions):
+    folder, _ = sessions
+    with pytest.raises(ci.InputError, match="Dg"):
+        build_problem([folder], "sh", pool=("session:Dg",), blocks=("Dc",))
+    with pytest.raises(ci.InputError, match="no column 'shift'"):
+        build_problem([folder], "sh", pool=("shift:Dc",))
+
+
+@pytest.fixture(scope="module")
+def drifted(tmp_path_factory):
+    """Session s2 measures D_c 10% large (a camera recalibrated); its fit pooling the
+    D_c scale by session, saved."""
+    tmp = tmp_path_factory.mktemp("drift")
+    folder, _ = own_lab(tmp, drift={"s2": 1.10}, name="drift")
+    result = ci.fit(folder, "sh", pool=("session:Dc",), sensitivity=False)
+    result.save(tmp / "drift.nc")
+    return folder, result, tmp / "drift.nc"
+
+
+@pytest.mark.slow
+def test_a_pooled_measurement_scale_recovers_one_sessions_drift(drifted):
+    _, result, _ = drifted
+    post = result.datatree.posterior
+    scale = post["scale_Dc_session"]
+    ratio = np.log(scale.sel(session="s2") / scale.sel(session="s1")).values.ravel()
+    # the drift within 4 posterior sds, and s2 told apart from s1 (about 7 sds)
+    assert abs(ratio.mean() - np.log(1.10)) <= 4 * ratio.std()
+    assert np.quantile(ratio, 0.03) > 0
+    d = result.diagnostics
+    assert d.divergences <= 10 and d.max_r_hat < 1.05
+    assert {"tau_scale_Dc_session", "scale_Dc_session[s2]"} <= set(result.parameters)
+
+
+@pytest.mark.slow
+def test_a_saved_scale_pooled_fit_predicts_with_the_groups_scale(drifted):
+    folder, result, path = drifted
+    from crater_infer.workflows.predict_table import one_impact
+
+    loaded = ci.load_fit(path)
+    assert loaded.spec.scales == (("session", ("Dc",)),)
+    oil = ci.get_liquid("tap-water", {"tap-water": {"rho": 998.0, "sigma": 0.072, "eta": 1e-3}})
+    bed = ci.get_grain("glass-90um")
+    new = one_impact(oil, bed, 3e-3, h=0.3)
+    plain = loaded.predict(new)
+    assert any("new session" in n for n in plain.notes)
+    s2 = loaded.predict(new.assign_coords(session=("impact", ["s2"])))
+    s1 = loaded.predict(new.assign_coords(session=("impact", ["s1"])))
+    # the law's curve is the group's truth; a new measurement by s2 carries its scale
+    assert float(s2.summary["Dc_curve_median"][0]) == pytest.approx(
+        float(s1.summary["Dc_curve_median"][0]), rel=1e-12
+    )
+    assert float(s2.summary["Dc_median"][0]) > float(s1.summary["Dc_median"][0])
+    loaded.ensure_problem()  # the rebuilt model holds the scale too
+    assert loaded.problem.spec.scales == (("session", ("Dc",)),)

@@ -233,3 +233,30 @@ def test_pooling_over_one_group_is_refused(tmp_path, capsys):
     status, _, err = _run(capsys, ["fit", path, "--pool", "liquid", "--method", "laplace"])
     assert status == 2
     _one_line(err, "--pool liquid", "one liquid")
+
+
+def test_every_mistake_of_a_file_in_one_pass_and_the_drop_size_named(tmp_path, capsys):
+    import csv
+
+    from .helpers import own_lab, run_cli
+
+    folder, _ = own_lab(tmp_path)
+    path = folder / "impacts.csv"
+    with path.open(newline="") as f:
+        rows = list(csv.reader(f))
+    h = rows[0]
+    Dc, dc, D = h.index("Dc [mm]"), h.index("dc [mm]"), h.index("D [mm]")
+    rows[19][Dc], rows[19][dc] = "1.1", rows[19][Dc]  # file row 20: D_c and d_c swapped
+    rows[32][Dc] = f"{float(rows[32][Dc]) * 10:.2f}"  # row 33: a slipped decimal point
+    rows[39][D] = f"{float(rows[39][D]) / 10:.3f}"  # row 40: the drop size in cm
+    with path.open("w", newline="") as f:
+        csv.writer(f).writerows(rows)
+    status, _, err = run_cli(capsys, ["validate", folder])
+    assert status == 2 and "Traceback" not in err
+    lines = err.strip().splitlines()
+    problem = next(i for i, s in enumerate(lines) if "row 20, column 'dc'" in s)
+    slip = next(i for i, s in enumerate(lines) if "row 33, column 'Dc'" in s)
+    drop = next(i for i, s in enumerate(lines) if "row 40, column 'D'" in s)
+    assert problem < min(slip, drop)  # the errors first, then the warnings
+    assert "correct the drop size" in lines[drop]
+    assert not any("row 40, column 'Dc'" in s or "row 40, column 'Dg'" in s for s in lines)

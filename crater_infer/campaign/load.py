@@ -319,6 +319,18 @@ def _dataset(campaign: Checked):
 TABLE_D_MAX = 5.8e-3  # [m] the largest drop of the Gunn & Kinzer terminal-velocity table
 
 
+def _sound_rows_warnings(table, num, energy_cols, liquid, grain, problems) -> list[str]:
+    """The warnings of the rows without a problem (a slipped decimal point among them),
+    for a file that has problems too: every mistake of a file named in one pass."""
+    bad = np.array([r in problems.rows for r in table.rows])
+    if bad.all():
+        return []
+    with np.errstate(all="ignore"):
+        kin = _kinematics(num, energy_cols, liquid[1]["rho"], len(table.rows))
+        impact = _impact_columns(table, num, kin, liquid, grain)
+        return _warnings(table, num) + outliers(table, impact, exclude=bad)
+
+
 def _rows(rows) -> str:
     return ", ".join(map(str, rows[:5])) + (" ..." if len(rows) > 5 else "")
 
@@ -425,6 +437,8 @@ def read_campaign(path, materials=()) -> Checked:
     _check_rows(table, num, energy_cols, problems)
     liquid = resolve_materials(table, problems, num, defined["liquid"], "liquid")
     grain = resolve_materials(table, problems, num, defined["grain"], "grain")
+    if problems.items:  # one pass: the other rows' warnings said with the problems
+        problems.warnings = _sound_rows_warnings(table, num, energy_cols, liquid, grain, problems)
     problems.raise_if_any()
     used = {
         "liquid": used_materials(liquid[0], liquid[1], "liquid", defined["liquid"]),

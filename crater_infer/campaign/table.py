@@ -30,10 +30,13 @@ class Problems:
 
     path: Path
     items: list = field(default_factory=list)
+    rows: set = field(default_factory=set)  # the rows with a problem
+    warnings: list = field(default_factory=list)  # said after the problems, if any
 
     def add(self, row, column, message):
         where = f"{self.path}"
         if row is not None:
+            self.rows.add(row)
             where += f", row {row}"
         if column is not None:
             where += f", column {excerpt(column)}"
@@ -41,14 +44,22 @@ class Problems:
 
     def add_rows(self, rows, column, message):
         """One problem shared by many rows (a column in the wrong unit)."""
+        self.rows.update(rows)
         span = f"rows {rows[0]} to {rows[-1]}" if len(rows) > 2 else f"rows {rows[0]}, {rows[1]}"
         self.items.append(f"{self.path}, {span}, column {excerpt(column)}: {message}")
 
     def raise_if_any(self):
+        """Raise the problems, if any, in one :class:`InputError`: every problem first,
+        then every warning of the rows without one (so that one pass names them all)."""
         if self.items:
-            n = len(self.items)
-            head = f"{n} problem{'s' if n > 1 else ''} in {self.path}:\n" if n > 1 else ""
-            raise InputError(head + "\n".join(self.items))
+            n, w = len(self.items), len(self.warnings)
+            head = f"{n} problem{'s' if n > 1 else ''} in {self.path}:\n" if n > 1 or w else ""
+            tail = ""
+            if w:
+                tail = f"\nand {w} warning{'s' if w > 1 else ''} on the other rows:\n" + "\n".join(
+                    f"WARNING: {x}" for x in self.warnings
+                )
+            raise InputError(head + "\n".join(self.items) + tail)
 
 
 @dataclass

@@ -134,6 +134,33 @@ def names(text) -> tuple:
     return tuple(s.strip() for s in (text or "").split(",") if s.strip())
 
 
+def pool_option(p) -> None:
+    """``--pool``: what ``fit`` and ``compare`` pool, by a column of the campaign."""
+    p.add_argument(
+        "--pool",
+        help="partial pooling of the prefactor by a column of the campaign: liquid, grain, "
+        "session, a label of its own (operator, bed_batch, ...), several joined by commas; "
+        "campaign, with several campaigns; LABEL:OBS[,OBS] pools a measurement scale of "
+        "those sizes instead (session:Dc: each session's D_c scale, a camera recalibrated)",
+    )
+
+
+SIZE_NAMES = ("Dc", "dc", "Dg")  # what a pooled measurement scale may name on the line
+
+
+def pool_entries(text) -> tuple:
+    """``--pool`` as ``pool=`` takes it: ``session,liquid`` -> ("session", "liquid");
+    ``session:Dc,Dg,liquid`` -> ("session:Dc,Dg", "liquid") (the sizes after a colon are
+    the scale's, up to the next label)."""
+    out: list[str] = []
+    for item in names(text):
+        if item in SIZE_NAMES and out and ":" in out[-1]:
+            out[-1] += f",{item}"
+        else:
+            out.append(item)
+    return tuple(out)
+
+
 def progress(args) -> bool:
     """A progress bar when asked, else when standard error is a terminal."""
     return sys.stderr.isatty() if args.progress is None else args.progress

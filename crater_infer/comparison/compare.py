@@ -87,6 +87,7 @@ def compare(
     blocks=None,
     likelihood="lognormal",
     target_accept=DEFAULTS.target_accept,
+    pool=(),
 ) -> Comparison:
     """Compare crater laws on a campaign, or compare fits already made.
 
@@ -98,8 +99,9 @@ def compare(
     optionally leave-one-``group``-out elpd (``logo``) and bridge-sampling evidence with
     Bayes factors against the best model (``evidence``). ``observables`` compares on those
     only (e.g. ``("Dc",)``; ``blocks``, the option's former name, is accepted too);
-    ``likelihood`` (``lognormal`` or ``student``) and ``target_accept`` (NUTS) are every
-    fitted model's.
+    ``likelihood`` (``lognormal`` or ``student``), ``pool`` (as :func:`crater_infer.fit`
+    takes it: a label pools the prefactor, ``label:Obs`` a measurement scale) and
+    ``target_accept`` (NUTS) are every fitted model's.
 
     In four steps: the fits (:func:`fit_models`), each scored (:func:`score`: its
     :class:`ModelRow`), the rows ranked (:func:`rank`: differences, weights), and the Bayes
@@ -126,6 +128,7 @@ def compare(
             progress=progress,
             likelihood=likelihood,
             target_accept=target_accept,
+            pool=tuple(pool),
         )
     check_comparable(fits)
     observables = list(next(iter(fits.values())).spec.blocks)

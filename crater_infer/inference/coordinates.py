@@ -14,9 +14,10 @@ model's, unchanged, at the mapped point: the posterior is exactly the model's, o
 parametrisation for the sampler differs (the same three-session campaign: no divergence,
 17 steps per iteration). The draws are mapped back before anything else reads them.
 
-The shear applies where the prefactor's and every scale's unconstrained coordinate is
-their logarithm (log-normal or half-normal priors, the defaults); elsewhere NUTS keeps the
-model's coordinates.
+A pooled measurement scale of D_c (``--pool session:Dc``) trades with the prefactor in the
+same way on every D_c, and is sheared alike. The shear applies where the prefactor's and
+every spread's unconstrained coordinate is their logarithm (log-normal or half-normal
+priors, the defaults); elsewhere NUTS keeps the model's coordinates.
 """
 
 from dataclasses import dataclass
@@ -43,14 +44,22 @@ class Shear:
         """The shear of a compiled model (its ``Transforms``), or None where there is none
         to apply (no pooling, or priors whose coordinates are not logarithms)."""
         spec, priors = info.spec, info.priors or {}
-        if spec is None or not spec.pool:
+        if spec is None:
             return None
+        # the prefactor's groups, and the groups of a measurement scale of D_c, which trades
+        # with the prefactor the same way on every D_c
+        pooled = [(f"tau_{g}", f"z_{g}") for g in spec.pool]
+        pooled += [
+            (f"tau_scale_{k}", f"z_scale_{k}") for k, _, n in spec.scale_pools() if "Dc" in n
+        ]
         pre = ph.get_law(spec.law).prefactor
+        if not pooled or pre is None:
+            return None
         at = sites(info.z)
-        names = [pre, *(f"tau_{g}" for g in spec.pool)]
+        names = [pre, *(tau for tau, _ in pooled)]
         if any(n not in at or priors.get(n, {}).get("dist") not in _LOG_SCALE for n in names):
             return None
-        groups = tuple((at[f"tau_{g}"][0].start, at[f"z_{g}"][0]) for g in spec.pool)
+        groups = tuple((at[tau][0].start, at[z][0]) for tau, z in pooled)
         return cls(at[pre][0].start, groups)
 
     def _offset(self, v, xp):

@@ -41,7 +41,7 @@ def what_student_changes(problem, parameters, misfits, seed) -> Finding:
         method="laplace",
         likelihood="student",
         priors=problem.priors,  # the fit's own, resolved (campaign.toml's among them)
-        pool=problem.spec.pool,
+        pool=problem.spec.pool_entries(),
         eiv=problem.spec.eiv,
         observables=problem.spec.blocks,
         draws=500,
@@ -88,17 +88,24 @@ def unused_errors(problem) -> list[Finding]:
 
 
 def add_group_constants(dt, problem) -> list[str]:
-    """Add each group's prefactor to a pooled fit's posterior (``C_grain`` over ``grain``).
+    """Add each group's prefactor to a pooled fit's posterior (``C_grain`` over ``grain``),
+    and each group's measurement scale (``scale_Dc_session`` over ``session``).
 
     The constant of group g is ``C exp(tau z_g)``; with pooling over liquids and beds, each
-    is the constant of that liquid (or bed) at the other's population mean.
+    is the constant of that liquid (or bed) at the other's population mean. A group's scale
+    ``exp(tau_scale z_scale_g)`` multiplies what it measured of the named observables.
     """
     spec = problem.spec
-    if not spec.pool:
+    if not spec.pool and not spec.scales:
         return []
-    pre = ph.get_law(spec.law).prefactor
     post = dt["posterior"].to_dataset()
-    added = {f"{pre}_{g}": post[pre] * np.exp(post[f"tau_{g}"] * post[f"z_{g}"]) for g in spec.pool}
+    added = {}
+    if spec.pool:
+        pre = ph.get_law(spec.law).prefactor
+        for g in spec.pool:
+            added[f"{pre}_{g}"] = post[pre] * np.exp(post[f"tau_{g}"] * post[f"z_{g}"])
+    for key, _, _ in spec.scale_pools():  # a group's measurement scale, e.g. scale_Dc_session
+        added[f"scale_{key}"] = np.exp(post[f"tau_scale_{key}"] * post[f"z_scale_{key}"])
     dt["posterior"] = post.assign(added)
     return list(added)
 

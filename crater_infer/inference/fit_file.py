@@ -163,3 +163,30 @@ def fit_materials(fits) -> list:
         where = str(f.path) if f.path is not None else f"the fit of {f.spec.law}"
         out.append((where, check_materials(f.attrs, where)))
     return out
+
+
+def check_scales(a, path) -> tuple:
+    """The pooled measurement scales of a fit (attribute ``pool_scales``, JSON
+    ``[[label, [observable, ...]], ...]``), checked: labels as a header names them,
+    observables the fit measured. A fit without them has none."""
+    text = a.get("pool_scales", "")
+    if not text:
+        return ()
+    try:
+        found = json.loads(text)
+    except (TypeError, ValueError, RecursionError):
+        found = None
+    blocks = [b for b in str(a.get("observables", "")).split(",") if b]
+    ok = isinstance(found, list) and all(
+        isinstance(e, list)
+        and len(e) == 2
+        and isinstance(e[0], str)
+        and _LABEL.match(e[0])
+        and isinstance(e[1], list)
+        and e[1]
+        and all(isinstance(n, str) and n in blocks for n in e[1])
+        for e in found
+    )
+    if not ok:
+        raise InputError(f"{path}: attribute 'pool_scales' is {excerpt(text)}, not pooled scales")
+    return tuple((label, tuple(names)) for label, names in found)

@@ -156,24 +156,43 @@ def _pooled(fit, p, pick, ds, key):
     offset for a liquid or bed the campaign had, a fresh draw from the population for
     one it had not."""
     law = ph.get_law(fit.spec.law)
-    post = fit.datatree["posterior"]
     log_offset = np.zeros((pick.size, ds.sizes["impact"]))
     for kind in fit.spec.pool:
-        z = np.asarray(post[f"z_{kind}"].values, dtype=float)
-        z = z.reshape(-1, z.shape[-1])[pick]
-        known = [str(v) for v in post[kind].values]
-        key, k = split(key, 2)
-        fresh = generator(k).standard_normal((pick.size, ds.sizes["impact"]))
-        # a new impact without this label (e.g. given on the command line): a new group
-        names = ds[kind].values.astype(str) if kind in ds.coords else [None] * ds.sizes["impact"]
-        zi = np.stack(
-            [z[:, known.index(n)] if n in known else fresh[:, i] for i, n in enumerate(names)],
-            axis=1,
-        )
+        zi, key = _group_offsets(fit, f"z_{kind}", kind, pick, ds, key)
         log_offset += p[f"tau_{kind}"][:, None] * zi
     p = dict(p)
     p[law.prefactor] = p[law.prefactor][:, None] * np.exp(log_offset)
     return p, key
+
+
+def _group_offsets(fit, name, label, pick, ds, key):
+    """The standard-normal offsets ``name`` (samples, impacts) of each new impact's
+    ``label``: the fitted group's where the campaign had it, a fresh draw from the
+    population for a group it had not (or an impact without the label); and the key left."""
+    post = fit.datatree["posterior"]
+    z = np.asarray(post[name].values, dtype=float)
+    z = z.reshape(-1, z.shape[-1])[pick]
+    known = [str(v) for v in post[label].values]
+    key, k = split(key, 2)
+    fresh = generator(k).standard_normal((pick.size, ds.sizes["impact"]))
+    names = ds[label].values.astype(str) if label in ds.coords else [None] * ds.sizes["impact"]
+    zi = np.stack(
+        [z[:, known.index(n)] if n in known else fresh[:, i] for i, n in enumerate(names)],
+        axis=1,
+    )
+    return zi, key
+
+
+def _measurement_scales(fit, p, pick, ds, key):
+    """The log of each observable's measurement scale (samples, impacts) where the fit
+    pools one by a label (``scale_Dc_session``): what a new measurement by that group
+    carries, not the law's own curve; and the key left."""
+    out = {}
+    for k, label, names in fit.spec.scale_pools():
+        zi, key = _group_offsets(fit, f"z_scale_{k}", label, pick, ds, key)
+        for name in names:
+            out[name] = out.get(name, 0.0) + p[f"tau_scale_{k}"][:, None] * zi
+    return out, key
 
 
 def _noise(key, shape, spec):
@@ -252,6 +271,7 @@ def sample_sizes(fit, ds, draws, key) -> dict:
         p, key = _pooled(fit, p, pick, ds, key)
     sizes = tuple(n for n in ph.sizes() if n in spec.blocks) or ("Dc",)
     jammed = "A" in p and "phi_c" in p
+    scales, key = _measurement_scales(fit, p, pick, ds, key)
     logs = law_curves(law, p, _impact(ds), sizes, jammed, spec.width)
     n = (pick.size, ds.sizes["impact"])
     out = {}
@@ -260,6 +280,7 @@ def sample_sizes(fit, ds, draws, key) -> dict:
         curve = np.broadcast_to(logs[name], n)
         sigma = p.get(f"sigma_{name}")
         noise = 0.0 if sigma is None else sigma[:, None] * _noise(k, n, spec)
+        noise = noise + scales.get(name, 0.0)
         out[name], out[f"{name}_curve"] = np.exp(curve + noise), np.exp(curve)
     if jammed:
         log_estar = np.where(logs["Estar_ok"], logs["Estar"], np.nan)
@@ -317,6 +338,13 @@ def prediction_notes(fit, ds) -> list:
             notes.append(
                 f"the new impacts name no {kind}: the prefactor of each is a new {kind}'s, "
                 f"drawn from the fitted spread of {kind}s (tau_{kind})"
+            )
+    for k, label, names in fit.spec.scale_pools():
+        if label not in ds.coords:
+            notes.append(
+                f"the new impacts name no {label}: the scale of each new measurement of "
+                f"{', '.join(names)} is a new {label}'s, drawn from the fitted spread "
+                f"(tau_scale_{k})"
             )
     if "Dg" in fit.spec.blocks and "A" not in fit.spec.parameter_names():
         notes.append(

@@ -14,6 +14,7 @@ from ..base.options import option
 from ..campaign.load import is_parameter, known_parameters, load_campaigns
 from ..errors import InputError
 from ..models import ModelData, ModelSpec, blocks_of, build_data, crater_model, resolve_priors
+from ..models.crater import split_pool
 from ..models.laws import check_law
 
 
@@ -84,8 +85,16 @@ def build_problem(
         o = ph.OBSERVABLES.get(b)
         if o is not None and o.origin != ph.laws.SHIPPED:
             check_shadowing(b, [p for p in o.params if p != o.scatter], [law])
-    spec = ModelSpec(law=model, blocks=found, likelihood=likelihood, pool=tuple(pool), eiv=eiv)
-    for label in spec.pool:
+    labels_pooled, scales = split_pool(pool)
+    spec = ModelSpec(
+        law=model,
+        blocks=found,
+        likelihood=likelihood,
+        pool=labels_pooled,
+        eiv=eiv,
+        scales=scales,
+    )
+    for label in spec.labels():
         if label not in ds.coords or ds[label].dims != ("impact",):
             have = [k for k, v in ds.coords.items() if v.dims == ("impact",)]
             raise InputError(
@@ -101,7 +110,7 @@ def build_problem(
     if law.origin != ph.laws.SHIPPED:
         # a user's law is checked on this campaign's impacts before any sampling
         check_law(law, ph.Impact(*(ds[k].values for k in ph.impact.FIELDS)), "on the campaign")
-    data, obs, labels, counts = build_data(ds, found, eiv=eiv, widths=widths, pool=spec.pool)
+    data, obs, labels, counts = build_data(ds, found, eiv=eiv, widths=widths, pool=spec.labels())
     data = jax.device_put(data)  # once: every program call takes the arrays as they are
     campaign_priors = json.loads(ds.attrs.get("priors", "{}") or "{}")
     check_prior_names(campaign_priors, ds.attrs.get("source", "the campaign"))

@@ -15,7 +15,7 @@ from ..models import ModelSpec
 from .datatree import observations_fingerprint
 from .diagnostics import diagnose
 from .findings import Diagnostics
-from .fit_file import check_attrs, check_draws
+from .fit_file import check_attrs, check_draws, check_scales
 from .mode import Mode, posterior_mode
 from .problem import Problem, build_problem
 from .samplers import METHODS, nuts_sampler
@@ -76,7 +76,7 @@ class FitResult:
             self.spec.law,
             priors=json.loads(a["priors"]),
             likelihood=self.spec.likelihood,
-            pool=self.spec.pool,
+            pool=self.spec.pool_entries(),
             eiv=self.spec.eiv,
             blocks=self.spec.blocks,
         )
@@ -208,7 +208,12 @@ def load_fit(path) -> FitResult:
     blocks = tuple(b for b in a["observables"].split(",") if b)
     pool = tuple(p for p in a.get("pool", "").split(",") if p)
     spec = ModelSpec.unchecked(
-        a["model"], blocks, a.get("likelihood", "lognormal"), pool, bool(a.get("eiv", 0))
+        a["model"],
+        blocks,
+        a.get("likelihood", "lognormal"),
+        pool,
+        bool(a.get("eiv", 0)),
+        scales=check_scales(a, path),
     )
     parameters, diagnostics = diagnose(
         dt,

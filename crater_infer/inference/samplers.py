@@ -50,9 +50,16 @@ def seed_keys(seed, n):
     return split(prng_key(seed), n)
 
 
-def laplace_draws(mode, key, shape):
-    """Draws of the Laplace approximation (flat, unconstrained), of leading ``shape``."""
-    return gaussian_draws(mode.flat, mode.cov, key, shape)
+def laplace_draws(mode, key, shape, info=None):
+    """Draws of the Laplace approximation (flat, unconstrained), of leading ``shape``: a
+    Gaussian at the mode; for a pooled model (``info`` given) a Gaussian in the sheared
+    coordinates NUTS samples (:mod:`.coordinates`), mapped back: the same mode and
+    curvature, the ridge between the prefactor and the groups followed, not cut across."""
+    shear = Shear.of(info) if info is not None else None
+    if shear is None:
+        return gaussian_draws(mode.flat, mode.cov, key, shape)
+    v = gaussian_draws(shear.to_sampler(mode.flat), shear.metric(mode.flat, mode.cov), key, shape)
+    return shear.to_model(v)
 
 
 class NutsRunner:
@@ -382,7 +389,7 @@ class Method:
 
         problem, info = result.problem, result.transforms
         mode = posterior_mode(problem, info, x0=result.mode.flat, data=data)
-        flat = gaussian_draws(mode.flat, mode.cov, keys[1], (chains * draws,))
+        flat = laplace_draws(mode, keys[1], (chains * draws,), info)
         return info.constrain(flat, data, problem.obs)
 
 
@@ -444,7 +451,7 @@ class Laplace(Method):
     def draw(self, problem, info, mode, sampler, keys, sampling):
         from .mode import laplace_log_evidence
 
-        flat = laplace_draws(mode, keys[1], (sampling.chains, sampling.draws))
+        flat = laplace_draws(mode, keys[1], (sampling.chains, sampling.draws), info)
         return Draws(flat=flat, extra={"log_evidence_laplace": laplace_log_evidence(mode)})
 
 

@@ -277,6 +277,8 @@ def _build_transforms(problem) -> Transforms:
     }
     for group in problem.spec.pool:
         init[f"z_{group}"] = np.zeros(problem.data.groups[group].ids.shape[0])
+    for key, label, _ in problem.spec.scale_pools():
+        init[f"z_scale_{key}"] = np.zeros(problem.data.groups[label].ids.shape[0])
     if problem.spec.eiv and problem.data.eiv.idx.shape[0]:
         init["h_z"] = np.zeros(problem.data.eiv.idx.shape[0])
     if problem.spec.eiv and problem.data.eiv.D_idx.shape[0]:

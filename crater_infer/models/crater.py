@@ -37,6 +37,8 @@ class ModelSpec:
     pool: tuple[str, ...] = ()  # partial pooling of the prefactor: "liquid", "grain"
     eiv: bool = False  # errors in variables: latent true release heights
     width: float = ph.MARBLE_WIDTH
+    # partial pooling of a measurement scale: (label, observables), e.g. ("session", ("Dc",))
+    scales: tuple[tuple[str, tuple[str, ...]], ...] = ()
 
     def __post_init__(self):
         law = ph.get_law(self.law)
@@ -56,6 +58,17 @@ class ModelSpec:
                 f"law {self.law!r} has no free prefactor to pool; partial pooling "
                 f"needs a law with one: {', '.join(pooled)}"
             )
+        for label, names in self.scales:
+            if not (isinstance(label, str) and label.strip() == label and label):
+                raise InputError(f"cannot pool a measurement scale over {label!r}; name a label")
+            bad = [n for n in names if n not in ph.sizes() or n not in self.blocks]
+            if bad or not names:
+                what = f"{bad[0]!r}" if bad else "nothing"
+                measured = ", ".join(b for b in self.blocks if b in ph.sizes())
+                raise InputError(
+                    f"pool={label}:{','.join(names)}: the scale of {what} cannot be pooled: "
+                    f"name sizes the fit measures ({measured})"
+                )
         if not self.blocks:
             raise InputError(
                 f"the campaign measures none of {', '.join(ph.OBSERVABLES)}; there is nothing "
@@ -63,10 +76,17 @@ class ModelSpec:
             )
 
     @classmethod
-    def unchecked(cls, law, blocks, likelihood="lognormal", pool=(), eiv=False) -> "ModelSpec":
+    def unchecked(
+        cls, law, blocks, likelihood="lognormal", pool=(), eiv=False, scales=()
+    ) -> "ModelSpec":
         """A spec read back from a saved fit, whose law need not be registered now."""
         given = dict(
-            law=law, blocks=tuple(blocks), likelihood=likelihood, pool=tuple(pool), eiv=bool(eiv)
+            law=law,
+            blocks=tuple(blocks),
+            likelihood=likelihood,
+            pool=tuple(pool),
+            eiv=bool(eiv),
+            scales=tuple((label, tuple(names)) for label, names in scales),
         )
         spec = object.__new__(cls)  # without __post_init__, which asks for the law
         for f in dataclasses.fields(cls):
@@ -79,7 +99,35 @@ class ModelSpec:
         for block in self.blocks:
             names += [n for n in ph.OBSERVABLES[block].params if n not in names]
         names += [f"tau_{p}" for p in self.pool]
+        names += [f"tau_scale_{key}" for key, _, _ in self.scale_pools()]
         return names
+
+    def scale_pools(self) -> list[tuple[str, str, tuple[str, ...]]]:
+        """(key, label, observables) of each pooled measurement scale: the key names its
+        parameters (``tau_scale_Dc_session``, ``z_scale_Dc_session``, ``scale_Dc_session``)."""
+        return [(f"{'_'.join(names)}_{label}", label, names) for label, names in self.scales]
+
+    def pool_entries(self) -> tuple[str, ...]:
+        """The pooling as ``pool=`` takes it: labels, and ``label:Obs,Obs`` for scales."""
+        return (*self.pool, *(f"{label}:{','.join(names)}" for label, names in self.scales))
+
+    def labels(self) -> tuple[str, ...]:
+        """Every label the model pools over (its prefactor's and its scales')."""
+        return tuple(dict.fromkeys((*self.pool, *(label for label, _ in self.scales))))
+
+
+def split_pool(entries) -> tuple[tuple[str, ...], tuple[tuple[str, tuple[str, ...]], ...]]:
+    """``pool=`` entries as (the prefactor's labels, the scales): ``"session"`` pools the
+    law's prefactor by session, ``"session:Dc"`` (or ``"session:Dc,Dg"``) a measurement
+    scale of those observables by session."""
+    labels, scales = [], []
+    for entry in entries:
+        label, colon, names = str(entry).partition(":")
+        if colon:
+            scales.append((label.strip(), tuple(n.strip() for n in names.split(",") if n.strip())))
+        else:
+            labels.append(label.strip())
+    return tuple(labels), tuple(scales)
 
 
 def blocks_of(ds) -> tuple[str, ...]:
@@ -122,6 +170,9 @@ def crater_model(data: ModelData, obs=None, *, spec: ModelSpec, priors: dict):
     for name in spec.pool:
         with numpyro.plate(f"{name}s", data.groups[name].ids.shape[0]):
             latent[f"z_{name}"] = numpyro.sample(f"z_{name}", dist.Normal(0.0, 1.0))
+    for key, label, _ in spec.scale_pools():
+        with numpyro.plate(f"scale_{key}s", data.groups[label].ids.shape[0]):
+            latent[f"z_scale_{key}"] = numpyro.sample(f"z_scale_{key}", dist.Normal(0.0, 1.0))
 
     f = forward(p, latent, data, spec)
     for name, value in f.deterministic.items():

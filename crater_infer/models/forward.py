@@ -80,6 +80,10 @@ def forward(p: dict, latent: dict, data, spec) -> Forecast:
         for b in shape_blocks:
             loc[b] = log_mu[b]
             scale[b] = jnp.sqrt(p[f"sigma_{b}"] ** 2 + data.block(b).err_rel ** 2)
+        for key, label, names in spec.scale_pools():  # a group's measurement scale
+            offset = p[f"tau_scale_{key}"] * latent[f"z_scale_{key}"]
+            for b in names:
+                loc[b] = loc[b] + offset[data.groups[label].idx[index[b]]]
 
     if data.configs is not None:
         log_estar, ok = ph.log_transition_energy(law, p_cfg, data.configs)

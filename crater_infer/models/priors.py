@@ -90,6 +90,14 @@ def default_prior(law: Law, name: str) -> dict:
         return dict(law.params[name].prior)
     if name in DEFAULT_PRIORS:
         return dict(DEFAULT_PRIORS[name])
+    if name.startswith("tau_scale_"):  # a measurement scale pooled by a label
+        *names, label = name[len("tau_scale_") :].split("_", len(name))
+        return {
+            "dist": "halfnormal",
+            "scale": 0.1,
+            "reason": f"the scales of {label} groups' measurements of {', '.join(names)} differ "
+            "by a few %",
+        }
     if name.startswith("tau_"):  # the pooling of a label of the campaign's own
         return {
             "dist": "halfnormal",

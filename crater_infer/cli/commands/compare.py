@@ -11,6 +11,8 @@ from ..options import (
     load_fits,
     names,
     observables_option,
+    pool_entries,
+    pool_option,
     progress,
     progress_option,
     sampling,
@@ -33,6 +35,7 @@ def add_arguments(p) -> None:
     p.add_argument("--models", default=",".join(COMPARED))
     p.add_argument("--criteria", default="loo,evidence", help="any of loo, logo, evidence")
     likelihood_option(p, "every model's (student: a few wild values pull the constants little)")
+    pool_option(p)
     p.add_argument(
         "--group",
         choices=("liquid", "grain", "run"),
@@ -75,5 +78,6 @@ def run(args) -> int:
         observables=names(args.observables) or None,
         progress=progress(args),
         likelihood=args.likelihood,
+        pool=pool_entries(args.pool),
     )
     return save_and_show(result, args, save_comparison)

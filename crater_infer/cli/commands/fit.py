@@ -8,6 +8,8 @@ from ..options import (
     likelihood_option,
     names,
     observables_option,
+    pool_entries,
+    pool_option,
     progress,
     progress_option,
     sampling,
@@ -30,12 +32,7 @@ def add_arguments(p) -> None:
     p.add_argument("--model", default="sh", help="crater-diameter law (default sh)")
     sampling_options(p)
     likelihood_option(p)
-    p.add_argument(
-        "--pool",
-        help="partial pooling of the prefactor by a column of the campaign: liquid, grain, "
-        "session, a label of its own (operator, bed_batch, ...), several joined by commas; "
-        "campaign, with several campaigns",
-    )
+    pool_option(p)
     p.add_argument(
         "--eiv",
         action="store_true",
@@ -64,7 +61,7 @@ def run(args) -> int:
         args.model,
         **sampling(args),
         likelihood=args.likelihood,
-        pool=names(args.pool),
+        pool=pool_entries(args.pool),
         eiv=args.eiv,
         progress=progress(args),
         observables=names(args.observables) or None,
