@@ -216,9 +216,19 @@ def test_tables_for_the_paper_as_csv_and_latex(tmp_path):
     assert all(r["paper"] == "" for r in quarter if r["parameter"] == "C")  # another C
     ranked = list(csv.DictReader((folder / "comparison.csv").read_text().splitlines()))
     assert [r["model"] for r in ranked] == [m["model"] for m in result.models]
+    assert sh_beta["paper_err"] == "0.01"
     tex = (folder / "constants.tex").read_text()
-    assert tex.startswith(r"\begin{tabular}") and r"$\beta$" in tex and "\\bottomrule" in tex
+    assert tex.count(r"\begin{tabular}") == 2  # one table per law
+    assert r"$\beta$" in tex and "\\bottomrule" in tex and r"$0.17 \pm 0.01$" in tex
+    sh_table = tex.split(r"\end{tabular}")[0]
+    # the constants, then the scatters as a group, named as the guide writes them
+    assert (
+        sh_table.index(r"$\beta$")
+        < sh_table.index("scatter")
+        < sh_table.index(r"$\sigma(\ln D_c)$")
+    )
     d = digits(float(sh_beta["low"]), float(sh_beta["high"]))
     assert f"{float(sh_beta['median']):.{d}f} & [{float(sh_beta['low']):.{d}f}," in tex
+    assert ",-0," not in (folder / "comparison.csv").read_text()
     assert digits(1.601, 1.674) == 3 and digits(0.162, 0.173) == 4 and digits(900.0, 940.0) == 0
     assert r"\pm" in (folder / "comparison.tex").read_text()

@@ -27,7 +27,8 @@ def _method(name: str):
 
 
 def summarise(dt, names) -> dict:
-    """Mean, sd, 94% HDI, R-hat, ESS and MCSE of each variable (each element of a vector).
+    """Mean, sd, 94% HDI, median and central 94% interval, R-hat, ESS and MCSE of each
+    variable (each element of a vector).
 
     ArviZ's statistics (those of ``arviz_stats.summary``, the same numbers), computed on one
     (element, chain, draw) array of every element in place of variable by variable through
@@ -49,11 +50,16 @@ def summarise(dt, names) -> dict:
             columns.append(values[(slice(None), slice(None), *index)])
     ary = np.stack(columns)  # (element, chain, draw)
     hdi = array_stats.hdi(ary, HDI_PROB, axis=(-2, -1))
+    flat = ary.reshape(ary.shape[0], -1)
+    low, median, high = np.quantile(flat, [(1 - HDI_PROB) / 2, 0.5, (1 + HDI_PROB) / 2], axis=1)
     stats = {
         "mean": array_stats.mean(ary, axis=(-2, -1)),
         "sd": array_stats.std(ary, axis=(-2, -1)),
         "hdi_low": hdi[..., 0],
         "hdi_high": hdi[..., 1],
+        "median": median,
+        "eti_low": low,  # the central (equal-tailed) 94% interval: what every table shows
+        "eti_high": high,
         "r_hat": array_stats.rhat(ary),
         "ess_bulk": array_stats.ess(ary, method="bulk"),
         "ess_tail": array_stats.ess(ary, method="tail", prob=rcParams["stats.ci_prob"]),

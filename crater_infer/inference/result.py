@@ -162,13 +162,13 @@ class FitResult:
         w = max(12, 1 + max(map(len, self.parameters), default=0))
         lines = [
             f"{self.spec.law} fit by {self.method} on {', '.join(self.spec.blocks)} ({took})",
-            f"{'parameter':<{w}}{'mean':>11}{'sd':>11}{'hdi 3%':>11}{'hdi 97%':>11}"
+            f"{'parameter':<{w}}{'mean':>11}{'sd':>11}{'eti 3%':>11}{'eti 97%':>11}"
             f"{'r_hat':>7}{'ess':>7}{'mcse':>10}",
         ]
         for name, s in self.parameters.items():
             lines.append(
-                f"{name:<{w}}{s['mean']:>11.4g}{s['sd']:>11.3g}{s['hdi_low']:>11.4g}"
-                f"{s['hdi_high']:>11.4g}{_num(s['r_hat'], '.3f'):>7}"
+                f"{name:<{w}}{s['mean']:>11.4g}{s['sd']:>11.3g}{s['eti_low']:>11.4g}"
+                f"{s['eti_high']:>11.4g}{_num(s['r_hat'], '.3f'):>7}"
                 f"{_num(s['ess_bulk'], '.0f'):>7}{s['mcse_mean']:>10.2g}"
             )
         d = self.diagnostics

@@ -30,7 +30,16 @@ from .kinematics import (
     velocity_from_height,
     weber,
 )
-from .laws import LAWS, PAPER_CONSTANTS, SHARED_CONSTANTS, Law, Param, get_law, law_table
+from .laws import (
+    LAWS,
+    PAPER_AS_WRITTEN,
+    PAPER_CONSTANTS,
+    SHARED_CONSTANTS,
+    Law,
+    Param,
+    get_law,
+    law_table,
+)
 from .observables import (
     OBSERVABLES,
     SIZES,
@@ -60,6 +69,7 @@ __all__ = [
     "G",
     "LAWS",
     "MARBLE_WIDTH",
+    "PAPER_AS_WRITTEN",
     "PAPER_CONSTANTS",
     "Impact",
     "JammingSolution",

@@ -79,6 +79,17 @@ PAPER_CONSTANTS = {
 }
 """The seed paper's fitted constants (Zhao et al. 2015)."""
 
+PAPER_AS_WRITTEN = {
+    "C": ("1.74", "0.15"),
+    "beta": ("0.17", "0.01"),
+    "alpha": ("0.20", "0.01"),
+    "C1": ("1.1", None),
+    "C2": ("1.55", "0.15"),
+    "A": ("1.19", "0.22"),
+    "phi_c": ("0.55", None),  # "phi_c approx 0.55", taken from refs. 25, 26
+}
+"""The seed paper's constants as it writes them: (value, uncertainty or None), digits kept."""
+
 SHARED_CONSTANTS = ("alpha", "C1", "C2", "A", "phi_c")
 """Constants of the depth, residue and jamming models, shared by every law."""
 

@@ -563,8 +563,8 @@ def _models_section(fits) -> str:
                 p,
                 _f(v["mean"], decimals_for(v["sd"])),
                 _g(v["sd"], 2),
-                _f(v.get("hdi_low"), decimals_for(v["sd"])),
-                _f(v.get("hdi_high"), decimals_for(v["sd"])),
+                _f(v.get("eti_low"), decimals_for(v["sd"])),
+                _f(v.get("eti_high"), decimals_for(v["sd"])),
                 _f(v.get("r_hat"), 3),
                 _f(v.get("ess_bulk"), 0),
             )
@@ -593,7 +593,7 @@ def _models_section(fits) -> str:
         )
         out.append(
             f"<h3>{html.escape(name)} ({html.escape(str(f.method))})</h3>"
-            + pages.table(("parameter", "mean", "sd", "hdi 3%", "hdi 97%", "r_hat", "ess"), rows)
+            + pages.table(("parameter", "mean", "sd", "eti 3%", "eti 97%", "r_hat", "ess"), rows)
             + f"<p>diagnostics: {html.escape(status)}; divergences "
             f"{html.escape(str(d.get('divergences', 0)))},"
             f" max r_hat {html.escape(_f(d.get('max_r_hat'), 3))}</p>"

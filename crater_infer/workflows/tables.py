@@ -1,11 +1,14 @@
 """Tables for a paper: the fitted constants and the comparison, as CSV and LaTeX.
 
 ``constants.csv`` holds, per law and constant, the posterior median and the central 94%
-interval, with the seed paper's value where it gives one (its shared constants for every
-law, C and beta for sh alone: another law's C is another constant). ``comparison.csv``
+interval, with the seed paper's value and stated uncertainty (``paper_err``) where it gives
+one (its shared constants for every law, C and beta for sh alone: another law's C is another
+constant). ``comparison.csv``
 holds the comparison's ranking (elpd_loo, its difference and standard error, the
 stacking weight, the log evidence). Each has a LaTeX twin (``booktabs``), its numbers
-rounded to the precision their uncertainty carries.
+rounded to the precision their uncertainty carries; ``constants.tex`` holds one table per
+law, its constants and then its scatters (standard deviations on the log scale, written
+sigma(ln D_c)), the paper's values as the paper writes them (1.74 +- 0.15, 0.20).
 """
 
 import io
@@ -18,7 +21,7 @@ import numpy as np
 from .. import physics as ph
 
 LEVEL = 0.94
-CONSTANT_COLUMNS = ("model", "parameter", "median", "low", "high", "paper")
+CONSTANT_COLUMNS = ("model", "parameter", "median", "low", "high", "paper", "paper_err")
 COMPARISON_COLUMNS = (
     "model",
     "elpd_loo",
@@ -36,6 +39,14 @@ def paper_value(law: str, name: str) -> float | None:
     if name in ph.SHARED_CONSTANTS or (law == "sh" and name in ph.PAPER_CONSTANTS):
         return ph.PAPER_CONSTANTS[name]
     return None
+
+
+def paper_error(law: str, name: str) -> float | None:
+    """The uncertainty the seed paper states for ``name`` in a fit of ``law``, if any."""
+    if paper_value(law, name) is None or name not in ph.PAPER_AS_WRITTEN:
+        return None
+    err = ph.PAPER_AS_WRITTEN[name][1]
+    return None if err is None else float(err)
 
 
 def constants(fits: dict) -> list[dict]:
@@ -56,6 +67,7 @@ def constants(fits: dict) -> list[dict]:
                     "low": float(low),
                     "high": float(high),
                     "paper": paper_value(law, name),
+                    "paper_err": paper_error(law, name),
                 }
             )
     return rows
@@ -135,16 +147,65 @@ def _tabular(columns: str, head: str, rows: list) -> str:
     )
 
 
+OBSERVABLE_SYMBOLS = {"Dc": "D_c", "dc": "d_c", "Dg": "D_g", "Estar": "E^*"}
+
+
+def _is_scatter(name: str) -> bool:
+    return name.startswith(("sigma_", "tau_"))
+
+
+def _scatter_symbol(name: str) -> str:
+    r"""A scatter on the log scale as the guide writes it: sigma_Dc as $\sigma(\ln D_c)$,
+    tau_session as $\tau_{\mathrm{session}}$ (the spread of the log prefactor by session)."""
+    if name.startswith("sigma_"):
+        obs = name[len("sigma_") :]
+        return f"$\\sigma(\\ln {OBSERVABLE_SYMBOLS.get(obs, f'\\mathrm{{{_tex(obs)}}}')})$"
+    return _symbol(name)
+
+
+def _paper_cell(law: str, name: str) -> str:
+    """The seed paper's value as it writes it (digits and uncertainty), for its own law."""
+    if paper_value(law, name) is None or name not in ph.PAPER_AS_WRITTEN:
+        return ""
+    value, err = ph.PAPER_AS_WRITTEN[name]
+    return f"${value} \\pm {err}$" if err else f"${value}$"
+
+
 def constants_tex(rows) -> str:
-    body = []
-    for r in rows:
-        d = digits(r["low"], r["high"])
-        paper = "" if r["paper"] is None else f"{r['paper']:g}"
-        body.append(
-            f"{_tex(r['model'])} & {_symbol(r['parameter'])} & {r['median']:.{d}f} & "
-            f"[{r['low']:.{d}f}, {r['high']:.{d}f}] & {paper}"
-        )
-    return _tabular("llrrr", r"law & constant & median & 94\% interval & paper", body)
+    """One booktabs table per law: its constants, then its scatters (standard deviations
+    on the log scale) as a group; median and central 94% interval rounded to the
+    interval's precision; the seed paper's value as it writes it."""
+    tables = []
+    for law in dict.fromkeys(r["model"] for r in rows):
+        mine = [r for r in rows if r["model"] == law]
+        body = []
+        for group in (False, True):
+            part = [r for r in mine if _is_scatter(r["parameter"]) == group]
+            if group and part:
+                body.append(r"\midrule")
+                body.append(r"\multicolumn{4}{l}{\emph{scatter, on the log scale}} \\")
+            for r in part:
+                d = digits(r["low"], r["high"])
+                name = (_scatter_symbol if group else _symbol)(r["parameter"])
+                body.append(
+                    f"{name} & {r['median']:.{d}f} & "
+                    f"[{r['low']:.{d}f}, {r['high']:.{d}f}] & {_paper_cell(law, r['parameter'])} \\\\"
+                )
+        head = r"constant & median & central 94\% interval & Zhao et al. 2015"
+        lines = [
+            f"% the {_tex(law)} law",
+            rf"\begin{{tabular}}{{lrrr}}",
+            r"\toprule",
+            rf"\multicolumn{{4}}{{l}}{{law: {_tex(law)}}} \\",
+            r"\midrule",
+            head + r" \\",
+            r"\midrule",
+            *body,
+            r"\bottomrule",
+            r"\end{tabular}",
+        ]
+        tables.append("\n".join(lines))
+    return "\n\n\\medskip\n\n".join(tables) + "\n"
 
 
 def _pm(value, err, d=1) -> str:
