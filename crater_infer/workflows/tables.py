@@ -187,14 +187,15 @@ def constants_tex(rows) -> str:
             for r in part:
                 d = digits(r["low"], r["high"])
                 name = (_scatter_symbol if group else _symbol)(r["parameter"])
+                paper = _paper_cell(law, r["parameter"])
                 body.append(
                     f"{name} & {r['median']:.{d}f} & "
-                    f"[{r['low']:.{d}f}, {r['high']:.{d}f}] & {_paper_cell(law, r['parameter'])} \\\\"
+                    f"[{r['low']:.{d}f}, {r['high']:.{d}f}] & {paper} \\\\"
                 )
         head = r"constant & median & central 94\% interval & Zhao et al. 2015"
         lines = [
             f"% the {_tex(law)} law",
-            rf"\begin{{tabular}}{{lrrr}}",
+            r"\begin{tabular}{lrrr}",
             r"\toprule",
             rf"\multicolumn{{4}}{{l}}{{law: {_tex(law)}}} \\",
             r"\midrule",
