@@ -167,24 +167,29 @@ def test_crater_diameter_has_the_campaigns_points_and_each_curve_inside_its_band
     plt.close(fig)
 
 
-def test_with_a_drop_size_per_impact_the_law_spans_each_liquid_and_beds_energies(tmp_path):
-    # the lab case: every drop's own measured D (no two alike); one curve per bed, at the
-    # bed's median D, over its energies (not one zero-length curve per drop)
+def test_with_a_drop_size_per_impact_each_nominal_size_has_its_curve(tmp_path):
+    # the lab case: every drop's own measured D (no two alike, 3% about its needle's size);
+    # one curve per bed and nominal size, over its panel's energies (not one zero-length
+    # curve per drop, nor one curve at the median drop for every size)
     ds, _ = campaign(tmp_path, keep=("Dc",), seed=5)
+    nominal = ds.D.values.copy()
     rng = np.random.default_rng(0)
     ds["D"] = ds.D * np.exp(0.03 * rng.standard_normal(ds.sizes["impact"]))
     f = fit(ds, "sh", method="laplace", draws=200)
     fig = plots.crater_diameter(f)
     liquid, grain = ds.liquid.values.astype(str), ds.grain.values.astype(str)
     for ax in [a for a in fig.axes if a.axison]:
-        mine = liquid == ax.get_title()
+        title = ax.get_title().split(", ")  # a liquid, or a liquid and a bed
+        mine = (liquid == title[0]) & (grain == title[1] if len(title) > 1 else True)
         lines = [ln for ln in ax.get_lines() if len(ln.get_xdata()) > 2]
-        beds = sorted(set(grain[mine]))
-        assert len(lines) == len(beds) == len(_bands(ax))
-        for line, bed in zip(lines, beds):
-            E = ds.E.values[mine & (grain == bed)] * 1e6  # µJ
-            x = np.asarray(line.get_xdata())
-            assert np.isclose(x.min(), E.min()) and np.isclose(x.max(), E.max())
+        curves = sorted({(b, n) for b, n in zip(grain[mine], nominal[mine])})
+        assert len(lines) == len(curves) == len(_bands(ax)) > 0
+        E = ds.E.values[mine] * 1e6  # µJ: each curve over its panel's energies
+        for line in lines:
+            assert np.isclose(min(line.get_xdata()), E.min())
+            assert np.isclose(max(line.get_xdata()), E.max())
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert all("~" in label and "median" not in label for label in labels)
     plt.close(fig)
 
 

@@ -7,8 +7,8 @@ def panels(n, most_columns, size, *, sharex=True, sharey=True, margin=(1.8, 0.6)
     ``margin`` inches (width, height) for the legends and titles around them."""
     import matplotlib.pyplot as plt
 
-    cols = min(most_columns, n)
-    rows = -(-n // cols)
+    rows = -(-n // min(most_columns, n))
+    cols = -(-n // rows)  # as few spare panels as the rows allow: 4 panels as 2 x 2, not 3 + 1
     return plt.subplots(
         rows,
         cols,
@@ -25,8 +25,11 @@ def label_panels(axes, n, xlabel, ylabel=None):
     of the grid hidden."""
     for ax in axes.flat[n:]:
         ax.set_axis_off()
-    for ax in axes[-1]:
-        ax.set_xlabel(xlabel)
+    rows, cols = axes.shape
+    for c in range(cols):  # the lowest panel drawn in each column
+        r = max(r for r in range(rows) if r * cols + c < n) if c < n else 0
+        axes[r, c].set_xlabel(xlabel)
+        axes[r, c].xaxis.set_tick_params(labelbottom=True)
     if ylabel is not None:
         for ax in axes[:, 0]:
             ax.set_ylabel(ylabel)

@@ -59,43 +59,69 @@ LINESTYLES = ("-", "--", "-.", (0, (6, 2, 1, 2, 1, 2)))  # a panel's curves, in 
 # (dotted is kept for a residue curve above its E*)
 
 
+GAP, NOMINAL = 0.08, 0.15  # a step of 8% between sorted drop sizes starts a new size;
+# sizes whose medians are within 15% are then one nominal size (one needle: its drops,
+# measured 3% apart, can leave an 8% gap at a tail; needles differ by 20% or more)
+
+
+def nominal_sizes(D) -> list[np.ndarray]:
+    """The indices of ``D`` grouped by nominal drop size (a lab measures each drop of a
+    needle's nominal size a little differently): sorted, a step of more than ``GAP`` starts
+    a new group, and neighbouring groups whose medians are within ``NOMINAL`` merge,
+    closest first."""
+    D = np.asarray(D, dtype=float)
+    order = np.argsort(D, kind="stable")
+    cuts = [j for j in range(1, order.size) if D[order[j]] > D[order[j - 1]] * (1 + GAP)]
+    groups = np.split(order, cuts)
+    while len(groups) > 1:
+        medians = [float(np.median(D[g])) for g in groups]
+        ratios = [hi / lo for lo, hi in zip(medians, medians[1:])]
+        k = int(np.argmin(ratios))
+        if ratios[k] >= 1 + NOMINAL:
+            break
+        groups[k : k + 2] = [np.concatenate(groups[k : k + 2])]
+    return groups
+
+
 def _curves(x, liquid, grain, rows):
     """(impacts, drop size, label) of each curve to draw for the impacts ``rows``: one per
-    drop size of each (liquid, bed) over that size's energies; where a liquid on a bed has
-    more than ``MAX_SIZES`` sizes (a lab measuring each drop), one at their median over all
-    its energies; a size met at one energy only is drawn over its liquid and bed's
-    energies."""
+    nominal drop size of each (liquid, bed), at that size's median, over its energies
+    (sizes within ``NOMINAL`` are one size, as a lab measuring each drop of
+    one needle has them); where a liquid on a bed has more than ``MAX_SIZES`` sizes, one
+    at their median over all its energies; a size met at one energy only is drawn over its
+    liquid and bed's energies."""
     pairs = {}
     for i in rows:
         pairs.setdefault((liquid[i], grain[i]), []).append(i)
     out = []
     for (_, bed), pair in pairs.items():
         pair = np.asarray(pair)
-        sizes = {}
-        for i in pair:
-            sizes.setdefault(round(float(x.D[i]), 9), []).append(i)
+        sizes = [pair[g] for g in nominal_sizes(x.D[pair])]
         if len(sizes) > MAX_SIZES:
             D = float(np.median(x.D[pair]))
-            out.append((pair, D, f"{bed}, D {D * MM:.2g} mm (median)"))
+            out.append((pair, D, f"{bed}, D {D * MM:.2g} mm (median of all)"))
             continue
-        for D, same in sorted(sizes.items()):
-            same = np.asarray(same)
+        for same in sizes:
+            D = float(np.median(x.D[same]))
             rows_ = same if np.ptp(x.E[same]) > 0 else pair
-            out.append((rows_, D, f"{bed}, D {D * MM:.2g} mm"))
+            spread = np.ptp(x.D[same]) > 0
+            label = f"{bed}, D {'~' if spread else ''}{D * MM:.2g} mm"
+            out.append((rows_, D, label))
     return out
 
 
 def _split(x, names, other, rows, most, count):
-    """Panels (title, impacts) of ``rows``, one per value of ``names``; a value whose
-    ``count(rows)`` exceeds ``most`` is split into one panel per value of ``other``."""
+    """Panels (title, impacts) of ``rows``, one per value of ``names``; where any value's
+    ``count(rows)`` exceeds ``most``, every value is split into one panel per value of
+    ``other`` (one faceting for every panel of a figure)."""
+    values = sorted(set(names[rows]))
+    mine = {name: rows[names[rows] == name] for name in values}
+    if all(count(m) <= most for m in mine.values()):
+        return [(name, mine[name]) for name in values]
     out = []
-    for name in sorted(set(names[rows])):
-        mine = rows[names[rows] == name]
-        if count(mine) <= most:
-            out.append((name, mine))
-            continue
-        for o in sorted(set(other[mine])):
-            out.append((f"{name}, {o}", mine[other[mine] == o]))
+    for name in values:
+        for o in sorted(set(other[mine[name]])):
+            out.append((f"{name}, {o}", mine[name][other[mine[name]] == o]))
     return out
 
 
@@ -126,7 +152,10 @@ def _per_liquid(fit, block, n_energies, band, ylabel, title, extra=()):
         colour = style.colours[liq]
         handles = []
         # every curve of a panel over the panel's energies, each in its own line style
-        E = np.geomspace(x.E[mine].min(), x.E[mine].max(), n_energies)
+        lo, hi = x.E[mine].min(), x.E[mine].max()
+        if hi <= lo * 1.5:  # a panel of one energy: its curves over a factor 2 about it
+            lo, hi = lo / 2, hi * 2
+        E = np.geomspace(lo, hi, n_energies)
         for j, (rows, D, label) in enumerate(_curves(x, liquid, grain, mine)):
             bed = grain[rows[0]]
             ls = LINESTYLES[j % len(LINESTYLES)]
@@ -324,7 +353,9 @@ def phase_diagram(fit):  # noqa: PLR0915 (a listed exception)
 
     fig, axes = panels(len(groups), 4, (3.4, 3.0))
     for ax, (title, mine) in zip(axes.flat, groups):
-        for liq in sorted(set(liquid[mine])):
+        handles = []  # the panel's liquids told apart by colour and line style
+        for j, liq in enumerate(sorted(set(liquid[mine]))):
+            ls = LINESTYLES[j % len(LINESTYLES)]
             rows = mine[liquid[mine] == liq]
             i = rows[0]
             D = np.geomspace(x.D[rows].min() / 1.3, x.D[rows].max() * 1.3, 25)
@@ -336,7 +367,8 @@ def phase_diagram(fit):  # noqa: PLR0915 (a listed exception)
             if spread is not None:  # where a new measurement of E* falls (sigma_Estar)
                 ax.fill_between(D * MM, *spread, color=colour, alpha=0.10, lw=0, gid="scatter")
             ax.fill_between(D * MM, lo, hi, color=colour, alpha=0.30, lw=0, gid="law")
-            ax.plot(D * MM, mid, color=colour, lw=1.2)
+            ax.plot(D * MM, mid, color=colour, lw=1.2, ls=ls)
+            handles.append(_curve_handle(colour, "", ls, liq))
             for D_t, E_t in measured(liq, set(grain[mine])):
                 ax.scatter(
                     D_t * MM,
@@ -363,6 +395,8 @@ def phase_diagram(fit):  # noqa: PLR0915 (a listed exception)
                 )
         ax.set(xscale="log", yscale="log", title=title)
         ax.title.set_fontsize(9)
+        if len(handles) > 1:
+            ax.legend(handles=handles, fontsize=6.5, frameon=False, loc="upper left")
         tidy_log(ax)
     label_panels(axes, len(groups), "drop diameter D [mm]")
     for ax in axes[:, 0]:

@@ -243,8 +243,10 @@ FIGURES = (
         "crater diameter",
         ("Dc",),
         "Fig. 3A",
-        "Crater diameter against impact energy, one panel per liquid, with the fitted law's "
-        "median and 94% posterior band for each bed and drop size.",
+        "Crater diameter against impact energy, one panel per liquid (per liquid and bed "
+        "where a liquid has many curves), with the fitted law's median and 94% posterior "
+        "band for each bed and nominal drop size (drops of sizes within about 15% grouped, "
+        "drawn at their median size, ~).",
         "points scattered evenly about their curve at every energy, bed and drop size.",
     ),
     Figure(
@@ -274,7 +276,8 @@ FIGURES = (
         ("Dg",),
         "Fig. 5",
         "Residue diameter against impact energy with the marble model's median and 94% band "
-        "for each bed and drop size; each curve ends at its median E* (|).",
+        "for each bed and nominal drop size (sizes within about 15% grouped); each curve is solid "
+        "below its median E* (|) and dotted above it.",
         "residues following their curve below E*; a residue far off its curve is a marble "
         "the model does not describe.",
     ),
