@@ -374,3 +374,31 @@ def test_a_bayes_factor_is_a_record_that_reads_as_its_json():
     assert dict(factor) == {"log_bf": 5.0, "err": 0.5, "reliable": True, "method": "bridge"}
     laplace = BayesFactor.of(row("sh", 1.0, math.nan, "laplace"), row("k", 0.0, 0.1, "bridge"))
     assert laplace["method"] == "laplace" and math.isnan(laplace["err"])
+
+
+def test_k_max_is_the_largest_k_psis_could_fit(tmp_path, monkeypatch):
+    # a k PSIS cannot fit (NaN) is counted among the high ones; k_max stays the largest
+    # number, shown, where it once became "-" for the whole law
+    from crater_infer.comparison import loo as loo_module
+    from crater_infer.comparison.records import Comparison, ModelRow
+
+    psis = loo_module.psis_loo
+
+    def one_unfitted(joint):
+        loo, elpd_i, k = psis(joint)
+        k = k.copy()
+        k[0] = np.nan
+        return loo, elpd_i, k
+
+    monkeypatch.setattr(loo_module, "psis_loo", one_unfitted)
+    ds, _ = campaign(tmp_path, "sh", keep=("Dc",), seed=6)
+    result = compare(ds, ["sh"], method="laplace", draws=400, criteria=("loo",))
+    row = result.models[0]
+    assert math.isfinite(row["pareto_k_max"]) and row["pareto_k_max"] > 0
+    assert row["n_high_k"] >= 1
+    line = next(ln for ln in result.table().splitlines() if ln.startswith("sh "))
+    assert f"{row['pareto_k_max']:.2f}" in line
+    fields = {k: v for k, v in row.items()}
+    unfitted = Comparison(["Dc"], [ModelRow(**{**fields, "pareto_k_max": math.inf})], {}, "sh", "")
+    line = next(ln for ln in unfitted.table().splitlines() if ln.startswith("sh "))
+    assert " inf " in line

@@ -156,7 +156,8 @@ def loo_with_refits(result: FitResult, max_refits=MAX_REFITS, seed=0) -> Loo:
     return Loo(
         elpd_i,
         loo,
-        pareto_k_max=float(np.nanmax(k)) if np.isfinite(k).all() else math.inf,
+        # the largest k PSIS could fit (a k it could not is counted in n_high_k)
+        pareto_k_max=float(np.max(k[np.isfinite(k)])) if np.isfinite(k).any() else math.inf,
         n_high_k=int(high.size + bounded.sum()),
         n_bounded=int(bounded.sum()),
         n_refit=len(refitted),

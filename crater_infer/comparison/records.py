@@ -76,6 +76,13 @@ class ModelRow(Mapping):
             setattr(self, key, value)
 
 
+def _k_missing(m) -> str:
+    """What the k_max column says where it has no number: "inf" where PSIS could fit no
+    observation's tail, "-" where the law was not scored."""
+    k = m.get("pareto_k_max")
+    return "inf" if isinstance(k, float) and math.isinf(k) else "-"
+
+
 def _value(x) -> float:
     return math.nan if x is None else float(x)
 
@@ -168,7 +175,8 @@ class Comparison:
             lines.append(
                 f"{m['model']:<18}{g('elpd_loo', '.1f'):>10}{g('se', '.1f'):>8}"
                 f"{g('elpd_diff', '.1f'):>9}{g('dse', '.1f'):>8}{g('weight', '.2f'):>8}"
-                f"{g('pareto_k_max', '.2f'):>7}{g('elpd_logo', '.1f'):>10}"
+                f"{number(m.get('pareto_k_max'), '.2f', missing=_k_missing(m)):>7}"
+                f"{g('elpd_logo', '.1f'):>10}"
                 f"{g('log_evidence', '.1f'):>11}{g('log_evidence_err', '.2f'):>6}"
             )
         missing = [
