@@ -126,3 +126,40 @@ def test_a_tampered_material_in_a_fit_file_is_refused(lab_fit, tmp_path):
     dt.to_netcdf(bad)
     with pytest.raises(InputError, match="glass-100um.*phi"):
         ci.load_fit(bad)
+
+
+def test_the_intervals_of_200_new_impacts_on_the_labs_beds_cover_them(tmp_path):
+    # fitted by NUTS on the lab campaign, predicted at 200 new impacts on the lab's own
+    # liquids and beds (each drop its own size, heights from 3 cm to 1 m), simulated from
+    # the same truth with new noise. The share inside the 94% intervals is binomial about
+    # 0.94 (sd 0.017): 0.87 to 0.995 fails less than once in 10,000 draws; inside the 50%
+    # ones, about 0.5 (sd 0.035): 0.36 to 0.64 is 4 sd either side
+    import pandas as pd
+
+    from crater_infer.campaign import load_campaign
+    from crater_infer.campaign.simulate import simulate, write_campaign
+
+    folder, truth = own_lab(tmp_path)
+    result = ci.fit(folder, "sh", sensitivity=False)
+    assert result.diagnostics.divergences == 0
+    rng = np.random.Generator(np.random.PCG64(2026))
+    n = 200
+    design = pd.DataFrame(
+        {
+            "liquid": rng.choice(list(OWN_MATERIALS["liquid"]), n),
+            "grain": rng.choice(list(OWN_MATERIALS["grain"]), n),
+            "run": "",
+            "D": rng.choice([2.2e-3, 3.0e-3, 3.8e-3], n) * np.exp(rng.normal(0, 0.02, n)),
+            "h": np.exp(rng.uniform(np.log(0.03), np.log(1.0), n)),
+        }
+    )
+    impacts, _, _ = simulate(
+        "sh", truth, design=design, seed=77, noise={"h_rel": 0.01}, materials=OWN_MATERIALS
+    )
+    write_campaign(tmp_path / "new", impacts, None, {"title": "new"}, materials=OWN_MATERIALS)
+    new = load_campaign(tmp_path / "new")
+    for level, lo, hi in ((0.94, 0.87, 0.995), (0.50, 0.36, 0.64)):
+        got = result.predict(new, level=level).summary
+        y = new["Dc"].values
+        inside = (y >= got["Dc_low"]) & (y <= got["Dc_high"])
+        assert y.size == n and lo <= inside.mean() <= hi, (level, inside.mean())
