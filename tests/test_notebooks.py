@@ -14,7 +14,7 @@ NOTEBOOKS = sorted(FOLDER.glob("*.ipynb"))
 EXPECT = {
     "01-fit-a-new-campaign": (
         r"rows? \d+( to \d+)?, column 'D'",  # the validation errors name rows and column
-        r"unknown liquid '\w+' \(did you mean",
+        r"unknown liquid '[\w-]+' \(did you mean",
         r"column 'height': unknown column",
         r"row \d+, column 'Dc': [\d.]+ mm gives D_c/D = [\d.]+, [\d.]+ times .* a typo",
         r"[\w-]+ on [\w-]+, D [\d.]+ mm: D_c [\d.]+ mm \(94%: [\d.]+ to [\d.]+; the law",
@@ -75,8 +75,10 @@ def _run(path, monkeypatch, fast=True, campaign=None):
     for pattern in EXPECT[path.stem]:
         assert re.search(pattern, text), f"{path.name}: no output matches {pattern!r}"
     figure_cells = [c for c in nb.cells if c.cell_type == "code" and "plots." in c.source]
-    for cell in figure_cells:  # every figure call shows its figure inline
-        assert any("image/png" in o.get("data", {}) for o in cell.outputs), cell.source
+    for cell in figure_cells:  # every figure call shows its figure inline, or says why not
+        said = "".join(o.get("text", "") for o in cell.outputs)
+        drawn = any("image/png" in o.get("data", {}) for o in cell.outputs)
+        assert drawn or "in this campaign: no " in said, cell.source
     return text
 
 
@@ -104,9 +106,35 @@ def test_notebook_01_runs_on_another_campaign_and_checks_its_recorded_truth(monk
     # a folder with transitions.csv, each drop its own D, heights in cm, a session column
     campaign = FOLDER.parent / "data" / "examples" / "lab-campaign"
     text = _run(FOLDER / "01-fit-a-new-campaign.ipynb", monkeypatch, campaign=campaign)
-    held = re.search(r"(\d) of (\d) constants' 94% HDIs hold the simulated truth", text)
+    held = re.search(
+        r"(\d) of (\d) constants' central 94% intervals hold the simulated truth", text
+    )
     assert held and int(held.group(2)) == 7  # its campaign.toml's truth, every constant
     # its three measured E* follow another criterion (3 E*): A misses, the others hold
     assert int(held.group(1)) >= 5
     assert "E* " in text and "(94% of a new measurement:" in text
     assert "my-campaign" not in text  # nothing of the default campaign
+
+
+@pytest.fixture(scope="module")
+def own_lab_campaign(tmp_path_factory):
+    """A campaign no notebook was written for: the lab's own liquids and beds in its
+    materials.csv, each drop its own D, heights in cm, three sessions, no morphology."""
+    from .helpers import own_lab
+
+    folder, _ = own_lab(tmp_path_factory.mktemp("own-lab-notebooks"))
+    return folder
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
+def test_every_notebook_runs_on_a_labs_own_campaign(path, monkeypatch, own_lab_campaign):
+    # the prediction of 01 on the lab's own beds, the checks of 02 without morphology, the
+    # report of 03 without a phase diagram, the user's law of 04 on two liquids
+    text = _run(path, monkeypatch, campaign=own_lab_campaign)
+    assert "my-campaign" not in text  # nothing of the notebook's own campaign
+    if path.stem.startswith(("01", "03")):  # the campaign's summary, its own liquids
+        assert "silicone-oil-5cSt on glass-100um: 12" in text
+    if path.stem.startswith("01"):
+        assert re.search(r"silicone-oil-5cSt on [\w-]+, D [\d.]+ mm: D_c [\d.]+ mm", text)
+        assert "did you mean silicone-oil-5cSt" in text  # the campaign's own names offered

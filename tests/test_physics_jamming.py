@@ -151,3 +151,25 @@ def test_estar_for_every_law(name):
     v_m = ph.marble_volume(3.1e-3, Dc, 90e-6)
     v_imb = ph.imbibed_volume(E, 3.1e-3, *WATER, 90e-6, 1.19)
     assert float(ph.jamming_ratio(v_sand, v_m, v_imb)) == pytest.approx(0.55, rel=1e-8)
+
+
+def test_called_on_values_and_traced_the_solve_agrees():
+    # on values (a script, one configuration at a time) E* runs one compiled program per
+    # law and size; traced (inside a model's program) it is traced with it: one answer
+    from crater_infer.physics import jamming
+
+    law = ph.get_law("sh")
+    p = {"C": 1.7, "beta": 0.16}
+    config = ph.Impact(None, 3e-3, 998.2, 0.0727, 1.0e-3, 90e-6, 2520.0, 0.6)
+    direct = ph.jamming_energy(law, p, config, 1.19, 0.55).E_star
+    assert (id(law), ("C", "beta")) in jamming._COMPILED
+    traced = jax.jit(lambda C: ph.jamming_energy(law, {**p, "C": C}, config, 1.19, 0.55).E_star)
+    assert float(direct) == pytest.approx(float(traced(1.7)), rel=1e-12)
+    # and its derivative (traced by jax.grad) is the implicit one of the compiled path's
+    grad = jax.grad(lambda C: ph.jamming_energy(law, {**p, "C": C}, config, 1.19, 0.55).E_star)
+    h = 1e-6
+    numeric = (
+        ph.jamming_energy(law, {**p, "C": 1.7 + h}, config, 1.19, 0.55).E_star
+        - ph.jamming_energy(law, {**p, "C": 1.7 - h}, config, 1.19, 0.55).E_star
+    ) / (2 * h)
+    assert float(grad(1.7)) == pytest.approx(float(numeric), rel=1e-6)

@@ -101,7 +101,7 @@ def resolve_materials(table, problems, overrides, extra, kind):
             problems.add(
                 row,
                 kind,
-                f"unknown {kind} {excerpt(name)}{suggest(name, registry)}; "
+                f"unknown {kind} {excerpt(name)}{suggest(name, [*extra, *registry])}; "
                 f"use a registry name, define it in materials.csv, or give its "
                 f"{', '.join(lacking)} columns",
             )

@@ -55,7 +55,7 @@ def grains() -> dict:
 
 
 def suggest(name: str, names) -> str:
-    """' (did you mean a, b?)' for the closest registry names, or ''."""
+    """' (did you mean a, b?)' for the closest of ``names``, or ''."""
     close = difflib.get_close_matches(str(name), list(names), n=3, cutoff=0.5)
     return f" (did you mean {', '.join(close)}?)" if close else ""
 

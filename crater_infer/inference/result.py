@@ -42,6 +42,12 @@ class FitResult:
     path: Path | None = None  # the NetCDF file it was loaded from, if any
 
     @property
+    def observables(self) -> tuple[str, ...]:
+        """What the fit's campaign measured, as its observation blocks (of ``Dc``, ``dc``,
+        ``Dg``, ``morphology``, ``Estar``): a notebook draws the figures of these alone."""
+        return tuple(self.spec.blocks)
+
+    @property
     def attrs(self) -> dict:
         """The fit's provenance: campaign, model, priors, seed, method, version."""
         return self.datatree.attrs

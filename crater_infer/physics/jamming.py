@@ -258,11 +258,32 @@ def jamming_energy(law: Law, params, config: Impact, A, phi_c) -> JammingSolutio
     arrays = jnp.broadcast_arrays(D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c, *values)
     shape = arrays[0].shape
     flat = [a.reshape(-1) for a in arrays]
+    traced = any(isinstance(a, jax.core.Tracer) for a in flat)
+    # inside a model's program it is traced with it; called on values (a lab's script, one
+    # configuration at a time) it runs one compiled program per law and size, not op by op
+    solve = _solver(law, names) if traced else _compiled_solver(law, names)
+    E_star, ok = solve(*flat)
+    return JammingSolution(E_star.reshape(shape), ok.reshape(shape))
+
+
+def _solver(law: Law, names: tuple):
+    """E* and ok for flat arrays of (D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c,
+    *the law's parameters ``names``)."""
 
     def one(D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c, *vals):
         return _solve_one(
             law, dict(zip(names, vals)), D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c
         )
 
-    E_star, ok = jax.vmap(one)(*flat)
-    return JammingSolution(E_star.reshape(shape), ok.reshape(shape))
+    return jax.vmap(one)
+
+
+_COMPILED: dict = {}  # (id of the law, its parameters' names) -> (the law, its jitted solver)
+
+
+def _compiled_solver(law: Law, names: tuple):
+    """:func:`_solver` compiled once per law and parameters (and by JAX per size)."""
+    key = (id(law), names)
+    if key not in _COMPILED or _COMPILED[key][0] is not law:
+        _COMPILED[key] = (law, jax.jit(_solver(law, names)))
+    return _COMPILED[key][1]
