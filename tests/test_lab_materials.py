@@ -163,3 +163,18 @@ def test_the_intervals_of_200_new_impacts_on_the_labs_beds_cover_them(tmp_path):
         y = new["Dc"].values
         inside = (y >= got["Dc_low"]) & (y <= got["Dc_high"])
         assert y.size == n and lo <= inside.mean() <= hi, (level, inside.mean())
+
+
+def test_the_fit_names_the_drop_size_of_a_row_whose_d_slipped(tmp_path):
+    # row 41's D written in cm under the mm header: its D_c is wild against the law, and
+    # the fit names D as the cell to correct (as validate does), not D_c
+    folder, _ = own_lab(tmp_path)
+    path = folder / "impacts.csv"
+    lines = path.read_text().splitlines()
+    cells = lines[40].split(",")
+    cells[3] = f"{float(cells[3]) / 10:.3g}"
+    lines[40] = ",".join(cells)
+    path.write_text("\n".join(lines) + "\n")
+    result = ci.fit(folder, "sh", method="laplace", draws=400)
+    wild = [w for w in result.diagnostics.warnings if "row 41:" in str(w)]
+    assert wild and all("correct D, not" in str(w) for w in wild), wild

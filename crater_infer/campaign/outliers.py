@@ -85,7 +85,7 @@ def outliers(table, columns: dict, exclude=None) -> list[str]:
             j = keep[i]
             flagged.setdefault(j, {})[name] = (float(np.exp(y[j])), float(np.exp(expected)))
     out = []
-    odd = _odd_drop_sizes(columns["D"], exclude)
+    odd = odd_drop_sizes(columns["D"], exclude)
     for j in sorted(odd):
         out.append(_odd_drop_warning(table, columns, j, odd[j]))
     for j in sorted(flagged):
@@ -112,7 +112,7 @@ def outliers(table, columns: dict, exclude=None) -> list[str]:
 DROP_FACTOR = 4.0  # a drop size this many times from the campaign's median, and an outlier
 
 
-def _odd_drop_sizes(D, exclude=None) -> dict:
+def odd_drop_sizes(D, exclude=None) -> dict:
     """Rows whose drop size is far from every other drop of the campaign (a factor
     ``DROP_FACTOR`` from the median and ``OUTLIER_Z`` robust sds): row index -> the median."""
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -300,6 +300,9 @@ def misfit_checks(dt, blocks) -> list[Finding]:
     source = _impacts_file(dt.attrs.get("campaign_source", ""))
     const = dt.constant_data
     campaigns = json.loads(dt.attrs.get("campaign_campaigns", "") or "{}")
+    from ..campaign.outliers import odd_drop_sizes
+
+    odd_drops = odd_drop_sizes(const["D"].values) if "D" in const else {}
     for b in (b for b in ph.sizes() if b in blocks):
         found = _residuals(dt, b)
         if found is None:
@@ -330,14 +333,20 @@ def misfit_checks(dt, blocks) -> list[Finding]:
                 where = _impacts_file(
                     campaigns.get(str(const["impact_campaign"].values[rows[i]]), "")
                 )
+            why = f"a typo, or an impact unlike the others? {advice}"
+            if int(rows[i]) in odd_drops:  # the drop size is the cell to correct
+                D, median = float(const["D"].values[rows[i]]), odd_drops[int(rows[i])]
+                why = (
+                    f"its drop size D ({_mm(D)}) is far from every other drop of the campaign "
+                    f"(median {_mm(median)}): correct D, not {b}, which follows from it"
+                )
             out.append(
                 Finding(
                     Kind.WILD_VALUE,
                     f"misfit: {where}, row {int(file_rows[i])}: {b} {_mm(np.exp(y[i]))} where "
                     f"the {dt.attrs.get('model', 'fitted')} law expects "
                     f"{_mm(np.exp(pp[:, i].mean()))} (94%: {_mm(np.exp(lo[k]))} to "
-                    f"{_mm(np.exp(hi[k]))}), {abs(res[i]):.1f} sd away: a typo, or an impact "
-                    f"unlike the others? {advice}",
+                    f"{_mm(np.exp(hi[k]))}), {abs(res[i]):.1f} sd away: {why}",
                     observable=b,
                     row=int(file_rows[i]),
                 )
