@@ -13,9 +13,12 @@ Per fit: divergent transitions, the largest r_hat and the smallest bulk ESS over
 parameter, the mean leapfrog steps an iteration, the seconds (warm: every program compiled
 by a first fit), and for the drift whether the 94% interval of ``scale_Dc_session[s2]``
 holds 1.05. The targets: no divergence, r_hat <= 1.01, bulk ESS >= 400, at most twice the
-unpooled fit's time.
+unpooled fit's time. Then SBC of each pooled model on the campaign's design (``calibrate
+--pool``, 200 simulations, NUTS at calibrate's defaults, a worker per core): tau and each
+session's level ranked beside the constants.
 
-    python -m benchmarks.pooling   # writes results/pooling.json and its RESULTS.md section
+    python -m benchmarks.pooling         # writes results/pooling.json and its RESULTS.md section
+    python -m benchmarks.pooling --sbc   # the SBC part again, keeping the fits'
 """
 
 import json
@@ -59,13 +62,55 @@ def measure(folder, pool, seed):
     return out
 
 
-def main():
+SBC_N = 200
+SBC_ARMS = ((("session",), ("Dc", "Dg")), (("session:Dc",), ("Dc",)))
+
+
+def sbc(tmp):
+    """SBC of each pooled model on the lab campaign's design."""
+    from crater_infer.workflows.calibrate import calibrate
+    from tests.helpers import own_lab
+
+    folder, _ = own_lab(tmp, seed=0, name="sbc-design")
+    out = []
+    for pool, observables in SBC_ARMS:
+        t0 = time.perf_counter()
+        r = calibrate("sh", SBC_N, design=folder, pool=pool, observables=observables)
+        s = r.summary
+        out.append(
+            {
+                "pool": ",".join(pool),
+                "observables": list(observables),
+                "n_ok": s["n_ok"],
+                "n": s["n"],
+                "wall_s": time.perf_counter() - t0,
+                "passed": bool(s["passed"]),
+                "parameters": {
+                    k: {"passed": v["passed"], "coverage_0.9": v["coverage"]["0.9"]}
+                    for k, v in s["parameters"].items()
+                },
+                "fits_ok": float(r.dataset["fit_ok"].values.mean()),
+            }
+        )
+        print(r.table(), flush=True)
+    return out
+
+
+def main(*args):
     sys.path.insert(0, str(ROOT))
     import crater_infer as ci
     from benchmarks.harness import commit
     from tests.helpers import own_lab
 
     ci.enable_compilation_cache()
+    path = HERE / "results" / "pooling.json"
+    if "--sbc" in args:
+        results = json.loads(path.read_text())
+        with tempfile.TemporaryDirectory() as tmp:
+            results["sbc"], results["sbc_commit"] = sbc(Path(tmp)), commit()
+        path.write_text(json.dumps(results, indent=2) + "\n")
+        write_section(results)
+        return
     runs = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -78,8 +123,9 @@ def main():
                 for p in (pool, ()):
                     runs.append({"campaign": kind, **measure(folder, p, seed)})
                     print(json.dumps(runs[-1]), flush=True)
-    results = {"commit": commit(), "seeds": list(SEEDS), "runs": runs}
-    (HERE / "results" / "pooling.json").write_text(json.dumps(results, indent=2) + "\n")
+        results = {"commit": commit(), "seeds": list(SEEDS), "runs": runs}
+        results["sbc"], results["sbc_commit"] = sbc(tmp), commit()
+    path.write_text(json.dumps(results, indent=2) + "\n")
     write_section(results)
 
 
@@ -131,11 +177,36 @@ def write_section(results, path=HERE / "RESULTS.md"):
             *rows,
             "",
             *verdicts,
+            *sbc_lines(results),
             END,
         ]
     )
     put_section(path, START, END, section)
 
 
+def sbc_lines(results):
+    if "sbc" not in results:
+        return []
+    rows = []
+    for r in results["sbc"]:
+        failed = [k for k, v in r["parameters"].items() if not v["passed"]]
+        cover = ", ".join(f"{k} {v['coverage_0.9']:.2f}" for k, v in r["parameters"].items())
+        rows.append(
+            f"| `--pool {r['pool']}` | {', '.join(r['observables'])} | {r['n_ok']} of {r['n']} "
+            f"| {r['wall_s']:.0f} s | {'calibrated' if r['passed'] else 'NOT calibrated: '}"
+            f"{', '.join(failed)} | {cover} |"
+        )
+    return [
+        "",
+        f"SBC of the pooled models (commit {results['sbc_commit']}): `calibrate --pool` on "
+        f"the design of the lab campaign, {SBC_N} simulations, NUTS at calibrate's defaults; "
+        "each simulation draws tau and every session's level from their population.",
+        "",
+        "| pooling | observables | simulations fitted | wall | verdict | 90% intervals' coverage |",
+        "|---|---|---|---|---|---|",
+        *rows,
+    ]
+
+
 if __name__ == "__main__":
-    main()
+    main(*sys.argv[1:])

@@ -144,3 +144,35 @@ def test_a_fit_without_pointwise_groups_keeps_the_draws_and_refuses_a_comparison
 
     with pytest.raises(InputError, match="pointwise=False"):
         loo_with_refits(lean)
+
+
+@pytest.mark.slow
+def test_sbc_of_a_pooled_model_draws_each_groups_level_and_ranks_it(tmp_path, capsys):
+    # three sessions of the lab campaign, a D_c scale pooled by session: each simulation
+    # draws tau and the sessions' scales from their population, simulates with them, and
+    # ranks them beside the constants; the fitted scales follow the drawn ones
+    from .helpers import own_lab
+
+    folder, _ = own_lab(tmp_path)
+    out = tmp_path / "sbc"
+    argv = ["calibrate", "--design", str(folder), "--observables", "Dc", "--pool", "session:Dc"]
+    argv += ["--n", "10", "--workers", "0", "--chains", "2", "--draws", "300"]
+    status = cli.main([*argv, "--out", str(out), "--json"])
+    summary = json.loads(capsys.readouterr().out)
+    assert status in (0, 3) and summary["n_ok"] == 10
+    levels = [f"scale_Dc_session[s{k}]" for k in (1, 2, 3)]
+    assert set(summary["parameters"]) == {"C", "beta", "sigma_Dc", "tau_scale_Dc_session", *levels}
+    import xarray as xr
+
+    ds = xr.open_dataset(out / "sbc.nc")
+    truth = ds["truth"].sel(parameter=levels).values.ravel()
+    mean = ds["mean"].sel(parameter=levels).values.ravel()
+    assert np.ptp(truth) > 0.02 and np.corrcoef(truth, mean)[0, 1] > 0.5
+    ds.close()
+
+
+def test_sbc_of_a_pooled_prefactor_with_e_star_observed_is_refused(tmp_path):
+    from .helpers import DATA
+
+    with pytest.raises(InputError, match="pooled prefactor with E"):
+        calibrate("sh", 10, design=DATA / "examples" / "lab-campaign", pool=("session",))

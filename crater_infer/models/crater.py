@@ -105,7 +105,7 @@ class ModelSpec:
     def scale_pools(self) -> list[tuple[str, str, tuple[str, ...]]]:
         """(key, label, observables) of each pooled measurement scale: the key names its
         parameters (``tau_scale_Dc_session``, ``z_scale_Dc_session``, ``scale_Dc_session``)."""
-        return [(f"{'_'.join(names)}_{label}", label, names) for label, names in self.scales]
+        return scale_keys(self.scales)
 
     def pool_entries(self) -> tuple[str, ...]:
         """The pooling as ``pool=`` takes it: labels, and ``label:Obs,Obs`` for scales."""
@@ -114,6 +114,11 @@ class ModelSpec:
     def labels(self) -> tuple[str, ...]:
         """Every label the model pools over (its prefactor's and its scales')."""
         return tuple(dict.fromkeys((*self.pool, *(label for label, _ in self.scales))))
+
+
+def scale_keys(scales) -> list[tuple[str, str, tuple[str, ...]]]:
+    """(key, label, observables) of each (label, observables) scale of :func:`split_pool`."""
+    return [(f"{'_'.join(names)}_{label}", label, tuple(names)) for label, names in scales]
 
 
 def split_pool(entries) -> tuple[tuple[str, ...], tuple[tuple[str, tuple[str, ...]], ...]]:

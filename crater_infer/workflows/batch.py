@@ -156,7 +156,7 @@ def run_batch(
             except KeyboardInterrupt:
                 return Batch(out, [], 0, time.perf_counter() - t0, interrupted=True)
         return Batch(out, [], 0, time.perf_counter() - t0)
-    from distributed import as_completed
+    from distributed import as_completed, wait
 
     ahead = 1 if here_first and scheduler is None and len(tasks) > 1 else 0
     with contextlib.ExitStack() as stack:
@@ -175,6 +175,9 @@ def run_batch(
         except KeyboardInterrupt:
             return Batch([None] * len(tasks), [], n_workers, time.perf_counter() - t0, True)
         bar.update(ahead)
+        # the workers' imports finished before any task reaches them: a task unpickled in
+        # one thread while another thread imports xarray meets a half-imported module
+        wait(warming)
         token = uuid.uuid4().hex[:8]
         keys = [f"crater-infer-{desc}-{token}-{i}" for i in range(ahead, len(tasks))]
         futures = [client.submit(fn, t, key=k, pure=False) for t, k in zip(tasks[ahead:], keys)]

@@ -76,6 +76,9 @@ class Setting:
     noise_scale: float
     seed: int
     widths: dict  # every simulation padded to these rows: one compilation for all
+    pool: tuple = ()  # the fit's pool= entries (a prefactor by label, label:Obs scales)
+    groups: dict = field(default_factory=dict)  # label -> its groups, in the fit's order
+    materials: dict | None = None  # the design's own liquids and beds
 
 
 @dataclass
@@ -93,11 +96,12 @@ class Calibration:
 
     def table(self) -> str:
         s = self.summary
+        wide = max(14, *(len(name) + 2 for name in s["parameters"]))
         lines = [
             f"SBC of {s['model']} ({s['method']}) on the design of {s['design']}: "
             f"{s['n_ok']} of {s['n']} simulations, ranks among {RANK_DRAWS} draws, "
             f"{s['wall_s']:.0f} s",
-            f"{'parameter':<14}{'ECDF':>8}{'band':>8}"
+            f"{'parameter':<{wide}}{'ECDF':>8}{'band':>8}"
             + "".join(f"{f'{int(100 * lv)}%':>7}" for lv in LEVELS)
             + "  verdict",
         ]
@@ -105,7 +109,8 @@ class Calibration:
             cov = "".join(f"{p['coverage'][str(lv)]:>7.2f}" for lv in LEVELS)
             verdict = "pass" if p["passed"] else "FAIL"
             lines.append(
-                f"{name:<14}{p['ecdf_excursion']:>8.3f}{p['band_halfwidth']:>8.3f}{cov}  {verdict}"
+                f"{name:<{wide}}{p['ecdf_excursion']:>8.3f}{p['band_halfwidth']:>8.3f}"
+                f"{cov}  {verdict}"
             )
         level = f"{100 * s['envelope']:.2f}".rstrip("0").rstrip(".")
         lines.append(
@@ -151,8 +156,9 @@ def _duration(seconds: float) -> str:
     return f"{seconds / 3600:.1f} h"
 
 
-def _design(ds):
-    """The design campaign's impacts as the simulator's design table."""
+def _design(ds, labels=()):
+    """The design campaign's impacts as the simulator's design table (with the columns of
+    the labels a pooled model groups by)."""
     import pandas as pd
 
     if not np.all(np.isfinite(ds.h.values)):
@@ -168,8 +174,74 @@ def _design(ds):
             "run": run,
             "D": ds.D.values,
             "h": ds.h.values,
+            **{label: ds[label].values.astype(str) for label in labels},
         }
     )
+
+
+def _draw_levels(setting: "Setting", truths: list[dict], seed: int) -> list[dict]:
+    """Each simulation's group levels of a pooled model, drawn from their population:
+    ``z`` standard normal per group, and the levels a fit reports, ranked beside the global
+    constants (``C_session[s1]`` = C exp(tau z), ``scale_Dc_session[s1]`` = exp(tau z))."""
+    from ..models.crater import scale_keys, split_pool
+
+    labels, scales = split_pool(setting.pool)
+    pre = ph.get_law(setting.model).prefactor
+    rng = np.random.Generator(np.random.PCG64(seed + 7919))
+    out = []
+    for truth in truths:
+        levels = {}
+        for label in labels:
+            z = rng.standard_normal(len(setting.groups[label]))
+            for g, zg in zip(setting.groups[label], z):
+                levels[f"z_{label}[{g}]"] = float(zg)
+                levels[f"{pre}_{label}[{g}]"] = truth[pre] * math.exp(truth[f"tau_{label}"] * zg)
+        for key, label, _ in scale_keys(scales):
+            z = rng.standard_normal(len(setting.groups[label]))
+            for g, zg in zip(setting.groups[label], z):
+                levels[f"z_scale_{key}[{g}]"] = float(zg)
+                levels[f"scale_{key}[{g}]"] = math.exp(truth[f"tau_scale_{key}"] * zg)
+        out.append(levels)
+    return out
+
+
+def _simulate(setting: "Setting", i: int, params: dict, noise: dict, levels: dict):
+    """(impacts, transitions) of simulation ``i``: the package's simulator on the design;
+    a pooled prefactor simulated group by group at its level, a pooled measurement scale
+    applied to the sizes it names."""
+    import pandas as pd
+
+    from ..campaign.simulate import simulate
+    from ..models.crater import scale_keys, split_pool
+
+    labels, scales = split_pool(setting.pool)
+    table, seed = setting.table, setting.seed + i
+    run = {"design": table, "seed": seed, "noise": noise, "materials": setting.materials}
+    if not labels:
+        impacts, transitions, _ = simulate(setting.model, params, **run)
+    else:  # one simulation per combination of groups, at its prefactor
+        pre = ph.get_law(setting.model).prefactor
+        keys = table[list(labels)].astype(str).agg("\x1f".join, axis=1)
+        parts = []
+        for k, (key, rows) in enumerate(table.groupby(keys, sort=True).groups.items()):
+            groups = str(key).split("\x1f")
+            offset = sum(
+                math.log(levels[f"{pre}_{label}[{g}]"] / params[pre])
+                for label, g in zip(labels, groups)
+            )
+            at = {**params, pre: params[pre] * math.exp(offset)}
+            sub = table.loc[rows]
+            part, _, _ = simulate(
+                setting.model, at, **{**run, "design": sub, "seed": seed * 1009 + k}
+            )
+            part.index = sub.index
+            parts.append(part)
+        impacts, transitions = pd.concat(parts).sort_index(), None
+    for key, label, names in scale_keys(scales):
+        factor = np.array([levels[f"scale_{key}[{g}]"] for g in table[label].astype(str)])
+        for b in names:
+            impacts[b] = impacts[b].to_numpy() * factor
+    return impacts, transitions
 
 
 def _narrow(spec: dict, factor: float) -> dict:
@@ -231,21 +303,17 @@ def _observed(design, impacts, transitions, blocks):
 
 def _one(setting: Setting, i: int, truth: dict) -> dict:
     """Simulate campaign ``i`` at ``truth``, fit it, rank the truth among the draws."""
-    from ..campaign.simulate import simulate
     from ..inference import fit
 
     noise = {k: v * setting.noise_scale for k, v in truth.items() if k.startswith("sigma_")}
     noise |= {"resolution_plane": 0.0, "resolution_depth": 0.0, "h_rel": 0.0}
-    params = {k: v for k, v in truth.items() if not k.startswith("sigma_")}
+    levels = {k: v for k, v in truth.items() if "[" in k}
+    params = {
+        k: v for k, v in truth.items() if not k.startswith(("sigma_", "tau_")) and "[" not in k
+    }
     out = {"i": i, "ok": False, "error": ""}
     try:
-        impacts, transitions, _ = simulate(
-            setting.model,
-            params,
-            design=setting.table,
-            seed=setting.seed + i,
-            noise=noise,
-        )
+        impacts, transitions = _simulate(setting, i, params, noise, levels)
     except InputError as err:  # e.g. no physical E* at these constants
         out["error"] = str(err)
         return out
@@ -261,6 +329,7 @@ def _one(setting: Setting, i: int, truth: dict) -> dict:
             seed=setting.seed + i,
             priors=setting.fit_priors,
             blocks=setting.blocks,
+            pool=setting.pool,
             widths=setting.widths,
             sensitivity=False,  # the ranks are the check here
             pointwise=False,  # nor predictive draws or residuals
@@ -274,8 +343,8 @@ def _one(setting: Setting, i: int, truth: dict) -> dict:
         return out
     out["seconds"] = time.perf_counter() - t
     post = f.datatree.posterior
-    names = list(truth)
-    flat = {k: np.asarray(post[k].values).reshape(-1) for k in names}
+    names = [k for k in truth if not k.startswith("z_")]  # ranked: constants and levels
+    flat = {k: _draws(post, k) for k in names}
     pick = np.linspace(0, flat[names[0]].size - 1, RANK_DRAWS).astype(int)
     out.update(
         ok=True,
@@ -296,6 +365,17 @@ def _one(setting: Setting, i: int, truth: dict) -> dict:
         ],
     )
     return out
+
+
+def _draws(post, name: str) -> np.ndarray:
+    """The flat posterior draws of ``name``: a constant, or a group's level
+    (``C_session[s1]``)."""
+    base, _, group = name.partition("[")
+    values = post[base]
+    if group:
+        dim = next(d for d in values.dims if d not in ("chain", "draw"))
+        values = values.sel({dim: group.rstrip("]")})
+    return np.asarray(values.values).reshape(-1)
 
 
 def _run_task(task) -> list[dict]:
@@ -324,6 +404,7 @@ def calibrate(
     progress=False,
     say=None,
     blocks=None,
+    pool=(),
 ) -> Calibration:
     """Simulation-based calibration of ``model`` (see the module's description).
 
@@ -331,6 +412,9 @@ def calibrate(
     bundled ``quarter-demo``); ``observables`` those simulated and fitted (default all the
     design measured; ``blocks``, the option's former name, is accepted too);
     ``workers``/``scheduler`` as in :func:`crater_infer.workflows.batch.run_batch`.
+    ``pool`` as :func:`crater_infer.fit` takes it (``("session",)``, ``("session:Dc",)``):
+    each simulation draws the groups' levels of the design's labels from their population
+    and the levels are ranked beside the constants.
     """
     import xarray as xr
 
@@ -365,7 +449,15 @@ def calibrate(
         )
     where = design if design is not None else data_dir() / DESIGN
     ds = design if isinstance(design, xr.Dataset) else load_campaign(where)
-    problem = build_problem(ds, model, blocks=blocks)
+    pool = tuple(pool or ())
+    problem = build_problem(ds, model, blocks=blocks, pool=pool)
+    if problem.spec.pool and {"Estar", "morphology"} & set(problem.spec.blocks):
+        raise InputError(
+            "SBC of a pooled prefactor with E* observed (morphology labels, transitions.csv: "
+            "E* is solved per liquid, bed and drop size, at the population's prefactor where "
+            "a group varies within them) is not supported: calibrate the sizes alone "
+            f"({option('observables', 'Dc,dc,Dg')}) or pool a measurement scale"
+        )
     check_budget(problem, chains, draws)  # before hundreds of fits refuse it one by one
     from .batch import check_cluster, default_workers
 
@@ -392,7 +484,7 @@ def calibrate(
     setting = Setting(
         model,
         ds,
-        _design(ds),
+        _design(ds, spec.labels()),
         spec.blocks,
         fit_priors,
         method,
@@ -401,8 +493,16 @@ def calibrate(
         noise_scale,
         seed,
         widths,
+        pool=problem.spec.pool_entries(),
+        groups={  # in the fit's order (its groups' coordinate: the sorted names)
+            label: [str(g) for g in np.unique(ds[label].values.astype(str))]
+            for label in problem.spec.labels()
+        },
+        materials=json.loads(ds.attrs.get("materials", "") or "null"),
     )
     truths = _draw_truths(priors, n, seed)
+    if setting.pool:
+        truths = [t | levels for t, levels in zip(truths, _draw_levels(setting, truths, seed))]
     items = list(enumerate(truths))
     # in this process one simulation a task, so that Ctrl-C keeps every finished one
     # (and the first alone, run here: its programs, compiled once, load in every worker)
@@ -423,7 +523,8 @@ def calibrate(
     )
     wall = time.perf_counter() - t0
     rows = [r for task in batch.results if task is not None for r in task]
-    return _summarise(rows, truths, list(priors), setting, str(where), prior_scale, batch, wall)
+    ranked = [k for k in truths[0] if not k.startswith("z_")]
+    return _summarise(rows, truths, ranked, setting, str(where), prior_scale, batch, wall)
 
 
 def _summarise(rows, truths, names, setting, where, prior_scale, batch, wall):

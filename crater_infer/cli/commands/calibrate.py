@@ -15,6 +15,8 @@ from ..options import (
     json_option,
     names,
     observables_option,
+    pool_entries,
+    pool_option,
     positive,
     progress,
     seed_option,
@@ -32,6 +34,7 @@ def add_arguments(p) -> None:
     p.add_argument("--n", type=whole(1), default=200, help="simulations (default 200)")
     p.add_argument("--design", help="campaign whose impacts are simulated (default quarter-demo)")
     observables_option(p, "observables to simulate and fit, e.g. Dc,dc (default all)")
+    pool_option(p)
     p.add_argument("--method", default=METHOD, choices=METHOD_NAMES)
     p.add_argument("--chains", type=whole(1), default=CALIBRATION.chains)
     draws_option(p, CALIBRATION.draws)
@@ -67,6 +70,7 @@ def run(args) -> int:
         design=args.design,
         method=args.method,
         observables=names(args.observables) or None,
+        pool=pool_entries(args.pool),
         seed=args.seed,
         chains=args.chains,
         draws=args.draws,
