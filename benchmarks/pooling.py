@@ -62,6 +62,18 @@ def measure(folder, pool, seed):
     return out
 
 
+def command_seconds(folder, pool, out, repeats=3):
+    """Median wall time of ``crater-infer fit FOLDER [--pool POOL]`` in a fresh process,
+    the compiled programs cached (what a user waits for the second time)."""
+    from benchmarks.harness import cli, timed
+
+    argv = cli("fit", folder, "--model", "sh", "--out", out, "--force")
+    if pool:
+        argv += ["--pool", pool]
+    timed(argv)  # fills the cache
+    return statistics.median(timed(argv).wall_s for _ in range(repeats))
+
+
 SBC_N = 200
 SBC_ARMS = ((("session",), ("Dc", "Dg")), (("session:Dc",), ("Dc",)))
 
@@ -123,7 +135,14 @@ def main(*args):
                 for p in (pool, ()):
                     runs.append({"campaign": kind, **measure(folder, p, seed)})
                     print(json.dumps(runs[-1]), flush=True)
-        results = {"commit": commit(), "seeds": list(SEEDS), "runs": runs}
+        commands = []
+        for pool, kind, _ in arms:
+            folder = tmp / f"{kind}-0"
+            for p in (",".join(pool), ""):
+                seconds = command_seconds(folder, p, tmp / "fit.nc")
+                commands.append({"campaign": kind, "pool": p or "-", "wall_s": seconds})
+                print(json.dumps(commands[-1]), flush=True)
+        results = {"commit": commit(), "seeds": list(SEEDS), "runs": runs, "commands": commands}
         results["sbc"], results["sbc_commit"] = sbc(tmp), commit()
     path.write_text(json.dumps(results, indent=2) + "\n")
     write_section(results)
@@ -155,9 +174,20 @@ def write_section(results, path=HERE / "RESULTS.md"):
             and r.get("drift_covered", True)
             for r in pooled
         )
+        wall = {
+            c["pool"]: c["wall_s"] for c in results.get("commands", ()) if c["campaign"] == kind
+        }
+        command = (
+            f" As a user waits for it (`crater-infer fit`, a fresh process, programs cached, "
+            f"seed 0): {wall[pool]:.1f} s against {wall['-']:.1f} s unpooled "
+            f"({wall[pool] / wall['-']:.2f} times)."
+            if pool in wall and "-" in wall
+            else ""
+        )
         verdicts.append(
-            f"`--pool {pool}`: the unpooled fit's median {base:.1f} s; "
+            f"`--pool {pool}`: the unpooled fit's median {base:.1f} s in one process; "
             + ("every target met on every seed." if met else "a target missed (the rows above).")
+            + command
         )
     section = "\n".join(
         [

@@ -38,6 +38,29 @@ def test_force_replaces_a_file_only_with_one_of_its_kind(dc_fit, tmp_path, capsy
     io.check_writable(report, force=True, kind="report")  # its own kind: allowed
 
 
+def test_force_never_replaces_a_users_file_that_merely_names_the_package(dc_fit, tmp_path, capsys):
+    # a README beginning "# crater_infer" and a script importing it are the user's; the
+    # package's own plan and predictions (their exact first lines) are replaced
+    _, _, path = dc_fit
+    plan = tmp_path / "plan.csv"
+    plan.write_text("liquid,grain,D [mm],h [cm]\nwater,glass-90um,3.1,20\n")
+    for name, text in (
+        ("README.md", "# crater_infer\nour lab's notes\n"),
+        ("analysis.py", "import crater_infer as ci\n"),
+        ("notes.csv", "# crater_infer design plan\n"),  # not the line the package writes
+    ):
+        mine = tmp_path / name
+        mine.write_text(text)
+        argv = ["predict", "--fit", path, "--impacts", plan, "--out", mine, "--force"]
+        status, _, err = _run(capsys, argv)
+        assert status == 2 and "--force" in err and mine.read_text() == text, (name, err)
+    out = tmp_path / "pred.csv"
+    for _ in range(2):  # the package's own predictions, replaced by --force
+        argv = ["predict", "--fit", path, "--impacts", plan, "--out", out, "--force"]
+        assert _run(capsys, argv)[0] == 0
+    assert io.written_kind(out) == "table"
+
+
 def test_a_link_inside_a_results_folder_makes_it_not_ours(tmp_path):
     out = tmp_path / "out"
     with io.atomic_path(out, directory=True) as tmp:

@@ -189,3 +189,29 @@ def test_table_cells_escape_every_tex_special_and_csv_quotes_them():
     assert "~" not in tex and "\\{x\\}" in tex
     text = _csv([{"model": 'a,"b', "elpd_diff": -0.0}], ("model", "elpd_diff"))
     assert text.splitlines()[1] == '"a,""b",0'  # quoted, and never "-0"
+
+
+def test_a_matplotlibrc_in_the_working_directory_is_not_obeyed(tmp_path):
+    # a folder's matplotlibrc asking for LaTeX (absent here, or any program) must not
+    # reach the package's figures: they are drawn and saved in matplotlib's own defaults
+    import sys
+
+    (tmp_path / "matplotlibrc").write_text("text.usetex: True\nlines.linewidth: 9\n")
+    script = (
+        "import matplotlib, crater_infer as ci\n"
+        "from crater_infer import plots\n"
+        "from crater_infer.workflows.html_pages import png\n"
+        "assert matplotlib.rcParams['text.usetex']  # the folder's file was read\n"
+        f"f = ci.fit({str(DATA / 'quarter-demo')!r}, 'sh', method='laplace', draws=100,\n"
+        "           observables=('Dc',), sensitivity=False)\n"
+        "fig = plots.crater_diameter(f)\n"
+        "assert not any(t.get_usetex() for t in fig.findobj(matplotlib.text.Text))\n"
+        "assert all(ln.get_linewidth() < 9 for ln in fig.axes[0].get_lines())\n"
+        "assert png(fig).startswith(b'\\x89PNG')\n"
+        "print('drawn')\n"
+    )
+    env = {**os.environ, "PATH": os.environ.get("PATH", "")}
+    done = subprocess.run(
+        [sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True
+    )
+    assert done.returncode == 0 and "drawn" in done.stdout, done.stderr[-2000:]

@@ -16,6 +16,12 @@ from ..errors import InputError, ResultKept
 
 MANIFEST = ".crater-infer"  # in every results folder: what crater-infer wrote there
 GENERATOR = "crater_infer"  # named at the top of the text files it writes (report, plan)
+# the first lines of the tables it writes, by kind: a user's file that merely names the
+# package (a README beginning "# crater_infer", a script importing it) is never one
+TABLE_HEADS = {
+    "plan": re.compile(rb"# crater_infer design plan: goal \S"),
+    "predictions": re.compile(rb"# crater_infer \d[\w.+-]*: the plan .+ with the predictions of "),
+}
 
 
 KINDS = {"fit": "a fit", "report": "a report", "table": "a table", "folder": "a results folder"}
@@ -102,8 +108,8 @@ def written_here(path: Path) -> bool:
 def written_kind(path: Path) -> str | None:
     """Which of crater-infer's results ``path`` is (a key of :data:`KINDS`), or None: a
     folder whose manifest lists every file in it, a fit (NetCDF with crater-infer's
-    provenance), a report, or a table (a plan or predictions) whose first line names
-    crater_infer."""
+    provenance), a report, or a table (a plan or predictions) whose first line is the one
+    the package writes for its kind (:data:`TABLE_HEADS`)."""
     path = Path(path)
     if path.is_dir():
         try:
@@ -127,7 +133,8 @@ def written_kind(path: Path) -> str | None:
     if head.startswith(b"<!DOCTYPE html>"):  # a report (its generator, or an older title)
         marks = (f'name="generator" content="{GENERATOR}'.encode(), b"<title>crater_infer")
         return "report" if any(mark in head for mark in marks) else None
-    return "table" if GENERATOR.encode() in head.split(b"\n", 1)[0] else None
+    first = head.split(b"\n", 1)[0]
+    return "table" if any(h.match(first) for h in TABLE_HEADS.values()) else None
 
 
 _TAG = "crater-infer"  # temporary names: .NAME.crater-infer-PID.XXXX[.tmp], .old. for swaps

@@ -21,6 +21,29 @@ BED_COLOUR = "0.35"  # a bed's marker in a legend: filled, as the points are
 MM = 1e3  # every length of a figure is in millimetres
 
 
+def own_settings():
+    """A context in matplotlib's own defaults, whatever a ``matplotlibrc`` in the working
+    directory, ``$MATPLOTLIBRC`` or ``MPLCONFIGDIR`` says: the package's figures are drawn
+    and saved in its settings (a folder one works in must not make a figure run LaTeX)."""
+    import matplotlib
+
+    keep = ("backend", "backend_fallback")  # the session's backend (inline, Agg) stays
+    rc = {k: v for k, v in matplotlib.rcParamsDefault.items() if k not in keep}
+    return matplotlib.rc_context(rc)
+
+
+def in_own_settings(draw):
+    """``draw`` (a function returning a figure) run in :func:`own_settings`."""
+    import functools
+
+    @functools.wraps(draw)
+    def drawn(*args, **kwargs):
+        with own_settings():
+            return draw(*args, **kwargs)
+
+    return drawn
+
+
 def energy_unit(E) -> tuple[float, str]:
     """(factor, unit) of the energies of a figure, chosen by their range: µJ for a campaign
     of drops (below 10 mJ), mJ below 10 J, J above."""

@@ -134,8 +134,11 @@ class Calibration:
         def write(tmp):
             self.dataset.to_netcdf(tmp / "sbc.nc")
             (tmp / "summary.json").write_text(json.dumps(jsonable(self.summary), indent=2))
+            from ..plots.style import own_settings
+
             for name, fig in self.figures.items():
-                fig.savefig(tmp / f"{name}.png", dpi=150, bbox_inches="tight")
+                with own_settings():
+                    fig.savefig(tmp / f"{name}.png", dpi=150, bbox_inches="tight")
 
         path = write_result(folder, write, force=force, directory=True, inputs=inputs)
         self.close_figures()

@@ -21,13 +21,16 @@ def images(fig, svg=False) -> tuple:
     import matplotlib.pyplot as plt
     from matplotlib.layout_engine import ConstrainedLayoutEngine
 
+    from ..plots.style import own_settings
+
     # a constrained layout already holds its titles and legends: cropping it to the drawn
     # extent would draw it twice (ArviZ's figures, without one, are cropped)
     laid_out = isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)
     out = []
     for form in ("png", "svg") if svg else ("png",):
         buf = io.BytesIO()
-        fig.savefig(buf, format=form, dpi=DPI, bbox_inches=None if laid_out else "tight")
+        with own_settings():
+            fig.savefig(buf, format=form, dpi=DPI, bbox_inches=None if laid_out else "tight")
         out.append(buf.getvalue())
     plt.close(fig)
     return out[0], (out[1] if svg else None)
