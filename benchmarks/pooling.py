@@ -19,6 +19,7 @@ session's level ranked beside the constants.
 
     python -m benchmarks.pooling         # writes results/pooling.json and its RESULTS.md section
     python -m benchmarks.pooling --sbc   # the SBC part again, keeping the fits'
+    python -m benchmarks.pooling --narrow  # the narrow campaigns again (see narrow())
 """
 
 import json
@@ -74,6 +75,38 @@ def command_seconds(folder, pool, out, repeats=3):
     return statistics.median(timed(argv).wall_s for _ in range(repeats))
 
 
+def narrow():
+    """The unpooled fit of narrow campaigns (one liquid, one bed, one drop size: 30 heights,
+    every observable), four sampler seeds each: E* known at one configuration."""
+    import numpy as np
+
+    import crater_infer as ci
+    from crater_infer.campaign.simulate import simulate, write_campaign
+    from tests.helpers import one_line_design
+
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for campaign in (0, 1):
+            folder = Path(tmp) / f"narrow-{campaign}"
+            impacts, transitions, _ = simulate("sh", design=one_line_design(), seed=campaign)
+            write_campaign(folder, impacts, transitions, {"title": "narrow"})
+            for seed in range(4):
+                f = ci.fit(folder, "sh", seed=seed, sensitivity=False)
+                d = f.diagnostics
+                out.append(
+                    {
+                        "campaign": campaign,
+                        "seed": seed,
+                        "divergences": int(d.divergences),
+                        "max_r_hat": float(d.max_r_hat),
+                        "min_ess_bulk": float(d.min_ess_bulk),
+                        "leapfrog_per_draw": float(np.mean(f.datatree.sample_stats.n_steps.values)),
+                    }
+                )
+                print(json.dumps(out[-1]), flush=True)
+    return out
+
+
 SBC_N = 200
 SBC_ARMS = ((("session",), ("Dc", "Dg")), (("session:Dc",), ("Dc",)))
 
@@ -116,10 +149,13 @@ def main(*args):
 
     ci.enable_compilation_cache()
     path = HERE / "results" / "pooling.json"
-    if "--sbc" in args:
+    if "--sbc" in args or "--narrow" in args:
         results = json.loads(path.read_text())
-        with tempfile.TemporaryDirectory() as tmp:
-            results["sbc"], results["sbc_commit"] = sbc(Path(tmp)), commit()
+        if "--sbc" in args:
+            with tempfile.TemporaryDirectory() as tmp:
+                results["sbc"], results["sbc_commit"] = sbc(Path(tmp)), commit()
+        if "--narrow" in args:
+            results["narrow"], results["narrow_commit"] = narrow(), commit()
         path.write_text(json.dumps(results, indent=2) + "\n")
         write_section(results)
         return
@@ -144,6 +180,7 @@ def main(*args):
                 print(json.dumps(commands[-1]), flush=True)
         results = {"commit": commit(), "seeds": list(SEEDS), "runs": runs, "commands": commands}
         results["sbc"], results["sbc_commit"] = sbc(tmp), commit()
+    results["narrow"], results["narrow_commit"] = narrow(), commit()
     path.write_text(json.dumps(results, indent=2) + "\n")
     write_section(results)
 
@@ -208,10 +245,33 @@ def write_section(results, path=HERE / "RESULTS.md"):
             "",
             *verdicts,
             *sbc_lines(results),
+            *narrow_lines(results),
             END,
         ]
     )
     put_section(path, START, END, section)
+
+
+def narrow_lines(results):
+    if "narrow" not in results:
+        return []
+    rows = [
+        f"| {r['campaign']} | {r['seed']} | {r['divergences']} | {r['max_r_hat']:.4f} | "
+        f"{r['min_ess_bulk']:.0f} | {r['leapfrog_per_draw']:.0f} |"
+        for r in results["narrow"]
+    ]
+    return [
+        "",
+        f"Narrow campaigns, unpooled (commit {results['narrow_commit']}): one liquid on one bed "
+        "at one drop size (water, glass-90um, 3.1 mm, 30 heights), every observable, so E* "
+        "is known at one configuration; the default fit at four sampler seeds. Targets as "
+        "above.",
+        "",
+        "| campaign | seed | divergences | max r_hat | min bulk ESS | leapfrog steps an "
+        "iteration |",
+        "|---|---|---|---|---|---|",
+        *rows,
+    ]
 
 
 def sbc_lines(results):
