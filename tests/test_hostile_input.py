@@ -9,7 +9,7 @@ import pytest
 
 from crater_infer.cli import main
 
-from .helpers import DATA
+from .helpers import DATA, run_cli
 
 WATER = ["--liquid", "water", "--grain", "glass-90um"]
 
@@ -268,3 +268,48 @@ def test_drops_past_the_terminal_velocity_table_are_warned(tmp_path, capsys):
     path.write_text("liquid,grain,D [cm],h [cm],Dc [mm]\nwater,glass-90um,3,5,7\n")
     status, out, _ = _run(capsys, ["validate", path])
     assert status == 0 and "WARNING" in out and "larger than 5.8 mm" in out and "row 2" in out
+
+
+@pytest.mark.parametrize(
+    ("energy", "message"),
+    [
+        (["--h", "0m"], "h must be positive"),
+        (["--E", "0J"], "E must be positive"),
+        (["--U", "0m/s"], "U must be positive"),
+        (["--h=-1m"], "h must be positive"),
+        (["--E=-1e-5J"], "E must be positive"),
+    ],
+)
+def test_predict_from_a_fit_refuses_an_impact_without_energy(dc_fit, capsys, energy, message):
+    # refused as without --fit: no "Dc 0 mm" nor "E = nan" printed with status 0
+    _, _, path = dc_fit
+    base = ["predict", "--liquid", "water", "--grain", "glass-90um", "--D", "3.1mm", *energy]
+    for argv in ([*base, "--fit", str(path)], base):
+        status, out, err = run_cli(capsys, argv)
+        assert status == 2 and message in err and not out, (argv, err)
+    status, _, err = run_cli(capsys, [*base[: -len(energy)], "--h", "0.2m", "--D", "0mm"])
+    assert status == 2 and "D must be" in err
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--beta", "-5"], "outside beta's prior, uniform on"),
+        (["--C", "-1"], "--C must be positive"),
+        (["--C", "1e300"], "no crater a drop makes"),
+        (["--width", "-1"], "not a positive number"),
+        (["--width", "inf"], "not a positive number"),
+    ],
+)
+def test_predict_at_given_constants_refuses_what_a_simulation_refuses(capsys, argv, message):
+    base = ["predict", "--liquid", "water", "--grain", "glass-90um", "--D", "3.1mm", "--h", "0.2m"]
+    status, out, err = run_cli(capsys, [*base, *argv])
+    assert status == 2 and message in err and not out, err
+
+
+def test_predict_from_a_fit_refuses_a_width_of_its_own(dc_fit, capsys):
+    _, _, path = dc_fit
+    argv = ["predict", "--fit", str(path), "--liquid", "water", "--grain", "glass-90um"]
+    argv += ["--D", "3.1mm", "--h", "0.2m", "--width", "0.3"]
+    status, _, err = run_cli(capsys, argv)
+    assert status == 2 and "--width is the fit's own" in err

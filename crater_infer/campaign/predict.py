@@ -57,13 +57,25 @@ def check_plausible(name, value):
         )
 
 
-def _check_constants(p):
+def _check_constants(p, law: ph.Law):
+    """The constants inside their priors' support, as a simulation's are: positive where
+    the prior is (log-normal, half-normal), inside a uniform prior's range."""
+    from .simulate import POSITIVE_PRIORS
+
     bad = [n for n, v in p.items() if not math.isfinite(v)]
     if bad:
         raise InputError(f"--{bad[0].replace('_', '-')} must be a finite number")
-    for name in ("alpha", "C1", "C2", "A"):
+    positive = [n for n, spec in law.params.items() if spec.prior["dist"] in POSITIVE_PRIORS]
+    for name in (*positive, "alpha", "C1", "C2", "A"):
         if not p[name] > 0:
-            raise InputError(f"--{name} must be positive (got {p[name]:g})")
+            raise InputError(f"--{name.replace('_', '-')} must be positive (got {p[name]:g})")
+    for name, spec in law.params.items():
+        prior = spec.prior
+        if prior["dist"] == "uniform" and not prior["low"] <= p[name] <= prior["high"]:
+            raise InputError(
+                f"--{name.replace('_', '-')} {p[name]:g} lies outside {name}'s prior, uniform "
+                f"on [{prior['low']:g}, {prior['high']:g}]; choose a value inside it"
+            )
     if not 0 < p["phi_c"] < 1:
         raise InputError(
             f"--phi-c {p['phi_c']:g} is not a packing fraction; it must lie in (0, 1) "
@@ -109,6 +121,27 @@ def release_height(U, D, rho):
     return h if math.isfinite(h) else None
 
 
+def checked_impact(liquid: Liquid, D: float, *, E=None, U=None, h=None) -> tuple[float, float]:
+    """(E, U) of one new impact, each given value positive, finite and plausible for a drop
+    impact, and the speed it gives too: the one check of an impact to predict, with or
+    without a fit."""
+    if D is None or not (D > 0 and math.isfinite(D)):
+        raise InputError(f"D must be a positive, finite drop diameter (got {D})")
+    for name, v in (("D", D), ("E", E), ("U", U), ("h", h)):
+        if v is not None and not (v > 0 and math.isfinite(v)):
+            raise InputError(f"{name} must be positive and finite (got {v})")
+        if v is not None:
+            check_plausible(name, v)
+    E, U = impact_kinematics(D, liquid.rho, E=E, U=U, h=h)
+    if implausible("U", U):  # an energy no drop of this size and liquid reaches
+        raise InputError(
+            f"--E {E:.12g} J gives a {D * 1e3:g} mm {liquid.name} drop U = {U:.3g} m/s, "
+            f"implausible for a drop impact ({PLAUSIBLE['U'][0]:g} to {PLAUSIBLE['U'][1]:g} "
+            "m/s); check the energy's unit (e.g. 60uJ)"
+        )
+    return E, U
+
+
 def predict_impact(
     liquid: Liquid,
     grain: Grain,
@@ -126,23 +159,12 @@ def predict_impact(
     ``params`` overrides the seed paper's constants (C, beta, alpha, C1, C2, A, phi_c)
     and supplies those of the rival laws (gamma, K, k, b, and those of any registered law).
     """
-    if not (D > 0 and math.isfinite(D)):
-        raise InputError(f"D must be a positive, finite drop diameter (got {D})")
-    for name, v in (("D", D), ("E", E), ("U", U), ("h", h)):
-        if v is not None and not (v > 0 and math.isfinite(v)):
-            raise InputError(f"{name} must be positive and finite (got {v})")
-        if v is not None:
-            check_plausible(name, v)
     the_law = ph.get_law(law)
     p = law_parameters(the_law, params)
-    _check_constants(p)
-    E, U = impact_kinematics(D, liquid.rho, E=E, U=U, h=h)
-    if implausible("U", U):  # an energy no drop of this size and liquid reaches
-        raise InputError(
-            f"--E {E:.12g} J gives a {D * 1e3:g} mm {liquid.name} drop U = {U:.3g} m/s, "
-            f"implausible for a drop impact ({PLAUSIBLE['U'][0]:g} to {PLAUSIBLE['U'][1]:g} "
-            "m/s); check the energy's unit (e.g. 60uJ)"
-        )
+    _check_constants(p, the_law)
+    if not (width > 0 and math.isfinite(width)):
+        raise InputError(f"--width must be a positive, finite number (got {width:g})")
+    E, U = checked_impact(liquid, D, E=E, U=U, h=h)
     impact = ph.Impact.of(
         E=E,
         D=D,
@@ -157,6 +179,12 @@ def predict_impact(
         np.asarray(v) for v in _forward(the_law)({k: float(v) for k, v in p.items()}, impact, width)
     )
     Dc = float(np.exp(log_Dc))
+    if implausible("Dc", Dc):
+        given = ", ".join(f"{k}={v:g}" for k, v in (params or {}).items())
+        raise InputError(
+            f"the constants ({given or 'the defaults'}) give D_c = {Dc:.3g} m for this impact, "
+            "no crater a drop makes; check them"
+        )
     E_star = float(E_star) if bool(ok) else None
     marble = E_star is not None and E < E_star
     Dg = float(np.exp(log_dg)) if marble else None

@@ -32,12 +32,9 @@ def _kind(name) -> str:
 
 def one_impact(liquid, grain, D, *, E=None, U=None, h=None) -> xr.Dataset:
     """One new impact as a campaign Dataset (registry liquid and grain, SI values)."""
-    from ..campaign.predict import check_plausible, impact_kinematics, release_height
+    from ..campaign.predict import checked_impact, release_height
 
-    for name, v in (("D", D), ("E", E), ("U", U), ("h", h)):
-        if v is not None:
-            check_plausible(name, v)
-    E, U = impact_kinematics(D, liquid.rho, E=E, U=U, h=h)
+    E, U = checked_impact(liquid, D, E=E, U=U, h=h)
     height = release_height(U, D, liquid.rho) if h is None else h
     values = {
         "D": D,

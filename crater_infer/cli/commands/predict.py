@@ -12,6 +12,7 @@ from ..options import (
     force_option,
     json_option,
     load_fits,
+    positive,
     probability,
     seed_option,
 )
@@ -72,9 +73,9 @@ def add_arguments(p, laws: bool = True) -> None:
         )
     p.add_argument(
         "--width",
-        type=float,
-        default=0.5,
-        help="width of the marble crossover in ln(D_m kappa) (default 0.5)",
+        type=positive,
+        help="width of the marble crossover in ln(D_m kappa) (default 0.5; with --fit, "
+        "the fit's own)",
     )
     json_option(
         p,
@@ -154,6 +155,11 @@ def _predict_from_fits(args) -> int:
         raise InputError(
             "give the impacts either as --impacts PLAN.csv or as --liquid, "
             "--grain, --D and --h, not both"
+        )
+    if args.width is not None:
+        raise InputError(
+            "--width is the fit's own (the marble crossover it was fitted with): leave it out "
+            "with --fit"
         )
     given = [n for n in constants() if getattr(args, n) is not None]
     if given:
@@ -244,7 +250,8 @@ def run(args) -> int:
             raise InputError(f"--{name} needs --fit FIT.nc (predictions from a fit)")
     liquid, grain, D, given = _one_impact(args)
     params = {n: getattr(args, n) for n in constants() if getattr(args, n) is not None}
-    out = predict_impact(liquid, grain, D, law=args.model, params=params, width=args.width, **given)
+    width = 0.5 if args.width is None else args.width
+    out = predict_impact(liquid, grain, D, law=args.model, params=params, width=width, **given)
     if args.json:
         show(json.dumps(out))
         return 0
