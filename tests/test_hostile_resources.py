@@ -113,3 +113,19 @@ def test_a_units_row_in_materials_is_named_as_one(tmp_path, capsys):
     status, _, err = _run(capsys, ["validate", folder])
     assert status == 2
     _one_line(err, "materials.csv, row 2", "holds units, not a material", "d_grain [um]")
+
+
+def test_warmup_is_bounded_as_draws_are(dc_fit, capsys):
+    folder, _, _ = dc_fit
+    status, _, err = run_cli(capsys, ["fit", str(folder), "--warmup", "100000000"])
+    assert status == 2 and "--warmup" in err and "100,000" in err.replace("100000", "100,000")
+    with pytest.raises(ci.InputError, match="at most 100,000 warmup"):
+        ci.fit(folder, "sh", warmup=200_000)
+
+
+def test_the_memory_refusal_counts_the_campaigns_observations_not_its_padding(dc_fit):
+    folder, _, _ = dc_fit
+    ds = ci.load_campaign(folder)
+    n = int(np.isfinite(ds.Dc.values).sum())
+    with pytest.raises(ci.InputError, match=f" {n:,} observations"):
+        ci.fit(ds, "sh", chains=100_000, draws=100_000, widths={"Dc": 4 * n, "impact": 4 * n})

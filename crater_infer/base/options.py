@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 METHOD_NAMES = ("nuts", "svi", "laplace")  # the methods of inference.samplers.METHODS
 METHOD = "nuts"
+WARMUP_MAX = 100_000  # NUTS warmup iterations a chain may run (as many as its draws)
 
 
 @dataclass(frozen=True)

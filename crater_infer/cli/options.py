@@ -6,7 +6,7 @@ command reads of them."""
 import argparse
 import sys
 
-from ..base.options import DEFAULTS, METHOD, METHOD_NAMES
+from ..base.options import DEFAULTS, METHOD, METHOD_NAMES, WARMUP_MAX
 from ..errors import InputError
 
 SEED_MAX = 2**32 - 1  # seeds are 32-bit (JAX's and NumPy's keys)
@@ -84,7 +84,10 @@ def sampling_options(p) -> None:
     p.add_argument("--chains", type=whole(1), default=d.chains)
     draws_option(p, d.draws)
     p.add_argument(
-        "--warmup", type=whole(0), default=d.warmup, help=f"NUTS warmup (default {d.warmup})"
+        "--warmup",
+        type=whole(0, WARMUP_MAX),
+        default=d.warmup,
+        help=f"NUTS warmup (default {d.warmup}, at most {WARMUP_MAX:,})",
     )
     p.add_argument(
         "--mcse",

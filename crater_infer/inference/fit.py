@@ -15,7 +15,15 @@ import time
 import numpy as np
 
 from .. import physics as ph
-from ..base.options import DEFAULTS, METHOD, Sampling, flag, observables_option, option
+from ..base.options import (
+    DEFAULTS,
+    METHOD,
+    WARMUP_MAX,
+    Sampling,
+    flag,
+    observables_option,
+    option,
+)
 from ..errors import InputError
 from .compiles import compiles
 from .datatree import build_datatree, fit_attrs, predictive_draws
@@ -117,14 +125,15 @@ def check_budget(problem, chains: int, draws: int) -> None:
     """Refuse a budget whose draws would not fit in memory, before any work: every draw
     keeps the constants, and per observation a predictive draw and its log likelihood
     (and the prior predictive's, whose 500 draws are counted as more of the same)."""
-    rows = sum(int(np.size(v)) for v in problem.obs.values())
+    rows = sum(int(np.size(v)) for v in problem.obs.values())  # as kept: padded
+    real = sum(int(problem.counts.get(b, np.size(v))) for b, v in problem.obs.items())
     per_draw = 8 * (len(problem.spec.parameter_names()) + 3 * rows)
     most = MEMORY_BUDGET // per_draw
     if chains * draws > most:
         raise InputError(
             f"{option('chains', chains)} and {option('draws', draws)} make {chains * draws:,} "
             f"draws, about {chains * draws * per_draw / 2**30:.0f} GiB with this campaign's "
-            f"{rows:,} observations; at most {most:,} draws in all fit in the "
+            f"{real:,} observations; at most {most:,} draws in all fit in the "
             f"{MEMORY_BUDGET / 2**30:.0f} GiB a fit may use: give fewer chains or draws"
         )
 
@@ -183,6 +192,11 @@ def fit(  # noqa: PLR0915 (a listed exception)
     for name, v, low in (("chains", chains, 1), ("draws", draws, 10), ("warmup", warmup, 0)):
         if not isinstance(v, int) or v < low:
             raise InputError(f"{name} must be a whole number of at least {low} (got {v})")
+    if warmup > WARMUP_MAX:
+        raise InputError(
+            f"{option('warmup', warmup)}: at most {WARMUP_MAX:,} warmup iterations a chain "
+            "(the step size settles within a few hundred)"
+        )
     if mcse is not None and not (isinstance(mcse, (int, float)) and 0 <= mcse < 1):
         raise InputError(f"mcse must be a fraction between 0 and 1, or None (got {mcse!r})")
     sampler = None
