@@ -313,3 +313,33 @@ def test_predict_from_a_fit_refuses_a_width_of_its_own(dc_fit, capsys):
     argv += ["--D", "3.1mm", "--h", "0.2m", "--width", "0.3"]
     status, _, err = run_cli(capsys, argv)
     assert status == 2 and "--width is the fit's own" in err
+
+
+@pytest.mark.parametrize("name", ['lab "A"', "back\\slash", "two\nlines", "tab\there"])
+def test_init_writes_a_valid_campaign_toml_whatever_the_name(tmp_path, capsys, name):
+    folder = tmp_path / name
+    assert run_cli(capsys, ["init", str(folder)])[0] == 0
+    table = folder / "impacts.csv"
+    table.write_text(table.read_text().replace("# an example row (delete it, or the #): ", ""))
+    status, out, err = run_cli(capsys, ["validate", str(folder)])
+    assert status == 0 and "1 impacts" in out, err
+    import tomllib
+
+    assert tomllib.loads((folder / "campaign.toml").read_text())["title"] == name
+
+
+def test_init_says_what_is_wrong_with_a_long_name_or_a_parent_that_is_not_a_folder(
+    tmp_path, capsys
+):
+    for length in (250, 300):  # a name a file system holds, one it does not
+        folder = tmp_path / ("x" * length)
+        status, _, err = run_cli(capsys, ["init", str(folder)])
+        if length <= 255:
+            assert status == 0 and folder.is_dir(), err
+        else:
+            assert status == 2 and "at most 255" in err and len(err.splitlines()) == 1
+    fifo = tmp_path / "fifo1"
+    os.mkfifo(fifo)
+    status, _, err = run_cli(capsys, ["init", str(fifo / "x")])
+    assert status == 2 and "is not a folder" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["fifo1", "x" * 250]  # nothing left

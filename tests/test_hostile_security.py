@@ -70,6 +70,19 @@ def test_a_laws_file_outside_the_campaign_is_refused_and_never_run(tmp_path, cap
     assert not ran.exists()
 
 
+@pytest.mark.parametrize("name", ["laws.txt", "laws", "laws.py.txt"])
+def test_a_laws_file_that_is_not_python_is_refused_before_any_announcement(tmp_path, capsys, name):
+    folder = tmp_path / "c"
+    shutil.copytree(DATA / "quarter-demo", folder)
+    (folder / name).write_text("import crater_infer\n")
+    with open(folder / "campaign.toml", "a") as fh:
+        fh.write(f"\n[laws]\nfile = {name!r}\n")
+    for argv in (["validate", folder], ["fit", folder, "--method", "laplace"]):
+        status, _, err = _run(capsys, argv)
+        assert status == 2 and "running the campaign's code" not in err
+        _one_line(err, "is not a Python file")
+
+
 def test_validate_no_code_checks_a_campaign_without_running_it(tmp_path, capsys):
     folder = tmp_path / "c"
     shutil.copytree(DATA / "quarter-demo", folder)

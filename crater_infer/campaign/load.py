@@ -378,6 +378,11 @@ def laws_file(folder: Path | None, meta: dict) -> Path | None:
             "beside campaign.toml that calls crater_infer.register_law"
         )
     path = folder / name
+    if Path(name).suffix != ".py":
+        raise InputError(
+            f"{folder / 'campaign.toml'}: [laws] file {excerpt(name)} is not a Python file; "
+            'name the .py file that calls crater_infer.register_law (e.g. file = "laws.py")'
+        )
     if Path(name).is_absolute() or not path.resolve().is_relative_to(folder.resolve()):
         raise InputError(
             f"{folder / 'campaign.toml'}: [laws] file {excerpt(name)} lies outside the "

@@ -7,6 +7,7 @@ commented example row), ``campaign.toml`` (who, when, notes; a commented prior),
 impacts is filled in, ``crater-infer validate DIR`` accepts it as it stands.
 """
 
+import json
 import os
 import shutil
 import tempfile
@@ -39,7 +40,7 @@ IMPACTS = (
 EXAMPLE = "water,glass-90um,s1,3.10,0.03,50,0.5,11.2,0.05,2.10,0.01,,,asymmetric,first drop"
 
 TOML = """\
-title = "{title}"
+title = {title}
 who = ""    # the lab and the people who measured
 when = ""   # the dates of the sessions
 notes = ""  # the set-up: the camera, the profilometer, how the beds were prepared
@@ -93,6 +94,9 @@ Who measured, when, notes on the set-up, and priors the lab knows better than th
 """
 
 
+NAME_MAX = 255  # bytes of one file or folder name (Linux, macOS, Windows)
+
+
 def write_template(folder) -> Path:
     """Write a campaign folder to fill in at ``folder``, which must not exist (nothing
     there is ever replaced: once filled, it holds the lab's measurements)."""
@@ -103,21 +107,34 @@ def write_template(folder) -> Path:
             "choose another name"
         )
     if not folder.parent.is_dir():
+        if os.path.lexists(folder.parent):
+            raise InputError(f"{folder.parent} is not a folder; give a folder to write into")
         raise InputError(f"{folder.parent} does not exist; create the folder first")
     header = ",".join(f"{n} [{u}]" if u else n for n, u, _ in IMPACTS)
     impacts = (
         "# One row per impact, below the headers (their units are in the brackets).\n"
         f"{header}\n# an example row (delete it, or the #): {EXAMPLE}\n"
     )
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
+    if len(os.fsencode(folder.name)) > NAME_MAX:
+        raise InputError(
+            f"{folder.name[:40]}...: a folder name of {len(os.fsencode(folder.name))} bytes; "
+            f"at most {NAME_MAX} fit in a file system's name: choose a shorter one"
+        )
+    # the title a TOML basic string (quotes, backslashes and line breaks escaped, as JSON
+    # escapes them), the README's heading one line
+    title = json.dumps(folder.name, ensure_ascii=False)
+    tmp = None
     try:
+        tmp = Path(tempfile.mkdtemp(prefix=".crater-infer-init.", dir=folder.parent))
         (tmp / "impacts.csv").write_text(impacts, encoding="utf-8")
-        (tmp / "campaign.toml").write_text(TOML.format(title=folder.name), encoding="utf-8")
+        (tmp / "campaign.toml").write_text(TOML.format(title=title), encoding="utf-8")
         (tmp / "materials.csv").write_text(MATERIALS, encoding="utf-8")
-        (tmp / "README.md").write_text(_readme(folder.name), encoding="utf-8")
+        heading = " ".join(folder.name.split())
+        (tmp / "README.md").write_text(_readme(heading), encoding="utf-8")
         tmp.chmod(0o755)
         os.rename(tmp, folder)  # atomic: the whole folder or nothing
     except OSError as err:
-        shutil.rmtree(tmp, ignore_errors=True)
+        if tmp is not None:
+            shutil.rmtree(tmp, ignore_errors=True)
         raise InputError(f"{folder}: cannot be written ({err.strerror})") from None
     return folder
