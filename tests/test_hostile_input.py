@@ -343,3 +343,38 @@ def test_init_says_what_is_wrong_with_a_long_name_or_a_parent_that_is_not_a_fold
     status, _, err = run_cli(capsys, ["init", str(fifo / "x")])
     assert status == 2 and "is not a folder" in err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fifo1", "x" * 250]  # nothing left
+
+
+def _with_column(tmp_path, name, cells):
+    """quarter-demo's impacts with one more column ``name`` (cells by row, cycled)."""
+    import shutil
+
+    folder = tmp_path / "c"
+    shutil.copytree(DATA / "quarter-demo", folder)
+    path = folder / "impacts.csv"
+    lines = path.read_text().splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln and not ln.startswith("#"))
+    out = lines[:start] + [f"{lines[start]},{name}"]
+    out += [f"{ln},{cells[k % len(cells)]}" for k, ln in enumerate(lines[start + 1 :])]
+    path.write_text("\n".join(out) + "\n")
+    return folder
+
+
+@pytest.mark.parametrize("name", ["file_row", "campaign", "impact", "liquid_source"])
+def test_a_column_named_as_what_the_package_adds_is_refused(tmp_path, capsys, name):
+    folder = _with_column(tmp_path, name, ["a", "b"])
+    status, _, err = run_cli(capsys, ["validate", str(folder)])
+    assert status == 2 and f"column '{name}'" in err and "keeps for its own" in err, err
+
+
+def test_pooling_by_a_label_with_empty_cells_names_the_rows(tmp_path, capsys):
+    folder = _with_column(tmp_path, "op", ["ann", "bob", ""])
+    status, _, err = run_cli(capsys, ["fit", str(folder), "--method", "laplace", "--pool", "op"])
+    assert status == 2 and "have no op (row(s) 4, 7, 10" in err, err
+
+
+@pytest.mark.parametrize("name", ["C", "A", "C1", "C2"])
+def test_pooling_by_a_label_named_as_a_parameter_is_refused_before_any_work(tmp_path, capsys, name):
+    folder = _with_column(tmp_path, name, ["x", "y"])
+    status, _, err = run_cli(capsys, ["fit", str(folder), "--method", "laplace", "--pool", name])
+    assert status == 2 and "rename the column" in err and f"{name!r}" in err, err

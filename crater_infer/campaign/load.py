@@ -282,12 +282,9 @@ def _impact_columns(table, num, kin, liquid, grain) -> dict:
     out["grain_source"] = gsources.astype(str)
     out["file_row"] = np.asarray(table.rows, dtype=np.int64)
     for name, cells in table.extra.items():  # the lab's own labels (session, operator, ...)
-        if name not in out and name not in RESERVED_LABELS:
+        if name not in out:  # (a column named as what the package adds is refused)
             out[name] = np.asarray(cells, dtype=str)
     return out
-
-
-RESERVED_LABELS = ("campaign", "impact", "transition")  # what a lab's column cannot be named
 
 
 def _dataset(campaign: Checked):

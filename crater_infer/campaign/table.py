@@ -355,6 +355,17 @@ def _unit(unit: str, kind: str) -> float:
         return unit_factor(unit.lower(), kind, "unit")
 
 
+INTERNAL = {  # the names of what the package adds to every impact: a lab's column is none
+    "campaign": "each impact's campaign, where several are fitted together",
+    "impact": "the impacts' dimension",
+    "transition": "the measured transitions' dimension",
+    "file_row": "each impact's row in its file",
+    "liquid_source": "where each liquid's properties come from",
+    "grain_source": "where each bed's properties come from",
+    "energy_from": "which of E, U and h each row gives",
+}
+
+
 def resolve_name(name: str, known: dict):
     """(the known column a header names or None to ignore it, a problem or None).
 
@@ -365,6 +376,11 @@ def resolve_name(name: str, known: dict):
     """
     if name in known:
         return name, None
+    if name.lower() in INTERNAL:
+        return None, (
+            f"a name crater_infer keeps for its own ({INTERNAL[name.lower()]}); rename the "
+            f"column (e.g. '{name}_label')"
+        )
     folded = [k for k in known if k.lower() == name.lower()]
     if len(folded) == 1:
         return folded[0], None

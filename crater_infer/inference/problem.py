@@ -101,7 +101,24 @@ def build_problem(
                 f"{option('pool', label)}: the campaign has no column {label!r} to pool over; "
                 f"its labels: {', '.join(have)}"
             )
-        groups = sorted(set(ds[label].values.astype(str)))
+        taken = [*spec.parameter_names(), *ph.OBSERVABLES]
+        if label in taken:
+            raise InputError(
+                f"{option('pool', label)}: the column {label!r} is named as the model's "
+                f"{'parameter' if label in spec.parameter_names() else 'observable'} "
+                f"{label!r}; rename the column (e.g. {label}_label) to pool by it"
+            )
+        values = ds[label].values.astype(str)
+        empty = np.flatnonzero(values == "")
+        if empty.size:
+            rows = ds["file_row"].values[empty] if "file_row" in ds else empty + 2
+            shown = ", ".join(str(int(r)) for r in rows[:5]) + (" ..." if empty.size > 5 else "")
+            raise InputError(
+                f"{option('pool', label)}: {empty.size} row(s) have no {label} (row(s) {shown} "
+                f"of the impacts); give every row its {label}, or name their group (e.g. "
+                "unknown) to pool them as one"
+            )
+        groups = sorted(set(values))
         if len(groups) < 2:
             raise InputError(
                 f"{option('pool', label)}: the campaign has one {label} ({groups[0]}); partial "
