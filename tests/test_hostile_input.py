@@ -378,3 +378,13 @@ def test_pooling_by_a_label_named_as_a_parameter_is_refused_before_any_work(tmp_
     folder = _with_column(tmp_path, name, ["x", "y"])
     status, _, err = run_cli(capsys, ["fit", str(folder), "--method", "laplace", "--pool", name])
     assert status == 2 and "rename the column" in err and f"{name!r}" in err, err
+
+
+def test_an_energy_from_a_height_is_checked_as_an_energy_column_is(tmp_path, capsys):
+    # D 0.01 mm from 5 cm gives 2.3e-18 J: refused at the height's cell, as E = 1e-16 J is
+    cells, column = "0.01,5", "h"
+    path = tmp_path / "dc.csv"
+    path.write_text(f"liquid,grain,D [mm],h [cm],Dc [mm]\nwater,glass-90um,{cells},1.0\n"
+                    "water,glass-90um,3.1,5,8.0\n")  # fmt: skip
+    status, _, err = run_cli(capsys, ["validate", str(path)])
+    assert status == 2 and f"row 2, column '{column}'" in err, err

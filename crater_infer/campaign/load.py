@@ -248,6 +248,27 @@ def _kinematics(num: dict, energy_cols: list, rho: np.ndarray, n: int) -> dict:
     return {"E": E, "U": U, "h": h, "energy_from": energy_from}
 
 
+def _check_energies(table, num, kin, problems) -> None:
+    """Every route to E checked as an E column is: a height or speed whose drop gives an
+    energy no drop impact has (a size or height in the wrong unit) is named at its cell."""
+    from .schema import PLAUSIBLE, implausible
+
+    lo, hi, _ = PLAUSIBLE["E"]
+    for i, row in enumerate(table.rows):
+        col, E = kin["energy_from"][i], kin["E"][i]
+        if col not in ("h", "U") or row in problems.rows or not np.isfinite(E):
+            continue
+        if implausible("E", E):
+            D = num["D"][i]
+            problems.add(
+                row,
+                col,
+                f"{table.columns[col][i]} {table.stated.get(col, 'SI')} with D "
+                f"{D * 1e3:.3g} mm gives E = {E:.3g} J, implausible for a drop impact "
+                f"({lo:g} to {hi:g} J): check the units of D and {col}",
+            )
+
+
 COORDS = ("liquid", "grain", "run", "session", "transition_liquid", "transition_grain")
 
 
@@ -439,6 +460,9 @@ def read_campaign(path, materials=()) -> Checked:
     _check_rows(table, num, energy_cols, problems)
     liquid = resolve_materials(table, problems, num, defined["liquid"], "liquid")
     grain = resolve_materials(table, problems, num, defined["grain"], "grain")
+    with np.errstate(all="ignore"):  # (a row with a problem has NaN where it is bad)
+        kin = _kinematics(num, energy_cols, liquid[1]["rho"], len(table.rows))
+    _check_energies(table, num, kin, problems)
     if problems.items:  # one pass: the other rows' warnings said with the problems
         problems.warnings = _sound_rows_warnings(table, num, energy_cols, liquid, grain, problems)
     problems.raise_if_any()
@@ -447,7 +471,6 @@ def read_campaign(path, materials=()) -> Checked:
         "grain": used_materials(grain[0], grain[1], "grain", defined["grain"]),
     }
 
-    kin = _kinematics(num, energy_cols, liquid[1]["rho"], len(table.rows))
     impact = _impact_columns(table, num, kin, liquid, grain)
     warnings = material_warnings + _warnings(table, num) + outliers(table, impact)
     transition = {}
