@@ -129,3 +129,31 @@ def test_the_memory_refusal_counts_the_campaigns_observations_not_its_padding(dc
     n = int(np.isfinite(ds.Dc.values).sum())
     with pytest.raises(ci.InputError, match=f" {n:,} observations"):
         ci.fit(ds, "sh", chains=100_000, draws=100_000, widths={"Dc": 4 * n, "impact": 4 * n})
+
+
+def test_a_one_row_campaign_fails_its_checks_saying_why_and_its_fit_is_refused(tmp_path):
+    # one D_c for C, beta and sigma_Dc: sigma_Dc is anything (3e224, sd inf); the fit fails
+    # its checks (exit 3) saying so in the package's words, with no numpy warning spam,
+    # and predicting from it is refused for that reason
+    import subprocess
+    import sys
+
+    path = tmp_path / "one.csv"
+    path.write_text("liquid,grain,D [mm],h [cm],Dc [mm]\nwater,glass-90um,3.1,5,8.0\n")
+    fit = [sys.executable, "-m", "crater_infer.cli", "fit", str(path), "--method", "laplace"]
+    done = subprocess.run([*fit, "--out", str(tmp_path / "one.nc")], capture_output=True, text=True)
+    assert done.returncode == 3, done.stderr[-2000:]
+    assert "1 observation(s) of Dc for its 3 constants" in done.stdout
+    assert "Warning" not in done.stderr, done.stderr[-2000:]
+    predict = [
+        sys.executable,
+        "-m",
+        "crater_infer.cli",
+        "predict",
+        "--fit",
+        str(tmp_path / "one.nc"),
+    ]
+    predict += ["--liquid", "water", "--grain", "glass-90um", "--D", "3mm", "--h", "0.1m"]
+    done = subprocess.run(predict, capture_output=True, text=True)
+    assert done.returncode == 2 and "a log-scale scatter no measurement has" in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1

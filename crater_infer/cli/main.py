@@ -67,11 +67,40 @@ def main(argv=None) -> int:
     from ..base.config import enable_compilation_cache, enable_x64
 
     output.plain_text_where_needed()
+    expected_warnings()
     enable_x64()  # also for a campaign's laws file that imports JAX itself
     if args.jax:
         enable_compilation_cache()
     with command_line():  # messages name the flags, not the Python arguments
         return _run(args)
+
+
+def expected_warnings() -> None:
+    """The warnings the package expects, said in its own words or not at all: numpy's
+    floating-point RuntimeWarnings (an overflow in a prior's tail, a log of zero in an
+    unmeasured cell: the fit's checks say what matters), and JAX's multi-line warning
+    that its compiled-program cache could not be written, said once in one line."""
+    import warnings
+
+    warnings.filterwarnings("ignore", category=RuntimeWarning)
+    shown = warnings.showwarning
+    said = []
+
+    def show(message, category, filename, lineno, file=None, line=None):
+        text = str(message)
+        if "compilation cache" in text or "persistent cache" in text:
+            if not said:
+                said.append(text)
+                first = text.strip().splitlines()[0][:160]
+                print(
+                    "crater-infer: compiled programs could not be kept in the cache "
+                    f"({first}); they are compiled again next time",
+                    file=sys.stderr,
+                )
+            return
+        shown(message, category, filename, lineno, file, line)
+
+    warnings.showwarning = show
 
 
 _terminated = False

@@ -68,6 +68,44 @@ def summarise(dt, names) -> dict:
     return {name: {k: float(v[i]) for k, v in stats.items()} for i, name in enumerate(rows)}
 
 
+def _unfounded(dt, params) -> list[Finding]:
+    """Failures of a posterior the data cannot found: an observable with fewer
+    observations than the constants it alone informs (its scatter cannot be told from
+    them: one D_c, and sigma_Dc is anything), and a parameter whose draws or sd are not
+    finite."""
+    out = []
+    law = ph.get_law(dt.attrs["model"]) if dt.attrs.get("model") in ph.LAWS else None
+    observed = dt["observed_data"] if "observed_data" in dt.children else {}
+    for b in observed:
+        o = ph.OBSERVABLES.get(b)
+        if o is None or o.scatter is None:
+            continue
+        values = np.asarray(observed[b].values, dtype=float)
+        n = int(np.isfinite(values).sum())
+        own = [*o.params, *(law.params if law is not None and b == "Dc" else ())]
+        if n < len(own):
+            out.append(
+                Finding(
+                    Kind.TOO_FEW,
+                    f"{n} observation(s) of {b} for its {len(own)} constants "
+                    f"({', '.join(own)}): its scatter {o.scatter} cannot be told from the "
+                    f"law, and no interval means anything; measure at least {len(own) + 1}",
+                    observable=b,
+                )
+            )
+    for name, p in params.items():
+        if not (math.isfinite(p["mean"]) and math.isfinite(p["sd"])):
+            out.append(
+                Finding(
+                    Kind.NOT_FINITE,
+                    f"the posterior of {name} is not finite (mean {p['mean']:.3g}, sd "
+                    f"{p['sd']:.3g}): the data do not pin it; measure more, or fix it",
+                    parameter=name,
+                )
+            )
+    return out
+
+
 def diagnose(  # noqa: C901 (a listed exception)
     dt, names, method, mode_converged, sensitive=True, mode_outcome=""
 ) -> tuple[dict, Diagnostics]:
@@ -89,6 +127,7 @@ def diagnose(  # noqa: C901 (a listed exception)
                 "be poor: check the priors, or run more warmup",
             )
         )
+    failures += _unfounded(dt, params)
     mcmc = _method(method).mcmc
     if mcmc:
         divergences = int(dt.sample_stats["diverging"].sum())

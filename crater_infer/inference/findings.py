@@ -27,6 +27,8 @@ class Kind(StrEnum):
     PRIOR_DOMINATES = "prior dominates"
     WEAK_DATA = "weak data"
     UNIDENTIFIED = "unidentified"  # more constants than the observations identify
+    TOO_FEW = "too few observations"  # fewer than an observable's constants: a failure
+    NOT_FINITE = "not finite"  # a posterior whose draws or sd are not finite
     WILD_VALUE = "wild value"  # a value the law cannot explain (a typo?)
     TREND = "trend"  # residuals trending with an input: the law misses a dependence
     TREND_THROUGH_WILD = "trend through wild values"  # only through the wild values

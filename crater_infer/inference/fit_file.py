@@ -90,6 +90,9 @@ def support(name: str, spec: dict) -> tuple[float, float]:
     return -math.inf, math.inf
 
 
+SCATTER_MAX = 10.0  # a log-scale sd of 10: a factor 22,000 either way, no measurement's
+
+
 def check_draws(dt, priors: dict, path) -> None:
     """Every posterior draw finite, and each parameter's inside its prior's support."""
     if "posterior" not in dt.children:
@@ -103,6 +106,12 @@ def check_draws(dt, priors: dict, path) -> None:
             raise InputError(
                 f"{path}: posterior {excerpt(name)} holds NaN or infinite draws; the file is "
                 "damaged or was edited: fit again"
+            )
+        if name.startswith("sigma_") and np.max(values) > SCATTER_MAX:
+            raise InputError(
+                f"{path}: posterior {excerpt(name)} reaches {np.max(values):.3g}, a log-scale "
+                "scatter no measurement has: its campaign could not pin it (too few "
+                "observations); fit a campaign with more"
             )
         if name in priors:
             lo, hi = support(name, priors[name])
