@@ -125,3 +125,19 @@ def test_a_saved_scale_pooled_fit_predicts_with_the_groups_scale(drifted):
     assert float(s2.summary["Dc_median"][0]) > float(s1.summary["Dc_median"][0])
     loaded.ensure_problem()  # the rebuilt model holds the scale too
     assert loaded.problem.spec.scales == (("session", ("Dc",)),)
+
+
+def test_a_report_of_pooled_fits_is_written(sessions, tmp_path, capsys):
+    # every figure of the report, the sensitivity one among them, on fits pooled by session
+    from .helpers import run_cli
+
+    folder, _ = sessions
+    fits = []
+    for law in ("sh", "quarter"):
+        path = tmp_path / f"{law}.nc"
+        ci.fit(folder, law, method="laplace", draws=400, pool=("session",)).save(path)
+        fits.append(str(path))
+    status, _, err = run_cli(capsys, ["report", "--fits", *fits, "--out", str(tmp_path / "r.html")])
+    assert status == 0, err
+    text = (tmp_path / "r.html").read_text()
+    assert "<td>C_session[s2]</td>" in text and "<td>tau_session</td>" in text

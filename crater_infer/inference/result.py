@@ -8,12 +8,13 @@ from pathlib import Path
 import numpy as np
 import xarray as xr
 
+from .. import physics as ph
 from ..base.atomic import write_result
 from ..base.numbers import number
 from ..errors import InputError
 from ..models import ModelSpec
 from .datatree import observations_fingerprint
-from .diagnostics import diagnose
+from .diagnostics import diagnose, summarise
 from .findings import Diagnostics
 from .fit_file import check_attrs, check_draws, check_scales
 from .mode import Mode, posterior_mode
@@ -228,6 +229,11 @@ def load_fit(path) -> FitResult:
         bool(a.get("mode_converged", 1)),
         mode_outcome=str(a.get("mode_outcome", "")),
     )
+    pre = ph.get_law(spec.law).prefactor if spec.law in ph.LAWS else None
+    levels = [f"{pre}_{g}" for g in spec.pool] + [f"scale_{k}" for k, _, _ in spec.scale_pools()]
+    levels = [n for n in levels if n in dt.posterior.data_vars]
+    if levels:  # each group's constant and scale, as the fit had them
+        parameters.update(summarise(dt, levels))
     return FitResult(
         datatree=dt,
         spec=spec,
