@@ -228,3 +228,18 @@ def test_a_matplotlibrc_in_the_working_directory_is_not_obeyed(tmp_path):
         [sys.executable, "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True
     )
     assert done.returncode == 0 and "drawn" in done.stdout, done.stderr[-2000:]
+
+
+def test_a_name_holding_mathematics_is_drawn_as_written(tmp_path, capsys):
+    # a liquid named gly$\frac{a}$cerol (validate accepts it) reaches every figure of the
+    # report as text: no mathtext error after the fits, which were lost with it
+    from .helpers import own_lab
+
+    folder, _ = own_lab(tmp_path)
+    for name in ("impacts.csv", "materials.csv"):
+        path = folder / name
+        path.write_text(path.read_text().replace("tap-water", r"gly$\frac{a}$cerol"))
+    argv = ["report", folder, "--models", "sh,quarter", "--method", "laplace"]
+    status, _, err = _run(capsys, [*argv, "--out", tmp_path / "r.html"])
+    assert status == 0, err
+    assert r"gly$\frac{a}$cerol" in (tmp_path / "r.html").read_text()

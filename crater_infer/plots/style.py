@@ -21,27 +21,80 @@ BED_COLOUR = "0.35"  # a bed's marker in a legend: filled, as the points are
 MM = 1e3  # every length of a figure is in millimetres
 
 
-def own_settings():
+def own_settings(plain_text=False):
     """A context in matplotlib's own defaults, whatever a ``matplotlibrc`` in the working
     directory, ``$MATPLOTLIBRC`` or ``MPLCONFIGDIR`` says: the package's figures are drawn
-    and saved in its settings (a folder one works in must not make a figure run LaTeX)."""
+    and saved in its settings (a folder one works in must not make a figure run LaTeX).
+    ``plain_text``: no text parsed as mathematics (see :func:`in_own_settings`)."""
     import matplotlib
 
     keep = ("backend", "backend_fallback")  # the session's backend (inline, Agg) stays
     rc = {k: v for k, v in matplotlib.rcParamsDefault.items() if k not in keep}
+    if plain_text:
+        rc["text.parse_math"] = False
     return matplotlib.rc_context(rc)
 
 
 def in_own_settings(draw):
-    """``draw`` (a function returning a figure) run in :func:`own_settings`."""
+    """``draw`` (a function returning a figure of a fit, a comparison or fits, its first
+    argument) run in :func:`own_settings`. A lab's name holding ``$`` (a liquid
+    ``gly$\\frac{a}$cerol``) is drawn as written, never as mathematics: the figure is drawn
+    with no text parsed, then the package's own mathematics ($D_c$, 10^2 on a log axis)
+    parsed again, and tick labels naming the lab's things escaped."""
     import functools
 
     @functools.wraps(draw)
     def drawn(*args, **kwargs):
-        with own_settings():
-            return draw(*args, **kwargs)
+        names = [n for n in _user_names(args[0] if args else None) if "$" in n]
+        with own_settings(plain_text=bool(names)):
+            fig = draw(*args, **kwargs)
+        if names and hasattr(fig, "findobj"):
+            _names_as_written(fig, names)
+        return fig
 
     return drawn
+
+
+def _names_as_written(fig, names) -> None:
+    from matplotlib.text import Text
+
+    for t in fig.findobj(Text):
+        if not any(n in t.get_text() for n in names):
+            t.set_parse_math(True)  # the package's own text, mathematics included
+
+    def escaped(text):
+        for n in names:
+            text = text.replace(n, n.replace("$", r"\$"))
+        return text
+
+    for ax in fig.axes:  # tick labels are written at drawing, from their formatter
+        for axis in (ax.xaxis, ax.yaxis):
+            formatter = axis.get_major_formatter()
+            if getattr(formatter, "seq", None) is not None:
+                formatter.seq = [escaped(str(x)) for x in formatter.seq]
+
+
+def _user_names(obj) -> set[str]:
+    """The names a lab gave (liquids, beds, labels, laws) that a figure of ``obj`` (a fit,
+    a comparison, fits) may draw."""
+    out: set[str] = set()
+    fits = obj if isinstance(obj, (dict, list, tuple)) else getattr(obj, "fits", None)
+    if isinstance(fits, (list, tuple)):
+        fits = dict(enumerate(fits))
+    for f in [*(fits.values() if isinstance(fits, dict) else ()), obj]:
+        spec = getattr(f, "spec", None)
+        if spec is not None:
+            out.add(str(spec.law))
+        dt = getattr(f, "datatree", None)
+        if dt is None or "constant_data" not in dt.children:
+            continue
+        const = dt["constant_data"]
+        for var in [*const.data_vars.values(), *const.coords.values()]:
+            if var.dtype.kind in "OUS":
+                out.update(str(v) for v in np.unique(var.values.astype(str)))
+    if isinstance(fits, dict):
+        out.update(k for k in fits if isinstance(k, str))
+    return out
 
 
 def energy_unit(E) -> tuple[float, str]:
