@@ -388,3 +388,13 @@ def test_an_energy_from_a_height_is_checked_as_an_energy_column_is(tmp_path, cap
                     "water,glass-90um,3.1,5,8.0\n")  # fmt: skip
     status, _, err = run_cli(capsys, ["validate", str(path)])
     assert status == 2 and f"row 2, column '{column}'" in err, err
+
+
+@pytest.mark.parametrize(
+    "argv", [["--tables", "same", "--figures", "same"], ["--tables", "r.html"]]
+)
+def test_report_outputs_sharing_a_path_are_refused_before_any_work(tmp_path, capsys, argv):
+    out = ["--out", str(tmp_path / "r.html")]
+    argv = [a if a in ("--tables", "--figures") else str(tmp_path / a) for a in argv]
+    status, _, err = run_cli(capsys, ["report", str(DATA / "quarter-demo"), *out, *argv])
+    assert status == 2 and "name one path" in err and not list(tmp_path.iterdir()), err

@@ -25,6 +25,7 @@ from .. import plots
 from .._version import __version__
 from ..base.atomic import check_writable, write_result
 from ..base.numbers import decimals_for, number
+from ..base.options import option
 from ..comparison import compare
 from ..errors import InputError
 from ..inference import fit as fit_model
@@ -101,6 +102,15 @@ def write_report(  # noqa: C901, PLR0915 (a listed exception)
     given = (fits.values() if isinstance(fits, dict) else fits) or []
     inputs = [campaign, *(getattr(f, "path", None) for f in given)]
     check_writable(out, force, inputs=inputs, kind="report")
+    outputs = {"out": out, "figures": figures, "tables": tables}
+    given_out = [(k, Path(v).resolve()) for k, v in outputs.items() if v is not None]
+    for i, (name, path) in enumerate(given_out):
+        for other, there in given_out[:i]:
+            if path == there:
+                raise InputError(
+                    f"{option(other, outputs[other])} and {option(name, outputs[name])} name "
+                    "one path; give each output its own"
+                )
     for folder in (figures, tables):
         if folder is not None:
             check_writable(folder, force, directory=True, inputs=inputs)
