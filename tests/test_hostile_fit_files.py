@@ -128,3 +128,25 @@ def test_a_laws_file_registering_one_name_twice_is_refused(tmp_path, capsys):
     assert status == 2
     if "Vtwice" in ci.physics.OBSERVABLES:
         ci.unregister_observable("Vtwice")
+
+
+@pytest.mark.parametrize("kind", ["fifo", "device", "dangling", "folder"])
+def test_a_fit_that_is_not_a_regular_file_is_named_as_what_it_is(tmp_path, capsys, kind):
+    import os
+
+    from .helpers import run_cli
+
+    path = tmp_path / "f.nc"
+    if kind == "fifo":
+        os.mkfifo(path)
+    elif kind == "device":
+        path.symlink_to("/dev/zero")
+    elif kind == "dangling":
+        path.symlink_to(tmp_path / "gone.nc")
+    else:
+        path.mkdir()
+    said = {"fifo": "not a regular file", "device": "not a regular file",
+            "dangling": "a link to nothing", "folder": "a folder"}[kind]  # fmt: skip
+    argv = ["predict", "--fit", str(path), "--liquid", "water", "--grain", "glass-90um"]
+    status, _, err = run_cli(capsys, [*argv, "--D", "3mm", "--h", "0.1m"])
+    assert status == 2 and said in err and len(err.splitlines()) == 1, err

@@ -199,9 +199,15 @@ def load_fit(path) -> FitResult:
     """
     path = Path(path)
     if not path.is_file():
-        raise InputError(
-            f"{path}: no such fit file; give a NetCDF file from crater-infer fit --out"
-        )
+        if not os.path.lexists(path):
+            what = "no such fit file"
+        elif path.is_dir():
+            what = "a folder, not a fit file"
+        elif path.is_symlink() and not path.exists():
+            what = "a link to nothing"
+        else:  # a fifo, a device (a link to /dev/zero), a socket: never read
+            what = "not a regular file (a fifo, a device or a socket)"
+        raise InputError(f"{path}: {what}; give a NetCDF file from crater-infer fit --out")
     try:
         dt = xr.open_datatree(path)
         dt.load()
