@@ -398,3 +398,23 @@ def test_report_outputs_sharing_a_path_are_refused_before_any_work(tmp_path, cap
     argv = [a if a in ("--tables", "--figures") else str(tmp_path / a) for a in argv]
     status, _, err = run_cli(capsys, ["report", str(DATA / "quarter-demo"), *out, *argv])
     assert status == 2 and "name one path" in err and not list(tmp_path.iterdir()), err
+
+
+def test_a_campaign_given_twice_is_refused_and_a_copy_warned_about(tmp_path, capsys):
+    import json
+    import shutil
+
+    from crater_infer.campaign.load import load_campaigns
+
+    one = tmp_path / "a"
+    shutil.copytree(DATA / "quarter-demo", one)
+    status, _, err = run_cli(
+        capsys, ["fit", str(one), str(tmp_path / "." / "a"), "--method", "laplace"]
+    )
+    assert status == 2 and "given twice" in err, err
+    shutil.copytree(one, tmp_path / "b")  # the same impacts under another name
+    ds = load_campaigns([one, tmp_path / "b"])
+    said = json.loads(ds.attrs["warnings"])
+    assert any("repeat those of" in w and str(one) in w for w in said), said
+    other = load_campaigns([one, DATA / "spreading-demo"])
+    assert not any("repeat those of" in w for w in json.loads(other.attrs["warnings"]))

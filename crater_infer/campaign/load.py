@@ -594,8 +594,20 @@ def load_campaigns(paths):
     paths = list(paths)
     if len(paths) == 1:
         return paths[0] if isinstance(paths[0], xr.Dataset) else load_campaign(paths[0])
+    seen: dict = {}
+    for p in paths:
+        if isinstance(p, xr.Dataset):
+            continue
+        key = Path(p).resolve()
+        if key in seen:
+            raise InputError(
+                f"{p}: the campaign is given twice ({seen[key]} and {p}); each of its impacts "
+                "would count twice: give each campaign once"
+            )
+        seen[key] = p
     parts = [load_campaign(p) for p in paths]
     names = _campaign_names(paths)
+    copies = _same_impacts(parts, paths)
     for key in ("priors", "laws_file"):
         said = {p.attrs.get(key, "") for p in parts}
         if len(said) > 1:
@@ -644,10 +656,27 @@ def load_campaigns(paths):
             )
         ),
         "warnings": json.dumps(
-            [w for p in parts for w in json.loads(p.attrs.get("warnings", "[]"))]
+            [w for p in parts for w in json.loads(p.attrs.get("warnings", "[]"))] + copies
         ),
     }
     return ds
+
+
+def _same_impacts(parts, paths) -> list[str]:
+    """Warnings for campaigns whose impacts repeat another's, row for row (a folder copied
+    under another name): each copy counts again in the fit."""
+    keys = ("liquid", "grain", "D", "E", *(b for b in ph.measured_columns()))
+    out, prints = [], {}
+    for ds, path in zip(parts, paths):
+        cells = [np.asarray(ds[k].values).astype(str) for k in keys if k in ds]
+        mark = hash(tuple(map(tuple, cells)))
+        if mark in prints:
+            out.append(
+                f"{path}: its impacts repeat those of {prints[mark]} row for row; each copy "
+                "counts again in the fit: give each campaign once"
+            )
+        prints.setdefault(mark, path)
+    return out
 
 
 def _campaign_names(paths) -> list[str]:
