@@ -243,3 +243,33 @@ def test_a_name_holding_mathematics_is_drawn_as_written(tmp_path, capsys):
     status, _, err = _run(capsys, [*argv, "--out", tmp_path / "r.html"])
     assert status == 0, err
     assert r"gly$\frac{a}$cerol" in (tmp_path / "r.html").read_text()
+
+
+def test_fits_of_a_campaigns_own_law_are_used_from_the_command_line(tmp_path):
+    # predict and compare load the fit's law from its campaign's laws file (said
+    # in one line first), in a fresh process that never registered it
+    import sys
+
+    from .helpers import campaign_with_laws
+
+    folder = campaign_with_laws(tmp_path)
+    cli = [sys.executable, "-m", "crater_infer.cli"]
+
+    def run(*argv):
+        return subprocess.run([*cli, *map(str, argv)], capture_output=True, text=True)
+
+    for law, name in (("campaign-viscous", "own.nc"), ("sh", "sh.nc")):
+        done = run("fit", folder, "--model", law, "--method", "laplace", "--observables", "Dc",
+                   "--out", tmp_path / name)  # fmt: skip
+        assert done.returncode == 0, done.stderr[-1500:]
+    impact = ["--liquid", "water", "--grain", "glass-90um", "--D", "3mm", "--h", "0.1m"]
+    for argv in (
+        ["predict", "--fit", tmp_path / "own.nc", *impact],
+        ["compare", "--fits", tmp_path / "own.nc", tmp_path / "sh.nc"],
+    ):  # (report --fits loads them as compare does)
+        done = run(*argv)
+        assert done.returncode == 0, (argv[0], done.stderr[-1500:])
+        assert "running the campaign's code" in done.stderr.splitlines()[0]
+    shutil.rmtree(folder)  # the campaign gone: said, not "unknown law"
+    done = run("predict", "--fit", tmp_path / "own.nc", *impact)
+    assert done.returncode == 2 and "is not there" in done.stderr

@@ -5,6 +5,7 @@ command reads of them."""
 
 import argparse
 import sys
+from pathlib import Path
 
 from ..base.options import DEFAULTS, METHOD, METHOD_NAMES, WARMUP_MAX
 from ..errors import InputError
@@ -194,11 +195,36 @@ def load_fits(paths, command) -> list:
     from .. import physics as ph
     from ..inference import load_fit
 
-    fits = [load_fit(path) for path in paths]
-    for f in fits:
-        if f.spec.law not in ph.LAWS and f.attrs.get("campaign_laws_file"):
-            campaign_laws(f.attrs["campaign_laws_file"], command)
-    return fits
+    for path in paths:
+        law, campaign = _recorded_law(path)
+        if law is None or law in ph.LAWS or not campaign:
+            continue  # a shipped law, or a file load_fit names as what it is
+        if not Path(campaign).is_dir():
+            raise InputError(
+                f"{path}: its law {law!r} is its campaign's own, defined in the campaign's "
+                f"laws file, and the campaign {campaign} is not there; put it back (or "
+                "register the law in Python first)"
+            )
+        campaign_laws(campaign, command)  # the campaign's laws file, checked as at fit time
+    return [load_fit(path) for path in paths]
+
+
+def _recorded_law(path) -> tuple:
+    """(the law, the campaign folder) a fit file records, read from its attributes alone,
+    or (None, None) where it is not a regular NetCDF file."""
+    import os
+    import stat
+
+    try:
+        if not stat.S_ISREG(os.stat(path).st_mode):
+            return None, None
+        import netCDF4
+
+        with netCDF4.Dataset(path) as nc:
+            a = {k: nc.getncattr(k) for k in ("model", "campaign_path") if k in nc.ncattrs()}
+    except (OSError, RuntimeError, ValueError):
+        return None, None
+    return a.get("model"), a.get("campaign_path")
 
 
 def observables_option(p, help) -> None:

@@ -7,6 +7,7 @@ from ...errors import InputError
 from ..options import (
     campaign_laws,
     force_option,
+    load_fits,
     names,
     sampling,
     sampling_options,
@@ -36,7 +37,6 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
-    from ...inference import load_fit
     from ...workflows.report import write_report
 
     if args.demo:
@@ -50,7 +50,7 @@ def run(args) -> int:
             "give a campaign (crater-infer report CAMPAIGN), saved fits (--fits a.nc b.nc)"
             " or --demo"
         )
-    fits = [load_fit(path) for path in args.fits] if args.fits else None
+    fits = load_fits(args.fits, "report") if args.fits else None
     if fits is None:
         campaign_laws(args.campaign, "report")
     path = write_report(
