@@ -2,6 +2,8 @@
 are capped before any work, long cells and huge files are refused naming them, and
 stacking weights name every fit once."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -157,3 +159,18 @@ def test_a_one_row_campaign_fails_its_checks_saying_why_and_its_fit_is_refused(t
     done = subprocess.run(predict, capture_output=True, text=True)
     assert done.returncode == 2 and "a log-scale scatter no measurement has" in done.stderr
     assert len(done.stderr.strip().splitlines()) == 1
+
+
+def test_a_design_budget_beyond_its_candidates_is_refused_before_any_fit(
+    dc_fit, capsys, monkeypatch
+):
+    import crater_infer.inference as inference
+
+    def no_fit(*args, **kwargs):
+        raise AssertionError("a fit ran before the budget was checked")
+
+    monkeypatch.setattr(inference, "fit", no_fit)
+    folder, _, _ = dc_fit
+    argv = ["design", str(folder), "--models", "sh,quarter", "--budget", "100000000"]
+    status, _, err = run_cli(capsys, [*argv, "--out", str(Path(folder).parent / "plan.csv")])
+    assert status == 2 and "candidate impacts" in err, err

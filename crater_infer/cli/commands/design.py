@@ -79,6 +79,13 @@ def run(args) -> int:
     h_range = length_range(args.h, "--h", "1cm:3m") if args.h else design.H_RANGE
     design.check_ranges(D_range, h_range)
     liquids, grains = _materials_of(args)  # every name known before any fit
+    most = len(liquids) * len(grains) * design.N_D * design.N_H
+    if args.budget > most:  # as plan() would refuse it, before the fits
+        raise InputError(
+            f"--budget {args.budget} exceeds the {most:,} candidate impacts ({len(liquids)} "
+            f"liquid(s) x {len(grains)} bed(s) x {design.N_D} drop sizes x {design.N_H} "
+            "heights); plan fewer, or give more liquids and beds"
+        )
     fits = {m: fit(args.campaign, m, observables=("Dc",), seed=args.seed) for m in models}
     plan = design.plan(
         fits,
