@@ -138,3 +138,21 @@ def test_every_notebook_runs_on_a_labs_own_campaign(path, monkeypatch, own_lab_c
     if path.stem.startswith("01"):
         assert re.search(r"silicone-oil-5cSt on [\w-]+, D [\d.]+ mm: D_c [\d.]+ mm", text)
         assert "did you mean silicone-oil-5cSt" in text  # the campaign's own names offered
+
+
+def test_a_notebook_given_a_campaign_that_is_not_there_says_so_in_the_packages_words(
+    tmp_path, monkeypatch
+):
+    from nbclient.exceptions import CellExecutionError
+
+    for path in NOTEBOOKS:
+        nb = nbformat.read(path, as_version=4)
+        monkeypatch.setenv("CRATER_INFER_NOTEBOOK_FAST", "1")
+        monkeypatch.setenv("CRATER_INFER_CAMPAIGN", str(tmp_path / "no-such-campaign"))
+        client = NotebookClient(
+            nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(FOLDER)}}
+        )
+        with pytest.raises(CellExecutionError) as failed:
+            client.execute()
+        assert "InputError" in str(failed.value) and "no-such-campaign" in str(failed.value)
+        assert "FileNotFoundError" not in str(failed.value), path.name
