@@ -235,3 +235,27 @@ def test_a_full_disk_during_fit_many_keeps_every_fit_elsewhere(tmp_path, monkeyp
     assert sorted(p.name for p in kept.iterdir()) == ["c0.nc", "c1.nc", "summary.json"]
     assert ci.load_fit(kept / "c0.nc").spec.law == "sh"
     assert list(full.iterdir()) == []
+
+
+def test_fit_many_names_every_fit_uniquely_within_the_run(tmp_path, capsys):
+    # a/dc.csv, b/dc.csv and c/dc-2.csv: three fits in three files, summary.json pointing
+    # each campaign at its own
+    import shutil as sh
+
+    from .helpers import DATA
+
+    paths = []
+    for folder, name in (("a", "dc.csv"), ("b", "dc.csv"), ("c", "dc-2.csv")):
+        (tmp_path / folder).mkdir()
+        sh.copy(DATA / "quarter-demo" / "impacts.csv", tmp_path / folder / name)
+        paths.append(str(tmp_path / folder / name))
+    out = tmp_path / "out"
+    argv = ["fit-many", *paths, "--model", "sh", "--method", "laplace", "--draws", "200"]
+    argv += ["--out", str(out)]
+    status, _, err = _run(capsys, argv)
+    assert status in (0, 3), err
+    files = sorted(p.name for p in out.glob("*.nc"))
+    assert files == ["dc-2-2.nc", "dc-2.nc", "dc.nc"]
+    summary = json.loads((out / "summary.json").read_text())
+    fits = [c.get("file") or c.get("fit") or c.get("path") for c in summary["campaigns"]]
+    assert len(set(fits)) == 3, summary["campaigns"]

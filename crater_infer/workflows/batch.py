@@ -240,12 +240,15 @@ def _fit_task(task) -> dict:
 
 
 def _names(campaigns) -> list[str]:
-    """A file name for each campaign's fit: its folder or file name, made unique."""
-    out, seen = [], {}
+    """A file name for each campaign's fit: its folder or file name, made unique within the
+    run (a/dc.csv, b/dc.csv and c/dc-2.csv: dc, dc-2 and dc-2-2, never two on one file)."""
+    out: list[str] = []
     for c in campaigns:
         stem = Path(str(c)).stem or "campaign"
-        seen[stem] = seen.get(stem, 0) + 1
-        out.append(stem if seen[stem] == 1 else f"{stem}-{seen[stem]}")
+        name, k = stem, 2
+        while name in out:
+            name, k = f"{stem}-{k}", k + 1
+        out.append(name)
     return out
 
 
