@@ -21,6 +21,9 @@ BED_COLOUR = "0.35"  # a bed's marker in a legend: filled, as the points are
 MM = 1e3  # every length of a figure is in millimetres
 
 
+_BACKEND_READY: list = []
+
+
 def own_settings(plain_text=False):
     """A context in matplotlib's own defaults, whatever a ``matplotlibrc`` in the working
     directory, ``$MATPLOTLIBRC`` or ``MPLCONFIGDIR`` says: the package's figures are drawn
@@ -28,7 +31,12 @@ def own_settings(plain_text=False):
     ``plain_text``: no text parsed as mathematics (see :func:`in_own_settings`)."""
     import matplotlib
 
-    keep = ("backend", "backend_fallback")  # the session's backend (inline, Agg) stays
+    if not _BACKEND_READY:  # the session's backend set up outside: a notebook's inline
+        import matplotlib.pyplot as plt  # backend, set up inside, would be undone on exit
+
+        plt.close(plt.figure())
+        _BACKEND_READY.append(True)
+    keep = ("backend", "backend_fallback", "interactive")  # the session's
     rc = {k: v for k, v in matplotlib.rcParamsDefault.items() if k not in keep}
     if plain_text:
         rc["text.parse_math"] = False
