@@ -230,46 +230,58 @@ def test_a_matplotlibrc_in_the_working_directory_is_not_obeyed(tmp_path):
     assert done.returncode == 0 and "drawn" in done.stdout, done.stderr[-2000:]
 
 
-def test_a_name_holding_mathematics_is_drawn_as_written(tmp_path, capsys):
-    # a liquid named gly$\frac{a}$cerol (validate accepts it) reaches every figure of the
-    # report as text: no mathtext error after the fits, which were lost with it
+def test_a_name_holding_mathematics_is_drawn_as_written(tmp_path):
+    # a liquid named gly$\frac{a}$cerol (validate accepts it) reaches the figures as text:
+    # no mathtext error after the fits (a report lost them all); in titles, legends and
+    # tick labels (the comparison's per-liquid panel), the package's own $D_c$ still drawn
+    import matplotlib
+
+    import crater_infer as ci
+    from crater_infer import plots
+    from crater_infer.workflows.html_pages import png
+
     from .helpers import own_lab
 
     folder, _ = own_lab(tmp_path)
     for name in ("impacts.csv", "materials.csv"):
         path = folder / name
         path.write_text(path.read_text().replace("tap-water", r"gly$\frac{a}$cerol"))
-    argv = ["report", folder, "--models", "sh,quarter", "--method", "laplace"]
-    status, _, err = _run(capsys, [*argv, "--out", tmp_path / "r.html"])
-    assert status == 0, err
-    assert r"gly$\frac{a}$cerol" in (tmp_path / "r.html").read_text()
+    result = ci.compare(folder, ["sh", "quarter"], method="laplace", draws=200, criteria=("loo",))
+    for fig in (
+        plots.crater_diameter(result.fits["sh"]),
+        plots.elpd_by_group(result),
+        plots.prediction(result.fits),
+    ):
+        texts = [t for t in fig.findobj(matplotlib.text.Text) if "frac" in t.get_text()]
+        assert texts and not any(t.get_parse_math() for t in texts)
+        own = [t for t in fig.findobj(matplotlib.text.Text) if "$D_c$" in t.get_text()]
+        assert all(t.get_parse_math() for t in own)
+        assert png(fig).startswith(b"\x89PNG")
 
 
-def test_fits_of_a_campaigns_own_law_are_used_from_the_command_line(tmp_path):
-    # predict and compare load the fit's law from its campaign's laws file (said
-    # in one line first), in a fresh process that never registered it
-    import sys
+def test_fits_of_a_campaigns_own_law_are_used_from_the_command_line(tmp_path, capsys, monkeypatch):
+    # predict and compare load the fit's law from its campaign's laws file (said in one
+    # line first) where the process never registered it
+    import crater_infer as ci
+    from crater_infer import physics as ph
 
     from .helpers import campaign_with_laws
 
     folder = campaign_with_laws(tmp_path)
-    cli = [sys.executable, "-m", "crater_infer.cli"]
-
-    def run(*argv):
-        return subprocess.run([*cli, *map(str, argv)], capture_output=True, text=True)
-
+    ci.load_laws(folder)
     for law, name in (("campaign-viscous", "own.nc"), ("sh", "sh.nc")):
-        done = run("fit", folder, "--model", law, "--method", "laplace", "--observables", "Dc",
-                   "--out", tmp_path / name)  # fmt: skip
-        assert done.returncode == 0, done.stderr[-1500:]
+        fitted = ci.fit(folder, law, method="laplace", draws=200, observables=("Dc",))
+        fitted.save(tmp_path / name)
     impact = ["--liquid", "water", "--grain", "glass-90um", "--D", "3mm", "--h", "0.1m"]
     for argv in (
         ["predict", "--fit", tmp_path / "own.nc", *impact],
         ["compare", "--fits", tmp_path / "own.nc", tmp_path / "sh.nc"],
     ):  # (report --fits loads them as compare does)
-        done = run(*argv)
-        assert done.returncode == 0, (argv[0], done.stderr[-1500:])
-        assert "running the campaign's code" in done.stderr.splitlines()[0]
+        monkeypatch.delitem(ph.LAWS, "campaign-viscous")  # a fresh process's registry
+        status, _, err = _run(capsys, argv)
+        assert status == 0, (argv[0], err)
+        assert "running the campaign's code" in err.splitlines()[0]
     shutil.rmtree(folder)  # the campaign gone: said, not "unknown law"
-    done = run("predict", "--fit", tmp_path / "own.nc", *impact)
-    assert done.returncode == 2 and "is not there" in done.stderr
+    monkeypatch.delitem(ph.LAWS, "campaign-viscous")
+    status, _, err = _run(capsys, ["predict", "--fit", tmp_path / "own.nc", *impact])
+    assert status == 2 and "is not there" in err

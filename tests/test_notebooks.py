@@ -143,9 +143,10 @@ def test_every_notebook_runs_on_a_labs_own_campaign(path, monkeypatch, own_lab_c
 def test_a_notebook_given_a_campaign_that_is_not_there_says_so_in_the_packages_words(
     tmp_path, monkeypatch
 ):
+    # 01 (it shows the table as written; 02-04 begin with ci.fit or ci.load_campaign)
     from nbclient.exceptions import CellExecutionError
 
-    for path in NOTEBOOKS:
+    for path in NOTEBOOKS[:1]:
         nb = nbformat.read(path, as_version=4)
         monkeypatch.setenv("CRATER_INFER_NOTEBOOK_FAST", "1")
         monkeypatch.setenv("CRATER_INFER_CAMPAIGN", str(tmp_path / "no-such-campaign"))
