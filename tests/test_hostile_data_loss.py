@@ -14,6 +14,7 @@ import pytest
 
 import crater_infer as ci
 from crater_infer.base import atomic as io
+from crater_infer.errors import ResultKept
 
 from .helpers import campaign, run_cli
 
@@ -259,3 +260,52 @@ def test_fit_many_names_every_fit_uniquely_within_the_run(tmp_path, capsys):
     summary = json.loads((out / "summary.json").read_text())
     fits = [c.get("file") or c.get("fit") or c.get("path") for c in summary["campaigns"]]
     assert len(set(fits)) == 3, summary["campaigns"]
+
+
+def test_a_fit_whose_output_folder_vanished_during_the_work_is_kept(dc_fit, tmp_path, monkeypatch):
+    # rm -rf out while NUTS samples: a refusal found at saving is a write that failed
+    _, result, _ = dc_fit
+    rescue = tmp_path / "rescue"
+    rescue.mkdir()
+    monkeypatch.setenv("CRATER_INFER_RESCUE", str(rescue))
+    out = tmp_path / "out"
+    out.mkdir()
+    io.check_writable(out / "f.nc", force=False)  # the command's check, before the work
+    shutil.rmtree(out)  # ... then the folder goes
+    with pytest.raises(ResultKept) as err:
+        result.save(out / "f.nc")
+    assert err.value.kept.parent == rescue and ci.load_fit(err.value.kept).spec.law == "sh"
+
+
+def test_with_no_usable_rescue_folder_the_working_directory_keeps_the_result(
+    dc_fit, tmp_path, monkeypatch
+):
+    # CRATER_INFER_RESCUE unset and no temporary folder the system can find (a full disk):
+    # the working directory, then the folder above the output's, keep the result
+    import tempfile
+
+    _, result, _ = dc_fit
+    monkeypatch.delenv("CRATER_INFER_RESCUE", raising=False)
+
+    def no_temporary_folder():
+        raise FileNotFoundError("No usable temporary directory found")
+
+    monkeypatch.setattr(tempfile, "gettempdir", no_temporary_folder)
+    here = tmp_path / "here"
+    here.mkdir()
+    monkeypatch.chdir(here)
+    out = tmp_path / "gone" / "f.nc"
+    with pytest.raises(ResultKept) as err:
+        result.save(out)
+    assert err.value.kept.parent == here and ci.load_fit(err.value.kept).spec.law == "sh"
+
+
+def test_a_full_disk_with_no_rescue_folder_says_so_in_one_line(tmp_path):
+    path = tmp_path / "dc.csv"
+    shutil.copy(Path(__file__).parents[1] / "data" / "quarter-demo" / "impacts.csv", path)
+    env = {k: v for k, v in os.environ.items() if k != "CRATER_INFER_RESCUE"}
+    cmd = f"ulimit -f 0; {sys.executable} -m crater_infer.cli fit {path} --method laplace "
+    cmd += f"--draws 100 --out {tmp_path / 'f.nc'}"
+    done = subprocess.run(["bash", "-c", cmd], env=env, capture_output=True, text=True)
+    assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr[-2000:]
+    assert "nothing was saved" in done.stderr.strip().splitlines()[-1]

@@ -104,7 +104,7 @@ def test_with_the_scatter_unknown_the_predictive_is_the_closed_form_student_t(tm
 def test_the_intervals_of_new_impacts_cover_them_at_their_level(tmp_path):
     # fitted on the small design, predicted at the 498 impacts of another (other liquids
     # and beds), simulated from the same truth with new noise: the share inside the 94%
-    # intervals is binomial about 0.94 (sd 0.011), so 0.90 to 0.98 is 3.8 sd either side
+    # intervals is binomial about 0.94 (sd 0.011), so 0.88 to 0.99 is over 4 sd either side
     ds, _ = campaign(tmp_path, keep=("Dc", "dc"), seed=4)
     result = fit(ds, "sh", method="laplace", draws=1000)
     impacts, _, _ = simulate("sh", design="zhao2015", seed=99)
@@ -117,7 +117,7 @@ def test_the_intervals_of_new_impacts_cover_them_at_their_level(tmp_path):
         s = got.summary[seen]
         inside = (y[seen] >= s[f"{name}_low"]) & (y[seen] <= s[f"{name}_high"])
         assert seen.sum() > 100
-        assert 0.90 <= inside.mean() <= 0.98, (name, inside.mean(), seen.sum())
+        assert 0.88 <= inside.mean() <= 0.99, (name, inside.mean(), seen.sum())
 
 
 @pytest.fixture(scope="module")

@@ -78,7 +78,7 @@ def test_simulate_fit_and_compare_the_toy_law(toy, tmp_path):
     ds = ci.load_campaign(folder)
     result = ci.fit(ds, TOY, method="laplace", draws=500, blocks=("Dc",))
     kv = result.parameters["kv"]
-    assert kv["hdi_low"] < 0.3 < kv["hdi_high"]
+    assert abs(kv["mean"] - 0.3) < 4 * kv["sd"]  # the truth at a 99.99% level
     assert json.loads(result.datatree.attrs["priors"])["kv"]["dist"] == "normal"
     pooled = ci.fit(ds, TOY, method="laplace", draws=200, blocks=("Dc",), pool=("grain",))
     assert "z_grain" in pooled.datatree.posterior

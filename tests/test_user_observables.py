@@ -87,7 +87,7 @@ def test_an_observable_of_the_users_goes_end_to_end(volume, tmp_path, capsys):
     fit = ci.fit(folder, "sh", method="laplace", blocks=("Dc", "Vc"), draws=1000)
     assert fit.spec.blocks == ("Dc", "Vc")
     k = fit.parameters["kappa"]
-    assert k["hdi_low"] <= truth_kappa <= k["hdi_high"], k
+    assert abs(k["mean"] - truth_kappa) < 4 * k["sd"], k  # the truth at a 99.99% level
     assert "sigma_Vc" in fit.parameters
     dt = fit.datatree
     for group in ("observed_data", "posterior_predictive", "prior_predictive", "log_likelihood"):

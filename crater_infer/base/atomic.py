@@ -286,8 +286,30 @@ def atomic_path(path, force: bool = False, directory: bool = False, inputs=(), k
 
 def rescue_folder() -> Path:
     """Where a result is kept when it cannot be written where asked: ``$CRATER_INFER_RESCUE``,
-    else the system's temporary folder."""
-    return Path(os.environ.get("CRATER_INFER_RESCUE") or tempfile.gettempdir())
+    else the system's temporary folder (the first of :func:`rescue_folders`)."""
+    folders = rescue_folders()
+    if not folders:
+        raise InputError(
+            "no folder to keep a result in: set CRATER_INFER_RESCUE to a writable folder"
+        )
+    return folders[0]
+
+
+def rescue_folders(path=None) -> list[Path]:
+    """Where a result that cannot be written at ``path`` may be kept, in turn:
+    ``$CRATER_INFER_RESCUE``, the system's temporary folder (where one can be found), the
+    working directory and the folder above ``path``'s."""
+    out = []
+    if os.environ.get("CRATER_INFER_RESCUE"):
+        out.append(Path(os.environ["CRATER_INFER_RESCUE"]))
+    try:
+        out.append(Path(tempfile.gettempdir()))
+    except (OSError, FileNotFoundError):  # no usable temporary folder (a full disk)
+        pass
+    out.append(Path.cwd())
+    if path is not None:
+        out.append(Path(os.path.abspath(path)).parent.parent)
+    return list(dict.fromkeys(out))
 
 
 def write_result(path, write, *, force=False, directory=False, inputs=(), kind=None) -> Path:
@@ -296,9 +318,9 @@ def write_result(path, write, *, force=False, directory=False, inputs=(), kind=N
     A result that took minutes is never lost: if ``path`` exists (the command checked it
     was free before the work, so another run took it meanwhile), the result is written
     beside it under another name, which the error says; if writing it at ``path`` fails
-    (no space, a quota, a file system error), it is written into the temporary folder
-    instead (``$CRATER_INFER_RESCUE``, else the system's), and the :class:`InputError`
-    says where. Refusals (an existing file, a name not allowed) are raised as they are.
+    (no space, a quota, a file system error, its folder removed during the work), it is
+    written into the first of :func:`rescue_folders` that takes it, and the
+    :class:`InputError` says where (or, where none does, that nothing was saved).
     """
     if not force and os.path.lexists(path):  # checked free before the work: taken meanwhile
         kept = Path(path).with_name(f"{_short(Path(path).stem)}.{os.getpid()}{Path(path).suffix}")
@@ -316,25 +338,30 @@ def write_result(path, write, *, force=False, directory=False, inputs=(), kind=N
         return Path(path)
     except OSError as err:
         reason = err.strerror or str(err)
+    except InputError as err:  # refused at saving, after the work (its folder removed
+        reason = str(err)  # meanwhile, say): a write that failed, the result kept
     except RuntimeError as err:  # the NetCDF/HDF5 library's own write error (a full disk)
         if not _storage_error(err):
             raise
         reason = str(err)
-    rescue = rescue_folder()
-    kept = rescue / f"crater-infer-{os.getpid()}-{_short(Path(path).name)}"
-    try:
-        with atomic_path(kept, directory=directory) as tmp:
-            write(tmp)
-    except (OSError, InputError, RuntimeError) as err2:
-        if isinstance(err2, RuntimeError) and not _storage_error(err2):
-            raise
-        raise InputError(
-            f"{path} could not be written ({reason}), nor a copy in {rescue} "
-            f"({getattr(err2, 'strerror', None) or err2}); nothing was saved: free some space "
-            "and run again"
-        ) from None
-    raise ResultKept(
-        f"{path} could not be written ({reason}); the result was saved as {kept}", kept
+    tried = []
+    for rescue in rescue_folders(path):
+        kept = rescue / f"crater-infer-{os.getpid()}-{_short(Path(path).name)}"
+        try:
+            with atomic_path(kept, directory=directory) as tmp:
+                write(tmp)
+        except (OSError, InputError, RuntimeError) as err2:
+            if isinstance(err2, RuntimeError) and not _storage_error(err2):
+                raise
+            tried.append(f"{rescue} ({getattr(err2, 'strerror', None) or err2})")
+            continue
+        raise ResultKept(
+            f"{path} could not be written ({reason}); the result was saved as {kept}", kept
+        )
+    raise InputError(
+        f"{path} could not be written ({reason}), nor a copy in {'; '.join(tried)}; nothing "
+        "was saved: free some space (or set CRATER_INFER_RESCUE to a writable folder) and "
+        "run again"
     )
 
 
