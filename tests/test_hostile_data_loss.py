@@ -309,3 +309,24 @@ def test_a_full_disk_with_no_rescue_folder_says_so_in_one_line(tmp_path):
     done = subprocess.run(["bash", "-c", cmd], env=env, capture_output=True, text=True)
     assert done.returncode == 2 and "Traceback" not in done.stderr, done.stderr[-2000:]
     assert "nothing was saved" in done.stderr.strip().splitlines()[-1]
+
+
+def test_a_ctrl_c_a_figure_swallowed_still_stops_the_report(tmp_path, capsys, monkeypatch):
+    # Ctrl-C raised inside a callback that swallows it ("Exception ignored ..."): the report
+    # stops at its next figure, exit 130, nothing written; it never finishes with status 0
+    from crater_infer import plots
+    from crater_infer.base import interrupts
+
+    from .helpers import DATA
+
+    real = plots.crater_diameter
+
+    def swallowed(fit):
+        interrupts.ask()  # as the signal handler does, before the exception is lost
+        return real(fit)
+
+    monkeypatch.setattr(plots, "crater_diameter", swallowed)
+    out = tmp_path / "r.html"
+    argv = ["report", DATA / "quarter-demo", "--models", "sh,quarter", "--method", "laplace"]
+    status, _, err = _run(capsys, [*map(str, argv), "--out", str(out)])
+    assert status == 130 and "nothing was written" in err and not out.exists(), err

@@ -11,6 +11,7 @@ import contextlib
 import importlib
 import sys
 
+from ..base import interrupts
 from ..base.options import command_line
 from ..errors import InputError, Interrupted
 from . import output
@@ -113,7 +114,14 @@ def _on_sigterm(signum, frame):
 
     global _terminated
     _terminated = True
+    interrupts.ask()
     signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a second one must not cut the saving
+    raise KeyboardInterrupt
+
+
+def _on_sigint(signum, frame):
+    """Ctrl-C: raised, and remembered (:mod:`crater_infer.base.interrupts`)."""
+    interrupts.ask()
     raise KeyboardInterrupt
 
 
@@ -121,14 +129,19 @@ def _run(args) -> int:
     import signal
 
     global _terminated
-    _terminated, before = False, None
+    _terminated, before, before_int = False, None, None
+    interrupts.clear()
     with contextlib.suppress(ValueError):  # not in the main thread: leave it as it is
         before = signal.signal(signal.SIGTERM, _on_sigterm)
+        if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            before_int = signal.signal(signal.SIGINT, _on_sigint)
     try:
         return _run_command(args)
     finally:
         if before is not None:
             signal.signal(signal.SIGTERM, before)
+        if before_int is not None:
+            signal.signal(signal.SIGINT, before_int)
 
 
 def _run_command(args) -> int:

@@ -23,6 +23,7 @@ import numpy as np
 from .. import physics as ph
 from .. import plots
 from .._version import __version__
+from ..base import interrupts
 from ..base.atomic import check_writable, write_result
 from ..base.numbers import decimals_for, number
 from ..base.options import option
@@ -420,7 +421,9 @@ def _draw(result, best, svg=False) -> dict:
             continue
         if f.slug == "sensitivity" and "log_prior" not in best.datatree.children:
             continue  # a fit saved before the log prior was recorded
+        interrupts.check()  # a Ctrl-C a drawing's callback swallowed stops the report here
         out[f.slug] = pages.images(f.draw(result, best), svg=svg)
+    interrupts.check()
     return out
 
 
