@@ -319,13 +319,13 @@ def test_a_ctrl_c_a_figure_swallowed_still_stops_the_report(tmp_path, capsys, mo
 
     from .helpers import DATA
 
-    real = plots.crater_diameter
+    real = plots.comparison
 
-    def swallowed(fit):
+    def swallowed(result):  # the report's first figure
         interrupts.ask()  # as the signal handler does, before the exception is lost
-        return real(fit)
+        return real(result)
 
-    monkeypatch.setattr(plots, "crater_diameter", swallowed)
+    monkeypatch.setattr(plots, "comparison", swallowed)
     out = tmp_path / "r.html"
     argv = ["report", DATA / "quarter-demo", "--models", "sh,quarter", "--method", "laplace"]
     status, _, err = _run(capsys, [*map(str, argv), "--out", str(out)])

@@ -259,7 +259,7 @@ def test_a_name_holding_mathematics_is_drawn_as_written(tmp_path):
         assert png(fig).startswith(b"\x89PNG")
 
 
-def test_fits_of_a_campaigns_own_law_are_used_from_the_command_line(tmp_path, capsys, monkeypatch):
+def test_fits_of_a_campaigns_own_law_are_used_from_the_command_line(tmp_path, capsys):
     # predict and compare load the fit's law from its campaign's laws file (said in one
     # line first) where the process never registered it
     import crater_infer as ci
@@ -267,21 +267,26 @@ def test_fits_of_a_campaigns_own_law_are_used_from_the_command_line(tmp_path, ca
 
     from .helpers import campaign_with_laws
 
-    folder = campaign_with_laws(tmp_path)
-    ci.load_laws(folder)
-    for law, name in (("campaign-viscous", "own.nc"), ("sh", "sh.nc")):
-        fitted = ci.fit(folder, law, method="laplace", draws=200, observables=("Dc",))
-        fitted.save(tmp_path / name)
-    impact = ["--liquid", "water", "--grain", "glass-90um", "--D", "3mm", "--h", "0.1m"]
-    for argv in (
-        ["predict", "--fit", tmp_path / "own.nc", *impact],
-        ["compare", "--fits", tmp_path / "own.nc", tmp_path / "sh.nc"],
-    ):  # (report --fits loads them as compare does)
-        monkeypatch.delitem(ph.LAWS, "campaign-viscous")  # a fresh process's registry
-        status, _, err = _run(capsys, argv)
-        assert status == 0, (argv[0], err)
-        assert "running the campaign's code" in err.splitlines()[0]
-    shutil.rmtree(folder)  # the campaign gone: said, not "unknown law"
-    monkeypatch.delitem(ph.LAWS, "campaign-viscous")
-    status, _, err = _run(capsys, ["predict", "--fit", tmp_path / "own.nc", *impact])
-    assert status == 2 and "is not there" in err
+    before = dict(ph.LAWS)  # the registry as it was, put back whatever happens
+    try:
+        folder = campaign_with_laws(tmp_path)
+        ci.load_laws(folder)
+        for law, name in (("campaign-viscous", "own.nc"), ("sh", "sh.nc")):
+            fitted = ci.fit(folder, law, method="laplace", draws=200, observables=("Dc",))
+            fitted.save(tmp_path / name)
+        impact = ["--liquid", "water", "--grain", "glass-90um", "--D", "3mm", "--h", "0.1m"]
+        for argv in (
+            ["predict", "--fit", tmp_path / "own.nc", *impact],
+            ["compare", "--fits", tmp_path / "own.nc", tmp_path / "sh.nc"],
+        ):  # (report --fits loads them as compare does)
+            ph.LAWS.pop("campaign-viscous", None)  # a fresh process's registry
+            status, _, err = _run(capsys, argv)
+            assert status == 0, (argv[0], err)
+            assert "running the campaign's code" in err.splitlines()[0]
+        shutil.rmtree(folder)  # the campaign gone: said, not "unknown law"
+        ph.LAWS.pop("campaign-viscous", None)
+        status, _, err = _run(capsys, ["predict", "--fit", tmp_path / "own.nc", *impact])
+        assert status == 2 and "is not there" in err
+    finally:
+        ph.LAWS.clear()
+        ph.LAWS.update(before)
