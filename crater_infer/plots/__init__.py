@@ -32,33 +32,11 @@ from .style import (
     Style,
     figure_axes,
     impacts,
-    in_own_settings,
     observed,
     own_settings,
     posterior_draws,
     quiet_arviz,
     tidy_log,
-)
-
-# every figure drawn in the package's settings, not a working directory's matplotlibrc
-calibration, loo_pit, morphology_check, pair, pareto_k, predictive, residuals, sensitivity = (
-    in_own_settings(f)
-    for f in (
-        calibration,
-        loo_pit,
-        morphology_check,
-        pair,
-        pareto_k,
-        predictive,
-        residuals,
-        sensitivity,
-    )
-)
-comparison, elpd_by_group, prediction, design_scores = (
-    in_own_settings(f) for f in (comparison, elpd_by_group, prediction, design_scores)
-)
-collapse, crater_diameter, depth, phase_diagram, residue = (
-    in_own_settings(f) for f in (collapse, crater_diameter, depth, phase_diagram, residue)
 )
 
 __all__ = [

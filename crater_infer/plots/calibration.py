@@ -4,8 +4,10 @@ and the coverage of the central intervals."""
 import numpy as np
 
 from .grid import label_panels, panels
+from .style import in_own_settings
 
 
+@in_own_settings
 def calibration(result) -> dict:
     """A calibration's figures (:func:`crater_infer.workflows.calibrate.calibrate`): the
     rank ECDF differences with their simultaneous bands and the coverage of the

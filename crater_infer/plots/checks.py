@@ -11,6 +11,7 @@ from .style import (
     Style,
     continuous_blocks,
     impacts,
+    in_own_settings,
     observed,
     quiet_arviz,
     size_blocks,
@@ -27,6 +28,7 @@ INPUTS = (  # (field, label, scale, factor to the unit of the label)
 FEW = 8  # an input with this many distinct values or fewer gets a tick at each
 
 
+@in_own_settings
 def residuals(fit):
     """Each observable's residuals, ln(observed) minus the mean of ln(posterior predictive),
     against every input (E, D, η, σ, d_grain): where a law fails shows up here first."""
@@ -108,6 +110,7 @@ def _log_predictive(fit, group):
     return arviz_base.from_dict({group: pred, "observed_data": obs}, dims=dims), blocks
 
 
+@in_own_settings
 def predictive(fit, group="posterior_predictive", num_samples=50):
     """Predictive check of each measured size (ln D_c, ln d_c, ln D_g, ln E*, natural logs
     of the values in m, E* in J): the cumulative distribution of the observations (black)
@@ -145,6 +148,7 @@ def predictive(fit, group="posterior_predictive", num_samples=50):
     return fig
 
 
+@in_own_settings
 def morphology_check(fit, group="posterior_predictive"):
     """The fraction of labelled impacts above E*, overall and on each bed: its predictive
     94% interval and median (grey) against the campaign's fraction (black)."""
@@ -176,6 +180,7 @@ def morphology_check(fit, group="posterior_predictive"):
     return fig
 
 
+@in_own_settings
 def loo_pit(fit, method="pot_c"):
     """LOO-PIT of each measured size as ArviZ draws it (``plot_loo_pit``): the Δ-ECDF of the
     leave-one-out probability integral transforms, near zero where the law's predictive
@@ -211,6 +216,7 @@ def loo_pit(fit, method="pot_c"):
     return fig
 
 
+@in_own_settings
 def pair(fit, var_names=None):
     """Pairwise posterior draws of the constants (ArviZ's ``plot_pair``), e.g. how A and
     φc trade off; by default the law's constants, then A, φc, α, C1, C2 (six at most)."""
@@ -253,6 +259,7 @@ def pair(fit, var_names=None):
     return fig
 
 
+@in_own_settings
 def pareto_k(fit):
     """PSIS-LOO's Pareto k of every observation, observable by observable, with the
     threshold above which ``compare`` refits exactly (the joint LOO of all observables)."""
@@ -291,6 +298,7 @@ def pareto_k(fit):
     return fig
 
 
+@in_own_settings
 def sensitivity(fit, var_names=None):
     """How each constant's posterior moves when the prior (left) or the likelihood (right)
     is power-scaled by 0.8 and 1.25 (ArviZ's ``plot_psense_dist``, Kallioinen et al.

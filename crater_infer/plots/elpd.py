@@ -5,7 +5,10 @@ import textwrap
 
 import numpy as np
 
+from .style import in_own_settings
 
+
+@in_own_settings
 def comparison(result):
     """Each model's elpd_loo difference to the best with the standard error of the
     difference (each model's own elpd_loo ± se in its label), and the stacking weights (a
@@ -44,6 +47,7 @@ def comparison(result):
     return fig
 
 
+@in_own_settings
 def elpd_by_group(result):
     """Where each law wins: every model's elpd_loo minus the best model's per observation of
     each liquid and of each bed (the group's sum over its count, so a large group does not

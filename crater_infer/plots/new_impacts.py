@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from .style import MM, energy_unit, impacts, observed, tidy_log
+from .style import MM, energy_unit, impacts, in_own_settings, observed, tidy_log
 
 
 def _materials(fit, liquid, grain):
@@ -58,6 +58,7 @@ def _smooth(values, half=2):
     return np.exp(out)
 
 
+@in_own_settings
 def prediction(fits, liquid=None, grain=None, D=None, E=None, *, level=0.94, weights=None):
     """D_c against E at one liquid, bed and drop size: each fit's predictive band of a new
     measurement (the constants' uncertainty and the scatter) and, for several fits, the

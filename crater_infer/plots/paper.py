@@ -14,6 +14,7 @@ from .style import (
     energy_unit,
     figure_axes,
     impacts,
+    in_own_settings,
     observed,
     posterior_draws,
     tidy_log,
@@ -187,6 +188,7 @@ BANDS = [  # what the two bands of a curve are
 ]
 
 
+@in_own_settings
 def crater_diameter(fit):
     """D_c [mm] against E with the fitted law's median and 94% posterior band for each
     liquid, bed and drop size, one panel per liquid (the paper's Fig. 3A)."""
@@ -215,6 +217,7 @@ def crater_diameter(fit):
     )
 
 
+@in_own_settings
 def collapse(fit, ax=None):
     """D_c/D against Π = E/(ρ g D⁴) on log-log axes (the paper's Fig. 3B): a law of the
     form D_c = C D Π^β (S-H) puts every impact on one line of slope β, drawn with its 94%
@@ -278,6 +281,7 @@ def collapse(fit, ax=None):
     return fig
 
 
+@in_own_settings
 def depth(fit, ax=None):
     """d_c against D_c [mm] with the fitted aspect ratio α and its band (the paper's
     Fig. 4)."""
@@ -318,6 +322,7 @@ def depth(fit, ax=None):
 MAX_LIQUIDS = 4  # liquids in one panel of the phase diagram; a bed with more gets one each
 
 
+@in_own_settings
 def phase_diagram(fit):  # noqa: PLR0915 (a listed exception)
     """E* against drop size D [mm] with its 94% posterior band, one panel per bed (per bed
     and liquid where a bed has more than ``MAX_LIQUIDS`` liquids); the campaign's
@@ -444,6 +449,7 @@ def phase_diagram(fit):  # noqa: PLR0915 (a listed exception)
     return fig
 
 
+@in_own_settings
 def residue(fit):
     """Residue diameter D_g [mm] against E with the marble model's median and 94% band for
     each liquid, bed and drop size, one panel per liquid (the paper's Fig. 5); where the fit

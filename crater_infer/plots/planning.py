@@ -1,8 +1,10 @@
 """The figure of a design plan: every candidate impact's score, the plan's marked."""
 
 from .grid import label_panels, panels
+from .style import in_own_settings
 
 
+@in_own_settings
 def design_scores(p):
     """A design plan's figure (:func:`crater_infer.workflows.design.plan`): each
     candidate's single-impact score over E and D, a panel per bed and liquid, the planned
