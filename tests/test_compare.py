@@ -402,3 +402,24 @@ def test_k_max_is_the_largest_k_psis_could_fit(tmp_path, monkeypatch):
     unfitted = Comparison(["Dc"], [ModelRow(**{**fields, "pareto_k_max": math.inf})], {}, "sh", "")
     line = next(ln for ln in unfitted.table().splitlines() if ln.startswith("sh "))
     assert " inf " in line
+
+
+def test_psis_runs_once_per_fit_for_the_comparison_and_its_figures(tmp_path, monkeypatch):
+    from crater_infer import plots
+    from crater_infer.comparison import loo as loo_module
+
+    calls = []
+    real = loo_module.psis_loo
+
+    def counted(joint):
+        calls.append(joint.shape)
+        return real(joint)
+
+    monkeypatch.setattr(loo_module, "psis_loo", counted)
+    ds, _ = campaign(tmp_path, "sh", keep=("Dc",), seed=6)
+    result = compare(ds, ["sh", "quarter"], method="laplace", draws=300, criteria=("loo",))
+    assert len(calls) == 2  # one per law
+    k_before = result.fits["sh"].extra["psis"][2].copy()
+    plots.pareto_k(result.fits["sh"])
+    assert len(calls) == 2  # the figure reads the comparison's
+    np.testing.assert_array_equal(result.fits["sh"].extra["psis"][2], k_before)

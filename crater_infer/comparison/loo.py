@@ -59,6 +59,17 @@ def joint_log_likelihood(ll: dict, blocks) -> np.ndarray:
     return np.concatenate([ll[b] for b in blocks], axis=-1)
 
 
+def psis_of(result):
+    """:func:`psis_loo` of a fit's joint log likelihood, computed once and kept with the fit
+    (the comparison and the Pareto-k figure read the same)."""
+    hit = result.extra.get("psis")
+    if hit is None:
+        blocks = result.spec.blocks
+        ll = {b: np.asarray(result.datatree.log_likelihood[b].values) for b in blocks}
+        hit = result.extra["psis"] = psis_loo(joint_log_likelihood(ll, blocks))
+    return hit
+
+
 def psis_loo(joint: np.ndarray):
     """PSIS-LOO (ArviZ) of a (chain, draw, n) pointwise log likelihood.
 
@@ -127,9 +138,10 @@ def loo_with_refits(result: FitResult, max_refits=MAX_REFITS, seed=0) -> Loo:
             "this fit keeps its draws alone (fit(..., pointwise=False)): it has no log "
             "likelihood to score; fit again without pointwise=False to compare it"
         )
+    loo, elpd_i, k = psis_of(result)
+    elpd_i = elpd_i.copy()  # refits replace some: the kept one stays PSIS's
     ll = {b: np.asarray(result.datatree.log_likelihood[b].values) for b in blocks}
     joint = joint_log_likelihood(ll, blocks)
-    loo, elpd_i, k = psis_loo(joint)
     spread = np.ptp(joint.reshape(-1, joint.shape[-1]), axis=0)
     unreliable = ~(k <= float(loo.good_k))  # k NaN: PSIS could not fit the tail at all
     bounded = unreliable & (spread < NEGLIGIBLE)

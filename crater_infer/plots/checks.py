@@ -265,15 +265,14 @@ def pareto_k(fit):
     threshold above which ``compare`` refits exactly (the joint LOO of all observables)."""
     import matplotlib.pyplot as plt
 
-    from ..comparison.loo import MAX_REFITS, joint_log_likelihood, psis_loo
+    from ..comparison.loo import MAX_REFITS, psis_of
 
     blocks = list(fit.spec.blocks)
-    ll = {b: np.asarray(fit.datatree["log_likelihood"][b].values) for b in blocks}
-    loo, _, k = psis_loo(joint_log_likelihood(ll, blocks))
+    loo, _, k = psis_of(fit)  # the comparison's, where it ran
     fig, ax = plt.subplots(figsize=(8, 3.2), constrained_layout=True)
     start = 0
     for b in blocks:
-        n = ll[b].shape[-1]
+        n = fit.datatree["log_likelihood"][b].shape[-1]
         ax.scatter(np.arange(start, start + n), k[start : start + n], s=8, label=f"{b} ({n})")
         start += n
     good = float(loo.good_k)
