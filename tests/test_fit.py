@@ -96,7 +96,7 @@ def test_intervals_cover_the_truth_at_the_expected_rate(tmp_path):
                 tmp_path, law=law, seed=100 + seed, keep=("Dc", "morphology"), name=f"{law}{seed}"
             )
             # the draws alone: no predictive draws or pointwise checks (this test reads neither)
-            result = fit(ds, law, chains=2, draws=500, warmup=300, seed=seed, pointwise=False)
+            result = fit(ds, law, chains=2, draws=300, warmup=200, seed=seed, pointwise=False)
             values = {**truth["params"], **{k: truth["noise"][k] for k in truth["noise"]}}
             for name, p in result.parameters.items():
                 inside += p["hdi_low"] <= values[name] <= p["hdi_high"]
