@@ -479,3 +479,21 @@ def test_the_mode_search_says_how_it_ended():
     assert found.outcome == mode.CONVERGED and np.allclose(found.x, 1)
     assert mode.find_mode(nowhere, np.zeros(3)).outcome == mode.NOT_FINITE
     assert mode.find_mode(tilted, np.zeros(2), max_iter=5).outcome == mode.OUT_OF_ITERATIONS
+
+
+def test_the_morphology_likelihood_is_the_bernoulli_of_its_logits():
+    # one log_ndtr a label (models.crater.Probit) in place of Bernoulli(logits = log Phi(z)
+    # - log Phi(-z)): the same log probability, to 1e-12, from deep below E* to far above
+    import jax.numpy as jnp
+    import numpyro.distributions as dist
+    from jax.scipy.special import log_ndtr
+
+    from crater_infer.models.crater import Probit
+
+    z = jnp.concatenate([jnp.linspace(-30, 30, 601), jnp.array([-1e-9, 0.0, 1e-9])])
+    logits = log_ndtr(z) - log_ndtr(-z)
+    for y in (0, 1):
+        label = jnp.full(z.shape, y)
+        ours = np.asarray(Probit(z).log_prob(label))
+        theirs = np.asarray(dist.Bernoulli(logits=logits).log_prob(label))
+        np.testing.assert_allclose(ours, theirs, rtol=1e-12, atol=1e-12)

@@ -9,9 +9,11 @@ campaign samples only the law and ``sigma_Dc``, and never solves for E*.
 import dataclasses
 from dataclasses import dataclass
 
+import jax
 import jax.numpy as jnp
 import numpyro
 import numpyro.distributions as dist
+from jax.scipy.special import log_ndtr, ndtr
 
 from .. import physics as ph
 from ..campaign import observables
@@ -147,6 +149,26 @@ def _observe(name, d, mask, value):
         return numpyro.sample(name, d, obs=value)
 
 
+class Probit(dist.Distribution):
+    """A label that is 1 with probability Phi(z): ``Bernoulli(logits=log Phi(z) -
+    log Phi(-z))``, the same law, its log probability one ``log_ndtr`` a label
+    (``log Phi(z)`` or ``log Phi(-z)``) where the logits' form takes two and a softplus."""
+
+    arg_constraints = {"z": dist.constraints.real}
+    support = dist.constraints.boolean
+
+    def __init__(self, z, *, validate_args=None):
+        self.z = z
+        super().__init__(batch_shape=jnp.shape(z), validate_args=validate_args)
+
+    def sample(self, key, sample_shape=()):
+        u = jax.random.uniform(key, sample_shape + self.batch_shape)
+        return (u < ndtr(self.z)).astype(jnp.int32)
+
+    def log_prob(self, value):
+        return log_ndtr(jnp.where(value > 0.5, self.z, -self.z))
+
+
 def _positive(log_mu, scale, spec):
     """Log-normal (or log-Student-t) law of a positive quantity, on its own scale."""
     if spec.likelihood == "student":
@@ -189,7 +211,7 @@ def crater_model(data: ModelData, obs=None, *, spec: ModelSpec, priors: dict):
         numpyro.factor("jamming_root", jnp.where(f.jam_ok, 0.0, -jnp.inf))
         if "morphology" in spec.blocks:
             m = data.morphology
-            _observe("morphology", dist.Bernoulli(logits=f.logits), m.mask, obs.get("morphology"))
+            _observe("morphology", Probit(f.probit), m.mask, obs.get("morphology"))
         if "Estar" in spec.blocks:
             t = data.Estar
             d = _positive(f.loc["Estar"], f.scale["Estar"], spec)

@@ -23,6 +23,7 @@ class Forecast(NamedTuple):
     logits: object  # morphology: log odds of "below E*" per label (None without labels)
     jam_ok: object  # True where every configuration's E* was found (a scalar)
     deterministic: dict  # "E_true", "D_true" with errors in variables
+    probit: object = None  # morphology: z, the label's probability Phi(z) (its logits' root)
 
 
 def true_inputs(lat, x, D_z=None, h_z=None):
@@ -72,7 +73,7 @@ def forward(p: dict, latent: dict, data, spec) -> Forecast:
         if log_cfg is not None:
             p_cfg[pre] = p[pre] * jnp.exp(log_cfg)
 
-    loc, scale, logits, jam_ok = {}, {}, None, jnp.asarray(True)
+    loc, scale, logits, probit, jam_ok = {}, {}, None, None, jnp.asarray(True)
     shape_blocks = [b for b in ph.sizes() if b in spec.blocks]
     if shape_blocks:
         index = {b: data.block(b).idx for b in shape_blocks}
@@ -91,10 +92,11 @@ def forward(p: dict, latent: dict, data, spec) -> Forecast:
         log_estar = jnp.where(ok, log_estar, 0.0)
         if "morphology" in spec.blocks:
             m = data.morphology
-            z = (jnp.log(x.E[m.idx]) - log_estar[m.cfg]) / p["sigma_Estar"]
-            logits = log_ndtr(z) - log_ndtr(-z)
+            probit = (jnp.log(x.E[m.idx]) - log_estar[m.cfg]) / p["sigma_Estar"]
+            logits = log_ndtr(probit) - log_ndtr(-probit)  # (read after sampling; the likelihood
+            # itself takes z: one log_ndtr a label, see models.crater.Probit)
         if "Estar" in spec.blocks:
             t = data.Estar
             loc["Estar"] = log_estar[t.cfg]
             scale["Estar"] = jnp.sqrt(p["sigma_Estar"] ** 2 + t.err_rel**2)
-    return Forecast(loc, scale, logits, jam_ok, det)
+    return Forecast(loc, scale, logits, jam_ok, det, probit)
