@@ -287,12 +287,7 @@ def atomic_path(path, force: bool = False, directory: bool = False, inputs=(), k
 def rescue_folder() -> Path:
     """Where a result is kept when it cannot be written where asked: ``$CRATER_INFER_RESCUE``,
     else the system's temporary folder (the first of :func:`rescue_folders`)."""
-    folders = rescue_folders()
-    if not folders:
-        raise InputError(
-            "no folder to keep a result in: set CRATER_INFER_RESCUE to a writable folder"
-        )
-    return folders[0]
+    return rescue_folders()[0]
 
 
 def rescue_folders(path=None) -> list[Path]:
@@ -304,7 +299,7 @@ def rescue_folders(path=None) -> list[Path]:
         out.append(Path(os.environ["CRATER_INFER_RESCUE"]))
     try:
         out.append(Path(tempfile.gettempdir()))
-    except (OSError, FileNotFoundError):  # no usable temporary folder (a full disk)
+    except OSError:  # no usable temporary folder (a full disk)
         pass
     out.append(Path.cwd())
     if path is not None:

@@ -337,14 +337,13 @@ def _dataset(campaign: Checked):
 TABLE_D_MAX = 5.8e-3  # [m] the largest drop of the Gunn & Kinzer terminal-velocity table
 
 
-def _sound_rows_warnings(table, num, energy_cols, liquid, grain, problems) -> list[str]:
+def _sound_rows_warnings(table, num, kin, liquid, grain, problems) -> list[str]:
     """The warnings of the rows without a problem (a slipped decimal point among them),
     for a file that has problems too: every mistake of a file named in one pass."""
     bad = np.array([r in problems.rows for r in table.rows])
     if bad.all():
         return []
     with np.errstate(all="ignore"):
-        kin = _kinematics(num, energy_cols, liquid[1]["rho"], len(table.rows))
         impact = _impact_columns(table, num, kin, liquid, grain)
         return _warnings(table, num) + outliers(table, impact, exclude=bad)
 
@@ -464,7 +463,7 @@ def read_campaign(path, materials=()) -> Checked:
         kin = _kinematics(num, energy_cols, liquid[1]["rho"], len(table.rows))
     _check_energies(table, num, kin, problems)
     if problems.items:  # one pass: the other rows' warnings said with the problems
-        problems.warnings = _sound_rows_warnings(table, num, energy_cols, liquid, grain, problems)
+        problems.warnings = _sound_rows_warnings(table, num, kin, liquid, grain, problems)
     problems.raise_if_any()
     used = {
         "liquid": used_materials(liquid[0], liquid[1], "liquid", defined["liquid"]),

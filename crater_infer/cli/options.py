@@ -139,7 +139,8 @@ def names(text) -> tuple:
 
 
 def pool_option(p) -> None:
-    """``--pool``: what ``fit`` and ``compare`` pool, by a column of the campaign."""
+    """``--pool``: what ``fit``, ``compare`` and ``calibrate`` pool, by a column of the
+    campaign."""
     p.add_argument(
         "--pool",
         help="partial pooling of the prefactor by a column of the campaign: liquid, grain, "

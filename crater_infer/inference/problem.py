@@ -94,6 +94,7 @@ def build_problem(
         eiv=eiv,
         scales=scales,
     )
+    taken = [*spec.parameter_names(), *ph.OBSERVABLES]  # what a pooled label cannot be named
     for label in spec.labels():
         if label not in ds.coords or ds[label].dims != ("impact",):
             have = [k for k, v in ds.coords.items() if v.dims == ("impact",)]
@@ -101,7 +102,6 @@ def build_problem(
                 f"{option('pool', label)}: the campaign has no column {label!r} to pool over; "
                 f"its labels: {', '.join(have)}"
             )
-        taken = [*spec.parameter_names(), *ph.OBSERVABLES]
         if label in taken:
             raise InputError(
                 f"{option('pool', label)}: the column {label!r} is named as the model's "
