@@ -112,15 +112,17 @@ def test_the_later_of_two_reports_keeps_its_report_and_figures(dc_fit, tmp_path,
 
     _, result, _ = dc_fit
     figures = tmp_path / "F"
-    real = report._draw
 
-    def draw(*a, **k):  # another run writes F while this one draws
-        out = real(*a, **k)
-        with io.atomic_path(figures, directory=True) as tmp:
-            (tmp / "other.png").write_bytes(b"theirs")
-        return out
+    for stream in (report.DrawnHere, report.FigureStream):
+        real = stream.finish
 
-    monkeypatch.setattr(report, "_draw", draw)
+        def finish(*a, real=real, **k):  # another run writes F while this one draws
+            out = real(*a, **k)
+            with io.atomic_path(figures, directory=True) as tmp:
+                (tmp / "other.png").write_bytes(b"theirs")
+            return out
+
+        monkeypatch.setattr(stream, "finish", finish)
     out = tmp_path / "r.html"
     with pytest.raises(ci.InputError) as err:
         report.write_report(None, (), fits=[result], out=out, figures=figures)
@@ -314,6 +316,7 @@ def test_a_full_disk_with_no_rescue_folder_says_so_in_one_line(tmp_path):
 def test_a_ctrl_c_a_figure_swallowed_still_stops_the_report(tmp_path, capsys, monkeypatch):
     # Ctrl-C raised inside a callback that swallows it ("Exception ignored ..."): the report
     # stops at its next figure, exit 130, nothing written; it never finishes with status 0
+    import crater_infer.workflows.report as report
     from crater_infer import plots
     from crater_infer.base import interrupts
 
@@ -326,6 +329,7 @@ def test_a_ctrl_c_a_figure_swallowed_still_stops_the_report(tmp_path, capsys, mo
         return real(result)
 
     monkeypatch.setattr(plots, "comparison", swallowed)
+    monkeypatch.setattr(report, "cores", lambda: 1)  # every figure drawn in this process
     out = tmp_path / "r.html"
     argv = ["report", DATA / "quarter-demo", "--models", "sh,quarter", "--method", "laplace"]
     status, _, err = _run(capsys, [*map(str, argv), "--out", str(out)])

@@ -8,6 +8,7 @@ priors, the seed, the version and how long each part took.
 """
 
 import datetime
+import functools
 import html
 import math
 import os
@@ -23,16 +24,17 @@ import numpy as np
 from .. import physics as ph
 from .. import plots
 from .._version import __version__
-from ..base import interrupts
 from ..base.atomic import check_writable, write_result
 from ..base.numbers import decimals_for, number
 from ..base.options import option
 from ..comparison import compare
+from ..comparison.compare import named_fits
 from ..errors import InputError
 from ..inference import fit as fit_model
 from ..inference.diagnostics import SENSITIVITY
 from ..inference.findings import texts
 from . import html_pages as pages
+from .figure_stream import DrawnHere, FigureStream, cores
 
 DEFAULT_MODELS = ph.laws.REPORTED
 
@@ -117,31 +119,42 @@ def write_report(  # noqa: C901, PLR0915 (a listed exception)
             check_writable(folder, force, directory=True, inputs=inputs)
     times = {}
     t0 = time.perf_counter()
-    if fits is None:
-        fits = {}
-        for m in models:
-            say(f"fitting {m} ...")
-            t = time.perf_counter()
-            fits[m] = fit_model(campaign, m, **sampling)
-            times[f"fit {m}"] = time.perf_counter() - t
-    elif not isinstance(fits, dict):
-        fits = {f.spec.law: f for f in fits}
-    say("comparing (PSIS-LOO with exact refits, bridge-sampling evidence) ...")
-    t = time.perf_counter()
-    result = compare(fits, criteria=("loo", "evidence"), seed=sampling.get("seed", 0))
-    times["compare"] = time.perf_counter() - t
-    best = fits[result.best] if result.best in fits else next(iter(fits.values()))
-    say(f"drawing the figures of {best.spec.law} ...")
-    t = time.perf_counter()
-    drawn = _draw(result, best, svg=figures is not None)
-    times["figures"] = time.perf_counter() - t
+    svg = figures is not None
+    given = fits if fits is None else named_fits(fits)
+    draw = functools.partial(_drawn_or_why, svg=svg)
+    beside = cores() > 1  # else every figure is drawn after the comparison
+    stream = FigureStream(draw, say, svg, _standing) if beside else DrawnHere(draw, say)
+    with stream:
+        if given is None:
+            fits = {}
+            for m in models:
+                say(f"fitting {m} ...")
+                t = time.perf_counter()
+                fits[m] = fit_model(campaign, m, **sampling)
+                times[f"fit {m}"] = time.perf_counter() - t
+                stream.fitted(m, fits[m], fit_slugs(fits[m]))
+        else:
+            fits = given
+            for m, f in fits.items():
+                stream.fitted(m, f, fit_slugs(f))
+        say("comparing (PSIS-LOO with exact refits, bridge-sampling evidence) ...")
+        t = time.perf_counter()
+        result = compare(fits, criteria=("loo", "evidence"), seed=sampling.get("seed", 0))
+        times["compare"] = time.perf_counter() - t
+        best = fits[result.best] if result.best in fits else next(iter(fits.values()))
+        t = time.perf_counter()
+        drawn = stream.finish(result, best, figure_slugs(result, best))
+        times["figures"] = stream.drawing_s
+        if isinstance(stream, FigureStream):
+            times["waiting for the figures"] = time.perf_counter() - t
+    for slug, why in [(s, d) for s, d in drawn.items() if isinstance(d, str)]:
+        say(f"figure {slug} could not be drawn ({why}); the report is written without it")
+        drawn[slug] = why
     order = [slug for name in _SECTION_ORDER for slug in drawn if SECTION[slug] == name]
     number = {slug: i + 1 for i, slug in enumerate(order)}
     images = {
         name: "".join(
-            pages.figure(
-                drawn[slug][0], BY_SLUG[slug].alt(number[slug]), BY_SLUG[slug].caption(number[slug])
-            )
+            _figure_html(drawn[slug], number[slug], BY_SLUG[slug])
             for slug in order
             if SECTION[slug] == name
         )
@@ -162,10 +175,11 @@ def write_report(  # noqa: C901, PLR0915 (a listed exception)
     times["total"] = time.perf_counter() - t0
     parts.append(_provenance(best, fits, times))
     page = _page(best, "".join(parts))
+    images_drawn = {slug: d for slug, d in drawn.items() if not isinstance(d, str)}
     if figures is not None:
 
         def write_figures(tmp):
-            for slug, (png, svg) in drawn.items():
+            for slug, (png, svg) in images_drawn.items():
                 (Path(tmp) / f"{slug}.png").write_bytes(png)
                 (Path(tmp) / f"{slug}.svg").write_bytes(svg)
 
@@ -186,7 +200,9 @@ def write_report(  # noqa: C901, PLR0915 (a listed exception)
     if figures is not None:
         try:
             write_result(figures, write_figures, force=force, directory=True, inputs=inputs)
-            say(f"wrote {len(drawn)} figures into {figures} (PNG at {pages.DPI} dpi and SVG)")
+            say(
+                f"wrote {len(images_drawn)} figures into {figures} (PNG at {pages.DPI} dpi and SVG)"
+            )
         except InputError as err:
             said.append(str(err) + ("" if len(said) else f" (the report was written to {out})"))
     if tables is not None:
@@ -219,6 +235,11 @@ class Figure:
     def caption(self, number: int) -> str:
         paper = f" (the paper's {self.paper})" if self.paper else ""
         return f"Figure {number}{paper}. {self.shows} Look for: {self.look}"
+
+    @property
+    def of_comparison(self) -> bool:
+        """Whether it draws the comparison (drawn once the comparison is done)."""
+        return self.slug in ("comparison", "elpd-by-group", "prediction")
 
     def alt(self, number: int) -> str:
         paper = f", the paper's {self.paper}" if self.paper else ""
@@ -401,30 +422,59 @@ def _weights(result) -> dict:
     return {m["model"]: m["weight"] for m in result.models if m.get("weight") is not None}
 
 
-def _draw(result, best, svg=False) -> dict:
-    """(PNG bytes, SVG bytes or None) of every figure the comparison and the best fit
-    support, by file name."""
-    sections = {"comparison", "checks", *sections_for(best.spec.blocks)}
-    out = {}
-    for f in FIGURES:
-        needs = f.needs
-        if isinstance(needs, str):  # the fit's continuous blocks (or sizes), if any
-            pick = (
-                plots.style.continuous_blocks if needs == "continuous" else plots.style.size_blocks
-            )
-            needs = pick(best)
-            if not needs:
-                continue
-        if f.section not in sections or (needs and not set(needs) & set(best.spec.blocks)):
-            continue
-        if f.slug == "elpd-by-group" and len(result.models) < 2:
-            continue
-        if f.slug == "sensitivity" and "log_prior" not in best.datatree.children:
-            continue  # a fit saved before the log prior was recorded
-        interrupts.check()  # a Ctrl-C a drawing's callback swallowed stops the report here
-        out[f.slug] = pages.images(f.draw(result, best), svg=svg)
-    interrupts.check()
-    return out
+def fit_slugs(fit) -> list:
+    """The figures of a fit that need no comparison, in the report's order."""
+    return [f.slug for f in FIGURES if not f.of_comparison and _supports(f, fit)]
+
+
+def figure_slugs(result, best) -> list:
+    """Every figure the comparison and its best fit support, in the report's order."""
+    return [
+        f.slug
+        for f in FIGURES
+        if _supports(f, best) and not (f.slug == "elpd-by-group" and len(result.models) < 2)
+    ]
+
+
+def _supports(f, fit) -> bool:
+    sections = {"comparison", "checks", *sections_for(fit.spec.blocks)}
+    needs = f.needs
+    if isinstance(needs, str):  # the fit's continuous blocks (or sizes), if any
+        pick = plots.style.continuous_blocks if needs == "continuous" else plots.style.size_blocks
+        needs = pick(fit)
+        if not needs:
+            return False
+    if f.section not in sections or (needs and not set(needs) & set(fit.spec.blocks)):
+        return False
+    # a fit saved before the log prior was recorded has no sensitivity figure
+    return f.slug != "sensitivity" or "log_prior" in fit.datatree.children
+
+
+def draw_one(slug, result, fit, svg=False) -> tuple:
+    """(PNG bytes, SVG bytes or None) of one figure of the report."""
+    return pages.images(BY_SLUG[slug].draw(result, fit), svg=svg)
+
+
+def _drawn_or_why(slug, result, fit, svg=False):
+    """:func:`draw_one`, or why it could not be drawn (the report keeps the rest)."""
+    try:
+        return draw_one(slug, result, fit, svg=svg)
+    except Exception as err:  # any figure's failure: said, and the rest drawn
+        return f"{type(err).__name__}: {err}"
+
+
+def _figure_html(drawn, number, figure) -> str:
+    if isinstance(drawn, str):
+        why = html.escape(f"Figure {number} ({figure.slug}) could not be drawn: {drawn}")
+        return f"<p class='warn'>{why}</p>"
+    return pages.figure(drawn[0], figure.alt(number), figure.caption(number))
+
+
+def _standing(fit) -> float:
+    """A fit's PSIS-LOO elpd (no refits): the leader whose figures are drawn first."""
+    from ..comparison.loo import psis_of
+
+    return float(psis_of(fit)[1].sum())
 
 
 def _header(best, fits) -> str:
