@@ -15,6 +15,7 @@ from .style import (
     figure_axes,
     impacts,
     in_own_settings,
+    limits_once,
     observed,
     posterior_draws,
     tidy_log,
@@ -148,25 +149,27 @@ def _per_liquid(fit, block, n_energies, band, ylabel, title, extra=()):
     k, e_unit = energy_unit(x.E)
     groups = _split(x, liquid, grain, idx, MAX_CURVES, lambda r: len(_curves(x, liquid, grain, r)))
     fig, axes = panels(len(groups), 3, (3.8, 3.2))
-    for ax, (name, mine) in zip(axes.flat, groups):
-        liq = liquid[mine[0]]
-        colour = style.colours[liq]
-        handles = []
-        # every curve of a panel over the panel's energies, each in its own line style
-        lo, hi = x.E[mine].min(), x.E[mine].max()
-        if hi <= lo * 1.5:  # a panel of one energy: its curves over a factor 2 about it
-            lo, hi = lo / 2, hi * 2
-        E = np.geomspace(lo, hi, n_energies)
-        for j, (rows, D, label) in enumerate(_curves(x, liquid, grain, mine)):
-            bed = grain[rows[0]]
-            ls = LINESTYLES[j % len(LINESTYLES)]
-            band(ax, _config(x, rows, D), E, colour, ls)
-            handles.append(_curve_handle(colour, style.markers[bed], ls, label))
-        keep = np.isin(idx, mine)
-        style.scatter(ax, x.E[idx][keep] * k, y[keep] * MM, liquid[idx][keep], grain[idx][keep])
-        ax.set(xscale="log", yscale="log", title=name)
-        ax.title.set_fontsize(9)
-        ax.legend(handles=handles, fontsize=6.5, frameon=False, loc="upper left")
+    with limits_once(axes.flat):
+        for ax, (name, mine) in zip(axes.flat, groups):
+            liq = liquid[mine[0]]
+            colour = style.colours[liq]
+            handles = []
+            # every curve of a panel over the panel's energies, each in its own line style
+            lo, hi = x.E[mine].min(), x.E[mine].max()
+            if hi <= lo * 1.5:  # a panel of one energy: its curves over a factor 2 about it
+                lo, hi = lo / 2, hi * 2
+            E = np.geomspace(lo, hi, n_energies)
+            for j, (rows, D, label) in enumerate(_curves(x, liquid, grain, mine)):
+                bed = grain[rows[0]]
+                ls = LINESTYLES[j % len(LINESTYLES)]
+                band(ax, _config(x, rows, D), E, colour, ls)
+                handles.append(_curve_handle(colour, style.markers[bed], ls, label))
+            keep = np.isin(idx, mine)
+            style.scatter(ax, x.E[idx][keep] * k, y[keep] * MM, liquid[idx][keep], grain[idx][keep])
+            ax.set(xscale="log", yscale="log", title=name)
+            ax.title.set_fontsize(9)
+            ax.legend(handles=handles, fontsize=6.5, frameon=False, loc="upper left")
+    for ax in axes.flat[: len(groups)]:
         tidy_log(ax)
     label_panels(axes, len(groups), f"impact energy E [{e_unit}]")
     for ax in axes[:, 0]:
@@ -357,51 +360,53 @@ def phase_diagram(fit):  # noqa: PLR0915 (a listed exception)
         return zip(np.asarray(const["Estar_D"].values)[keep], E_t[keep])
 
     fig, axes = panels(len(groups), 4, (3.4, 3.0))
-    for ax, (title, mine) in zip(axes.flat, groups):
-        handles = []  # the panel's liquids told apart by colour and line style
-        for j, liq in enumerate(sorted(set(liquid[mine]))):
-            ls = LINESTYLES[j % len(LINESTYLES)]
-            rows = mine[liquid[mine] == liq]
-            i = rows[0]
-            D = np.geomspace(x.D[rows].min() / 1.3, x.D[rows].max() * 1.3, 25)
-            config = ph.Impact(None, D, *(np.full(D.size, f[i]) for f in x[2:]))
-            E_star = np.asarray(transition_energy(law, draws, config)) * k
-            lo, mid, hi = np.quantile(E_star, (BAND[0], 0.5, BAND[1]), axis=0)
-            colour = style.colours[liq]
-            spread = scatter_band(fit, "Estar", np.log(E_star))
-            if spread is not None:  # where a new measurement of E* falls (sigma_Estar)
-                ax.fill_between(D * MM, *spread, color=colour, alpha=0.10, lw=0, gid="scatter")
-            ax.fill_between(D * MM, lo, hi, color=colour, alpha=0.30, lw=0, gid="law")
-            ax.plot(D * MM, mid, color=colour, lw=1.2, ls=ls)
-            handles.append(_curve_handle(colour, "", ls, liq))
-            for D_t, E_t in measured(liq, set(grain[mine])):
-                ax.scatter(
-                    D_t * MM,
-                    E_t * k,
-                    s=70,
-                    marker="*",
-                    color=colour,
-                    edgecolors="black",
-                    linewidths=0.6,
-                    gid="measured",
-                    zorder=4,
-                )
-            for up in (False, True) if labelled else ():
-                keep = np.isin(idx, rows) & ((above > 0.5) == up)
-                ax.scatter(
-                    x.D[idx][keep] * MM,
-                    x.E[idx][keep] * k,
-                    s=22,
-                    marker=style.markers[grain[i]],
-                    facecolors="none" if up else colour,
-                    edgecolors=colour,
-                    linewidths=0.9,
-                    zorder=3,
-                )
-        ax.set(xscale="log", yscale="log", title=title)
-        ax.title.set_fontsize(9)
-        if len(handles) > 1:
-            ax.legend(handles=handles, fontsize=6.5, frameon=False, loc="upper left")
+    with limits_once(axes.flat):
+        for ax, (title, mine) in zip(axes.flat, groups):
+            handles = []  # the panel's liquids told apart by colour and line style
+            for j, liq in enumerate(sorted(set(liquid[mine]))):
+                ls = LINESTYLES[j % len(LINESTYLES)]
+                rows = mine[liquid[mine] == liq]
+                i = rows[0]
+                D = np.geomspace(x.D[rows].min() / 1.3, x.D[rows].max() * 1.3, 25)
+                config = ph.Impact(None, D, *(np.full(D.size, f[i]) for f in x[2:]))
+                E_star = np.asarray(transition_energy(law, draws, config)) * k
+                lo, mid, hi = np.quantile(E_star, (BAND[0], 0.5, BAND[1]), axis=0)
+                colour = style.colours[liq]
+                spread = scatter_band(fit, "Estar", np.log(E_star))
+                if spread is not None:  # where a new measurement of E* falls (sigma_Estar)
+                    ax.fill_between(D * MM, *spread, color=colour, alpha=0.10, lw=0, gid="scatter")
+                ax.fill_between(D * MM, lo, hi, color=colour, alpha=0.30, lw=0, gid="law")
+                ax.plot(D * MM, mid, color=colour, lw=1.2, ls=ls)
+                handles.append(_curve_handle(colour, "", ls, liq))
+                for D_t, E_t in measured(liq, set(grain[mine])):
+                    ax.scatter(
+                        D_t * MM,
+                        E_t * k,
+                        s=70,
+                        marker="*",
+                        color=colour,
+                        edgecolors="black",
+                        linewidths=0.6,
+                        gid="measured",
+                        zorder=4,
+                    )
+                for up in (False, True) if labelled else ():
+                    keep = np.isin(idx, rows) & ((above > 0.5) == up)
+                    ax.scatter(
+                        x.D[idx][keep] * MM,
+                        x.E[idx][keep] * k,
+                        s=22,
+                        marker=style.markers[grain[i]],
+                        facecolors="none" if up else colour,
+                        edgecolors=colour,
+                        linewidths=0.9,
+                        zorder=3,
+                    )
+            ax.set(xscale="log", yscale="log", title=title)
+            ax.title.set_fontsize(9)
+            if len(handles) > 1:
+                ax.legend(handles=handles, fontsize=6.5, frameon=False, loc="upper left")
+    for ax in axes.flat[: len(groups)]:
         tidy_log(ax)
     label_panels(axes, len(groups), "drop diameter D [mm]")
     for ax in axes[:, 0]:

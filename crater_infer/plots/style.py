@@ -229,6 +229,22 @@ def tidy_log(ax):
             axis.set_minor_formatter(NullFormatter())
 
 
+@contextlib.contextmanager
+def limits_once(axes):
+    """Autoscaling held while a grid of panels is drawn, then done once: each band or
+    scatter added to a panel otherwise rescales the panel and every panel sharing its axes
+    (matplotlib keeps the limits current at every collection). The data limits are the
+    same, so the panels' limits are those autoscaling gives."""
+    axes = list(axes)
+    for ax in axes:
+        ax.set_autoscale_on(False)
+    yield
+    for ax in axes:
+        ax.set_autoscale_on(True)
+    for ax in axes:
+        ax.autoscale_view()
+
+
 def figure_axes(ax, plt):
     if ax is None:
         fig, ax = plt.subplots(figsize=(8.5, 4.5), constrained_layout=True)
