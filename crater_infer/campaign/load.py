@@ -564,9 +564,10 @@ def summary(campaign) -> str:
 def save_dataset(ds, path) -> None:
     """Write a campaign Dataset to NetCDF (atomically: a temporary file, then a rename)."""
     from ..base.atomic import atomic_path
+    from ..base.netcdf import to_netcdf
 
     with atomic_path(path) as tmp:
-        ds.to_netcdf(tmp)
+        to_netcdf(ds, tmp)
 
 
 def open_dataset(path):

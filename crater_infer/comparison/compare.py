@@ -17,6 +17,7 @@ import xarray as xr
 
 from .. import physics as ph
 from ..base.atomic import jsonable, write_result
+from ..base.netcdf import to_netcdf
 from ..base.options import DEFAULTS, METHOD, observables_option, option
 from ..campaign import load_campaign
 from ..errors import InputError
@@ -363,6 +364,6 @@ def save_comparison(comparison: Comparison, folder, force=False, inputs=()) -> P
     def write(tmp):
         (tmp / "comparison.json").write_text(json.dumps(jsonable(comparison.to_dict()), indent=2))
         for name, f in comparison.fits.items():
-            f.datatree.to_netcdf(tmp / f"fit-{name}.nc")
+            to_netcdf(f.datatree, tmp / f"fit-{name}.nc")
 
     return write_result(folder, write, force=force, directory=True, inputs=inputs)

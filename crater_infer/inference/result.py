@@ -10,6 +10,7 @@ import xarray as xr
 
 from .. import physics as ph
 from ..base.atomic import write_result
+from ..base.netcdf import to_netcdf
 from ..base.numbers import number
 from ..errors import InputError
 from ..models import ModelSpec
@@ -161,7 +162,9 @@ class FitResult:
         """Write the DataTree to NetCDF atomically; never replace a file without ``force``
         (nor, with it, anything crater-infer did not write); kept elsewhere if the write
         fails (:func:`crater_infer.base.atomic.write_result`)."""
-        return write_result(path, self.datatree.to_netcdf, force=force, inputs=inputs, kind="fit")
+        return write_result(
+            path, lambda tmp: to_netcdf(self.datatree, tmp), force=force, inputs=inputs, kind="fit"
+        )
 
     def table(self) -> str:
         """A readable summary table."""
