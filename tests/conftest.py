@@ -20,6 +20,9 @@ def pytest_configure(config):
         folder = tempfile.mkdtemp(prefix="crater-infer-test-cache-")
         _CACHE.append(folder)
     os.environ["CRATER_INFER_JAX_CACHE"] = folder
+    # the suite's many small reports draw in their own process (a drawing process each
+    # would cost its imports); tests/test_figure_stream.py draws beside the fits
+    os.environ.setdefault("CRATER_INFER_FIGURES_BESIDE", "0")
 
 
 def pytest_unconfigure(config):

@@ -41,7 +41,11 @@ def test_the_figures_drawn_beside_the_fits_are_those_drawn_in_one_process(dc_fit
 
 
 @pytest.mark.slow
-def test_a_figure_that_fails_is_said_and_the_report_keeps_the_rest(dc_fits, tmp_path):
+def test_a_figure_that_fails_is_said_and_the_report_keeps_the_rest(dc_fits, tmp_path, monkeypatch):
+    import crater_infer.workflows.report as report
+
+    monkeypatch.setenv(report.BESIDE, "1")
+    monkeypatch.setattr(report, "cores", lambda: 2)
     fits, _ = dc_fits
     broken = {}
     for name, f in fits.items():  # no campaigns replicated from the priors: that check fails
@@ -92,6 +96,7 @@ def test_ctrl_c_stops_the_report_and_its_drawing_process(dc_fits, tmp_path, monk
     monkeypatch.setattr(report, "compare", compare)
     monkeypatch.setattr(report, "FigureStream", Kept)
     monkeypatch.setattr(report, "cores", lambda: 2)
+    monkeypatch.setenv(report.BESIDE, "1")
     out = tmp_path / "r.html"
     try:
         with pytest.raises(KeyboardInterrupt):

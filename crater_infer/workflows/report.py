@@ -37,6 +37,9 @@ from . import html_pages as pages
 from .figure_stream import DrawnHere, FigureStream, cores
 
 DEFAULT_MODELS = ph.laws.REPORTED
+BESIDE = "CRATER_INFER_FIGURES_BESIDE"
+"""Set to 0, the report draws its figures in its own process after the comparison (one
+process fewer: where cores are shared, or a suite of many small reports)."""
 
 
 def _f(value, decimals):
@@ -122,7 +125,7 @@ def write_report(  # noqa: C901, PLR0915 (a listed exception)
     svg = figures is not None
     given = fits if fits is None else named_fits(fits)
     draw = functools.partial(_drawn_or_why, svg=svg)
-    beside = cores() > 1  # else every figure is drawn after the comparison
+    beside = cores() > 1 and os.environ.get(BESIDE, "1") != "0"  # else drawn after
     stream = FigureStream(draw, say, svg, _standing) if beside else DrawnHere(draw, say)
     with stream:
         if given is None:
