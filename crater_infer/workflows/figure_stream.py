@@ -102,6 +102,8 @@ class FigureStream(DrawnHere):
         self._drawn: dict = {}  # (fit name, slug): the figure or why it failed
         self._started: set = set()  # (fit name, slug) being drawn, by either process
         self.beside: set = set()  # (fit name, slug) the drawing process drew
+        self._busy = 0.0  # seconds the drawing process spent drawing, as it said
+        self.here_s = 0.0  # seconds this process spent drawing
         self._said = False
         self._here = False  # drawn in the report's process after all
         self._lost = False  # the drawing process died
@@ -182,9 +184,6 @@ class FigureStream(DrawnHere):
                 self._take(wait=POLL)
         self.drawing_s = self._busy + self.here_s
         return {s: self._drawn[name, s] for s in slugs}
-
-    _busy = 0.0  # seconds the drawing process spent drawing, as it said
-    here_s = 0.0  # seconds this process spent drawing
 
     def _take(self, wait=None) -> None:
         """Take what the drawing process has said (waiting up to ``wait`` s for a word)."""

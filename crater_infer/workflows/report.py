@@ -123,13 +123,13 @@ def write_report(  # noqa: C901, PLR0915 (a listed exception)
     times = {}
     t0 = time.perf_counter()
     svg = figures is not None
-    given = fits if fits is None else named_fits(fits)
+    made = fits is None  # else the saved fits given
+    fits = {} if made else named_fits(fits)
     draw = functools.partial(_drawn_or_why, svg=svg)
     beside = cores() > 1 and os.environ.get(BESIDE, "1") != "0"  # else drawn after
     stream = FigureStream(draw, say, svg, _standing) if beside else DrawnHere(draw, say)
     with stream:
-        if given is None:
-            fits = {}
+        if made:
             for m in models:
                 say(f"fitting {m} ...")
                 t = time.perf_counter()
@@ -137,7 +137,6 @@ def write_report(  # noqa: C901, PLR0915 (a listed exception)
                 times[f"fit {m}"] = time.perf_counter() - t
                 stream.fitted(m, fits[m], fit_slugs(fits[m]))
         else:
-            fits = given
             for m, f in fits.items():
                 stream.fitted(m, f, fit_slugs(f))
         say("comparing (PSIS-LOO with exact refits, bridge-sampling evidence) ...")
@@ -152,7 +151,6 @@ def write_report(  # noqa: C901, PLR0915 (a listed exception)
             times["waiting for the figures"] = time.perf_counter() - t
     for slug, why in [(s, d) for s, d in drawn.items() if isinstance(d, str)]:
         say(f"figure {slug} could not be drawn ({why}); the report is written without it")
-        drawn[slug] = why
     order = [slug for name in _SECTION_ORDER for slug in drawn if SECTION[slug] == name]
     number = {slug: i + 1 for i, slug in enumerate(order)}
     images = {
