@@ -294,3 +294,22 @@ def test_p_below_e_star_in_the_report_is_the_predictions_own(lab_fit):
     above = predict_fit(lab_fit, ds, draws=2000).summary["p_above_Estar"].to_numpy()
     assert np.max(np.abs(below - (1 - above))) < 0.1  # Monte Carlo: 100 draws against 2000
     assert ((below > 0.05) & (below < 0.95)).any()  # sigma_Estar blurs the near ones
+
+
+def test_the_columns_quantiles_are_numpys_to_the_bit():
+    import warnings
+
+    from crater_infer.inference.prediction import column_quantiles
+
+    rng = np.random.default_rng(3)
+    q = [0.03, 0.5, 0.97]
+    for rows in (1, 2, 7, 400):
+        a = rng.lognormal(size=(rows, 300))
+        a[rng.random(a.shape) < 0.3] = np.nan  # residues above E* in some draws
+        a[:, 4] = np.nan  # and in every draw
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            expected = np.nanquantile(a, q, axis=0)
+        np.testing.assert_array_equal(column_quantiles(a, q), expected)
+        full = np.nan_to_num(a, nan=2.0)  # no NaN: NumPy's own
+        np.testing.assert_array_equal(column_quantiles(full, q), np.quantile(full, q, axis=0))

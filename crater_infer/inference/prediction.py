@@ -211,8 +211,8 @@ def summarise_draws(ds, draws, sizes, level, jammed, p_above) -> pd.DataFrame:
     with np.errstate(all="ignore"), _quiet():
         for name in (*sizes, "Estar") if jammed else sizes:
             y, c = draws[name], draws[f"{name}_curve"]
-            low, med, high = np.nanquantile(y, q, axis=0)
-            clow, cmed, chigh = np.nanquantile(c, q, axis=0)
+            low, med, high = column_quantiles(y, q)
+            clow, cmed, chigh = column_quantiles(c, q)
             logs = np.log(y)
             table |= {
                 f"{name}_median": med,
@@ -227,6 +227,31 @@ def summarise_draws(ds, draws, sizes, level, jammed, p_above) -> pd.DataFrame:
         if jammed:
             table["p_above_Estar"] = p_above
     return pd.DataFrame(table)
+
+
+def column_quantiles(a, q) -> np.ndarray:
+    """``np.nanquantile(a, q, axis=0)`` (its linear interpolation, the same numbers to the
+    bit) for every column at once: NumPy's loops over the columns in Python wherever one
+    holds a NaN (a residue above E* in some draws), 14 s of a 10,000-impact plan."""
+    a = np.asarray(a, dtype=float)
+    nan = np.isnan(a)
+    if not nan.any():
+        return np.quantile(a, q, axis=0)
+    ordered = np.sort(a, axis=0)  # NaNs last
+    cols = np.flatnonzero((~nan).any(axis=0))
+    n = (~nan[:, cols]).sum(axis=0)
+    out = np.full((len(q), a.shape[1]), np.nan)
+    for i, qi in enumerate(q):
+        virtual = (n - 1) * qi
+        below = np.floor(virtual)
+        gamma = virtual - below
+        lo = ordered[below.astype(int), cols]
+        hi = ordered[np.minimum(below.astype(int) + 1, n - 1), cols]
+        diff = hi - lo
+        value = lo + diff * gamma  # NumPy's lerp, from the nearer end
+        np.subtract(hi, diff * (1 - gamma), out=value, where=gamma >= 0.5)
+        out[i, cols] = value
+    return out
 
 
 class _quiet:

@@ -150,7 +150,7 @@ def lines(prediction, units) -> list[str]:
         out.append(
             "stacked over " + ", ".join(f"{n} (weight {w:.3f})" for n, w in p.weights.items())
         )
-    for _, r in p.summary.iterrows():
+    for r in p.summary.to_dict("records"):  # (iterrows makes a Series a row)
         h = "" if not np.isfinite(r["h"]) else f", h = {r['h'] * 100:.4g} cm"
         out.append(
             f"{r['liquid']} drop, D = {r['D'] * 1e3:.4g} mm, on {r['grain']}: "
