@@ -21,23 +21,39 @@ GRADIENT_ROWS = 64  # points per call of the gradient program, at most
 
 
 def over_rows(fn, n, chunk, args_of, trim=None) -> dict:
-    """``fn(*args_of(idx))`` (returning a flat dict) over rows 0..n-1, ``chunk`` at a time.
+    """``fn(*args_of(rows))`` (returning a flat dict) over rows 0..n-1, ``chunk`` at a time.
 
-    The last chunk is padded by repeating its final row, so one compiled size serves any
-    ``n``; each output goes into one preallocated array, its rows in order, after
-    ``trim(name, value)`` where given (to drop a block's padding).
+    ``rows`` is a slice, or for the last chunk the indices of its rows padded by repeating
+    its final row, so one compiled size serves any ``n``; each output goes into one
+    preallocated array, its rows in order, after ``trim(name, value)`` where given (to drop
+    a block's padding). A chunk is handed to ``fn`` before the previous one's outputs are
+    read, so that JAX computes one while this prepares the next.
     """
-    out = {}
-    for start in range(0, n, chunk):
-        idx = np.minimum(np.arange(start, start + chunk), n - 1)
-        keep = min(chunk, n - start)
-        for name, v in fn(*args_of(idx)).items():
-            v = np.asarray(v)[:keep]
+    out: dict = {}
+
+    def keep(start, count, result):
+        for name, v in result.items():
+            v = np.asarray(v)[:count]
             if trim is not None:
                 v = trim(name, v)
             if name not in out:
                 out[name] = np.empty((n, *v.shape[1:]), v.dtype)
-            out[name][start : start + keep] = v
+            out[name][start : start + count] = v
+
+    pending = None
+    for start in range(0, n, chunk):
+        count = min(chunk, n - start)
+        rows = (
+            slice(start, start + chunk)
+            if count == chunk
+            else np.minimum(np.arange(start, start + chunk), n - 1)
+        )
+        result = fn(*args_of(rows))
+        if pending is not None:
+            keep(*pending)
+        pending = (start, count, result)
+    if pending is not None:
+        keep(*pending)
     return out
 
 
