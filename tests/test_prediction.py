@@ -313,3 +313,56 @@ def test_the_columns_quantiles_are_numpys_to_the_bit():
         np.testing.assert_array_equal(column_quantiles(a, q), expected)
         full = np.nan_to_num(a, nan=2.0)  # no NaN: NumPy's own
         np.testing.assert_array_equal(column_quantiles(full, q), np.quantile(full, q, axis=0))
+
+
+def test_the_mixture_quantiles_solve_the_mixtures_cdf():
+    from scipy.optimize import brentq
+    from scipy.special import ndtr, stdtr
+
+    from crater_infer.inference.prediction import mixture_quantiles
+
+    rng = np.random.default_rng(4)
+    loc = rng.normal(0.0, 0.1, size=(300, 40))
+    loc[rng.random(loc.shape) < 0.2] = np.nan  # draws above E*: none there
+    sigma = rng.uniform(0.04, 0.08, size=(300, 1))
+    q = [0.03, 0.5, 0.97]
+    for nu, cdf in ((np.inf, ndtr), (4.0, lambda z: stdtr(4.0, z))):
+        got, _ = mixture_quantiles(loc, sigma, np.full((300, 1), nu), q)
+        for j in range(loc.shape[1]):
+            keep = np.isfinite(loc[:, j])
+            for i, p in enumerate(q):
+
+                def gap(t, j=j, p=p, keep=keep):
+                    return cdf((t - loc[keep, j]) / sigma[keep, 0]).mean() - p
+
+                assert np.log(got[i, j]) == pytest.approx(brentq(gap, -3, 3, xtol=1e-14), abs=1e-6)
+
+
+def test_the_intervals_monte_carlo_error_is_what_repeated_draws_show():
+    from crater_infer.inference.prediction import mixture_quantiles
+
+    rng = np.random.default_rng(5)
+    S, repeats = 250, 400
+    # every column a repeat: its own S posterior draws of the curve about one truth
+    loc = rng.normal(0.0, 0.03, size=(S, repeats))
+    out, _ = mixture_quantiles(loc, np.full((S, 1), 0.05), np.full((S, 1), np.inf), [0.03, 0.97])
+    width = np.median(out[1] - out[0])
+    # the spread of each endpoint over the repeats (the upper's, in mm, the larger)
+    observed = max(np.std(out[0]), np.std(out[1])) / width
+    said = [
+        mixture_quantiles(
+            loc[:, [j]], np.full((S, 1), 0.05), np.full((S, 1), np.inf), [0.03, 0.97]
+        )[1]
+        for j in range(40)
+    ]
+    # the estimate of one plan's draws, typically (its spread over plans ~10%): at 400
+    # repeats the observed sd is known to about 4%
+    assert 0.8 * observed < np.median(said) < 1.25 * observed
+
+
+def test_a_prediction_takes_the_draws_its_intervals_need():
+    from crater_infer.inference.prediction import PILOT, PRECISION, sized_draws
+
+    assert sized_draws(PRECISION / 2, 2000) == PILOT  # enough at the pilot's
+    assert sized_draws(2 * PRECISION, 2000) == int(np.ceil(PILOT * 4 * 1.2))
+    assert sized_draws(10 * PRECISION, 2000) == 2000  # never more than the fit holds

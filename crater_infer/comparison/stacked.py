@@ -10,13 +10,17 @@ from .. import physics as ph
 from ..errors import InputError
 from ..inference.keys import prng_key, split
 from ..inference.prediction import (
-    DRAWS,
+    PILOT,
+    PILOT_IMPACTS,
     Prediction,
     check_level,
     draws_dataset,
+    held_draws,
     new_impacts,
+    precision_note,
     prediction_notes,
     sample_sizes,
+    sized_draws,
     summarise_draws,
 )
 from .compare import check_comparable, model_weights, named_fits
@@ -72,7 +76,7 @@ def _shares(weights: dict, n: int) -> dict:
 
 
 def predict(
-    fits, impacts, weights=None, level=0.94, *, draws=DRAWS, seed=0, progress=None
+    fits, impacts, weights=None, level=0.94, *, draws=None, seed=0, progress=None
 ) -> Prediction:
     """The posterior predictive at new ``impacts``, stacked over several fits of one campaign.
 
@@ -81,6 +85,8 @@ def predict(
     ``weights``: name -> weight (normalised here); by default the stacking weights of
     the fits' PSIS-LOO comparison. The mixture holds ``draws`` samples, each law's share
     in proportion to its weight; ``p_above_Estar`` is the weighted mean of the laws'.
+    ``draws=None`` takes as many as the intervals' precision needs
+    (:func:`crater_infer.inference.prediction.sized_draws`), said in the notes.
     Fits of different campaigns (or of different observables) are refused.
 
     A plan longer than ``CHUNK_VALUES / draws`` impacts is predicted a chunk at a time,
@@ -91,7 +97,7 @@ def predict(
     from ..inference import load_fit
 
     level = check_level(level)
-    if not (isinstance(draws, int) and draws >= 10):
+    if draws is not None and not (isinstance(draws, int) and draws >= 10):
         raise InputError(f"draws must be a whole number of at least 10 (got {draws!r})")
     if not isinstance(fits, dict):
         fits = [load_fit(f) if not hasattr(f, "datatree") else f for f in fits]
@@ -110,15 +116,22 @@ def predict(
     notes = weight_notes + prediction_notes(next(iter(fits.values())), ds)
     key = prng_key(seed)
     n_impacts = ds.sizes["impact"]
-    chunk = max(1, CHUNK_VALUES // draws)
+    if draws is None:  # a pilot on the first impacts gives the draws the precision needs
+        pilot = ds.isel(impact=slice(0, PILOT_IMPACTS))
+        samples, _, sizes, jammed, p_above = _mixture(fits, weights, pilot, PILOT, key)
+        error = summarise_draws(pilot, samples, sizes, level, jammed, p_above).attrs
+        draws = sized_draws(error["interval_error"], max(map(held_draws, fits.values())))
+    most = max(1, CHUNK_VALUES // draws)
+    chunk = -(-n_impacts // -(-n_impacts // most))  # as even as the chunks can be
     if n_impacts <= chunk:
         samples, models, sizes, jammed, p_above = _mixture(fits, weights, ds, draws, key)
         summary = summarise_draws(ds, samples, sizes, level, jammed, p_above)
         draw_ds = draws_dataset(ds, samples, models)
+        notes.append(precision_note(summary.attrs["interval_error"], len(models), level))
         return Prediction(draw_ds, summary, level, weights, sizes, notes)
     # a long plan, a chunk of impacts at a time: memory bounded, its draws not kept
     say = progress or (lambda done, total: None)
-    summaries = []
+    summaries, used = [], 0
     for i, start in enumerate(range(0, n_impacts, chunk)):
         part = ds.isel(impact=slice(start, start + chunk))
         real = part.sizes["impact"]
@@ -128,8 +141,11 @@ def predict(
             fits, weights, part, draws, jax.random.fold_in(key, i)
         )
         summaries.append(summarise_draws(part, samples, sizes, level, jammed, p_above)[:real])
+        used = len(models)
         say(min(start + chunk, n_impacts), n_impacts)
+    error = max(s.attrs["interval_error"] for s in summaries)
     summary = pd.concat(summaries, ignore_index=True)
+    notes.append(precision_note(error, used, level))
     notes.append(
         f"{n_impacts:,} impacts predicted {chunk:,} at a time (memory bounded, about "
         f"{CHUNK_VALUES * 8 * 12 / 2**30:.1f} GiB); the draws of each impact are not kept"
@@ -137,7 +153,7 @@ def predict(
     return Prediction(None, summary, level, weights, sizes, notes)
 
 
-CHUNK_VALUES = 4_000_000  # draws x impacts a prediction holds at once (a few arrays of each)
+CHUNK_VALUES = 2_000_000  # draws x impacts a prediction holds at once (a few arrays of each)
 
 
 def _mixture(fits, weights, ds, draws, key):

@@ -142,7 +142,7 @@ class FitResult:
             out[b] = float(np.mean((y >= lo) & (y <= hi)))
         return out
 
-    def predict(self, impacts, level: float = 0.94, *, draws: int = 4000, seed: int = 0):
+    def predict(self, impacts, level: float = 0.94, *, draws: int | None = None, seed: int = 0):
         """The posterior predictive of every size this fit models at new ``impacts``.
 
         ``impacts``: a campaign CSV or folder, or a Dataset from
@@ -152,7 +152,9 @@ class FitResult:
         below that draw's E*, E*) and the likelihood's scatter a new measurement.
         Returns a :class:`crater_infer.Prediction`: the draws (xarray), and per impact the
         median, the equal-tailed ``level`` interval, the mean and sd of the log of a new
-        measurement, the curve's median and interval, and ``p_above_Estar``.
+        measurement (of the mixture of the draws' scatter laws), the curve's median and
+        interval, and ``p_above_Estar``. ``draws=None`` takes as many draws as bring the
+        interval's endpoints within 1% of its width in Monte Carlo error (said in the notes).
         """
         from .prediction import predict_fit
 

@@ -111,6 +111,8 @@ def write_table(prediction, plan: Path, ds, out, units, *, force=False, inputs=(
         "return that is not a number is written after a ' so that a spreadsheet shows it as "
         "text, not as a formula\n"
     )
+    for note in prediction.notes:  # the intervals' precision among them
+        text.write(f"# note: {note}\n")
     w = csv.writer(text, lineterminator="\n")
     w.writerow([as_text(c) for c in header + added])
     for i, cells in enumerate(rows):

@@ -50,7 +50,12 @@ def add_arguments(p, laws: bool = True) -> None:
         metavar="NAME=W,...",
         help="each fit's weight, e.g. sh=0.7,quarter=0.3 (default: the stacking weights)",
     )
-    draws_option(p, 4000, "posterior draws used (4000)")
+    draws_option(
+        p,
+        None,
+        "posterior draws used (default: as many as bring the intervals' endpoints within 1%% "
+        "of their width in Monte Carlo error, said in the notes)",
+    )
     seed_option(p, "random seed of the scatter draws")
     p.add_argument(
         "--liquid", help="liquid name, e.g. water (the registry's or, with --fit, the fit's own)"
