@@ -37,7 +37,42 @@ README_START, README_END = (
     "<!-- /first-contact table -->",
 )
 SUITE = ("-q", "-n", "auto", "--dist", "worksteal")  # the README's test command, as .ci/run
-UNITS = {"compiled programs a cold fit leaves in the cache": ""}  # every other row: seconds
+PLAN_ROWS = 100_000
+PREDICT = f"predict --impacts a {PLAN_ROWS:,}-row plan (every observable)"
+MEMORY = "peak memory of that prediction"
+UNITS = {"compiled programs a cold fit leaves in the cache": "", MEMORY: " GB"}  # else: s
+
+
+def _plan(path, n=PLAN_ROWS, seed=0) -> Path:
+    """The issue's plan: water on glass-90um, D 1.5-4.5 mm, h 1-200 cm (log-uniform)."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    D, h = rng.uniform(1.5, 4.5, n), np.exp(rng.uniform(0.0, np.log(200.0), n))
+    lines = [
+        "liquid,grain,D [mm],h [cm]",
+        *(f"water,glass-90um,{d:.3f},{x:.3f}" for d, x in zip(D, h)),
+    ]
+    Path(path).write_text("\n".join(lines) + "\n")
+    return Path(path)
+
+
+def _predict_plan(ci, clone, tmp) -> tuple[float, float]:
+    """(wall seconds, peak GB) of predicting the plan with an empty HOME, from a NUTS fit of
+    zhao2015-design made beforehand in a HOME of its own."""
+    home = tmp / "home-predict-fit"
+    home.mkdir()
+    fitted = tmp / "sh.nc"
+    timed(
+        [ci, "fit", "data/zhao2015-design", "--model", "sh", "--out", fitted], home=home, cwd=clone
+    )
+    plan = _plan(tmp / "plan.csv")
+    home = tmp / "home-predict"
+    home.mkdir()
+    measure = ["/usr/bin/time", "-f", "%M"]  # its peak resident memory, in KiB
+    cmd = [*measure, ci, "predict", "--fit", fitted, "--impacts", plan, "--out", tmp / "p.csv"]
+    run = timed(cmd, home=home, cwd=clone)
+    return run.wall_s, int(run.stderr.strip().splitlines()[-1]) * 1024 / 1e9
 
 
 def _entries(home) -> int:
@@ -86,6 +121,8 @@ def main(out=HERE / "results" / "first_contact.json", keep=None, suite=False):
                 [ci, "calibrate", "--model", "sh", "--n", "200", "--out", str(tmp / "sbc")],
             ),
         ]
+        for name, value in zip((f"{PREDICT}, empty HOME", MEMORY), _predict_plan(ci, clone, tmp)):
+            record(name, value)
         for name, cmd in cases:
             home = tmp / f"home-{len(rows)}"
             home.mkdir()
@@ -131,13 +168,19 @@ def table(results) -> list[str]:
     for name, value in results["rows"].items():
         unit = UNITS.get(name, " s")
         target = TARGETS.get(name)
-        shown = f"{value:.0f}" if unit == "" else f"{value:.1f}{unit}"
+        shown = (
+            f"{value:.0f}"
+            if unit == ""
+            else f"{value:.2g}{unit}"
+            if unit == " GB"
+            else f"{value:.1f}{unit}"
+        )
         if name.startswith("the whole test suite") and results.get("suite_commit"):
             shown += f" (at {results['suite_commit']})"
         met = "-" if target is None else "yes" if value <= target else "no"
         goal = "-" if target is None else f"{target:g}{unit}"
         command, _, condition = name.rpartition(", ") if ", " in name else (name, "", "")
-        if name.startswith(("bash", "crater-infer", "compiled", "the ")):
+        if name.startswith(("bash", "crater-infer", "compiled", "the ", "peak")):
             label = name
         else:
             label = f"`crater-infer {command}`" + (f", {condition}" if condition else "")
