@@ -72,7 +72,7 @@ def prediction(fits, liquid=None, grain=None, D=None, E=None, *, level=0.94, wei
 
     from ..comparison.compare import named_fits
     from ..comparison.stacked import predict
-    from ..inference.prediction import DRAWS, impacts_at
+    from ..inference.prediction import impacts_at
 
     fits = named_fits([fits] if hasattr(fits, "datatree") else fits)
     first = next(iter(fits.values()))
@@ -89,7 +89,7 @@ def prediction(fits, liquid=None, grain=None, D=None, E=None, *, level=0.94, wei
     cycle = plt.rcParams["axes.prop_cycle"].by_key()["color"]
     pct = f"{100 * level:g}%"
     for i, (name, f) in enumerate(fits.items()):
-        s = f.predict(grid, level=level, draws=DRAWS).summary  # the stacked pass's shape
+        s = f.predict(grid, level=level).summary  # draws as the precision needs
         c = cycle[i % len(cycle)]
         low, high = _smooth(s["Dc_low"]) * MM, _smooth(s["Dc_high"]) * MM
         ax.fill_between(Ek, low, high, color=c, alpha=0.25, lw=0)
@@ -99,7 +99,7 @@ def prediction(fits, liquid=None, grain=None, D=None, E=None, *, level=0.94, wei
         )  # fmt: skip
     title = f"prediction: {liquid} drop, D = {D * 1e3:.3g} mm, on {grain}"
     if len(fits) > 1:
-        stacked = predict(fits, grid, weights=weights, level=level, draws=DRAWS)
+        stacked = predict(fits, grid, weights=weights, level=level)
         s = stacked.summary
         w = ", ".join(f"{n} {v:.2f}" for n, v in stacked.weights.items())
         # dashed and on top: a law with all the weight shows through its stacked twin
