@@ -104,15 +104,14 @@ def write_table(prediction, plan: Path, ds, out, units, *, force=False, inputs=(
     from .._version import __version__
     from ..base.atomic import GENERATOR
 
+    precision = [n for n in prediction.notes if "posterior draws:" in n]
     text = io.StringIO()
-    text.write(
+    text.write(  # one line: a reader skips it, as a plan's
         f"# {GENERATOR} {__version__}: the plan {plan.name} with the predictions of "
-        f"{', '.join(prediction.weights)}; a cell beginning with = + - @, a tab or a carriage "
-        "return that is not a number is written after a ' so that a spreadsheet shows it as "
-        "text, not as a formula\n"
+        f"{', '.join(prediction.weights)}{''.join(f' ({n})' for n in precision)}; a cell "
+        "beginning with = + - @, a tab or a carriage return that is not a number is written "
+        "after a ' so that a spreadsheet shows it as text, not as a formula\n"
     )
-    for note in prediction.notes:  # the intervals' precision among them
-        text.write(f"# note: {note}\n")
     w = csv.writer(text, lineterminator="\n")
     w.writerow([as_text(c) for c in header + added])
     for i, cells in enumerate(rows):
