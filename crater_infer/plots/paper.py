@@ -5,7 +5,7 @@ D_c/D against Π (Fig. 3B), the depth (Fig. 4), the residue (Fig. 5) and the pha
 import numpy as np
 
 from .. import physics as ph
-from .grid import label_panels, panels
+from .grid import finish, label_panels, panels
 from .style import (
     BAND,
     BED_COLOUR,
@@ -148,7 +148,7 @@ def _per_liquid(fit, block, n_energies, band, ylabel, title, extra=()):
     idx, y = observed(fit, block)
     k, e_unit = energy_unit(x.E)
     groups = _split(x, liquid, grain, idx, MAX_CURVES, lambda r: len(_curves(x, liquid, grain, r)))
-    fig, axes = panels(len(groups), 3, (3.8, 3.2))
+    fig, axes = panels(len(groups), 3, (3.8, 3.2), fixed=True)
     with limits_once(axes.flat):
         for ax, (name, mine) in zip(axes.flat, groups):
             liq = liquid[mine[0]]
@@ -174,7 +174,7 @@ def _per_liquid(fit, block, n_energies, band, ylabel, title, extra=()):
     label_panels(axes, len(groups), f"impact energy E [{e_unit}]")
     for ax in axes[:, 0]:
         ax.set_ylabel(ylabel)
-    fig.suptitle(title, fontsize=10)
+    finish(fig, title=title)
     style.legend(fig, extra)
     return fig
 
@@ -359,7 +359,7 @@ def phase_diagram(fit):  # noqa: PLR0915 (a listed exception)
         )
         return zip(np.asarray(const["Estar_D"].values)[keep], E_t[keep])
 
-    fig, axes = panels(len(groups), 4, (3.4, 3.0))
+    fig, axes = panels(len(groups), 4, (3.4, 3.0), fixed=True)
     with limits_once(axes.flat):
         for ax, (title, mine) in zip(axes.flat, groups):
             handles = []  # the panel's liquids told apart by colour and line style
@@ -449,7 +449,7 @@ def phase_diagram(fit):  # noqa: PLR0915 (a listed exception)
                 label="above E*: asymmetric, splash",
             ),
         ]
-    fig.suptitle(f"{fit.spec.law}: the jamming transition energy E* against drop size", fontsize=10)
+    finish(fig, title=f"{fit.spec.law}: the jamming transition energy E* against drop size")
     style.legend(fig, extra)
     return fig
 

@@ -166,7 +166,11 @@ class Style:
         """Legend beside an axes, or on the right of a figure of many panels: the liquids'
         colours, the beds' markers, then ``extra`` entries (what the lines and bands are)."""
         kw = dict(handles=[*self.handles(liquids), *extra], fontsize=8, frameon=False)
-        if hasattr(where, "legends"):  # a figure (its panels keep their own room)
+        if hasattr(where, "_crater_grid"):  # a fixed grid: placed by grid.finish
+            from .grid import finish
+
+            finish(where, where.legend(loc="upper left", borderaxespad=0, **kw))
+        elif hasattr(where, "legends"):  # a figure (its panels keep their own room)
             where.legend(loc="outside right upper", **kw)
         else:
             where.legend(loc="upper left", bbox_to_anchor=(1.02, 1), **kw)

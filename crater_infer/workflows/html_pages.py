@@ -25,7 +25,10 @@ def images(fig, svg=False) -> tuple:
 
     # a constrained layout already holds its titles and legends: cropping it to the drawn
     # extent would draw it twice (ArviZ's figures, without one, are cropped)
-    laid_out = isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine)
+    laid_out = isinstance(fig.get_layout_engine(), ConstrainedLayoutEngine) or hasattr(
+        fig,
+        "_crater_grid",  # a fixed grid of panels holds its legend and titles too
+    )
     out = []
     for form in ("png", "svg") if svg else ("png",):
         buf = io.BytesIO()
