@@ -121,8 +121,7 @@ def predict(
         samples, _, sizes, jammed, p_above = _mixture(fits, weights, pilot, PILOT, key)
         error = summarise_draws(pilot, samples, sizes, level, jammed, p_above).attrs
         draws = sized_draws(error["interval_error"], max(map(held_draws, fits.values())))
-    most = max(1, CHUNK_VALUES // draws)
-    chunk = -(-n_impacts // -(-n_impacts // most))  # as even as the chunks can be
+    chunk = max(1, CHUNK_VALUES // draws)
     if n_impacts <= chunk:
         samples, models, sizes, jammed, p_above = _mixture(fits, weights, ds, draws, key)
         summary = summarise_draws(ds, samples, sizes, level, jammed, p_above)
