@@ -70,33 +70,53 @@ def psis_of(result):
     return hit
 
 
+def psis_weights(result, blocks) -> tuple[dict, dict]:
+    """The kept PSIS (:func:`psis_of`) of each of ``blocks``: its log weights, shaped as
+    its log likelihood (chain, draw, observation), and its Pareto k (observation), as
+    DataArrays that ArviZ's ``loo_pit`` reads."""
+    loo, _, k = psis_of(result)
+    log_w = np.asarray(loo.log_weights.values)
+    slices = _block_slices(result)
+    weights, ks = {}, {}
+    for b in blocks:
+        like = result.datatree.log_likelihood[b]
+        weights[b] = like.copy(data=log_w[..., slices[b]])
+        ks[b] = like.isel(chain=0, draw=0, drop=True).copy(data=k[slices[b]])
+    return weights, ks
+
+
 def psis_loo(joint: np.ndarray):
-    """PSIS-LOO (ArviZ) of a (chain, draw, n) pointwise log likelihood.
+    """PSIS-LOO of a (chain, draw, n) pointwise log likelihood: ArviZ's ``loo`` on the
+    Pareto-smoothed weights of :func:`~crater_infer.inference.chain_stats.psis` (ArviZ's,
+    computed for every observation at once).
 
     Returns (loo, elpd_i, pareto_k). An observation whose log likelihood varies by less
     than ``CERTAIN`` across the draws (a morphology label far from E*, where the
-    probability is 1 to within 1e-6) has importance weights uniform to within 1e-6: its
-    LOO density is the posterior mean density, to 1e-12 nats, and its k is 0. PSIS cannot
-    fit a meaningful tail to such a column (its k is noise, or the fit fails outright), so
-    ArviZ sees a harmless stand-in and the exact values are put back after.
+    probability is 1 to within 1e-6) has importance weights uniform to within 1e-6: it is
+    given uniform weights and k = 0, so its LOO density is the posterior mean density, to
+    1e-12 nats. PSIS cannot fit a meaningful tail to such a column (its k is noise, or the
+    fit fails outright).
     """
+    from ..inference.chain_stats import psis
+
     flat = joint.reshape(-1, joint.shape[-1])
     certain = np.ptp(flat, axis=0) < CERTAIN
-    work = joint.copy()
-    if certain.any():
-        ramp = np.linspace(-1, 1, flat.shape[0]).reshape(joint.shape[:2])
-        work[..., certain] = ramp[..., None]
+    log_w = np.full(flat.shape, -math.log(flat.shape[0]))
+    k = np.zeros(flat.shape[1])
+    if not certain.all():
+        log_w[:, ~certain], k[~certain] = psis(flat[:, ~certain])
     dt = arviz_base.from_dict(
-        {"posterior": {"_": np.zeros(joint.shape[:2])}, "log_likelihood": {"y": work}}
+        {"posterior": {"_": np.zeros(joint.shape[:2])}, "log_likelihood": {"y": joint}}
     )
+    like = dt.log_likelihood["y"]
+    weights = like.copy(data=log_w.reshape(joint.shape))
+    kept = like.isel(chain=0, draw=0, drop=True).copy(data=k)
     with warnings.catch_warnings():
         # high Pareto k is reported and handled by exact refits (loo_with_refits)
         warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto")
-        loo = arviz_stats.loo(dt, var_name="y", pointwise=True)
+        loo = arviz_stats.loo(dt, var_name="y", pointwise=True, log_weights=weights, pareto_k=kept)
     elpd_i = np.asarray(loo.elpd_i.values, dtype=float).copy()
-    k = np.asarray(loo.pareto_k.values, dtype=float).copy()
     elpd_i[certain] = np.logaddexp.reduce(flat[:, certain], axis=0) - math.log(flat.shape[0])
-    k[certain] = 0.0
     return loo, elpd_i, k
 
 

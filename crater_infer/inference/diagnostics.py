@@ -30,13 +30,14 @@ def summarise(dt, names) -> dict:
     """Mean, sd, 94% HDI, median and central 94% interval, R-hat, ESS and MCSE of each
     variable (each element of a vector).
 
-    ArviZ's statistics (those of ``arviz_stats.summary``, the same numbers), computed on one
-    (element, chain, draw) array of every element in place of variable by variable through
-    xarray: 40 ms against 100-250 ms a fit.
+    ArviZ's statistics (those of ``arviz_stats.summary``, the same numbers, by
+    :mod:`.chain_stats`), computed on one (element, chain, draw) array of every element in
+    place of variable by variable through xarray: 40 ms against 100-250 ms a fit.
     """
     from arviz_base import rcParams
     from arviz_base.labels import BaseLabeller
-    from arviz_stats.base import array_stats  # imported while the fit's programs compile
+
+    from . import chain_stats
 
     label = BaseLabeller().make_label_flat
     post = dt.posterior
@@ -49,21 +50,21 @@ def summarise(dt, names) -> dict:
             rows.append(label(var, sel, dict(zip(dims, index))) if dims else str(var))
             columns.append(values[(slice(None), slice(None), *index)])
     ary = np.stack(columns)  # (element, chain, draw)
-    hdi = array_stats.hdi(ary, HDI_PROB, axis=(-2, -1))
+    hdi = chain_stats.hdi(ary, HDI_PROB)
     flat = ary.reshape(ary.shape[0], -1)
     low, median, high = np.quantile(flat, [(1 - HDI_PROB) / 2, 0.5, (1 + HDI_PROB) / 2], axis=1)
     stats = {
-        "mean": array_stats.mean(ary, axis=(-2, -1)),
-        "sd": array_stats.std(ary, axis=(-2, -1)),
+        "mean": np.mean(flat, axis=1),
+        "sd": np.std(flat, axis=1, ddof=1),
         "hdi_low": hdi[..., 0],
         "hdi_high": hdi[..., 1],
         "median": median,
         "eti_low": low,  # the central (equal-tailed) 94% interval: what every table shows
         "eti_high": high,
-        "r_hat": array_stats.rhat(ary),
-        "ess_bulk": array_stats.ess(ary, method="bulk"),
-        "ess_tail": array_stats.ess(ary, method="tail", prob=rcParams["stats.ci_prob"]),
-        "mcse_mean": array_stats.mcse(ary, method="mean"),
+        "r_hat": chain_stats.rhat(ary),
+        "ess_bulk": chain_stats.ess(ary, method="bulk"),
+        "ess_tail": chain_stats.ess(ary, method="tail", prob=rcParams["stats.ci_prob"]),
+        "mcse_mean": chain_stats.mcse_mean(ary),
     }
     return {name: {k: float(v[i]) for k, v in stats.items()} for i, name in enumerate(rows)}
 
@@ -171,9 +172,9 @@ def diagnose(  # noqa: C901 (a listed exception)
                     parameter=worst,
                 )
             )
-        import arviz_stats
+        from .chain_stats import bfmi as chain_bfmi
 
-        bfmi = np.asarray(arviz_stats.bfmi(dt)["energy"].values).ravel()
+        bfmi = chain_bfmi(dt.sample_stats["energy"].transpose("chain", "draw").values)
         if bfmi.size and np.nanmin(bfmi) < BFMI_MIN:
             warnings.append(
                 Finding(
@@ -473,30 +474,38 @@ def add_log_prior(dt, priors: dict) -> None:
         dt["log_prior"] = xr.Dataset(values, coords={"chain": post.chain, "draw": post.draw})
 
 
+def _component(dt, group: str) -> np.ndarray:
+    """A group's log densities summed over every variable and observation, (chain, draw):
+    the component of the posterior that power-scaling raises."""
+    ds = dt[group].dataset
+    total = 0.0
+    for v in ds.data_vars:
+        da = ds[v].transpose("chain", "draw", ...)
+        total = total + da.values.reshape(*da.shape[:2], -1).sum(axis=-1)
+    return np.asarray(total)
+
+
 def sensitivity(dt) -> dict:
     """Power-scaling sensitivity of each constant's posterior to the prior and to the
-    likelihood (``arviz_stats.psense``, by Pareto-smoothed importance weights, no refit),
+    likelihood (``arviz_stats.psense``'s numbers, by :mod:`.chain_stats`: Pareto-smoothed
+    importance weights, no refit),
     with a diagnosis: ``prior-data conflict`` (both above :data:`SENSITIVITY`), ``prior
     dominates`` (the prior above, the likelihood below: the data say little), ``weak data``
     (both below: a flat prior, such as a uniform one, cannot be power-scaled, and the data
     move the posterior little), else ``ok``."""
-    import warnings
-
-    import xarray as xr
-    from arviz_stats import psense
+    from .chain_stats import power_scale_sensitivity
 
     if "log_prior" not in dt.children or dt.attrs.get("pointwise_thinning", 1) != 1:
         return {}
     names = [n for n in dt["log_prior"].data_vars if n in dt.posterior]
     if not names:
         return {}
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # PSIS's k warnings: a sensitivity is a diagnostic
-        prior = psense(dt, var_names=names, group="prior")
-        like = psense(dt, var_names=names, group="likelihood")
+
+    draws = np.stack([dt.posterior[n].transpose("chain", "draw").values for n in names])
+    prior = power_scale_sensitivity(draws, _component(dt, "log_prior"))
+    like = power_scale_sensitivity(draws, _component(dt, "log_likelihood"))
     out = {}
-    for n in names:
-        p, lk = float(xr.DataArray(prior[n]).max()), float(xr.DataArray(like[n]).max())
+    for n, p, lk in zip(names, prior.tolist(), like.tolist()):
         if p >= SENSITIVITY:
             verdict = "prior-data conflict" if lk >= SENSITIVITY else "prior dominates"
         else:

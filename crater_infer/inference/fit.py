@@ -7,7 +7,6 @@ draws, never regularised toward the identity), so the exponent's tiny posterior 
 no extra leapfrog steps and chains start inside the typical set even for large campaigns.
 """
 
-import importlib
 import json
 import math
 import time
@@ -233,7 +232,6 @@ def fit(  # noqa: PLR0915 (a listed exception)
         predictive_draws(info, problem, prior_draws)
         if not Derivatives(info, problem.data, problem.obs, compiled_gradient).by_values:
             info.gradient_program(problem.data, problem.obs)
-        importlib.import_module("arviz_stats")  # what the results need, imported meanwhile
         mode = posterior_mode(problem, info, gradients=compiled_gradient)
         t_mode = time.perf_counter()
         k_init, k_run, k_ppc, k_prior = seed_keys(seed, 4)

@@ -279,17 +279,17 @@ def _accurate(z, mcse) -> bool:
     Both are rank-based, so on the unconstrained draws they equal those of the constrained
     parameters that the diagnostics report.
     """
-    from arviz_stats.base import array_stats
+    from . import chain_stats
 
-    z = np.asarray(z)
-    if z.shape[1] < 4:
+    z = np.moveaxis(np.asarray(z), (0, 1), (-2, -1))  # (d, chains, draws)
+    if z.shape[-1] < 4:
         return False
-    ess = array_stats.ess(z, chain_axis=0, draw_axis=1, method="bulk")
+    ess = chain_stats.ess(z, method="bulk")
     if not (np.all(np.isfinite(ess)) and np.min(ess) >= 1.0 / mcse**2):
         return False
-    if z.shape[0] < 2:
+    if z.shape[-2] < 2:
         return True
-    rhat = array_stats.rhat(z, chain_axis=0, draw_axis=1, method="rank")
+    rhat = chain_stats.rhat(z)
     return bool(np.all(rhat < R_HAT))
 
 

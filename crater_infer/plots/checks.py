@@ -189,11 +189,33 @@ def loo_pit(fit, method="pot_c"):
     panel says the test's p-value, points that drive a departure are highlighted.
     ``method="envelope"`` draws the envelope instead (it assumes independent values)."""
     import arviz_plots as azp
+    import xarray as xr
+    from arviz_base import convert_to_datatree
+    from arviz_stats import loo_pit as pit_values
+
+    from ..comparison.loo import psis_weights
 
     blocks = continuous_blocks(fit)
+    weights, k = psis_weights(fit, blocks)  # the comparison's PSIS, not computed again
     with quiet_arviz(), warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Method 'envelope'", category=UserWarning)
-        pc = azp.plot_loo_pit(fit.datatree, var_names=blocks, method=method, backend="matplotlib")
+        # plot_loo_pit's two steps, handed the kept weights
+        pit = pit_values(
+            fit.datatree,
+            var_names=blocks,
+            log_weights=xr.Dataset(weights),
+            pareto_k=xr.Dataset(k),
+            pareto_pit=method in ("pot_c", "piet_c"),
+        )
+        pc = azp.plot_ecdf_pit(
+            convert_to_datatree(pit, group="loo_pit"),
+            var_names=blocks,
+            group="loo_pit",
+            sample_dims=pit.dims,
+            method=method,
+            backend="matplotlib",
+            visuals={"ylabel": {}, "remove_axis": False, "xlabel": {"text": "LOO-PIT"}},
+        )
     fig = pc.get_viz("figure")
     for ax in fig.axes:  # ArviZ's "p=0.47(α=0.01)" sits on the panel's top edge
         for text in [t for t in ax.texts if t.get_text().startswith("p=")]:
