@@ -107,3 +107,24 @@ def test_a_worker_loads_a_campaigns_own_law_from_its_file(tmp_path):
         ci.load_laws(twin)  # the same law from an identical file: not a conflict
     finally:
         ci.LAWS.pop("campaign-viscous", None)
+
+
+def test_the_program_leaves_its_objects_to_the_system(monkeypatch):
+    """``crater-infer`` is :func:`console`: main's status, then the heap frozen (no last
+    collection of it one object at a time)."""
+    import gc
+    import importlib
+    import tomllib
+    from pathlib import Path
+
+    module = importlib.import_module("crater_infer.cli.main")  # not the function cli.main
+    pyproject = Path(__file__).parents[1] / "pyproject.toml"
+    scripts = tomllib.loads(pyproject.read_text())["project"]["scripts"]
+    assert scripts["crater-infer"] == "crater_infer.cli:console"
+
+    monkeypatch.setattr(module, "main", lambda: 7)
+    try:
+        assert module.console() == 7
+        assert gc.get_freeze_count() > 0
+    finally:
+        gc.unfreeze()

@@ -423,3 +423,34 @@ def test_psis_runs_once_per_fit_for_the_comparison_and_its_figures(tmp_path, mon
     plots.pareto_k(result.fits["sh"])
     assert len(calls) == 2  # the figure reads the comparison's
     np.testing.assert_array_equal(result.fits["sh"].extra["psis"][2], k_before)
+
+
+def test_psis_loo_equals_arviz_loo():
+    """The comparison's PSIS-LOO (its weights and elpd for every observation at once) is
+    ArviZ's, field for field."""
+    import warnings
+
+    import arviz_base
+    import arviz_stats
+
+    from crater_infer.comparison.loo import psis_loo
+
+    rng = np.random.default_rng(2)
+    joint = -0.5 * (rng.normal(size=(4, 500, 1)) - rng.normal(size=(1, 1, 60))) ** 2
+    joint[..., 3] *= 40  # an influential observation: a high k
+    ours, elpd_i, k = psis_loo(joint)
+    dt = arviz_base.from_dict(
+        {"posterior": {"_": np.zeros(joint.shape[:2])}, "log_likelihood": {"y": joint}}
+    )
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        theirs = arviz_stats.loo(dt, var_name="y", pointwise=True)
+    np.testing.assert_allclose(k, theirs.pareto_k.values, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(elpd_i, theirs.elpd_i.values, rtol=1e-12, atol=1e-12)
+    for field in ("elpd", "se", "p"):
+        assert getattr(ours, field) == pytest.approx(getattr(theirs, field), rel=1e-12)
+    for field in ("n_samples", "n_data_points", "scale", "warning", "good_k"):
+        assert getattr(ours, field) == getattr(theirs, field)
+    assert ours.warning  # the influential one
+    assert ours.log_weights.dims == theirs.log_weights.dims
+    np.testing.assert_allclose(ours.log_weights.values, theirs.log_weights.values, atol=1e-10)

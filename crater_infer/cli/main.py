@@ -76,6 +76,19 @@ def main(argv=None) -> int:
         return _run(args)
 
 
+def console() -> int:
+    """The ``crater-infer`` program: :func:`main`, then the process ends without collecting
+    its objects one by one. The interpreter's last garbage collection of a report's figures,
+    trees and compiled programs takes 0.4-0.8 s; frozen, they are left to the operating
+    system, which frees them at once. Every file is closed by then (each write closes its
+    own), and exit handlers still run."""
+    import gc
+
+    code = main()
+    gc.freeze()
+    return code
+
+
 def expected_warnings() -> None:
     """The warnings the package expects, said in its own words or not at all: numpy's
     floating-point RuntimeWarnings (an overflow in a prior's tail, a log of zero in an

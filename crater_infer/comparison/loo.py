@@ -2,13 +2,12 @@
 
 import dataclasses
 import math
-import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
 import arviz_base
-import arviz_stats
 import numpy as np
+from arviz_stats.utils import ELPDDataLOO
 
 from ..errors import InputError
 from ..inference import FitResult, pointwise_log_likelihood, refit
@@ -75,7 +74,7 @@ def psis_weights(result, blocks) -> tuple[dict, dict]:
     its log likelihood (chain, draw, observation), and its Pareto k (observation), as
     DataArrays that ArviZ's ``loo_pit`` reads."""
     loo, _, k = psis_of(result)
-    log_w = np.asarray(loo.log_weights.values)
+    log_w = np.asarray(loo.log_weights.transpose("chain", "draw", ...).values)
     slices = _block_slices(result)
     weights, ks = {}, {}
     for b in blocks:
@@ -105,19 +104,44 @@ def psis_loo(joint: np.ndarray):
     k = np.zeros(flat.shape[1])
     if not certain.all():
         log_w[:, ~certain], k[~certain] = psis(flat[:, ~certain])
-    dt = arviz_base.from_dict(
-        {"posterior": {"_": np.zeros(joint.shape[:2])}, "log_likelihood": {"y": joint}}
-    )
-    like = dt.log_likelihood["y"]
-    weights = like.copy(data=log_w.reshape(joint.shape))
-    kept = like.isel(chain=0, draw=0, drop=True).copy(data=k)
-    with warnings.catch_warnings():
-        # high Pareto k is reported and handled by exact refits (loo_with_refits)
-        warnings.filterwarnings("ignore", message="Estimated shape parameter of Pareto")
-        loo = arviz_stats.loo(dt, var_name="y", pointwise=True, log_weights=weights, pareto_k=kept)
+    loo = elpd_data(joint, log_w, k)
     elpd_i = np.asarray(loo.elpd_i.values, dtype=float).copy()
     elpd_i[certain] = np.logaddexp.reduce(flat[:, certain], axis=0) - math.log(flat.shape[0])
     return loo, elpd_i, k
+
+
+def elpd_data(joint: np.ndarray, log_w: np.ndarray, k: np.ndarray):
+    """ArviZ's PSIS-LOO result (``arviz_stats.loo``'s, field for field) of a (chain, draw,
+    n) log likelihood and its PSIS log weights (draws, n) and k (n), computed for every
+    observation at once where ArviZ's ``loo`` takes them one at a time."""
+    flat = joint.reshape(-1, joint.shape[-1])
+    s, n = flat.shape
+    elpd_i = _logsumexp(log_w + flat)
+    p_i = _logsumexp(flat) - math.log(s) - elpd_i  # lppd_i - elpd_i
+    like = arviz_base.from_dict({"log_likelihood": {"y": joint}}).log_likelihood["y"]
+    per = like.isel(chain=0, draw=0, drop=True)
+    good_k = min(1 - 1 / np.log10(s), 0.7) if s > 1 else 0.7
+    return ELPDDataLOO(
+        elpd=float(np.sum(elpd_i)),
+        se=float(np.sqrt(n * np.var(elpd_i, ddof=1))) if n > 1 else 0.0,
+        p=float(np.sum(p_i)),
+        n_samples=s,
+        n_data_points=n,
+        scale="log",
+        warning=bool(np.any(k > good_k)),
+        good_k=good_k,
+        elpd_i=per.copy(data=elpd_i),
+        pareto_k=per.copy(data=k),
+        approx_posterior=False,
+        log_weights=like.copy(data=log_w.reshape(joint.shape)).transpose(*per.dims, ...),
+    )
+
+
+def _logsumexp(x: np.ndarray) -> np.ndarray:
+    """log sum exp down each column (draws, n)."""
+    top = np.max(x, axis=0)
+    top = np.where(np.isfinite(top), top, 0.0)
+    return np.log(np.sum(np.exp(x - top), axis=0)) + top
 
 
 def _block_slices(result: FitResult):
