@@ -89,7 +89,9 @@ def enable_compilation_cache(path=None, quiet=False) -> Path | None:
                 file=sys.stderr,
             )
         return None
-    _repair_damaged_entries()
+    from .jax_internals import drop_damaged_cache_entries
+
+    drop_damaged_cache_entries()
     jax.config.update("jax_compilation_cache_dir", str(folder))
     # the programs worth keeping: a fit's few large ones (seconds each to compile); the
     # small helpers (keys, Gaussian draws) compile in milliseconds and are not kept
@@ -97,45 +99,6 @@ def enable_compilation_cache(path=None, quiet=False) -> Path | None:
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     _chosen[:] = [folder]
     return folder
-
-
-def _repair_damaged_entries() -> None:
-    """Make JAX's disk cache drop an entry it cannot read (truncated, foreign), so the
-    program is compiled and written again; JAX itself keeps the entry and warns about it
-    in every later run. The check is the decompression JAX does next anyway."""
-    try:
-        from jax._src import compilation_cache as cc
-        from jax._src import lru_cache
-    except ImportError:  # another JAX layout: JAX's own behaviour stays
-        return
-    cls = getattr(lru_cache, "LRUCache", None)
-    if (
-        cls is None
-        or getattr(cls.get, "_crater_infer", False)
-        or not hasattr(cc, "decompress_executable")
-        or not hasattr(cc, "extract_executable_and_time")
-    ):
-        return
-    original = cls.get
-
-    def get(self, key):
-        value = original(self, key)
-        if value is None:
-            return None
-        try:
-            data = cc.decompress_executable(value)
-            cc.extract_executable_and_time(data)
-        except Exception:  # noqa: BLE001  (damaged: drop it, compile again)
-            for suffix in ("-cache", "-atime"):
-                try:
-                    (Path(self.path) / f"{key}{suffix}").unlink(missing_ok=True)
-                except OSError:
-                    pass
-            return None
-        return value
-
-    get._crater_infer = True
-    cls.get = get
 
 
 def quiet_progress_import() -> None:

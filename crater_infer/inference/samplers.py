@@ -11,6 +11,7 @@ import numpyro
 from numpyro.infer import SVI, Trace_ELBO, init_to_value
 from numpyro.infer.autoguide import AutoMultivariateNormal
 
+from ..base.jax_internals import guide_sites
 from ..base.options import Sampling
 from ..base.progress import progress_bar
 from .coordinates import Shear
@@ -335,7 +336,8 @@ def run_svi(problem, mode, info, k_run, k_draw, chains, draws, steps, progress):
     state = svi.init(k_run, problem.data, obs=problem.obs)
     # the guide packs its latent vector in model order; permute the Laplace fit to it
     index = mode.unravel(jnp.arange(mode.flat.shape[0], dtype=jnp.float64))
-    perm = np.concatenate([np.asarray(index[k]).ravel() for k in guide._init_locs]).astype(int)
+    sites = guide_sites(guide)
+    perm = np.concatenate([np.asarray(index[k]).ravel() for k in sites]).astype(int)
     L_guide = jnp.linalg.cholesky(mode.cov[perm][:, perm])
     state = svi.init(
         k_run,
