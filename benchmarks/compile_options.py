@@ -93,7 +93,7 @@ def write_section(results, path=HERE / "RESULTS.md"):
     rows = []
     for label, by_level in results["cases"].items():
         for level, runs in by_level.items():
-            median = lambda key: statistics.median(r[key] for r in runs)  # noqa: E731
+            median = lambda key: statistics.median(r[key] for r in runs)
             warm = statistics.median(x for r in runs for x in r["sampling_ms_per_iteration"])
             betas = sorted({f"{r['beta_mean']:.10f}" for r in runs})
             rows.append(
@@ -105,11 +105,9 @@ def write_section(results, path=HERE / "RESULTS.md"):
     def ratio(label, level, key):
         runs = results["cases"][label]
         if key == "sampling_ms_per_iteration":
-            pick = lambda lv: statistics.median(  # noqa: E731
-                x for r in runs[lv] for x in r[key]
-            )
+            pick = lambda lv: statistics.median(x for r in runs[lv] for x in r[key])
         else:
-            pick = lambda lv: statistics.median(r[key] for r in runs[lv])  # noqa: E731
+            pick = lambda lv: statistics.median(r[key] for r in runs[lv])
         return pick(level) / pick("2")
 
     found = [

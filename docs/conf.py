@@ -7,7 +7,7 @@ import crater_infer
 
 sys.path.insert(0, str(Path(__file__).parent / "_ext"))
 
-import package_names  # noqa: E402
+import package_names
 
 package_names.write(Path(__file__).parent / "api" / "top.md")  # the package's names, generated
 

@@ -4,14 +4,14 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
-from matplotlib.collections import PathCollection, PolyCollection  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
+import pytest
+from matplotlib.collections import PathCollection, PolyCollection
 
-from crater_infer import fit, plots  # noqa: E402
+from crater_infer import fit, plots
 
-from .helpers import DATA, campaign  # noqa: E402
+from .helpers import DATA, campaign
 
 
 @pytest.fixture(scope="module")

@@ -113,7 +113,7 @@ def test_user_laws_are_not_kept_across_processes(tmp_path):
 def test_any_state_of_the_store_gives_the_draws_of_an_empty_one(tmp_path):
     campaign(tmp_path, keep=("Dc", "dc"), seed=2)
     folder = tmp_path / "c"
-    draws = lambda r: (r["beta"], r["ppc"])  # noqa: E731
+    draws = lambda r: (r["beta"], r["ppc"])
     cache = tmp_path / "cache"
     # two processes on an empty store at once: both succeed, with the same draws
     both = []

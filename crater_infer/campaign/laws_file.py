@@ -45,7 +45,7 @@ def load_laws(path) -> list[str]:
         ) from None
     except InputError as err:
         raise InputError(f"{file}{_line(err, file)}: {err}") from None
-    except Exception as err:  # the user's code: report where it failed, in one line
+    except Exception as err:  # noqa: BLE001  (the user's code: where it failed, in one line)
         raise InputError(
             f"{file}{_line(err, file)}: the campaign's laws file failed: "
             f"{type(err).__name__}: {err}"

@@ -160,7 +160,7 @@ def records(text: str, problems: Problems) -> list[Record]:
 MAX_BYTES = 512 * 2**20  # a campaign file larger than this is refused before it is read
 
 
-def read_table(path: Path, known: dict, problems: Problems) -> Table | None:  # noqa: C901, PLR0915 (a listed exception)
+def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
     try:
         size = path.stat().st_size
         if size > MAX_BYTES:

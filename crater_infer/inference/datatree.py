@@ -108,7 +108,7 @@ def _pointwise(problem, info, posterior, k_ppc, k_prior, prior_draws, thin) -> d
     }
 
 
-def build_datatree(  # noqa: C901 (a listed exception)
+def build_datatree(
     problem, info, posterior, sample_stats, k_ppc, k_prior, prior_draws, pointwise=True
 ):
     """ArviZ DataTree with every group a model comparison or a check needs (without

@@ -107,7 +107,7 @@ def _unfounded(dt, params) -> list[Finding]:
     return out
 
 
-def diagnose(  # noqa: C901 (a listed exception)
+def diagnose(
     dt, names, method, mode_converged, sensitive=True, mode_outcome=""
 ) -> tuple[dict, Diagnostics]:
     """(parameters, diagnostics): the posterior summary and what the checks found

@@ -137,7 +137,7 @@ def check_budget(problem, chains: int, draws: int) -> None:
         )
 
 
-def fit(  # noqa: PLR0915 (a listed exception)
+def fit(
     campaign,
     model="sh",
     *,

@@ -126,7 +126,7 @@ class NutsRunner:
             return jax.lax.fori_loop(start, start + n, step, (state, out))
 
         def init_chains(keys, u0, pe, grad, inverse_mass, data, obs):
-            one = lambda c: init(*c, inverse_mass, data, obs)  # noqa: E731
+            one = lambda c: init(*c, inverse_mass, data, obs)
             if self.SEQUENTIAL:  # chains one after another here too
                 return jax.lax.map(one, (keys, u0, pe, grad))
             return jax.vmap(one)((keys, u0, pe, grad))

@@ -61,7 +61,7 @@ def check_law(law: ph.Law, impacts: ph.Impact = CHECK_IMPACTS, where: str = "") 
     try:
         value = jnp.asarray(law.log_diameter(centre, impacts))
         grads = jax.grad(lambda p: jnp.sum(law.log_diameter(p, impacts)))(centre)
-    except Exception as err:  # the user's function, traced by JAX
+    except Exception as err:  # noqa: BLE001  (the user's function, traced by JAX)
         raise InputError(
             f"law {law.name!r}: log_diameter(p, impact) cannot be evaluated and differentiated "
             f"by JAX ({type(err).__name__}: {err}); write it with jax.numpy, taking "

@@ -326,7 +326,7 @@ MAX_LIQUIDS = 4  # liquids in one panel of the phase diagram; a bed with more ge
 
 
 @in_own_settings
-def phase_diagram(fit):  # noqa: PLR0915 (a listed exception)
+def phase_diagram(fit):
     """E* against drop size D [mm] with its 94% posterior band, one panel per bed (per bed
     and liquid where a bed has more than ``MAX_LIQUIDS`` liquids); the campaign's
     morphology labels as points, filled below E* (ring, pellet) and hollow above

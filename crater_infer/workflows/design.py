@@ -251,7 +251,7 @@ class _Constrain:
             self.cov[b] = self.cov[b] - np.outer(cj, cj) / denom
 
 
-def plan(  # noqa: PLR0915 (a listed exception)
+def plan(
     fits,
     goal="discriminate",
     *,
@@ -448,7 +448,7 @@ def _with_impacts(ds, new, folder):
     return load_campaign(folder)
 
 
-def demo(out, *, budget=20, force=False, say=print, seed=0, **sampling):  # noqa: PLR0915 (a listed exception)
+def demo(out, *, budget=20, force=False, say=print, seed=0, **sampling):
     """The demonstration on ``quarter-demo``: a plan that would separate quarter
     from power-e, and a simulated follow-up of the plan against as many random impacts."""
     import html

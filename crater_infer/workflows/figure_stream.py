@@ -243,6 +243,6 @@ def _work(inbox, outbox, svg):  # the drawing process
         t = time.perf_counter()
         try:
             figure = draw_one(job[1], _RESULT[0], _FITS[job[0]], svg=svg)
-        except Exception as err:  # said by the report, which keeps the rest
+        except Exception as err:  # noqa: BLE001  (said by the report, which keeps the rest)
             figure = f"{type(err).__name__}: {err}"
         outbox.put(("drawn", *job, figure, time.perf_counter() - t))

@@ -84,7 +84,7 @@ def sections_for(blocks) -> list[str]:
     return out
 
 
-def write_report(  # noqa: C901, PLR0915 (a listed exception)
+def write_report(
     campaign=None,
     models=DEFAULT_MODELS,
     *,
@@ -460,7 +460,7 @@ def _drawn_or_why(slug, result, fit, svg=False):
     """:func:`draw_one`, or why it could not be drawn (the report keeps the rest)."""
     try:
         return draw_one(slug, result, fit, svg=svg)
-    except Exception as err:  # any figure's failure: said, and the rest drawn
+    except Exception as err:  # noqa: BLE001  (any figure's failure: said, the rest drawn)
         return f"{type(err).__name__}: {err}"
 
 
