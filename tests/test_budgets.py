@@ -5,7 +5,7 @@ import pytest
 
 from crater_infer import fit
 from crater_infer.comparison import loo_with_refits
-from crater_infer.inference import build_problem, datatree
+from crater_infer.inference import build_problem, datatree, transforms
 from crater_infer.inference.compiles import compiles
 
 from .helpers import campaign
@@ -49,7 +49,7 @@ def test_predictive_draws_do_not_depend_on_the_chunking(tmp_path, monkeypatch):
     ds, _ = campaign(tmp_path, seed=8)
     kwargs = dict(method="laplace", chains=2, draws=60, seed=4, prior_draws=30)
     whole = fit(ds, "quarter", **kwargs).datatree
-    monkeypatch.setattr(datatree, "CHUNK_VALUES", 7 * 200)  # a few draws per call
+    monkeypatch.setattr(transforms, "CHUNK_VALUES", 7 * 200)  # a few draws per call
     parts = fit(ds, "quarter", **kwargs).datatree
     for group in ("log_likelihood", "posterior_predictive", "prior_predictive"):
         for name in whole[group].data_vars:

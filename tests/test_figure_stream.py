@@ -25,7 +25,7 @@ def test_the_figures_drawn_beside_the_fits_are_those_drawn_in_one_process(dc_fit
     best = fits[result.best]
     slugs = ["collapse", "pareto-k", "comparison", "elpd-by-group"]
     said = []
-    with fs.FigureStream(_drawn_or_why, said.append, False, _standing) as stream:
+    with fs.FigureStream(_drawn_or_why, said.append, _standing) as stream:
         for name, f in fits.items():
             stream.fitted(name, f, ["collapse", "pareto-k"])
         for _ in range(600):  # until the drawing process has drawn the leader's first figure
@@ -65,7 +65,7 @@ def test_a_drawing_process_that_dies_leaves_its_figures_to_the_report(dc_fits):
     fits, result = dc_fits
     best = fits[result.best]
     said = []
-    with fs.FigureStream(_drawn_or_why, said.append, False, _standing) as stream:
+    with fs.FigureStream(_drawn_or_why, said.append, _standing) as stream:
         stream._process.kill()
         stream._process.join()
         for name, f in fits.items():

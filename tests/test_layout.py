@@ -286,3 +286,44 @@ def test_the_readmes_run_times_are_the_benchmarks_results():
     results = json.loads((PACKAGE.parent / "benchmarks/results/first_contact.json").read_text())
     readme = (PACKAGE.parent / "README.md").read_text()
     assert readme_section(results) in readme, "regenerate with python -m benchmarks.first_contact"
+
+
+def _module_graph() -> dict:
+    """Each module's crater_infer imports (inside functions too), as modules: ``from . import
+    x`` names the submodule x where there is one, else the package's ``__init__``."""
+    modules = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
+    graph = {}
+    for name, path in modules.items():
+        edges = set()
+        for target, names in _imports(path):
+            subs = [f"{target}.{n}" for n in names if f"{target}.{n}" in modules]
+            edges.update(subs)
+            if len(subs) < len(names) or not names:
+                edges.add(target)
+        edges.discard(name)
+        graph[name] = edges & set(modules)
+    return graph
+
+
+def test_no_import_circle():
+    """No two modules import each other, directly or around a circle, counting the imports
+    made inside functions (a package's ``__init__`` re-exporting its modules aside)."""
+    graph = _module_graph()
+    inits = {m for m in graph if (PACKAGE.parent / m.replace(".", "/") / "__init__.py").exists()}
+    circles, state = [], {}
+
+    def visit(m, path):
+        state[m] = "open"
+        for n in sorted(graph[m]):
+            if n in inits and m.startswith(n + "."):
+                continue  # a module reading its own package's re-exports
+            if state.get(n) == "open":
+                circles.append(path[path.index(n) :] + [n])
+            elif n not in state:
+                visit(n, [*path, n])
+        state[m] = "done"
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+    assert circles == []

@@ -11,7 +11,6 @@ from ..campaign.schema import IMPACT_COLUMNS
 from ..campaign.units import SI_UNITS
 from .keys import generator
 from .pointwise import prior_samples
-from .transforms import ROWS
 
 
 def _obs_dims(problem):
@@ -23,7 +22,6 @@ POINTWISE_VALUES = 10**8
 likelihood and the posterior predictive draws); beyond, they keep every k-th draw of each
 chain, so a fit of 100,000 impacts stays within a few GiB. PSIS-LOO needs no more."""
 
-CHUNK_VALUES = 2**22  # pointwise values computed per compiled call (bounds the work memory)
 
 
 def pointwise_thinning(chains, draws, n_pointwise) -> int:
@@ -39,16 +37,6 @@ def padded_width(problem) -> int:
 def chunk_size(problem, info) -> int:
     """Draws per call of the forward program (the same for any budget)."""
     return info.rows(problem.data)
-
-
-def forward_rows(width, d) -> int:
-    """Draws per call of the forward program for ``width`` observations (padding included)
-    and ``d`` unconstrained parameters: a mode's 1 + 2 d + 2 d^2 points (rounded up to 64),
-    so each Newton step computes no padding, or ``ROWS`` where they are more; at most
-    ``CHUNK_VALUES`` pointwise values."""
-    points = 1 + 2 * d + 2 * d * d
-    rows = -(-points // 64) * 64 if points <= ROWS else ROWS
-    return min(rows, max(1, CHUNK_VALUES // max(width, 1)))
 
 
 def predictive_draws(info, problem, prior_draws=None):

@@ -17,6 +17,7 @@ from ..models import distribution, prior_centre
 from .program_store import Program, signature
 
 ROWS = 1000  # draws per call of the batched functions: one compiled size for any budget
+CHUNK_VALUES = 2**22  # pointwise values computed per compiled call (bounds the work memory)
 GRADIENT_ROWS = 64  # points per call of the gradient program, at most
 
 
@@ -55,6 +56,16 @@ def over_rows(fn, n, chunk, args_of, trim=None) -> dict:
     if pending is not None:
         keep(*pending)
     return out
+
+
+def forward_rows(width, d) -> int:
+    """Draws per call of the forward program for ``width`` observations (padding included)
+    and ``d`` unconstrained parameters: a mode's 1 + 2 d + 2 d^2 points (rounded up to 64),
+    so each Newton step computes no padding, or ``ROWS`` where they are more; at most
+    ``CHUNK_VALUES`` pointwise values."""
+    points = 1 + 2 * d + 2 * d * d
+    rows = -(-points // 64) * 64 if points <= ROWS else ROWS
+    return min(rows, max(1, CHUNK_VALUES // max(width, 1)))
 
 
 @dataclass(eq=False)
@@ -179,9 +190,7 @@ class Transforms:
 
     def rows(self, data) -> int:
         """Draws per call of the forward program for data of these shapes
-        (:func:`~crater_infer.inference.datatree.forward_rows`)."""
-        from .datatree import forward_rows
-
+        (:func:`forward_rows`)."""
         width = sum(np.shape(data.block(b).mask)[0] for b in self.spec.blocks)
         return forward_rows(width, self.unravel_size)
 

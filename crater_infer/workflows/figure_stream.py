@@ -83,18 +83,19 @@ class DrawnHere:
 class FigureStream(DrawnHere):
     """The figures drawn in a second process as the fits come (see the module's text).
 
-    ``draw(slug, result, fit)`` draws one figure, in either process: (PNG, SVG or None),
-    or a string saying why it could not be drawn. ``leads(fit)`` is a fit's standing before
+    ``draw(slug, result, fit)`` draws one figure, in either process (a module's function,
+    or a partial of one, that the drawing process is handed): (PNG, SVG or None), or a
+    string saying why it could not be drawn. ``leads(fit)`` is a fit's standing before
     the comparison (higher leads).
     """
 
-    def __init__(self, draw, say, svg, leads):
+    def __init__(self, draw, say, leads):
         super().__init__(draw, say)
         ctx = multiprocessing.get_context("spawn")  # JAX's threads do not survive a fork
         self._inbox, self._outbox = ctx.Queue(), ctx.Queue()
         self._process = ctx.Process(
             target=_work,
-            args=(self._inbox, self._outbox, svg),
+            args=(self._inbox, self._outbox, draw),
             name="crater-infer-figures",
             daemon=True,
         )
@@ -206,14 +207,13 @@ _FITS: dict = {}
 _RESULT: list = [None]
 
 
-def _work(inbox, outbox, svg):  # the drawing process
+def _work(inbox, outbox, draw):  # the drawing process
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the report's process decides to stop
     import matplotlib
 
     matplotlib.use("Agg")
-    from .report import draw_one
 
     todo: list = []
     done: set = set()  # drawn, or taken by the report's process
@@ -241,8 +241,5 @@ def _work(inbox, outbox, svg):  # the drawing process
         done.add(job)
         outbox.put(("start", *job))
         t = time.perf_counter()
-        try:
-            figure = draw_one(job[1], _RESULT[0], _FITS[job[0]], svg=svg)
-        except Exception as err:  # noqa: BLE001  (said by the report, which keeps the rest)
-            figure = f"{type(err).__name__}: {err}"
+        figure = draw(job[1], _RESULT[0], _FITS[job[0]])  # or why it could not be drawn
         outbox.put(("drawn", *job, figure, time.perf_counter() - t))

@@ -127,7 +127,7 @@ def write_report(
     fits = {} if made else named_fits(fits)
     draw = functools.partial(_drawn_or_why, svg=svg)
     beside = cores() > 1 and os.environ.get(BESIDE, "1") != "0"  # else drawn after
-    stream = FigureStream(draw, say, svg, _standing) if beside else DrawnHere(draw, say)
+    stream = FigureStream(draw, say, _standing) if beside else DrawnHere(draw, say)
     with stream:
         if made:
             for m in models:
