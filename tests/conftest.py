@@ -20,9 +20,31 @@ def pytest_configure(config):
         folder = tempfile.mkdtemp(prefix="crater-infer-test-cache-")
         _CACHE.append(folder)
     os.environ["CRATER_INFER_JAX_CACHE"] = folder
+    _own_folders()
     # the suite's many small reports draw in their own process (a drawing process each
     # would cost its imports); tests/test_figure_stream.py draws beside the fits
     os.environ.setdefault("CRATER_INFER_FIGURES_BESIDE", "0")
+
+
+FOLDERS = {  # what matplotlib, Jupyter and IPython would otherwise write under HOME
+    "MPLCONFIGDIR": "matplotlib",
+    "JUPYTER_CONFIG_DIR": "jupyter-config",
+    "JUPYTER_DATA_DIR": "jupyter-data",
+    "JUPYTER_RUNTIME_DIR": "jupyter-runtime",
+    "IPYTHONDIR": "ipython",
+}
+
+
+def _own_folders() -> None:
+    """matplotlib's, Jupyter's and IPython's folders in a temporary folder of the session
+    (its workers' and kernels' too), so a test run writes nothing under HOME."""
+    if "PYTEST_XDIST_WORKER" in os.environ and "MPLCONFIGDIR" in os.environ:
+        return  # a worker: its controller's folders
+    root = tempfile.mkdtemp(prefix="crater-infer-test-home-")
+    _CACHE.append(root)
+    for variable, name in FOLDERS.items():
+        os.environ[variable] = os.path.join(root, name)
+        os.makedirs(os.environ[variable])
 
 
 def pytest_unconfigure(config):

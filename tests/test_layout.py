@@ -181,24 +181,12 @@ def test_readme_law_table_is_the_registrys():
     assert ph.law_table() in readme, "regenerate with crater_infer.physics.law_table()"
 
 
-def test_the_command_line_and_the_library_share_the_sampling_defaults():
-    import inspect
-
-    from crater_infer import cli
-    from crater_infer.base.options import DEFAULTS, METHOD, METHOD_NAMES
-    from crater_infer.comparison import compare
-    from crater_infer.inference import fit as fit_function
+def test_the_method_names_are_the_samplers():
+    """The command line names the methods without importing the samplers (NumPyro)."""
+    from crater_infer.base.options import METHOD, METHOD_NAMES
     from crater_infer.inference.samplers import METHODS
 
-    assert set(METHOD_NAMES) == set(METHODS)
-    args = cli.build_parser().parse_args(["fit", "somewhere"])
-    for function in (fit_function, compare):
-        defaults = {k: v.default for k, v in inspect.signature(function).parameters.items()}
-        for name in ("chains", "draws", "warmup", "mcse"):
-            assert defaults[name] == getattr(DEFAULTS, name) == getattr(args, name), name
-        assert defaults["method"] == METHOD == args.method
-    assert args.target_accept == DEFAULTS.target_accept
-    assert inspect.signature(fit_function).parameters["svi_steps"].default == DEFAULTS.svi_steps
+    assert METHOD_NAMES == tuple(METHODS) and METHOD in METHODS
 
 
 def test_one_word_for_the_observables_a_fit_uses(tmp_path):
@@ -230,8 +218,6 @@ def test_one_word_for_the_observables_a_fit_uses(tmp_path):
     assert inspect.signature(write_report).parameters["models"].default == ph.laws.REPORTED
     args = parser.parse_args(["calibrate", "--out", "o"])
     assert (args.chains, args.draws) == (CALIBRATION.chains, CALIBRATION.draws)
-    defaults = {k: v.default for k, v in inspect.signature(calibrate).parameters.items()}
-    assert (defaults["chains"], defaults["draws"]) == (args.chains, args.draws)
 
 
 HEAVY = ("jax", "numpyro", "arviz", "arviz_base", "arviz_stats", "xarray", "pandas", "pint")

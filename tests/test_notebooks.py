@@ -49,9 +49,19 @@ def _no_library_code(nb):
             assert "matplotlib" not in cell.source, "figures come from crater_infer.plots"
 
 
-def _run(path, monkeypatch, fast=True, campaign=None):
-    """Execute the notebook as a user would (in its folder), on its own campaign or on
-    ``campaign`` (given as a user does, by CRATER_INFER_CAMPAIGN); its outputs' text."""
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory):
+    """Where the notebooks run and write their fits and reports: a temporary folder laid
+    out as the project is (its ``data`` the project's), never ``notebooks/`` itself."""
+    folder = tmp_path_factory.mktemp("notebooks")
+    (folder / "data").symlink_to(FOLDER.parent / "data", target_is_directory=True)
+    return folder
+
+
+def _run(path, monkeypatch, workdir, fast=True, campaign=None):
+    """Execute the notebook as a user would (from a folder beside the project's data), on
+    its own campaign or on ``campaign`` (given as a user does, by CRATER_INFER_CAMPAIGN);
+    its outputs' text."""
     nb = nbformat.read(path, as_version=4)
     assert all(not c.get("outputs") for c in nb.cells if c.cell_type == "code"), (
         "commit notebooks without outputs"
@@ -63,7 +73,7 @@ def _run(path, monkeypatch, fast=True, campaign=None):
     else:
         monkeypatch.setenv("CRATER_INFER_CAMPAIGN", str(campaign))
     client = NotebookClient(
-        nb, timeout=1800, kernel_name="python3", resources={"metadata": {"path": str(path.parent)}}
+        nb, timeout=1800, kernel_name="python3", resources={"metadata": {"path": str(workdir)}}
     )
     client.execute()
     outputs = [o for c in nb.cells for o in c.get("outputs", [])]
@@ -89,23 +99,23 @@ FAST = [p for p in NOTEBOOKS if p not in DEFAULTS]
 
 @pytest.mark.slow
 @pytest.mark.parametrize("path", FAST, ids=[p.stem for p in FAST])
-def test_notebook_runs(path, monkeypatch):
-    _run(path, monkeypatch)
+def test_notebook_runs(path, monkeypatch, workdir):
+    _run(path, monkeypatch, workdir)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("path", DEFAULTS, ids=[p.stem for p in DEFAULTS])
-def test_notebook_runs_with_the_packages_defaults(path, monkeypatch):
+def test_notebook_runs_with_the_packages_defaults(path, monkeypatch, workdir):
     # as a user runs it (NUTS, the default budgets); the README says how long each takes
-    text = _run(path, monkeypatch, fast=False)
+    text = _run(path, monkeypatch, workdir, fast=False)
     assert "fit by nuts" in text and "fit by laplace" not in text
 
 
 @pytest.mark.slow
-def test_notebook_01_runs_on_another_campaign_and_checks_its_recorded_truth(monkeypatch):
+def test_notebook_01_runs_on_another_campaign_and_checks_its_recorded_truth(monkeypatch, workdir):
     # a folder with transitions.csv, each drop its own D, heights in cm, a session column
     campaign = FOLDER.parent / "data" / "examples" / "lab-campaign"
-    text = _run(FOLDER / "01-fit-a-new-campaign.ipynb", monkeypatch, campaign=campaign)
+    text = _run(FOLDER / "01-fit-a-new-campaign.ipynb", monkeypatch, workdir, campaign=campaign)
     held = re.search(
         r"(\d) of (\d) constants' central 94% intervals hold the simulated truth", text
     )
@@ -128,10 +138,10 @@ def own_lab_campaign(tmp_path_factory):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("path", NOTEBOOKS, ids=[p.stem for p in NOTEBOOKS])
-def test_every_notebook_runs_on_a_labs_own_campaign(path, monkeypatch, own_lab_campaign):
+def test_every_notebook_runs_on_a_labs_own_campaign(path, monkeypatch, own_lab_campaign, workdir):
     # the prediction of 01 on the lab's own beds, the checks of 02 without morphology, the
     # report of 03 without a phase diagram, the user's law of 04 on two liquids
-    text = _run(path, monkeypatch, campaign=own_lab_campaign)
+    text = _run(path, monkeypatch, workdir, campaign=own_lab_campaign)
     assert "my-campaign" not in text  # nothing of the notebook's own campaign
     if path.stem.startswith(("01", "03")):  # the campaign's summary, its own liquids
         assert "silicone-oil-5cSt on glass-100um: 12" in text
@@ -141,7 +151,7 @@ def test_every_notebook_runs_on_a_labs_own_campaign(path, monkeypatch, own_lab_c
 
 
 def test_a_notebook_given_a_campaign_that_is_not_there_says_so_in_the_packages_words(
-    tmp_path, monkeypatch
+    tmp_path, monkeypatch, workdir
 ):
     # 01 (it shows the table as written; 02-04 begin with ci.fit or ci.load_campaign)
     from nbclient.exceptions import CellExecutionError
@@ -151,7 +161,7 @@ def test_a_notebook_given_a_campaign_that_is_not_there_says_so_in_the_packages_w
         monkeypatch.setenv("CRATER_INFER_NOTEBOOK_FAST", "1")
         monkeypatch.setenv("CRATER_INFER_CAMPAIGN", str(tmp_path / "no-such-campaign"))
         client = NotebookClient(
-            nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(FOLDER)}}
+            nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(workdir)}}
         )
         with pytest.raises(CellExecutionError) as failed:
             client.execute()

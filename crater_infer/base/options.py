@@ -3,6 +3,7 @@ library (:func:`crater_infer.fit`, :func:`crater_infer.compare`) and the command
 
 import contextlib
 import contextvars
+import dataclasses
 import json
 from dataclasses import dataclass
 
@@ -13,23 +14,68 @@ WARMUP_MAX = 100_000  # NUTS warmup iterations a chain may run (as many as its d
 
 @dataclass(frozen=True)
 class Sampling:
-    """How a fit draws.
+    """How a fit draws: one record, built once by the command line or the caller and
+    handed whole to :func:`crater_infer.fit`, :func:`crater_infer.compare`,
+    :func:`crater_infer.calibrate`, ``fit_many``, ``design`` and
+    :func:`crater_infer.write_report`; saved in a fit's file and restored from it
+    (:meth:`from_attrs`), and read by the method (``Method.prepare``, ``Method.draw``).
 
-    ``warmup``: NUTS warmup iterations; warmup adapts only the step size (the metric is
-    the Laplace covariance): on zhao2015-design 100, 200, 300 and 500 iterations gave the
-    same error against a long reference run (benchmarks/RESULTS.md). ``mcse``: NUTS stops
-    drawing once every parameter's Monte Carlo standard error of the mean is below this
-    fraction of its posterior sd (checked every 250 draws; ``draws`` is the most; None
-    draws them all).
+    ``method``: ``nuts``, ``svi`` or ``laplace``. ``warmup``: NUTS warmup iterations;
+    warmup adapts only the step size (the metric is the Laplace covariance): on
+    zhao2015-design 100, 200, 300 and 500 iterations gave the same error against a long
+    reference run (benchmarks/RESULTS.md). ``mcse``: NUTS stops drawing once every
+    parameter's Monte Carlo standard error of the mean is below this fraction of its
+    posterior sd (checked every 250 draws; ``draws`` is the most; None draws them all).
+    ``seed`` seeds the draws (and the comparison's refits).
+
+    Adding an option: a field here and its flag in ``cli/options.py``
+    (``sampling_options``); every function that fits takes it as a keyword.
     """
 
+    method: str = METHOD
     chains: int = 4
     draws: int = 1000
     warmup: int = 200
     mcse: float | None = 0.02
     target_accept: float = 0.85
+    seed: int = 0
     svi_steps: int = 2000
     progress: bool = False
+
+    def but(self, **options) -> "Sampling":
+        """This record with ``options`` (fields of :class:`Sampling`) changed; an unknown
+        one is refused, naming those there are."""
+        unknown = sorted(set(options) - set(FIELDS))
+        if unknown:
+            raise TypeError(
+                f"unknown sampling option {unknown[0]!r}; the options are {', '.join(FIELDS)}"
+            )
+        return dataclasses.replace(self, **options)
+
+    @classmethod
+    def from_attrs(cls, attrs) -> "Sampling":
+        """The record a fit was made with, from its file's attributes (``max_draws`` the
+        budget where NUTS stopped early; fields a file lacks keep their defaults)."""
+        d = cls()
+        mcse = attrs.get("mcse_target")
+        return cls(
+            method=str(attrs.get("method", d.method)),
+            chains=int(attrs.get("chains", d.chains)),
+            draws=int(attrs.get("max_draws", attrs.get("draws", d.draws))),
+            warmup=int(attrs.get("warmup", d.warmup)),
+            mcse=d.mcse if mcse is None else (float(mcse) or None),
+            target_accept=float(attrs.get("target_accept", d.target_accept)),
+            seed=int(attrs.get("seed", d.seed)),
+        )
+
+
+FIELDS = tuple(f.name for f in dataclasses.fields(Sampling))
+
+
+def sampling_of(sampling: Sampling | None = None, **options) -> Sampling:
+    """The record a function that fits uses: ``sampling`` (or the defaults) with the
+    keyword shortcuts ``options`` (fields of :class:`Sampling`) applied."""
+    return (DEFAULTS if sampling is None else sampling).but(**options)
 
 
 DEFAULTS = Sampling()

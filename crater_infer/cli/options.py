@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..base.options import DEFAULTS, METHOD, METHOD_NAMES, WARMUP_MAX
+from ..base.options import DEFAULTS, METHOD_NAMES, WARMUP_MAX, Sampling
 from ..errors import InputError
 
 SEED_MAX = 2**32 - 1  # seeds are 32-bit (JAX's and NumPy's keys)
@@ -78,10 +78,12 @@ def length_range(text, what, example):
     return parse_quantity(lo, "length", what), parse_quantity(hi, "length", what)
 
 
-def sampling_options(p) -> None:
-    """The options every command that fits shares: method, budget, target acceptance, seed."""
-    d = DEFAULTS
-    p.add_argument("--method", default=METHOD, choices=METHOD_NAMES)
+def sampling_options(p, defaults=DEFAULTS) -> None:
+    """The options every command that fits shares (the fields of
+    :class:`~crater_infer.base.options.Sampling`): method, budget, MCSE target, target
+    acceptance, seed."""
+    d = defaults
+    p.add_argument("--method", default=d.method, choices=METHOD_NAMES)
     p.add_argument("--chains", type=whole(1), default=d.chains)
     draws_option(p, d.draws)
     p.add_argument(
@@ -106,17 +108,19 @@ def sampling_options(p) -> None:
     seed_option(p)
 
 
-def sampling(args) -> dict:
-    """The keyword arguments of :func:`crater_infer.fit` from ``sampling_options``."""
-    return {
-        "method": args.method,
-        "chains": args.chains,
-        "draws": args.draws,
-        "warmup": args.warmup,
-        "mcse": args.mcse or None,
-        "target_accept": args.target_accept,
-        "seed": args.seed,
-    }
+def sampling(args, progress: bool = False) -> Sampling:
+    """The :class:`~crater_infer.base.options.Sampling` record of ``sampling_options``
+    (``progress``: the fit's own progress bar)."""
+    return Sampling(
+        method=args.method,
+        chains=args.chains,
+        draws=args.draws,
+        warmup=args.warmup,
+        mcse=args.mcse or None,
+        target_accept=args.target_accept,
+        seed=args.seed,
+        progress=progress,
+    )
 
 
 def cluster_options(p, default_workers) -> None:

@@ -18,7 +18,7 @@ import xarray as xr
 from .. import physics as ph
 from ..base.atomic import jsonable, write_result
 from ..base.netcdf import to_netcdf
-from ..base.options import DEFAULTS, METHOD, observables_option, option
+from ..base.options import Sampling, observables_option, option, sampling_of
 from ..campaign import load_campaign
 from ..errors import InputError
 from ..inference import fit, laplace_log_evidence
@@ -76,19 +76,13 @@ def compare(
     criteria=("loo", "evidence"),
     group=None,
     fits=None,
-    seed=0,
-    chains=DEFAULTS.chains,
-    draws=DEFAULTS.draws,
-    warmup=DEFAULTS.warmup,
-    mcse=DEFAULTS.mcse,
-    method=METHOD,
+    sampling: Sampling | None = None,
     observables=None,
     priors=None,
-    progress=False,
     blocks=None,
     likelihood="lognormal",
-    target_accept=DEFAULTS.target_accept,
     pool=(),
+    **options,
 ) -> Comparison:
     """Compare crater laws on a campaign, or compare fits already made.
 
@@ -102,13 +96,17 @@ def compare(
     only (e.g. ``("Dc",)``; ``blocks``, the option's former name, is accepted too);
     ``likelihood`` (``lognormal`` or ``student``), ``pool`` (as :func:`crater_infer.fit`
     takes it: a label pools the prefactor, ``label:Obs`` a measurement scale) and
-    ``target_accept`` (NUTS) are every fitted model's.
+    ``sampling`` (a :class:`~crater_infer.base.options.Sampling` record, or its fields as
+    keyword ``options``: ``method``, ``chains``, ``draws``, ``target_accept``, ``seed``...)
+    are every fitted model's; ``seed`` also seeds the exact refits and the evidence.
 
     In four steps: the fits (:func:`fit_models`), each scored (:func:`score`: its
     :class:`ModelRow`), the rows ranked (:func:`rank`: differences, weights), and the Bayes
     factors of the best against the others (:func:`bayes_factors`); then the verdict.
     """
     t0 = time.perf_counter()
+    sampling = sampling_of(sampling, **options)
+    seed = sampling.seed
     criteria, group = _criteria(criteria, group)
     if fits is None and isinstance(campaign, (list, tuple, dict)):
         campaign, fits = None, campaign
@@ -118,17 +116,10 @@ def compare(
         fits = fit_models(
             campaign,
             models,
-            method=method,
-            chains=chains,
-            draws=draws,
-            warmup=warmup,
-            mcse=mcse,
-            seed=seed,
+            sampling=sampling,
             observables=observables_option(observables, blocks),
             priors=priors,
-            progress=progress,
             likelihood=likelihood,
-            target_accept=target_accept,
             pool=tuple(pool),
         )
     check_comparable(fits)

@@ -23,7 +23,6 @@ likelihood and the posterior predictive draws); beyond, they keep every k-th dra
 chain, so a fit of 100,000 impacts stays within a few GiB. PSIS-LOO needs no more."""
 
 
-
 def pointwise_thinning(chains, draws, n_pointwise) -> int:
     """Keep every k-th draw in the pointwise groups: the smallest k within the budget."""
     return max(1, math.ceil(chains * draws * max(n_pointwise, 1) / POINTWISE_VALUES))

@@ -16,12 +16,12 @@ import numpy as np
 from .. import physics as ph
 from ..base.options import (
     DEFAULTS,
-    METHOD,
     WARMUP_MAX,
     Sampling,
     flag,
     observables_option,
     option,
+    sampling_of,
 )
 from ..errors import InputError
 from .compiles import compiles
@@ -141,51 +141,89 @@ def fit(
     campaign,
     model="sh",
     *,
-    method=METHOD,
-    chains=DEFAULTS.chains,
-    draws=DEFAULTS.draws,
-    warmup=DEFAULTS.warmup,
-    mcse=DEFAULTS.mcse,
-    seed=0,
+    sampling: Sampling | None = None,
     priors=None,
     likelihood="lognormal",
     pool=(),
     eiv=False,
-    progress=False,
-    target_accept=DEFAULTS.target_accept,
-    svi_steps=DEFAULTS.svi_steps,
-    prior_draws=500,
     observables=None,
+    prior_draws=500,
     widths=None,
     sensitivity=True,
-    blocks=None,
     pointwise=True,
     compiled_gradient=False,
+    blocks=None,
+    **options,
 ) -> FitResult:
-    """Fit a crater law to a campaign and return a :class:`FitResult`.
+    """Fit a crater law to a campaign.
 
-    ``campaign`` is a path or a loaded Dataset; ``model`` a law name (``sh``,
-    ``sh-free``, ``sh-derived``, ``quarter``, ``spreading``, ``spreading-clanet``,
-    ``power-e``). The model holds one observation block per observable the campaign
-    measured. ``priors`` overrides the defaults (and those of ``campaign.toml``);
-    ``observables`` fits only those (e.g. ``("Dc",)``; ``blocks``, the option's former
-    name, is accepted too). ``likelihood`` is ``lognormal`` or ``student``; ``pool`` any
-    of ``liquid``, ``grain`` (partial pooling of the prefactor); ``eiv`` makes the true
-    release heights and drop sizes latent where the campaign gives ``h_err`` or ``D_err``
-    (the energy follows them). NUTS draws at most ``draws`` per chain and
-    stops earlier once the Monte Carlo standard error of every posterior mean is below
-    ``mcse`` times its sd (``mcse=None`` draws them all). ``widths`` pads observation
-    blocks to at least so many rows (see :func:`crater_infer.models.data.build_data`), so
-    that a batch of campaigns whose counts differ shares one compilation.
-    ``sensitivity`` checks how far the prior (and the likelihood) move each constant's
-    posterior (power-scaling, ``diagnostics["sensitivity"]``; about 0.4 s).
-    ``pointwise=False`` keeps the draws alone: no log likelihood, no prior or posterior
-    predictive draws, no residual checks and no sensitivity check, which needs the log
-    likelihood (what simulation-based calibration needs).
-    ``compiled_gradient`` finds the mode from the compiled gradient program even where the
-    forward program's values would do: it compiles once (about 5 CPU-s), then a mode takes
-    0.1 s against 0.4 s, which pays in a batch of fits that shares one compilation.
+    Parameters
+    ----------
+    campaign : str, Path or xarray.Dataset
+        A campaign: its CSV file or folder, or a campaign loaded by
+        :func:`crater_infer.load_campaign`.
+    model : str
+        A law's name (``sh``, ``sh-free``, ``sh-derived``, ``quarter``, ``spreading``,
+        ``spreading-clanet``, ``power-e``, or one registered). The model holds one
+        observation block per observable the campaign measured.
+    sampling : Sampling, optional
+        How to draw (:class:`crater_infer.base.options.Sampling`: method, chains, draws,
+        warmup, mcse, target_accept, seed, svi_steps, progress); the defaults if not given.
+    **options
+        Shortcuts for the fields of ``sampling``, e.g. ``method="laplace"``,
+        ``chains=2``, ``draws=500``, ``seed=3``, ``mcse=None`` (NUTS draws all ``draws``
+        instead of stopping once every posterior mean's Monte Carlo error is below
+        ``mcse`` times its sd), ``target_accept=0.95``, ``svi_steps``, ``progress``.
+    priors : dict, optional
+        Priors overriding the defaults (and those of ``campaign.toml``), by parameter.
+    likelihood : {"lognormal", "student"}
+        The scatter of each measured size about the law.
+    pool : sequence of str
+        ``liquid``, ``grain`` or a campaign column such as ``session``: partial pooling of
+        the prefactor over its groups; ``label:Obs`` (``session:Dc``) pools a measurement
+        scale of one observable instead.
+    eiv : bool
+        Errors in variables: the true release heights and drop sizes are latent where
+        the campaign gives ``h_err`` or ``D_err`` (the energy follows them).
+    observables : sequence of str, optional
+        Fit only these (e.g. ``("Dc",)``); by default every one the campaign measured.
+    prior_draws : int
+        Draws of the prior predictive.
+    widths : dict, optional
+        Pads observation blocks to at least so many rows
+        (:func:`crater_infer.models.data.build_data`), so that a batch of campaigns whose
+        counts differ shares one compilation.
+    sensitivity : bool
+        Check how far the prior (and the likelihood) move each constant's posterior
+        (power-scaling, ``diagnostics["sensitivity"]``).
+    pointwise : bool
+        False keeps the draws alone: no log likelihood, no prior or posterior predictive
+        draws, no residual checks and no sensitivity check (what simulation-based
+        calibration needs).
+    compiled_gradient : bool
+        Find the mode from the compiled gradient program even where the forward
+        program's values would do: it compiles once (about 5 CPU-s), then a mode takes
+        0.1 s against 0.4 s, which pays in a batch of fits that shares one compilation.
+    blocks : sequence of str, optional
+        The former name of ``observables``.
+
+    Returns
+    -------
+    FitResult
+        The posterior draws (``datatree``), the summary of each constant
+        (``parameters``), the checks (``diagnostics``), the run time (``runtime``).
+
+    Examples
+    --------
+    >>> import crater_infer as ci
+    >>> result = ci.fit("data/zhao2015-design", "sh", chains=2, draws=500)  # doctest: +SKIP
+    >>> result.parameters["beta"]["median"]  # doctest: +SKIP
+    0.17...
     """
+    sampling = sampling_of(sampling, **options)
+    method, chains, draws = sampling.method, sampling.chains, sampling.draws
+    warmup, mcse, seed = sampling.warmup, sampling.mcse, sampling.seed
+    target_accept = sampling.target_accept
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
     for name, v, low in (("chains", chains, 1), ("draws", draws, 10), ("warmup", warmup, 0)):
@@ -216,15 +254,6 @@ def fit(
         info = model_transforms(problem)
         programs_before = set(map(id, info.programs()))
         how = METHODS[method]
-        sampling = Sampling(
-            chains=chains,
-            draws=draws,
-            warmup=warmup,
-            mcse=mcse,
-            target_accept=target_accept,
-            svi_steps=svi_steps,
-            progress=progress,
-        )
         # every program of the fit, compiling side by side while the mode is found: the
         # sampler's first (the longest to compile), then the forward program the mode needs
         # (its values give the Hessian; the gradient program where they would not)

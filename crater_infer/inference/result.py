@@ -12,6 +12,7 @@ from .. import physics as ph
 from ..base.atomic import write_result
 from ..base.netcdf import to_netcdf
 from ..base.numbers import number
+from ..base.options import Sampling
 from ..errors import InputError
 from ..models import ModelSpec
 from .datatree import observations_fingerprint
@@ -20,7 +21,7 @@ from .findings import Diagnostics
 from .fit_file import check_attrs, check_draws, check_scales
 from .mode import Mode, posterior_mode
 from .problem import Problem, build_problem
-from .samplers import METHODS, nuts_sampler
+from .samplers import METHODS
 from .transforms import Transforms, model_transforms
 
 
@@ -53,6 +54,12 @@ class FitResult:
     def attrs(self) -> dict:
         """The fit's provenance: campaign, model, priors, seed, method, version."""
         return self.datatree.attrs
+
+    @property
+    def sampling(self) -> Sampling:
+        """How the fit drew (its :class:`~crater_infer.base.options.Sampling`, restored from
+        its attributes: a loaded fit's too)."""
+        return Sampling.from_attrs(self.attrs)
 
     def built(self) -> "tuple[Problem, Transforms, Mode]":
         """The model of the fit (its problem, transforms and mode), rebuilt where the fit
@@ -95,15 +102,9 @@ class FitResult:
             )
         info = model_transforms(problem)
         mode = posterior_mode(problem, info)
-        sampler = None
-        if METHODS[self.method].reuses_sampler:
-            sampler = nuts_sampler(
-                info,
-                int(a["chains"]),
-                int(a["draws"]),
-                int(a["warmup"]),
-                float(a.get("target_accept", 0.85)),
-            )
+        how, sampler = METHODS[self.method], None
+        if how.reuses_sampler:  # the fit's own record, from its file
+            sampler = how.prepare(info, problem, self.sampling)
         self.problem, self.transforms, self.mode, self.sampler = problem, info, mode, sampler
         return self
 

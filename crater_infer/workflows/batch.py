@@ -288,7 +288,8 @@ def fit_many(
     Returns a summary: one row per campaign (its constants' means and sds, diagnostics,
     time), the workers used, the tasks rerun after a worker died, and the wall time. With
     ``out`` a folder, each fit's DataTree (``NAME.nc``) and ``summary.json`` are written
-    there, atomically: all of them or nothing.
+    there, atomically: all of them or nothing. ``fit_kwargs`` are
+    :func:`crater_infer.fit`'s (``sampling=`` a record, or its fields), every fit's.
     """
     campaigns = [str(c) for c in campaigns]
     if not campaigns:

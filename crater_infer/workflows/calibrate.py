@@ -28,7 +28,7 @@ from .. import physics as ph
 from .. import plots
 from .._version import __version__
 from ..base.atomic import jsonable, write_result
-from ..base.options import CALIBRATION, METHOD, METHOD_NAMES, observables_option, option
+from ..base.options import CALIBRATION, METHOD_NAMES, Sampling, observables_option, option
 from ..errors import InputError
 from .batch import run_batch
 
@@ -70,15 +70,28 @@ class Setting:
     table: object  # its impacts as the simulator's design table (pandas.DataFrame)
     blocks: tuple
     fit_priors: dict
-    method: str
-    chains: int
-    draws: int
+    sampling: Sampling  # every simulation's fit's (its seed the first simulation's)
     noise_scale: float
-    seed: int
     widths: dict  # every simulation padded to these rows: one compilation for all
     pool: tuple = ()  # the fit's pool= entries (a prefactor by label, label:Obs scales)
     groups: dict = field(default_factory=dict)  # label -> its groups, in the fit's order
     materials: dict | None = None  # the design's own liquids and beds
+
+    @property
+    def method(self) -> str:
+        return self.sampling.method
+
+    @property
+    def chains(self) -> int:
+        return self.sampling.chains
+
+    @property
+    def draws(self) -> int:
+        return self.sampling.draws
+
+    @property
+    def seed(self) -> int:
+        return self.sampling.seed
 
 
 @dataclass
@@ -326,10 +339,7 @@ def _one(setting: Setting, i: int, truth: dict) -> dict:
         f = fit(
             ds,
             setting.model,
-            method=setting.method,
-            chains=setting.chains,
-            draws=setting.draws,
-            seed=setting.seed + i,
+            sampling=setting.sampling.but(seed=setting.seed + i, progress=False),
             priors=setting.fit_priors,
             blocks=setting.blocks,
             pool=setting.pool,
@@ -395,11 +405,8 @@ def calibrate(
     n=200,
     *,
     design=None,
-    method=METHOD,
+    sampling: Sampling | None = None,
     observables=None,
-    seed=0,
-    chains=CALIBRATION.chains,
-    draws=CALIBRATION.draws,
     prior_scale=1.0,
     noise_scale=1.0,
     workers=None,
@@ -408,12 +415,17 @@ def calibrate(
     say=None,
     blocks=None,
     pool=(),
+    **options,
 ) -> Calibration:
     """Simulation-based calibration of ``model`` (see the module's description).
 
     ``design`` is a campaign (path or Dataset) whose impacts are simulated (default the
-    bundled ``quarter-demo``); ``observables`` those simulated and fitted (default all the
-    design measured; ``blocks``, the option's former name, is accepted too);
+    bundled ``quarter-demo``); ``sampling`` how each simulation is fitted (a
+    :class:`~crater_infer.base.options.Sampling` record, by default ``CALIBRATION``: 2 x
+    500 draws; or its fields as keyword ``options``: ``method``, ``chains``, ``draws``,
+    ``seed``...; ``seed`` also seeds the simulations); ``observables`` those simulated
+    and fitted (default all the design measured; ``blocks``, the option's former name, is
+    accepted too);
     ``workers``/``scheduler`` as in :func:`crater_infer.workflows.batch.run_batch`.
     ``pool`` as :func:`crater_infer.fit` takes it (``("session",)``, ``("session:Dc",)``):
     each simulation draws the groups' levels of the design's labels from their population
@@ -426,6 +438,9 @@ def calibrate(
     from ..inference.fit import check_budget
     from ..inference.problem import build_problem
 
+    sampling = (CALIBRATION if sampling is None else sampling).but(**options)
+    method, chains, draws = sampling.method, sampling.chains, sampling.draws
+    seed = sampling.seed
     blocks = observables_option(observables, blocks)
     if not (isinstance(n, int) and n >= MIN_N):
         raise InputError(
@@ -490,11 +505,8 @@ def calibrate(
         _design(ds, spec.labels()),
         spec.blocks,
         fit_priors,
-        method,
-        chains,
-        draws,
+        sampling,
         noise_scale,
-        seed,
         widths,
         pool=problem.spec.pool_entries(),
         groups={  # in the fit's order (its groups' coordinate: the sorted names)

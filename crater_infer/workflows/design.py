@@ -34,6 +34,7 @@ import numpy as np
 
 from .. import physics as ph
 from .. import plots
+from ..base.options import sampling_of
 from ..campaign.materials import merge_materials
 from ..errors import InputError
 from ..inference.fit_file import fit_materials
@@ -448,9 +449,11 @@ def _with_impacts(ds, new, folder):
     return load_campaign(folder)
 
 
-def demo(out, *, budget=20, force=False, say=print, seed=0, **sampling):
+def demo(out, *, budget=20, force=False, say=print, sampling=None, **options):
     """The demonstration on ``quarter-demo``: a plan that would separate quarter
-    from power-e, and a simulated follow-up of the plan against as many random impacts."""
+    from power-e, and a simulated follow-up of the plan against as many random impacts.
+    ``sampling`` (or its fields as keyword ``options``) is every fit's; its seed also
+    seeds the plan and the simulations."""
     import html
     import json
     import tempfile
@@ -472,7 +475,9 @@ def demo(out, *, budget=20, force=False, say=print, seed=0, **sampling):
     ds = load_campaign(where)
     truth = read_toml(where / "campaign.toml")["truth"]
     models = ("quarter", "power-e")
-    kw = dict(observables=("Dc",), seed=seed, **sampling)
+    sampling = sampling_of(sampling, **options)
+    seed = sampling.seed
+    kw = dict(observables=("Dc",), sampling=sampling)
     say("fitting quarter and power-e to quarter-demo (D_c) ...")
     fits = {m: fit(ds, m, **kw) for m in models}
     before = compare(fits, criteria=("loo",), seed=seed)

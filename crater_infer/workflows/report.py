@@ -26,7 +26,7 @@ from .. import plots
 from .._version import __version__
 from ..base.atomic import check_writable, write_result
 from ..base.numbers import decimals_for, number
-from ..base.options import option
+from ..base.options import option, sampling_of
 from ..comparison import compare
 from ..comparison.compare import named_fits
 from ..errors import InputError
@@ -94,16 +94,19 @@ def write_report(
     tables=None,
     force=False,
     say=print,
-    **sampling,
+    sampling=None,
+    **options,
 ) -> Path:
     """Write the report of ``models`` on ``campaign`` (or of saved ``fits``) to ``out``.
 
     ``figures`` names a folder to write every figure into as well, as PNG (150 dpi) and
     SVG (one pair of files per figure, named as in the report); ``tables`` a folder for
     the constants' table and the comparison as CSV and LaTeX
-    (:mod:`crater_infer.workflows.tables`); ``sampling`` goes to
-    :func:`crater_infer.fit` (method, chains, draws, warmup, seed...); ``say`` receives a
-    progress line for each step. Returns the path written.
+    (:mod:`crater_infer.workflows.tables`); ``sampling`` (a
+    :class:`~crater_infer.base.options.Sampling` record, or its fields as keyword
+    ``options``: method, chains, draws, warmup, seed...) is every fit's, its seed the
+    comparison's; ``say`` receives a progress line for each step. Returns the path
+    written.
     """
     given = (fits.values() if isinstance(fits, dict) else fits) or []
     inputs = [campaign, *(getattr(f, "path", None) for f in given)]
@@ -120,6 +123,7 @@ def write_report(
     for folder in (figures, tables):
         if folder is not None:
             check_writable(folder, force, directory=True, inputs=inputs)
+    sampling = sampling_of(sampling, **options)
     times = {}
     t0 = time.perf_counter()
     svg = figures is not None
@@ -133,7 +137,7 @@ def write_report(
             for m in models:
                 say(f"fitting {m} ...")
                 t = time.perf_counter()
-                fits[m] = fit_model(campaign, m, **sampling)
+                fits[m] = fit_model(campaign, m, sampling=sampling)
                 times[f"fit {m}"] = time.perf_counter() - t
                 stream.fitted(m, fits[m], fit_slugs(fits[m]))
         else:
@@ -141,7 +145,7 @@ def write_report(
                 stream.fitted(m, f, fit_slugs(f))
         say("comparing (PSIS-LOO with exact refits, bridge-sampling evidence) ...")
         t = time.perf_counter()
-        result = compare(fits, criteria=("loo", "evidence"), seed=sampling.get("seed", 0))
+        result = compare(fits, criteria=("loo", "evidence"), seed=sampling.seed)
         times["compare"] = time.perf_counter() - t
         best = fits[result.best] if result.best in fits else next(iter(fits.values()))
         t = time.perf_counter()

@@ -4,12 +4,11 @@ import json
 import sys
 
 from ...base.atomic import jsonable
-from ...base.options import CALIBRATION, METHOD, METHOD_NAMES
+from ...base.options import CALIBRATION
 from ...errors import Interrupted
 from ..options import (
     campaign_laws,
     cluster_options,
-    draws_option,
     force_option,
     inputs,
     json_option,
@@ -19,7 +18,8 @@ from ..options import (
     pool_option,
     positive,
     progress,
-    seed_option,
+    sampling,
+    sampling_options,
     whole,
 )
 from ..output import show
@@ -35,10 +35,7 @@ def add_arguments(p) -> None:
     p.add_argument("--design", help="campaign whose impacts are simulated (default quarter-demo)")
     observables_option(p, "observables to simulate and fit, e.g. Dc,dc (default all)")
     pool_option(p)
-    p.add_argument("--method", default=METHOD, choices=METHOD_NAMES)
-    p.add_argument("--chains", type=whole(1), default=CALIBRATION.chains)
-    draws_option(p, CALIBRATION.draws)
-    seed_option(p)
+    sampling_options(p, CALIBRATION)  # each simulation's fit (2 x 500 draws by default)
     p.add_argument(
         "--prior-scale",
         type=positive,
@@ -68,12 +65,9 @@ def run(args) -> int:
         args.model,
         args.n,
         design=args.design,
-        method=args.method,
+        sampling=sampling(args),
         observables=names(args.observables) or None,
         pool=pool_entries(args.pool),
-        seed=args.seed,
-        chains=args.chains,
-        draws=args.draws,
         prior_scale=args.prior_scale,
         noise_scale=args.noise_scale,
         workers=args.workers,

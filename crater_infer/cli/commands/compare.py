@@ -74,9 +74,8 @@ def run(args) -> int:
         fits=fits,
         criteria=criteria,
         group=args.group,
-        **sampling(args),
+        sampling=sampling(args, progress=progress(args)),
         observables=names(args.observables) or None,
-        progress=progress(args),
         likelihood=args.likelihood,
         pool=pool_entries(args.pool),
     )

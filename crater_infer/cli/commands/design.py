@@ -10,7 +10,8 @@ from ..options import (
     inputs,
     length_range,
     names,
-    seed_option,
+    sampling,
+    sampling_options,
     whole,
 )
 
@@ -34,7 +35,7 @@ def add_arguments(p) -> None:
     p.add_argument("--grains", help="beds the lab has (default: the campaign's)")
     p.add_argument("--D", help="drop sizes, e.g. 1.5mm:5mm (the default)")
     p.add_argument("--h", help="release heights, e.g. 1cm:3m (the default)")
-    seed_option(p)
+    sampling_options(p)  # the fits of the models the plan tells apart
     p.add_argument("--demo", action="store_true", help="plan and check it on quarter-demo")
     p.add_argument("--out", help="plan.csv (with --demo: a folder, default design-demo)")
     force_option(p, "replace an existing --out")
@@ -52,7 +53,7 @@ def run(args) -> int:
             budget=args.budget,
             force=args.force,
             say=lambda line: print(f"crater-infer design: {line}", file=sys.stderr, flush=True),
-            seed=args.seed,
+            sampling=sampling(args),
         )
         for name, r in verdicts.items():
             print(f"{name}: {r.verdict}")
@@ -86,7 +87,7 @@ def run(args) -> int:
             f"liquid(s) x {len(grains)} bed(s) x {design.N_D} drop sizes x {design.N_H} "
             "heights); plan fewer, or give more liquids and beds"
         )
-    fits = {m: fit(args.campaign, m, observables=("Dc",), seed=args.seed) for m in models}
+    fits = {m: fit(args.campaign, m, observables=("Dc",), sampling=sampling(args)) for m in models}
     plan = design.plan(
         fits,
         goal,

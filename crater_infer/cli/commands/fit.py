@@ -59,11 +59,10 @@ def run(args) -> int:
     result = fit(
         args.campaign if len(args.campaign) > 1 else args.campaign[0],
         args.model,
-        **sampling(args),
+        sampling=sampling(args, progress=progress(args)),
         likelihood=args.likelihood,
         pool=pool_entries(args.pool),
         eiv=args.eiv,
-        progress=progress(args),
         observables=names(args.observables) or None,
     )
     status = save_and_show(result, args, FitResult.save)

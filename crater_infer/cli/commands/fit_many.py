@@ -42,7 +42,7 @@ def run(args) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
         progress=progress(args),
-        **sampling(args),
+        sampling=sampling(args),
     )
     show(json.dumps(jsonable(summary), indent=2) if args.json else summary_table(summary))
     return 0 if all(r["ok"] for r in summary["campaigns"]) else FAILED_CHECKS

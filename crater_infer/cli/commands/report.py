@@ -62,7 +62,7 @@ def run(args) -> int:
         tables=args.tables,
         force=args.force,
         say=lambda line: print(f"crater-infer report: {line}", file=sys.stderr, flush=True),
-        **sampling(args),
+        sampling=sampling(args),
     )
     print(path)
     return 0
