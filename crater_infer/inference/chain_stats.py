@@ -200,10 +200,11 @@ def bfmi(energy) -> np.ndarray:
 # -- power-scaling sensitivity (Kallioinen et al. 2024), as ``arviz_stats.psense``
 
 
-def _tail_length(n: int, r_eff: float) -> int:
-    """The draws a Pareto tail is fitted to, both tails smoothed."""
-    tail = np.floor(3 * (n / r_eff) ** 0.5) if n * r_eff > 225 else np.floor(n / 5)
-    return int(max(min(tail, n // 2), 5))
+def _tail_length(n: int, r_eff: float, both: bool = False) -> int:
+    """The draws a Pareto tail is fitted to (ArviZ's ``_get_ps_tails``); with ``both``
+    tails smoothed, at most half the draws and at least 5."""
+    tail = int(np.floor(3 * (n / r_eff) ** 0.5) if n * r_eff > 225 else np.floor(n / 5))
+    return max(min(tail, n // 2), 5) if both else tail
 
 
 def _gpd_fit(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -281,15 +282,14 @@ def psis(log_likelihood, r_eff: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
     without its loop over observations."""
     ll = np.asarray(log_likelihood, dtype=float)
     n = ll.shape[0]
-    n_tail = int(np.floor(3 * (n / r_eff) ** 0.5) if n * r_eff > 225 else np.floor(n / 5))
-    return _smoothed(-ll, n_tail)
+    return _smoothed(-ll, _tail_length(n, r_eff))
 
 
 def _power_weights(log_component: np.ndarray, alpha: float) -> np.ndarray:
     """Importance weights of the posterior with one component raised to ``alpha``."""
     flat = np.ravel(log_component)
     r_eff = _ess_tail(flat, prob=0.05, relative=True)
-    log_w, _ = _smoothed((alpha - 1) * flat[:, None], _tail_length(flat.size, r_eff))
+    log_w, _ = _smoothed((alpha - 1) * flat[:, None], _tail_length(flat.size, r_eff, both=True))
     w = np.exp(log_w[:, 0])
     return w / w.sum()
 

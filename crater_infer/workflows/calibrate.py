@@ -77,22 +77,6 @@ class Setting:
     groups: dict = field(default_factory=dict)  # label -> its groups, in the fit's order
     materials: dict | None = None  # the design's own liquids and beds
 
-    @property
-    def method(self) -> str:
-        return self.sampling.method
-
-    @property
-    def chains(self) -> int:
-        return self.sampling.chains
-
-    @property
-    def draws(self) -> int:
-        return self.sampling.draws
-
-    @property
-    def seed(self) -> int:
-        return self.sampling.seed
-
 
 @dataclass
 class Calibration:
@@ -231,7 +215,7 @@ def _simulate(setting: "Setting", i: int, params: dict, noise: dict, levels: dic
     from ..models.crater import scale_keys, split_pool
 
     labels, scales = split_pool(setting.pool)
-    table, seed = setting.table, setting.seed + i
+    table, seed = setting.table, setting.sampling.seed + i
     run = {"design": table, "seed": seed, "noise": noise, "materials": setting.materials}
     if not labels:
         impacts, transitions, _ = simulate(setting.model, params, **run)
@@ -339,7 +323,7 @@ def _one(setting: Setting, i: int, truth: dict) -> dict:
         f = fit(
             ds,
             setting.model,
-            sampling=setting.sampling.but(seed=setting.seed + i, progress=False),
+            sampling=setting.sampling.but(seed=setting.sampling.seed + i, progress=False),
             priors=setting.fit_priors,
             blocks=setting.blocks,
             pool=setting.pool,
@@ -557,13 +541,16 @@ def _summarise(rows, truths, names, setting, where, prior_scale, batch, wall):
         )
     rank = np.array([r["rank"] for r in ok])  # (sims, parameters)
     covered = np.array([r["covered"] for r in ok])  # (sims, parameters, levels)
-    rng = np.random.default_rng(setting.seed)
+    rng = np.random.default_rng(setting.sampling.seed)
     pit = (rank + rng.uniform(size=rank.shape)) / (RANK_DRAWS + 1)  # exactly uniform if calibrated
     parameters, bands = {}, {}
     envelope = band_level(len(names))
     for j, name in enumerate(names):
         x, ecdf, lo, hi = bands[name] = ecdf_pit(
-            pit[:, j], envelope, n_simulations=1000, rng=np.random.default_rng(setting.seed + j)
+            pit[:, j],
+            envelope,
+            n_simulations=1000,
+            rng=np.random.default_rng(setting.sampling.seed + j),
         )
         parameters[name] = {
             "passed": bool(np.all((ecdf >= lo - 1e-12) & (ecdf <= hi + 1e-12))),
@@ -588,7 +575,7 @@ def _summarise(rows, truths, names, setting, where, prior_scale, batch, wall):
     )
     summary = {
         "model": setting.model,
-        "method": setting.method,
+        "method": setting.sampling.method,
         "design": where,
         "blocks": list(setting.blocks),
         "n": len(rows),
@@ -601,9 +588,9 @@ def _summarise(rows, truths, names, setting, where, prior_scale, batch, wall):
         "levels": list(LEVELS),
         "prior_scale": prior_scale,
         "noise_scale": setting.noise_scale,
-        "seed": setting.seed,
-        "chains": setting.chains,
-        "draws": setting.draws,
+        "seed": setting.sampling.seed,
+        "chains": setting.sampling.chains,
+        "draws": setting.sampling.draws,
         "workers": batch.workers,
         "retried": batch.retried,
         "wall_s": wall,
@@ -614,7 +601,7 @@ def _summarise(rows, truths, names, setting, where, prior_scale, batch, wall):
         "version": __version__,
     }
     dataset.attrs.update(
-        model=setting.model, method=setting.method, summary=json.dumps(jsonable(summary))
+        model=setting.model, method=setting.sampling.method, summary=json.dumps(jsonable(summary))
     )
     result = Calibration(dataset, summary, bands)
     result.figures = plots.calibration(result)
