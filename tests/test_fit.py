@@ -366,7 +366,13 @@ def test_errors_in_variables_takes_drop_sizes_from_imaging_errors(tmp_path):
         assert abs(s["mean"] - truth) <= 4 * s["sd"], (name, s)
     post = result.datatree.posterior
     assert post["D_true"].sizes["eiv_size"] == ds.sizes["impact"]
-    assert result.diagnostics["divergences"] == 0
+    assert result.diagnostics.divergences == 0
+    # NUTS's metric from a point in the bulk (the joint posterior has no mode: its search
+    # ended at sigma_Dc = 2e-4) and a terminal velocity with a continuous slope in D: 15
+    # leapfrog steps an iteration here, against the 1,023 (the tree's limit) of either alone
+    assert result.diagnostics.mean_leapfrog_steps < 100
+    laplace = fit(ds, "sh", eiv=True, method="laplace", draws=300, pointwise=False)
+    assert laplace.parameters["sigma_Dc"]["mean"] > 0.03
 
 
 def test_one_slipped_decimal_point_is_named_by_row_and_the_student_fit_sees_past_it(tmp_path):

@@ -118,6 +118,21 @@ def test_terminal_velocity_reproduces_gunn_kinzer_table():
     assert bool(jnp.all(jnp.diff(ph.terminal_velocity(D)) >= 0))
 
 
+def test_terminal_velocity_is_the_monotone_cubic_with_a_continuous_slope():
+    from scipy.interpolate import PchipInterpolator
+
+    log_d, log_ut, _ = ph.kinematics._terminal_velocity_table()
+    x = np.linspace(log_d[0], log_d[-1], 20001)
+    got = np.log(np.asarray(ph.terminal_velocity(np.exp(x))))
+    np.testing.assert_allclose(got, PchipInterpolator(log_d, log_ut)(x), rtol=0, atol=1e-12)
+    # the energy of a 12 m fall: its slope in D the same either side of each table diameter
+    # (a linear interpolation's kinks made the posterior of a latent drop size kinked)
+    slope = jax.vmap(jax.grad(lambda D: ph.energy_from_height(12.0, D)))
+    for D in np.exp(log_d[1:-1]):
+        left, right = slope(jnp.array([D * (1 - 1e-9), D * (1 + 1e-9)]))
+        assert abs(float(left - right)) <= 1e-6 * abs(float(right)), D
+
+
 @pytest.mark.parametrize("D", [1.4e-3, 3.1e-3, 4.6e-3])
 def test_velocity_from_height_limits(D):
     ut = float(ph.terminal_velocity(D))

@@ -14,6 +14,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .pointwise import sites
+
 # How a mode search ends: converged, or one of the ways it fails
 CONVERGED = "converged"
 NOT_FINITE = "the potential or its gradient is not finite there"
@@ -222,17 +224,71 @@ class Derivatives:
 def posterior_mode(problem, info, x0=None, data=None, gradients=False) -> Mode:
     """The posterior mode of a problem (or of ``data`` in its place: observations held out)
     and its Laplace covariance (unconstrained space), from ``x0`` or the priors' centre
-    (``gradients``: as :class:`Derivatives` takes it)."""
+    (``gradients``: as :class:`Derivatives` takes it).
+
+    With errors in variables the joint posterior has no mode: each latent true input can
+    take up its impact's residual, so the density grows without bound as the scatter goes
+    to zero (a search ended at sigma_Dc = 2e-4 for a true 0.05, and NUTS in the metric
+    there took 1,023 leapfrog steps an iteration). The point is then the mode of the
+    constants with every true input at its measured value, and the covariance the inverse
+    of the whole posterior's Hessian there: a point in the bulk, and the local shape.
+    """
     from jax.flatten_util import ravel_pytree
 
     flat0, unravel = ravel_pytree(info.z)
     start = np.asarray(flat0 if x0 is None else x0, dtype=np.float64)
     data = problem.data if data is None else data
     derivatives = Derivatives(info, data, problem.obs, gradients)
-    found = find_mode(derivatives.second_order, start)
+    latent = np.zeros(start.size, dtype=bool)
+    for name, (where, _) in sites(info.z).items():
+        latent[where] = name in LATENT_INPUTS
+    if latent.any():
+        found = _at_measured_inputs(info, data, problem.obs, derivatives, start, latent)
+    else:
+        found = find_mode(derivatives.second_order, start)
     converged = found.converged and found.positive
     return Mode(
         found.x, found.cov, found.value, found.iterations, converged, unravel, found.outcome
+    )
+
+
+LATENT_INPUTS = ("D_z", "h_z")
+"""The sites of errors in variables: the standard normal offsets of each drop's true size
+and each release height from the measured ones."""
+
+
+def _at_measured_inputs(info, data, obs, derivatives, start, latent) -> Found:
+    """The mode over the constants with the latent inputs' offsets at zero, and the whole
+    posterior's Hessian and covariance there."""
+    from .transforms import ROWS
+
+    keep = ~latent
+    base = np.where(latent, 0.0, start)
+
+    def embed(X):
+        X = np.atleast_2d(X)
+        full = np.repeat(base[None], X.shape[0], axis=0)
+        full[:, keep] = X
+        return full
+
+    d = int(keep.sum())
+    if 1 + 2 * d + 2 * d * d <= ROWS:
+        second_order = by_values(lambda X: derivatives.potential(embed(X)))
+    else:
+
+        def value_and_grad(X):
+            v, g = info.value_and_grad(embed(X), data, obs)
+            return v, np.asarray(g)[:, keep]
+
+        second_order = by_gradients(value_and_grad)
+    sub = find_mode(second_order, start[keep])
+    x, H = embed(sub.x)[0], None
+    for _ in range(2):  # difference steps relative, then scaled by the curvature found
+        value, _, H = derivatives.second_order(x, _steps(H, x))
+    cov, positive = laplace_cov(H)
+    outcome = NOT_POSITIVE if sub.converged and sub.positive and not positive else sub.outcome
+    return Found(
+        x, H, value, sub.iterations, sub.converged, cov, positive and sub.positive, outcome
     )
 
 

@@ -16,7 +16,7 @@ RHO_WATER = 998.2  # [kg/m^3], the liquid of the terminal-velocity table
 
 @lru_cache(maxsize=1)
 def _terminal_velocity_table():
-    """(ln D, ln U_t): the Gunn & Kinzer (1949) table, read on first use.
+    """(ln D, ln U_t, the slopes there): the Gunn & Kinzer (1949) table, read on first use.
 
     Extended below 0.078 mm by Stokes' law (U_t ~ D^2) and above 5.8 mm (where drops
     break up) by a constant.
@@ -31,7 +31,41 @@ def _terminal_velocity_table():
     log_ut = np.log(
         np.concatenate([[gk[0, 1] * (1e-7 / (gk[0, 0] * 1e-3)) ** 2], gk[:, 1], [gk[-1, 1]]])
     )
-    return log_d, log_ut
+    return log_d, log_ut, _pchip_slopes(log_d, log_ut)
+
+
+def _pchip_slopes(x, y):
+    """The slopes at the knots of the monotone cubic through (x, y) (Fritsch & Carlson
+    1980, as SciPy's PchipInterpolator takes them): the weighted harmonic mean of the two
+    secants where they have one sign, zero where they differ, one-sided at the ends."""
+    h, secant = np.diff(x), np.diff(y) / np.diff(x)
+    slopes = np.zeros_like(y)
+    w1, w2 = 2 * h[1:] + h[:-1], h[1:] + 2 * h[:-1]
+    same = secant[:-1] * secant[1:] > 0
+    with np.errstate(divide="ignore", invalid="ignore"):
+        mean = (w1 + w2) / (w1 / secant[:-1] + w2 / secant[1:])
+    slopes[1:-1] = np.where(same, mean, 0.0)
+    for end, (i, j) in ((0, (0, 1)), (-1, (-1, -2))):  # the three-point end rule, limited
+        d = ((2 * h[i] + h[j]) * secant[i] - h[i] * secant[j]) / (h[i] + h[j])
+        if np.sign(d) != np.sign(secant[i]):
+            d = 0.0
+        elif np.sign(secant[i]) != np.sign(secant[j]) and abs(d) > 3 * abs(secant[i]):
+            d = 3 * secant[i]
+        slopes[end] = d
+    return slopes
+
+
+def _pchip(x, knots, values, slopes, xp):
+    """The monotone cubic's value at ``x``, held at the end values outside the knots (in
+    the nested form, so a flat piece is flat to the bit)."""
+    h, secant = np.diff(knots), np.diff(values) / np.diff(knots)
+    c2 = (3 * secant - 2 * slopes[:-1] - slopes[1:]) / h
+    c3 = (slopes[:-1] + slopes[1:] - 2 * secant) / h**2
+    knots, values, c1, c2, c3 = (xp.asarray(a) for a in (knots, values, slopes[:-1], c2, c3))
+    x = xp.clip(x, knots[0], knots[-1])
+    i = xp.clip(xp.searchsorted(knots, x, side="right") - 1, 0, knots.shape[0] - 2)
+    dx = x - knots[i]
+    return values[i] + dx * (c1[i] + dx * (c2[i] + dx * c3[i]))
 
 
 def drop_mass(D, rho):
@@ -57,16 +91,18 @@ def velocity_from_energy(E, D, rho):
 def terminal_velocity(D, rho=RHO_WATER):
     r"""Terminal fall velocity in still air [m/s] of a drop of diameter D [m].
 
-    Log-log linear interpolation of Gunn & Kinzer (1949, Table 2) for water drops,
-    0.078 to 5.8 mm, extended by Stokes' law below and by a constant above. A liquid of
+    The monotone cubic (Fritsch & Carlson 1980) through Gunn & Kinzer (1949, Table 2) in
+    ln D and ln U_t, for water drops 0.078 to 5.8 mm, extended by Stokes' law below and by
+    a constant above. Its slope is continuous, so the energy of a release height has a
+    continuous gradient in D (a linear interpolation's kinks at the table's diameters
+    stall NUTS where drop sizes are latent). A liquid of
     another density is scaled with quadratic drag at the same drag coefficient,
     :math:`U_t \propto \sqrt{\rho}` (an approximation: drop shape depends on surface
     tension too).
     """
     D, rho = f64(D, rho)
     xp = namespace(D)
-    log_d_table, log_ut_table = _terminal_velocity_table()
-    log_ut = xp.interp(xp.log(D), log_d_table, log_ut_table)
+    log_ut = _pchip(xp.log(D), *_terminal_velocity_table(), xp)
     return xp.exp(log_ut) * xp.sqrt(rho / RHO_WATER)
 
 
