@@ -282,9 +282,10 @@ def _at_measured_inputs(info, data, obs, derivatives, start, latent) -> Found:
 
         second_order = by_gradients(value_and_grad)
     sub = find_mode(second_order, start[keep])
-    x, H = embed(sub.x)[0], None
-    for _ in range(2):  # difference steps relative, then scaled by the curvature found
-        value, _, H = derivatives.second_order(x, _steps(H, x))
+    x = embed(sub.x)[0]
+    # the Hessian by differences of relative steps, then of steps scaled by its curvature
+    _, _, H = derivatives.second_order(x, _steps(None, x))
+    value, _, H = derivatives.second_order(x, _steps(H, x))
     cov, positive = laplace_cov(H)
     outcome = NOT_POSITIVE if sub.converged and sub.positive and not positive else sub.outcome
     return Found(
