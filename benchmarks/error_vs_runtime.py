@@ -460,7 +460,7 @@ def conjugate(quick):
     laws = ("sh",) if quick else ("sh", "quarter")
     # (method, chains, draws, warmup, mcse): fixed budgets (mcse None) and the default
     cases = (
-        [("laplace", 4, 1000, 0, None), ("nuts", 2, 100, 100, None)]
+        [("laplace", 4, 1000, 0, None)]  # the driver's path: each method's is the same
         if quick
         else [
             ("laplace", 4, 1000, 0, None),

@@ -85,7 +85,11 @@ def drifted(tmp_path_factory):
     D_c scale by session, saved."""
     tmp = tmp_path_factory.mktemp("drift")
     folder, _ = own_lab(tmp, drift={"s2": 1.10}, name="drift")
-    result = ci.fit(folder, "sh", pool=("session:Dc",), sensitivity=False)
+    # at target_accept 0.95, as the fit advises where it diverges: with three sessions the
+    # spread's upper tail (tau 0.1 to 0.3, its median 0.07) narrows the sessions' offsets
+    # to a neck that NUTS at the default 0.85 enters on some seeds (23 divergences on one
+    # seed in 12 here, 0 to 2 on the others; at 0.95, 0 or 1 on each of 8)
+    result = ci.fit(folder, "sh", pool=("session:Dc",), sensitivity=False, target_accept=0.95)
     result.save(tmp / "drift.nc")
     return folder, result, tmp / "drift.nc"
 
