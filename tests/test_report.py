@@ -142,10 +142,18 @@ def test_campaign_toml_descriptive_fields_reach_the_report(tmp_path):
 
 
 @pytest.mark.slow
-def test_a_dc_only_campaign_has_no_depth_residue_or_e_star_section(tmp_path):
+def test_a_dc_only_campaign_has_no_depth_residue_or_e_star_section(tmp_path, monkeypatch):
+    from crater_infer import compare
+    from crater_infer.workflows import report
+
     ds, _ = campaign(tmp_path, keep=("Dc",), seed=15)
     fits = [fit(ds, m, method="laplace", chains=2, draws=200) for m in ("sh", "quarter")]
-    page = _parse(write_report(fits=fits, out=tmp_path / "r.html", say=lambda line: None))
+    result = compare(fits, criteria=("loo", "evidence"))
+    # the report of a comparison already made: its fits, and no comparison made again
+    monkeypatch.setattr(report, "compare", lambda *a, **k: pytest.fail("compared again"))
+    out = write_report(comparison=result, out=tmp_path / "r.html", say=lambda line: None)
+    page = _parse(out)
+    assert result.verdict.split(":")[0] in " ".join(page.text)
     assert "crater diameter" in page.sections
     assert not {"depth", "residue", "E*"} & set(page.sections)
     text = " ".join(page.text)

@@ -89,6 +89,7 @@ def write_report(
     models=DEFAULT_MODELS,
     *,
     fits=None,
+    comparison=None,
     out="report.html",
     figures=None,
     tables=None,
@@ -97,7 +98,8 @@ def write_report(
     sampling=None,
     **options,
 ) -> Path:
-    """Write the report of ``models`` on ``campaign`` (or of saved ``fits``) to ``out``.
+    """Write the report of ``models`` on ``campaign`` (or of saved ``fits``, or of a
+    ``comparison`` already made of them) to ``out``.
 
     ``figures`` names a folder to write every figure into as well, as PNG (150 dpi) and
     SVG (one pair of files per figure, named as in the report); ``tables`` a folder for
@@ -108,6 +110,8 @@ def write_report(
     comparison's; ``say`` receives a progress line for each step. Returns the path
     written.
     """
+    if comparison is not None and fits is None:  # its fits, and the comparison not made again
+        fits = comparison.fits
     given = (fits.values() if isinstance(fits, dict) else fits) or []
     inputs = [campaign, *(getattr(f, "path", None) for f in given)]
     check_writable(out, force, inputs=inputs, kind="report")
@@ -143,10 +147,13 @@ def write_report(
         else:
             for m, f in fits.items():
                 stream.fitted(m, f, fit_slugs(f))
-        say("comparing (PSIS-LOO with exact refits, bridge-sampling evidence) ...")
-        t = time.perf_counter()
-        result = compare(fits, criteria=("loo", "evidence"), seed=sampling.seed)
-        times["compare"] = time.perf_counter() - t
+        if comparison is None:
+            say("comparing (PSIS-LOO with exact refits, bridge-sampling evidence) ...")
+            t = time.perf_counter()
+            result = compare(fits, criteria=("loo", "evidence"), seed=sampling.seed)
+            times["compare"] = time.perf_counter() - t
+        else:
+            result = comparison
         best = fits[result.best] if result.best in fits else next(iter(fits.values()))
         t = time.perf_counter()
         drawn = stream.finish(result, best, figure_slugs(result, best))
