@@ -343,7 +343,7 @@ def work_full(budgets, reference, seeds):
             "draws": reference,
             "wall_s": ref_s,
             "parameters": names,
-            "max_r_hat": ref.diagnostics["max_r_hat"],
+            "max_r_hat": ref.diagnostics.max_r_hat,
         },
         "rows": [],
     }
@@ -367,7 +367,7 @@ def work_full(budgets, reference, seeds):
                     "second_call": i > 0,
                     "wall_s": wall,
                     **errors(d, truth),
-                    "max_r_hat": f.diagnostics["max_r_hat"],
+                    "max_r_hat": f.diagnostics.max_r_hat,
                 }
             )
     return out
@@ -395,7 +395,7 @@ t0 = time.perf_counter()
 f = fit(ds, "sh")
 wall = time.perf_counter() - t0
 print(json.dumps({"n": int(ds.sizes["impact"]), "wall_s": wall, "runtime_s": f.runtime,
-                  "max_r_hat": f.diagnostics["max_r_hat"],
+                  "max_r_hat": f.diagnostics.max_r_hat,
                   "min_ess_bulk": min(p["ess_bulk"] for p in f.parameters.values()),
                   "pointwise_thinning": int(f.datatree.attrs["pointwise_thinning"]),
                   "peak_rss_gib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20}))

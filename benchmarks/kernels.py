@@ -76,7 +76,7 @@ print(json.dumps({
     "min_ess_bulk": ess,
     "ess_per_s_warm": ess / warm.runtime["sampling"],
     "means": {k: v["mean"] for k, v in warm.parameters.items()},
-    "divergences": warm.diagnostics["divergences"],
+    "divergences": warm.diagnostics.divergences,
 }))
 """
 

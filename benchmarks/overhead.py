@@ -43,7 +43,7 @@ t0 = time.perf_counter(); first = fit(sys.argv[1], "sh"); t1 = time.perf_counter
 n0 = count[0]; second = fit(sys.argv[2], "sh"); t2 = time.perf_counter()
 print(json.dumps({"first_s": t1 - t0, "second_s": t2 - t1, "second_compiles": count[0] - n0,
                   "first_compiles": n0, "second_runtime_s": second.runtime,
-                  "second_max_r_hat": second.diagnostics["max_r_hat"]}))
+                  "second_max_r_hat": second.diagnostics.max_r_hat}))
 """
 
 

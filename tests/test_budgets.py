@@ -20,7 +20,7 @@ def test_nuts_stops_once_the_monte_carlo_error_is_met_with_the_same_first_draws(
     drawn = early.datatree.posterior.sizes["draw"]
     assert drawn in (250, 500, 750)
     assert early.datatree.attrs["draws"] == drawn and early.datatree.attrs["max_draws"] == 1000
-    assert early.diagnostics["max_r_hat"] < 1.01
+    assert early.diagnostics.max_r_hat < 1.01
     for k in ("C", "beta"):
         np.testing.assert_array_equal(
             early.datatree.posterior[k].values, full.datatree.posterior[k].values[:, :drawn]
@@ -28,10 +28,10 @@ def test_nuts_stops_once_the_monte_carlo_error_is_met_with_the_same_first_draws(
     # a target no budget meets draws them all, and says so through the reported error
     strict = fit(ds, "sh", chains=4, draws=1000, warmup=200, seed=3, mcse=0.001)
     assert strict.datatree.posterior.sizes["draw"] == 1000
-    assert strict.diagnostics["max_mcse_over_sd"] > 0.001
+    assert strict.diagnostics.max_mcse_over_sd > 0.001
     # the default meets its target: every parameter's MCSE below 2% of its sd
     default = fit(ds, "sh", seed=3)
-    assert default.diagnostics["max_mcse_over_sd"] < 0.025
+    assert default.diagnostics.max_mcse_over_sd < 0.025
     assert default.datatree.posterior.sizes["draw"] <= 1000
 
 

@@ -1,5 +1,6 @@
 """Model comparison: exact references, the true law first, undecidable data, refusals."""
 
+import dataclasses
 import json
 import math
 
@@ -24,7 +25,7 @@ def test_loo_evidence_and_bayes_factor_match_closed_forms(tmp_path):
         for law in ("sh", "quarter")
     }
     result = compare(None, fits=fits)
-    rows = {m["model"]: m for m in result.models}
+    rows = {m.model: m for m in result.models}
     for law in ("sh", "quarter"):
         log_z, elpd = exact(ds, law)
         assert abs(rows[law]["elpd_loo"] - elpd) < 0.5, (law, rows[law]["elpd_loo"], elpd)
@@ -33,7 +34,7 @@ def test_loo_evidence_and_bayes_factor_match_closed_forms(tmp_path):
         assert abs(rows[law]["log_evidence"] - log_z) < max(4 * rows[law]["log_evidence_err"], 0.05)
     log_bf = exact(ds, "sh")[0] - exact(ds, "quarter")[0]
     got = result.bayes_factors["sh/quarter"]
-    assert got["log_bf"] == pytest.approx(log_bf, abs=0.3) and got["log_bf"] > 0
+    assert got.log_bf == pytest.approx(log_bf, abs=0.3) and got.log_bf > 0
     assert result.best == "sh"
 
 
@@ -69,11 +70,11 @@ def test_the_true_law_ranks_first_by_a_clear_margin(tmp_path, truth):
     )
     assert result.best == truth
     runner = result.models[1]
-    assert -runner["elpd_diff"] > 2 * runner["dse"]
-    assert result.models[0]["weight"] > 0.9
+    assert -runner.elpd_diff > 2 * runner.dse
+    assert result.models[0].weight > 0.9
     assert "clear winner" in result.verdict
-    bf = result.bayes_factors[f"{truth}/{runner['model']}"]
-    assert bf["log_bf"] > 3 * bf["err"]
+    bf = result.bayes_factors[f"{truth}/{runner.model}"]
+    assert bf.log_bf > 3 * bf.err
 
 
 @pytest.mark.slow
@@ -119,8 +120,8 @@ def test_high_pareto_k_points_are_refit_exactly(tmp_path):
         fits={"sh": f, "quarter": fit(ds, "quarter", method="laplace", draws=1000, chains=2)},
         criteria=("loo",),
     )
-    sh = next(m for m in result.models if m["model"] == "sh")
-    assert sh["n_high_k"] >= 1 and sh["n_refit"] == sh["n_high_k"] - sh["n_bounded"] >= 1
+    sh = next(m for m in result.models if m.model == "sh")
+    assert sh.n_high_k >= 1 and sh.n_refit == sh.n_high_k - sh.n_bounded >= 1
     assert any("exact refits" in n for n in result.notes)
 
 
@@ -215,12 +216,12 @@ def test_a_failed_fit_is_marked_and_no_verdict_rests_on_it(tmp_path):
     sound = fit(ds, "sh", method="laplace", draws=400)
     # 2 x 20 draws with no warmup cannot reach 400 effective draws: the fit fails its checks
     failed = fit(ds, "quarter", chains=2, draws=20, warmup=0, seed=1)
-    assert not failed.diagnostics["ok"] and failed.diagnostics["failures"]
+    assert not failed.diagnostics.ok and failed.diagnostics.failures
     result = compare(fits={"sh": sound, "quarter": failed}, criteria=("loo",))
-    assert [m["model"] for m in result.models] == ["sh", "quarter"]  # the failed one last
-    assert result.best == "sh" and result.models[1]["fit_ok"] is False
-    assert result.models[1]["weight"] == 0.0 and result.models[1]["weight_pseudo_bma"] == 0.0
-    assert result.models[0]["weight"] == pytest.approx(1.0)
+    assert [m.model for m in result.models] == ["sh", "quarter"]  # the failed one last
+    assert result.best == "sh" and result.models[1].fit_ok is False
+    assert result.models[1].weight == 0.0 and result.models[1].weight_pseudo_bma == 0.0
+    assert result.models[0].weight == pytest.approx(1.0)
     assert any("no stacking or pseudo-BMA weight" in n for n in result.notes)
     assert "Not judged: quarter" in result.verdict and "clear winner" not in result.verdict
     assert any("quarter: FIT FAILED" in n for n in result.notes)
@@ -231,7 +232,7 @@ def test_laplace_evidence_says_how_it_was_estimated(tmp_path):
     ds, _ = campaign(tmp_path, "sh", keep=("Dc",), seed=6)
     result = compare(ds, ["sh", "quarter"], method="laplace", draws=400)
     bf = result.bayes_factors["sh/quarter"]
-    assert bf["method"] == "laplace"
+    assert bf.method == "laplace"
     assert "by the Laplace approximation" in result.verdict and "nan" not in result.verdict
 
 
@@ -252,6 +253,16 @@ def test_compare_on_the_crater_diameter_alone_from_the_command_line(tmp_path, ca
 
 
 @pytest.mark.slow
+def _row(model, elpd_diff, dse, weight, misfits=(), prior_checks=()):
+    """A comparison row of a verdict's test: only what a verdict reads is set."""
+    from crater_infer.comparison import ModelRow
+
+    return ModelRow(
+        model, 0.0, 0.0, 0.0, 0, 0, 0, {}, [], True, list(misfits), list(prior_checks),
+        elpd_diff=elpd_diff, dse=dse, weight=weight,
+    )  # fmt: skip
+
+
 def test_a_verdict_never_crowns_a_law_that_misfits(tmp_path):
     import jax.numpy as jnp
 
@@ -285,13 +296,10 @@ def test_a_verdict_never_crowns_a_law_that_misfits(tmp_path):
     assert "04-add-your-own-law" in result.verdict
     # each row carries its fit's misfit and prior checks
     for row in result.models:
-        assert row["misfits"] == misfit_checks(result.fits[row["model"]].datatree, ("Dc",))
-        assert isinstance(row["prior_checks"], list)
+        assert row.misfits == misfit_checks(result.fits[row.model].datatree, ("Dc",))
+        assert isinstance(row.prior_checks, list)
     # a law that fits keeps its verdict; every law misfitting is said first
-    rows = [
-        {"model": "a", "elpd_diff": 0.0, "dse": 0.0, "weight": 1.0, "misfits": []},
-        {"model": "b", "elpd_diff": -50.0, "dse": 5.0, "weight": 0.0, "misfits": []},
-    ]
+    rows = [_row("a", 0.0, 0.0, 1.0), _row("b", -50.0, 5.0, 0.0)]
     assert "clear winner" in verdict(rows, {}, ["Dc"])
     trend = Finding(
         Kind.TREND,
@@ -299,24 +307,26 @@ def test_a_verdict_never_crowns_a_law_that_misfits(tmp_path):
         observable="Dc",
     )
     for r in rows:
-        r["misfits"] = [trend]
+        r.misfits = [trend]
     text = verdict(rows, {}, ["Dc"])
     assert text.startswith("every law compared misfits") and "viscosity" in text
 
 
-def test_a_comparison_row_is_a_record_that_reads_as_its_json_object():
+def test_a_comparison_row_is_a_record_whose_json_holds_what_was_computed():
     from crater_infer.base.atomic import jsonable
     from crater_infer.comparison import ModelRow
 
     row = ModelRow("sh", 10.0, 1.0, 0.4, 0, 0, 0, {}, [], True, [], [])
-    assert row["elpd_loo"] == row.elpd_loo == 10.0 and row.get("log_evidence") is None
-    assert "weight" not in row  # what was not computed is absent, not null
+    assert row.elpd_loo == 10.0 and row.log_evidence is None
+    assert "weight" not in row.to_dict()  # what was not computed is absent, not null
     row.set({"log_evidence": -3.0, "log_evidence_err": float("nan")})
     row.weight = 1.0
-    assert dict(row)["weight"] == 1.0 and list(row)[:2] == ["model", "elpd_loo"]
+    assert row.to_dict()["weight"] == 1.0 and list(row.to_dict())[:2] == ["model", "elpd_loo"]
     assert json.loads(json.dumps(jsonable(row)))["log_evidence_err"] is None  # strict JSON
     with pytest.raises(KeyError, match="no 'elpd_typo'"):
         row.set({"elpd_typo": 1.0})
+    with pytest.raises(TypeError):  # a record, not a mapping: a renamed field fails loudly
+        row["elpd_loo"]
 
 
 def test_the_verdict_names_per_observable_where_every_law_misfits_or_conflicts():
@@ -341,11 +351,9 @@ def test_the_verdict_names_per_observable_where_every_law_misfits_or_conflicts()
         )
 
     rows = [
-        {"model": "a", "elpd_diff": 0.0, "dse": 0.0, "weight": 1.0, "misfits": [slip("a")],
-         "prior_checks": [conflict("sigma_Estar"), conflict("alpha")]},
-        {"model": "b", "elpd_diff": -50.0, "dse": 5.0, "weight": 0.0,
-         "misfits": [slip("b")], "prior_checks": [conflict("sigma_Estar")]},
-    ]  # fmt: skip
+        _row("a", 0.0, 0.0, 1.0, [slip("a")], [conflict("sigma_Estar"), conflict("alpha")]),
+        _row("b", -50.0, 5.0, 0.0, [slip("b")], [conflict("sigma_Estar")]),
+    ]
     text = verdict(rows, {}, ["Dc", "dc", "morphology", "Estar"])
     assert (
         "morphology, Estar: under every law the prior and the data disagree on sigma_Estar" in text
@@ -356,11 +364,11 @@ def test_the_verdict_names_per_observable_where_every_law_misfits_or_conflicts()
     assert text.endswith('(observables="Dc,dc").')
     with command_line():
         assert verdict(rows, {}, ["Dc", "dc", "Estar"]).endswith("(--observables Dc,dc).")
-    rows = [dict(rows[0], misfits=[]), dict(rows[1], misfits=[], prior_checks=[])]
+    rows = [_row("a", 0.0, 0.0, 1.0, [], rows[0].prior_checks), _row("b", -50.0, 5.0, 0.0)]
     assert "Where the laws" not in verdict(rows, {}, ["Dc", "Estar"])  # b has no conflict
 
 
-def test_a_bayes_factor_is_a_record_that_reads_as_its_json():
+def test_a_bayes_factor_is_a_record_whose_json_is_compare_jsons():
     from crater_infer.comparison import BayesFactor, ModelRow
 
     def row(name, z, err, method):
@@ -371,9 +379,11 @@ def test_a_bayes_factor_is_a_record_that_reads_as_its_json():
 
     factor = BayesFactor.of(row("sh", 0.0, 0.3, "bridge"), row("quarter", -5.0, 0.4, "bridge"))
     assert factor.key == "sh/quarter" and factor.log_bf == 5.0  # an evidence of 0 is one
-    assert dict(factor) == {"log_bf": 5.0, "err": 0.5, "reliable": True, "method": "bridge"}
+    assert factor.to_dict() == {"log_bf": 5.0, "err": 0.5, "reliable": True, "method": "bridge"}
     laplace = BayesFactor.of(row("sh", 1.0, math.nan, "laplace"), row("k", 0.0, 0.1, "bridge"))
-    assert laplace["method"] == "laplace" and math.isnan(laplace["err"])
+    assert laplace.method == "laplace" and math.isnan(laplace.err)
+    with pytest.raises(TypeError):  # a record, not a mapping: a renamed field fails loudly
+        laplace["method"]
 
 
 def test_k_max_is_the_largest_k_psis_could_fit(tmp_path, monkeypatch):
@@ -394,11 +404,11 @@ def test_k_max_is_the_largest_k_psis_could_fit(tmp_path, monkeypatch):
     ds, _ = campaign(tmp_path, "sh", keep=("Dc",), seed=6)
     result = compare(ds, ["sh"], method="laplace", draws=400, criteria=("loo",))
     row = result.models[0]
-    assert math.isfinite(row["pareto_k_max"]) and row["pareto_k_max"] > 0
-    assert row["n_high_k"] >= 1
+    assert math.isfinite(row.pareto_k_max) and row.pareto_k_max > 0
+    assert row.n_high_k >= 1
     line = next(ln for ln in result.table().splitlines() if ln.startswith("sh "))
-    assert f"{row['pareto_k_max']:.2f}" in line
-    fields = {k: v for k, v in row.items()}
+    assert f"{row.pareto_k_max:.2f}" in line
+    fields = dataclasses.asdict(row)
     unfitted = Comparison(["Dc"], [ModelRow(**{**fields, "pareto_k_max": math.inf})], {}, "sh", "")
     line = next(ln for ln in unfitted.table().splitlines() if ln.startswith("sh "))
     assert " inf " in line

@@ -12,12 +12,12 @@ from crater_infer.inference.findings import (
 )
 
 
-def test_diagnostics_read_as_the_json_object_of_fit_with_its_keys_in_order():
+def test_diagnostics_are_a_record_whose_json_is_fits_with_its_keys_in_order():
     slow = Finding(Kind.R_HAT, "r_hat of C is 1.100 > 1.01: ...", parameter="C")
     few = Finding(Kind.ESS, "bulk ESS of beta is 300 < 400: run more draws", parameter="beta")
     d = Diagnostics(failures=[slow], warnings=[few], divergences=2, max_r_hat=1.1)
-    assert not d.ok and d.findings == [slow, few]
-    assert list(d) == [
+    assert not d.ok and d.findings == [slow, few] and d.warnings == [few]
+    assert list(d.to_dict()) == [
         "ok",
         "failures",
         "divergences",
@@ -27,11 +27,13 @@ def test_diagnostics_read_as_the_json_object_of_fit_with_its_keys_in_order():
         "warnings",
         "sensitivity",
     ]  # bfmi_min and mean_leapfrog_steps only where MCMC gave them
-    assert d["warnings"] == [slow.text, few.text] and d["failures"] == [slow.text]
+    # fit --json's "warnings" (a name scripts read) are the sentences of every finding
+    assert d.to_dict()["warnings"] == d.sentences() == [slow.text, few.text]
+    assert d.to_dict()["failures"] == [slow.text]
     written = json.loads(json.dumps(jsonable(d)))
     assert written["ok"] is False and written["min_ess_bulk"] is None  # strict JSON
     d.mean_leapfrog_steps = 6.5
-    assert d["mean_leapfrog_steps"] == 6.5
+    assert d.to_dict()["mean_leapfrog_steps"] == 6.5
     d.failures.clear()
     assert d.ok and d.of(Kind.ESS) == [few] and d.of({Kind.R_HAT, Kind.MODE}) == []
 

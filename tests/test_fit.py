@@ -32,9 +32,9 @@ def test_nuts_matches_the_conjugate_closed_form(tmp_path):
     for i in range(2):
         assert abs(got_mean[i] - m[i]) < 0.1 * s[i]
         assert abs(got_sd[i] - s[i]) < 0.1 * s[i]
-    assert result.diagnostics["divergences"] == 0
+    assert result.diagnostics.divergences == 0
     # the measured trap: the exponent's tiny sd must not cost ~100 leapfrog steps per draw
-    assert result.diagnostics["mean_leapfrog_steps"] < 15
+    assert result.diagnostics.mean_leapfrog_steps < 15
 
 
 def test_laplace_matches_the_conjugate_closed_form(tmp_path):
@@ -224,7 +224,7 @@ def test_fit_bad_options(tmp_path, capsys, argv, message):
 def test_a_failing_fit_says_so_with_what_to_try(tmp_path):
     ds, _ = campaign(tmp_path, keep=("Dc",))
     result = fit(ds, "sh", chains=2, draws=20, warmup=10)
-    text = " ".join(result.diagnostics["warnings"])
+    text = " ".join(result.diagnostics.sentences())
     assert "run more draws" in text
     assert "WARNING" in result.table()
 
@@ -235,7 +235,7 @@ def test_errors_in_variables_recovers_through_latent_heights(tmp_path):
     result = fit(ds, "sh", eiv=True, chains=2, draws=500, warmup=300)
     p = result.parameters["beta"]
     assert abs(p["mean"] - 0.17) < 4 * p["sd"]  # the truth at a 99.99% level
-    assert "E_true" in result.datatree.posterior and result.diagnostics["divergences"] == 0
+    assert "E_true" in result.datatree.posterior and result.diagnostics.divergences == 0
 
 
 def test_student_t_likelihood_resists_outliers(tmp_path):
@@ -275,16 +275,16 @@ def test_warnings_beyond_the_sampler(tmp_path):
     # a prior whose upper bound sits below the truth (beta = 0.17): the posterior piles on it
     tight = {"beta": {"dist": "uniform", "low": 0.1, "high": 0.16}}
     text = " ".join(
-        fit(ds, "sh", method="laplace", draws=300, priors=tight).diagnostics["warnings"]
+        fit(ds, "sh", method="laplace", draws=300, priors=tight).diagnostics.sentences()
     )
     assert "piles against its prior's upper bound 0.16" in text
     conflict = {"beta": {"dist": "normal", "loc": 0.25, "scale": 0.01}}
     text = " ".join(
-        fit(ds, "sh", method="laplace", draws=300, priors=conflict).diagnostics["warnings"]
+        fit(ds, "sh", method="laplace", draws=300, priors=conflict).diagnostics.sentences()
     )
     assert "prior-data conflict for beta" in text
     few = ds.isel(impact=slice(0, 4))
-    text = " ".join(fit(few, "sh", method="laplace", draws=300).diagnostics["warnings"])
+    text = " ".join(fit(few, "sh", method="laplace", draws=300).diagnostics.sentences())
     assert "3 parameters from 4 observations" in text
 
 
@@ -301,7 +301,7 @@ def test_a_law_that_misfits_is_told_by_its_residual_trends():
     # sh's D^(1-4 beta) cannot follow it across liquids, and its residuals show it
     def misfits(law):
         result = fit(DATA / "quarter-demo", law, method="laplace", draws=300, blocks=("Dc",))
-        return [w for w in result.diagnostics["warnings"] if w.startswith("misfit")]
+        return [w for w in result.diagnostics.sentences() if w.startswith("misfit")]
 
     assert misfits("quarter") == []
     found = misfits("sh")
@@ -324,8 +324,8 @@ def test_a_laplace_fit_says_how_to_confirm_it_in_the_users_own_words(tmp_path, c
 
     ds, _ = campaign(tmp_path, keep=("Dc",), seed=8)
     f = fit(ds, "sh", method="laplace", draws=50)
-    assert any('method="nuts"' in w for w in f.diagnostics["warnings"])
-    assert not any("--method" in w for w in f.diagnostics["warnings"])
+    assert any('method="nuts"' in w for w in f.diagnostics.sentences())
+    assert not any("--method" in w for w in f.diagnostics.sentences())
     out = tmp_path / "f.nc"
     status = cli.main(
         [
@@ -380,13 +380,13 @@ def test_one_slipped_decimal_point_is_named_by_row_and_the_student_fit_sees_past
 
     folder = slipped(tmp_path, 7, "Dc [mm]", "112.0")  # 11.20 for the 8.9 mm crater
     plain = fit(folder, "sh", method="laplace", observables=("Dc",), draws=500)
-    named = [w for w in plain.diagnostics["warnings"] if w.startswith("misfit:")]
+    named = [w for w in plain.diagnostics.sentences() if w.startswith("misfit:")]
     assert len(named) == 1 and f"{folder / 'impacts.csv'}, row 7: Dc 112 mm" in named[0]
     assert 'likelihood="student"' in named[0]  # from Python; --likelihood from the command line
     assert plain.parameters["sigma_Dc"]["mean"] > 0.15  # the slip inflates the scatter
-    said = " ".join(plain.diagnostics["warnings"])
+    said = " ".join(plain.diagnostics.sentences())
     assert "gives D_err on 104 rows and h_err on 104 rows, unused" in said and "eiv=True" in said
-    changes = next(w for w in plain.diagnostics["warnings"] if "changes here" in w)
+    changes = next(w for w in plain.diagnostics.sentences() if "changes here" in w)
     assert changes.startswith('what likelihood="student" changes here (a Laplace fit of it): C ')
     assert "beta " in changes and "sigma_Dc " in changes
     # the same findings, read by kind: the row and observable of the value, the advice

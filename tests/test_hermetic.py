@@ -54,7 +54,7 @@ def test_a_notebook_with_a_read_only_home(tmp_path, home, monkeypatch):
         nbformat.v4.new_code_cell(
             "import crater_infer as ci\nfrom crater_infer import plots\n"
             f"r = ci.fit({str(tmp_path / 'c')!r}, 'sh', method='laplace', draws=200)\n"
-            "plots.crater_diameter(r)\nprint(r.diagnostics['ok'])"
+            "plots.crater_diameter(r)\nprint(r.diagnostics.ok)"
         )
     )
     monkeypatch.setenv("HOME", str(home))

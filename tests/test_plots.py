@@ -297,21 +297,19 @@ def test_comparison_figure_shows_each_model_and_its_weight(tmp_path):
     fig = plots.comparison(result)
     ax, wx = fig.axes[:2]
     labels = [t.get_text().split("\n")[0] for t in ax.get_yticklabels()]
-    assert labels == [m["model"] for m in result.models]
+    assert labels == [m.model for m in result.models]
     x = ax.containers[0].lines[0].get_xdata()  # the differences, with their own errors
-    np.testing.assert_allclose(
-        x, [m["elpd_loo"] - result.models[0]["elpd_loo"] for m in result.models]
-    )
+    np.testing.assert_allclose(x, [m.elpd_loo - result.models[0].elpd_loo for m in result.models])
     widths = sorted(p.get_width() for p in wx.patches)
-    assert np.allclose(widths, sorted(m["weight"] for m in result.models))
+    assert np.allclose(widths, sorted(m.weight for m in result.models))
     plt.close(fig)
 
     # where each law wins: the per-group differences add up to the total, one point each
     rival = result.models[1]
     fig = plots.elpd_by_group(result)
     for ax, key in zip(fig.axes, ("liquid", "grain")):
-        parts = rival[f"by_{key}"]
-        assert sum(p["elpd_diff"] for p in parts.values()) == pytest.approx(rival["elpd_diff"])
+        parts = getattr(rival, f"by_{key}")
+        assert sum(p["elpd_diff"] for p in parts.values()) == pytest.approx(rival.elpd_diff)
         assert sum(p["n"] for p in parts.values()) == ds.sizes["impact"]
         labels = [t.get_text() for t in ax.get_yticklabels()]  # top down, sorted, counted
         names = [t.rsplit(" (", 1)[0] for t in labels]

@@ -86,7 +86,7 @@ def test_with_the_scatter_unknown_the_predictive_is_the_closed_form_student_t(tm
     dof = len(y) - 2
     s2 = float(rss[0]) / dof
     result = fit(ds, "sh", priors=FLAT, chains=4, draws=4000, mcse=None, seed=5)
-    assert result.diagnostics["divergences"] == 0
+    assert result.diagnostics.divergences == 0
     new = one_impact(ci.get_liquid("ethanol"), ci.get_grain("glass-427um"), 2.4e-3, h=0.8)
     row = result.predict(new, level=LEVEL, draws=16000).summary.iloc[0]
     xn = np.array([1.0, float(sh_log_pi(new)[0])])
@@ -235,18 +235,18 @@ def test_a_handful_of_labels_leaves_a_and_phi_c_to_their_priors_and_says_so(tmp_
     impacts["morphology"] = labels
     write_campaign(tmp_path / "few", impacts, None, {"title": "six labels"})
     result = fit(tmp_path / "few", "sh", method="laplace")
-    found = result.diagnostics["sensitivity"]
+    found = result.diagnostics.sensitivity
     assert set(found) == {"C", "beta", "sigma_Dc", "A", "phi_c", "sigma_Estar"}
     for name in ("A", "phi_c"):
         assert found[name]["diagnosis"] != "ok", found[name]
-        assert any(w.startswith(f"prior sensitivity of {name}:") for w in result.diagnostics[
-            "warnings"])  # fmt: skip
+        said = result.diagnostics.sentences()
+        assert any(w.startswith(f"prior sensitivity of {name}:") for w in said)
     for name in ("C", "beta"):  # 192 diameters pin the law down
         assert found[name]["diagnosis"] == "ok", found[name]
-    assert "threshold 0.05" in next(w for w in result.diagnostics["warnings"] if " A:" in w)
+    assert "threshold 0.05" in next(w for w in result.diagnostics.sentences() if " A:" in w)
     # the sensitivity is the fit's: in --json, and again from the saved file
     result.save(tmp_path / "few.nc")
-    assert ci.load_fit(tmp_path / "few.nc").diagnostics["sensitivity"] == found
+    assert ci.load_fit(tmp_path / "few.nc").diagnostics.sensitivity == found
 
 
 @pytest.fixture(scope="module")

@@ -121,7 +121,7 @@ def test_report_shows_each_impact_as_computed_the_provenance_and_honest_checks(f
         assert key in text
     assert "+-" not in text  # ± throughout
     d = fits["sh"].diagnostics
-    if d.get("warnings"):
+    if d.findings:
         assert "all clear" not in text
 
 
@@ -223,7 +223,7 @@ def test_tables_for_the_paper_as_csv_and_latex(tmp_path):
     quarter = [r for r in rows if r["model"] == "quarter"]
     assert all(r["paper"] == "" for r in quarter if r["parameter"] == "C")  # another C
     ranked = list(csv.DictReader((folder / "comparison.csv").read_text().splitlines()))
-    assert [r["model"] for r in ranked] == [m["model"] for m in result.models]
+    assert [r["model"] for r in ranked] == [m.model for m in result.models]
     assert sh_beta["paper_err"] == "0.01"
     tex = (folder / "constants.tex").read_text()
     assert tex.count(r"\begin{tabular}") == 2  # one table per law

@@ -86,7 +86,7 @@ def test_simulate_fit_and_compare_the_toy_law(toy, tmp_path):
         ds, [TOY, "sh"], method="laplace", criteria=("loo",), blocks=("Dc",), draws=500
     )
     assert comparison.best == TOY  # the truth, with a viscous correction sh lacks
-    assert {m["model"] for m in comparison.models} == {TOY, "sh"}
+    assert {m.model for m in comparison.models} == {TOY, "sh"}
 
 
 def _bad(log_dc, params=None, **kw):
@@ -171,7 +171,7 @@ def test_saved_fits_compare_from_their_files(tmp_path, capsys):
 
     # in Python too, from load_fit; the same numbers as from the files on the command line
     again = ci.compare([ci.load_fit(f) for f in files], criteria=("loo",))
-    assert [m["elpd_loo"] for m in again.models] == pytest.approx(
+    assert [m.elpd_loo for m in again.models] == pytest.approx(
         [m["elpd_loo"] for m in got["models"]], rel=1e-9
     )
 

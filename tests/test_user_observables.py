@@ -92,7 +92,7 @@ def test_an_observable_of_the_users_goes_end_to_end(volume, tmp_path, capsys):
     dt = fit.datatree
     for group in ("observed_data", "posterior_predictive", "prior_predictive", "log_likelihood"):
         assert "Vc" in dt[group], group
-    assert not any("Vc" in w for w in fit.diagnostics["warnings"])  # the true law: no misfit
+    assert not any("Vc" in w for w in fit.diagnostics.sentences())  # the true law: no misfit
     # predicted at a new impact, in its own unit
     new = ci.load_campaign(folder).isel(impact=[0, 5])
     pred = fit.predict(new)
@@ -101,7 +101,7 @@ def test_an_observable_of_the_users_goes_end_to_end(volume, tmp_path, capsys):
     assert pred.draws["Vc"].attrs["units"] == "m ** 3"
     # compared per observable, drawn and reported
     result = ci.compare(folder, ["sh", "quarter"], method="laplace", blocks=("Dc", "Vc"))
-    assert "Vc" in result.models[0]["per_observable"]
+    assert "Vc" in result.models[0].per_observable
     from crater_infer import plots
 
     fig = plots.predictive(fit)

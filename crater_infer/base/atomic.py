@@ -366,10 +366,12 @@ def _storage_error(err: RuntimeError) -> bool:
 
 
 def jsonable(x):
-    """NaN and inf as null, so the output is strict JSON; a record with a ``to_json()`` as
-    what that returns."""
-    if isinstance(x, Mapping):  # a dict, or a record that reads as one (a comparison row)
+    """NaN and inf as null, so the output is strict JSON; a record as its ``to_dict()``, or
+    with a ``to_json()`` as what that returns."""
+    if isinstance(x, Mapping):
         return {k: jsonable(v) for k, v in x.items()}
+    if hasattr(x, "to_dict"):  # a record (a comparison row, a fit's diagnostics)
+        return jsonable(x.to_dict())
     if isinstance(x, (list, tuple)):
         return [jsonable(v) for v in x]
     if isinstance(x, float) and not math.isfinite(x):

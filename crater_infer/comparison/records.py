@@ -1,11 +1,10 @@
 """The records of a comparison: one row per model, the Bayes factors, the whole result.
 
-Each reads as the JSON object ``crater-infer compare --json`` writes (the fits' findings as
-their sentences), so a script may index them as it indexes that file.
+Each is read by attribute (``row.elpd_loo``, ``bf.log_bf``); its ``to_dict()`` is the JSON
+object ``crater-infer compare --json`` writes (the fits' findings as their sentences).
 """
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from ..base.numbers import number
@@ -15,10 +14,9 @@ from .verdict import law_misfits
 
 
 @dataclass
-class ModelRow(Mapping):
-    """One model's row of a comparison. It reads as a mapping too (``row["elpd_loo"]``,
-    ``row.get("log_evidence")``, ``dict(row)``: the object of ``compare --json``), holding
-    the keys of what was computed: the criteria not asked for are absent."""
+class ModelRow:
+    """One model's row of a comparison; the criteria not asked for are None (and absent
+    from :meth:`to_dict`, the object of ``compare --json``)."""
 
     model: str
     elpd_loo: float  # PSIS-LOO, refit-corrected (nats)
@@ -50,23 +48,14 @@ class ModelRow(Mapping):
 
     FINDINGS = ("fit_warnings", "misfits", "prior_checks")
 
-    def _keys(self):
-        return [k for k in self.__dataclass_fields__ if getattr(self, k) is not None]
-
-    def __getitem__(self, key):
-        if key not in self.__dataclass_fields__ or getattr(self, key) is None:
-            raise KeyError(key)
-        return getattr(self, key)
-
-    def __iter__(self):
-        return iter(self._keys())
-
-    def __len__(self):
-        return len(self._keys())
-
     def to_dict(self) -> dict:
-        """The JSON object (findings as their sentences)."""
-        return {k: texts(v) if k in self.FINDINGS else v for k, v in self.items()}
+        """The JSON object: what was computed, the findings as their sentences."""
+        out = {}
+        for key in self.__dataclass_fields__:
+            value = getattr(self, key)
+            if value is not None:
+                out[key] = texts(value) if key in self.FINDINGS else value
+        return out
 
     def set(self, values: dict) -> None:
         """Fill in what a criterion computed (its keys are fields)."""
@@ -79,7 +68,7 @@ class ModelRow(Mapping):
 def _k_missing(m) -> str:
     """What the k_max column says where it has no number: "inf" where PSIS could fit no
     observation's tail, "-" where the law was not scored."""
-    k = m.get("pareto_k_max")
+    k = m.pareto_k_max
     return "inf" if isinstance(k, float) and math.isinf(k) else "-"
 
 
@@ -88,10 +77,10 @@ def _value(x) -> float:
 
 
 @dataclass(frozen=True)
-class BayesFactor(Mapping):
-    """The Bayes factor of the best law against another, from their log evidences: it
-    reads as the mapping of ``compare --json``'s ``bayes_factors["best/other"]``
-    (``log_bf``, ``err``, ``reliable``, ``method``)."""
+class BayesFactor:
+    """The Bayes factor of the best law against another, from their log evidences; its
+    :meth:`to_dict` is ``compare --json``'s ``bayes_factors["best/other"]`` (``log_bf``,
+    ``err``, ``reliable``, ``method``)."""
 
     best: str
     other: str
@@ -118,16 +107,9 @@ class BayesFactor(Mapping):
     def key(self) -> str:
         return f"{self.best}/{self.other}"
 
-    def __getitem__(self, key):
-        if key not in self.KEYS:
-            raise KeyError(key)
-        return getattr(self, key)
-
-    def __iter__(self):
-        return iter(self.KEYS)
-
-    def __len__(self):
-        return len(self.KEYS)
+    def to_dict(self) -> dict:
+        """The JSON object."""
+        return {key: getattr(self, key) for key in self.KEYS}
 
 
 @dataclass
@@ -154,7 +136,7 @@ class Comparison:
         return {
             "observables": self.observables,
             "models": [m.to_dict() for m in self.models],
-            "bayes_factors": {k: dict(v) for k, v in self.bayes_factors.items()},
+            "bayes_factors": {k: v.to_dict() for k, v in self.bayes_factors.items()},
             "best": self.best,
             "verdict": self.verdict,
             "notes": self.notes,
@@ -168,21 +150,18 @@ class Comparison:
             f"{'k_max':>7}{'logo':>10}{'log Z':>11}{'err':>6}"
         ]
         for m in self.models:
-
-            def g(k, fmt):
-                return number(m.get(k), fmt)
-
             lines.append(
-                f"{m['model']:<18}{g('elpd_loo', '.1f'):>10}{g('se', '.1f'):>8}"
-                f"{g('elpd_diff', '.1f'):>9}{g('dse', '.1f'):>8}{g('weight', '.2f'):>8}"
-                f"{number(m.get('pareto_k_max'), '.2f', missing=_k_missing(m)):>7}"
-                f"{g('elpd_logo', '.1f'):>10}"
-                f"{g('log_evidence', '.1f'):>11}{g('log_evidence_err', '.2f'):>6}"
+                f"{m.model:<18}{number(m.elpd_loo, '.1f'):>10}{number(m.se, '.1f'):>8}"
+                f"{number(m.elpd_diff, '.1f'):>9}{number(m.dse, '.1f'):>8}"
+                f"{number(m.weight, '.2f'):>8}"
+                f"{number(m.pareto_k_max, '.2f', missing=_k_missing(m)):>7}"
+                f"{number(m.elpd_logo, '.1f'):>10}"
+                f"{number(m.log_evidence, '.1f'):>11}{number(m.log_evidence_err, '.2f'):>6}"
             )
         missing = [
             name
             for name, key in (("logo", "elpd_logo"), ("log Z", "log_evidence"))
-            if all(m.get(key) is None for m in self.models)
+            if all(getattr(m, key) is None for m in self.models)
         ]
         if missing:  # a criterion not asked for: its column says "-", and why
             lines.append(

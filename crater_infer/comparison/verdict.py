@@ -12,17 +12,17 @@ DECISIVE_SE = 2.0  # and a clear one exceeds its standard error twice
 
 def _bayes_factor(lbf) -> str:
     """The Bayes factor in words, saying how it was estimated and how sure it is."""
-    if lbf.get("method") == "laplace":
+    if lbf.method == "laplace":
         return (
-            f"log Bayes factor {lbf['log_bf']:.1f} by the Laplace approximation (no error "
+            f"log Bayes factor {lbf.log_bf:.1f} by the Laplace approximation (no error "
             "estimate; exact only where the posteriors are Gaussian)"
         )
-    if not lbf.get("reliable", True):
+    if not lbf.reliable:
         return (
-            f"log Bayes factor {lbf['log_bf']:.1f}, not reliable (the bridge-sampling "
+            f"log Bayes factor {lbf.log_bf:.1f}, not reliable (the bridge-sampling "
             "estimates on disjoint chains disagree, or with the Laplace one)"
         )
-    return f"log Bayes factor {lbf['log_bf']:.1f} ± {lbf['err']:.2g}"
+    return f"log Bayes factor {lbf.log_bf:.1f} ± {lbf.err:.2g}"
 
 
 ADD_A_LAW = (
@@ -75,7 +75,7 @@ def troubles(models, observables) -> tuple[dict, list]:
         found = [
             {
                 n
-                for w in m.get("prior_checks", [])
+                for w in m.prior_checks
                 for n, owners in [conflict_observables(w)]
                 if owners and b in owners
             }
@@ -139,14 +139,13 @@ def verdict(models, bf, observables, robust=False):
 def law_misfits(model) -> list[Finding]:
     """The misfits that speak of the law: its residuals' trends, not the values it cannot
     explain (a typo, most often) nor the trends those can make."""
-    return [f for f in model.get("misfits", []) if f.kind is Kind.TREND]
+    return [f for f in model.misfits if f.kind is Kind.TREND]
 
 
 def _unexplained_everywhere(models) -> str:
     """The rows every law leaves unexplained, as "row 19 (Dc)", or ""."""
     found = [
-        {(f.row, f.observable) for f in m.get("misfits", []) if f.kind is Kind.WILD_VALUE}
-        for m in models
+        {(f.row, f.observable) for f in m.misfits if f.kind is Kind.WILD_VALUE} for m in models
     ]
     common = sorted(set.intersection(*found), key=lambda r: r[0]) if found else []
     return ", ".join(f"row {r} ({b})" for r, b in common)
@@ -157,7 +156,7 @@ def _verdict(models, bf, observables):
     if law_misfits(best):
         misfits = law_misfits(best)
         text = (
-            f"{best['model']} is the best of the laws compared on {', '.join(observables)}, "
+            f"{best.model} is the best of the laws compared on {', '.join(observables)}, "
             f"but it misfits: {how_it_misfits(misfits[0])}"
         )
         more = len(misfits) - 1
@@ -171,30 +170,30 @@ def _verdict(models, bf, observables):
 def _ranked(models, bf, observables):
     best, others = models[0], models[1:]
     if not others:
-        return f"only {best['model']} was fitted soundly; nothing to compare."
+        return f"only {best.model} was fitted soundly; nothing to compare."
     runner = others[0]
-    diff, dse = -runner["elpd_diff"], runner["dse"]
-    lbf = bf.get(f"{best['model']}/{runner['model']}")
+    diff, dse = -runner.elpd_diff, runner.dse
+    lbf = bf.get(f"{best.model}/{runner.model}")
     if diff < DECISIVE_ELPD or diff < DECISIVE_SE * dse:
         close = [
-            m["model"]
+            m.model
             for m in others
-            if -m["elpd_diff"] < DECISIVE_ELPD or -m["elpd_diff"] < DECISIVE_SE * m["dse"]
+            if -m.elpd_diff < DECISIVE_ELPD or -m.elpd_diff < DECISIVE_SE * m.dse
         ]
         text = (
-            f"these data cannot tell {', '.join([best['model'], *close])} apart: "
-            f"{best['model']} leads {runner['model']} by {diff:.1f} ± {dse:.1f} nats of "
+            f"these data cannot tell {', '.join([best.model, *close])} apart: "
+            f"{best.model} leads {runner.model} by {diff:.1f} ± {dse:.1f} nats of "
             f"elpd_loo, within the margin needed for a verdict"
         )
-        if lbf is not None and math.isfinite(lbf["log_bf"]):
+        if lbf is not None and math.isfinite(lbf.log_bf):
             text += f" ({_bayes_factor(lbf)})"
         return text + "."
     text = (
-        f"{best['model']} is the clear winner on {', '.join(observables)}: ahead of "
-        f"{runner['model']} by {diff:.1f} ± {dse:.1f} nats of elpd_loo "
+        f"{best.model} is the clear winner on {', '.join(observables)}: ahead of "
+        f"{runner.model} by {diff:.1f} ± {dse:.1f} nats of elpd_loo "
         f"({diff / dse if dse > 0 else float('inf'):.1f} se), stacking weight "
-        f"{best['weight']:.2f}"
+        f"{best.weight:.2f}"
     )
-    if lbf is not None and math.isfinite(lbf["log_bf"]):
+    if lbf is not None and math.isfinite(lbf.log_bf):
         text += f"; {_bayes_factor(lbf)}"
     return text + "."

@@ -3,10 +3,11 @@
 A :class:`Finding` is one thing a check found (its kind, the observable and the constant
 it is about, the file row of a value, and the sentence a user reads); :class:`Diagnostics`
 holds a fit's findings, split into failures and warnings, with the sampler's numbers. Both
-read as the JSON objects of ``crater-infer fit --json`` (a finding as its sentence).
+are read by attribute; their JSON (``crater-infer fit --json``) gives a finding as its
+sentence.
 """
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from enum import StrEnum
 
@@ -77,10 +78,11 @@ def texts(findings: Iterable) -> list[str]:
 
 
 @dataclass
-class Diagnostics(Mapping):
-    """What a fit's checks found: failures (the fit fails its checks, ``fit`` exits 3) and
-    warnings, with the sampler's numbers. It reads as the object of ``fit --json``'s
-    ``diagnostics`` (``warnings`` there lists the failures first, then the warnings)."""
+class Diagnostics:
+    """What a fit's checks found: ``failures`` (the fit fails its checks, ``fit`` exits 3)
+    and ``warnings``, every one of them in ``findings`` (the failures first), with the
+    sampler's numbers. :meth:`to_dict` is ``fit --json``'s ``diagnostics``, whose
+    ``warnings`` key holds the sentences of ``findings`` (its name kept for scripts)."""
 
     failures: list[Finding] = field(default_factory=list)
     warnings: list[Finding] = field(default_factory=list)
@@ -102,6 +104,10 @@ class Diagnostics(Mapping):
         """Every finding, the failures first."""
         return [*self.failures, *self.warnings]
 
+    def sentences(self) -> list[str]:
+        """What every finding says, the failures first (``fit --json``'s ``warnings``)."""
+        return texts(self.findings)
+
     def of(self, kinds) -> list[Finding]:
         """The findings of these kinds (a kind, or a set of them)."""
         kinds = {kinds} if isinstance(kinds, Kind) else kinds
@@ -120,19 +126,10 @@ class Diagnostics(Mapping):
             "max_r_hat": self.max_r_hat,
             "min_ess_bulk": self.min_ess_bulk,
             "max_mcse_over_sd": self.max_mcse_over_sd,
-            "warnings": texts(self.findings),
+            "warnings": self.sentences(),
             "sensitivity": self.sensitivity,
         }
         for key in ("bfmi_min", "mean_leapfrog_steps"):
             if getattr(self, key) is not None:
                 out[key] = getattr(self, key)
         return out
-
-    def __getitem__(self, key):
-        return self.to_dict()[key]
-
-    def __iter__(self):
-        return iter(self.to_dict())
-
-    def __len__(self):
-        return len(self.to_dict())

@@ -195,7 +195,7 @@ def fit(
         counts differ shares one compilation.
     sensitivity : bool
         Check how far the prior (and the likelihood) move each constant's posterior
-        (power-scaling, ``diagnostics["sensitivity"]``).
+        (power-scaling, ``diagnostics.sensitivity``).
     pointwise : bool
         False keeps the draws alone: no log likelihood, no prior or posterior predictive
         draws, no residual checks and no sensitivity check (what simulation-based

@@ -296,7 +296,7 @@ def plan(
             from ..comparison import compare
 
             result = compare(fits, criteria=("loo",), seed=seed)
-            weights = {m["model"]: m["weight_pseudo_bma"] for m in result.models}
+            weights = {m.model: m.weight_pseudo_bma for m in result.models}
             notes.append(f"model weights (pseudo-BMA from PSIS-LOO): {weights}")
         names = list(fits)
         w = np.array([weights[n] for n in names], dtype=float)
@@ -506,8 +506,8 @@ def demo(out, *, budget=20, force=False, say=print, sampling=None, **options):
             (
                 name,
                 r.best,
-                f"{-runner['elpd_diff']:.1f} ± {runner['dse']:.1f}",
-                f"{r.models[0]['weight']:.2f}",
+                f"{-runner.elpd_diff:.1f} ± {runner.dse:.1f}",
+                f"{r.models[0].weight:.2f}",
                 r.verdict,
             )
         )
@@ -528,8 +528,8 @@ def demo(out, *, budget=20, force=False, say=print, sampling=None, **options):
                     "verdicts": {
                         k: {
                             "best": v.best,
-                            "elpd_diff": v.models[1]["elpd_diff"],
-                            "dse": v.models[1]["dse"],
+                            "elpd_diff": v.models[1].elpd_diff,
+                            "dse": v.models[1].dse,
                             "verdict": v.verdict,
                         }
                         for k, v in verdicts.items()

@@ -172,7 +172,7 @@ def write_report(
         )
         for name in set(SECTION.values())
     }
-    misfit = any(m.get("misfits") for m in result.models[:1])
+    misfit = any(m.misfits for m in result.models[:1])
     top = f"<p class='verdict{' misfit' if misfit else ''}'>{html.escape(result.verdict)}</p>"
     parts = [top, _header(best, fits), _impacts_section(best)]
     parts.append(_comparison_section(result, images["comparison"]))
@@ -431,7 +431,7 @@ BY_SLUG = {f.slug: f for f in FIGURES}
 
 def _weights(result) -> dict:
     """The comparison's stacking weights (with its exact refits), by model."""
-    return {m["model"]: m["weight"] for m in result.models if m.get("weight") is not None}
+    return {m.model: m.weight for m in result.models if m.weight is not None}
 
 
 def fit_slugs(fit) -> list:
@@ -598,15 +598,15 @@ def _impacts_section(best) -> str:
 def _comparison_section(result, images) -> str:
     rows = [
         (
-            m["model"],
-            _f(m.get("elpd_loo"), 1),
-            _f(m.get("se"), 1),
-            _f(m.get("elpd_diff"), 1),
-            _f(m.get("dse"), 1),
-            _f(m.get("weight"), 2),
-            _f(m.get("log_evidence"), 1),
-            _f(m.get("log_evidence_err"), 2),
-            "yes" if m.get("fit_ok", True) else "no",
+            m.model,
+            _f(m.elpd_loo, 1),
+            _f(m.se, 1),
+            _f(m.elpd_diff, 1),
+            _f(m.dse, 1),
+            _f(m.weight, 2),
+            _f(m.log_evidence, 1),
+            _f(m.log_evidence_err, 2),
+            "yes" if m.fit_ok else "no",
         )
         for m in result.models
     ]
@@ -615,12 +615,11 @@ def _comparison_section(result, images) -> str:
     )
 
     def err(v):  # a Laplace evidence has no error estimate: said by its method, not "± -"
-        e = v.get("err")
-        return f" ± {_g(e, 2)}" if isinstance(e, float) and math.isfinite(e) else ""
+        return f" ± {_g(v.err, 2)}" if math.isfinite(v.err) else ""
 
     bf = "".join(
-        f"<li>{html.escape(k)}: log Bayes factor {_g(v.get('log_bf'))}{err(v)}"
-        f"{' (' + html.escape(str(v['method'])) + ')' if v.get('method') else ''}</li>"
+        f"<li>{html.escape(k)}: log Bayes factor {_g(v.log_bf)}{err(v)}"
+        f" ({html.escape(str(v.method))})</li>"
         for k, v in (result.bayes_factors or {}).items()
     )
     warns = "".join(f"<li>{html.escape(w)}</li>" for w in result.notes or [])
@@ -673,8 +672,8 @@ def _models_section(fits) -> str:
             f"<h3>{html.escape(name)} ({html.escape(str(f.method))})</h3>"
             + pages.table(("parameter", "mean", "sd", "eti 3%", "eti 97%", "r_hat", "ess"), rows)
             + f"<p>diagnostics: {html.escape(status)}; divergences "
-            f"{html.escape(str(d.get('divergences', 0)))},"
-            f" max r_hat {html.escape(_f(d.get('max_r_hat'), 3))}</p>"
+            f"{html.escape(str(d.divergences))},"
+            f" max r_hat {html.escape(_f(d.max_r_hat, 3))}</p>"
             + (f"<ul>{warns}</ul>" if warns else "")
             + f"<details><summary>priors</summary>{priors}</details>"
             + (

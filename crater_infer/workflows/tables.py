@@ -75,7 +75,7 @@ def constants(fits: dict) -> list[dict]:
 
 def comparison(result) -> list[dict]:
     """The comparison's ranking, one row per law."""
-    return [{k: m.get(k) for k in COMPARISON_COLUMNS} for m in result.models]
+    return [{k: getattr(m, k) for k in COMPARISON_COLUMNS} for m in result.models]
 
 
 def digits(low: float, high: float) -> int:
