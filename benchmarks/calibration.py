@@ -53,7 +53,7 @@ for name, kw in (("noise x1.2", {"noise_scale": 1.2}), ("noise x1.5", {"noise_sc
                  ("none, fitted by Laplace", {"method": "laplace"})):
     for n in (10, 20, 50, 100):
         kw = {"method": "nuts", **kw}
-        r = calibrate("sh", n, blocks=("Dc",), workers=0, seed=7, **kw)
+        r = calibrate("sh", n, observables=("Dc",), workers=0, seed=7, **kw)
         out.append({"setting": name, "n": n, "passed": r.passed,
                     "failed": [p for p, v in r.summary["parameters"].items() if not v["passed"]]})
 print(json.dumps(out))

@@ -55,9 +55,9 @@ elif kernel != "numpyro-hmc":  # the package's runner is NumPyro's hmc()
 
 ci.disable_compilation_cache()
 t, cpu0 = time.perf_counter(), time.process_time()
-cold = ci.fit(campaign, "sh", blocks=blocks)
+cold = ci.fit(campaign, "sh", observables=blocks)
 cold_s, cold_cpu = time.perf_counter() - t, time.process_time() - cpu0
-warm = ci.fit(campaign, "sh", blocks=blocks, seed=1)
+warm = ci.fit(campaign, "sh", observables=blocks, seed=1)
 runner = warm.sampler
 init, steps = runner.programs(warm.problem.data, warm.problem.obs)
 cpu = {"init": init.compile_s, "steps": steps.compile_s}  # the compiling thread's CPU time

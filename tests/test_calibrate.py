@@ -17,7 +17,7 @@ from crater_infer.workflows.calibrate import calibrate
 
 from .helpers import campaign
 
-SBC = dict(blocks=("Dc",), workers=0, chains=2, draws=300)
+SBC = dict(observables=("Dc",), workers=0, chains=2, draws=300)
 
 
 @pytest.mark.slow
@@ -43,7 +43,7 @@ def test_sbc_of_sh_passes_and_the_miscalibrated_settings_fail():
 
 def test_calibrate_command_writes_its_report_and_refuses_an_existing_folder(tmp_path, capsys):
     out = tmp_path / "sbc"
-    argv = ["calibrate", "--model", "sh", "--n", "10", "--method", "laplace", "--blocks", "Dc"]
+    argv = ["calibrate", "--model", "sh", "--n", "10", "--method", "laplace", "--observables", "Dc"]
     argv += ["--workers", "0", "--draws", "200", "--out", str(out), "--json"]
     status = cli.main(argv)
     summary = json.loads(capsys.readouterr().out)

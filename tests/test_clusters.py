@@ -109,7 +109,7 @@ def test_calibrate_leaves_out_a_simulation_it_cannot_fit_and_saves_on_ctrl_c(
         "20",
         "--method",
         "laplace",
-        "--blocks",
+        "--observables",
         "Dc",
         "--workers",
         "0",
@@ -139,7 +139,7 @@ def test_sbc_states_its_family_wise_level_and_refuses_too_few_simulations(tmp_pa
     status, _, err = _run(capsys, ["calibrate", "--n", "2", "--out", tmp_path / "sbc"])
     assert status == 2
     _one_line(err, "--n 2", "cannot detect")
-    r = ci.calibrate("sh", 10, method="laplace", blocks=("Dc",), workers=0, draws=100)
+    r = ci.calibrate("sh", 10, method="laplace", observables=("Dc",), workers=0, draws=100)
     assert r.summary["family_level"] == FAMILY_LEVEL
     assert r.summary["envelope"] == pytest.approx(band_level(3))
     assert "Bonferroni over 3 parameters" in r.table()

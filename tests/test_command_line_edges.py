@@ -4,6 +4,7 @@ without crater diameters, a worker loading a campaign's own law."""
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -128,3 +129,20 @@ def test_the_program_leaves_its_objects_to_the_system(monkeypatch):
         assert gc.get_freeze_count() > 0
     finally:
         gc.unfreeze()
+
+
+def test_one_reader_of_name_value_lists_says_what_is_wrong():
+    from crater_infer.cli.options import name_values
+    from crater_infer.errors import InputError
+
+    assert name_values("C=1.7, beta = 0.16", "--params", "C=1.74") == {"C": 1.7, "beta": 0.16}
+    assert name_values("", "--params", "C=1.74") == {}
+    for text, said in (
+        ("C", "'C' needs a value, e.g. C=1.0"),
+        ("C=", "'C=' needs a value"),
+        ("C=fast", "cannot read 'C=fast'; write name=value pairs, e.g. C=1.74"),
+        ("=1", "cannot read '=1'"),
+        ("C=1,C=2", "names 'C' twice"),
+    ):
+        with pytest.raises(InputError, match=re.escape(said)):
+            name_values(text, "--params", "C=1.74")

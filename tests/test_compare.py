@@ -28,10 +28,10 @@ def test_loo_evidence_and_bayes_factor_match_closed_forms(tmp_path):
     rows = {m.model: m for m in result.models}
     for law in ("sh", "quarter"):
         log_z, elpd = exact(ds, law)
-        assert abs(rows[law]["elpd_loo"] - elpd) < 0.5, (law, rows[law]["elpd_loo"], elpd)
-        assert abs(rows[law]["log_evidence"] - log_z) < 0.2, (law, rows[law]["log_evidence"], log_z)
+        assert abs(rows[law].elpd_loo - elpd) < 0.5, (law, rows[law].elpd_loo, elpd)
+        assert abs(rows[law].log_evidence - log_z) < 0.2, (law, rows[law].log_evidence, log_z)
         # the stated error is honest: the truth lies within a few of them (or 0.05 nat)
-        assert abs(rows[law]["log_evidence"] - log_z) < max(4 * rows[law]["log_evidence_err"], 0.05)
+        assert abs(rows[law].log_evidence - log_z) < max(4 * rows[law].log_evidence_err, 0.05)
     log_bf = exact(ds, "sh")[0] - exact(ds, "quarter")[0]
     got = result.bayes_factors["sh/quarter"]
     assert got.log_bf == pytest.approx(log_bf, abs=0.3) and got.log_bf > 0
@@ -103,7 +103,7 @@ def test_fits_of_different_observables_are_refused(tmp_path):
     a, _ = campaign(tmp_path, keep=("Dc", "dc"), seed=1)
     fits = {
         "sh": fit(a, "sh", method="laplace", draws=100),
-        "quarter": fit(a, "quarter", method="laplace", draws=100, blocks=("Dc",)),
+        "quarter": fit(a, "quarter", method="laplace", draws=100, observables=("Dc",)),
     }
     with pytest.raises(ComparisonError):
         compare(None, fits=fits)
@@ -247,7 +247,9 @@ def test_fit_exits_3_when_its_diagnostics_fail(tmp_path, capsys):
 def test_compare_on_the_crater_diameter_alone_from_the_command_line(tmp_path, capsys):
     campaign(tmp_path, "quarter", seed=8)  # every observable measured
     argv = ["compare", str(tmp_path / "c"), "--models", "sh,quarter", "--method", "laplace"]
-    assert main([*argv, "--blocks", "Dc", "--criteria", "loo", "--draws", "300", "--json"]) == 0
+    assert (
+        main([*argv, "--observables", "Dc", "--criteria", "loo", "--draws", "300", "--json"]) == 0
+    )
     got = json.loads(capsys.readouterr().out)
     assert got["observables"] == ["Dc"] and got["best"] == "quarter"
 

@@ -59,7 +59,7 @@ def test_zhao2015_design_recovers_the_paper_constants_with_clean_diagnostics():
     d = result.diagnostics
     # clean on every CPU: no failed check, no divergence, R-hat well below where chains
     # disagree (1.01 is the early stop's gate, 1.02 five of its sampling sds above)
-    assert d.ok and d["divergences"] == 0 and d["max_r_hat"] < 1.02, d["warnings"]
+    assert d.ok and d.divergences == 0 and d.max_r_hat < 1.02, d.sentences()
     assert result.spec.blocks == ("Dc", "dc", "Dg", "morphology", "Estar")
 
 
@@ -70,7 +70,7 @@ def test_zhao2015_design_recovers_the_paper_constants_with_clean_diagnostics():
 def test_shipped_rival_campaigns_fit_cleanly(name, law):
     result = fit(DATA / name, law, seed=0)
     d = result.diagnostics
-    assert d["divergences"] == 0 and d["max_r_hat"] < 1.02, d
+    assert d.divergences == 0 and d.max_r_hat < 1.02, d
     stored = json.loads(result.datatree.attrs["priors"])  # priors are stored with the result
     assert list(stored) == result.spec.parameter_names()
     # every constant within 4.5 posterior sd of the truth the campaign was simulated from
@@ -300,7 +300,7 @@ def test_a_law_that_misfits_is_told_by_its_residual_trends():
     # quarter-demo is simulated from the 1/4-power law, which has no viscosity in it;
     # sh's D^(1-4 beta) cannot follow it across liquids, and its residuals show it
     def misfits(law):
-        result = fit(DATA / "quarter-demo", law, method="laplace", draws=300, blocks=("Dc",))
+        result = fit(DATA / "quarter-demo", law, method="laplace", draws=300, observables=("Dc",))
         return [w for w in result.diagnostics.sentences() if w.startswith("misfit")]
 
     assert misfits("quarter") == []

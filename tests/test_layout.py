@@ -192,22 +192,18 @@ def test_the_method_names_are_the_samplers():
 def test_one_word_for_the_observables_a_fit_uses(tmp_path):
     import inspect
 
-    from crater_infer import InputError, cli
-    from crater_infer.base.options import CALIBRATION, observables_option
+    from crater_infer import cli
+    from crater_infer.base.options import CALIBRATION
     from crater_infer.comparison import compare
     from crater_infer.inference import fit as fit_function
     from crater_infer.workflows.calibrate import calibrate
 
     for function in (fit_function, compare, calibrate):
         assert "observables" in inspect.signature(function).parameters, function
-    # the former name still works, and the two must agree
-    assert observables_option(None, ("Dc",)) == ("Dc",) == observables_option(("Dc",), None)
-    with pytest.raises(InputError, match="former name of observables"):
-        observables_option(("Dc",), ("dc",))
+        assert "blocks" not in inspect.signature(function).parameters, function  # its old name
     parser = cli.build_parser()
     for command in (["compare", "c"], ["calibrate", "--out", "o"]):
-        for flag in ("--observables", "--blocks"):
-            assert parser.parse_args([*command, flag, "Dc"]).observables == "Dc"
+        assert parser.parse_args([*command, "--observables", "Dc"]).observables == "Dc"
     # the laws each command weighs by default are the library's
     from crater_infer import physics as ph
     from crater_infer.workflows.report import write_report
@@ -258,10 +254,6 @@ def test_the_command_lines_method_names_are_the_samplers():
     assert METHOD_NAMES == tuple(METHODS) and METHOD in METHODS
     assert [m.name for m in METHODS.values() if m.mcmc] == ["nuts"]
     assert all(m.bridge_evidence <= m.mcmc for m in METHODS.values())  # bridges need chains
-    from crater_infer.cli.options import LIKELIHOODS
-    from crater_infer.models.crater import LIKELIHOODS as MODELLED
-
-    assert LIKELIHOODS == MODELLED
 
 
 def test_the_readmes_run_times_are_the_benchmarks_results():

@@ -133,7 +133,7 @@ def test_spreading_law_limits_instead_of_nan():
     law = ph.get_law("spreading")
 
     def log_dc(E, eta):
-        return law.log_dc(
+        return law.log_diameter(
             {"k": 0.9},
             ph.Impact.of(
                 E=E,

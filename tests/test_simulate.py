@@ -51,14 +51,11 @@ def test_cli_simulate_writes_a_campaign_validate_accepts(tmp_path, capsys):
     out = tmp_path / "camp"
     assert main(["simulate", "--model", "sh", "--seed", "1", "--out", str(out)]) == 0
     assert main(["validate", str(out)]) == 0
-    # the flag's old name still works, and says it is now --model
-    capsys.readouterr()
     assert (
-        main(["simulate", "--law", "quarter", "--params", "K=1.6", "--out", str(tmp_path / "old")])
+        main(["simulate", "--model", "quarter", "--params", "K=1.6", "--out", str(tmp_path / "q")])
         == 0
     )
-    assert "--law is now --model" in capsys.readouterr().err
-    assert json.loads(load_campaign(tmp_path / "old").attrs["truth"])["law"] == "quarter"
+    assert json.loads(load_campaign(tmp_path / "q").attrs["truth"])["law"] == "quarter"
     ds = load_campaign(out)
     truth = json.loads(ds.attrs["truth"])
     assert truth["seed"] == 1 and truth["law"] == "sh" and "version" in truth

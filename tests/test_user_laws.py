@@ -40,8 +40,8 @@ def test_registered_law_is_listed_with_its_record(toy):
     assert TOY in ci.LAWS and ci.LAWS[TOY] is toy
     assert toy.params["kv"].prior["dist"] == "normal" and toy.params["kv"].default == 0.05
     assert toy.prefactor == "C" and toy.origin == "python"
-    # ln D_c is the law's log_diameter (dc is the depth); the former name still reads it
-    assert toy.log_diameter is toy_log_dc and toy.log_dc is toy_log_dc
+    # ln D_c is the law's log_diameter (dc is the depth)
+    assert toy.log_diameter is toy_log_dc
 
 
 def test_predict_python_and_command_line(toy, capsys):
@@ -76,14 +76,14 @@ def test_simulate_fit_and_compare_the_toy_law(toy, tmp_path):
     assert truth["params"]["kv"] == 0.3 and truth["params"]["C"] == 1.74 and truth["law"] == TOY
     folder = ci.simulate_campaign(tmp_path / "toy", TOY, {"kv": 0.3}, design="small", seed=4)
     ds = ci.load_campaign(folder)
-    result = ci.fit(ds, TOY, method="laplace", draws=500, blocks=("Dc",))
+    result = ci.fit(ds, TOY, method="laplace", draws=500, observables=("Dc",))
     kv = result.parameters["kv"]
     assert abs(kv["mean"] - 0.3) < 4 * kv["sd"]  # the truth at a 99.99% level
     assert json.loads(result.datatree.attrs["priors"])["kv"]["dist"] == "normal"
-    pooled = ci.fit(ds, TOY, method="laplace", draws=200, blocks=("Dc",), pool=("grain",))
+    pooled = ci.fit(ds, TOY, method="laplace", draws=200, observables=("Dc",), pool=("grain",))
     assert "z_grain" in pooled.datatree.posterior
     comparison = ci.compare(
-        ds, [TOY, "sh"], method="laplace", criteria=("loo",), blocks=("Dc",), draws=500
+        ds, [TOY, "sh"], method="laplace", criteria=("loo",), observables=("Dc",), draws=500
     )
     assert comparison.best == TOY  # the truth, with a viscous correction sh lacks
     assert {m.model for m in comparison.models} == {TOY, "sh"}

@@ -84,7 +84,7 @@ def test_an_observable_of_the_users_goes_end_to_end(volume, tmp_path, capsys):
     table.to_csv(folder / "impacts.csv", index=False)
     ds = ci.load_campaign(folder)
     assert np.allclose(ds.Vc.values, v.values, rtol=1e-12) and ds.Vc.attrs["units"] == "m ** 3"
-    fit = ci.fit(folder, "sh", method="laplace", blocks=("Dc", "Vc"), draws=1000)
+    fit = ci.fit(folder, "sh", method="laplace", observables=("Dc", "Vc"), draws=1000)
     assert fit.spec.blocks == ("Dc", "Vc")
     k = fit.parameters["kappa"]
     assert abs(k["mean"] - truth_kappa) < 4 * k["sd"], k  # the truth at a 99.99% level
@@ -100,7 +100,7 @@ def test_an_observable_of_the_users_goes_end_to_end(volume, tmp_path, capsys):
     assert (s["Vc_low"] < s["Vc_median"]).all() and (s["Vc_median"] < s["Vc_high"]).all()
     assert pred.draws["Vc"].attrs["units"] == "m ** 3"
     # compared per observable, drawn and reported
-    result = ci.compare(folder, ["sh", "quarter"], method="laplace", blocks=("Dc", "Vc"))
+    result = ci.compare(folder, ["sh", "quarter"], method="laplace", observables=("Dc", "Vc"))
     assert "Vc" in result.models[0].per_observable
     from crater_infer import plots
 

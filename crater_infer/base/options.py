@@ -10,6 +10,8 @@ from dataclasses import dataclass
 METHOD_NAMES = ("nuts", "svi", "laplace")  # the methods of inference.samplers.METHODS
 METHOD = "nuts"
 WARMUP_MAX = 100_000  # NUTS warmup iterations a chain may run (as many as its draws)
+LIKELIHOODS = ("lognormal", "student")  # the scatter's law, of every size and of E*
+GROUPS = ("liquid", "grain", "run")  # the labels leave-one-group-out may leave out
 
 
 @dataclass(frozen=True)
@@ -88,19 +90,6 @@ PLANNED = ("sh", "quarter")  # what design tells apart by default
 CALIBRATION = Sampling(chains=2, draws=500)
 """How :func:`crater_infer.calibrate` fits each simulation by default (a smaller budget:
 hundreds of fits)."""
-
-
-def observables_option(observables=None, blocks=None):
-    """The observables a fit or comparison uses: ``observables``, or ``blocks`` (the
-    option's former name); both given must agree."""
-    from ..errors import InputError
-
-    if observables is not None and blocks is not None and tuple(observables) != tuple(blocks):
-        raise InputError(
-            f"observables={tuple(observables)} and blocks={tuple(blocks)}: blocks is the "
-            "former name of observables; give one"
-        )
-    return observables if observables is not None else blocks
 
 
 _FLAGS = contextvars.ContextVar("flags", default=False)

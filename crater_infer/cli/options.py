@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..base.options import DEFAULTS, METHOD_NAMES, WARMUP_MAX, Sampling
+from ..base.options import DEFAULTS, LIKELIHOODS, METHOD_NAMES, WARMUP_MAX, Sampling
 from ..errors import InputError
 
 SEED_MAX = 2**32 - 1  # seeds are 32-bit (JAX's and NumPy's keys)
@@ -233,24 +233,34 @@ def _recorded_law(path) -> tuple:
 
 
 def observables_option(p, help) -> None:
-    """``--observables`` (or its former name ``--blocks``): e.g. ``Dc,dc``."""
-    p.add_argument("--observables", "--blocks", dest="observables", help=help)
+    """``--observables``: e.g. ``Dc,dc``."""
+    p.add_argument("--observables", help=help)
+
+
+def name_values(text, flag, example, what="name=value") -> dict:
+    """``C=1.7,beta=0.16`` -> {"C": 1.7, "beta": 0.16}: the one reader of the command
+    line's ``name=value`` lists (``--params``, ``--weights``); ``flag`` and ``example``
+    (a list as it should be written) for its errors; ``what``, the pairs' words."""
+    out: dict = {}
+    for item in filter(None, (s.strip() for s in (text or "").split(","))):
+        name, sep, value = (s.strip() for s in item.rpartition("="))
+        if not sep or not value:
+            raise InputError(f"{flag}: {item!r} needs a value, e.g. {item.rstrip('=')}=1.0")
+        try:
+            number = float(value)
+        except ValueError:
+            name = ""
+        if not name:
+            raise InputError(f"{flag}: cannot read {item!r}; write {what} pairs, e.g. {example}")
+        if name in out:
+            raise InputError(f"{flag} names {name!r} twice; give each one value")
+        out[name] = number
+    return out
 
 
 def parse_params(text):
-    """``C=1.7,beta=0.16`` -> {"C": 1.7, "beta": 0.16}."""
-    out = {}
-    for item in filter(None, (s.strip() for s in (text or "").split(","))):
-        name, sep, value = item.partition("=")
-        try:
-            out[name.strip()] = float(value)
-        except ValueError:
-            raise InputError(
-                f"--params: cannot read {item!r}; write name=value pairs, e.g. C=1.74,beta=0.17"
-            ) from None
-        if not sep:
-            raise InputError(f"--params: {item!r} needs a value, e.g. {item}=1.0")
-    return out
+    """``--params C=1.7,beta=0.16`` -> {"C": 1.7, "beta": 0.16}."""
+    return name_values(text, "--params", "C=1.74,beta=0.17")
 
 
 def json_option(p, help="print one JSON object") -> None:
@@ -281,9 +291,6 @@ def seed_option(p, help=None) -> None:
 def draws_option(p, default, help=None) -> None:
     """``--draws``: at least 10, at most :data:`DRAWS_MAX`."""
     p.add_argument("--draws", type=whole(10, DRAWS_MAX), default=default, help=help)
-
-
-LIKELIHOODS = ("lognormal", "student")  # the models' own (crater_infer.models.LIKELIHOODS)
 
 
 def likelihood_option(p, help="the scatter's law (student: a few wild values pull the "

@@ -18,7 +18,7 @@ import xarray as xr
 from .. import physics as ph
 from ..base.atomic import jsonable, write_result
 from ..base.netcdf import to_netcdf
-from ..base.options import Sampling, observables_option, option, sampling_of
+from ..base.options import GROUPS, Sampling, option, sampling_of
 from ..campaign import load_campaign
 from ..errors import InputError
 from ..inference import fit, laplace_log_evidence
@@ -33,7 +33,6 @@ from .verdict import verdict
 
 DEFAULT_MODELS = ph.laws.COMPARED
 CRITERIA = ("loo", "logo", "evidence")
-GROUPS = ("liquid", "grain", "run")
 
 
 class ComparisonError(InputError):
@@ -79,7 +78,6 @@ def compare(
     sampling: Sampling | None = None,
     observables=None,
     priors=None,
-    blocks=None,
     likelihood="lognormal",
     pool=(),
     **options,
@@ -93,7 +91,7 @@ def compare(
     exact refits of high Pareto-k observations), stacking and pseudo-BMA weights,
     optionally leave-one-``group``-out elpd (``logo``) and bridge-sampling evidence with
     Bayes factors against the best model (``evidence``). ``observables`` compares on those
-    only (e.g. ``("Dc",)``; ``blocks``, the option's former name, is accepted too);
+    only (e.g. ``("Dc",)``);
     ``likelihood`` (``lognormal`` or ``student``), ``pool`` (as :func:`crater_infer.fit`
     takes it: a label pools the prefactor, ``label:Obs`` a measurement scale) and
     ``sampling`` (a :class:`~crater_infer.base.options.Sampling` record, or its fields as
@@ -117,7 +115,7 @@ def compare(
             campaign,
             models,
             sampling=sampling,
-            observables=observables_option(observables, blocks),
+            observables=observables,
             priors=priors,
             likelihood=likelihood,
             pool=tuple(pool),

@@ -19,7 +19,6 @@ from ..base.options import (
     WARMUP_MAX,
     Sampling,
     flag,
-    observables_option,
     option,
     sampling_of,
 )
@@ -152,7 +151,6 @@ def fit(
     sensitivity=True,
     pointwise=True,
     compiled_gradient=False,
-    blocks=None,
     **options,
 ) -> FitResult:
     """Fit a crater law to a campaign.
@@ -204,8 +202,6 @@ def fit(
         Find the mode from the compiled gradient program even where the forward
         program's values would do: it compiles once (about 5 CPU-s), then a mode takes
         0.1 s against 0.4 s, which pays in a batch of fits that shares one compilation.
-    blocks : sequence of str, optional
-        The former name of ``observables``.
 
     Returns
     -------
@@ -246,7 +242,7 @@ def fit(
             likelihood=likelihood,
             pool=pool,
             eiv=eiv,
-            blocks=observables_option(observables, blocks),
+            blocks=observables,
             widths=widths,
         )
         check_budget(problem, chains, draws)

@@ -13,11 +13,10 @@ import re
 import numpy as np
 
 from .. import physics as ph
-from ..base.options import METHOD_NAMES
+from ..base.options import LIKELIHOODS, METHOD_NAMES
 from ..base.prior_spec import check_prior
 from ..errors import InputError, excerpt
 
-LIKELIHOODS = ("lognormal", "student")
 _NAME = re.compile(r"^[\w.+-]{1,80}$")  # a law's name as register_law allows it
 _LABEL = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,79}$")  # a pooled column, as a header names it
 

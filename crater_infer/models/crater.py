@@ -16,6 +16,7 @@ import numpyro.distributions as dist
 from jax.scipy.special import log_ndtr, ndtr
 
 from .. import physics as ph
+from ..base.options import LIKELIHOODS
 from ..campaign import observables
 from ..errors import InputError
 from .data import ModelData
@@ -23,7 +24,6 @@ from .forward import forward
 from .priors import distribution
 
 BLOCKS = ph.observables.SHIPPED  # one observation block per observable, in this order
-LIKELIHOODS = ("lognormal", "student")
 POOLS = ("liquid", "grain")  # always there; any label of a campaign's pools as well
 BLOCK_PARAMS = {name: ph.OBSERVABLES[name].params for name in BLOCKS}  # the shipped blocks'
 

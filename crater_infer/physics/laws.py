@@ -59,11 +59,6 @@ class Law:
         """D_c [m] at ``impact``."""
         return jnp.exp(self.log_diameter(params, impact))
 
-    @property
-    def log_dc(self) -> Callable:
-        """The former name of :attr:`log_diameter` (``dc`` is the crater depth elsewhere)."""
-        return self.log_diameter
-
 
 LAWS: dict[str, Law] = {}
 """Every registered law by name: the shipped ones, then any registered by the user."""

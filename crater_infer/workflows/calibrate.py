@@ -28,7 +28,7 @@ from .. import physics as ph
 from .. import plots
 from .._version import __version__
 from ..base.atomic import jsonable, write_result
-from ..base.options import CALIBRATION, METHOD_NAMES, Sampling, observables_option, option
+from ..base.options import CALIBRATION, METHOD_NAMES, Sampling, option
 from ..errors import InputError
 from .batch import run_batch
 
@@ -325,7 +325,7 @@ def _one(setting: Setting, i: int, truth: dict) -> dict:
             setting.model,
             sampling=setting.sampling.but(seed=setting.sampling.seed + i, progress=False),
             priors=setting.fit_priors,
-            blocks=setting.blocks,
+            observables=setting.blocks,
             pool=setting.pool,
             widths=setting.widths,
             sensitivity=False,  # the ranks are the check here
@@ -397,7 +397,6 @@ def calibrate(
     scheduler=None,
     progress=False,
     say=None,
-    blocks=None,
     pool=(),
     **options,
 ) -> Calibration:
@@ -408,8 +407,7 @@ def calibrate(
     :class:`~crater_infer.base.options.Sampling` record, by default ``CALIBRATION``: 2 x
     500 draws; or its fields as keyword ``options``: ``method``, ``chains``, ``draws``,
     ``seed``...; ``seed`` also seeds the simulations); ``observables`` those simulated
-    and fitted (default all the design measured; ``blocks``, the option's former name, is
-    accepted too);
+    and fitted (default all the design measured);
     ``workers``/``scheduler`` as in :func:`crater_infer.workflows.batch.run_batch`.
     ``pool`` as :func:`crater_infer.fit` takes it (``("session",)``, ``("session:Dc",)``):
     each simulation draws the groups' levels of the design's labels from their population
@@ -425,7 +423,7 @@ def calibrate(
     sampling = (CALIBRATION if sampling is None else sampling).but(**options)
     method, chains, draws = sampling.method, sampling.chains, sampling.draws
     seed = sampling.seed
-    blocks = observables_option(observables, blocks)
+    blocks = observables
     if not (isinstance(n, int) and n >= MIN_N):
         raise InputError(
             f"--n {n!r}: SBC with fewer than {MIN_N} simulations cannot detect a miscalibration "

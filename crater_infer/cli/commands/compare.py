@@ -1,6 +1,6 @@
 """``crater-infer compare``."""
 
-from ...base.options import COMPARED
+from ...base.options import COMPARED, GROUPS
 from ...errors import InputError
 from ..options import (
     campaign_laws,
@@ -38,7 +38,7 @@ def add_arguments(p) -> None:
     pool_option(p)
     p.add_argument(
         "--group",
-        choices=("liquid", "grain", "run"),
+        choices=GROUPS,
         help="leave-one-group-out by this label (implies logo; default liquid)",
     )
     sampling_options(p)

@@ -12,6 +12,7 @@ from ..options import (
     force_option,
     json_option,
     load_fits,
+    name_values,
     positive,
     probability,
     seed_option,
@@ -125,23 +126,7 @@ def _parse_weights(text):
     """``sh=0.7,quarter=0.3`` -> {"sh": 0.7, "quarter": 0.3} (None: the stacking weights)."""
     if text is None:
         return None
-    out = {}
-    for item in filter(None, (s.strip() for s in text.split(","))):
-        name, _, value = item.rpartition("=")
-        name = name.strip()
-        try:
-            weight = float(value)
-        except ValueError:
-            name = ""
-        if not name:
-            raise InputError(
-                f"--weights: cannot read {item!r}; write model=weight pairs, "
-                "e.g. sh=0.7,quarter=0.3"
-            )
-        if name in out:
-            raise InputError(f"--weights names {name!r} twice; give each fit one weight")
-        out[name] = weight
-    return out
+    return name_values(text, "--weights", "sh=0.7,quarter=0.3", "model=weight")
 
 
 def _predict_from_fits(args) -> int:

@@ -1,8 +1,5 @@
 """``crater-infer simulate``."""
 
-import argparse
-import sys
-
 from ..options import (
     force_option,
     parse_params,
@@ -15,7 +12,6 @@ HELP = "write a synthetic campaign from a crater law"
 def add_arguments(p) -> None:
     """The options of ``crater-infer simulate``."""
     p.add_argument("--model", default="sh", help="crater-diameter law (default sh)")
-    p.add_argument("--law", dest="old_law", help=argparse.SUPPRESS)  # the flag's old name
     p.add_argument("--params", help="true constants, e.g. C=1.74,beta=0.17 (default: the paper's)")
     p.add_argument("--design", default="zhao2015", help="zhao2015 (default), small or narrow")
     seed_option(p, "random seed (default 0)")
@@ -26,10 +22,6 @@ def add_arguments(p) -> None:
 
 def run(args) -> int:
     from ...campaign import simulate_campaign
-
-    if args.old_law is not None:
-        print("crater-infer simulate: --law is now --model (as in every command)", file=sys.stderr)
-        args.model = args.old_law
 
     folder = simulate_campaign(
         args.out,
