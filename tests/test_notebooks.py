@@ -92,8 +92,9 @@ def _run(path, monkeypatch, workdir, fast=True, campaign=None):
     return text
 
 
-DEFAULTS = [p for p in NOTEBOOKS if p.stem.startswith(("01", "04"))]
-# 01 and 04 run at the package's defaults, which checks all that a fast run would and more
+DEFAULTS = [p for p in NOTEBOOKS if p.stem.startswith("01")]
+# 01 runs at the package's defaults (NUTS, its budgets), which checks all that a fast run
+# would and more; the others' fits are the same calls with the fast settings
 FAST = [p for p in NOTEBOOKS if p not in DEFAULTS]
 
 
