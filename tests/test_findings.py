@@ -43,3 +43,24 @@ def test_a_finding_writes_as_its_sentence_and_the_kinds_group_as_documented():
     assert str(f) == f.text and jsonable([f]) == [f.text]
     assert DISAGREEMENTS <= PRIOR_CHECKS and Kind.WEAK_DATA not in DISAGREEMENTS
     assert len({k.value for k in Kind}) == len(Kind)  # no two kinds share a name
+
+
+def test_each_power_scaling_diagnosis_is_one_word_and_one_kind():
+    from crater_infer.inference.findings import Diagnosis
+
+    # the words fit --json and a fit's file write (ArviZ's psense_summary's), unchanged
+    assert [d.value for d in Diagnosis] == [
+        "ok",
+        "prior-data conflict",
+        "prior dominates",
+        "weak data",
+    ]
+    kinds = [d.kind for d in Diagnosis if d is not Diagnosis.OK]
+    assert len(set(kinds)) == 3 and set(kinds) <= PRIOR_CHECKS
+    # a word names one thing: a kind of finding with a diagnosis's word is that
+    # diagnosis's (a posterior far from its prior is another check than power-scaling's
+    # conflict, and is named otherwise)
+    for d in Diagnosis:
+        same = [k for k in Kind if k.value == d.value]
+        assert same in ([], [] if d is Diagnosis.OK else [d.kind]), d
+    assert Diagnosis("weak data") is Diagnosis.WEAK_DATA  # read back from a fit's file

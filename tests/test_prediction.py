@@ -13,6 +13,7 @@ import crater_infer as ci
 from crater_infer import fit, load_campaign
 from crater_infer.campaign.simulate import simulate, write_campaign
 from crater_infer.cli import main
+from crater_infer.inference.findings import Diagnosis
 from crater_infer.workflows.predict_table import one_impact
 
 from .closed_forms import CONJUGATE_PRIORS, PRIORS, conjugate_posterior
@@ -238,11 +239,11 @@ def test_a_handful_of_labels_leaves_a_and_phi_c_to_their_priors_and_says_so(tmp_
     found = result.diagnostics.sensitivity
     assert set(found) == {"C", "beta", "sigma_Dc", "A", "phi_c", "sigma_Estar"}
     for name in ("A", "phi_c"):
-        assert found[name]["diagnosis"] != "ok", found[name]
+        assert found[name]["diagnosis"] != Diagnosis.OK, found[name]
         said = result.diagnostics.sentences()
         assert any(w.startswith(f"prior sensitivity of {name}:") for w in said)
     for name in ("C", "beta"):  # 192 diameters pin the law down
-        assert found[name]["diagnosis"] == "ok", found[name]
+        assert found[name]["diagnosis"] == Diagnosis.OK, found[name]
     assert "threshold 0.05" in next(w for w in result.diagnostics.sentences() if " A:" in w)
     # the sensitivity is the fit's: in --json, and again from the saved file
     result.save(tmp_path / "few.nc")

@@ -9,7 +9,7 @@ import numpy as np
 from .. import physics as ph
 from ..base.options import option
 from ..campaign.schema import MEANINGS
-from .findings import Diagnostics, Finding, Kind
+from .findings import Diagnosis, Diagnostics, Finding, Kind
 
 HDI_PROB = 0.94
 R_HAT_MAX = 1.01  # above it a warning
@@ -243,7 +243,7 @@ def model_checks(parameters: dict, priors: dict, n_obs: int) -> list[Finding]:
             if z > CONFLICT_Z:
                 out.append(
                     Finding(
-                        Kind.PRIOR_DATA_CONFLICT,
+                        Kind.FAR_FROM_PRIOR,
                         f"prior-data conflict for {name}: its posterior mean {p['mean']:.4g} "
                         f"lies {z:.1f} prior sds (in log) from the prior's median "
                         f"{math.exp(prior['loc']):.4g}; check the prior or the data",
@@ -253,7 +253,7 @@ def model_checks(parameters: dict, priors: dict, n_obs: int) -> list[Finding]:
         elif scale and abs(p["mean"] - centre) > CONFLICT_Z * scale:
             out.append(
                 Finding(
-                    Kind.PRIOR_DATA_CONFLICT,
+                    Kind.FAR_FROM_PRIOR,
                     f"prior-data conflict for {name}: its posterior mean {p['mean']:.4g} lies "
                     f"{abs(p['mean'] - centre) / scale:.1f} prior sds from the prior's centre "
                     f"{centre:.4g}; check the prior (its reason: {prior.get('reason', '')}) "
@@ -507,23 +507,18 @@ def sensitivity(dt) -> dict:
     out = {}
     for n, p, lk in zip(names, prior.tolist(), like.tolist()):
         if p >= SENSITIVITY:
-            verdict = "prior-data conflict" if lk >= SENSITIVITY else "prior dominates"
+            verdict = Diagnosis.CONFLICT if lk >= SENSITIVITY else Diagnosis.PRIOR_DOMINATES
         else:
-            verdict = "weak data" if lk < SENSITIVITY else "ok"
+            verdict = Diagnosis.WEAK_DATA if lk < SENSITIVITY else Diagnosis.OK
         out[n] = {"prior": p, "likelihood": lk, "diagnosis": verdict}
     return out
 
 
-_KINDS = {
-    "prior-data conflict": Kind.SENSITIVE_TO_BOTH,
-    "prior dominates": Kind.PRIOR_DOMINATES,
-    "weak data": Kind.WEAK_DATA,
-}
 _SAYS = {
-    "prior-data conflict": "its posterior moves with its prior and with the data (the prior "
+    Diagnosis.CONFLICT: "its posterior moves with its prior and with the data (the prior "
     "and the data may disagree, or the data pin it down only in part)",
-    "prior dominates": "its posterior follows its prior: the data say little about it",
-    "weak data": "the data move its posterior little (it stays near its prior)",
+    Diagnosis.PRIOR_DOMINATES: "its posterior follows its prior: the data say little about it",
+    Diagnosis.WEAK_DATA: "the data move its posterior little (it stays near its prior)",
 }
 
 
@@ -531,12 +526,13 @@ def sensitivity_checks(found: dict) -> list[Finding]:
     """A warning naming each constant whose posterior the prior moves, or the data do not."""
     out = []
     for name, s in found.items():
-        if s["diagnosis"] == "ok":
+        diagnosis = Diagnosis(s["diagnosis"])
+        if diagnosis is Diagnosis.OK:
             continue
         out.append(
             Finding(
-                _KINDS[s["diagnosis"]],
-                f"prior sensitivity of {name}: {_SAYS[s['diagnosis']]} (power-scaling "
+                diagnosis.kind,
+                f"prior sensitivity of {name}: {_SAYS[diagnosis]} (power-scaling "
                 f"sensitivity to the prior {s['prior']:.3f}, to the likelihood "
                 f"{s['likelihood']:.3f}; threshold {SENSITIVITY}): measure what informs it, "
                 "or state its prior in campaign.toml",

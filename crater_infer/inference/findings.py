@@ -22,9 +22,9 @@ class Kind(StrEnum):
     ESS = "ess"
     BFMI = "e-bfmi"
     APPROXIMATION = "approximation"  # a fit by a method other than MCMC
-    PRIOR_DATA_CONFLICT = "prior-data conflict"  # a posterior mean far from its prior
+    FAR_FROM_PRIOR = "far from its prior"  # a posterior mean prior sds from the prior's
     PRIOR_BOUND = "prior bound"  # a posterior piled against a prior's bound
-    SENSITIVE_TO_BOTH = "sensitive to prior and likelihood"  # power-scaling
+    SENSITIVE_TO_BOTH = "sensitive to prior and likelihood"  # power-scaling, Diagnosis.CONFLICT
     PRIOR_DOMINATES = "prior dominates"
     WEAK_DATA = "weak data"
     UNIDENTIFIED = "unidentified"  # more constants than the observations identify
@@ -39,9 +39,28 @@ class Kind(StrEnum):
     UNUSED_ERRORS = "unused errors"  # D_err, h_err given, no errors in variables
 
 
+class Diagnosis(StrEnum):
+    """The power-scaling diagnosis of a constant (its value the word ``fit --json`` and a
+    fit's file write in ``sensitivity``, ArviZ's ``psense_summary``'s), and the kind of
+    finding each one not ok is."""
+
+    OK = "ok"
+    CONFLICT = "prior-data conflict"  # moves with its prior and with its likelihood
+    PRIOR_DOMINATES = "prior dominates"  # with its prior, not its likelihood
+    WEAK_DATA = "weak data"  # with neither
+
+    @property
+    def kind(self) -> "Kind":
+        return {
+            Diagnosis.CONFLICT: Kind.SENSITIVE_TO_BOTH,
+            Diagnosis.PRIOR_DOMINATES: Kind.PRIOR_DOMINATES,
+            Diagnosis.WEAK_DATA: Kind.WEAK_DATA,
+        }[self]
+
+
 PRIOR_CHECKS = frozenset(
     {
-        Kind.PRIOR_DATA_CONFLICT,
+        Kind.FAR_FROM_PRIOR,
         Kind.PRIOR_BOUND,
         Kind.SENSITIVE_TO_BOTH,
         Kind.PRIOR_DOMINATES,
@@ -49,7 +68,7 @@ PRIOR_CHECKS = frozenset(
     }
 )
 """The findings about a fit's priors: where the prior, not the data, decides a constant."""
-DISAGREEMENTS = frozenset({Kind.PRIOR_DATA_CONFLICT, Kind.PRIOR_BOUND, Kind.SENSITIVE_TO_BOTH})
+DISAGREEMENTS = frozenset({Kind.FAR_FROM_PRIOR, Kind.PRIOR_BOUND, Kind.SENSITIVE_TO_BOTH})
 """The prior checks that say the prior and the data disagree."""
 MISFITS = frozenset({Kind.WILD_VALUE, Kind.TREND, Kind.TREND_THROUGH_WILD, Kind.TREND_DRAGGED})
 """The findings of the residuals: values a law cannot explain, and trends."""

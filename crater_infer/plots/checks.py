@@ -6,6 +6,7 @@ import warnings
 import numpy as np
 
 from .. import physics as ph
+from ..inference.findings import Diagnosis
 from .style import (
     BAND,
     Style,
@@ -333,7 +334,7 @@ def sensitivity(fit, var_names=None):
         raise ValueError("this fit has no log prior (fitted before version 0.2): refit it")
     found = fit.diagnostics.sensitivity
     if var_names is None:
-        flagged = [n for n, s in found.items() if s["diagnosis"] != "ok"]
+        flagged = [n for n, s in found.items() if s["diagnosis"] != Diagnosis.OK]
         usual = [*ph.get_law(fit.spec.law).param_names, "A", "phi_c"]
         var_names = list(dict.fromkeys(flagged + usual))
     names = [n for n in var_names if n in dt["log_prior"].data_vars][:6]
