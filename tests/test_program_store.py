@@ -11,7 +11,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from crater_infer.inference import program_store as ahead
+from crater_infer.inference import program_store
 
 from .helpers import campaign
 
@@ -63,17 +63,17 @@ def test_a_second_process_traces_no_model_program_and_draws_the_same(tmp_path):
 
 
 def test_a_damaged_store_file_is_exported_afresh(tmp_path, monkeypatch):
-    monkeypatch.setattr(ahead, "store_folder", lambda: tmp_path)
+    monkeypatch.setattr(program_store, "store_folder", lambda: tmp_path)
 
     def fn(x, y):
         return {"s": jnp.sum(x * y), "x": 2 * x}
 
     example = (jnp.ones(3), jnp.ones(3))
-    first = ahead.Program(fn, example, key="toy")
+    first = program_store.Program(fn, example, key="toy")
     files = list(tmp_path.glob("*.bin"))
     assert len(files) == 1
     files[0].write_bytes(b"not an export")
-    again = ahead.Program(fn, example, key="toy")
+    again = program_store.Program(fn, example, key="toy")
     got = again(jnp.arange(3.0), jnp.full(3, 2.0))
     assert float(got["s"]) == 6.0 and np.array_equal(np.asarray(got["x"]), [0.0, 2.0, 4.0])
     assert first(jnp.arange(3.0), jnp.full(3, 2.0))["s"] == got["s"]
@@ -82,13 +82,13 @@ def test_a_damaged_store_file_is_exported_afresh(tmp_path, monkeypatch):
 
 
 def test_a_changed_program_gets_another_file(tmp_path, monkeypatch):
-    monkeypatch.setattr(ahead, "store_folder", lambda: tmp_path)
-    ahead.Program(lambda x: x + 1, (jnp.ones(2),), key="a")
-    ahead.Program(lambda x: x + 1, (jnp.ones(3),), key="a")  # other shapes
-    ahead.Program(lambda x: x + 1, (jnp.ones(2),), key="b")  # another structure
+    monkeypatch.setattr(program_store, "store_folder", lambda: tmp_path)
+    program_store.Program(lambda x: x + 1, (jnp.ones(2),), key="a")
+    program_store.Program(lambda x: x + 1, (jnp.ones(3),), key="a")  # other shapes
+    program_store.Program(lambda x: x + 1, (jnp.ones(2),), key="b")  # another structure
     assert len(list(tmp_path.glob("*.bin"))) == 3
-    monkeypatch.setattr(ahead, "source_hash", lambda: "edited")  # an edited package
-    ahead.Program(lambda x: x + 2, (jnp.ones(2),), key="a")
+    monkeypatch.setattr(program_store, "source_hash", lambda: "edited")  # an edited package
+    program_store.Program(lambda x: x + 2, (jnp.ones(2),), key="a")
     assert len(list(tmp_path.glob("*.bin"))) == 4
 
 
@@ -133,7 +133,7 @@ def test_any_state_of_the_store_gives_the_draws_of_an_empty_one(tmp_path):
     # a foreign file: the right header and checksum over another program's bytes
     for p in steps:
         body = b"\x00" * 8 + b"{}"
-        p.write_bytes(ahead.MAGIC + hashlib.sha256(body).digest() + body)
+        p.write_bytes(program_store.MAGIC + hashlib.sha256(body).digest() + body)
     assert draws(_run(folder, cache)) == draws(empty)
     # every file under the cache folder, exports and JAX's entries, truncated to half
     for p in cache.rglob("*"):
@@ -145,7 +145,7 @@ def test_any_state_of_the_store_gives_the_draws_of_an_empty_one(tmp_path):
 def test_the_package_never_unpickles():
     import ast
 
-    root = Path(ahead.__file__).resolve().parents[1]
+    root = Path(program_store.__file__).resolve().parents[1]
     for path in root.rglob("*.py"):
         for node in ast.walk(ast.parse(path.read_text())):
             if not isinstance(node, (ast.Import, ast.ImportFrom)):
@@ -178,15 +178,15 @@ def test_the_python_api_keeps_compiled_programs_by_default(tmp_path):
 
 
 def test_stored_output_trees_come_back_as_they_were(tmp_path, monkeypatch):
-    monkeypatch.setattr(ahead, "store_folder", lambda: tmp_path)
+    monkeypatch.setattr(program_store, "store_folder", lambda: tmp_path)
 
     def fn(x):  # a dict with tuple keys, a NamedTuple, None, lists: what the programs return
         from crater_infer.physics import Impact
 
         return {("ll", "Dc"): x, ("ppc", "Dc"): [x, None]}, {"impact": Impact(*([x] * 8))}
 
-    first = ahead.Program(fn, (jnp.ones(2),), key="trees")
-    again = ahead.Program(fn, (jnp.ones(2),), key="trees")
+    first = program_store.Program(fn, (jnp.ones(2),), key="trees")
+    again = program_store.Program(fn, (jnp.ones(2),), key="trees")
     assert again.loaded and again.out_tree == first.out_tree
     out = again(jnp.arange(2.0))
     assert np.array_equal(np.asarray(out[0][("ll", "Dc")]), [0.0, 1.0])
