@@ -90,6 +90,7 @@ def log_evidence(result: FitResult, seed=0):
     """Bridge-sampling log evidence (two independent estimates) and the Laplace one."""
     result.ensure_problem()
     problem, info = result.problem, result.transforms
+    assert problem is not None and info is not None  # ensure_problem's promise
 
     def log_post(u):  # the forward program's (no program of its own to compile)
         return info.log_posterior(u, problem.data, problem.obs)

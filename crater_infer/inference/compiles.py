@@ -27,10 +27,10 @@ def compiles():
     """
     found = Compiles()
 
-    def listen(event, seconds, **kwargs):
+    def listen(event: str, duration_secs: float, **kwargs: str | int) -> None:
         if event == COMPILE_EVENT:
             found.count += 1
-            found.seconds += seconds
+            found.seconds += duration_secs
 
     jax.monitoring.register_event_duration_secs_listener(listen)
     try:

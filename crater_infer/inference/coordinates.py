@@ -43,7 +43,7 @@ class Shear:
     def of(cls, info) -> "Shear | None":
         """The shear of a compiled model (its ``Transforms``), or None where there is none
         to apply (no pooling, or priors whose coordinates are not logarithms)."""
-        spec, priors = info.spec, info.priors or {}
+        spec, priors = info.spec, info.priors
         if spec is None:
             return None
         # the prefactor's groups, and the groups of a measurement scale of D_c, which trades

@@ -168,7 +168,7 @@ def build_datatree(
             dt[g] = dt[g].to_dataset().assign_coords(draw=np.arange(0, draws, thin))
     const = dt["constant_data"].to_dataset()
     for name in const.data_vars:
-        kind = IMPACT_COLUMNS.get(name)
+        kind = IMPACT_COLUMNS.get(str(name))
         if kind is not None:
             const[name].attrs["units"] = SI_UNITS[kind] or "1"
     const["E"].attrs["units"] = "J"

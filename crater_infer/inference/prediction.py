@@ -190,7 +190,7 @@ def _measurement_scales(fit, p, pick, ds, key):
     """The log of each observable's measurement scale (samples, impacts) where the fit
     pools one by a label (``scale_Dc_session``): what a new measurement by that group
     carries, not the law's own curve; and the key left."""
-    out = {}
+    out: dict = {}
     for k, label, names in fit.spec.scale_pools():
         zi, key = _group_offsets(fit, f"z_scale_{k}", label, pick, ds, key)
         for name in names:

@@ -25,6 +25,7 @@ import json
 import os
 import time
 from pathlib import Path
+from typing import Any
 
 import jax
 import jax.numpy as jnp
@@ -159,7 +160,7 @@ class Program:
 
     def __call__(self, *args):
         leaves, tree = jax.tree_util.tree_flatten(args)
-        if tree != self.in_tree:
+        if tree != self.in_tree:  # type: ignore[operator]  # jaxlib's stub: no PyTreeDef.__ne__
             raise TypeError(f"arguments of structure {tree}, compiled for {self.in_tree}")
         # a campaign's data are on the device already (build_problem): passed as they are;
         # the rest (draws, points) copied over in one call, not one per array
@@ -226,7 +227,7 @@ def tree_from_json(data):
             module, _, name = node["nt"].partition(":")
             if not module.startswith(TRUSTED):
                 raise ValueError(f"untrusted type {node['nt']}")
-            cls = importlib.import_module(module)
+            cls: Any = importlib.import_module(module)
             for part in name.split("."):
                 cls = getattr(cls, part)
             return cls(*(decode(v) for v in node["of"]))

@@ -126,7 +126,10 @@ class NutsRunner:
             return jax.lax.fori_loop(start, start + n, step, (state, out))
 
         def init_chains(keys, u0, pe, grad, inverse_mass, data, obs):
-            one = lambda c: init(*c, inverse_mass, data, obs)
+            def one(chain):  # (key, start, its potential and gradient) of one chain
+                key, start, start_pe, start_grad = chain
+                return init(key, start, start_pe, start_grad, inverse_mass, data, obs)
+
             if self.SEQUENTIAL:  # chains one after another here too
                 return jax.lax.map(one, (keys, u0, pe, grad))
             return jax.vmap(one)((keys, u0, pe, grad))
@@ -135,7 +138,11 @@ class NutsRunner:
         if self.SEQUENTIAL:  # chains one after another inside the program
 
             def chains(state, out, start, n, data, obs):
-                return jax.lax.map(lambda c: steps(*c, start, n, data, obs), (state, out))
+                def one(chain):  # (state, buffers) of one chain
+                    state, out = chain
+                    return steps(state, out, start, n, data, obs)
+
+                return jax.lax.map(one, (state, out))
 
             self._steps_fn = chains
         else:
@@ -432,13 +439,15 @@ class Nuts(Method):
         step_size = None  # fits saved before step sizes were recorded warm up again
         if stats is not None and "step_size" in stats:
             step_size = np.asarray(stats["step_size"].values)[:, -1]
+        k_init, k_run = keys
         posterior, _ = run_nuts(
             result.sampler,
             result.transforms,
             data,
             result.problem.obs,
             result.mode,
-            *keys,
+            k_init,
+            k_run,
             limit=REFIT_DRAWS,
             step_size=step_size,
         )

@@ -86,7 +86,7 @@ class Transforms:
     store_key: str | None = None  # names the structure across processes (None: this one only)
     compiled: dict = field(default_factory=dict)  # samplers and predictive draws by budget
     spec: Any = None  # the model's ModelSpec and priors, for the forward program
-    priors: dict | None = None
+    priors: dict = field(default_factory=dict)
 
     def program(self, name, fn, example, before_export=None) -> Program:
         """``fn`` compiled ahead for arguments shaped like ``example`` (made once);

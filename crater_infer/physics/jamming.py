@@ -48,8 +48,8 @@ class _Bracket(NamedTuple):
     b: jax.Array
     fa: jax.Array
     fb: jax.Array
-    side: jax.Array
-    it: jax.Array
+    side: jax.Array | int  # 0 at the start
+    it: jax.Array | int
     x: jax.Array
 
 
@@ -195,9 +195,9 @@ _SAFE = (1e-3, 1e3, 0.07, 1e-3, 1e-4, 2.5e3, 0.6, 1.0, 0.5)  # D ... phi_c, all 
 
 
 def _solve_one(law, params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c):
-    inputs = (D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c)
+    given = (D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c)
     valid = (phi_c > 0) & (phi_c < 1) & (A > 0)
-    for v in (*inputs, *params.values()):
+    for v in (*given, *params.values()):
         valid = valid & jnp.isfinite(v)
     # parameters without a crater (C = 0: ln D_c = -inf) are invalid too, found before the
     # solve so that their gradient is masked, not 0 * inf
@@ -206,7 +206,7 @@ def _solve_one(law, params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_
     # double where: invalid inputs (a sampler's overflow, phi_c >= 1) are replaced by
     # harmless ones before the solve, and the result is masked after it
     D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c = (
-        jnp.where(valid, v, s) for v, s in zip(inputs, _SAFE)
+        jnp.where(valid, v, s) for v, s in zip(given, _SAFE)
     )
     params = {k: jnp.where(valid, v, 1.0) for k, v in params.items()}
     inputs = Inputs(params, D, rho, sigma, eta, d_grain, rho_grain, phi, A, phi_c)

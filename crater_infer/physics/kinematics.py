@@ -102,7 +102,8 @@ def terminal_velocity(D, rho=RHO_WATER):
     """
     D, rho = f64(D, rho)
     xp = namespace(D)
-    log_ut = _pchip(xp.log(D), *_terminal_velocity_table(), xp)
+    knots, values, slopes = _terminal_velocity_table()
+    log_ut = _pchip(xp.log(D), knots, values, slopes, xp)
     return xp.exp(log_ut) * xp.sqrt(rho / RHO_WATER)
 
 
