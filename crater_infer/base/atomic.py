@@ -44,8 +44,7 @@ def check_writable(
     if os.path.lexists(path):
         if not force:
             raise InputError(f"{path} exists; choose another name or pass --force to replace it")
-        _check_replaceable(path, directory, inputs)
-        found = written_kind(path)
+        found = _check_replaceable(path, directory, inputs)
         if kind is not None and found != kind:
             raise InputError(
                 f"{path} is {KINDS[found]} crater-infer wrote; --force replaces it only with "
@@ -67,8 +66,9 @@ def check_writable(
     return path
 
 
-def _check_replaceable(path: Path, directory: bool, inputs) -> None:
-    """Refuse ``--force`` over anything crater-infer did not write (see check_writable)."""
+def _check_replaceable(path: Path, directory: bool, inputs) -> str:
+    """Refuse ``--force`` over anything crater-infer did not write (see check_writable);
+    the kind of result it is (a key of :data:`KINDS`)."""
     wanted = "a folder" if directory else "a file"
     if path.is_symlink() or not (path.is_file() or path.is_dir()):
         raise InputError(
@@ -93,11 +93,13 @@ def _check_replaceable(path: Path, directory: bool, inputs) -> None:
                 f"{path} {'is' if g == real else 'holds'} an input of this command ({given}); "
                 "--force never replaces inputs: choose another name"
             )
-    if not written_here(path):
+    found = written_kind(path)
+    if found is None:
         raise InputError(
             f"{path} was not written by crater-infer (or holds other files too); --force "
             "replaces only crater-infer's own results: choose another name or move it"
         )
+    return found
 
 
 def written_here(path: Path) -> bool:

@@ -39,8 +39,10 @@ def _usable(folder: Path) -> str | None:
     return None
 
 
-_said = set()
-_chosen = []  # [folder or None] once the cache was enabled or disabled in this process
+_said: set[str] = set()
+_chosen: list[
+    Path | None
+] = []  # [folder or None] once the cache was enabled or disabled in this process
 
 
 def disable_compilation_cache() -> None:

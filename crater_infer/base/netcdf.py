@@ -10,6 +10,7 @@ write then takes xarray's own path).
 """
 
 import sys
+from typing import Any
 
 MODULES = ("xarray.backends.locks", "xarray.backends.writers")
 
@@ -21,7 +22,7 @@ def to_netcdf(data, path) -> None:
     if "dask" in sys.modules:
         data.to_netcdf(path)
         return
-    modules = [importlib.import_module(m) for m in MODULES]
+    modules: list[Any] = [importlib.import_module(m) for m in MODULES]
     held = [(m, m.get_dask_scheduler) for m in modules if hasattr(m, "get_dask_scheduler")]
     for module, _ in held:
         module.get_dask_scheduler = _no_scheduler

@@ -11,6 +11,7 @@ carry a ``reason``.
 """
 
 import math
+from typing import Any
 
 from ..errors import InputError
 
@@ -48,7 +49,7 @@ def check_prior(name: str, spec) -> dict:
             f"prior for {name!r}: {kind} takes {', '.join(FORMS[kind])} (and a reason), "
             f"not {', '.join(map(repr, unknown))}; remove or rename it"
         )
-    out = {"dist": kind}
+    out: dict[str, Any] = {"dist": kind}
     for a in FORMS[kind]:
         v = spec[a]
         ok = isinstance(v, (int, float)) and not isinstance(v, bool)

@@ -64,7 +64,7 @@ def main(argv=None) -> int:
     try:
         args = build_parser(laws=command == "predict").parse_args(argv)
     except SystemExit as done:  # --help, or a bad option (already said in one line)
-        return done.code
+        return done.code if isinstance(done.code, int) else 0
     from ..base.config import enable_compilation_cache, enable_x64
 
     output.plain_text_where_needed()
@@ -98,7 +98,7 @@ def expected_warnings() -> None:
 
     warnings.filterwarnings("ignore", category=RuntimeWarning)
     shown = warnings.showwarning
-    said = []
+    said: list[str] = []
 
     def show(message, category, filename, lineno, file=None, line=None):
         text = str(message)

@@ -6,6 +6,7 @@ import codecs
 import contextlib
 import json
 import sys
+from typing import Any
 
 from ..base.atomic import jsonable
 from .options import inputs
@@ -30,7 +31,8 @@ def plain_text_where_needed() -> None:
     """On a terminal that cannot encode ± or µ (PYTHONIOENCODING=ascii, a Latin-1 locale),
     write them as +- and u rather than failing after the work is done."""
     codecs.register_error("crater_infer_plain", _plain)
-    for stream in (sys.stdout, sys.stderr):
+    streams: tuple[Any, ...] = (sys.stdout, sys.stderr)  # TextIOWrappers, or a test's
+    for stream in streams:
         try:
             "±µ".encode(stream.encoding or "ascii")
         except (UnicodeEncodeError, LookupError):

@@ -25,8 +25,9 @@ def panels(n, most_columns, size, *, sharex=True, sharey=True, margin=(1.8, 0.6)
         constrained_layout=not fixed,
     )
     if fixed:
-        fig._crater_grid = Fixed(rows, cols, size, sharey, spare=rows * cols > n)
-        fig._crater_grid.apply(fig, legend=margin[0])
+        grid = Fixed(rows, cols, size, sharey, spare=rows * cols > n)
+        fig._crater_grid = grid  # type: ignore[attr-defined]  # read by finish()
+        grid.apply(fig, legend=margin[0])
     return fig, axes
 
 

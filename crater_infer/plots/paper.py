@@ -92,7 +92,7 @@ def _curves(x, liquid, grain, rows):
     one needle has them); where a liquid on a bed has more than ``MAX_SIZES`` sizes, one
     at their median over all its energies; a size met at one energy only is drawn over its
     liquid and bed's energies."""
-    pairs = {}
+    pairs: dict = {}
     for i in rows:
         pairs.setdefault((liquid[i], grain[i]), []).append(i)
     out = []
@@ -346,7 +346,7 @@ def phase_diagram(fit):
     groups = _split(x, grain, liquid, everything, MAX_LIQUIDS, lambda r: len(set(liquid[r])))
 
     labelled = "morphology" in fit.spec.blocks
-    idx, above = observed(fit, "morphology") if labelled else (np.zeros(0, int), None)
+    idx, above = observed(fit, "morphology") if labelled else (np.zeros(0, int), np.zeros(0))
     const = fit.datatree["constant_data"]
     has_measured = "Estar" in fit.spec.blocks and "Estar_D" in const
 

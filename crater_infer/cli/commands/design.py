@@ -108,7 +108,7 @@ def run(args) -> int:
     return 0
 
 
-def _materials_of(args) -> tuple[list, list]:
+def _materials_of(args) -> tuple:
     """The liquids and beds to plan with (default the campaign's), each checked against the
     campaign's own materials and the registry before any fitting."""
     import json
