@@ -1,6 +1,6 @@
 """The impact as one typed object: the drop, its energy and the bed, as SI arrays."""
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from ._arrays import f64, jnp
 
@@ -15,14 +15,15 @@ class Impact(NamedTuple):
     (liquid, bed, drop size) without an energy, as the E* solve takes it, has ``E=None``.
     """
 
-    E: object
-    D: object
-    rho: object
-    sigma: object
-    eta: object
-    d_grain: object
-    rho_grain: object
-    phi: object
+    # arrays of any kind (NumPy, JAX, a tracer), or None where a field is not given
+    E: Any
+    D: Any
+    rho: Any
+    sigma: Any
+    eta: Any
+    d_grain: Any
+    rho_grain: Any
+    phi: Any
 
     @classmethod
     def of(cls, **fields) -> "Impact":
