@@ -186,8 +186,8 @@ def crater_model(data: ModelData, obs=None, *, spec: ModelSpec, priors: dict):
         p[name] = numpyro.sample(name, d) if d is not None else jnp.asarray(priors[name]["value"])
 
     latent = {}  # errors in variables' true sizes and heights, the pooled offsets
-    if spec.eiv and data.eiv.rows.shape[0]:
-        lat = data.eiv
+    lat = data.eiv
+    if spec.eiv and lat is not None and lat.rows.shape[0]:
         if lat.D_idx.shape[0]:
             with numpyro.plate("eiv_sizes", lat.D_idx.shape[0]):
                 latent["D_z"] = numpyro.sample("D_z", dist.Normal(0.0, 1.0))
@@ -209,10 +209,8 @@ def crater_model(data: ModelData, obs=None, *, spec: ModelSpec, priors: dict):
         _observe(b, _positive(f.loc[b], f.scale[b], spec), part.mask, obs.get(b))
     if data.configs is not None:
         numpyro.factor("jamming_root", jnp.where(f.jam_ok, 0.0, -jnp.inf))
-        if "morphology" in spec.blocks:
-            m = data.morphology
+        if "morphology" in spec.blocks and (m := data.morphology) is not None:
             _observe("morphology", Probit(f.probit), m.mask, obs.get("morphology"))
-        if "Estar" in spec.blocks:
-            t = data.Estar
+        if "Estar" in spec.blocks and (t := data.Estar) is not None:
             d = _positive(f.loc["Estar"], f.scale["Estar"], spec)
             _observe("Estar", d, t.mask, obs.get("Estar"))

@@ -5,7 +5,7 @@ Every field is an array (or None where the campaign does not measure it), so the
 subset (through the ``mask`` fields), of the same shapes.
 """
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -80,16 +80,16 @@ class LatentHeights(NamedTuple):
     size where E came from h (``from_h``, with ``h_at`` the height there), as the true
     size's mass where it came from U (``from_U``), unchanged where it was given."""
 
-    idx: object
-    h: object
-    rel: object
-    D_idx: object
-    D_rel: object
-    rows: object
-    h_pos: object  # where each of ``idx`` sits in ``rows``
-    from_h: object
-    from_U: object
-    h_at: object
+    idx: Any
+    h: Any
+    rel: Any
+    D_idx: Any
+    D_rel: Any
+    rows: Any
+    h_pos: Any  # where each of ``idx`` sits in ``rows``
+    from_h: Any
+    from_U: Any
+    h_at: Any
 
 
 class ModelData(NamedTuple):
@@ -125,7 +125,7 @@ class ModelData(NamedTuple):
             if block in self._fields:
                 out = out._replace(**{block: part})
             else:
-                out = out._replace(more={**out.more, block: part})
+                out = out._replace(more={**(out.more or {}), block: part})
         return out
 
 
@@ -172,7 +172,7 @@ class _Configurations:
 
     def rows(self) -> np.ndarray:
         """The first impact of each configuration."""
-        ds, first = self.ds, {}
+        ds, first = self.ds, dict[tuple, int]()
         for i in range(ds.sizes["impact"]):
             first.setdefault(self.key(ds.liquid.values[i], ds.grain.values[i], ds.D.values[i]), i)
         return np.asarray([first[k] for k in self.keys])
@@ -264,7 +264,9 @@ def build_data(ds, blocks, eiv=False, pad=True, widths=None, pool=()):
     n_impacts = ds.sizes["impact"]
     size = sized("impact")
     impacts = ph.Impact(*(_f64(_pad(ds[k].values, size(n_impacts))) for k in ph.impact.FIELDS))
-    fields, obs, more = {}, {}, {}
+    fields: dict[str, Any] = {}
+    obs: dict = {}
+    more: dict = {}
     for name in ph.sizes():
         if name in blocks:
             part, obs[name] = _measured(ds, name, sized(name))

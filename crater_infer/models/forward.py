@@ -7,7 +7,7 @@ whether the jamming criterion has a root at every configuration, and the determi
 quantities of errors in variables (the true energies and drop sizes).
 """
 
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import jax.numpy as jnp
 from jax.scipy.special import log_ndtr
@@ -20,10 +20,10 @@ class Forecast(NamedTuple):
 
     loc: dict  # block -> location of log y (sizes, Estar)
     scale: dict  # block -> scale of log y
-    logits: object  # morphology: log odds of "below E*" per label (None without labels)
-    jam_ok: object  # True where every configuration's E* was found (a scalar)
+    logits: Any  # morphology: log odds of "below E*" per label (None without labels)
+    jam_ok: Any  # True where every configuration's E* was found (a scalar)
     deterministic: dict  # "E_true", "D_true" with errors in variables
-    probit: object = None  # morphology: z, the label's probability Phi(z) (its logits' root)
+    probit: Any = None  # morphology: z, the label's probability Phi(z) (its logits' root)
 
 
 def true_inputs(lat, x, D_z=None, h_z=None):

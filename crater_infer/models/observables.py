@@ -31,9 +31,11 @@ def check_observable(o: ph.Observable, impacts: ph.Impact = CHECK_IMPACTS) -> No
     own = [p for p in o.params if p != o.scatter]
     centre = {k: jnp.asarray(prior_centre(o.priors[k]), dtype=jnp.float64) for k in own}
     what = f"observable {o.name!r}"
+    log_value = o.log_value
+    assert log_value is not None, f"{what} is a label: it has no log value to check"
     try:
-        value = jnp.asarray(o.log_value(centre, impacts, log_Dc))
-        grads = jax.grad(lambda p: jnp.sum(o.log_value(p, impacts, log_Dc)))(centre)
+        value = jnp.asarray(log_value(centre, impacts, log_Dc))
+        grads = jax.grad(lambda p: jnp.sum(log_value(p, impacts, log_Dc)))(centre)
     except Exception as err:  # noqa: BLE001  (a user's function may raise anything)
         raise InputError(
             f"{what}: log_value(p, impact, log_Dc) cannot be evaluated and differentiated at "
@@ -137,8 +139,9 @@ def register_observable(
     clash = sorted(set(records) & (set(taken) | RESERVED))
     if clash:
         o = taken.get(clash[0])
-        mine = o is not None and o.origin != ph.laws.SHIPPED
-        owner = f"the observable {o.name!r}" if mine else "the package"
+        owner = "the package"
+        if o is not None and o.origin != ph.laws.SHIPPED:
+            owner = f"the observable {o.name!r}"
         raise InputError(
             f"observable {name!r}: parameter name {clash[0]!r} is taken by {owner}; rename it"
         )
