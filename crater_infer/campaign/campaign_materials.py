@@ -15,14 +15,14 @@ from .materials import (
     suggest,
 )
 from .schema import MATERIAL_COLUMNS
-from .table import Problems, numeric, read_table, require, texts
+from .table import Problems, numeric, read_checked, require, texts
 
 
 def read_materials_file(path: Path) -> tuple[dict, dict, list]:
     """Liquids and grains defined in a campaign's ``materials.csv``, and warnings (a name
     of the registry redefined). A name defined twice with different values is refused."""
     problems = Problems(path)
-    table = read_table(path, MATERIAL_COLUMNS, problems)
+    table = read_checked(path, MATERIAL_COLUMNS, problems)
     problems.raise_if_any()
     require(
         table,
@@ -33,7 +33,7 @@ def read_materials_file(path: Path) -> tuple[dict, dict, list]:
     )
     problems.raise_if_any()
     values = numeric(table, MATERIAL_COLUMNS, problems)
-    defined = {"liquid": {}, "grain": {}}  # name -> (first row, properties)
+    defined: dict[str, dict] = {"liquid": {}, "grain": {}}  # name -> (first row, properties)
     warnings = []
     for i, row in enumerate(table.rows):
         kind, name = table.columns["kind"][i], table.columns["name"][i]
@@ -117,7 +117,7 @@ def campaign_materials(folder_file: Path | None, given=()) -> tuple[dict, list]:
     """The own materials a campaign reads (``materials.csv`` of its folder, if any, and
     ``given``: ``(where, materials)`` pairs such as a fit's), merged, and the file's
     warnings. A name the file and a given source define with other values is refused."""
-    parts, warnings = list(given), []
+    parts, warnings = list(given), list[str]()
     if folder_file is not None:
         own_liquids, own_grains, warnings = read_materials_file(folder_file)
         parts.append((str(folder_file), {"liquid": own_liquids, "grain": own_grains}))

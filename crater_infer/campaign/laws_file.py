@@ -33,6 +33,8 @@ def load_laws(path) -> list[str]:
     before = dict(ph.LAWS)
     name = f"crater_infer_campaign_laws_{abs(hash(str(file)))}"
     spec = importlib.util.spec_from_file_location(name, file)
+    if spec is None or spec.loader is None:
+        raise InputError(f"{file}: cannot be read as a Python file; name it laws.py")
     module = importlib.util.module_from_spec(spec)
     try:
         # the campaign's code prints to standard error: standard output may be JSON

@@ -28,7 +28,7 @@ from .campaign_materials import campaign_materials, resolve_materials, used_mate
 from .materials import merge_materials, suggest
 from .outliers import outliers
 from .schema import IMPACT_COLUMNS, MORPHOLOGIES
-from .table import Problems, Table, numeric, read_table, repeated_rows, require, texts
+from .table import Problems, Table, numeric, read_checked, repeated_rows, require, texts
 from .transitions import read_transitions
 from .units import SI_UNITS
 
@@ -167,9 +167,7 @@ def _regular(path: Path, name: Path) -> Path:
 def _read_impacts(impacts_path: Path) -> tuple[Table, list, Problems]:
     """The impacts table and its energy columns, with the columns every impact needs."""
     problems = Problems(impacts_path)
-    table = read_table(impacts_path, IMPACT_COLUMNS, problems)
-    if table is None:
-        problems.raise_if_any()
+    table = read_checked(impacts_path, IMPACT_COLUMNS, problems)
     require(table, problems, ("liquid", "grain", "D"), "every impact needs {name}")
     energy_cols = [c for c in ("E", "U", "h") if c in table.columns]
     if not energy_cols:
@@ -323,7 +321,7 @@ def _dataset(campaign: Checked):
         coords={k: (dims[k], v) for k, v in columns.items() if k in coords},
     )
     for name, var in ds.data_vars.items():
-        kind = IMPACT_COLUMNS.get(name)
+        kind = IMPACT_COLUMNS.get(str(name))
         if kind is not None:
             var.attrs["units"] = SI_UNITS[kind] or "1"
     ds["E"].attrs["units"] = "J"
@@ -472,7 +470,7 @@ def read_campaign(path, materials=()) -> Checked:
 
     impact = _impact_columns(table, num, kin, liquid, grain)
     warnings = material_warnings + _warnings(table, num) + outliers(table, impact)
-    transition = {}
+    transition: dict = {}
     transitions = member(folder, "transitions.csv") if folder is not None else None
     if transitions is not None:
         transition, transition_warnings = read_transitions(transitions, impact)
@@ -608,10 +606,10 @@ def load_campaigns(paths):
     parts = [load_campaign(p) for p in paths]
     names = _campaign_names(paths)
     copies = _same_impacts(parts, paths)
-    for key in ("priors", "laws_file"):
-        said = {p.attrs.get(key, "") for p in parts}
+    for attr in ("priors", "laws_file"):
+        said = {p.attrs.get(attr, "") for p in parts}
         if len(said) > 1:
-            what = "priors in campaign.toml" if key == "priors" else "laws files ([laws] file)"
+            what = "priors in campaign.toml" if attr == "priors" else "laws files ([laws] file)"
             raise InputError(
                 f"{', '.join(map(str, paths))}: these campaigns state different {what}; "
                 "fitted together they need one model: give them the same"
@@ -666,7 +664,8 @@ def _same_impacts(parts, paths) -> list[str]:
     """Warnings for campaigns whose impacts repeat another's, row for row (a folder copied
     under another name): each copy counts again in the fit."""
     keys = ("liquid", "grain", "D", "E", *(b for b in ph.measured_columns()))
-    out, prints = [], {}
+    out: list = []
+    prints: dict = {}
     for ds, path in zip(parts, paths):
         cells = [np.asarray(ds[k].values).astype(str) for k in keys if k in ds]
         mark = hash(tuple(map(tuple, cells)))

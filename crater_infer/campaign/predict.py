@@ -83,7 +83,7 @@ def _check_constants(p, law: ph.Law):
         )
 
 
-_FORWARD = {}
+_FORWARD: dict = {}
 
 
 def _forward(law):
@@ -175,7 +175,7 @@ def predict_impact(
         rho_grain=grain.rho_grain,
         phi=grain.phi,
     )
-    log_Dc, E_star, ok, log_dg = (
+    log_Dc, solved, ok, log_dg = (
         np.asarray(v) for v in _forward(the_law)({k: float(v) for k, v in p.items()}, impact, width)
     )
     Dc = float(np.exp(log_Dc))
@@ -185,7 +185,7 @@ def predict_impact(
             f"the constants ({given or 'the defaults'}) give D_c = {Dc:.3g} m for this impact, "
             "no crater a drop makes; check them"
         )
-    E_star = float(E_star) if bool(ok) else None
+    E_star = float(solved) if bool(ok) else None
     marble = E_star is not None and E < E_star
     Dg = float(np.exp(log_dg)) if marble else None
     return {

@@ -62,7 +62,7 @@ PLAUSIBLE = {
     "h": (1e-6, 1e4, "cm"),
     "U": (1e-3, 100.0, "m/s"),
     "E": (1e-14, 3.0, "uJ"),  # a 5 mm drop at 170 m/s, past any free fall: a unit slip
-    **{o.name: (*o.plausible, o.unit) for o in _SIZES},
+    **{o.name: (*o.plausible, o.unit) for o in _SIZES if o.plausible},
     **{f"{o.name}_err": (*o.err_plausible, o.unit) for o in _SIZES if o.err_plausible},
     "h_err": (0, 100.0, "cm"),
     "D_err": (0, 0.005, "mm"),
@@ -76,6 +76,7 @@ PLAUSIBLE = {
         for o in OBSERVABLES.values()
         if o.table == "transitions"
         for k, r in ((o.name, o.plausible), (f"{o.name}_err", o.err_plausible))
+        if r is not None
     },
 }
 ZERO_ALLOWED = {"h_err", "D_err", *(f"{o.name}_err" for o in _MEASURED if o.err_plausible)}
@@ -142,7 +143,7 @@ def si_unit(name: str) -> str:
     """The SI unit of a numeric column."""
     from .units import SI_UNITS
 
-    return SI_UNITS[IMPACT_COLUMNS.get(name) or TRANSITION_COLUMNS[name]]
+    return SI_UNITS[str(IMPACT_COLUMNS.get(name) or TRANSITION_COLUMNS[name])]
 
 
 def implausible(name: str, si: float) -> str | None:

@@ -180,7 +180,7 @@ def truth_params(law: ph.Law, params=None) -> dict:
     return p
 
 
-_TRUTH = {}  # law name -> (law, its compiled _truth)
+_TRUTH: dict = {}  # law name -> (law, its compiled _truth)
 
 
 def _truth(law, params, x, configs, width):

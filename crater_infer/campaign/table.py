@@ -119,7 +119,8 @@ def records(text: str, problems: Problems) -> list[Record]:
     commas, line breaks and lines that start with ``#``); comments (``#`` first) and blank
     lines are skipped only outside quotes. A quote that never closes is reported at the row
     that opened it, and nothing after it is read."""
-    out, lines = [], _lines(text)
+    out: list = []
+    lines = _lines(text)
     i = 0
     while i < len(lines):
         line = lines[i]
@@ -189,7 +190,12 @@ def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
         return None
     while len(header) > 1 and not header[-1].strip():  # a trailing comma on every line
         header = header[:-1]
-    names, units, seen, ignored, stated, extra_at = [], {}, {}, [], {}, {}
+    names: list = []
+    units: dict = {}
+    seen: dict = {}
+    ignored: list = []
+    stated: dict = {}
+    extra_at: dict = {}
     for j, cell in enumerate(header):
         m = _HEADER.match(cell)
         if not m:
@@ -239,8 +245,8 @@ def read_table(path: Path, known: dict, problems: Problems) -> Table | None:
         problems.add(None, None, "has a header but no data rows")
     elif _units_row(data[0], names, known, problems):
         return None
-    columns = {n: [] for n in names if n is not None}
-    extra = {n: [] for n in extra_at.values()}
+    columns: dict[str, list] = {n: [] for n in names if n is not None}
+    extra: dict[str, list] = {n: [] for n in extra_at.values()}
     rows = []
     for record in data:
         cells = record.cells
@@ -477,6 +483,16 @@ def numbers(table: Table, name: str, kind: str, problems: Problems) -> np.ndarra
 MANY_SLIPS = 3  # implausible values in one column said together beyond this many
 
 
+def read_checked(path: Path, known: dict, problems: Problems) -> Table:
+    """:func:`read_table`'s table; where it has none (a file that cannot be read as a
+    table), the problems that say why, raised."""
+    table = read_table(path, known, problems)
+    if table is None:
+        problems.raise_if_any()
+        raise InputError(f"{path}: cannot be read as a table")  # read_table said why above
+    return table
+
+
 def require(table: Table, problems: Problems, names, hint: str) -> None:
     """Report each of ``names`` missing from the header (``hint`` may use {name})."""
     for name in names:
@@ -496,7 +512,8 @@ def numeric(table: Table, kinds: dict, problems: Problems) -> dict:
 def repeated_rows(table: Table) -> list[tuple[int, int]]:
     """(row, the earlier row it repeats) of every record equal to an earlier one, cell for
     cell as written in the columns read."""
-    seen, out = {}, []
+    seen: dict = {}
+    out: list = []
     for i, row in enumerate(table.rows):
         key = tuple(cells[i] for cells in table.columns.values())
         if key in seen:

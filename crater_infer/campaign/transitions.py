@@ -6,7 +6,7 @@ import numpy as np
 
 from .outliers import PROPERTIES, transition_outliers
 from .schema import TRANSITION_COLUMNS, TRANSITION_D_TOLERANCE
-from .table import Problems, numeric, read_table, repeated_rows, require, texts
+from .table import Problems, numeric, read_checked, repeated_rows, require, texts
 
 
 def read_transitions(path: Path, impact: dict) -> tuple[dict, list]:
@@ -16,7 +16,7 @@ def read_transitions(path: Path, impact: dict) -> tuple[dict, list]:
     bed and drop size given E* values far apart, or an E* far from the others')."""
     imp_l, imp_g, imp_D = impact["liquid"], impact["grain"], impact["D"]
     problems = Problems(path)
-    table = read_table(path, TRANSITION_COLUMNS, problems)
+    table = read_checked(path, TRANSITION_COLUMNS, problems)
     problems.raise_if_any()
     require(
         table,

@@ -18,7 +18,7 @@ def _pint():
         import pint
 
         return pint
-    sys.modules["dask"] = None
+    sys.modules["dask"] = None  # type: ignore[assignment]  # reads as "not installed"
     try:
         import pint
     finally:
