@@ -14,7 +14,7 @@ repos:
         language: system
         types_or: [python, jupyter]
       - id: mypy
-        name: mypy (the layers pyproject.toml names)
+        name: mypy (the whole package)
         entry: .venv/bin/mypy
         language: system
         pass_filenames: false

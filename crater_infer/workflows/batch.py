@@ -262,7 +262,7 @@ def common_widths(campaigns, blocks=None) -> dict:
     from ..models import blocks_of
     from ..models.data import build_data
 
-    widths = {}
+    widths: dict = {}
     for c in campaigns:
         ds = load_campaign(c)
         found = tuple(b for b in blocks_of(ds) if blocks is None or b in blocks)

@@ -21,6 +21,7 @@ import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -66,8 +67,8 @@ class Setting:
     """What every simulation of one calibration shares (picklable, sent to workers)."""
 
     model: str
-    design: object  # the design campaign (xarray.Dataset): its impacts and transitions
-    table: object  # its impacts as the simulator's design table (pandas.DataFrame)
+    design: Any  # the design campaign (xarray.Dataset): its impacts and transitions
+    table: Any  # its impacts as the simulator's design table (pandas.DataFrame)
     blocks: tuple
     fit_priors: dict
     sampling: Sampling  # every simulation's fit's (its seed the first simulation's)
@@ -82,7 +83,7 @@ class Setting:
 class Calibration:
     """The result of :func:`calibrate`: per simulation and per parameter, and the verdict."""
 
-    dataset: object  # xarray.Dataset: truth, rank, mean, sd, covered (sim, parameter[, level])
+    dataset: Any  # xarray.Dataset: truth, rank, mean, sd, covered (sim, parameter[, level])
     summary: dict  # per parameter: passed, worst ECDF excursion, coverage per level
     bands: dict = field(default_factory=dict, repr=False)  # parameter -> ecdf_pit's arrays
     figures: dict = field(default_factory=dict, repr=False)
@@ -216,7 +217,8 @@ def _simulate(setting: "Setting", i: int, params: dict, noise: dict, levels: dic
 
     labels, scales = split_pool(setting.pool)
     table, seed = setting.table, setting.sampling.seed + i
-    run = {"design": table, "seed": seed, "noise": noise, "materials": setting.materials}
+    run: dict[str, Any] = {"design": table, "seed": seed, "noise": noise}
+    run["materials"] = setting.materials
     if not labels:
         impacts, transitions, _ = simulate(setting.model, params, **run)
     else:  # one simulation per combination of groups, at its prefactor

@@ -29,6 +29,7 @@ grid is planned at most once: a plan is not ``budget`` copies of the best impact
 
 import math
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -55,8 +56,8 @@ class Plan:
     models: list
     weights: dict
     param: str | None
-    impacts: object  # DataFrame: liquid, grain, D, h, E, gain (cumulative), gain_err, step gain
-    candidates: object  # DataFrame: every candidate's single-impact score and its error
+    impacts: Any  # DataFrame: liquid, grain, D, h, E, gain (cumulative), gain_err, step gain
+    candidates: Any  # DataFrame: every candidate's single-impact score and its error
     notes: list = field(default_factory=list)
 
 
@@ -100,8 +101,8 @@ def _candidates(liquids, grains, D_range, h_range, n_D=N_D, n_h=N_H):
     import pandas as pd
 
     rows = []
-    Ds = np.geomspace(*D_range, n_D)
-    hs = np.geomspace(*h_range, n_h)
+    Ds = np.geomspace(D_range[0], D_range[1], n_D)
+    hs = np.geomspace(h_range[0], h_range[1], n_h)
     for liq in liquids:
         ln = liq.name
         for gr in grains:
@@ -302,7 +303,7 @@ def plan(
         w = np.array([weights[n] for n in names], dtype=float)
         w = w / w.sum()
         preds = [_predictions(fits[n], x)[:2] for n in names]
-        scorer = _Discriminate(preds, w, rng)
+        scorer: _Discriminate | _Constrain = _Discriminate(preds, w, rng)
         unit = "nats of expected log Bayes factor"
     else:
         names = list(fits)[:1]
@@ -323,7 +324,8 @@ def plan(
         unit = f"sd of {param}"
     single, single_err = scorer.scores()
     cand["score"], cand["score_err"] = single, single_err
-    chosen, rows = [], []
+    chosen: list = []
+    rows: list = []
     previous = 0.0
     if budget > len(cand):
         raise InputError(f"--budget {budget} exceeds the {len(cand)} candidate impacts")
@@ -359,8 +361,8 @@ def random_impacts(liquids, grains, D_range, h_range, n, seed=0):
         {
             "liquid": rng.choice(list(liquids), n),
             "grain": rng.choice(list(grains), n),
-            "D": np.exp(rng.uniform(*np.log(D_range), n)),
-            "h": np.exp(rng.uniform(*np.log(h_range), n)),
+            "D": np.exp(rng.uniform(np.log(D_range[0]), np.log(D_range[1]), n)),
+            "h": np.exp(rng.uniform(np.log(h_range[0]), np.log(h_range[1]), n)),
         }
     )
 

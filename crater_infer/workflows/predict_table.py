@@ -22,12 +22,12 @@ from ..errors import InputError
 def _unit(name) -> str:
     """A size's unit where the fitted campaign names none (its record's)."""
     o = ph.OBSERVABLES.get(name)
-    return o.unit if o is not None else "mm"
+    return o.unit if o is not None and o.unit is not None else "mm"
 
 
 def _kind(name) -> str:
     o = ph.OBSERVABLES.get(name)
-    return o.quantity if o is not None else "length"
+    return o.quantity if o is not None and o.quantity is not None else "length"
 
 
 def one_impact(liquid, grain, D, *, E=None, U=None, h=None) -> xr.Dataset:
