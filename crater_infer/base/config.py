@@ -40,9 +40,8 @@ def _usable(folder: Path) -> str | None:
 
 
 _said: set[str] = set()
-_chosen: list[
-    Path | None
-] = []  # [folder or None] once the cache was enabled or disabled in this process
+# [folder or None] once the cache was enabled or disabled in this process
+_chosen: list[Path | None] = []
 
 
 def disable_compilation_cache() -> None:

@@ -192,17 +192,37 @@ class Derivatives:
     compilation finds each mode in 0.1 s against 0.4 s)."""
 
     def __init__(self, info, data, obs, gradients=False):
-        from .transforms import ROWS
-
-        self.info, self.data, self.obs = info, data, obs
-        d = info.unravel_size
-        # (a wide campaign's points would take a few calls)
-        self.by_values = not gradients and 1 + 2 * d + 2 * d * d <= ROWS
+        self.info, self.data, self.obs, self.gradients = info, data, obs, gradients
+        self.by_values = self._by_values(info.unravel_size)
         # (value, gradient, Hessian) at x, given the gradients' difference steps h
         if self.by_values:
             self.second_order = by_values(self.potential)
         else:
             self.second_order = by_gradients(lambda X: info.value_and_grad(X, data, obs))
+
+    def _by_values(self, d: int) -> bool:
+        """Whether a Hessian in ``d`` coordinates comes from values (its points fill one
+        call; a wide campaign's would take a few)."""
+        from .transforms import ROWS
+
+        return not self.gradients and 1 + 2 * d + 2 * d * d <= ROWS
+
+    def restricted(self, keep, base):
+        """``second_order`` in the coordinates ``keep`` (a mask), the others at ``base``'s."""
+
+        def embed(X):
+            full = np.repeat(base[None], np.atleast_2d(X).shape[0], axis=0)
+            full[:, keep] = X
+            return full
+
+        if self._by_values(int(keep.sum())):
+            return by_values(lambda X: self.potential(embed(X)))
+
+        def value_and_grad(X):
+            v, g = self.info.value_and_grad(embed(X), self.data, self.obs)
+            return v, np.asarray(g)[:, keep]
+
+        return by_gradients(value_and_grad)
 
     def potential(self, X):
         return -self.info.log_posterior(X, self.data, self.obs)
@@ -243,7 +263,7 @@ def posterior_mode(problem, info, x0=None, data=None, gradients=False) -> Mode:
     for name, (where, _) in sites(info.z).items():
         latent[where] = name in LATENT_INPUTS
     if latent.any():
-        found = _at_measured_inputs(info, data, problem.obs, derivatives, start, latent)
+        found = _at_measured_inputs(derivatives, start, latent)
     else:
         found = find_mode(derivatives.second_order, start)
     converged = found.converged and found.positive
@@ -257,32 +277,12 @@ LATENT_INPUTS = ("D_z", "h_z")
 and each release height from the measured ones."""
 
 
-def _at_measured_inputs(info, data, obs, derivatives, start, latent) -> Found:
+def _at_measured_inputs(derivatives, start, latent) -> Found:
     """The mode over the constants with the latent inputs' offsets at zero, and the whole
     posterior's Hessian and covariance there."""
-    from .transforms import ROWS
-
-    keep = ~latent
-    base = np.where(latent, 0.0, start)
-
-    def embed(X):
-        X = np.atleast_2d(X)
-        full = np.repeat(base[None], X.shape[0], axis=0)
-        full[:, keep] = X
-        return full
-
-    d = int(keep.sum())
-    if 1 + 2 * d + 2 * d * d <= ROWS:
-        second_order = by_values(lambda X: derivatives.potential(embed(X)))
-    else:
-
-        def value_and_grad(X):
-            v, g = info.value_and_grad(embed(X), data, obs)
-            return v, np.asarray(g)[:, keep]
-
-        second_order = by_gradients(value_and_grad)
-    sub = find_mode(second_order, start[keep])
-    x = embed(sub.x)[0]
+    keep, x = ~latent, np.where(latent, 0.0, start)
+    sub = find_mode(derivatives.restricted(keep, x), start[keep])
+    x[keep] = sub.x
     # the Hessian by differences of relative steps, then of steps scaled by its curvature
     _, _, H = derivatives.second_order(x, _steps(None, x))
     value, _, H = derivatives.second_order(x, _steps(H, x))

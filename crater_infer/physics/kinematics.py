@@ -16,7 +16,8 @@ RHO_WATER = 998.2  # [kg/m^3], the liquid of the terminal-velocity table
 
 @lru_cache(maxsize=1)
 def _terminal_velocity_table():
-    """(ln D, ln U_t, the slopes there): the Gunn & Kinzer (1949) table, read on first use.
+    """(ln D, ln U_t, the monotone cubic's coefficients on each interval): the Gunn &
+    Kinzer (1949) table, read on first use.
 
     Extended below 0.078 mm by Stokes' law (U_t ~ D^2) and above 5.8 mm (where drops
     break up) by a constant.
@@ -31,7 +32,7 @@ def _terminal_velocity_table():
     log_ut = np.log(
         np.concatenate([[gk[0, 1] * (1e-7 / (gk[0, 0] * 1e-3)) ** 2], gk[:, 1], [gk[-1, 1]]])
     )
-    return log_d, log_ut, _pchip_slopes(log_d, log_ut)
+    return log_d, log_ut, _pchip_coefficients(log_d, log_ut, _pchip_slopes(log_d, log_ut))
 
 
 def _pchip_slopes(x, y):
@@ -55,13 +56,19 @@ def _pchip_slopes(x, y):
     return slopes
 
 
-def _pchip(x, knots, values, slopes, xp):
-    """The monotone cubic's value at ``x``, held at the end values outside the knots (in
-    the nested form, so a flat piece is flat to the bit)."""
-    h, secant = np.diff(knots), np.diff(values) / np.diff(knots)
+def _pchip_coefficients(x, y, slopes):
+    """(c1, c2, c3) of the cubic on each interval, y_i + t (c1 + t (c2 + t c3)) at
+    t = x - x_i (the nested form: a flat piece is flat to the bit)."""
+    h, secant = np.diff(x), np.diff(y) / np.diff(x)
     c2 = (3 * secant - 2 * slopes[:-1] - slopes[1:]) / h
     c3 = (slopes[:-1] + slopes[1:] - 2 * secant) / h**2
-    knots, values, c1, c2, c3 = (xp.asarray(a) for a in (knots, values, slopes[:-1], c2, c3))
+    return slopes[:-1], c2, c3
+
+
+def _pchip(x, knots, values, coefficients, xp):
+    """The monotone cubic's value at ``x``, held at the end values outside the knots."""
+    c1, c2, c3 = (xp.asarray(c) for c in coefficients)
+    knots, values = xp.asarray(knots), xp.asarray(values)
     x = xp.clip(x, knots[0], knots[-1])
     i = xp.clip(xp.searchsorted(knots, x, side="right") - 1, 0, knots.shape[0] - 2)
     dx = x - knots[i]
@@ -102,8 +109,8 @@ def terminal_velocity(D, rho=RHO_WATER):
     """
     D, rho = f64(D, rho)
     xp = namespace(D)
-    knots, values, slopes = _terminal_velocity_table()
-    log_ut = _pchip(xp.log(D), knots, values, slopes, xp)
+    knots, values, coefficients = _terminal_velocity_table()
+    log_ut = _pchip(xp.log(D), knots, values, coefficients, xp)
     return xp.exp(log_ut) * xp.sqrt(rho / RHO_WATER)
 
 

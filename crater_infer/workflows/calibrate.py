@@ -217,8 +217,12 @@ def _simulate(setting: "Setting", i: int, params: dict, noise: dict, levels: dic
 
     labels, scales = split_pool(setting.pool)
     table, seed = setting.table, setting.sampling.seed + i
-    run: dict[str, Any] = {"design": table, "seed": seed, "noise": noise}
-    run["materials"] = setting.materials
+    run: dict[str, Any] = {
+        "design": table,
+        "seed": seed,
+        "noise": noise,
+        "materials": setting.materials,
+    }
     if not labels:
         impacts, transitions, _ = simulate(setting.model, params, **run)
     else:  # one simulation per combination of groups, at its prefactor
