@@ -51,3 +51,20 @@ def test_campaigns_of_similar_sizes_share_the_compiled_model(tmp_path):
     with compiles() as count:
         fit(second, "quarter", method="laplace", draws=200)
     assert count.count == 0
+
+
+@pytest.mark.slow
+def test_chains_run_as_two_halves_side_by_side_draw_what_one_call_draws(tmp_path, monkeypatch):
+    from crater_infer.inference import samplers
+
+    data, _ = campaign(tmp_path, keep=("Dc",), seed=5, name="halves")
+    kwargs = dict(chains=4, draws=300, warmup=200, seed=3)
+    fits = {}
+    for n_cores in (2, 1):
+        monkeypatch.setattr(samplers, "cores", lambda n=n_cores: n)
+        fits[n_cores] = fit(data, "sh", **kwargs)
+    assert (fits[2].sampler.parts, fits[1].sampler.parts) == (2, 1)
+    for group in ("posterior", "sample_stats"):
+        side_by_side, one_call = fits[2].datatree[group], fits[1].datatree[group]
+        for k in one_call.data_vars:
+            assert np.array_equal(side_by_side[k].values, one_call[k].values), (group, k)

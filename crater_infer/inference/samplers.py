@@ -1,6 +1,8 @@
 """The samplers: NUTS in the Laplace metric, SVI from the Laplace fit, Laplace draws."""
 
+import concurrent.futures
 import functools
+import os
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -72,6 +74,12 @@ class NutsRunner:
     and the data are arguments, so every campaign (or held-out subset) of the same
     shapes reuses them. Iterations run in chunks (for the progress bar); the draws do not
     depend on the chunk size, the random state being carried inside.
+
+    On a machine of two cores or more an even number of chains runs as two halves side by
+    side, each half's chunk called from a thread of its own (XLA's CPU device runs calls
+    from two threads at once, and one after another when they are dispatched from one):
+    one program, compiled for half the chains, run twice at a time. A chain's draws are
+    the same to the bit as when all the chains run in one call.
     """
 
     CHUNK = 250  # iterations per call, between progress updates
@@ -79,14 +87,17 @@ class NutsRunner:
         True  # chains in sequence: a smaller program, 1.3-1.5x the warm speed (benchmarks.kernels)
     )
 
-    def __init__(self, info, chains, draws, warmup, target_accept):
+    def __init__(self, info, chains, draws, warmup, target_accept, parts=1):
         from numpyro.infer.hmc import hmc
         from numpyro.infer.util import ParamInfo
 
         self.info = info
         self.num_chains, self.draws, self.warmup = chains, draws, warmup
+        if parts < 1 or chains % parts:
+            raise ValueError(f"{chains} chains do not split into {parts} equal parts")
+        self.parts, self.per_part = parts, chains // parts  # parts run side by side
         self.shear = Shear.of(info)  # pooled models: NUTS's own coordinates (coordinates.py)
-        self.name = f"nuts-{chains}-{draws}-{warmup}-{target_accept!r}"
+        self.name = f"nuts-{self.per_part}-{draws}-{warmup}-{target_accept!r}"
         self.name += "-sheared" if self.shear else ""
         self.name += "-sequential" if self.SEQUENTIAL else ""
         shear = self.shear
@@ -150,7 +161,7 @@ class NutsRunner:
 
     def programs(self, data, obs):
         """The compiled initialisation and steps for data of these shapes (made once)."""
-        c, d = self.num_chains, self.info.unravel_size
+        c, d = self.per_part, self.info.unravel_size
         keys = jax.ShapeDtypeStruct((c, 2), np.uint32)  # a PRNG key per chain
         u0 = grad = jax.ShapeDtypeStruct((c, d), np.float64)
         pe, cov = jax.ShapeDtypeStruct((c,), np.float64), jax.ShapeDtypeStruct((d, d), np.float64)
@@ -211,39 +222,75 @@ class NutsRunner:
             u0 = self.shear.to_sampler(u0)
             grad = self.shear.gradient(u0, grad)
             metric = self.shear.metric(mean, cov)
-        state = init(keys, u0, pe, grad, metric, data, obs)
-        out = NutsRecord(*(np.zeros(b.shape, b.dtype) for b in _buffers(state, self.draws)))
+        parts = [slice(i * self.per_part, (i + 1) * self.per_part) for i in range(self.parts)]
+        states = [init(keys[p], u0[p], pe[p], grad[p], metric, data, obs) for p in parts]
+        blank = _buffers(states[0], self.draws)
+        outs = [NutsRecord(*(np.zeros(b.shape, b.dtype) for b in blank)) for _ in parts]
         if step_size is None:
             unrecorded = [
                 min(self.CHUNK, self.warmup - k) for k in range(0, self.warmup, self.CHUNK)
             ]
         else:  # past the warmup (the kernel no longer adapts), at the given step size
-            adapt = state.adapt_state._replace(step_size=jnp.asarray(step_size, dtype=float))
-            state = state._replace(i=jnp.full_like(state.i, self.warmup), adapt_state=adapt)
+            given = np.broadcast_to(np.asarray(step_size, dtype=float), (self.num_chains,))
+            states = [
+                s._replace(
+                    i=jnp.full_like(s.i, self.warmup),
+                    adapt_state=s.adapt_state._replace(step_size=jnp.asarray(given[p])),
+                )
+                for s, p in zip(states, parts)
+            ]
             unrecorded = [BURN_IN]
+
+        def advance(start, n):  # every part n iterations on, recorded from start
+            done = side_by_side(
+                [functools.partial(steps, s, o, start, n, data, obs) for s, o in zip(states, outs)]
+            )
+            states[:], outs[:] = [d[0] for d in done], [d[1] for d in done]
+
         bar = progress_bar(
             progress, sum(unrecorded) + self.draws, "NUTS (warmup, then draws)", leave=False
         )
         for n in unrecorded:
-            state, out = steps(state, out, self.draws, n, data, obs)  # not recorded
+            advance(self.draws, n)  # not recorded
             bar.update(n)
-        adapted = np.asarray(state.adapt_state.step_size)
+        adapted = np.concatenate([np.asarray(s.adapt_state.step_size) for s in states])
         total = min(self.draws, limit or self.draws)
         done = total
         for start in range(0, total, self.CHUNK):
             n = min(self.CHUNK, total - start)
-            state, out = steps(state, out, start, n, data, obs)
+            advance(start, n)
             bar.update(n)
-            if (
-                mcse
-                and start + n < self.draws
-                and _accurate(np.asarray(out.z)[:, : start + n], mcse)
-            ):
-                done = start + n
-                break
+            if mcse and start + n < self.draws:
+                z = np.concatenate([np.asarray(o.z)[:, : start + n] for o in outs])
+                if _accurate(z, mcse):
+                    done = start + n
+                    break
+        out = NutsRecord(*(np.concatenate([np.asarray(f) for f in field]) for field in zip(*outs)))
         bar.close()
         z, stats = recorded(out, done, adapted)
         return (self.shear.to_model(z) if self.shear else z), stats
+
+
+def cores() -> int:
+    """The cores this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+@functools.cache
+def _chain_threads():
+    return concurrent.futures.ThreadPoolExecutor(2, thread_name_prefix="crater-chains")
+
+
+def side_by_side(calls) -> list:
+    """The results of the calls, each of a compiled program: one call as it is, several
+    from threads of their own (so that they run at once) and waited for."""
+    if len(calls) == 1:
+        return [calls[0]()]
+    futures = [_chain_threads().submit(lambda c=c: jax.block_until_ready(c())) for c in calls]
+    return [f.result() for f in futures]
 
 
 def recorded(out, done, step_size):
@@ -302,10 +349,12 @@ def _accurate(z, mcse) -> bool:
 
 
 def nuts_sampler(info, chains, draws, warmup, target_accept):
-    """The compiled NUTS runner of a model and budget (made once, kept on ``info``)."""
-    key = ("nuts", chains, draws, warmup, float(target_accept))
+    """The compiled NUTS runner of a model and budget (made once, kept on ``info``): an even
+    number of chains in two halves side by side where the process has two cores or more."""
+    parts = 2 if chains % 2 == 0 and cores() >= 2 else 1
+    key = ("nuts", chains, draws, warmup, float(target_accept), parts)
     if key not in info.compiled:
-        info.compiled[key] = NutsRunner(info, chains, draws, warmup, target_accept)
+        info.compiled[key] = NutsRunner(info, chains, draws, warmup, target_accept, parts)
     return info.compiled[key]
 
 
