@@ -15,8 +15,10 @@ from .base.config import (
     enable_x64,
     quiet_progress_import,
 )
+from .base.deferred import defer_imports
 
 enable_x64()
+defer_imports()
 quiet_progress_import()
 
 from .errors import InputError  # noqa: E402

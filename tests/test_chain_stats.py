@@ -127,8 +127,28 @@ def test_a_fits_sensitivity_equals_arviz_psense(dc_fit):
         _close(found[n]["likelihood"], float(like[n]))
 
 
+def test_scipys_three_functions_equal_scipys():
+    """The normal quantile, log-sum-exp and FFT lengths the statistics use without SciPy."""
+    from scipy.fftpack import next_fast_len
+    from scipy.special import logsumexp, ndtri
+
+    p = np.concatenate([np.linspace(0, 1, 200_001), np.logspace(-300, -1, 3000), [-0.1, 1.1]])
+    p = np.concatenate([p, 1 - p])
+    ours, theirs = chain_stats.ndtri(p), ndtri(p)
+    np.testing.assert_array_equal(np.isnan(ours), np.isnan(theirs))
+    np.testing.assert_allclose(ours, theirs, rtol=4e-15, atol=0)  # AS 241: about 1e-16
+    x = np.random.default_rng(3).normal(size=(300, 7)) * 40
+    x[:, 1], x[:, 2], x[0, 3] = -np.inf, np.nan, np.inf
+    np.testing.assert_allclose(chain_stats.logsumexp(x, axis=0), logsumexp(x, axis=0), rtol=1e-14)
+    assert chain_stats.logsumexp(x[:, 0]) == pytest.approx(logsumexp(x[:, 0]), rel=1e-14)
+    assert [chain_stats.next_fast_len(n) for n in range(1, 5001)] == [
+        next_fast_len(n) for n in range(1, 5001)
+    ]
+
+
 def test_a_fit_imports_no_scipy_stats(tmp_path):
-    """The fit's path leaves scipy.stats (and arviz_stats with it) unimported."""
+    """The fit's path leaves scipy.stats (and arviz_stats with it) unimported, and SciPy's
+    special functions and FFT unloaded."""
     import subprocess
     import sys
 
@@ -138,10 +158,11 @@ def test_a_fit_imports_no_scipy_stats(tmp_path):
     code = (
         "import sys; import crater_infer as ci;"
         f"ci.fit({str(tmp_path / 'c')!r}, 'sh', chains=2, draws=200, warmup=200);"
-        "print(sorted(m for m in ('scipy.stats', 'arviz_stats') if m in sys.modules))"
+        "print(sorted(m for m in ('scipy.stats', 'arviz_stats', 'scipy.special') "
+        "if m in sys.modules), type(sys.modules['scipy.fft']).__name__)"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert out.stdout.strip().splitlines()[-1] == "[]"
+    assert out.stdout.strip().splitlines()[-1] == "[] _LazyModule"
 
 
 def _psis_cases():

@@ -1,20 +1,96 @@
-"""ArviZ's chain statistics on plain arrays, without importing ``scipy.stats``.
+"""ArviZ's chain statistics on plain arrays, without importing SciPy.
 
 R-hat, ESS (bulk, tail, mean), MCSE of the mean, E-BFMI, the HDI and the power-scaling
 sensitivity of Vehtari et al. (2021) and Kallioinen et al. (2024), computed as
 ``arviz_stats.base.array_stats`` computes them, step for step (``tests/test_chain_stats.py``
 holds them equal to ArviZ's to 1e-10). A fit needs only these; importing ``arviz_stats``
 imports ``scipy.stats``, which parses its docstrings at import (1.2 s of a 5 s fit in a
-second process). Comparisons and figures still use ArviZ itself.
+second process), and SciPy's special functions take 0.2 s more: the three that these
+statistics use (the normal quantile, log-sum-exp, the FFT's fast lengths) are here in
+NumPy, held to SciPy's by the same tests. Comparisons and figures still use ArviZ itself.
 
 Arrays are ``(..., chain, draw)``: every leading element is reduced on its own.
 """
 
 import numpy as np
-from scipy.fftpack import next_fast_len
-from scipy.special import logsumexp, ndtri
 
 __all__ = ["bfmi", "ess", "hdi", "mcse_mean", "power_scale_sensitivity", "psis", "rhat"]
+
+# Wichura's algorithm AS 241 (PPND16, Applied Statistics 37, 1988): the normal quantile as
+# rational functions in three ranges, to about 1e-16 relative; coefficients from low order
+_CENTRAL = (
+    (3.3871328727963666080e0, 1.3314166789178437745e2, 1.9715909503065514427e3,
+     1.3731693765509461125e4, 4.5921953931549871457e4, 6.7265770927008700853e4,
+     3.3430575583588128105e4, 2.5090809287301226727e3),
+    (1.0, 4.2313330701600911252e1, 6.8718700749205790830e2, 5.3941960214247511077e3,
+     2.1213794301586595867e4, 3.9307895800092710610e4, 2.8729085735721942674e4,
+     5.2264952788528545610e3),
+)  # fmt: skip
+_INNER = (
+    (1.42343711074968357734e0, 4.63033784615654529590e0, 5.76949722146069140550e0,
+     3.64784832476320460504e0, 1.27045825245236838258e0, 2.41780725177450611770e-1,
+     2.27238449892691845833e-2, 7.74545014278341407640e-4),
+    (1.0, 2.05319162663775882187e0, 1.67638483018380384940e0, 6.89767334985100004550e-1,
+     1.48103976427480074590e-1, 1.51986665636164571966e-2, 5.47593808499534494600e-4,
+     1.05075007164441684324e-9),
+)  # fmt: skip
+_OUTER = (
+    (6.65790464350110377720e0, 5.46378491116411436990e0, 1.78482653991729133580e0,
+     2.96560571828504891230e-1, 2.65321895265761230930e-2, 1.24266094738807843860e-3,
+     2.71155556874348757815e-5, 2.01033439929228813265e-7),
+    (1.0, 5.99832206555887937690e-1, 1.36929880922735805310e-1, 1.48753612908506148525e-2,
+     7.86869131145613259100e-4, 1.84631831751005468180e-5, 1.42151175831644588870e-7,
+     2.04426310338993978564e-15),
+)  # fmt: skip
+
+
+def _ratio(coefficients, x):
+    """A rational function of ``x``: (numerator, denominator) coefficients from low order."""
+    top, bottom = (np.zeros_like(x) for _ in range(2))
+    for a, b in zip(*(reversed(c) for c in coefficients)):
+        top, bottom = top * x + a, bottom * x + b
+    return top / bottom
+
+
+def ndtri(p) -> np.ndarray:
+    """The standard normal quantile (SciPy's ``special.ndtri``): -inf at 0, inf at 1, NaN
+    outside [0, 1]."""
+    p = np.asarray(p, dtype=float)
+    q = p - 0.5
+    with np.errstate(divide="ignore", invalid="ignore"):
+        central = q * _ratio(_CENTRAL, 0.180625 - q * q)
+        r = np.sqrt(-np.log(np.minimum(p, 1 - p)))
+        tail = np.where(r <= 5, _ratio(_INNER, r - 1.6), _ratio(_OUTER, r - 5))
+        out = np.where(np.abs(q) <= 0.425, central, np.copysign(tail, q))
+    out = np.where(p == 0, -np.inf, np.where(p == 1, np.inf, out))
+    return np.where((p >= 0) & (p <= 1), out, np.nan)
+
+
+def logsumexp(x, axis=None) -> np.ndarray:
+    """``log(sum(exp(x)))`` along ``axis``, computed without overflow (SciPy's)."""
+    x = np.asarray(x, dtype=float)
+    top = np.max(x, axis=axis, keepdims=True)
+    top = np.where(np.isfinite(top), top, 0.0)
+    with np.errstate(divide="ignore"):
+        total = np.log(np.sum(np.exp(x - top), axis=axis, keepdims=True)) + top
+    return np.squeeze(total, axis=axis) if axis is not None else total.reshape(())
+
+
+def next_fast_len(n: int) -> int:
+    """The least 5-smooth number (2^a 3^b 5^c) of at least ``n``: SciPy's
+    ``fftpack.next_fast_len``, the FFT length ArviZ pads autocovariances to."""
+    if n <= 6:
+        return max(int(n), 1)
+    best = 1 << (n - 1).bit_length()  # a power of two always serves
+    p5 = 1
+    while p5 < best:
+        p35 = p5
+        while p35 < best:
+            quotient = -(-n // p35)  # the least power of two times p35 reaching n
+            best = min(best, p35 << (quotient - 1).bit_length())
+            p35 *= 3
+        p5 *= 5
+    return best
 
 
 def _rows(ary) -> tuple[np.ndarray, tuple]:
