@@ -7,6 +7,7 @@ import numpy as np
 import pandas as pd
 
 from .. import physics as ph
+from ..base.parallel import in_order
 from ..errors import InputError
 from ..inference.keys import prng_key, split
 from ..inference.prediction import (
@@ -129,27 +130,40 @@ def predict(
         notes.append(precision_note(summary.attrs["interval_error"], len(models), level))
         return Prediction(draw_ds, summary, level, weights, sizes, notes)
     # a long plan, a chunk of impacts at a time: memory bounded, its draws not kept
-    say = progress or (lambda done, total: None)
-    summaries, used = [], 0
-    for i, start in enumerate(range(0, n_impacts, chunk)):
-        part = ds.isel(impact=slice(start, start + chunk))
-        real = part.sizes["impact"]
-        if real < chunk:  # the last chunk padded to the others' shape: no new compile
-            part = part.isel(impact=np.minimum(np.arange(chunk), real - 1))
-        samples, models, sizes, jammed, p_above = _mixture(
-            fits, weights, part, draws, jax.random.fold_in(key, i)
-        )
-        summaries.append(summarise_draws(part, samples, sizes, level, jammed, p_above)[:real])
-        used = len(models)
-        say(min(start + chunk, n_impacts), n_impacts)
-    error = max(s.attrs["interval_error"] for s in summaries)
-    summary = pd.concat(summaries, ignore_index=True)
-    notes.append(precision_note(error, used, level))
+    summary, used, sizes = _in_chunks(fits, weights, ds, draws, key, level, chunk, progress)
+    notes.append(precision_note(summary.attrs["interval_error"], used, level))
     notes.append(
         f"{n_impacts:,} impacts predicted {chunk:,} at a time (memory bounded, about "
         f"{CHUNK_VALUES * 8 * 12 / 2**30:.1f} GiB); the draws of each impact are not kept"
     )
     return Prediction(None, summary, level, weights, sizes, notes)
+
+
+def _in_chunks(fits, weights, ds, draws, key, level, chunk, progress):
+    """The summary of a long plan predicted ``chunk`` impacts at a time, two chunks at once
+    (its ``interval_error`` the worst chunk's), the draws a chunk used and the sizes."""
+    n_impacts = ds.sizes["impact"]
+    say = progress or (lambda done, total: None)
+
+    def one(start):  # the summary of the chunk of impacts from start
+        part = ds.isel(impact=slice(start, start + chunk))
+        real = part.sizes["impact"]
+        if real < chunk:  # the last chunk padded to the others' shape: no new compile
+            part = part.isel(impact=np.minimum(np.arange(chunk), real - 1))
+        samples, models, sizes, jammed, p_above = _mixture(
+            fits, weights, part, draws, jax.random.fold_in(key, start // chunk)
+        )
+        summary = summarise_draws(part, samples, sizes, level, jammed, p_above)[:real]
+        return summary, len(models), sizes
+
+    done = []
+    starts = range(0, n_impacts, chunk)
+    for start, result in zip(starts, in_order(one, starts)):
+        done.append(result)
+        say(min(start + chunk, n_impacts), n_impacts)
+    summary = pd.concat([s for s, _, _ in done], ignore_index=True)
+    summary.attrs["interval_error"] = max(s.attrs["interval_error"] for s, _, _ in done)
+    return summary, done[-1][1], done[-1][2]
 
 
 CHUNK_VALUES = 2_000_000  # draws x impacts a prediction holds at once (a few arrays of each)

@@ -1,8 +1,6 @@
 """The samplers: NUTS in the Laplace metric, SVI from the Laplace fit, Laplace draws."""
 
-import concurrent.futures
 import functools
-import os
 from dataclasses import dataclass, field
 from typing import Any, NamedTuple
 
@@ -15,6 +13,7 @@ from numpyro.infer.autoguide import AutoMultivariateNormal
 
 from ..base.jax_internals import guide_sites
 from ..base.options import Sampling
+from ..base.parallel import cores, side_by_side
 from ..base.progress import progress_bar
 from .coordinates import Shear
 from .keys import generator, prng_key, split
@@ -269,28 +268,6 @@ class NutsRunner:
         bar.close()
         z, stats = recorded(out, done, adapted)
         return (self.shear.to_model(z) if self.shear else z), stats
-
-
-def cores() -> int:
-    """The cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
-
-
-@functools.cache
-def _chain_threads():
-    return concurrent.futures.ThreadPoolExecutor(2, thread_name_prefix="crater-chains")
-
-
-def side_by_side(calls) -> list:
-    """The results of the calls, each of a compiled program: one call as it is, several
-    from threads of their own (so that they run at once) and waited for."""
-    if len(calls) == 1:
-        return [calls[0]()]
-    futures = [_chain_threads().submit(lambda c=c: jax.block_until_ready(c())) for c in calls]
-    return [f.result() for f in futures]
 
 
 def recorded(out, done, step_size):

@@ -114,16 +114,20 @@ def write_table(prediction, plan: Path, ds, out, units, *, force=False, inputs=(
     )
     w = csv.writer(text, lineterminator="\n")
     w.writerow([as_text(c) for c in header + added])
-    for i, cells in enumerate(rows):
-        w.writerow(
-            [as_text(c) for c in cells]
-            + ["" if not np.isfinite(c[i]) else f"{c[i]:.6g}" for c in columns]
-        )
+    cells_added = zip(*(_formatted(c, "{:.6g}") for c in columns))  # a column at a time
+    w.writerows([as_text(c) for c in cells] + list(new) for cells, new in zip(rows, cells_added))
 
     def write(tmp):
         Path(tmp).write_text(text.getvalue(), encoding="utf-8")
 
     return write_result(out, write, force=force, inputs=inputs, kind="table")
+
+
+def _formatted(values, spec, missing="") -> list[str]:
+    """Each value of a column as ``spec`` writes it (``missing`` where it is not finite)."""
+    values = np.asarray(values, dtype=float)
+    finite = np.isfinite(values).tolist()
+    return [spec.format(v) if ok else missing for v, ok in zip(values.tolist(), finite)]
 
 
 _FORMULA = ("=", "+", "-", "@", "\t", "\r")
@@ -141,6 +145,12 @@ def as_text(cell: str) -> str:
         return "'" + cell
 
 
+def _numeric(frame) -> list[str]:
+    import pandas as pd
+
+    return [k for k in frame.columns if pd.api.types.is_numeric_dtype(frame[k].dtype)]
+
+
 def lines(prediction, units) -> list[str]:
     """The prediction as readable lines, one block per impact."""
     from ..campaign.units import unit_factor
@@ -151,15 +161,20 @@ def lines(prediction, units) -> list[str]:
         out.append(
             "stacked over " + ", ".join(f"{n} (weight {w:.3f})" for n, w in p.weights.items())
         )
-    for r in p.summary.to_dict("records"):  # (iterrows makes a Series a row)
-        h = "" if not np.isfinite(r["h"]) else f", h = {r['h'] * 100:.4g} cm"
+    s = p.summary
+    column = {k: s[k].tolist() for k in s.columns}  # Python values: formatted fast
+    finite = {k: np.isfinite(np.asarray(s[k], dtype=float)).tolist() for k in _numeric(s)}
+    factor = {name: unit_factor(units[name], _kind(name), name) for name in p.sizes}
+    for i in range(len(s)):
+        r = {k: v[i] for k, v in column.items()}
+        h = "" if not finite["h"][i] else f", h = {r['h'] * 100:.4g} cm"
         out.append(
             f"{r['liquid']} drop, D = {r['D'] * 1e3:.4g} mm, on {r['grain']}: "
             f"E = {r['E']:.4g} J, U = {r['U']:.4g} m/s{h}"
         )
         for name in p.sizes:
-            f = unit_factor(units[name], _kind(name), name)
-            if not np.isfinite(r[f"{name}_median"]):
+            f = factor[name]
+            if not finite[f"{name}_median"][i]:
                 out.append(f"  {name:<6} n/a (above the law's E* in every draw: no marble)")
                 continue
             out.append(
