@@ -44,21 +44,21 @@ def program(observables, former=False):
     from crater_infer.inference.transforms import model_transforms
     from crater_infer.models import crater
 
-    problem = build_problem(ROOT / "data" / "zhao2015-design", "sh", blocks=observables)
-    info = model_transforms(problem)
+    problem = build_problem(ROOT / "data" / "zhao2015-design", "sh", observables=observables)
+    compiled_model = model_transforms(problem)
 
     def potential(u):  # the package's potential, traced here (not its compiled copy)
         return potential_energy(problem.model, (problem.data,), {"obs": problem.obs}, u)
 
     def loop(v):
         def body(i, c):
-            _, g = jax.value_and_grad(lambda u: potential(info.unravel(u)))(c)
+            _, g = jax.value_and_grad(lambda u: potential(compiled_model.unravel(u)))(c)
             return c + 1e-9 * g
 
         return jax.lax.fori_loop(0, CALLS, body, v)
 
     run = jax.jit(loop)
-    v = np.zeros(info.unravel_size)
+    v = np.zeros(compiled_model.unravel_size)
     kept, crater.Probit = crater.Probit, (_Logits if former else crater.Probit)
     try:
         run(v).block_until_ready()  # traced (with the likelihood asked for) and compiled

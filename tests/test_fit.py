@@ -60,7 +60,7 @@ def test_zhao2015_design_recovers_the_paper_constants_with_clean_diagnostics():
     # clean on every CPU: no failed check, no divergence, R-hat well below where chains
     # disagree (1.01 is the early stop's gate, 1.02 five of its sampling sds above)
     assert d.ok and d.divergences == 0 and d.max_r_hat < 1.02, d.sentences()
-    assert result.spec.blocks == ("Dc", "dc", "Dg", "morphology", "Estar")
+    assert result.spec.observables == ("Dc", "dc", "Dg", "morphology", "Estar")
 
 
 @pytest.mark.slow

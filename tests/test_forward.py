@@ -29,25 +29,27 @@ def _near_the_centre(tmp_path, case, n, seed):
     noise = options.pop("noise", None)
     ds, _ = campaign(tmp_path, noise=noise, seed=3)
     problem = build_problem(ds, "sh", **options)
-    info = model_transforms(problem)
+    compiled_model = model_transforms(problem)
     rng = np.random.default_rng(seed)
     u = {
         k: np.asarray(v)[None] + 0.05 * rng.standard_normal((n, *np.shape(v)))
-        for k, v in info.z.items()
+        for k, v in compiled_model.z.items()
     }
     flat = np.stack([np.concatenate([np.ravel(u[k][i]) for k in sorted(u)]) for i in range(n)])
-    return problem, info, flat
+    return problem, compiled_model, flat
 
 
 @pytest.mark.parametrize("case", CASES, ids=list(CASES))
 def test_the_numpy_likelihood_equals_numpyros(tmp_path, case):
     n = 7
-    problem, info, flat = _near_the_centre(tmp_path, case, n, seed=0)
-    samples = info.constrain(flat, problem.data, problem.obs)
-    sampled = {k: samples[k] for k in info.z}
-    ours, new, det = predictive(info, problem, sampled, generator(np.array([0, 1])), rows=4)
+    problem, compiled_model, flat = _near_the_centre(tmp_path, case, n, seed=0)
+    samples = compiled_model.constrain(flat, problem.data, problem.obs)
+    sampled = {k: samples[k] for k in compiled_model.z}
+    ours, new, det = predictive(
+        compiled_model, problem, sampled, generator(np.array([0, 1])), rows=4
+    )
     theirs = log_likelihood(problem.model, sampled, problem.data, obs=problem.obs)
-    for b in problem.spec.blocks:
+    for b in problem.spec.observables:
         m = problem.counts[b]
         np.testing.assert_allclose(ours[b], np.asarray(theirs[b])[:, :m], rtol=1e-12, atol=1e-12)
         assert new[b].shape == (n, m) and np.all(np.isfinite(new[b]))
@@ -58,14 +60,16 @@ def test_the_numpy_likelihood_equals_numpyros(tmp_path, case):
 def test_new_observations_follow_the_forecast(tmp_path):
     ds, _ = campaign(tmp_path, keep=("Dc",), seed=4)
     problem = build_problem(ds, "sh")
-    info = model_transforms(problem)
-    one = {k: np.repeat(np.asarray(v)[None], 4000, axis=0) for k, v in info.z.items()}
+    compiled_model = model_transforms(problem)
+    one = {k: np.repeat(np.asarray(v)[None], 4000, axis=0) for k, v in compiled_model.z.items()}
     flat = np.stack(
         [np.concatenate([np.ravel(one[k][i]) for k in sorted(one)]) for i in range(4000)]
     )
-    samples = info.constrain(flat, problem.data, problem.obs)
-    f = info.forecast({k: samples[k] for k in info.z}, problem.data)
-    _, new, _ = predictive(info, problem, {k: samples[k] for k in info.z}, generator([5, 6]), 1000)
+    samples = compiled_model.constrain(flat, problem.data, problem.obs)
+    f = compiled_model.forecast({k: samples[k] for k in compiled_model.z}, problem.data)
+    _, new, _ = predictive(
+        compiled_model, problem, {k: samples[k] for k in compiled_model.z}, generator([5, 6]), 1000
+    )
     m = problem.counts["Dc"]
     loc, scale = f["loc", "Dc"][0, :m], f["scale", "Dc"][0, :m]
     z = (np.log(new["Dc"]) - loc) / scale
@@ -112,13 +116,13 @@ def test_the_numpy_log_posterior_is_numpyros_potential(tmp_path, case):
 
     from crater_infer.inference.pointwise import unconstrain
 
-    problem, info, flat = _near_the_centre(tmp_path, case, 5, seed=2)
-    ours = info.log_posterior(flat, problem.data, problem.obs)
+    problem, compiled_model, flat = _near_the_centre(tmp_path, case, 5, seed=2)
+    ours = compiled_model.log_posterior(flat, problem.data, problem.obs)
     theirs = np.asarray(
-        jax.vmap(lambda v: -info.flat_potential(v, problem.data, problem.obs))(flat)
+        jax.vmap(lambda v: -compiled_model.flat_potential(v, problem.data, problem.obs))(flat)
     )
     np.testing.assert_allclose(ours, theirs, rtol=1e-10)
     # the inverse of the constraining, in NumPy
-    values = info.constrain(flat, problem.data, problem.obs)
-    back = unconstrain({k: values[k] for k in info.z}, problem.priors, info.z)
+    values = compiled_model.constrain(flat, problem.data, problem.obs)
+    back = unconstrain({k: values[k] for k in compiled_model.z}, problem.priors, compiled_model.z)
     np.testing.assert_allclose(back, flat, rtol=1e-9, atol=1e-9)

@@ -170,7 +170,7 @@ def test_shipped_campaign_fits_are_unchanged(case):
         assert abs(float(post[name].std()) - sd) < tol * sd, name
         if not nuts:
             assert abs(first[name] - ref["first_draw"][name]) < tol * sd, name
-    ll = sum(float(result.datatree.log_likelihood[b].sum()) for b in result.spec.blocks)
+    ll = sum(float(result.datatree.log_likelihood[b].sum()) for b in result.spec.observables)
     assert np.isclose(ll, ref["ll_sum"], rtol=1e-4 if not nuts else 1e-6 if same else 1e-3)
 
 
@@ -179,14 +179,6 @@ def test_readme_law_table_is_the_registrys():
 
     readme = (PACKAGE.parent / "README.md").read_text()
     assert ph.law_table() in readme, "regenerate with crater_infer.physics.law_table()"
-
-
-def test_the_method_names_are_the_samplers():
-    """The command line names the methods without importing the samplers (NumPyro)."""
-    from crater_infer.base.options import METHOD, METHOD_NAMES
-    from crater_infer.inference.samplers import METHODS
-
-    assert METHOD_NAMES == tuple(METHODS) and METHOD in METHODS
 
 
 def test_one_word_for_the_observables_a_fit_uses(tmp_path):
@@ -245,13 +237,13 @@ def test_the_import_check_sees_an_import():
     assert run.stdout.split() == ["pandas", "xarray"], run.stdout
 
 
-def test_the_command_lines_method_names_are_the_samplers():
-    # sampling.py names them without importing JAX (--help); a new sampler adds its record
-    # to METHODS and its name there
+def test_the_samplers_are_those_the_command_line_names():
+    # base/options.py names them without importing JAX (--help); METHODS takes its names
+    # from there, each method's record by its own name
     from crater_infer.base.options import METHOD, METHOD_NAMES
     from crater_infer.inference.samplers import METHODS
 
-    assert METHOD_NAMES == tuple(METHODS) and METHOD in METHODS
+    assert all(METHODS[name].name == name for name in METHOD_NAMES) and METHOD in METHODS
     assert [m.name for m in METHODS.values() if m.mcmc] == ["nuts"]
     assert all(m.bridge_evidence <= m.mcmc for m in METHODS.values())  # bridges need chains
 

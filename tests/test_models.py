@@ -25,7 +25,7 @@ def sites(problem):
 def test_dc_only_campaign_fits_only_the_diameter_law(tmp_path, monkeypatch):
     ds, _ = campaign(tmp_path, keep=("Dc",))
     problem = build_problem(ds, "sh")
-    assert problem.spec.blocks == ("Dc",)
+    assert problem.spec.observables == ("Dc",)
     assert problem.spec.parameter_names() == ["C", "beta", "sigma_Dc"]
     assert sites(problem) == {"C", "beta", "sigma_Dc", "Dc"}
     assert problem.data.configs is None
@@ -36,13 +36,15 @@ def test_dc_only_campaign_fits_only_the_diameter_law(tmp_path, monkeypatch):
 
     monkeypatch.setattr(ph, "log_transition_energy", boom)
     monkeypatch.setattr(ph.observables, "log_residue_diameter_from_log", boom)
-    info = model_transforms(problem)
-    assert np.isfinite(float(info.potential_fn(info.z, problem.data, problem.obs)))
+    compiled_model = model_transforms(problem)
+    assert np.isfinite(
+        float(compiled_model.potential_fn(compiled_model.z, problem.data, problem.obs))
+    )
 
 
 def test_full_campaign_has_every_block_and_contract_names():
     problem = build_problem(DATA / "zhao2015-design", "sh")
-    assert problem.spec.blocks == ("Dc", "dc", "Dg", "morphology", "Estar")
+    assert problem.spec.observables == ("Dc", "dc", "Dg", "morphology", "Estar")
     assert problem.spec.parameter_names() == [
         "C",
         "beta",
@@ -149,11 +151,13 @@ def stiff_campaign(tmp_path):
 def test_stiff_campaign_log_density_and_gradient_finite(tmp_path, law):
     ds = stiff_campaign(tmp_path)
     problem = build_problem(ds, law)
-    assert problem.spec.blocks == ("Dc", "morphology")
-    info = model_transforms(problem)
-    flat0, unravel = jax.flatten_util.ravel_pytree(info.z)
+    assert problem.spec.observables == ("Dc", "morphology")
+    compiled_model = model_transforms(problem)
+    flat0, unravel = jax.flatten_util.ravel_pytree(compiled_model.z)
     f = jax.jit(
-        jax.value_and_grad(lambda v: info.potential_fn(unravel(v), problem.data, problem.obs))
+        jax.value_and_grad(
+            lambda v: compiled_model.potential_fn(unravel(v), problem.data, problem.obs)
+        )
     )
     value, grad = f(flat0)  # at the prior median
     assert np.isfinite(float(value)) and bool(jnp.all(jnp.isfinite(grad)))
@@ -183,13 +187,13 @@ def test_padding_to_buckets_is_masked_and_stripped(tmp_path):
     assert n["impact"] == ds.sizes["impact"] and problem.data.impacts.D.shape[0] == bucket(
         n["impact"]
     )
-    for b in problem.spec.blocks:
+    for b in problem.spec.observables:
         mask = np.asarray(getattr(problem.data, b).mask)
         assert mask.shape[0] == bucket(n[b]) and mask[: n[b]].all() and not mask[n[b] :].any()
         assert problem.real_obs[b].shape == (n[b],)
     # the padded model's log density is the unpadded one's
     unpadded = build_problem(ds, "sh")
-    unpadded.data, unpadded.obs, _, _ = build_data(ds, problem.spec.blocks, pad=False)
+    unpadded.data, unpadded.obs, _, _ = build_data(ds, problem.spec.observables, pad=False)
     info_pad, info_raw = model_transforms(problem), model_transforms(unpadded)
     u_pad = info_pad.potential_fn(info_pad.z, problem.data, problem.obs)
     u_raw = info_raw.potential_fn(info_raw.z, unpadded.data, unpadded.obs)

@@ -1,13 +1,22 @@
-"""The sampling options as one record (crater_infer.base.options.Sampling): built once by
-the command line or the caller, the same on every command that fits, handed whole to the
-fits, saved in a fit's file and restored from it."""
+"""The options as two records (crater_infer.base.options: Sampling, how a fit draws; Model,
+what it fits): built once by the command line or the caller, the same on every command
+that fits, handed whole to the fits, saved in a fit's file and restored from it."""
 
 import pytest
 
 import crater_infer as ci
-from crater_infer.base.options import CALIBRATION, DEFAULTS, FIELDS, Sampling, sampling_of
+from crater_infer.base.options import (
+    CALIBRATION,
+    DEFAULTS,
+    FIELDS,
+    MODEL_FIELDS,
+    Model,
+    Sampling,
+    model_of,
+    sampling_of,
+)
 from crater_infer.cli import build_parser
-from crater_infer.cli.options import sampling
+from crater_infer.cli.options import model, sampling
 
 FITTING = ("fit", "compare", "calibrate", "fit-many", "report", "design")
 GIVEN = [
@@ -64,3 +73,68 @@ def test_fit_and_compare_take_a_record_whole(dc_fit):
     assert {f.sampling for f in result.fits.values()} == {record}
     with pytest.raises(TypeError, match="unknown sampling option"):
         ci.compare(folder, ["sh"], sampling=record, chain=2)
+
+
+MODEL_GIVEN = {
+    "fit": ["--model", "quarter", "--likelihood", "student", "--pool", "session:Dc,liquid",
+            "--eiv", "--observables", "Dc,Dg"],
+    "compare": ["--likelihood", "student", "--pool", "liquid", "--observables", "Dc"],
+    "calibrate": ["--model", "quarter", "--pool", "session:Dc", "--observables", "Dc"],
+}  # fmt: skip
+MODEL_WANTED = {
+    "fit": Model("quarter", "student", ("session:Dc", "liquid"), True, ("Dc", "Dg")),
+    "compare": Model("sh", "student", ("liquid",), observables=("Dc",)),
+    "calibrate": Model("quarter", pool=("session:Dc",), observables=("Dc",)),
+}
+
+
+@pytest.mark.parametrize("command", sorted(MODEL_GIVEN))
+def test_the_command_line_builds_the_model_record_once(command):
+    args = build_parser().parse_args([command, *POSITIONAL[command], *MODEL_GIVEN[command]])
+    assert model(args) == MODEL_WANTED[command]
+    if command == "compare":  # each law in the one record
+        assert model(args, "quarter") == MODEL_WANTED[command].but(law="quarter")
+
+
+def test_model_shortcuts_replace_the_records_fields_given_and_unknown_ones_are_refused():
+    robust = Model("quarter", likelihood="student", pool=["liquid"])
+    assert robust.pool == ("liquid",)  # sequences as tuples: equal records compare equal
+    assert model_of("quarter", likelihood="student", pool=("liquid",)) == robust
+    assert model_of(robust, likelihood=None, eiv=None) is robust  # None: not given
+    assert model_of(robust, eiv=True) == Model("quarter", "student", ("liquid",), True)
+    assert model_of(None) == Model()
+    with pytest.raises(TypeError, match="unknown model option 'pools'; the options are"):
+        model_of("sh", pools=("liquid",))
+    with pytest.raises(TypeError, match="a law's name or a Model record"):
+        model_of(3)
+    assert set(MODEL_FIELDS) == {"law", "likelihood", "pool", "eiv", "observables", "priors"}
+
+
+def test_a_fits_model_is_saved_and_restored_and_refits_the_same(dc_fit):
+    folder, result, path = dc_fit
+    assert result.model == Model("sh", observables=("Dc",), priors=result.priors)
+    loaded = ci.load_fit(path)
+    assert loaded.model == result.model
+    again = ci.fit(folder, loaded.model, sampling=loaded.sampling, sensitivity=False)
+    assert again.priors == result.priors and again.model == result.model
+    for k in ("mean", "sd"):
+        assert again.parameters["beta"][k] == result.parameters["beta"][k]  # the same draws
+
+
+def test_fit_compare_and_calibrate_take_a_model_record_whole(dc_fit):
+    folder, _, _ = dc_fit
+    fast = Sampling(method="laplace", draws=200)
+    student = Model("quarter", likelihood="student", observables=("Dc",))
+    one = ci.fit(folder, student, sampling=fast, sensitivity=False)
+    assert one.spec.likelihood == "student" and one.spec.law == "quarter"
+    assert ci.fit(folder, student, likelihood="lognormal", sampling=fast).spec.likelihood == (
+        "lognormal"
+    )  # a shortcut given replaces the record's
+    result = ci.compare(folder, [student, Model("sh", likelihood="student")], sampling=fast,
+                        criteria=("loo",))  # fmt: skip
+    assert {f.spec.likelihood for f in result.fits.values()} == {"student"}
+    assert set(result.fits) == {"quarter", "sh"}
+    with pytest.raises(ci.InputError, match="name each model once"):
+        ci.compare(folder, [student, "quarter"], sampling=fast)
+    with pytest.raises(ci.InputError, match="without likelihood, eiv or priors"):
+        ci.calibrate(student, 20, sampling=fast)

@@ -344,7 +344,7 @@ def test_residue_draws_the_campaigns_residues_with_bands_and_e_star(result):
 def test_residuals_are_small_and_drawn_against_every_input(result):
     fig = plots.residuals(result)
     axes = [ax for ax in fig.axes if ax.axison]
-    blocks = [b for b in result.spec.blocks if b in ("Dc", "dc", "Dg")]
+    blocks = [b for b in result.spec.observables if b in ("Dc", "dc", "Dg")]
     assert len(axes) == len(blocks) * len(plots.INPUTS)
     for ax in axes:
         r = _points(ax)[:, 1]
@@ -353,7 +353,7 @@ def test_residuals_are_small_and_drawn_against_every_input(result):
 
 
 def test_predictive_checks_draw_every_measured_size_and_the_labels(result):
-    blocks = [b for b in result.spec.blocks if b in plots.CONTINUOUS]
+    blocks = [b for b in result.spec.observables if b in plots.CONTINUOUS]
     for group in ("posterior_predictive", "prior_predictive"):
         fig = plots.predictive(result, group=group)
         titles = {ax.get_title() for ax in fig.axes}
@@ -376,7 +376,7 @@ def test_predictive_checks_draw_every_measured_size_and_the_labels(result):
 
 def test_loo_pit_and_pair_come_from_arviz(result):
     fig = plots.loo_pit(result)
-    assert {b for b in result.spec.blocks if b in plots.CONTINUOUS} <= {
+    assert {b for b in result.spec.observables if b in plots.CONTINUOUS} <= {
         ax.get_title() for ax in fig.axes
     }
     plt.close(fig)
@@ -389,9 +389,9 @@ def test_loo_pit_and_pair_come_from_arviz(result):
 def test_pareto_k_draws_one_point_per_observation_and_the_refit_threshold(result):
     fig = plots.pareto_k(result)
     ax = fig.axes[0]
-    n = sum(result.datatree["log_likelihood"][b].shape[-1] for b in result.spec.blocks)
+    n = sum(result.datatree["log_likelihood"][b].shape[-1] for b in result.spec.observables)
     assert len(_points(ax)) == n
     legend = {t.get_text().split(" ")[0] for t in ax.get_legend().get_texts()}
-    assert legend == set(result.spec.blocks)
+    assert legend == set(result.spec.observables)
     assert any(ln.get_linestyle() == "--" for ln in ax.get_lines())
     plt.close(fig)

@@ -21,11 +21,11 @@ def sessions(tmp_path_factory):
 def test_the_shear_is_a_bijection_with_unit_jacobian_and_the_models_potential(sessions):
     folder, _ = sessions
     problem = build_problem([folder], "sh", pool=("session",))
-    info = model_transforms(problem)
-    shear = Shear.of(info)
+    compiled_model = model_transforms(problem)
+    shear = Shear.of(compiled_model)
     assert shear is not None
     rng = np.random.default_rng(0)
-    u = rng.normal(0, 0.5, (5, info.unravel_size))
+    u = rng.normal(0, 0.5, (5, compiled_model.unravel_size))
     v = shear.to_sampler(u)
     np.testing.assert_allclose(shear.to_model(v), u, rtol=0, atol=1e-13)
     for row in v:
@@ -44,8 +44,8 @@ def test_the_shear_is_a_bijection_with_unit_jacobian_and_the_models_potential(se
 
 def test_no_shear_without_pooling(sessions):
     folder, _ = sessions
-    info = model_transforms(build_problem([folder], "sh"))
-    assert Shear.of(info) is None
+    compiled_model = model_transforms(build_problem([folder], "sh"))
+    assert Shear.of(compiled_model) is None
 
 
 @pytest.mark.slow
@@ -74,7 +74,7 @@ def test_pool_entries_from_the_command_line():
 def test_a_scale_of_an_observable_the_fit_does_not_measure_is_refused(sessions):
     folder, _ = sessions
     with pytest.raises(ci.InputError, match="Dg"):
-        build_problem([folder], "sh", pool=("session:Dg",), blocks=("Dc",))
+        build_problem([folder], "sh", pool=("session:Dg",), observables=("Dc",))
     with pytest.raises(ci.InputError, match="no column 'shift'"):
         build_problem([folder], "sh", pool=("shift:Dc",))
 

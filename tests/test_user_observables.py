@@ -85,7 +85,7 @@ def test_an_observable_of_the_users_goes_end_to_end(volume, tmp_path, capsys):
     ds = ci.load_campaign(folder)
     assert np.allclose(ds.Vc.values, v.values, rtol=1e-12) and ds.Vc.attrs["units"] == "m ** 3"
     fit = ci.fit(folder, "sh", method="laplace", observables=("Dc", "Vc"), draws=1000)
-    assert fit.spec.blocks == ("Dc", "Vc")
+    assert fit.spec.observables == ("Dc", "Vc")
     k = fit.parameters["kappa"]
     assert abs(k["mean"] - truth_kappa) < 4 * k["sd"], k  # the truth at a 99.99% level
     assert "sigma_Vc" in fit.parameters

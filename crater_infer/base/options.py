@@ -1,11 +1,12 @@
-"""How a fit draws: the options every method reads and their defaults, in one place for the
-library (:func:`crater_infer.fit`, :func:`crater_infer.compare`) and the command line."""
+"""What a fit fits and how it draws: the two records every function that fits takes, their
+fields and defaults, in one place for the library (:func:`crater_infer.fit`,
+:func:`crater_infer.compare`) and the command line."""
 
 import contextlib
 import contextvars
 import dataclasses
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 METHOD_NAMES = ("nuts", "svi", "laplace")  # the methods of inference.samplers.METHODS
 METHOD = "nuts"
@@ -81,6 +82,69 @@ def sampling_of(sampling: Sampling | None = None, **options) -> Sampling:
 
 
 DEFAULTS = Sampling()
+
+
+@dataclass(frozen=True)
+class Model:
+    """What a fit fits: one record, built once by the command line or the caller and handed
+    whole to :func:`crater_infer.fit` (as its ``model``), :func:`crater_infer.compare` and
+    :func:`crater_infer.write_report` (each of their ``models``, or a law's name and the
+    keyword shortcuts), :func:`crater_infer.calibrate`, ``fit_many`` and ``design``; saved
+    in a fit's file and restored from it (``FitResult.model``).
+
+    ``law``: a law's name (``sh``, ``quarter``, ``spreading``, ... or one registered).
+    ``likelihood``: the scatter of each measured size (``lognormal`` or ``student``).
+    ``pool``: labels whose groups each get their own prefactor (``liquid``, ``grain``, a
+    campaign column), or ``label:Obs`` for a measurement scale of one observable.
+    ``eiv``: errors in variables (true heights and drop sizes latent). ``observables``:
+    those fitted (None: every one the campaign measured). ``priors``: priors overriding
+    the defaults, by parameter.
+
+    Adding an option: a field here, its flag in ``cli/options.py`` and where
+    ``build_problem`` reads it.
+    """
+
+    law: str = "sh"
+    likelihood: str = "lognormal"
+    pool: tuple[str, ...] = ()
+    eiv: bool = False
+    observables: tuple[str, ...] | None = None
+    priors: dict | None = field(default=None, hash=False)
+
+    def __post_init__(self):
+        # sequences as tuples, so that two records of the same options are equal
+        object.__setattr__(self, "pool", tuple(self.pool or ()))
+        if self.observables is not None:
+            object.__setattr__(self, "observables", tuple(self.observables))
+
+    def but(self, **options) -> "Model":
+        """This record with ``options`` (fields of :class:`Model`) changed; an unknown one
+        is refused, naming those there are."""
+        unknown = sorted(set(options) - set(MODEL_FIELDS))
+        if unknown:
+            raise TypeError(
+                f"unknown model option {unknown[0]!r}; the options are {', '.join(MODEL_FIELDS)}"
+            )
+        return dataclasses.replace(self, **options)
+
+
+MODEL_FIELDS = tuple(f.name for f in dataclasses.fields(Model))
+
+
+def model_of(model: "Model | str | None" = None, **options) -> Model:
+    """The record a function that fits uses: ``model`` (a record, a law's name, or None for
+    the defaults) with the keyword shortcuts ``options`` (fields of :class:`Model`) that
+    were given (None: the record's own) applied."""
+    if isinstance(model, Model):
+        record = model
+    elif model is None:
+        record = Model()
+    elif isinstance(model, str):
+        record = Model(law=model)
+    else:
+        raise TypeError(f"model must be a law's name or a Model record, not {model!r}")
+    given = {k: v for k, v in options.items() if v is not None}
+    return record.but(**given) if given else record
 
 
 COMPARED = ("sh", "sh-derived", "quarter", "spreading", "power-e")  # compare's default laws

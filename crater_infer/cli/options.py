@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..base.options import DEFAULTS, LIKELIHOODS, METHOD_NAMES, WARMUP_MAX, Sampling
+from ..base.options import DEFAULTS, LIKELIHOODS, METHOD_NAMES, WARMUP_MAX, Model, Sampling
 from ..errors import InputError
 
 SEED_MAX = 2**32 - 1  # seeds are 32-bit (JAX's and NumPy's keys)
@@ -120,6 +120,19 @@ def sampling(args, progress: bool = False) -> Sampling:
         target_accept=args.target_accept,
         seed=args.seed,
         progress=progress,
+    )
+
+
+def model(args, law=None) -> Model:
+    """The :class:`~crater_infer.base.options.Model` record of a command's model options
+    (those it has: ``--model``, ``--likelihood``, ``--pool``, ``--eiv``, ``--observables``),
+    for ``law`` where given (``compare``'s each)."""
+    return Model(
+        law=law if law is not None else getattr(args, "model", "sh"),
+        likelihood=getattr(args, "likelihood", None) or "lognormal",
+        pool=pool_entries(getattr(args, "pool", None)),
+        eiv=bool(getattr(args, "eiv", False)),
+        observables=names(getattr(args, "observables", None)) or None,
     )
 
 

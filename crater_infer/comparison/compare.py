@@ -18,7 +18,7 @@ import xarray as xr
 from .. import physics as ph
 from ..base.atomic import jsonable, write_result
 from ..base.netcdf import to_netcdf
-from ..base.options import GROUPS, Sampling, option, sampling_of
+from ..base.options import GROUPS, Model, Sampling, model_of, option, sampling_of
 from ..campaign import load_campaign
 from ..errors import InputError
 from ..inference import fit, laplace_log_evidence
@@ -49,7 +49,7 @@ def check_comparable(fits: dict) -> None:
             + "); fit every model to the same "
             "campaign and observables before comparing"
         )
-    blocks = {n: tuple(f.spec.blocks) for n, f in fits.items()}
+    blocks = {n: tuple(f.spec.observables) for n, f in fits.items()}
     if len(set(blocks.values())) > 1:
         raise ComparisonError(
             f"these fits used different observables ({blocks}); compare "
@@ -78,14 +78,15 @@ def compare(
     sampling: Sampling | None = None,
     observables=None,
     priors=None,
-    likelihood="lognormal",
-    pool=(),
+    likelihood=None,
+    pool=None,
     **options,
 ) -> Comparison:
     """Compare crater laws on a campaign, or compare fits already made.
 
     ``campaign`` is a campaign (a path or a loaded Dataset), whose every model in
-    ``models`` is fitted; or a list of fits (from :func:`fit`, or :func:`load_fit` of
+    ``models`` (laws' names, or :class:`~crater_infer.base.options.Model` records) is
+    fitted; or a list of fits (from :func:`fit`, or :func:`load_fit` of
     files written by ``crater-infer fit --out``), or a dict name -> fit, which are
     compared as they are (``fits=`` takes the same). It then computes PSIS-LOO (with
     exact refits of high Pareto-k observations), stacking and pseudo-BMA weights,
@@ -93,7 +94,8 @@ def compare(
     Bayes factors against the best model (``evidence``). ``observables`` compares on those
     only (e.g. ``("Dc",)``);
     ``likelihood`` (``lognormal`` or ``student``), ``pool`` (as :func:`crater_infer.fit`
-    takes it: a label pools the prefactor, ``label:Obs`` a measurement scale) and
+    takes it: a label pools the prefactor, ``label:Obs`` a measurement scale), given,
+    replace each model's own (``priors`` maps a law's name to its priors), and
     ``sampling`` (a :class:`~crater_infer.base.options.Sampling` record, or its fields as
     keyword ``options``: ``method``, ``chains``, ``draws``, ``target_accept``, ``seed``...)
     are every fitted model's; ``seed`` also seeds the exact refits and the evidence.
@@ -118,10 +120,10 @@ def compare(
             observables=observables,
             priors=priors,
             likelihood=likelihood,
-            pool=tuple(pool),
+            pool=None if pool is None else tuple(pool),
         )
     check_comparable(fits)
-    observables = list(next(iter(fits.values())).spec.blocks)
+    observables = list(next(iter(fits.values())).spec.observables)
     notes = _method_notes(fits)
     rows, loos = {}, {}
     for name, f in fits.items():
@@ -166,15 +168,29 @@ def _criteria(criteria, group) -> tuple[tuple, str | None]:
     return criteria, group
 
 
-def fit_models(campaign, models, *, priors=None, **options) -> dict:
-    """Fit every model in ``models`` to ``campaign`` (a path or a loaded Dataset) with the
-    same options (those of :func:`crater_infer.fit`); ``priors`` maps a model to its own."""
+def fit_models(
+    campaign, models, *, sampling=None, priors=None, likelihood=None, pool=None, observables=None
+) -> dict:
+    """Fit every model in ``models`` (laws' names or :class:`Model` records) to
+    ``campaign`` (a path or a loaded Dataset), each by the ``sampling`` record; the
+    shortcuts given replace each record's field (``priors`` maps a law to its own)."""
     if campaign is None:
         raise InputError("give a campaign to fit the models to, or the fits to compare")
-    if len(set(models)) != len(models) or not models:
+    records = [
+        model_of(
+            m,
+            likelihood=likelihood,
+            pool=pool,
+            observables=observables,
+            priors=(priors or {}).get(m.law if isinstance(m, Model) else m),
+        )
+        for m in models
+    ]
+    names = [r.law for r in records]
+    if len(set(names)) != len(names) or not names:
         raise InputError("name each model once, e.g. --models sh,quarter,spreading")
     ds = campaign if isinstance(campaign, xr.Dataset) else load_campaign(campaign)
-    return {m: fit(ds, m, priors=(priors or {}).get(m), **options) for m in models}
+    return {r.law: fit(ds, r, sampling=sampling) for r in records}
 
 
 def _method_notes(fits: dict) -> list[str]:
@@ -204,7 +220,7 @@ def score(name: str, f, criteria, group, seed) -> tuple[ModelRow, "Loo", list[st
         per_observable=res.per_observable,
         fit_warnings=d.findings if METHODS[f.method].mcmc else [],
         fit_ok=d.ok,
-        misfits=misfit_checks(f.datatree, f.spec.blocks),
+        misfits=misfit_checks(f.datatree, f.spec.observables),
         prior_checks=d.of(PRIOR_CHECKS),
     )
     if "logo" in criteria:
@@ -298,11 +314,11 @@ def bayes_factors(ranked: list[ModelRow]) -> dict[str, BayesFactor]:
 def observation_labels(result, group: str) -> np.ndarray:
     """The ``group`` (liquid or grain) of every observation, blocks side by side as in LOO."""
     const = result.datatree["constant_data"]
-    if "Estar" in result.spec.blocks and f"Estar_{group}" not in const:
+    if "Estar" in result.spec.observables and f"Estar_{group}" not in const:
         labels = group_labels(result, group)  # a file written before transitions were labelled
-        return np.concatenate([labels[b] for b in result.spec.blocks])
+        return np.concatenate([labels[b] for b in result.spec.observables])
     parts = []
-    for b in result.spec.blocks:
+    for b in result.spec.observables:
         if b == "Estar":
             parts.append(const[f"Estar_{group}"].values.astype(str))
         else:

@@ -89,11 +89,11 @@ def bridge_sampling(log_post, draws, *, seed=0, tol=1e-12, max_iter=1000) -> Evi
 def log_evidence(result: FitResult, seed=0):
     """Bridge-sampling log evidence (two independent estimates) and the Laplace one."""
     result.ensure_problem()
-    problem, info = result.problem, result.transforms
-    assert problem is not None and info is not None  # ensure_problem's promise
+    problem, compiled_model = result.problem, result.transforms
+    assert problem is not None and compiled_model is not None  # ensure_problem's promise
 
     def log_post(u):  # the forward program's (no program of its own to compile)
-        return info.log_posterior(u, problem.data, problem.obs)
+        return compiled_model.log_posterior(u, problem.data, problem.obs)
 
     draws = np.asarray(unconstrained_draws(result))
     chains = draws.shape[0]

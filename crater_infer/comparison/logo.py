@@ -18,7 +18,7 @@ def group_labels(result: FitResult, group: str):
     labels = ds[group].values.astype(str)
     data = problem.data
     out = {}
-    for b in result.spec.blocks:
+    for b in result.spec.observables:
         if b != "Estar":
             out[b] = labels[np.asarray(data.block(b).idx)[: problem.counts[b]]]
         else:

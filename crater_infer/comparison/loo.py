@@ -63,7 +63,7 @@ def psis_of(result):
     (the comparison and the Pareto-k figure read the same)."""
     hit = result.extra.get("psis")
     if hit is None:
-        blocks = result.spec.blocks
+        blocks = result.spec.observables
         ll = {b: np.asarray(result.datatree.log_likelihood[b].values) for b in blocks}
         hit = result.extra["psis"] = psis_loo(joint_log_likelihood(ll, blocks))
     return hit
@@ -146,7 +146,7 @@ def _logsumexp(x: np.ndarray) -> np.ndarray:
 
 def _block_slices(result: FitResult):
     out, start = {}, 0
-    for b in result.spec.blocks:
+    for b in result.spec.observables:
         n = result.datatree.log_likelihood[b].shape[-1]
         out[b] = slice(start, start + n)
         start += n
@@ -176,7 +176,7 @@ def loo_with_refits(result: FitResult, max_refits=MAX_REFITS, seed=0) -> Loo:
     a fit loaded from its file needs no campaign; where refits are needed and the
     campaign cannot be found, the PSIS estimates are kept and ``refit_error`` says why.
     """
-    blocks = result.spec.blocks
+    blocks = result.spec.observables
     if "log_likelihood" not in result.datatree.children:
         raise InputError(
             "this fit keeps its draws alone (fit(..., pointwise=False)): it has no log "

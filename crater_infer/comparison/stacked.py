@@ -33,8 +33,8 @@ def stacking_weights(fits: dict) -> dict:
     PSIS-LOO pointwise elpd (no exact refits: ``crater-infer compare`` gives those)."""
     loos = {}
     for name, fit in fits.items():
-        ll = {b: np.asarray(fit.datatree["log_likelihood"][b].values) for b in fit.spec.blocks}
-        loo, elpd_i, _ = psis_loo(joint_log_likelihood(ll, fit.spec.blocks))
+        ll = {b: np.asarray(fit.datatree["log_likelihood"][b].values) for b in fit.spec.observables}
+        loo, elpd_i, _ = psis_loo(joint_log_likelihood(ll, fit.spec.observables))
         loos[name] = Loo(elpd_i, loo)
     return model_weights(loos)["stacking"]
 

@@ -40,10 +40,10 @@ class Shear:
     groups: tuple  # ((index of log tau, slice of z), ...)
 
     @classmethod
-    def of(cls, info) -> "Shear | None":
+    def of(cls, compiled_model) -> "Shear | None":
         """The shear of a compiled model (its ``Transforms``), or None where there is none
         to apply (no pooling, or priors whose coordinates are not logarithms)."""
-        spec, priors = info.spec, info.priors
+        spec, priors = compiled_model.spec, compiled_model.priors
         if spec is None:
             return None
         # the prefactor's groups, and the groups of a measurement scale of D_c, which trades
@@ -55,7 +55,7 @@ class Shear:
         pre = ph.get_law(spec.law).prefactor
         if not pooled or pre is None:
             return None
-        at = sites(info.z)
+        at = sites(compiled_model.z)
         names = [pre, *(tau for tau, _ in pooled)]
         if any(n not in at or priors.get(n, {}).get("dist") not in _LOG_SCALE for n in names):
             return None

@@ -14,7 +14,7 @@ from .pointwise import prior_samples
 
 
 def _obs_dims(problem):
-    return {b: [f"{b}_obs"] for b in problem.spec.blocks}
+    return {b: [f"{b}_obs"] for b in problem.spec.observables}
 
 
 POINTWISE_VALUES = 10**8
@@ -30,39 +30,39 @@ def pointwise_thinning(chains, draws, n_pointwise) -> int:
 
 def padded_width(problem) -> int:
     """Observations of all blocks together, padding included: one draw's pointwise values."""
-    return sum(np.shape(problem.obs[b])[0] for b in problem.spec.blocks)
+    return sum(np.shape(problem.obs[b])[0] for b in problem.spec.observables)
 
 
-def chunk_size(problem, info) -> int:
+def chunk_size(problem, compiled_model) -> int:
     """Draws per call of the forward program (the same for any budget)."""
-    return info.rows(problem.data)
+    return compiled_model.rows(problem.data)
 
 
-def predictive_draws(info, problem, prior_draws=None):
+def predictive_draws(compiled_model, problem, prior_draws=None):
     """The forward program of the problem's shapes (compiled ahead; ``prior_draws`` is
     not needed: the prior's draws are run in the posterior's chunks)."""
-    return info.forward_program(problem.data, chunk_size(problem, info))
+    return compiled_model.forward_program(problem.data, chunk_size(problem, compiled_model))
 
 
-def _latent_prior(info, n, rng) -> dict:
+def _latent_prior(compiled_model, n, rng) -> dict:
     """Draws of the standard normal latent sites (pooled offsets, errors in variables)."""
     return {
         k: rng.standard_normal((n, *np.shape(v)))
-        for k, v in info.z.items()
+        for k, v in compiled_model.z.items()
         if k.startswith(("z_", "h_z", "D_z"))
     }
 
 
-def predictive(info, problem, samples, rng, rows) -> tuple[dict, dict, dict]:
+def predictive(compiled_model, problem, samples, rng, rows) -> tuple[dict, dict, dict]:
     """(pointwise log likelihood, new observations, deterministic sites) of every block
     at constrained ``samples`` (flat over draws), each block without its padding."""
     from .pointwise import new_observations
     from .transforms import block_log_likelihood
 
     spec, n = problem.spec, problem.counts
-    f = info.forecast(samples, problem.data, rows)
+    f = compiled_model.forecast(samples, problem.data, rows)
     ll, new = {}, {}
-    for b in spec.blocks:
+    for b in spec.observables:
         ll[b] = block_log_likelihood(b, f, problem.obs[b], spec)[..., : n[b]]
         if b == "morphology":
             new[b] = new_observations(b, rng, logits=f["logits", b][..., : n[b]])
@@ -73,20 +73,23 @@ def predictive(info, problem, samples, rng, rows) -> tuple[dict, dict, dict]:
     return ll, new, det
 
 
-def _pointwise(problem, info, posterior, k_ppc, k_prior, prior_draws, thin) -> dict:
+def _pointwise(problem, compiled_model, posterior, k_ppc, k_prior, prior_draws, thin) -> dict:
     """The log likelihood, posterior predictive, prior and prior predictive groups."""
     chains, draws = next(iter(posterior.values())).shape[:2]
     kept = len(range(0, draws, thin))
     flat = {k: v[:, ::thin].reshape((chains * kept,) + v.shape[2:]) for k, v in posterior.items()}
-    rows = chunk_size(problem, info)
-    ll, ppc, _ = predictive(info, problem, flat, generator(k_ppc), rows)
+    rows = chunk_size(problem, compiled_model)
+    ll, ppc, _ = predictive(compiled_model, problem, flat, generator(k_ppc), rows)
     # the prior's draws: the parameters from their priors (in NumPy), then the same program
     rng = generator(k_prior)
     drawn = prior_samples(
-        [k for k in problem.spec.parameter_names() if k in info.z], problem.priors, prior_draws, rng
+        [k for k in problem.spec.parameter_names() if k in compiled_model.z],
+        problem.priors,
+        prior_draws,
+        rng,
     )
-    drawn |= _latent_prior(info, prior_draws, rng)
-    _, prior_new, prior_det = predictive(info, problem, drawn, rng, rows)
+    drawn |= _latent_prior(compiled_model, prior_draws, rng)
+    _, prior_new, prior_det = predictive(compiled_model, problem, drawn, rng, rows)
     return {
         "log_likelihood": {b: v.reshape(chains, kept, -1) for b, v in ll.items()},
         "posterior_predictive": {b: v.reshape(chains, kept, -1) for b, v in ppc.items()},
@@ -96,7 +99,7 @@ def _pointwise(problem, info, posterior, k_ppc, k_prior, prior_draws, thin) -> d
 
 
 def build_datatree(
-    problem, info, posterior, sample_stats, k_ppc, k_prior, prior_draws, pointwise=True
+    problem, compiled_model, posterior, sample_stats, k_ppc, k_prior, prior_draws, pointwise=True
 ):
     """ArviZ DataTree with every group a model comparison or a check needs (without
     ``pointwise``: the draws, observations and constants alone, without the log
@@ -105,13 +108,13 @@ def build_datatree(
     The pointwise groups keep every draw up to :data:`POINTWISE_VALUES` values and every
     k-th draw beyond (``pointwise_thinning``, recorded in the attributes).
     """
-    blocks = problem.spec.blocks
+    blocks = problem.spec.observables
     n = problem.counts  # without the padding
     chains, draws = next(iter(posterior.values())).shape[:2]
     thin = pointwise_thinning(chains, draws, padded_width(problem))
     groups = {"posterior": posterior}
     if pointwise:
-        groups |= _pointwise(problem, info, posterior, k_ppc, k_prior, prior_draws, thin)
+        groups |= _pointwise(problem, compiled_model, posterior, k_ppc, k_prior, prior_draws, thin)
     data = problem.data
     constant = {}
     for b in ph.measured_columns():
@@ -176,7 +179,7 @@ def build_datatree(
     for k, unit in (("U", "m/s"), ("h", "m")):
         if k in const:
             const[k].attrs["units"] = unit
-    for b in problem.spec.blocks:
+    for b in problem.spec.observables:
         if b != "morphology":
             dt["observed_data"][b].attrs["units"] = "J" if b == "Estar" else "m"
     dt["constant_data"] = const
@@ -197,7 +200,7 @@ def fit_attrs(problem, method, seed, chains, draws, warmup, mode, target_accept)
         "campaign_n_impacts": int(ds.sizes["impact"]),
         "observations_fingerprint": observations_fingerprint(problem.real_obs),
         "model": problem.spec.law,
-        "observables": ",".join(problem.spec.blocks),
+        "observables": ",".join(problem.spec.observables),
         "likelihood": problem.spec.likelihood,
         "pool": ",".join(problem.spec.pool),
         "pool_scales": json.dumps([[label, list(n)] for label, n in problem.spec.scales]),

@@ -17,8 +17,10 @@ from .. import physics as ph
 from ..base.options import (
     DEFAULTS,
     WARMUP_MAX,
+    Model,
     Sampling,
     flag,
+    model_of,
     option,
     sampling_of,
 )
@@ -43,13 +45,16 @@ def what_student_changes(problem, parameters, misfits, seed) -> Finding:
     scatter of each observable with such a value, before and after."""
     robust = fit(
         problem.ds,
-        problem.spec.law,
+        # the fit's own model, its priors resolved (campaign.toml's among them)
+        Model(
+            law=problem.spec.law,
+            likelihood="student",
+            pool=problem.spec.pool_entries(),
+            eiv=problem.spec.eiv,
+            observables=problem.spec.observables,
+            priors=problem.priors,
+        ),
         method="laplace",
-        likelihood="student",
-        priors=problem.priors,  # the fit's own, resolved (campaign.toml's among them)
-        pool=problem.spec.pool_entries(),
-        eiv=problem.spec.eiv,
-        observables=problem.spec.blocks,
         draws=500,
         seed=seed,
         sensitivity=False,
@@ -138,13 +143,13 @@ def check_budget(problem, chains: int, draws: int) -> None:
 
 def fit(
     campaign,
-    model="sh",
+    model: Model | str = "sh",
     *,
     sampling: Sampling | None = None,
     priors=None,
-    likelihood="lognormal",
-    pool=(),
-    eiv=False,
+    likelihood=None,
+    pool=None,
+    eiv=None,
     observables=None,
     prior_draws=500,
     widths=None,
@@ -160,10 +165,12 @@ def fit(
     campaign : str, Path or xarray.Dataset
         A campaign: its CSV file or folder, or a campaign loaded by
         :func:`crater_infer.load_campaign`.
-    model : str
-        A law's name (``sh``, ``sh-free``, ``sh-derived``, ``quarter``, ``spreading``,
-        ``spreading-clanet``, ``power-e``, or one registered). The model holds one
-        observation block per observable the campaign measured.
+    model : Model or str
+        What to fit (:class:`crater_infer.base.options.Model`: law, likelihood, pool, eiv,
+        observables, priors), or a law's name (``sh``, ``sh-free``, ``sh-derived``,
+        ``quarter``, ``spreading``, ``spreading-clanet``, ``power-e``, or one registered)
+        with the defaults. The model holds one observation block per observable the
+        campaign measured.
     sampling : Sampling, optional
         How to draw (:class:`crater_infer.base.options.Sampling`: method, chains, draws,
         warmup, mcse, target_accept, seed, svi_steps, progress); the defaults if not given.
@@ -174,17 +181,20 @@ def fit(
         ``mcse`` times its sd), ``target_accept=0.95``, ``svi_steps``, ``progress``.
     priors : dict, optional
         Priors overriding the defaults (and those of ``campaign.toml``), by parameter.
-    likelihood : {"lognormal", "student"}
-        The scatter of each measured size about the law.
-    pool : sequence of str
+        This and the next four are shortcuts for the fields of ``model``: given (not
+        None), each replaces the record's.
+    likelihood : {"lognormal", "student"}, optional
+        The scatter of each measured size about the law (the record's: ``lognormal``).
+    pool : sequence of str, optional
         ``liquid``, ``grain`` or a campaign column such as ``session``: partial pooling of
         the prefactor over its groups; ``label:Obs`` (``session:Dc``) pools a measurement
-        scale of one observable instead.
-    eiv : bool
+        scale of one observable instead (the record's: none).
+    eiv : bool, optional
         Errors in variables: the true release heights and drop sizes are latent where
         the campaign gives ``h_err`` or ``D_err`` (the energy follows them).
     observables : sequence of str, optional
-        Fit only these (e.g. ``("Dc",)``); by default every one the campaign measured.
+        Fit only these (e.g. ``("Dc",)``); the record's default is every one the campaign
+        measured.
     prior_draws : int
         Draws of the prior predictive.
     widths : dict, optional
@@ -215,7 +225,20 @@ def fit(
     >>> result = ci.fit("data/zhao2015-design", "sh", chains=2, draws=500)  # doctest: +SKIP
     >>> result.parameters["beta"]["median"]  # doctest: +SKIP
     0.17...
+    >>> from crater_infer.base.options import Model
+    >>> robust = Model("quarter", likelihood="student", pool=("liquid",))
+    >>> result = ci.fit("data/quarter-demo", robust, draws=500)  # doctest: +SKIP
+    >>> result.model.likelihood, result.model.pool  # doctest: +SKIP
+    ('student', ('liquid',))
     """
+    spec = model_of(
+        model,
+        priors=priors,
+        likelihood=likelihood,
+        pool=None if pool is None else tuple(pool),
+        eiv=eiv,
+        observables=observables,
+    )
     sampling = sampling_of(sampling, **options)
     method, chains, draws = sampling.method, sampling.chains, sampling.draws
     warmup, mcse, seed = sampling.warmup, sampling.mcse, sampling.seed
@@ -235,39 +258,30 @@ def fit(
     sampler = None
     with compiles() as compiled:
         t_start = time.perf_counter()
-        problem = build_problem(
-            campaign,
-            model,
-            priors=priors,
-            likelihood=likelihood,
-            pool=pool,
-            eiv=eiv,
-            blocks=observables,
-            widths=widths,
-        )
+        problem = build_problem(campaign, spec, widths=widths)
         check_budget(problem, chains, draws)
         t_setup = time.perf_counter()
-        info = model_transforms(problem)
-        programs_before = set(map(id, info.programs()))
+        compiled_model = model_transforms(problem)
+        programs_before = set(map(id, compiled_model.programs()))
         how = METHODS[method]
         # every program of the fit, compiling side by side while the mode is found: the
         # sampler's first (the longest to compile), then the forward program the mode needs
         # (its values give the Hessian; the gradient program where they would not)
-        sampler = how.prepare(info, problem, sampling)
-        predictive_draws(info, problem, prior_draws)
-        if not Derivatives(info, problem.data, problem.obs, compiled_gradient).by_values:
-            info.gradient_program(problem.data, problem.obs)
-        mode = posterior_mode(problem, info, gradients=compiled_gradient)
+        sampler = how.prepare(compiled_model, problem, sampling)
+        predictive_draws(compiled_model, problem, prior_draws)
+        if not Derivatives(compiled_model, problem.data, problem.obs, compiled_gradient).by_values:
+            compiled_model.gradient_program(problem.data, problem.obs)
+        mode = posterior_mode(problem, compiled_model, gradients=compiled_gradient)
         t_mode = time.perf_counter()
         k_init, k_run, k_ppc, k_prior = seed_keys(seed, 4)
-        drawn = how.draw(problem, info, mode, sampler, (k_init, k_run, k_ppc), sampling)
+        drawn = how.draw(problem, compiled_model, mode, sampler, (k_init, k_run, k_ppc), sampling)
         sample_stats, extra, posterior = drawn.stats, drawn.extra, drawn.posterior
         if posterior is None:
-            posterior = info.constrain(drawn.flat, problem.data, problem.obs)
+            posterior = compiled_model.constrain(drawn.flat, problem.data, problem.obs)
         t_sample = time.perf_counter()
         max_draws, draws = draws, next(iter(posterior.values())).shape[1]  # fewer if stopped early
         dt = build_datatree(
-            problem, info, posterior, sample_stats, k_ppc, k_prior, prior_draws, pointwise
+            problem, compiled_model, posterior, sample_stats, k_ppc, k_prior, prior_draws, pointwise
         )
         group_constants = add_group_constants(dt, problem)
         add_log_prior(dt, problem.priors)
@@ -288,9 +302,9 @@ def fit(
     n_obs = sum(problem.counts[b] for b in problem.obs)
     diagnostics.add(model_checks(parameters, problem.priors, n_obs))
     if pointwise:
-        misfits = misfit_checks(dt, problem.spec.blocks)
+        misfits = misfit_checks(dt, problem.spec.observables)
         diagnostics.add(misfits)
-        if likelihood == "lognormal" and any(f.kind is Kind.WILD_VALUE for f in misfits):
+        if spec.likelihood == "lognormal" and any(f.kind is Kind.WILD_VALUE for f in misfits):
             diagnostics.add([what_student_changes(problem, parameters, misfits, seed)])
     said = json.loads(problem.ds.attrs.get("warnings", "[]"))  # when the campaign was read
     diagnostics.add(Finding(Kind.CAMPAIGN, text) for text in said)
@@ -310,7 +324,7 @@ def fit(
     # from the store (a second process neither traces nor, with JAX's cache, compiles)
     runtime["programs"] = {
         p.name: {"compile_cpu_s": p.compile_s, "from_store": p.loaded}
-        for p in info.programs()
+        for p in compiled_model.programs()
         if id(p) not in programs_before
     }
     ess = [p["ess_bulk"] for p in parameters.values() if math.isfinite(p["ess_bulk"])]
@@ -328,6 +342,6 @@ def fit(
         extra=extra,
         problem=problem,
         mode=mode,
-        transforms=info,
+        transforms=compiled_model,
         sampler=sampler,
     )

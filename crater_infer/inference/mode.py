@@ -191,14 +191,19 @@ class Derivatives:
     program (or, with ``gradients``, from it in any case: a batch of fits that shares one
     compilation finds each mode in 0.1 s against 0.4 s)."""
 
-    def __init__(self, info, data, obs, gradients=False):
-        self.info, self.data, self.obs, self.gradients = info, data, obs, gradients
-        self.by_values = self._by_values(info.unravel_size)
+    def __init__(self, compiled_model, data, obs, gradients=False):
+        self.compiled_model, self.data, self.obs, self.gradients = (
+            compiled_model,
+            data,
+            obs,
+            gradients,
+        )
+        self.by_values = self._by_values(compiled_model.unravel_size)
         # (value, gradient, Hessian) at x, given the gradients' difference steps h
         if self.by_values:
             self.second_order = by_values(self.potential)
         else:
-            self.second_order = by_gradients(lambda X: info.value_and_grad(X, data, obs))
+            self.second_order = by_gradients(lambda X: compiled_model.value_and_grad(X, data, obs))
 
     def _by_values(self, d: int) -> bool:
         """Whether a Hessian in ``d`` coordinates comes from values (its points fill one
@@ -219,20 +224,20 @@ class Derivatives:
             return by_values(lambda X: self.potential(embed(X)))
 
         def value_and_grad(X):
-            v, g = self.info.value_and_grad(embed(X), self.data, self.obs)
+            v, g = self.compiled_model.value_and_grad(embed(X), self.data, self.obs)
             return v, np.asarray(g)[:, keep]
 
         return by_gradients(value_and_grad)
 
     def potential(self, X):
-        return -self.info.log_posterior(X, self.data, self.obs)
+        return -self.compiled_model.log_posterior(X, self.data, self.obs)
 
     def first_order(self, X, cov):
         """Values (n,) and gradients (n, d) at the rows of ``X``; ``cov`` the Laplace
         covariance, whose conditional sds scale the difference steps."""
         X = np.atleast_2d(X)
         if not self.by_values:
-            return self.info.value_and_grad(X, self.data, self.obs)
+            return self.compiled_model.value_and_grad(X, self.data, self.obs)
         d = X.shape[1]
         h = GRADIENT_STEP / np.sqrt(np.abs(np.diag(np.linalg.inv(cov))))
         shifts = np.diag(h)
@@ -241,7 +246,7 @@ class Derivatives:
         return f[:, 0], (f[:, 1 : d + 1] - f[:, d + 1 :]) / (2 * h)
 
 
-def posterior_mode(problem, info, x0=None, data=None, gradients=False) -> Mode:
+def posterior_mode(problem, compiled_model, x0=None, data=None, gradients=False) -> Mode:
     """The posterior mode of a problem (or of ``data`` in its place: observations held out)
     and its Laplace covariance (unconstrained space), from ``x0`` or the priors' centre
     (``gradients``: as :class:`Derivatives` takes it).
@@ -255,12 +260,12 @@ def posterior_mode(problem, info, x0=None, data=None, gradients=False) -> Mode:
     """
     from jax.flatten_util import ravel_pytree
 
-    flat0, unravel = ravel_pytree(info.z)
+    flat0, unravel = ravel_pytree(compiled_model.z)
     start = np.asarray(flat0 if x0 is None else x0, dtype=np.float64)
     data = problem.data if data is None else data
-    derivatives = Derivatives(info, data, problem.obs, gradients)
+    derivatives = Derivatives(compiled_model, data, problem.obs, gradients)
     latent = np.zeros(start.size, dtype=bool)
-    for name, (where, _) in sites(info.z).items():
+    for name, (where, _) in sites(compiled_model.z).items():
         latent[where] = name in LATENT_INPUTS
     if latent.any():
         found = _at_measured_inputs(derivatives, start, latent)

@@ -518,7 +518,7 @@ def sample_sizes(fit, ds, draws, key) -> dict:
     p, pick = posterior_constants(fit, draws)
     if spec.pool:
         p, key = _pooled(fit, p, pick, ds, key)
-    sizes = tuple(n for n in ph.sizes() if n in spec.blocks) or ("Dc",)
+    sizes = tuple(n for n in ph.sizes() if n in spec.observables) or ("Dc",)
     jammed = "A" in p and "phi_c" in p
     scales, key = _measurement_scales(fit, p, pick, ds, key)
     logs = law_curves(law, p, _impact(ds), sizes, jammed, spec.width)
@@ -604,7 +604,7 @@ def prediction_notes(fit, ds) -> list:
                 f"{', '.join(names)} is a new {label}'s, drawn from the fitted spread "
                 f"(tau_scale_{k})"
             )
-    if "Dg" in fit.spec.blocks and "A" not in fit.spec.parameter_names():
+    if "Dg" in fit.spec.observables and "A" not in fit.spec.parameter_names():
         notes.append(
             "the fit does not model E*: D_g is predicted at every impact, as if each were below E*"
         )

@@ -10,7 +10,7 @@ import numpy as np
 import xarray as xr
 
 from .. import physics as ph
-from ..base.options import option
+from ..base.options import Model, model_of, option
 from ..campaign.load import is_parameter, known_parameters, load_campaigns
 from ..errors import InputError
 from ..models import ModelData, ModelSpec, blocks_of, build_data, crater_model, resolve_priors
@@ -58,19 +58,14 @@ def check_prior_names(priors: dict, where: str) -> None:
         )
 
 
-def build_problem(
-    campaign,
-    model="sh",
-    *,
-    priors=None,
-    likelihood="lognormal",
-    pool=(),
-    eiv=False,
-    blocks=None,
-    widths=None,
-) -> Problem:
-    """Assemble the model of a campaign (a path or a loaded Dataset); ``widths`` as in
-    :func:`crater_infer.models.data.build_data`."""
+def build_problem(campaign, model: "Model | str" = "sh", *, widths=None, **options) -> Problem:
+    """Assemble the model of a campaign (a path or a loaded Dataset): ``model`` a
+    :class:`~crater_infer.base.options.Model` record or a law's name, ``options`` the
+    record's fields as shortcuts (as :func:`crater_infer.fit` takes them); ``widths`` as
+    in :func:`crater_infer.models.data.build_data`."""
+    record = model_of(model, **options)
+    model, priors, likelihood = record.law, record.priors, record.likelihood
+    pool, eiv, blocks = record.pool, record.eiv, record.observables
     ds = load_campaigns(campaign)  # a Dataset, a path, or several paths
     law = _law_of(ds, model)
     found = blocks_of(ds)
@@ -88,7 +83,7 @@ def build_problem(
     labels_pooled, scales = split_pool(pool)
     spec = ModelSpec(
         law=model,
-        blocks=found,
+        observables=found,
         likelihood=likelihood,
         pool=labels_pooled,
         eiv=eiv,

@@ -10,13 +10,14 @@ from .samplers import METHODS
 
 def unconstrained_draws(result: FitResult):
     """The posterior draws as flat unconstrained vectors, shape (chains, draws, d)."""
-    problem, info, _ = result.built()
+    problem, compiled_model, _ = result.built()
     post = result.datatree.posterior
     chains, draws = post.sizes["chain"], post.sizes["draw"]
     latent = {
-        k: np.asarray(post[k].values).reshape((chains * draws,) + post[k].shape[2:]) for k in info.z
+        k: np.asarray(post[k].values).reshape((chains * draws,) + post[k].shape[2:])
+        for k in compiled_model.z
     }
-    flat = unconstrain(latent, problem.priors, info.z)  # in NumPy: nothing to compile
+    flat = unconstrain(latent, problem.priors, compiled_model.z)  # in NumPy: nothing to compile
     return flat.reshape(chains, draws, -1)
 
 
@@ -36,7 +37,7 @@ def refit(result: FitResult, masks: dict, seed: int = 0, chains=None, draws=None
 
 def pointwise_log_likelihood(result: FitResult, samples: dict) -> dict:
     """log p(y_i | theta_s) of every observation at the draws ``samples`` (flat), per block."""
-    problem, info, _ = result.built()
-    ll = info.log_likelihood(samples, problem.data, problem.obs)
+    problem, compiled_model, _ = result.built()
+    ll = compiled_model.log_likelihood(samples, problem.data, problem.obs)
     n = problem.counts
-    return {k: v[..., : n[k]] for k, v in ll.items() if k in problem.spec.blocks}
+    return {k: v[..., : n[k]] for k, v in ll.items() if k in problem.spec.observables}

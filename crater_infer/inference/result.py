@@ -1,6 +1,5 @@
 """The result of a fit: its DataTree, summary and diagnostics; saving and loading."""
 
-import json
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -12,7 +11,7 @@ from .. import physics as ph
 from ..base.atomic import write_result
 from ..base.netcdf import to_netcdf
 from ..base.numbers import number
-from ..base.options import Sampling
+from ..base.options import Model, Sampling
 from ..errors import InputError
 from ..models import ModelSpec
 from .datatree import observations_fingerprint
@@ -48,12 +47,26 @@ class FitResult:
     def observables(self) -> tuple[str, ...]:
         """What the fit's campaign measured, as its observation blocks (of ``Dc``, ``dc``,
         ``Dg``, ``morphology``, ``Estar``): a notebook draws the figures of these alone."""
-        return tuple(self.spec.blocks)
+        return tuple(self.spec.observables)
 
     @property
     def attrs(self) -> dict:
         """The fit's provenance: campaign, model, priors, seed, method, version."""
         return self.datatree.attrs
+
+    @property
+    def model(self) -> Model:
+        """What the fit fitted (its :class:`~crater_infer.base.options.Model`: the law, its
+        options, the observables and the priors it used; a loaded fit's from its file)."""
+        s = self.spec
+        return Model(
+            law=s.law,
+            likelihood=s.likelihood,
+            pool=s.pool_entries(),
+            eiv=s.eiv,
+            observables=tuple(s.observables),
+            priors=self.priors,
+        )
 
     @property
     def sampling(self) -> Sampling:
@@ -86,26 +99,23 @@ class FitResult:
                 f"{where}the campaign this fit was made from ({campaign or 'not recorded'}) "
                 "is not found; refits and evidence need it: refit with crater-infer fit"
             )
-        problem = build_problem(
-            paths,
-            self.spec.law,
-            priors=json.loads(a["priors"]),
-            likelihood=self.spec.likelihood,
-            pool=self.spec.pool_entries(),
-            eiv=self.spec.eiv,
-            blocks=self.spec.blocks,
-        )
+        problem = build_problem(paths, self.model)
         if observations_fingerprint(problem.real_obs) != a["observations_fingerprint"]:
             raise InputError(
                 f"{where}the campaign at {campaign} no longer holds the observations this "
                 "fit used (its fingerprint differs); refit with crater-infer fit"
             )
-        info = model_transforms(problem)
-        mode = posterior_mode(problem, info)
+        compiled_model = model_transforms(problem)
+        mode = posterior_mode(problem, compiled_model)
         how, sampler = METHODS[self.method], None
         if how.reuses_sampler:  # the fit's own record, from its file
-            sampler = how.prepare(info, problem, self.sampling)
-        self.problem, self.transforms, self.mode, self.sampler = problem, info, mode, sampler
+            sampler = how.prepare(compiled_model, problem, self.sampling)
+        self.problem, self.transforms, self.mode, self.sampler = (
+            problem,
+            compiled_model,
+            mode,
+            sampler,
+        )
         return self
 
     def to_dict(self) -> dict:
@@ -114,7 +124,7 @@ class FitResult:
             "model": self.spec.law,
             "method": self.method,
             "seed": self.seed,
-            "observables": list(self.spec.blocks),
+            "observables": list(self.spec.observables),
             "budget": {
                 k: self.datatree.attrs[k]
                 for k in ("chains", "draws", "warmup", "max_draws", "mcse_target")
@@ -133,7 +143,7 @@ class FitResult:
         if not 0 < level < 1:
             raise InputError(f"level must be between 0 and 1, not {level}")
         out = {}
-        for b in self.spec.blocks:
+        for b in self.spec.observables:
             if b == "morphology":  # labels: see plots.morphology_check
                 continue
             pred = np.asarray(self.datatree[group][b].values)
@@ -174,7 +184,7 @@ class FitResult:
         took = f"{self.runtime['total']:.1f} s" if "total" in self.runtime else f"{self.path}"
         w = max(12, 1 + max(map(len, self.parameters), default=0))
         lines = [
-            f"{self.spec.law} fit by {self.method} on {', '.join(self.spec.blocks)} ({took})",
+            f"{self.spec.law} fit by {self.method} on {', '.join(self.spec.observables)} ({took})",
             f"{'parameter':<{w}}{'mean':>11}{'sd':>11}{'eti 3%':>11}{'eti 97%':>11}"
             f"{'r_hat':>7}{'ess':>7}{'mcse':>10}",
         ]

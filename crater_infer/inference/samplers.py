@@ -12,7 +12,7 @@ from numpyro.infer import SVI, Trace_ELBO, init_to_value
 from numpyro.infer.autoguide import AutoMultivariateNormal
 
 from ..base.jax_internals import guide_sites
-from ..base.options import Sampling
+from ..base.options import METHOD_NAMES, Sampling
 from ..base.parallel import cores, side_by_side
 from ..base.progress import progress_bar
 from .coordinates import Shear
@@ -52,12 +52,12 @@ def seed_keys(seed, n):
     return split(prng_key(seed), n)
 
 
-def laplace_draws(mode, key, shape, info=None):
+def laplace_draws(mode, key, shape, compiled_model=None):
     """Draws of the Laplace approximation (flat, unconstrained), of leading ``shape``: a
-    Gaussian at the mode; for a pooled model (``info`` given) a Gaussian in the sheared
+    Gaussian at the mode; for a pooled model (``compiled_model`` given) a Gaussian in the sheared
     coordinates NUTS samples (:mod:`.coordinates`), mapped back: the same mode and
     curvature, the ridge between the prefactor and the groups followed, not cut across."""
-    shear = Shear.of(info) if info is not None else None
+    shear = Shear.of(compiled_model) if compiled_model is not None else None
     if shear is None:
         return gaussian_draws(mode.flat, mode.cov, key, shape)
     v = gaussian_draws(shear.to_sampler(mode.flat), shear.metric(mode.flat, mode.cov), key, shape)
@@ -86,23 +86,25 @@ class NutsRunner:
         True  # chains in sequence: a smaller program, 1.3-1.5x the warm speed (benchmarks.kernels)
     )
 
-    def __init__(self, info, chains, draws, warmup, target_accept, parts=1):
+    def __init__(self, compiled_model, chains, draws, warmup, target_accept, parts=1):
         from numpyro.infer.hmc import hmc
         from numpyro.infer.util import ParamInfo
 
-        self.info = info
+        self.compiled_model = compiled_model
         self.num_chains, self.draws, self.warmup = chains, draws, warmup
         if parts < 1 or chains % parts:
             raise ValueError(f"{chains} chains do not split into {parts} equal parts")
         self.parts, self.per_part = parts, chains // parts  # parts run side by side
-        self.shear = Shear.of(info)  # pooled models: NUTS's own coordinates (coordinates.py)
+        self.shear = Shear.of(
+            compiled_model
+        )  # pooled models: NUTS's own coordinates (coordinates.py)
         self.name = f"nuts-{self.per_part}-{draws}-{warmup}-{target_accept!r}"
         self.name += "-sheared" if self.shear else ""
         self.name += "-sequential" if self.SEQUENTIAL else ""
         shear = self.shear
 
         def potential(v, data, obs):
-            return info.flat_potential(shear.to_model(v) if shear else v, data, obs)
+            return compiled_model.flat_potential(shear.to_model(v) if shear else v, data, obs)
 
         init_kernel, sample_kernel = hmc(
             potential_fn_gen=lambda data, obs: functools.partial(potential, data=data, obs=obs),
@@ -160,12 +162,12 @@ class NutsRunner:
 
     def programs(self, data, obs):
         """The compiled initialisation and steps for data of these shapes (made once)."""
-        c, d = self.per_part, self.info.unravel_size
+        c, d = self.per_part, self.compiled_model.unravel_size
         keys = jax.ShapeDtypeStruct((c, 2), np.uint32)  # a PRNG key per chain
         u0 = grad = jax.ShapeDtypeStruct((c, d), np.float64)
         pe, cov = jax.ShapeDtypeStruct((c,), np.float64), jax.ShapeDtypeStruct((d, d), np.float64)
         example = (keys, u0, pe, grad, cov, data, obs)
-        init = self.info.program(f"{self.name}-init", self._init_fn, example)
+        init = self.compiled_model.program(f"{self.name}-init", self._init_fn, example)
 
         def settings_ready():
             # NumPyro's sample_kernel reads settings (tree depth, the adaptation's update)
@@ -177,7 +179,7 @@ class NutsRunner:
 
         state = init.out_shapes()
         out = _buffers(state, self.draws)
-        steps = self.info.program(
+        steps = self.compiled_model.program(
             f"{self.name}-steps",
             self._steps_fn,
             (state, out, 0, self.CHUNK, data, obs),
@@ -215,7 +217,7 @@ class NutsRunner:
         keys = split(np.asarray(key), self.num_chains)
         # each chain starts at a draw of the Laplace approximation
         u0 = gaussian_draws(mean, cov, k_init, (self.num_chains,))
-        pe, grad = Derivatives(self.info, data, obs).first_order(u0, cov)
+        pe, grad = Derivatives(self.compiled_model, data, obs).first_order(u0, cov)
         metric = cov
         if self.shear:  # the start, its gradient and the metric in NUTS's coordinates
             u0 = self.shear.to_sampler(u0)
@@ -325,19 +327,22 @@ def _accurate(z, mcse) -> bool:
     return bool(np.all(rhat < R_HAT))
 
 
-def nuts_sampler(info, chains, draws, warmup, target_accept):
-    """The compiled NUTS runner of a model and budget (made once, kept on ``info``): an even
-    number of chains in two halves side by side where the process has two cores or more."""
+def nuts_sampler(compiled_model, chains, draws, warmup, target_accept):
+    """The compiled NUTS runner of a model and budget (made once, kept on the compiled
+    model): an even number of chains in two halves side by side where the process has two
+    cores or more."""
     parts = 2 if chains % 2 == 0 and cores() >= 2 else 1
     key = ("nuts", chains, draws, warmup, float(target_accept), parts)
-    if key not in info.compiled:
-        info.compiled[key] = NutsRunner(info, chains, draws, warmup, target_accept, parts)
-    return info.compiled[key]
+    if key not in compiled_model.compiled:
+        compiled_model.compiled[key] = NutsRunner(
+            compiled_model, chains, draws, warmup, target_accept, parts
+        )
+    return compiled_model.compiled[key]
 
 
 def run_nuts(
     runner,
-    info,
+    compiled_model,
     data,
     obs,
     mode,
@@ -352,17 +357,19 @@ def run_nuts(
     flat, stats = runner.run(
         k_run, k_init, mode.flat, mode.cov, data, obs, progress, mcse, limit, step_size
     )
-    posterior = info.constrain(flat, data, obs)
+    posterior = compiled_model.constrain(flat, data, obs)
     return posterior, stats
 
 
-def run_svi(problem, mode, info, k_run, k_draw, chains, draws, steps, progress):
+def run_svi(problem, mode, compiled_model, k_run, k_draw, chains, draws, steps, progress):
     """SVI with a full-rank Gaussian guide started at the Laplace approximation."""
-    constrained_mode = info.postprocess_fn(mode.unravel(mode.flat), problem.data, problem.obs)
+    constrained_mode = compiled_model.postprocess_fn(
+        mode.unravel(mode.flat), problem.data, problem.obs
+    )
     guide = AutoMultivariateNormal(
         problem.model,
         init_loc_fn=init_to_value(
-            values={k: v for k, v in constrained_mode.items() if k in info.z}
+            values={k: v for k, v in constrained_mode.items() if k in compiled_model.z}
         ),
     )
     svi = SVI(problem.model, guide, numpyro.optim.Adam(1e-4), Trace_ELBO(num_particles=4))
@@ -410,11 +417,11 @@ class Method:
     bridge_evidence = False  # its draws give bridge-sampling evidence (else the Laplace one)
     reuses_sampler = False  # a loaded fit rebuilds its sampler for refits (prepare)
 
-    def prepare(self, info, problem, sampling: Sampling):
+    def prepare(self, compiled_model, problem, sampling: Sampling):
         """Start compiling what ``draw`` will run; returns the sampler kept on the fit."""
         return None
 
-    def draw(self, problem, info, mode, sampler, keys, sampling: Sampling) -> Draws:
+    def draw(self, problem, compiled_model, mode, sampler, keys, sampling: Sampling) -> Draws:
         raise NotImplementedError
 
     def refit(self, result, data, keys, chains, draws) -> dict:
@@ -422,10 +429,10 @@ class Method:
         by its masks): by default the Laplace approximation at the new mode."""
         from .mode import posterior_mode
 
-        problem, info = result.problem, result.transforms
-        mode = posterior_mode(problem, info, x0=result.mode.flat, data=data)
-        flat = laplace_draws(mode, keys[1], (chains * draws,), info)
-        return info.constrain(flat, data, problem.obs)
+        problem, compiled_model = result.problem, result.transforms
+        mode = posterior_mode(problem, compiled_model, x0=result.mode.flat, data=data)
+        flat = laplace_draws(mode, keys[1], (chains * draws,), compiled_model)
+        return compiled_model.constrain(flat, data, problem.obs)
 
 
 class Nuts(Method):
@@ -433,18 +440,18 @@ class Nuts(Method):
 
     name, mcmc, bridge_evidence, reuses_sampler = "nuts", True, True, True
 
-    def prepare(self, info, problem, sampling):
+    def prepare(self, compiled_model, problem, sampling):
         runner = nuts_sampler(
-            info, sampling.chains, sampling.draws, sampling.warmup, sampling.target_accept
+            compiled_model, sampling.chains, sampling.draws, sampling.warmup, sampling.target_accept
         )
         runner.programs(problem.data, problem.obs)
         return runner
 
-    def draw(self, problem, info, mode, sampler, keys, sampling):
+    def draw(self, problem, compiled_model, mode, sampler, keys, sampling):
         k_init, k_run, _ = keys
         posterior, stats = run_nuts(
             sampler,
-            info,
+            compiled_model,
             problem.data,
             problem.obs,
             mode,
@@ -485,10 +492,10 @@ class Laplace(Method):
 
     name = "laplace"
 
-    def draw(self, problem, info, mode, sampler, keys, sampling):
+    def draw(self, problem, compiled_model, mode, sampler, keys, sampling):
         from .mode import laplace_log_evidence
 
-        flat = laplace_draws(mode, keys[1], (sampling.chains, sampling.draws), info)
+        flat = laplace_draws(mode, keys[1], (sampling.chains, sampling.draws), compiled_model)
         return Draws(flat=flat, extra={"log_evidence_laplace": laplace_log_evidence(mode)})
 
 
@@ -497,12 +504,12 @@ class Svi(Method):
 
     name = "svi"
 
-    def draw(self, problem, info, mode, sampler, keys, sampling):
+    def draw(self, problem, compiled_model, mode, sampler, keys, sampling):
         _, k_run, k_draw = keys
         flat, elbo = run_svi(
             problem,
             mode,
-            info,
+            compiled_model,
             k_run,
             k_draw,
             sampling.chains,
@@ -513,4 +520,7 @@ class Svi(Method):
         return Draws(flat=flat, extra={"elbo": elbo})
 
 
-METHODS = {m.name: m for m in (Nuts(), Svi(), Laplace())}
+_BY_NAME = {m.name: m for m in (Nuts(), Svi(), Laplace())}
+METHODS = {name: _BY_NAME[name] for name in METHOD_NAMES}
+"""Each method by its name; the names, and their order, are ``base/options.py``'s (which the
+command line reads without importing NumPyro): a method is added there and here."""

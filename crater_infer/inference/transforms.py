@@ -191,7 +191,7 @@ class Transforms:
     def rows(self, data) -> int:
         """Draws per call of the forward program for data of these shapes
         (:func:`forward_rows`)."""
-        width = sum(np.shape(data.block(b).mask)[0] for b in self.spec.blocks)
+        width = sum(np.shape(data.block(b).mask)[0] for b in self.spec.observables)
         return forward_rows(width, self.unravel_size)
 
     def forecast(self, samples, data, rows=None) -> dict:
@@ -228,7 +228,7 @@ class Transforms:
                 total = total + log_prior_density(self.priors[k], v).sum(axis=1)
             else:  # a standard normal latent site (pooled offsets, errors in variables)
                 total = total + (-0.5 * v * v - 0.5 * LOG_2PI).sum(axis=1)
-        for b in self.spec.blocks:
+        for b in self.spec.observables:
             ll = block_log_likelihood(b, f, obs[b], self.spec)
             mask = np.asarray(data.block(b).mask, dtype=bool)
             total = total + np.where(mask, ll, 0.0).sum(axis=1)
@@ -238,7 +238,7 @@ class Transforms:
         """Pointwise log likelihood of every observation at constrained samples (flat)."""
 
         f = self.forecast(samples, data)
-        return {b: block_log_likelihood(b, f, obs[b], self.spec) for b in self.spec.blocks}
+        return {b: block_log_likelihood(b, f, obs[b], self.spec) for b in self.spec.observables}
 
 
 def block_log_likelihood(block, forecast: dict, y, spec):
@@ -275,11 +275,11 @@ def model_transforms(problem) -> Transforms:
     if key in _CACHE:
         _CACHE.move_to_end(key)
         return _CACHE[key]
-    info = _build_transforms(problem)
-    _CACHE[key] = info
+    compiled_model = _build_transforms(problem)
+    _CACHE[key] = compiled_model
     while len(_CACHE) > CACHE_SIZE:
         _CACHE.popitem(last=False)
-    return info
+    return compiled_model
 
 
 def unconstrained(prior, value):

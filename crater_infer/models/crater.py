@@ -30,10 +30,11 @@ BLOCK_PARAMS = {name: ph.OBSERVABLES[name].params for name in BLOCKS}  # the shi
 
 @dataclass(frozen=True)
 class ModelSpec:
-    """What a model is made of: law, observation blocks and likelihood options."""
+    """What a model is made of: law, observables (one observation block each) and
+    likelihood options."""
 
     law: str
-    blocks: tuple[str, ...]
+    observables: tuple[str, ...]
     likelihood: str = "lognormal"
     nu: float = 4.0  # degrees of freedom of the Student-t likelihood
     pool: tuple[str, ...] = ()  # partial pooling of the prefactor: "liquid", "grain"
@@ -63,15 +64,15 @@ class ModelSpec:
         for label, names in self.scales:
             if not (isinstance(label, str) and label.strip() == label and label):
                 raise InputError(f"cannot pool a measurement scale over {label!r}; name a label")
-            bad = [n for n in names if n not in ph.sizes() or n not in self.blocks]
+            bad = [n for n in names if n not in ph.sizes() or n not in self.observables]
             if bad or not names:
                 what = f"{bad[0]!r}" if bad else "nothing"
-                measured = ", ".join(b for b in self.blocks if b in ph.sizes())
+                measured = ", ".join(b for b in self.observables if b in ph.sizes())
                 raise InputError(
                     f"pool={label}:{','.join(names)}: the scale of {what} cannot be pooled: "
                     f"name sizes the fit measures ({measured})"
                 )
-        if not self.blocks:
+        if not self.observables:
             raise InputError(
                 f"the campaign measures none of {', '.join(ph.OBSERVABLES)}; there is nothing "
                 "to fit"
@@ -79,12 +80,12 @@ class ModelSpec:
 
     @classmethod
     def unchecked(
-        cls, law, blocks, likelihood="lognormal", pool=(), eiv=False, scales=()
+        cls, law, observables, likelihood="lognormal", pool=(), eiv=False, scales=()
     ) -> "ModelSpec":
         """A spec read back from a saved fit, whose law need not be registered now."""
         given = dict(
             law=law,
-            blocks=tuple(blocks),
+            observables=tuple(observables),
             likelihood=likelihood,
             pool=tuple(pool),
             eiv=bool(eiv),
@@ -98,7 +99,7 @@ class ModelSpec:
     def parameter_names(self) -> list[str]:
         """Every global parameter of the model, in a fixed order."""
         names = list(ph.get_law(self.law).params)
-        for block in self.blocks:
+        for block in self.observables:
             names += [n for n in ph.OBSERVABLES[block].params if n not in names]
         names += [f"tau_{p}" for p in self.pool]
         names += [f"tau_scale_{key}" for key, _, _ in self.scale_pools()]
@@ -204,13 +205,13 @@ def crater_model(data: ModelData, obs=None, *, spec: ModelSpec, priors: dict):
     f = forward(p, latent, data, spec)
     for name, value in f.deterministic.items():
         numpyro.deterministic(name, value)
-    for b in (b for b in ph.sizes() if b in spec.blocks):
+    for b in (b for b in ph.sizes() if b in spec.observables):
         part = data.block(b)
         _observe(b, _positive(f.loc[b], f.scale[b], spec), part.mask, obs.get(b))
     if data.configs is not None:
         numpyro.factor("jamming_root", jnp.where(f.jam_ok, 0.0, -jnp.inf))
-        if "morphology" in spec.blocks and (m := data.morphology) is not None:
+        if "morphology" in spec.observables and (m := data.morphology) is not None:
             _observe("morphology", Probit(f.probit), m.mask, obs.get("morphology"))
-        if "Estar" in spec.blocks and (t := data.Estar) is not None:
+        if "Estar" in spec.observables and (t := data.Estar) is not None:
             d = _positive(f.loc["Estar"], f.scale["Estar"], spec)
             _observe("Estar", d, t.mask, obs.get("Estar"))

@@ -74,7 +74,7 @@ def forward(p: dict, latent: dict, data, spec) -> Forecast:
             p_cfg[pre] = p[pre] * jnp.exp(log_cfg)
 
     loc, scale, logits, probit, jam_ok = {}, {}, None, None, jnp.asarray(True)
-    shape_blocks = [b for b in ph.sizes() if b in spec.blocks]
+    shape_blocks = [b for b in ph.sizes() if b in spec.observables]
     if shape_blocks:
         index = {b: data.block(b).idx for b in shape_blocks}
         log_mu = ph.log_observables(law, p_imp, x, need=shape_blocks, width=spec.width, index=index)
@@ -90,12 +90,12 @@ def forward(p: dict, latent: dict, data, spec) -> Forecast:
         log_estar, ok = ph.log_transition_energy(law, p_cfg, data.configs)
         jam_ok = jnp.all(ok)
         log_estar = jnp.where(ok, log_estar, 0.0)
-        if "morphology" in spec.blocks:
+        if "morphology" in spec.observables:
             m = data.morphology
             probit = (jnp.log(x.E[m.idx]) - log_estar[m.cfg]) / p["sigma_Estar"]
             logits = log_ndtr(probit) - log_ndtr(-probit)  # (read after sampling; the likelihood
             # itself takes z: one log_ndtr a label, see models.crater.Probit)
-        if "Estar" in spec.blocks:
+        if "Estar" in spec.observables:
             t = data.Estar
             loc["Estar"] = log_estar[t.cfg]
             scale["Estar"] = jnp.sqrt(p["sigma_Estar"] ** 2 + t.err_rel**2)

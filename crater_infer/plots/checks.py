@@ -155,7 +155,7 @@ def morphology_check(fit, group="posterior_predictive"):
     94% interval and median (grey) against the campaign's fraction (black)."""
     import matplotlib.pyplot as plt
 
-    if "morphology" not in fit.spec.blocks:
+    if "morphology" not in fit.spec.observables:
         raise ValueError("this fit has no morphology labels")
     dt = fit.datatree
     _, _, grain = impacts(fit)
@@ -290,7 +290,7 @@ def pareto_k(fit):
 
     from ..comparison.loo import MAX_REFITS, psis_of
 
-    blocks = list(fit.spec.blocks)
+    blocks = list(fit.spec.observables)
     loo, _, k = psis_of(fit)  # the comparison's, where it ran
     fig, ax = plt.subplots(figsize=(8, 3.2), constrained_layout=True)
     start = 0

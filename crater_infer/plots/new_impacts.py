@@ -110,7 +110,7 @@ def prediction(fits, liquid=None, grain=None, D=None, E=None, *, level=0.94, wei
             label=f"stacked ({w}): median (dashed), {pct} (dotted)",
         )  # fmt: skip
     x, liquids, grains = impacts(first)
-    if "Dc" in first.spec.blocks:
+    if "Dc" in first.spec.observables:
         idx, y = observed(first, "Dc")
         here = (liquids[idx] == liquid) & (grains[idx] == grain)
         exact = np.isclose(x.D[idx], D, rtol=0.01)

@@ -290,7 +290,7 @@ def depth(fit, ax=None):
     Fig. 4)."""
     import matplotlib.pyplot as plt
 
-    if "dc" not in fit.spec.blocks:
+    if "dc" not in fit.spec.observables:
         raise ValueError("this fit has no crater depths (no dc observation block)")
     style = Style.of(fit)
     x, liquid, grain = impacts(fit)
@@ -334,7 +334,7 @@ def phase_diagram(fit):
     where a new measurement of E* falls (the paper's Fig. 6)."""
     from ..inference.curves import transition_energy
 
-    if "morphology" not in fit.spec.blocks and "Estar" not in fit.spec.blocks:
+    if "morphology" not in fit.spec.observables and "Estar" not in fit.spec.observables:
         raise ValueError("this fit has no morphology labels or measured E* (no E* to draw)")
     law = ph.get_law(fit.spec.law)
     style = Style.of(fit)
@@ -345,10 +345,10 @@ def phase_diagram(fit):
     everything = np.arange(x.D.size)
     groups = _split(x, grain, liquid, everything, MAX_LIQUIDS, lambda r: len(set(liquid[r])))
 
-    labelled = "morphology" in fit.spec.blocks
+    labelled = "morphology" in fit.spec.observables
     idx, above = observed(fit, "morphology") if labelled else (np.zeros(0, int), np.zeros(0))
     const = fit.datatree["constant_data"]
-    has_measured = "Estar" in fit.spec.blocks and "Estar_D" in const
+    has_measured = "Estar" in fit.spec.observables and "Estar_D" in const
 
     def measured(liq, grains):  # the campaign's measured E* (transitions.csv) of a panel
         if not has_measured:
@@ -462,7 +462,7 @@ def residue(fit):
     where the residue is no longer a marble."""
     from ..inference.curves import law_curves
 
-    if "Dg" not in fit.spec.blocks:
+    if "Dg" not in fit.spec.observables:
         raise ValueError("this fit has no residue diameters (no Dg observation block)")
     law = ph.get_law(fit.spec.law)
     # E* is marked where the fit learned it (morphology labels or measured E*)

@@ -181,7 +181,7 @@ def continuous_blocks(fit) -> list:
     read from a file where it is no longer registered is one too)."""
     return [
         b
-        for b in fit.spec.blocks
+        for b in fit.spec.observables
         if getattr(ph.OBSERVABLES.get(b), "likelihood", "lognormal") == "lognormal"
     ]
 

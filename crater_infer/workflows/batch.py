@@ -20,11 +20,15 @@ import time
 import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from .. import physics as ph
 from ..base.atomic import atomic_path, check_writable, jsonable
 from ..base.progress import progress_bar
 from ..errors import InputError, Interrupted, ResultKept
+
+if TYPE_CHECKING:
+    from ..base.options import Model
 
 
 @dataclass
@@ -211,8 +215,11 @@ def _fit_task(task) -> dict:
     from ..inference import fit
 
     enable_compilation_cache(quiet=True)
+    from ..base.options import model_of
+
     campaign, model, kwargs, path = task
-    if model not in ph.LAWS:  # a law of the campaign's own laws file, on a worker
+    model = model_of(model)  # a record, or a law's name
+    if model.law not in ph.LAWS:  # a law of the campaign's own laws file, on a worker
         from ..campaign import load_laws
 
         load_laws(campaign)
@@ -228,7 +235,7 @@ def _fit_task(task) -> dict:
     return {
         "campaign": str(campaign),
         "impacts": int(f.attrs.get("campaign_n_impacts", 0)),
-        "observables": list(f.spec.blocks),
+        "observables": list(f.spec.observables),
         "parameters": {k: {"mean": v["mean"], "sd": v["sd"]} for k, v in f.parameters.items()},
         "ok": d.ok,
         "max_r_hat": d.max_r_hat,
@@ -274,7 +281,7 @@ def common_widths(campaigns, blocks=None) -> dict:
 
 def fit_many(
     campaigns,
-    model="sh",
+    model: "Model | str" = "sh",
     *,
     out=None,
     force=False,
@@ -283,20 +290,26 @@ def fit_many(
     progress=False,
     **fit_kwargs,
 ) -> dict:
-    """Fit ``model`` to every campaign (paths), one compiled model per structure.
+    """Fit ``model`` (a :class:`~crater_infer.base.options.Model` record or a law's name)
+    to every campaign (paths), one compiled model per structure.
 
     Returns a summary: one row per campaign (its constants' means and sds, diagnostics,
     time), the workers used, the tasks rerun after a worker died, and the wall time. With
     ``out`` a folder, each fit's DataTree (``NAME.nc``) and ``summary.json`` are written
     there, atomically: all of them or nothing. ``fit_kwargs`` are
-    :func:`crater_infer.fit`'s (``sampling=`` a record, or its fields), every fit's.
+    :func:`crater_infer.fit`'s (``sampling=`` a record, or its fields; the model's fields
+    as shortcuts), every fit's.
     """
+    from ..base.options import MODEL_FIELDS, model_of
+
+    shortcuts = {k: fit_kwargs.pop(k) for k in MODEL_FIELDS if k in fit_kwargs}
+    model = model_of(model, **shortcuts)
     campaigns = [str(c) for c in campaigns]
     if not campaigns:
         raise InputError("give at least one campaign to fit")
     if out is not None:
         check_writable(out, force, directory=True, inputs=campaigns)
-    fit_kwargs.setdefault("widths", common_widths(campaigns, fit_kwargs.get("blocks")))
+    fit_kwargs.setdefault("widths", common_widths(campaigns, model.observables))
     names = _names(campaigns)
     with contextlib.ExitStack() as stack:
         tmp = None
@@ -315,7 +328,7 @@ def fit_many(
         if batch.interrupted and (tmp is None or not done):
             raise KeyboardInterrupt
         summary = {
-            "model": model,
+            "model": model.law,
             "campaigns": done,
             "interrupted": batch.interrupted,
             "workers": batch.workers,

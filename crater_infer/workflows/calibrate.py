@@ -29,7 +29,7 @@ from .. import physics as ph
 from .. import plots
 from .._version import __version__
 from ..base.atomic import jsonable, write_result
-from ..base.options import CALIBRATION, METHOD_NAMES, Sampling, option
+from ..base.options import CALIBRATION, METHOD_NAMES, Model, Sampling, model_of, option
 from ..errors import InputError
 from .batch import run_batch
 
@@ -390,8 +390,19 @@ def _run_task(task) -> list[dict]:
     return [_one(setting, i, truth) for i, truth in items]
 
 
+def _simulated(model, observables, pool) -> Model:
+    """The model record calibrate fits (the shortcuts applied): one it can simulate."""
+    record = model_of(model, observables=observables, pool=None if pool is None else tuple(pool))
+    if record.likelihood != "lognormal" or record.eiv or record.priors:
+        raise InputError(
+            "calibrate simulates from the law's default priors with the lognormal scatter and "
+            "exact inputs: give a model without likelihood, eiv or priors"
+        )
+    return record
+
+
 def calibrate(
-    model="sh",
+    model: Model | str = "sh",
     n=200,
     *,
     design=None,
@@ -403,10 +414,13 @@ def calibrate(
     scheduler=None,
     progress=False,
     say=None,
-    pool=(),
+    pool=None,
     **options,
 ) -> Calibration:
-    """Simulation-based calibration of ``model`` (see the module's description).
+    """Simulation-based calibration of ``model`` (see the module's description): a
+    :class:`~crater_infer.base.options.Model` record (its law, observables and pool; the
+    simulations are drawn from the law's default priors, with the lognormal scatter) or a
+    law's name.
 
     ``design`` is a campaign (path or Dataset) whose impacts are simulated (default the
     bundled ``quarter-demo``); ``sampling`` how each simulation is fitted (a
@@ -429,7 +443,8 @@ def calibrate(
     sampling = (CALIBRATION if sampling is None else sampling).but(**options)
     method, chains, draws = sampling.method, sampling.chains, sampling.draws
     seed = sampling.seed
-    blocks = observables
+    record = _simulated(model, observables, pool)
+    model = record.law
     if not (isinstance(n, int) and n >= MIN_N):
         raise InputError(
             f"--n {n!r}: SBC with fewer than {MIN_N} simulations cannot detect a miscalibration "
@@ -455,9 +470,8 @@ def calibrate(
         )
     where = design if design is not None else data_dir() / DESIGN
     ds = design if isinstance(design, xr.Dataset) else load_campaign(where)
-    pool = tuple(pool or ())
-    problem = build_problem(ds, model, blocks=blocks, pool=pool)
-    if problem.spec.pool and {"Estar", "morphology"} & set(problem.spec.blocks):
+    problem = build_problem(ds, record)
+    if problem.spec.pool and {"Estar", "morphology"} & set(problem.spec.observables):
         raise InputError(
             "SBC of a pooled prefactor with E* observed (morphology labels, transitions.csv: "
             "E* is solved per liquid, bed and drop size, at the population's prefactor where "
@@ -491,7 +505,7 @@ def calibrate(
         model,
         ds,
         _design(ds, spec.labels()),
-        spec.blocks,
+        spec.observables,
         fit_priors,
         sampling,
         noise_scale,

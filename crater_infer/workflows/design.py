@@ -35,7 +35,7 @@ import numpy as np
 
 from .. import physics as ph
 from .. import plots
-from ..base.options import sampling_of
+from ..base.options import Model, sampling_of
 from ..campaign.materials import merge_materials
 from ..errors import InputError
 from ..inference.fit_file import fit_materials
@@ -476,12 +476,11 @@ def demo(out, *, budget=20, force=False, say=print, sampling=None, **options):
     where = data_dir() / "quarter-demo"
     ds = load_campaign(where)
     truth = read_toml(where / "campaign.toml")["truth"]
-    models = ("quarter", "power-e")
+    models = [Model(law, observables=("Dc",)) for law in ("quarter", "power-e")]
     sampling = sampling_of(sampling, **options)
     seed = sampling.seed
-    kw = dict(observables=("Dc",), sampling=sampling)
     say("fitting quarter and power-e to quarter-demo (D_c) ...")
-    fits = {m: fit(ds, m, **kw) for m in models}
+    fits = {m.law: fit(ds, m, sampling=sampling) for m in models}
     before = compare(fits, criteria=("loo",), seed=seed)
     liquids = sorted(set(ds.liquid.values.astype(str)))
     grains = [*sorted(set(ds.grain.values.astype(str))), *DEMO_GRAINS]
@@ -499,7 +498,9 @@ def demo(out, *, budget=20, force=False, say=print, sampling=None, **options):
             sim, _, _ = simulate("quarter", truth["params"], design=design, seed=seed + 7)
             both = _with_impacts(ds, sim, Path(tmp) / name.replace(" ", "-"))
             verdicts[name] = compare(
-                {m: fit(both, m, **kw) for m in models}, criteria=("loo",), seed=seed
+                {m.law: fit(both, m, sampling=sampling) for m in models},
+                criteria=("loo",),
+                seed=seed,
             )
     rows = []
     for name, r in verdicts.items():

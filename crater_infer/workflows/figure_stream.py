@@ -47,7 +47,7 @@ def shipped(fits) -> bool:
         law = ph.laws.LAWS.get(f.spec.law)
         if law is None or law.origin != ph.laws.SHIPPED:
             return False
-        if any(b not in ph.observables.SHIPPED for b in f.spec.blocks):
+        if any(b not in ph.observables.SHIPPED for b in f.spec.observables):
             return False
     return True
 

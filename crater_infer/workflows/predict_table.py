@@ -57,7 +57,7 @@ def campaign_units(fit) -> dict:
     from .design import header_unit
 
     campaign = fit.attrs.get("campaign_path") or fit.attrs.get("campaign_source") or ""
-    sizes = [b for b in fit.spec.blocks if b in ph.sizes()] or ["Dc"]
+    sizes = [b for b in fit.spec.observables if b in ph.sizes()] or ["Dc"]
     return {n: header_unit(campaign, n, _unit(n)) for n in sizes}
 
 

@@ -26,7 +26,7 @@ from .. import plots
 from .._version import __version__
 from ..base.atomic import check_writable, write_result
 from ..base.numbers import decimals_for, number
-from ..base.options import option, sampling_of
+from ..base.options import model_of, option, sampling_of
 from ..comparison import compare
 from ..comparison.compare import named_fits
 from ..errors import InputError
@@ -98,8 +98,9 @@ def write_report(
     sampling=None,
     **options,
 ) -> Path:
-    """Write the report of ``models`` on ``campaign`` (or of saved ``fits``, or of a
-    ``comparison`` already made of them) to ``out``.
+    """Write the report of ``models`` (laws' names or
+    :class:`~crater_infer.base.options.Model` records) on ``campaign`` (or of saved
+    ``fits``, or of a ``comparison`` already made of them) to ``out``.
 
     ``figures`` names a folder to write every figure into as well, as PNG (150 dpi) and
     SVG (one pair of files per figure, named as in the report); ``tables`` a folder for
@@ -138,10 +139,11 @@ def write_report(
     stream = FigureStream(draw, say, _standing) if beside else DrawnHere(draw, say)
     with stream:
         if made:
-            for m in models:
+            for record in map(model_of, models):
+                m = record.law
                 say(f"fitting {m} ...")
                 t = time.perf_counter()
-                fits[m] = fit_model(campaign, m, sampling=sampling)
+                fits[m] = fit_model(campaign, record, sampling=sampling)
                 times[f"fit {m}"] = time.perf_counter() - t
                 stream.fitted(m, fits[m], fit_slugs(fits[m]))
         else:
@@ -176,7 +178,7 @@ def write_report(
     top = f"<p class='verdict{' misfit' if misfit else ''}'>{html.escape(result.verdict)}</p>"
     parts = [top, _header(best, fits), _impacts_section(best)]
     parts.append(_comparison_section(result, images["comparison"]))
-    for name in sections_for(best.spec.blocks):
+    for name in sections_for(best.spec.observables):
         slug = html.escape(name)
         parts.append(f'<section id="{slug}"><h2>{slug}</h2>{images[name]}</section>')
     parts.append(
@@ -449,14 +451,14 @@ def figure_slugs(result, best) -> list:
 
 
 def _supports(f, fit) -> bool:
-    sections = {"comparison", "checks", *sections_for(fit.spec.blocks)}
+    sections = {"comparison", "checks", *sections_for(fit.spec.observables)}
     needs = f.needs
     if isinstance(needs, str):  # the fit's continuous blocks (or sizes), if any
         pick = plots.style.continuous_blocks if needs == "continuous" else plots.style.size_blocks
         needs = pick(fit)
         if not needs:
             return False
-    if f.section not in sections or (needs and not set(needs) & set(fit.spec.blocks)):
+    if f.section not in sections or (needs and not set(needs) & set(fit.spec.observables)):
         return False
     # a fit saved before the log prior was recorded has no sensitivity figure
     return f.slug != "sensitivity" or "log_prior" in fit.datatree.children
@@ -505,7 +507,7 @@ def _header(best, fits) -> str:
         ("when", a.get("campaign_when", "")),
         ("notes", a.get("campaign_notes", "")),
         ("impacts", a.get("campaign_n_impacts", "")),
-        ("observables", ", ".join(best.spec.blocks)),
+        ("observables", ", ".join(best.spec.observables)),
         ("liquids", ", ".join(liquids)),
         ("beds", ", ".join(beds)),
         ("models", ", ".join(fits)),
@@ -762,7 +764,7 @@ def _provenance(best, fits, times) -> str:
     source = a.get("campaign_path") or a.get("campaign_source") or ""
     folder = Path(source) if source else None
     folder = folder if folder is None or folder.is_dir() else folder.parent
-    info = [
+    compiled_model = [
         ("written", datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")),
         ("crater_infer", __version__),
         ("crater_infer commit", git_commit(Path(__file__).parent)),
@@ -772,10 +774,10 @@ def _provenance(best, fits, times) -> str:
         ("seed", a.get("seed")),
         ("chains x draws (warmup)", f"{a.get('chains')} x {a.get('draws')} ({a.get('warmup')})"),
     ]
-    info = [(k, v) for k, v in info if v not in ("", None)]
+    compiled_model = [(k, v) for k, v in compiled_model if v not in ("", None)]
     return (
         "<section id='provenance'><h2>Provenance and run time</h2>"
-        + pages.table(None, info)
+        + pages.table(None, compiled_model)
         + pages.table(("step", "wall time"), rows)
         + "</section>"
     )

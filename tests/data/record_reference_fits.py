@@ -28,7 +28,7 @@ def main(why: str):
         }
         moved = max(abs(new["mean"][n] - entry["mean"][n]) / entry["sd"][n] for n in names)
         print(f"{case}: means moved by at most {moved:.3f} sd")
-        ll = sum(float(result.datatree.log_likelihood[b].sum()) for b in result.spec.blocks)
+        ll = sum(float(result.datatree.log_likelihood[b].sum()) for b in result.spec.observables)
         entry.update(new, ll_sum=ll)
     ref["_about"] = ref["_about"].rstrip() + " " + why
     PATH.write_text(json.dumps(ref, indent=2) + "\n")

@@ -12,9 +12,8 @@ from ..options import (
     force_option,
     inputs,
     json_option,
-    names,
+    model,
     observables_option,
-    pool_entries,
     pool_option,
     positive,
     progress,
@@ -62,12 +61,10 @@ def run(args) -> int:
     if args.design:
         campaign_laws(args.design, "calibrate")
     result = calibrate(
-        args.model,
+        model(args),
         args.n,
         design=args.design,
         sampling=sampling(args),
-        observables=names(args.observables) or None,
-        pool=pool_entries(args.pool),
         prior_scale=args.prior_scale,
         noise_scale=args.noise_scale,
         workers=args.workers,

@@ -9,9 +9,9 @@ from ..options import (
     json_option,
     likelihood_option,
     load_fits,
+    model,
     names,
     observables_option,
-    pool_entries,
     pool_option,
     progress,
     progress_option,
@@ -70,13 +70,10 @@ def run(args) -> int:
         campaign_laws(args.campaign, "compare")
     result = compare(
         args.campaign,
-        models,
+        [model(args, law) for law in models],
         fits=fits,
         criteria=criteria,
         group=args.group,
         sampling=sampling(args, progress=progress(args)),
-        observables=names(args.observables) or None,
-        likelihood=args.likelihood,
-        pool=pool_entries(args.pool),
     )
     return save_and_show(result, args, save_comparison)

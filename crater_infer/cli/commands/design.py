@@ -2,7 +2,7 @@
 
 import sys
 
-from ...base.options import PLANNED
+from ...base.options import PLANNED, Model
 from ...errors import InputError
 from ..options import (
     campaign_laws,
@@ -87,7 +87,8 @@ def run(args) -> int:
             f"liquid(s) x {len(grains)} bed(s) x {design.N_D} drop sizes x {design.N_H} "
             "heights); plan fewer, or give more liquids and beds"
         )
-    fits = {m: fit(args.campaign, m, observables=("Dc",), sampling=sampling(args)) for m in models}
+    diameters = [Model(law, observables=("Dc",)) for law in models]
+    fits = {m.law: fit(args.campaign, m, sampling=sampling(args)) for m in diameters}
     plan = design.plan(
         fits,
         goal,

@@ -6,9 +6,8 @@ from ..options import (
     inputs,
     json_option,
     likelihood_option,
-    names,
+    model,
     observables_option,
-    pool_entries,
     pool_option,
     progress,
     progress_option,
@@ -58,12 +57,8 @@ def run(args) -> int:
         campaign_laws(path, "fit")
     result = fit(
         args.campaign if len(args.campaign) > 1 else args.campaign[0],
-        args.model,
+        model(args),
         sampling=sampling(args, progress=progress(args)),
-        likelihood=args.likelihood,
-        pool=pool_entries(args.pool),
-        eiv=args.eiv,
-        observables=names(args.observables) or None,
     )
     status = save_and_show(result, args, FitResult.save)
     return status if result.diagnostics.ok else FAILED_CHECKS
