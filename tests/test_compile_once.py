@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from crater_infer import fit
+from crater_infer.base.options import Sampling
 from crater_infer.inference.compiles import compiles
 
 from .helpers import campaign
@@ -68,3 +69,23 @@ def test_chains_run_as_two_halves_side_by_side_draw_what_one_call_draws(tmp_path
         side_by_side, one_call = fits[2].datatree[group], fits[1].datatree[group]
         for k in one_call.data_vars:
             assert np.array_equal(side_by_side[k].values, one_call[k].values), (group, k)
+
+
+def test_programs_compiled_ahead_are_the_ones_the_fit_runs(tmp_path, monkeypatch):
+    """A comparison and a report start every law's programs compiling before the first fit
+    (compile_ahead): the fit then makes none of its own."""
+    from collections import OrderedDict
+
+    from crater_infer.inference import transforms
+    from crater_infer.inference.fit import compile_ahead
+
+    monkeypatch.setattr(transforms, "_CACHE", OrderedDict())  # no compiled model at hand
+    data, _ = campaign(tmp_path, keep=("Dc", "dc"), seed=9, name="ahead")
+    fast = Sampling(method="laplace", draws=200)
+    plain = fit(data, "quarter", sampling=fast)
+    assert plain.runtime["programs"], "a fresh structure makes its programs"
+    other, _ = campaign(tmp_path, keep=("Dc", "dc", "Dg"), seed=9, name="ahead-2")
+    compile_ahead(other, "quarter", sampling=fast)
+    ahead = fit(other, "quarter", sampling=fast)
+    assert ahead.runtime["programs"] == {}  # all made ahead, none by the fit
+    compile_ahead(other, "no-such-law", sampling=fast)  # left for the fit to refuse

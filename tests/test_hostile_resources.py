@@ -27,16 +27,20 @@ def test_a_long_plan_is_predicted_in_chunks_with_the_same_curves(dc_fit, tmp_pat
     plan = ci.load_campaign(_plan(tmp_path / "plan.csv", 35))
     whole = ci.predict([result], plan, draws=200)
     monkeypatch.setattr(stacked, "CHUNK_VALUES", 200 * 10)  # 10 impacts a chunk
-    said = []
-    chunked = ci.predict([result], plan, draws=200, progress=lambda d, t: said.append((d, t)))
-    assert chunked.draws is None and len(chunked.summary) == 35
-    assert said == [(10, 35), (20, 35), (30, 35), (35, 35)]
-    assert any("10 at a time" in n for n in chunked.notes)
-    # the noiseless curve uses the same posterior draws: equal, chunk or not
-    for stat in ("curve_median", "curve_low", "curve_high"):
-        np.testing.assert_allclose(chunked.summary[f"Dc_{stat}"], whole.summary[f"Dc_{stat}"])
-    # a new measurement's interval, within Monte Carlo error of 200 draws
-    np.testing.assert_allclose(chunked.summary["Dc_median"], whole.summary["Dc_median"], rtol=0.02)
+    for cores, size, steps in ((1, 10, [10, 20, 30, 35]), (2, 5, [5, 10, 15, 20, 25, 30, 35])):
+        monkeypatch.setattr(stacked, "cores", lambda n=cores: n)  # two cores: two at once
+        said = []
+        chunked = ci.predict([result], plan, draws=200, progress=lambda d, t: said.append(d))
+        assert chunked.draws is None and len(chunked.summary) == 35
+        assert said == steps
+        assert any(f"{size} at a time" in n for n in chunked.notes)
+        # the noiseless curve uses the same posterior draws: equal, chunk or not
+        for stat in ("curve_median", "curve_low", "curve_high"):
+            np.testing.assert_allclose(chunked.summary[f"Dc_{stat}"], whole.summary[f"Dc_{stat}"])
+        # a new measurement's interval, within Monte Carlo error of 200 draws
+        np.testing.assert_allclose(
+            chunked.summary["Dc_median"], whole.summary["Dc_median"], rtol=0.02
+        )
 
 
 def test_budgets_past_memory_are_refused_before_any_work(dc_fit, capsys):

@@ -24,6 +24,7 @@ from ..errors import InputError
 from ..inference import fit, laplace_log_evidence
 from ..inference.diagnostics import misfit_checks
 from ..inference.findings import PRIOR_CHECKS
+from ..inference.fit import compile_ahead
 from ..inference.samplers import METHODS
 from .evidence import log_evidence
 from .logo import group_labels, logo
@@ -190,6 +191,8 @@ def fit_models(
     if len(set(names)) != len(names) or not names:
         raise InputError("name each model once, e.g. --models sh,quarter,spreading")
     ds = campaign if isinstance(campaign, xr.Dataset) else load_campaign(campaign)
+    for r in records:  # every law's programs compiling while the first laws are fitted
+        compile_ahead(ds, r, sampling=sampling)
     return {r.law: fit(ds, r, sampling=sampling) for r in records}
 
 

@@ -7,7 +7,7 @@ import numpy as np
 import pandas as pd
 
 from .. import physics as ph
-from ..base.parallel import in_order
+from ..base.parallel import cores, in_order
 from ..errors import InputError
 from ..inference.keys import prng_key, split
 from ..inference.prediction import (
@@ -129,12 +129,17 @@ def predict(
         draw_ds = draws_dataset(ds, samples, models)
         notes.append(precision_note(summary.attrs["interval_error"], len(models), level))
         return Prediction(draw_ds, summary, level, weights, sizes, notes)
-    # a long plan, a chunk of impacts at a time: memory bounded, its draws not kept
+    # a long plan, a chunk of impacts at a time: memory bounded, its draws not kept; on two
+    # cores two chunks at once, each of half as many impacts (the same memory)
+    at_once = 2 if cores() >= 2 else 1
+    chunk = max(1, chunk // at_once)
     summary, used, sizes = _in_chunks(fits, weights, ds, draws, key, level, chunk, progress)
     notes.append(precision_note(summary.attrs["interval_error"], used, level))
     notes.append(
-        f"{n_impacts:,} impacts predicted {chunk:,} at a time (memory bounded, about "
-        f"{CHUNK_VALUES * 8 * 12 / 2**30:.1f} GiB); the draws of each impact are not kept"
+        f"{n_impacts:,} impacts predicted {chunk:,} at a time"
+        + (", two chunks at once" if at_once > 1 else "")
+        + f" (memory bounded, about {CHUNK_VALUES * 8 * 12 / 2**30:.1f} GiB); the draws of "
+        "each impact are not kept"
     )
     return Prediction(None, summary, level, weights, sizes, notes)
 
@@ -166,7 +171,9 @@ def _in_chunks(fits, weights, ds, draws, key, level, chunk, progress):
     return summary, done[-1][1], done[-1][2]
 
 
-CHUNK_VALUES = 2_000_000  # draws x impacts a prediction holds at once (a few arrays of each)
+CHUNK_VALUES = 2_000_000
+"""Draws x impacts a prediction holds at once (a few arrays of each): one chunk, or two
+chunks of half as many impacts where two run at once."""
 
 
 def _mixture(fits, weights, ds, draws, key):

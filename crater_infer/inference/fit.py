@@ -141,6 +141,33 @@ def check_budget(problem, chains: int, draws: int) -> None:
         )
 
 
+def _start_programs(problem, compiled_model, sampling, compiled_gradient=False):
+    """Every program of a fit, started compiling side by side (in background threads) while
+    the mode is found: the sampler's first (the longest to compile), then the forward
+    program the mode needs (its values give the Hessian; the gradient program where they
+    would not). Returns the method's sampler."""
+    sampler = METHODS[sampling.method].prepare(compiled_model, problem, sampling)
+    predictive_draws(compiled_model, problem)
+    if not Derivatives(compiled_model, problem.data, problem.obs, compiled_gradient).by_values:
+        compiled_model.gradient_program(problem.data, problem.obs)
+    return sampler
+
+
+def compile_ahead(campaign, model: Model | str = "sh", *, sampling: Sampling | None = None):
+    """Start compiling the programs that ``fit(campaign, model, sampling=sampling)`` runs,
+    and return once they are traced (XLA compiles them in background threads; the fit
+    then finds them made). A batch of laws fitted one after another (a comparison, a
+    report) so compiles the next laws' programs while the first law is fitted, on the
+    cores its compilation leaves idle. An unfittable model is left for the fit to refuse."""
+    sampling = sampling_of(sampling)
+    try:
+        problem = build_problem(campaign, model)
+        check_budget(problem, sampling.chains, sampling.draws)
+        _start_programs(problem, model_transforms(problem), sampling)
+    except (InputError, KeyError):  # an unknown method among them
+        return
+
+
 def fit(
     campaign,
     model: Model | str = "sh",
@@ -264,13 +291,7 @@ def fit(
         compiled_model = model_transforms(problem)
         programs_before = set(map(id, compiled_model.programs()))
         how = METHODS[method]
-        # every program of the fit, compiling side by side while the mode is found: the
-        # sampler's first (the longest to compile), then the forward program the mode needs
-        # (its values give the Hessian; the gradient program where they would not)
-        sampler = how.prepare(compiled_model, problem, sampling)
-        predictive_draws(compiled_model, problem, prior_draws)
-        if not Derivatives(compiled_model, problem.data, problem.obs, compiled_gradient).by_values:
-            compiled_model.gradient_program(problem.data, problem.obs)
+        sampler = _start_programs(problem, compiled_model, sampling, compiled_gradient)
         mode = posterior_mode(problem, compiled_model, gradients=compiled_gradient)
         t_mode = time.perf_counter()
         k_init, k_run, k_ppc, k_prior = seed_keys(seed, 4)

@@ -33,6 +33,7 @@ from ..errors import InputError
 from ..inference import fit as fit_model
 from ..inference.diagnostics import SENSITIVITY
 from ..inference.findings import texts
+from ..inference.fit import compile_ahead
 from . import html_pages as pages
 from .figure_stream import DrawnHere, FigureStream, cores
 
@@ -139,7 +140,10 @@ def write_report(
     stream = FigureStream(draw, say, _standing) if beside else DrawnHere(draw, say)
     with stream:
         if made:
-            for record in map(model_of, models):
+            records = [model_of(m) for m in models]
+            for record in records:  # the later laws compile while the first are fitted
+                compile_ahead(campaign, record, sampling=sampling)
+            for record in records:
                 m = record.law
                 say(f"fitting {m} ...")
                 t = time.perf_counter()
