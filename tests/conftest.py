@@ -24,6 +24,11 @@ def pytest_configure(config):
     # the suite's many small reports draw in their own process (a drawing process each
     # would cost its imports); tests/test_figure_stream.py draws beside the fits
     os.environ.setdefault("CRATER_INFER_FIGURES_BESIDE", "0")
+    # the session's workers share the cores already: each samples and predicts on one
+    # (tests/test_parallel.py, test_compile_once.py and test_hostile_resources.py run the
+    # two-core paths themselves)
+    if (getattr(config.option, "numprocesses", None) or 0) != 0:
+        os.environ.setdefault("CRATER_INFER_CORES", "1")
 
 
 FOLDERS = {  # what matplotlib, Jupyter and IPython would otherwise write under HOME

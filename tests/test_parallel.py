@@ -51,3 +51,12 @@ def test_side_by_side_returns_each_calls_result():
     calls = [lambda k=k: jnp.arange(3) * k for k in range(2)]
     assert [r.tolist() for r in parallel.side_by_side(calls)] == [[0, 0, 0], [0, 1, 2]]
     assert parallel.side_by_side([lambda: 7]) == [7]
+
+
+def test_the_cores_a_process_uses_can_be_bounded(monkeypatch):
+    monkeypatch.setenv("CRATER_INFER_CORES", "1")
+    assert parallel.cores() == 1
+    monkeypatch.setenv("CRATER_INFER_CORES", "not a number")  # ignored
+    assert parallel.cores() >= 1
+    monkeypatch.delenv("CRATER_INFER_CORES")
+    assert parallel.cores() == len(__import__("os").sched_getaffinity(0))

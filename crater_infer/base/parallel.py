@@ -21,8 +21,17 @@ import os
 _END = object()
 
 
+CORES = "CRATER_INFER_CORES"
+"""The environment variable that bounds the cores a process's threads use: 1 where
+several processes share the cores already (a test session's workers, say)."""
+
+
 def cores() -> int:
-    """The cores this process may use."""
+    """The cores this process may use: ``$CRATER_INFER_CORES`` where set, else its
+    affinity's."""
+    given = os.environ.get(CORES, "").strip()
+    if given.isdigit() and int(given) >= 1:
+        return int(given)
     try:
         return len(os.sched_getaffinity(0))
     except AttributeError:  # not Linux
