@@ -121,7 +121,7 @@ def compare(
             observables=observables,
             priors=priors,
             likelihood=likelihood,
-            pool=None if pool is None else tuple(pool),
+            pool=pool,
         )
     check_comparable(fits)
     observables = list(next(iter(fits.values())).spec.observables)

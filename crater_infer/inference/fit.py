@@ -31,7 +31,7 @@ from .diagnostics import add_log_prior, diagnose, misfit_checks, model_checks, s
 from .findings import Finding, Kind
 from .mode import Derivatives, posterior_mode
 from .problem import build_problem
-from .result import FitResult
+from .result import FitResult, model_record
 from .samplers import METHODS, seed_keys
 from .transforms import model_transforms
 
@@ -46,14 +46,7 @@ def what_student_changes(problem, parameters, misfits, seed) -> Finding:
     robust = fit(
         problem.ds,
         # the fit's own model, its priors resolved (campaign.toml's among them)
-        Model(
-            law=problem.spec.law,
-            likelihood="student",
-            pool=problem.spec.pool_entries(),
-            eiv=problem.spec.eiv,
-            observables=problem.spec.observables,
-            priors=problem.priors,
-        ),
+        model_record(problem.spec, problem.priors).but(likelihood="student"),
         method="laplace",
         draws=500,
         seed=seed,
@@ -262,7 +255,7 @@ def fit(
         model,
         priors=priors,
         likelihood=likelihood,
-        pool=None if pool is None else tuple(pool),
+        pool=pool,
         eiv=eiv,
         observables=observables,
     )

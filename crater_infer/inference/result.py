@@ -24,6 +24,19 @@ from .samplers import METHODS
 from .transforms import Transforms, model_transforms
 
 
+def model_record(spec: ModelSpec, priors) -> Model:
+    """The :class:`~crater_infer.base.options.Model` record of a model's spec and its
+    resolved priors: what refits the same model."""
+    return Model(
+        law=spec.law,
+        likelihood=spec.likelihood,
+        pool=spec.pool_entries(),
+        eiv=spec.eiv,
+        observables=tuple(spec.observables),
+        priors=priors,
+    )
+
+
 @dataclass(kw_only=True)
 class FitResult:
     """A fit: the DataTree and everything the report needs (built by keyword)."""
@@ -58,15 +71,7 @@ class FitResult:
     def model(self) -> Model:
         """What the fit fitted (its :class:`~crater_infer.base.options.Model`: the law, its
         options, the observables and the priors it used; a loaded fit's from its file)."""
-        s = self.spec
-        return Model(
-            law=s.law,
-            likelihood=s.likelihood,
-            pool=s.pool_entries(),
-            eiv=s.eiv,
-            observables=tuple(s.observables),
-            priors=self.priors,
-        )
+        return model_record(self.spec, self.priors)
 
     @property
     def sampling(self) -> Sampling:

@@ -95,9 +95,8 @@ class NutsRunner:
         if parts < 1 or chains % parts:
             raise ValueError(f"{chains} chains do not split into {parts} equal parts")
         self.parts, self.per_part = parts, chains // parts  # parts run side by side
-        self.shear = Shear.of(
-            compiled_model
-        )  # pooled models: NUTS's own coordinates (coordinates.py)
+        # pooled models: NUTS's own coordinates (coordinates.py)
+        self.shear = Shear.of(compiled_model)
         self.name = f"nuts-{self.per_part}-{draws}-{warmup}-{target_accept!r}"
         self.name += "-sheared" if self.shear else ""
         self.name += "-sequential" if self.SEQUENTIAL else ""

@@ -392,7 +392,7 @@ def _run_task(task) -> list[dict]:
 
 def _simulated(model, observables, pool) -> Model:
     """The model record calibrate fits (the shortcuts applied): one it can simulate."""
-    record = model_of(model, observables=observables, pool=None if pool is None else tuple(pool))
+    record = model_of(model, observables=observables, pool=pool)
     if record.likelihood != "lognormal" or record.eiv or record.priors:
         raise InputError(
             "calibrate simulates from the law's default priors with the lognormal scatter and "
