@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from crater_infer import fit
+from crater_infer.base.options import COMPARED, REPORTED
 
 from .helpers import DATA
 
@@ -197,13 +198,12 @@ def test_one_word_for_the_observables_a_fit_uses(tmp_path):
     for command in (["compare", "c"], ["calibrate", "--out", "o"]):
         assert parser.parse_args([*command, "--observables", "Dc"]).observables == "Dc"
     # the laws each command weighs by default are the library's
-    from crater_infer import physics as ph
     from crater_infer.workflows.report import write_report
 
-    assert parser.parse_args(["compare", "c"]).models.split(",") == list(ph.laws.COMPARED)
-    assert parser.parse_args(["report"]).models.split(",") == list(ph.laws.REPORTED)
-    assert inspect.signature(compare).parameters["models"].default == ph.laws.COMPARED
-    assert inspect.signature(write_report).parameters["models"].default == ph.laws.REPORTED
+    assert parser.parse_args(["compare", "c"]).models.split(",") == list(COMPARED)
+    assert parser.parse_args(["report"]).models.split(",") == list(REPORTED)
+    assert inspect.signature(compare).parameters["models"].default == COMPARED
+    assert inspect.signature(write_report).parameters["models"].default == REPORTED
     args = parser.parse_args(["calibrate", "--out", "o"])
     assert (args.chains, args.draws) == (CALIBRATION.chains, CALIBRATION.draws)
 

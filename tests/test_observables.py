@@ -7,15 +7,16 @@ import numpy as np
 from crater_infer import physics as ph
 from crater_infer.campaign import schema
 from crater_infer.campaign.units import DIMENSIONS, unit_factor
-from crater_infer.models import BLOCK_PARAMS, BLOCKS
 
 
 def test_every_observable_is_one_complete_record():
-    assert BLOCKS == tuple(ph.OBSERVABLES) == ("Dc", "dc", "Dg", "morphology", "Estar")
+    assert (
+        ph.observables.SHIPPED == tuple(ph.OBSERVABLES) == ("Dc", "dc", "Dg", "morphology", "Estar")
+    )
     assert ph.SIZES == ("Dc", "dc", "Dg")
     for name, o in ph.OBSERVABLES.items():
         assert o.name == name and o.meaning.startswith("the ") and o.reference
-        assert BLOCK_PARAMS[name] == o.params and o.likelihood in ("lognormal", "bernoulli")
+        assert o.likelihood in ("lognormal", "bernoulli")
         assert (o.log_value is not None) == o.size
         if o.quantity is None:  # labels: no unit, no range, a Bernoulli block
             assert o.likelihood == "bernoulli" and o.unit is None and o.plausible is None

@@ -15,10 +15,9 @@ import arviz_stats
 import numpy as np
 import xarray as xr
 
-from .. import physics as ph
 from ..base.atomic import jsonable, write_result
 from ..base.netcdf import to_netcdf
-from ..base.options import GROUPS, Model, Sampling, model_of, option, sampling_of
+from ..base.options import COMPARED, GROUPS, Model, Sampling, model_of, option, sampling_of
 from ..campaign import load_campaign
 from ..errors import InputError
 from ..inference import fit, laplace_log_evidence
@@ -32,7 +31,7 @@ from .loo import NEGLIGIBLE, Loo, loo_with_refits
 from .records import BayesFactor, Comparison, ModelRow
 from .verdict import verdict
 
-DEFAULT_MODELS = ph.laws.COMPARED
+DEFAULT_MODELS = COMPARED
 CRITERIA = ("loo", "logo", "evidence")
 
 
@@ -50,10 +49,10 @@ def check_comparable(fits: dict) -> None:
             + "); fit every model to the same "
             "campaign and observables before comparing"
         )
-    blocks = {n: tuple(f.spec.observables) for n, f in fits.items()}
-    if len(set(blocks.values())) > 1:
+    observables = {n: tuple(f.spec.observables) for n, f in fits.items()}
+    if len(set(observables.values())) > 1:
         raise ComparisonError(
-            f"these fits used different observables ({blocks}); compare "
+            f"these fits used different observables ({observables}); compare "
             "models on the same observables"
         )
 

@@ -53,9 +53,9 @@ class Loo:
         )
 
 
-def joint_log_likelihood(ll: dict, blocks) -> np.ndarray:
+def joint_log_likelihood(ll: dict, observables) -> np.ndarray:
     """Pointwise log likelihood of all blocks side by side: (..., n_total)."""
-    return np.concatenate([ll[b] for b in blocks], axis=-1)
+    return np.concatenate([ll[b] for b in observables], axis=-1)
 
 
 def psis_of(result):
@@ -63,13 +63,13 @@ def psis_of(result):
     (the comparison and the Pareto-k figure read the same)."""
     hit = result.extra.get("psis")
     if hit is None:
-        blocks = result.spec.observables
-        ll = {b: np.asarray(result.datatree.log_likelihood[b].values) for b in blocks}
-        hit = result.extra["psis"] = psis_loo(joint_log_likelihood(ll, blocks))
+        observables = result.spec.observables
+        ll = {b: np.asarray(result.datatree.log_likelihood[b].values) for b in observables}
+        hit = result.extra["psis"] = psis_loo(joint_log_likelihood(ll, observables))
     return hit
 
 
-def psis_weights(result, blocks) -> tuple[dict, dict]:
+def psis_weights(result, observables) -> tuple[dict, dict]:
     """The kept PSIS (:func:`psis_of`) of each of ``blocks``: its log weights, shaped as
     its log likelihood (chain, draw, observation), and its Pareto k (observation), as
     DataArrays that ArviZ's ``loo_pit`` reads."""
@@ -77,7 +77,7 @@ def psis_weights(result, blocks) -> tuple[dict, dict]:
     log_w = np.asarray(loo.log_weights.transpose("chain", "draw", ...).values)
     slices = _block_slices(result)
     weights, ks = {}, {}
-    for b in blocks:
+    for b in observables:
         like = result.datatree.log_likelihood[b]
         weights[b] = like.copy(data=log_w[..., slices[b]])
         ks[b] = like.isel(chain=0, draw=0, drop=True).copy(data=k[slices[b]])
@@ -176,7 +176,7 @@ def loo_with_refits(result: FitResult, max_refits=MAX_REFITS, seed=0) -> Loo:
     a fit loaded from its file needs no campaign; where refits are needed and the
     campaign cannot be found, the PSIS estimates are kept and ``refit_error`` says why.
     """
-    blocks = result.spec.observables
+    observables = result.spec.observables
     if "log_likelihood" not in result.datatree.children:
         raise InputError(
             "this fit keeps its draws alone (fit(..., pointwise=False)): it has no log "
@@ -184,8 +184,8 @@ def loo_with_refits(result: FitResult, max_refits=MAX_REFITS, seed=0) -> Loo:
         )
     loo, elpd_i, k = psis_of(result)
     elpd_i = elpd_i.copy()  # refits replace some: the kept one stays PSIS's
-    ll = {b: np.asarray(result.datatree.log_likelihood[b].values) for b in blocks}
-    joint = joint_log_likelihood(ll, blocks)
+    ll = {b: np.asarray(result.datatree.log_likelihood[b].values) for b in observables}
+    joint = joint_log_likelihood(ll, observables)
     spread = np.ptp(joint.reshape(-1, joint.shape[-1]), axis=0)
     unreliable = ~(k <= float(loo.good_k))  # k NaN: PSIS could not fit the tail at all
     bounded = unreliable & (spread < NEGLIGIBLE)

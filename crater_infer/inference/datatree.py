@@ -57,13 +57,13 @@ def predictive(compiled_model, problem, samples, rng, rows) -> tuple[dict, dict,
     """(pointwise log likelihood, new observations, deterministic sites) of every block
     at constrained ``samples`` (flat over draws), each block without its padding."""
     from .pointwise import new_observations
-    from .transforms import block_log_likelihood
+    from .transforms import observable_log_likelihood
 
     spec, n = problem.spec, problem.counts
     f = compiled_model.forecast(samples, problem.data, rows)
     ll, new = {}, {}
     for b in spec.observables:
-        ll[b] = block_log_likelihood(b, f, problem.obs[b], spec)[..., : n[b]]
+        ll[b] = observable_log_likelihood(b, f, problem.obs[b], spec)[..., : n[b]]
         if b == "morphology":
             new[b] = new_observations(b, rng, logits=f["logits", b][..., : n[b]])
         else:
@@ -108,7 +108,7 @@ def build_datatree(
     The pointwise groups keep every draw up to :data:`POINTWISE_VALUES` values and every
     k-th draw beyond (``pointwise_thinning``, recorded in the attributes).
     """
-    blocks = problem.spec.observables
+    observables = problem.spec.observables
     n = problem.counts  # without the padding
     chains, draws = next(iter(posterior.values())).shape[:2]
     thin = pointwise_thinning(chains, draws, padded_width(problem))
@@ -118,9 +118,9 @@ def build_datatree(
     data = problem.data
     constant = {}
     for b in ph.measured_columns():
-        if b in blocks:
+        if b in observables:
             constant[f"{b}_impact"] = np.asarray(data.block(b).idx)[: n[b]]
-    if "Estar" in blocks:
+    if "Estar" in observables:
         constant["Estar_transition"] = np.arange(n["Estar"])
         constant["Estar_liquid"] = problem.ds.transition_liquid.values.astype(str)[: n["Estar"]]
         constant["Estar_grain"] = problem.ds.transition_grain.values.astype(str)[: n["Estar"]]
@@ -143,7 +143,7 @@ def build_datatree(
             + ("U", "h", "file_row")
             if k in constant
         },
-        **{f"{b}_impact": [f"{b}_obs"] for b in blocks if b != "Estar"},
+        **{f"{b}_impact": [f"{b}_obs"] for b in observables if b != "Estar"},
         "Estar_transition": ["Estar_obs"],
         "Estar_liquid": ["Estar_obs"],
         "Estar_grain": ["Estar_obs"],

@@ -323,7 +323,7 @@ def _spearman_p(x, res) -> tuple[float, float]:
     return rho, math.erfc(abs(rho) * math.sqrt((res.size - 1) / 2))
 
 
-def misfit_checks(dt, blocks) -> list[Finding]:
+def misfit_checks(dt, observables) -> list[Finding]:
     """Warnings naming the values a law cannot explain, and where a diameter's (or
     depth's, residue's) residuals trend with an input.
 
@@ -343,7 +343,7 @@ def misfit_checks(dt, blocks) -> list[Finding]:
     from ..campaign.outliers import odd_drop_sizes
 
     odd_drops = odd_drop_sizes(const["D"].values) if "D" in const else {}
-    for b in (b for b in ph.sizes() if b in blocks):
+    for b in (b for b in ph.sizes() if b in observables):
         found = _residuals(dt, b)
         if found is None:
             continue

@@ -45,9 +45,9 @@ def check_attrs(a, path) -> dict:
             f"{path}: attribute 'method' is {excerpt(a['method'])}; a fit is made by one of "
             f"{', '.join(METHOD_NAMES)}"
         )
-    blocks = [b for b in str(a["observables"]).split(",") if b]
-    unknown = [b for b in blocks if b not in ph.OBSERVABLES]
-    if unknown or not blocks:
+    observables = [b for b in str(a["observables"]).split(",") if b]
+    unknown = [b for b in observables if b not in ph.OBSERVABLES]
+    if unknown or not observables:
         what = f"names {excerpt(unknown[0])}" if unknown else "is empty"
         raise InputError(
             f"{path}: attribute 'observables' {what}, not an observable "
@@ -184,7 +184,7 @@ def check_scales(a, path) -> tuple:
         found = json.loads(text)
     except (TypeError, ValueError, RecursionError):
         found = None
-    blocks = [b for b in str(a.get("observables", "")).split(",") if b]
+    observables = [b for b in str(a.get("observables", "")).split(",") if b]
     ok = isinstance(found, list) and all(
         isinstance(e, list)
         and len(e) == 2
@@ -192,7 +192,7 @@ def check_scales(a, path) -> tuple:
         and _LABEL.match(e[0])
         and isinstance(e[1], list)
         and e[1]
-        and all(isinstance(n, str) and n in blocks for n in e[1])
+        and all(isinstance(n, str) and n in observables for n in e[1])
         for e in found
     )
     if not ok:

@@ -13,7 +13,7 @@ from .. import physics as ph
 from ..base.options import Model, model_of, option
 from ..campaign.load import is_parameter, known_parameters, load_campaigns
 from ..errors import InputError
-from ..models import ModelData, ModelSpec, blocks_of, build_data, crater_model, resolve_priors
+from ..models import ModelData, ModelSpec, build_data, crater_model, observables_of, resolve_priors
 from ..models.crater import split_pool
 from ..models.laws import check_law
 
@@ -68,7 +68,7 @@ def build_problem(campaign, model: "Model | str" = "sh", *, widths=None, **optio
     pool, eiv, blocks = record.pool, record.eiv, record.observables
     ds = load_campaigns(campaign)  # a Dataset, a path, or several paths
     law = _law_of(ds, model)
-    found = blocks_of(ds)
+    found = observables_of(ds)
     if blocks is not None:
         missing = [b for b in blocks if b not in found]
         if missing:

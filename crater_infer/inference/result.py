@@ -239,11 +239,11 @@ def load_fit(path) -> FitResult:
         raise InputError(f"{path}: not a fit saved by crater-infer fit --out (no provenance)")
     priors = check_attrs(a, path)
     check_draws(dt, priors, path)
-    blocks = tuple(b for b in a["observables"].split(",") if b)
+    observables = tuple(b for b in a["observables"].split(",") if b)
     pool = tuple(p for p in a.get("pool", "").split(",") if p)
     spec = ModelSpec.unchecked(
         a["model"],
-        blocks,
+        observables,
         a.get("likelihood", "lognormal"),
         pool,
         bool(a.get("eiv", 0)),

@@ -229,7 +229,7 @@ class Transforms:
             else:  # a standard normal latent site (pooled offsets, errors in variables)
                 total = total + (-0.5 * v * v - 0.5 * LOG_2PI).sum(axis=1)
         for b in self.spec.observables:
-            ll = block_log_likelihood(b, f, obs[b], self.spec)
+            ll = observable_log_likelihood(b, f, obs[b], self.spec)
             mask = np.asarray(data.block(b).mask, dtype=bool)
             total = total + np.where(mask, ll, 0.0).sum(axis=1)
         return np.where(np.asarray(f["jam", "ok"], dtype=bool), total, -np.inf)
@@ -238,10 +238,12 @@ class Transforms:
         """Pointwise log likelihood of every observation at constrained samples (flat)."""
 
         f = self.forecast(samples, data)
-        return {b: block_log_likelihood(b, f, obs[b], self.spec) for b in self.spec.observables}
+        return {
+            b: observable_log_likelihood(b, f, obs[b], self.spec) for b in self.spec.observables
+        }
 
 
-def block_log_likelihood(block, forecast: dict, y, spec):
+def observable_log_likelihood(block, forecast: dict, y, spec):
     """A block's pointwise log likelihood (draws, observations) from a forecast."""
     from .pointwise import log_likelihood
 

@@ -1,19 +1,16 @@
 """Models layer: NumPyro models that call the physics."""
 
-from .crater import BLOCK_PARAMS, BLOCKS, LIKELIHOODS, ModelSpec, blocks_of, crater_model
+from .crater import ModelSpec, crater_model, observables_of
 from .data import ModelData, build_data
 from .laws import check_law, prior_centre, register_law, unregister_law
 from .observables import check_observable, register_observable, unregister_observable
 from .priors import DEFAULT_PRIORS, check_prior, default_prior, distribution, resolve_priors
 
 __all__ = [
-    "BLOCKS",
-    "BLOCK_PARAMS",
     "DEFAULT_PRIORS",
-    "LIKELIHOODS",
     "ModelData",
     "ModelSpec",
-    "blocks_of",
+    "observables_of",
     "build_data",
     "check_law",
     "check_observable",

@@ -23,9 +23,7 @@ from .data import ModelData
 from .forward import forward
 from .priors import distribution
 
-BLOCKS = ph.observables.SHIPPED  # one observation block per observable, in this order
 POOLS = ("liquid", "grain")  # always there; any label of a campaign's pools as well
-BLOCK_PARAMS = {name: ph.OBSERVABLES[name].params for name in BLOCKS}  # the shipped blocks'
 
 
 @dataclass(frozen=True)
@@ -138,7 +136,7 @@ def split_pool(entries) -> tuple[tuple[str, ...], tuple[tuple[str, tuple[str, ..
     return tuple(labels), tuple(scales)
 
 
-def blocks_of(ds) -> tuple[str, ...]:
+def observables_of(ds) -> tuple[str, ...]:
     """The observation blocks a campaign supports, in the package's order."""
     found = observables(ds)
     return tuple(b for b in ph.OBSERVABLES if b in found)

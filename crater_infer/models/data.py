@@ -13,8 +13,6 @@ from .. import physics as ph
 from ..campaign import BELOW_ESTAR
 from ..errors import InputError
 
-SHAPE_BLOCKS = ph.SIZES  # the shipped positive observables, each a field of ModelData
-
 
 def bucket(n: int) -> int:
     """The padded length of n rows: at least 16, and at most 25% more than n.
@@ -245,7 +243,7 @@ def _latent_heights(ds):
     )
 
 
-def build_data(ds, blocks, eiv=False, pad=True, widths=None, pool=()):
+def build_data(ds, observables, eiv=False, pad=True, widths=None, pool=()):
     """(data, obs, labels, counts): the model's :class:`ModelData`, observations (padded),
     material names, and the real number of rows of each block (and of ``impact``).
 
@@ -268,9 +266,9 @@ def build_data(ds, blocks, eiv=False, pad=True, widths=None, pool=()):
     obs: dict = {}
     more: dict = {}
     for name in ph.sizes():
-        if name in blocks:
+        if name in observables:
             part, obs[name] = _measured(ds, name, sized(name))
-            (fields if name in SHAPE_BLOCKS else more)[name] = part
+            (fields if name in ph.SIZES else more)[name] = part
     if more:
         fields["more"] = more
 
@@ -278,12 +276,12 @@ def build_data(ds, blocks, eiv=False, pad=True, widths=None, pool=()):
     found = {k: np.unique(ds[k].values.astype(str), return_inverse=True) for k in names}
     labels = {k: tuple(found[k][0]) for k in names}
     cfg_idx = dict.fromkeys(names)
-    if "morphology" in blocks or "Estar" in blocks:
+    if "morphology" in observables or "Estar" in observables:
         # E* is solved once per configuration (liquid, grain, D), not per impact
         configs = _Configurations(ds)
-        if "morphology" in blocks:
+        if "morphology" in observables:
             fields["morphology"], obs["morphology"] = _labels(ds, configs, sized("morphology"))
-        if "Estar" in blocks:
+        if "Estar" in observables:
             fields["Estar"], obs["Estar"] = _transitions(ds, configs, sized("Estar"))
         rows = _pad(configs.rows(), sized("configs")(len(configs.keys)))  # padding: config 0
         fields["configs"] = ph.Impact(

@@ -20,7 +20,6 @@ import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 
-from ..base.options import COMPARED, PLANNED, REPORTED  # noqa: F401  (the laws each command weighs)
 from ..errors import InputError
 from . import diameter as _d
 from ._arrays import jnp

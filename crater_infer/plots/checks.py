@@ -10,12 +10,12 @@ from ..inference.findings import Diagnosis
 from .style import (
     BAND,
     Style,
-    continuous_blocks,
+    continuous_observables,
     impacts,
     in_own_settings,
     observed,
     quiet_arviz,
-    size_blocks,
+    size_observables,
     tidy_log,
 )
 
@@ -35,19 +35,19 @@ def residuals(fit):
     against every input (E, D, η, σ, d_grain): where a law fails shows up here first."""
     import matplotlib.pyplot as plt
 
-    blocks = size_blocks(fit)
+    observables = size_observables(fit)
     style = Style.of(fit)
     x, liquid, grain = impacts(fit)
     dt = fit.datatree
     fig, axes = plt.subplots(
-        len(blocks),
+        len(observables),
         len(INPUTS),
-        figsize=(2.6 * len(INPUTS) + 1.8, 2.2 * len(blocks) + 0.6),
+        figsize=(2.6 * len(INPUTS) + 1.8, 2.2 * len(observables) + 0.6),
         sharey="row",
         squeeze=False,
         constrained_layout=True,
     )
-    for row, b in zip(axes, blocks):
+    for row, b in zip(axes, observables):
         idx, y = observed(fit, b)
         pp = np.log(np.asarray(dt["posterior_predictive"][b].values, dtype=float))
         r = np.log(y) - pp.reshape(-1, y.size).mean(0)
@@ -104,11 +104,11 @@ def _log_predictive(fit, group):
     import arviz_base
 
     dt = fit.datatree
-    blocks = continuous_blocks(fit)
-    pred = {b: np.log(np.asarray(dt[group][b].values, dtype=float)) for b in blocks}
-    obs = {b: np.log(np.asarray(dt["observed_data"][b].values, dtype=float)) for b in blocks}
-    dims = {b: [f"{b}_obs"] for b in blocks}
-    return arviz_base.from_dict({group: pred, "observed_data": obs}, dims=dims), blocks
+    observables = continuous_observables(fit)
+    pred = {b: np.log(np.asarray(dt[group][b].values, dtype=float)) for b in observables}
+    obs = {b: np.log(np.asarray(dt["observed_data"][b].values, dtype=float)) for b in observables}
+    dims = {b: [f"{b}_obs"] for b in observables}
+    return arviz_base.from_dict({group: pred, "observed_data": obs}, dims=dims), observables
 
 
 @in_own_settings
@@ -120,13 +120,13 @@ def predictive(fit, group="posterior_predictive", num_samples=50):
     ``group="prior_predictive"`` for the prior predictive check, the campaign drawn too."""
     import arviz_plots as azp
 
-    dt, blocks = _log_predictive(fit, group)
-    if not blocks:
+    dt, observables = _log_predictive(fit, group)
+    if not observables:
         raise ValueError("this fit measured no sizes (only morphology labels)")
     with quiet_arviz():
         pc = azp.plot_ppc_dist(
             dt,
-            var_names=blocks,
+            var_names=observables,
             group=group,
             kind="ecdf",
             num_samples=num_samples,
@@ -196,21 +196,21 @@ def loo_pit(fit, method="pot_c"):
 
     from ..comparison.loo import psis_weights
 
-    blocks = continuous_blocks(fit)
-    weights, k = psis_weights(fit, blocks)  # the comparison's PSIS, not computed again
+    observables = continuous_observables(fit)
+    weights, k = psis_weights(fit, observables)  # the comparison's PSIS, not computed again
     with quiet_arviz(), warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Method 'envelope'", category=UserWarning)
         # plot_loo_pit's two steps, handed the kept weights
         pit = pit_values(
             fit.datatree,
-            var_names=blocks,
+            var_names=observables,
             log_weights=xr.Dataset(weights),
             pareto_k=xr.Dataset(k),
             pareto_pit=method in ("pot_c", "piet_c"),
         )
         pc = azp.plot_ecdf_pit(
             convert_to_datatree(pit, group="loo_pit"),
-            var_names=blocks,
+            var_names=observables,
             group="loo_pit",
             sample_dims=pit.dims,
             method=method,
@@ -290,11 +290,11 @@ def pareto_k(fit):
 
     from ..comparison.loo import MAX_REFITS, psis_of
 
-    blocks = list(fit.spec.observables)
+    observables = list(fit.spec.observables)
     loo, _, k = psis_of(fit)  # the comparison's, where it ran
     fig, ax = plt.subplots(figsize=(8, 3.2), constrained_layout=True)
     start = 0
-    for b in blocks:
+    for b in observables:
         n = fit.datatree["log_likelihood"][b].shape[-1]
         ax.scatter(np.arange(start, start + n), k[start : start + n], s=8, label=f"{b} ({n})")
         start += n

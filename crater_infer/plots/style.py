@@ -176,7 +176,7 @@ class Style:
             where.legend(loc="upper left", bbox_to_anchor=(1.02, 1), **kw)
 
 
-def continuous_blocks(fit) -> list:
+def continuous_observables(fit) -> list:
     """The fit's blocks with a log-normal likelihood (the sizes and E*; a user's observable
     read from a file where it is no longer registered is one too)."""
     return [
@@ -186,9 +186,9 @@ def continuous_blocks(fit) -> list:
     ]
 
 
-def size_blocks(fit) -> list:
+def size_observables(fit) -> list:
     """The fit's positive sizes measured per impact (every continuous block but E*)."""
-    return [b for b in continuous_blocks(fit) if b != "Estar"]
+    return [b for b in continuous_observables(fit) if b != "Estar"]
 
 
 def impacts(fit):

@@ -259,20 +259,20 @@ def _names(campaigns) -> list[str]:
     return out
 
 
-def common_widths(campaigns, blocks=None) -> dict:
+def common_widths(campaigns, observables=None) -> dict:
     """The rows of each observation block (and of the impacts and E* configurations) of
     the largest campaign: padded to these, every campaign of a batch has the same shapes.
 
     Every campaign is read here, before any fit: a bad file stops the batch before it starts.
     """
     from ..campaign import load_campaign
-    from ..models import blocks_of
+    from ..models import observables_of
     from ..models.data import build_data
 
     widths: dict = {}
     for c in campaigns:
         ds = load_campaign(c)
-        found = tuple(b for b in blocks_of(ds) if blocks is None or b in blocks)
+        found = tuple(b for b in observables_of(ds) if observables is None or b in observables)
         counts = build_data(ds, found, pad=False)[3]
         for k, v in counts.items():
             widths[k] = max(widths.get(k, 0), v)

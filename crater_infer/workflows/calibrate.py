@@ -59,7 +59,6 @@ def expected_seconds(n: int, impacts: int, workers: int, method: str) -> float:
 
 DESIGN = "quarter-demo"  # the bundled campaign whose design is simulated by default
 PER_TASK = 5  # simulations per task of a batch (a dead worker loses at most these)
-BLOCKS = ph.observables.SHIPPED
 
 
 @dataclass(frozen=True)
@@ -69,7 +68,7 @@ class Setting:
     model: str
     design: Any  # the design campaign (xarray.Dataset): its impacts and transitions
     table: Any  # its impacts as the simulator's design table (pandas.DataFrame)
-    blocks: tuple
+    observables: tuple
     fit_priors: dict
     sampling: Sampling  # every simulation's fit's (its seed the first simulation's)
     noise_scale: float
@@ -278,7 +277,7 @@ def _draw_truths(priors: dict, n: int, seed: int) -> list[dict]:
     return [{k: float(v[i]) for k, v in values.items()} for i in range(n)]
 
 
-def _observed(design, impacts, transitions, blocks):
+def _observed(design, impacts, transitions, observables):
     """The design campaign with the simulated observations in place of its own.
 
     Built in memory, not written and read back: a prior draw may give craters the file
@@ -289,11 +288,11 @@ def _observed(design, impacts, transitions, blocks):
     drop = (*measured, *(f"{n}_err" for n in ph.SIZES), "h_err", "D_err")
     ds = design.drop_vars([v for v in drop if v in design])
     for b in ph.SIZES:
-        if b in blocks:
+        if b in observables:
             ds[b] = ("impact", np.asarray(impacts[b].values, dtype=float))
-    if "morphology" in blocks:
+    if "morphology" in observables:
         ds["morphology"] = ("impact", np.asarray(impacts["morphology"].values).astype(str))
-    if "Estar" in blocks:
+    if "Estar" in observables:
         values = []
         for tl, tg, tD in zip(
             design.transition_liquid.values,
@@ -323,7 +322,7 @@ def _one(setting: Setting, i: int, truth: dict) -> dict:
     except InputError as err:  # e.g. no physical E* at these constants
         out["error"] = str(err)
         return out
-    ds = _observed(setting.design, impacts, transitions, setting.blocks)
+    ds = _observed(setting.design, impacts, transitions, setting.observables)
     t = time.perf_counter()
     try:
         f = fit(
@@ -331,7 +330,7 @@ def _one(setting: Setting, i: int, truth: dict) -> dict:
             setting.model,
             sampling=setting.sampling.but(seed=setting.sampling.seed + i, progress=False),
             priors=setting.fit_priors,
-            observables=setting.blocks,
+            observables=setting.observables,
             pool=setting.pool,
             widths=setting.widths,
             sensitivity=False,  # the ranks are the check here
@@ -595,7 +594,7 @@ def _summarise(rows, truths, names, setting, where, prior_scale, batch, wall):
         "model": setting.model,
         "method": setting.sampling.method,
         "design": where,
-        "blocks": list(setting.blocks),
+        "blocks": list(setting.observables),
         "n": len(rows),
         "n_ok": len(ok),
         "not_simulated": [{"sim": r["i"], "why": r["error"]} for r in failed],

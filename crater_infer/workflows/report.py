@@ -26,7 +26,7 @@ from .. import plots
 from .._version import __version__
 from ..base.atomic import check_writable, write_result
 from ..base.numbers import decimals_for, number
-from ..base.options import model_of, option, sampling_of
+from ..base.options import REPORTED, model_of, option, sampling_of
 from ..comparison import compare
 from ..comparison.compare import named_fits
 from ..errors import InputError
@@ -37,7 +37,7 @@ from ..inference.fit import compile_ahead
 from . import html_pages as pages
 from .figure_stream import DrawnHere, FigureStream, cores
 
-DEFAULT_MODELS = ph.laws.REPORTED
+DEFAULT_MODELS = REPORTED
 BESIDE = "CRATER_INFER_FIGURES_BESIDE"
 """Set to 0, the report draws its figures in its own process after the comparison (one
 process fewer: where cores are shared, or a suite of many small reports)."""
@@ -71,16 +71,16 @@ def _g(value, digits=4):
 _SECTION_ORDER = ("comparison", "crater diameter", "depth", "residue", "E*", "prediction", "checks")
 
 
-def sections_for(blocks) -> list[str]:
+def sections_for(observables) -> list[str]:
     """The figure sections a fit on these observation blocks supports, in order."""
-    out = ["crater diameter"] if "Dc" in blocks else []
-    if "dc" in blocks and "Dc" in blocks:  # Fig. 4 draws d_c against the measured D_c
+    out = ["crater diameter"] if "Dc" in observables else []
+    if "dc" in observables and "Dc" in observables:  # Fig. 4 draws d_c against the measured D_c
         out.append("depth")
-    if "Dg" in blocks:
+    if "Dg" in observables:
         out.append("residue")
-    if "morphology" in blocks or "Estar" in blocks:
+    if "morphology" in observables or "Estar" in observables:
         out.append("E*")
-    if "Dc" in blocks:
+    if "Dc" in observables:
         out.append("prediction")
     return out
 
@@ -458,7 +458,11 @@ def _supports(f, fit) -> bool:
     sections = {"comparison", "checks", *sections_for(fit.spec.observables)}
     needs = f.needs
     if isinstance(needs, str):  # the fit's continuous blocks (or sizes), if any
-        pick = plots.style.continuous_blocks if needs == "continuous" else plots.style.size_blocks
+        pick = (
+            plots.style.continuous_observables
+            if needs == "continuous"
+            else plots.style.size_observables
+        )
         needs = pick(fit)
         if not needs:
             return False
