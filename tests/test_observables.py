@@ -16,10 +16,10 @@ def test_every_observable_is_one_complete_record():
     assert ph.SIZES == ("Dc", "dc", "Dg")
     for name, o in ph.OBSERVABLES.items():
         assert o.name == name and o.meaning.startswith("the ") and o.reference
-        assert o.likelihood in ("lognormal", "bernoulli")
+        assert o.family in (ph.observables.POSITIVE, ph.observables.LABELS)
         assert (o.log_value is not None) == o.size
         if o.quantity is None:  # labels: no unit, no range, a Bernoulli block
-            assert o.likelihood == "bernoulli" and o.unit is None and o.plausible is None
+            assert o.family == ph.observables.LABELS and o.unit is None and o.plausible is None
             continue
         assert o.quantity in DIMENSIONS and o.scatter in o.params
         assert unit_factor(o.unit, o.quantity, name) > 0  # pint reads its unit

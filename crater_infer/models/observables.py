@@ -160,7 +160,7 @@ def register_observable(
         str(unit),
         (lo, hi),
         (*records, scatter),
-        "lognormal",
+        ph.observables.POSITIVE,
         applies="impacts below E* (a marble forms)" if below_estar else "every impact",
         log_value=log_value,
         err_plausible=(0, hi),

@@ -177,12 +177,13 @@ class Style:
 
 
 def continuous_observables(fit) -> list:
-    """The fit's blocks with a log-normal likelihood (the sizes and E*; a user's observable
+    """The fit's positive observables (the sizes and E*; a user's observable
     read from a file where it is no longer registered is one too)."""
     return [
         b
         for b in fit.spec.observables
-        if getattr(ph.OBSERVABLES.get(b), "likelihood", "lognormal") == "lognormal"
+        if getattr(ph.OBSERVABLES.get(b), "family", ph.observables.POSITIVE)
+        == ph.observables.POSITIVE
     ]
 
 
