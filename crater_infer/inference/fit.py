@@ -194,11 +194,6 @@ def fit(
     sampling : Sampling, optional
         How to draw (:class:`crater_infer.base.options.Sampling`: method, chains, draws,
         warmup, mcse, target_accept, seed, svi_steps, progress); the defaults if not given.
-    **options
-        Shortcuts for the fields of ``sampling``, e.g. ``method="laplace"``,
-        ``chains=2``, ``draws=500``, ``seed=3``, ``mcse=None`` (NUTS draws all ``draws``
-        instead of stopping once every posterior mean's Monte Carlo error is below
-        ``mcse`` times its sd), ``target_accept=0.95``, ``svi_steps``, ``progress``.
     priors : dict, optional
         Priors overriding the defaults (and those of ``campaign.toml``), by parameter.
         This and the next four are shortcuts for the fields of ``model``: given (not
@@ -232,6 +227,11 @@ def fit(
         Find the mode from the compiled gradient program even where the forward
         program's values would do: it compiles once (about 5 CPU-s), then a mode takes
         0.1 s against 0.4 s, which pays in a batch of fits that shares one compilation.
+    **options
+        Shortcuts for the fields of ``sampling``, e.g. ``method="laplace"``,
+        ``chains=2``, ``draws=500``, ``seed=3``, ``mcse=None`` (NUTS draws all ``draws``
+        instead of stopping once every posterior mean's Monte Carlo error is below
+        ``mcse`` times its sd), ``target_accept=0.95``, ``svi_steps``, ``progress``.
 
     Returns
     -------

@@ -188,18 +188,21 @@ class NutsRunner:
 
     def run(
         self,
-        key,
-        k_init,
-        mean,
-        cov,
         data,
         obs,
+        mean,
+        cov,
+        *,
+        k_init,
+        k_run,
         progress=False,
         mcse=None,
         limit=None,
         step_size=None,
     ):
-        """Flat unconstrained draws (chains, draws, d) and the sampler's statistics.
+        """Flat unconstrained draws (chains, draws, d) and the sampler's statistics, the
+        chains started at draws (``k_init``) of the normal of ``mean`` and ``cov`` and run
+        with the key ``k_run``.
 
         With ``mcse`` (a fraction), the draws stop after the first chunk at which every
         coordinate's Monte Carlo standard error of the mean is estimated below ``mcse``
@@ -213,7 +216,7 @@ class NutsRunner:
         nearly: the step size the fit found serves them.
         """
         init, steps = self.programs(data, obs)
-        keys = split(np.asarray(key), self.num_chains)
+        keys = split(np.asarray(k_run), self.num_chains)
         # each chain starts at a draw of the Laplace approximation
         u0 = gaussian_draws(mean, cov, k_init, (self.num_chains,))
         pe, grad = Derivatives(self.compiled_model, data, obs).first_order(u0, cov)
@@ -345,6 +348,7 @@ def run_nuts(
     data,
     obs,
     mode,
+    *,
     k_init,
     k_run,
     progress=False,
@@ -354,7 +358,16 @@ def run_nuts(
 ):
     """Run NUTS with chains started from the Laplace approximation: (posterior, stats)."""
     flat, stats = runner.run(
-        k_run, k_init, mode.flat, mode.cov, data, obs, progress, mcse, limit, step_size
+        data,
+        obs,
+        mode.flat,
+        mode.cov,
+        k_init=k_init,
+        k_run=k_run,
+        progress=progress,
+        mcse=mcse,
+        limit=limit,
+        step_size=step_size,
     )
     posterior = compiled_model.constrain(flat, data, obs)
     return posterior, stats
@@ -454,10 +467,10 @@ class Nuts(Method):
             problem.data,
             problem.obs,
             mode,
-            k_init,
-            k_run,
-            sampling.progress,
-            sampling.mcse,
+            k_init=k_init,
+            k_run=k_run,
+            progress=sampling.progress,
+            mcse=sampling.mcse,
         )
         return Draws(posterior=posterior, stats=stats)
 
@@ -478,8 +491,8 @@ class Nuts(Method):
             data,
             result.problem.obs,
             result.mode,
-            k_init,
-            k_run,
+            k_init=k_init,
+            k_run=k_run,
             limit=REFIT_DRAWS,
             step_size=step_size,
         )
