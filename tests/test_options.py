@@ -21,10 +21,17 @@ from crater_infer.cli.options import model, sampling
 FITTING = ("fit", "compare", "calibrate", "fit-many", "report", "design")
 GIVEN = [
     "--method", "laplace", "--chains", "3", "--draws", "120", "--warmup", "50",
-    "--mcse", "0.05", "--target-accept", "0.93", "--seed", "7",
+    "--mcse", "0.05", "--target-accept", "0.93", "--svi-steps", "300", "--seed", "7",
 ]  # fmt: skip
 WANTED = Sampling(
-    method="laplace", chains=3, draws=120, warmup=50, mcse=0.05, target_accept=0.93, seed=7
+    method="laplace",
+    chains=3,
+    draws=120,
+    warmup=50,
+    mcse=0.05,
+    target_accept=0.93,
+    seed=7,
+    svi_steps=300,
 )
 POSITIONAL = {
     "fit": ["c"],
@@ -55,6 +62,15 @@ def test_keyword_shortcuts_change_the_record_and_unknown_ones_are_refused():
     with pytest.raises(TypeError, match="unknown sampling option 'chain'; the options are"):
         sampling_of(chain=2)
     assert set(FIELDS) >= {"method", "chains", "draws", "warmup", "mcse", "target_accept"}
+
+
+def test_every_field_but_progress_has_a_flag_and_a_file_attribute():
+    assert set(FIELDS) - {"progress"} == {k.lstrip("-").replace("-", "_") for k in GIVEN[::2]}
+    record = Sampling(method="svi", draws=50, svi_steps=300, seed=4)  # mcse: NUTS's alone
+    assert Sampling.from_attrs(record.to_attrs(50, mcmc=False)) == record
+    stopped = Sampling(draws=1000, mcse=0.05, target_accept=0.9)
+    attrs = stopped.to_attrs(250, mcmc=True)  # NUTS stopped early: 250 of 1,000 draws
+    assert attrs["draws"] == 250 and Sampling.from_attrs(attrs) == stopped
 
 
 def test_a_fits_record_is_saved_and_restored(dc_fit):

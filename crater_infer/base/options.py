@@ -31,8 +31,9 @@ class Sampling:
     posterior sd (checked every 250 draws; ``draws`` is the most; None draws them all).
     ``seed`` seeds the draws (and the comparison's refits).
 
-    Adding an option: a field here and its flag in ``cli/options.py``
-    (``sampling_options``); every function that fits takes it as a keyword.
+    Adding an option: a field here (with its attribute in :meth:`to_attrs` and
+    :meth:`from_attrs`) and its flag in ``cli/options.py`` (``sampling_options`` and
+    ``sampling``); every function and command that fits then takes it.
     """
 
     method: str = METHOD
@@ -55,6 +56,23 @@ class Sampling:
             )
         return dataclasses.replace(self, **options)
 
+    def to_attrs(self, drawn: int, mcmc: bool) -> dict:
+        """This record as a fit file's attributes (read back by :meth:`from_attrs`):
+        ``draws`` the draws each chain kept (``drawn``); an MCMC method's also its budget
+        (``max_draws``, where NUTS stopped early) and its MCSE target."""
+        attrs = {
+            "method": self.method,
+            "seed": int(self.seed),
+            "chains": int(self.chains),
+            "draws": int(drawn),
+            "warmup": int(self.warmup),
+            "target_accept": float(self.target_accept),
+            "svi_steps": int(self.svi_steps),
+        }
+        if mcmc:
+            attrs.update(max_draws=int(self.draws), mcse_target=float(self.mcse or 0.0))
+        return attrs
+
     @classmethod
     def from_attrs(cls, attrs) -> "Sampling":
         """The record a fit was made with, from its file's attributes (``max_draws`` the
@@ -69,6 +87,7 @@ class Sampling:
             mcse=d.mcse if mcse is None else (float(mcse) or None),
             target_accept=float(attrs.get("target_accept", d.target_accept)),
             seed=int(attrs.get("seed", d.seed)),
+            svi_steps=int(attrs.get("svi_steps", d.svi_steps)),
         )
 
 

@@ -105,6 +105,12 @@ def sampling_options(p, defaults=DEFAULTS) -> None:
         default=d.target_accept,
         help=f"NUTS target acceptance (default {d.target_accept})",
     )
+    p.add_argument(
+        "--svi-steps",
+        type=whole(1, DRAWS_MAX),
+        default=d.svi_steps,
+        help=f"SVI's optimisation steps (default {d.svi_steps})",
+    )
     seed_option(p)
 
 
@@ -119,6 +125,7 @@ def sampling(args, progress: bool = False) -> Sampling:
         mcse=args.mcse or None,
         target_accept=args.target_accept,
         seed=args.seed,
+        svi_steps=args.svi_steps,
         progress=progress,
     )
 

@@ -186,7 +186,7 @@ def build_datatree(
     return dt
 
 
-def fit_attrs(problem, method, seed, chains, draws, warmup, mode, target_accept):
+def fit_attrs(problem, sampling_attrs: dict, mode):
     ds = problem.ds
     return {
         "campaign_title": ds.attrs.get("title", ""),
@@ -206,12 +206,7 @@ def fit_attrs(problem, method, seed, chains, draws, warmup, mode, target_accept)
         "pool_scales": json.dumps([[label, list(n)] for label, n in problem.spec.scales]),
         "eiv": int(problem.spec.eiv),
         "priors": json.dumps(problem.priors),
-        "method": method,
-        "seed": int(seed),
-        "chains": int(chains),
-        "draws": int(draws),
-        "warmup": int(warmup),
-        "target_accept": float(target_accept),
+        **sampling_attrs,
         "mode_converged": int(mode.converged),
         "mode_outcome": str(getattr(mode, "outcome", "converged")),
         "crater_infer_version": __version__,

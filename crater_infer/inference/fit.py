@@ -262,7 +262,6 @@ def fit(
     sampling = sampling_of(sampling, **options)
     method, chains, draws = sampling.method, sampling.chains, sampling.draws
     warmup, mcse, seed = sampling.warmup, sampling.mcse, sampling.seed
-    target_accept = sampling.target_accept
     if method not in METHODS:
         raise InputError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
     for name, v, low in (("chains", chains, 1), ("draws", draws, 10), ("warmup", warmup, 0)):
@@ -293,16 +292,14 @@ def fit(
         if posterior is None:
             posterior = compiled_model.constrain(drawn.flat, problem.data, problem.obs)
         t_sample = time.perf_counter()
-        max_draws, draws = draws, next(iter(posterior.values())).shape[1]  # fewer if stopped early
+        kept = next(iter(posterior.values())).shape[1]  # draws a chain, fewer if stopped early
         dt = build_datatree(
             problem, compiled_model, posterior, sample_stats, k_ppc, k_prior, prior_draws, pointwise
         )
         group_constants = add_group_constants(dt, problem)
         add_log_prior(dt, problem.priors)
         t_end = time.perf_counter()
-    dt.attrs.update(fit_attrs(problem, method, seed, chains, draws, warmup, mode, target_accept))
-    if how.mcmc:
-        dt.attrs.update(max_draws=int(max_draws), mcse_target=float(mcse or 0.0))
+    dt.attrs.update(fit_attrs(problem, sampling.to_attrs(kept, how.mcmc), mode))
     parameters, diagnostics = diagnose(
         dt,
         problem.spec.parameter_names(),
