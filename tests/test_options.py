@@ -96,11 +96,15 @@ MODEL_GIVEN = {
             "--eiv", "--observables", "Dc,Dg"],
     "compare": ["--likelihood", "student", "--pool", "liquid", "--observables", "Dc"],
     "calibrate": ["--model", "quarter", "--pool", "session:Dc", "--observables", "Dc"],
+    "report": ["--likelihood", "student", "--pool", "session:Dc", "--observables", "Dc,Dg"],
+    "fit-many": ["--pool", "grain", "--observables", "Dc"],
 }  # fmt: skip
 MODEL_WANTED = {
     "fit": Model("quarter", "student", ("session:Dc", "liquid"), True, ("Dc", "Dg")),
     "compare": Model("sh", "student", ("liquid",), observables=("Dc",)),
     "calibrate": Model("quarter", pool=("session:Dc",), observables=("Dc",)),
+    "report": Model("sh", "student", ("session:Dc",), observables=("Dc", "Dg")),
+    "fit-many": Model("sh", pool=("grain",), observables=("Dc",)),
 }
 
 
@@ -108,7 +112,7 @@ MODEL_WANTED = {
 def test_the_command_line_builds_the_model_record_once(command):
     args = build_parser().parse_args([command, *POSITIONAL[command], *MODEL_GIVEN[command]])
     assert model(args) == MODEL_WANTED[command]
-    if command == "compare":  # each law in the one record
+    if command in ("compare", "report"):  # each law in the one record
         assert model(args, "quarter") == MODEL_WANTED[command].but(law="quarter")
 
 

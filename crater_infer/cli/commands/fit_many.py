@@ -8,6 +8,10 @@ from ..options import (
     cluster_options,
     force_option,
     json_option,
+    likelihood_option,
+    model,
+    observables_option,
+    pool_option,
     progress,
     sampling,
     sampling_options,
@@ -22,6 +26,9 @@ def add_arguments(p) -> None:
     """The options of ``crater-infer fit-many``."""
     p.add_argument("campaigns", nargs="+", help="campaign CSV files or folders")
     p.add_argument("--model", required=True, help="crater-diameter law")
+    likelihood_option(p)
+    pool_option(p)
+    observables_option(p, "fit these observables only, e.g. Dc (default: all each measured)")
     sampling_options(p)
     cluster_options(p, 0)
     p.add_argument("--out", help="folder for every fit (NAME.nc) and summary.json")
@@ -36,7 +43,7 @@ def run(args) -> int:
         campaign_laws(c, "fit-many")
     summary = fit_many(
         args.campaigns,
-        args.model,
+        model(args),
         out=args.out,
         force=args.force,
         workers=args.workers,

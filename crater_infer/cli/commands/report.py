@@ -7,8 +7,12 @@ from ...errors import InputError
 from ..options import (
     campaign_laws,
     force_option,
+    likelihood_option,
     load_fits,
+    model,
     names,
+    observables_option,
+    pool_option,
     sampling,
     sampling_options,
 )
@@ -22,6 +26,11 @@ def add_arguments(p) -> None:
     p.add_argument("--models", default=",".join(REPORTED))
     p.add_argument("--fits", nargs="+", metavar="FIT.nc", help="report on these saved fits")
     p.add_argument("--demo", action="store_true", help="run on the bundled zhao2015-design")
+    likelihood_option(p, "every model's (student: a few wild values pull the constants little)")
+    pool_option(p)
+    observables_option(
+        p, "report on these observables only, e.g. Dc (default: all the campaign measured)"
+    )
     sampling_options(p)
     p.add_argument("--out", default="report.html", help="the HTML file (default report.html)")
     p.add_argument(
@@ -55,7 +64,7 @@ def run(args) -> int:
         campaign_laws(args.campaign, "report")
     path = write_report(
         args.campaign,
-        names(args.models),
+        [model(args, law) for law in names(args.models)],
         fits=fits,
         out=args.out,
         figures=args.figures,
