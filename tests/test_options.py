@@ -158,3 +158,14 @@ def test_fit_compare_and_calibrate_take_a_model_record_whole(dc_fit):
         ci.compare(folder, [student, "quarter"], sampling=fast)
     with pytest.raises(ci.InputError, match="without likelihood, eiv or priors"):
         ci.calibrate(student, 20, sampling=fast)
+
+
+@pytest.mark.parametrize("command", ["compare", "report"])
+def test_model_options_beside_saved_fits_are_refused(command, tmp_path, capsys):
+    from .helpers import run_cli
+
+    out = tmp_path / "out"
+    argv = [command, "--fits", str(tmp_path / "a.nc"), "--pool", "session", "--out", str(out)]
+    status, _, err = run_cli(capsys, argv)
+    assert status == 2 and "--pool is for the fits" in err and "keep the model" in err, err
+    assert "Traceback" not in err and not out.exists()

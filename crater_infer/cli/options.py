@@ -214,11 +214,28 @@ def campaign_laws(path, command) -> None:
         load_laws(file)
 
 
-def load_fits(paths, command) -> list:
+def load_fits(paths, command, args=None) -> list:
     """Saved fits (``fit --out``), each fit's campaign laws file run first where its law
-    is the campaign's own."""
+    is the campaign's own; a model option among ``args`` is refused (each fit keeps the
+    model it was made with)."""
     from .. import physics as ph
     from ..inference import load_fit
+
+    given = [
+        flag
+        for flag, value in (
+            ("--likelihood", getattr(args, "likelihood", None) not in (None, "lognormal")),
+            ("--pool", getattr(args, "pool", None)),
+            ("--observables", getattr(args, "observables", None)),
+        )
+        if value
+    ]
+    if given:
+        raise InputError(
+            f"{given[0]} is for the fits {command} makes; saved fits (--fits) keep the model "
+            f"each was made with: leave {given[0]} out, or refit with crater-infer fit "
+            f"... {given[0]} ... --out FIT.nc"
+        )
 
     for path in paths:
         law, campaign = _recorded_law(path)

@@ -65,7 +65,7 @@ def run(args) -> int:
     models, criteria = names(args.models), names(args.criteria)
     fits = None
     if args.fits:
-        fits = load_fits(args.fits, "compare")
+        fits = load_fits(args.fits, "compare", args)
     else:
         campaign_laws(args.campaign, "compare")
     result = compare(

@@ -59,7 +59,7 @@ def run(args) -> int:
             "give a campaign (crater-infer report CAMPAIGN), saved fits (--fits a.nc b.nc)"
             " or --demo"
         )
-    fits = load_fits(args.fits, "report") if args.fits else None
+    fits = load_fits(args.fits, "report", args) if args.fits else None
     if fits is None:
         campaign_laws(args.campaign, "report")
     path = write_report(
