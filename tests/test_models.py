@@ -130,6 +130,10 @@ def test_options_are_checked(tmp_path):
         build_problem(ds, "sh-derived", pool=("liquid",))
     with pytest.raises(InputError, match="h_err"):
         build_problem(ds, "sh", eiv=True)
+    with pytest.raises(InputError, match="'Dx' is not an observable; the observables are Dc, "):
+        build_problem(ds, "sh", observables=("Dc", "Dx"))
+    with pytest.raises(InputError, match="does not measure Estar; it measures Dc$"):
+        build_problem(ds, "sh", observables=("Estar",))
 
 
 def stiff_campaign(tmp_path):

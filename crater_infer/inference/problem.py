@@ -58,6 +58,24 @@ def check_prior_names(priors: dict, where: str) -> None:
         )
 
 
+def _check_wanted(wanted, found) -> None:
+    """Refuse observables to fit that are no observable's name, or that the campaign does
+    not measure, naming those it does."""
+    unknown = [b for b in wanted if b not in ph.OBSERVABLES]
+    given = option("observables", ",".join(wanted))
+    if unknown:
+        raise InputError(
+            f"{given}: {unknown[0]!r} is not an observable; the observables are "
+            f"{', '.join(ph.OBSERVABLES)}"
+        )
+    missing = [b for b in wanted if b not in found]
+    if missing:
+        raise InputError(
+            f"{given}: the campaign does not measure {', '.join(missing)}; it measures "
+            f"{', '.join(found) or 'none of them'}"
+        )
+
+
 def build_problem(campaign, model: "Model | str" = "sh", *, widths=None, **options) -> Problem:
     """Assemble the model of a campaign (a path or a loaded Dataset): ``model`` a
     :class:`~crater_infer.base.options.Model` record or a law's name, ``options`` the
@@ -65,15 +83,13 @@ def build_problem(campaign, model: "Model | str" = "sh", *, widths=None, **optio
     in :func:`crater_infer.models.data.build_data`."""
     record = model_of(model, **options)
     model, priors, likelihood = record.law, record.priors, record.likelihood
-    pool, eiv, blocks = record.pool, record.eiv, record.observables
+    pool, eiv, wanted = record.pool, record.eiv, record.observables
     ds = load_campaigns(campaign)  # a Dataset, a path, or several paths
     law = _law_of(ds, model)
     found = observables_of(ds)
-    if blocks is not None:
-        missing = [b for b in blocks if b not in found]
-        if missing:
-            raise InputError(f"the campaign does not measure {', '.join(missing)}")
-        found = tuple(b for b in found if b in blocks)
+    if wanted is not None:
+        _check_wanted(wanted, found)
+        found = tuple(b for b in found if b in wanted)
     from ..models.observables import check_shadowing
 
     for b in found:  # a law registered after an observable may shadow its parameters
