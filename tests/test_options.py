@@ -169,3 +169,6 @@ def test_model_options_beside_saved_fits_are_refused(command, tmp_path, capsys):
     status, _, err = run_cli(capsys, argv)
     assert status == 2 and "--pool is for the fits" in err and "keep the model" in err, err
     assert "Traceback" not in err and not out.exists()
+    argv = [command, "--fits", str(tmp_path / "a.nc"), "--models", "sh", "--out", str(out)]
+    status, _, err = run_cli(capsys, argv)
+    assert status == 2 and "--models names the laws" in err and not out.exists(), err

@@ -7,7 +7,16 @@ import argparse
 import sys
 from pathlib import Path
 
-from ..base.options import DEFAULTS, LIKELIHOODS, METHOD_NAMES, WARMUP_MAX, Model, Sampling
+from ..base.options import (
+    COMPARED,
+    DEFAULTS,
+    LIKELIHOODS,
+    METHOD_NAMES,
+    REPORTED,
+    WARMUP_MAX,
+    Model,
+    Sampling,
+)
 from ..errors import InputError
 
 SEED_MAX = 2**32 - 1  # seeds are 32-bit (JAX's and NumPy's keys)
@@ -235,6 +244,12 @@ def load_fits(paths, command, args=None) -> list:
             f"{given[0]} is for the fits {command} makes; saved fits (--fits) keep the model "
             f"each was made with: leave {given[0]} out, or refit with crater-infer fit "
             f"... {given[0]} ... --out FIT.nc"
+        )
+    laws = {"compare": COMPARED, "report": REPORTED}.get(command)
+    if laws and getattr(args, "models", None) not in (None, ",".join(laws)):
+        raise InputError(
+            f"--models names the laws {command} fits; saved fits (--fits) are taken as "
+            "given: name only the files of the laws to weigh, and leave --models out"
         )
 
     for path in paths:
