@@ -251,7 +251,7 @@ def fit(
     >>> result.model.likelihood, result.model.pool  # doctest: +SKIP
     ('student', ('liquid',))
     """
-    spec = model_of(
+    record = model_of(
         model,
         priors=priors,
         likelihood=likelihood,
@@ -277,7 +277,7 @@ def fit(
     sampler = None
     with compiles() as compiled:
         t_start = time.perf_counter()
-        problem = build_problem(campaign, spec, widths=widths)
+        problem = build_problem(campaign, record, widths=widths)
         check_budget(problem, chains, draws)
         t_setup = time.perf_counter()
         compiled_model = model_transforms(problem)
@@ -315,7 +315,7 @@ def fit(
     if pointwise:
         misfits = misfit_checks(dt, problem.spec.observables)
         diagnostics.add(misfits)
-        if spec.likelihood == "lognormal" and any(f.kind is Kind.WILD_VALUE for f in misfits):
+        if record.likelihood == "lognormal" and any(f.kind is Kind.WILD_VALUE for f in misfits):
             diagnostics.add([what_student_changes(problem, parameters, misfits, seed)])
     said = json.loads(problem.ds.attrs.get("warnings", "[]"))  # when the campaign was read
     diagnostics.add(Finding(Kind.CAMPAIGN, text) for text in said)

@@ -27,6 +27,7 @@ from .._version import __version__
 from ..base.atomic import check_writable, write_result
 from ..base.numbers import decimals_for, number
 from ..base.options import REPORTED, model_of, option, sampling_of
+from ..campaign.load import load_campaigns
 from ..comparison import compare
 from ..comparison.compare import named_fits
 from ..errors import InputError
@@ -140,6 +141,7 @@ def write_report(
     stream = FigureStream(draw, say, _standing) if beside else DrawnHere(draw, say)
     with stream:
         if made:
+            campaign = load_campaigns(campaign)  # read once: compile_ahead and every fit
             records = [model_of(m) for m in models]
             for record in records:  # the later laws compile while the first are fitted
                 compile_ahead(campaign, record, sampling=sampling)
@@ -772,7 +774,7 @@ def _provenance(best, fits, times) -> str:
     source = a.get("campaign_path") or a.get("campaign_source") or ""
     folder = Path(source) if source else None
     folder = folder if folder is None or folder.is_dir() else folder.parent
-    compiled_model = [
+    facts = [
         ("written", datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC")),
         ("crater_infer", __version__),
         ("crater_infer commit", git_commit(Path(__file__).parent)),
@@ -782,10 +784,10 @@ def _provenance(best, fits, times) -> str:
         ("seed", a.get("seed")),
         ("chains x draws (warmup)", f"{a.get('chains')} x {a.get('draws')} ({a.get('warmup')})"),
     ]
-    compiled_model = [(k, v) for k, v in compiled_model if v not in ("", None)]
+    facts = [(k, v) for k, v in facts if v not in ("", None)]
     return (
         "<section id='provenance'><h2>Provenance and run time</h2>"
-        + pages.table(None, compiled_model)
+        + pages.table(None, facts)
         + pages.table(("step", "wall time"), rows)
         + "</section>"
     )
